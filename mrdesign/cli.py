@@ -1,0 +1,206 @@
+"""The ``mrdesign`` command line: parses options, calls one library function, renders.
+
+This is the only module that imports typer or rich, and the only one that sets exit codes:
+0 success · 1 the design or a check failed · 2 bad input (spec, result file or options).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from . import __version__
+from .errors import MrDesignError
+
+app = typer.Typer(
+    name="mrdesign",
+    help="Design observer-based controllers for multi-rate systems (sensors and actuators "
+         "with different sampling periods) that minimise the l2-induced norm from noise to "
+         "the evaluated signal. Exit codes: 0 success, 1 design or check failed, 2 bad input.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+out = Console(highlight=False)
+err = Console(stderr=True, highlight=False)
+
+
+def _version(value: bool) -> None:
+    if value:
+        out.print(f"mrdesign {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def main(version: Annotated[Optional[bool], typer.Option(
+        "--version", callback=_version, is_eager=True, help="Print the version and exit.")] = None
+         ) -> None:
+    """mrdesign: multi-rate observer-based controller design."""
+
+
+def _fail(exc: MrDesignError) -> None:
+    for line in exc.lines():
+        err.print(f"[bold red]error:[/] {line}", soft_wrap=True)
+    raise typer.Exit(exc.exit_code)
+
+
+def _guard(fn):
+    """Run fn(); library errors become red lines and their exit code, never a traceback."""
+    try:
+        return fn()
+    except MrDesignError as exc:
+        _fail(exc)
+    except KeyboardInterrupt:
+        err.print("[bold red]interrupted[/]")
+        raise typer.Exit(130) from None
+    except (typer.Exit, typer.Abort):
+        raise
+    except Exception as exc:  # noqa: BLE001 - the CLI must not print a traceback
+        if os.environ.get("MRDESIGN_DEBUG"):
+            raise
+        err.print(f"[bold red]internal error:[/] {type(exc).__name__}: {exc} "
+                  "(set MRDESIGN_DEBUG=1 for the traceback)", soft_wrap=True)
+        raise typer.Exit(1) from None
+
+
+class _ProgressBar:
+    """Rich progress bar on stderr with the iteration and current γ (only on a terminal)."""
+
+    def __init__(self, enabled: bool, total: int):
+        self.progress = None
+        if enabled:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, \
+                TimeElapsedColumn
+            self.progress = Progress(TextColumn("Algorithm 1"), BarColumn(), MofNCompleteColumn(),
+                                     TextColumn("γ = {task.fields[gamma]}"), TimeElapsedColumn(),
+                                     console=err, transient=True)
+            self.task = self.progress.add_task("design", total=total, gamma="…")
+
+    def __enter__(self):
+        if self.progress:
+            self.progress.start()
+        return self
+
+    def __exit__(self, *exc):
+        if self.progress:
+            self.progress.stop()
+
+    def __call__(self, i: int, total: int, gamma: float) -> None:
+        if self.progress:
+            self.progress.update(self.task, completed=i, total=total, gamma=f"{gamma:.6g}")
+
+
+def _render_synth(doc: dict) -> None:
+    stab, ver = doc["stability"], doc["verification"]
+    t = Table(title=f"mrdesign synth: {doc['spec']['name']}", show_header=False,
+              title_justify="left")
+    t.add_column(style="bold")
+    t.add_column()
+    d = doc["dimensions"]
+    t.add_row("plant", f"n = {d['n']}, m = {d['m']}, q = {d['q']}, M = {d['M']}, "
+                       f"N_d = {d['N_d']} ({doc['input_model']} input model)")
+    t.add_row("γ (LMI, Theorem 5.1)", f"{doc['gamma']:.6f}")
+    lifted = ver["lifted_hinf_norm"]
+    rel = ver["relative_difference"]
+    t.add_row("lifted H∞ norm", "—" if lifted is None else
+              f"{lifted:.6f}  (relative difference {rel:.1e})")
+    t.add_row("iterations", f"{doc['iterations']} of {doc['iterations_requested']} "
+                            f"({doc['status']}; γ₀ = {doc['gamma_history'][0]:.6f})")
+    t.add_row("ρ(Φ) feedback / observer / loop",
+              f"{stab['rho_feedback']:.4g} / {stab['rho_observer']:.4g} / "
+              f"{stab['rho_closed_loop']:.4g}  "
+              + ("[green]stable[/]" if stab["stable"] else "[red]UNSTABLE[/]"))
+    cert = ver["certificate"]
+    t.add_row("LMI certificate", f"max eigenvalue {cert['lmi_max_eigenvalue']:.2e}, "
+                                 f"min eig P {cert['P_min_eigenvalue']:.3g} "
+              + ("[green]valid[/]" if cert["valid"] else "[red]INVALID[/]"))
+    t.add_row("verified", "[green]yes[/]" if ver["verified"] else "[red]no[/]")
+    t.add_row("time", f"{doc['timings']['total_s']:.2f} s")
+    for kind, path in doc["files"].items():
+        t.add_row(f"wrote {kind}", path)
+    out.print(t)
+
+
+@app.command()
+def synth(
+    spec: Annotated[Path, typer.Argument(help="The YAML spec (see SPEC.md / README).",
+                                         show_default=False)],
+    out_prefix: Annotated[Optional[str], typer.Option(
+        "--out", "-o", help="Prefix of the result files PREFIX.npz and PREFIX.json "
+                            "[default: the spec's file stem, in the current directory]")] = None,
+    iterations: Annotated[Optional[int], typer.Option(
+        "--iterations", "-n", min=0, help="Override design.iterations (i_max of Algorithm 1).")
+    ] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar, no summary; "
+                                        "only errors.")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the result JSON to stdout "
+                                          "instead of the summary.")] = False,
+    check: Annotated[bool, typer.Option("--check", help="Check the spec's expect block; exit 1 "
+                                        "when an expectation is not met.")] = False,
+) -> None:
+    """Design the gains F_k, L_k by Algorithm 1 and write PREFIX.npz and PREFIX.json.
+
+    Reads and validates SPEC (every problem is listed, exit 2), runs Algorithm 1 (Theorems
+    5.2/5.3 for the initial gains, then analysis and Problem 1 alternately), verifies the result
+    (monodromy radii, the LMI certificate in numpy, the lifted H∞ norm) and writes the files
+    atomically. Exit 1 when a solver fails, the design does not verify, or --check fails.
+    """
+    def run():
+        from .design import synthesize
+        from .expect import check_expectations
+        from .results import write_design
+        from .spec import load_spec
+
+        s = load_spec(spec)
+        total = s.design.iterations if iterations is None else iterations
+        show = not quiet and not as_json and err.is_terminal
+        with _ProgressBar(show, total) as bar:
+            result = synthesize(s, progress=bar, iterations=iterations)
+        prefix = out_prefix if out_prefix is not None else Path(spec).stem
+        _, _, doc = write_design(result, prefix)
+        if as_json:
+            sys.stdout.write(json.dumps(doc, indent=2, sort_keys=True) + "\n")
+        elif not quiet:
+            _render_synth(doc)
+        code = 0
+        if not result.ok:
+            err.print("[bold red]error:[/] the design did not verify: "
+                      + _verification_problem(doc), soft_wrap=True)
+            code = 1
+        if check:
+            failures, notes = check_expectations(s.expect, doc)
+            for line in notes:
+                err.print(f"[yellow]note:[/] {line}", soft_wrap=True)
+            for line in failures:
+                err.print(f"[bold red]check failed:[/] {line}", soft_wrap=True)
+            if failures:
+                code = 1
+            elif not quiet and not as_json:
+                out.print(f"[green]expectations met[/] ({len(s.expect)} checked)")
+        if code:
+            raise typer.Exit(code)
+
+    _guard(run)
+
+
+def _verification_problem(doc: dict) -> str:
+    ver, stab = doc["verification"], doc["stability"]
+    if not stab["stable"]:
+        return f"closed loop not stable (ρ = {stab['rho_closed_loop']:.4g})"
+    if not ver["certificate"]["valid"]:
+        return (f"LMI certificate not valid (max eigenvalue "
+                f"{ver['certificate']['lmi_max_eigenvalue']:.2e})")
+    return (f"LMI γ {doc['gamma']:.6g} and lifted norm {ver['lifted_hinf_norm']} differ by "
+            f"{ver['relative_difference']:.2e} > {ver['rtol']:g}")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    app()

@@ -1,0 +1,56 @@
+"""Lifting over one period (METHOD §9) and the H∞ norm of the lifted LTI system.
+
+The lifted system maps x(0) and the stacked disturbance [d(0); …; d(M-1)] to x(M) and the
+stacked output [z(0); …; z(M-1)]. It is LTI with the same l2-induced norm as the periodic
+system and involves no LMI, so its H∞ norm, computed by SLICOT AB13DD (a Bruinsma-Steinbuch
+type algorithm, through python-control's ``linfnorm``), is an independent check of the LMI γ.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def lift(Ak: np.ndarray, Bk: np.ndarray, Ck: np.ndarray, Dk: np.ndarray):
+    """(Φ, Γ, Ψ, Θ) of the periodic system x⁺ = A_k x + B_k d, z = C_k x + D_k d."""
+    M, N, nd = Bk.shape
+    p = Ck.shape[1]
+    Phi = np.eye(N)
+    # trans[k] = Φ(k, 0) = A_{k-1} ⋯ A_0 for k = 0..M
+    trans = [Phi]
+    for k in range(M):
+        Phi = Ak[k] @ Phi
+        trans.append(Phi)
+    Gamma = np.zeros((N, M * nd))
+    Psi = np.zeros((M * p, N))
+    Theta = np.zeros((M * p, M * nd))
+    for k in range(M):
+        Psi[k * p:(k + 1) * p] = Ck[k] @ trans[k]
+    # column j: the response to d(j): state after j is B_j d, then propagated
+    for j in range(M):
+        X = Bk[j]                       # state at time j+1 per unit d(j)
+        Theta[j * p:(j + 1) * p, j * nd:(j + 1) * nd] = Dk[j]
+        for k in range(j + 1, M):
+            Theta[k * p:(k + 1) * p, j * nd:(j + 1) * nd] = Ck[k] @ X
+            X = Ak[k] @ X
+        Gamma[:, j * nd:(j + 1) * nd] = X
+    return trans[M], Gamma, Psi, Theta
+
+
+def hinf_norm_dt(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
+                 tol: float = 1e-10) -> float:
+    """H∞ norm of the discrete-time LTI system (A, B, C, D); inf when A is not Schur stable."""
+    if A.size and np.max(np.abs(np.linalg.eigvals(A))) >= 1.0:
+        return float("inf")
+    import control  # imported here: it is slow to import and only this function needs it
+
+    if A.size == 0:
+        return float(np.linalg.norm(D, 2))
+    sys = control.ss(A, B, C, D, dt=True)
+    gpeak, _ = control.linfnorm(sys, tol=tol)
+    return float(gpeak)
+
+
+def lifted_norm(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray) -> float:
+    """l2-induced norm of the periodic closed loop via its lifted system."""
+    return hinf_norm_dt(*lift(Acl, Bcl, E1k, E2k))

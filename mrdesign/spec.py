@@ -1,0 +1,659 @@
+"""YAML spec → validated, frozen :class:`Spec` (SPEC.md).
+
+Every problem is collected with its path (``plant.B``, ``sensors[1].offset``) and what was
+expected, and all of them are raised together as one :class:`~mrdesign.errors.SpecError`
+before any solver runs. YAML is read with a safe loader that also refuses duplicate keys.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import numbers
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from .errors import SpecError
+from .schedule import Channel, schedule_period
+
+INPUT_MODELS = ("zero", "hold")
+EVALUATION_PRESETS = ("state", "output")
+FORMULATIONS = ("periodic",)
+SOLVERS = ("CLARABEL", "SCS")
+DEFAULT_MAX_PERIOD = 1000
+#: largest state, input or output dimension accepted; refused before any array is built
+MAX_DIMENSION = 500
+#: most entries of one matrix accepted before parsing it element by element
+MAX_ENTRIES = MAX_DIMENSION * MAX_DIMENSION
+
+_TOP_KEYS = ("name", "plant", "sensors", "actuators", "input_model", "evaluation", "design",
+             "simulation", "expect")
+_PLANT_KEYS = ("A", "B", "B2", "C", "D")
+_CHANNEL_KEYS = ("name", "period", "offset", "pattern")
+_DESIGN_KEYS = ("iterations", "rtol", "formulation", "solver", "max_period")
+_SIM_KEYS = ("steps", "noise_off_after", "x0", "xhat0", "process_noise_std",
+             "measurement_noise_std", "seed")
+_EXPECT_KEYS = ("gamma_max", "gap_max", "stable", "lifted_rtol", "iterations_max")
+_EVAL_KEYS = ("E1", "E2")
+
+
+@dataclass(frozen=True)
+class DesignOptions:
+    """The ``design`` block: how Algorithm 1 is run."""
+
+    iterations: int = 60
+    rtol: float = 0.0
+    formulation: str = "periodic"
+    solver: str = "CLARABEL"
+    max_period: int = DEFAULT_MAX_PERIOD
+
+
+@dataclass(frozen=True)
+class SimulationOptions:
+    """The ``simulation`` block; defaults are the paper's run (METHOD §11)."""
+
+    steps: int = 600
+    noise_off_after: int = 500
+    x0: tuple[float, ...] | None = None
+    xhat0: tuple[float, ...] | None = None
+    process_noise_std: float = 0.1
+    measurement_noise_std: float = 0.05
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """The evaluated signal z: a preset name, or user matrices.
+
+    ``E1``/``E2`` are None for presets; for user matrices each is either one matrix (constant) or
+    an (M, p, ·) stack (M-periodic); ``E2`` None means zero.
+    """
+
+    preset: str | None
+    E1: np.ndarray | None = None
+    E2: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class Spec:
+    """A validated spec. Arrays are read-only."""
+
+    name: str
+    A: np.ndarray
+    B: np.ndarray
+    B2: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    sensors: tuple[Channel, ...]
+    actuators: tuple[Channel, ...]
+    input_model: str
+    evaluation: Evaluation
+    design: DesignOptions
+    simulation: SimulationOptions
+    expect: dict[str, Any] = field(default_factory=dict)
+    source_text: str = ""
+    path: str | None = None
+
+    @property
+    def n(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def m(self) -> int:
+        return self.B.shape[1]
+
+    @property
+    def q(self) -> int:
+        return self.C.shape[0]
+
+    @property
+    def M(self) -> int:
+        return schedule_period(self.sensors + self.actuators)
+
+    @property
+    def N_d(self) -> int:
+        return self.n + (self.m if self.input_model == "hold" else 0)
+
+    @property
+    def sha256(self) -> str:
+        return hashlib.sha256(self.source_text.encode("utf-8")).hexdigest()
+
+
+# --------------------------------------------------------------------------------------------
+# YAML
+
+
+class _SafeUniqueLoader(yaml.SafeLoader):
+    """yaml.SafeLoader that refuses duplicate mapping keys (a typo must not be silent)."""
+
+
+def _construct_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bool = False):
+    loader.flatten_mapping(node)
+    seen: dict[Any, int] = {}
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=True)
+        try:
+            hash(key)
+        except TypeError:
+            raise yaml.constructor.ConstructorError(
+                None, None, "mapping key is not a scalar", key_node.start_mark) from None
+        if key in seen:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate key {key!r} (first at line {seen[key] + 1})",
+                key_node.start_mark)
+        seen[key] = key_node.start_mark.line
+    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
+
+
+_SafeUniqueLoader.add_constructor(
+    yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+def _yaml_error_line(exc: yaml.YAMLError) -> str:
+    mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
+    problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+    where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
+    return f"not valid YAML: {problem}{where}"
+
+
+def parse_yaml(text: str, source: str | None = None) -> Any:
+    """Parse YAML text with the safe, duplicate-refusing loader; errors become SpecError."""
+    try:
+        return yaml.load(text, Loader=_SafeUniqueLoader)  # noqa: S506 - a SafeLoader subclass
+    except yaml.YAMLError as exc:
+        raise SpecError([_yaml_error_line(exc)], source) from None
+    except RecursionError:
+        raise SpecError(["not valid YAML: nested too deeply"], source) from None
+
+
+def load_spec(path: str | Path) -> Spec:
+    """Read and validate a spec file; raises :class:`SpecError` listing every problem."""
+    p = Path(path)
+    try:
+        raw = p.read_bytes()
+    except FileNotFoundError:
+        raise SpecError(["file not found"], str(p)) from None
+    except IsADirectoryError:
+        raise SpecError(["is a directory, a YAML spec file was expected"], str(p)) from None
+    except OSError as exc:
+        raise SpecError([f"cannot read: {exc.strerror}"], str(p)) from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise SpecError(["not UTF-8 text"], str(p)) from None
+    return spec_from_text(text, name=p.stem, path=str(p))
+
+
+def spec_from_text(text: str, name: str = "spec", path: str | None = None) -> Spec:
+    """Validate spec YAML text (``name`` is the default for a spec without ``name``)."""
+    data = parse_yaml(text, path)
+    return spec_from_dict(data, name=name, path=path, source_text=text)
+
+
+# --------------------------------------------------------------------------------------------
+# validation helpers
+
+
+class _Problems(list):
+    def add(self, path: str, msg: str) -> None:
+        self.append(f"{path}: {msg}")
+
+
+def _describe(value: Any) -> str:
+    if isinstance(value, bool):
+        return f"boolean {str(value).lower()}"
+    if isinstance(value, str):
+        s = value if len(value) <= 30 else value[:27] + "..."
+        return f"string {s!r}"
+    if value is None:
+        return "nothing (null)"
+    if isinstance(value, dict):
+        return "a mapping"
+    if isinstance(value, list):
+        return f"a list of {len(value)}"
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    return repr(value)
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, numbers.Real) and not isinstance(v, bool)
+
+
+def _finite_number(v: Any, path: str, problems: _Problems) -> float | None:
+    if not _is_number(v):
+        problems.add(path, f"expected a number, got {_describe(v)}")
+        return None
+    f = float(v)
+    if not math.isfinite(f):
+        problems.add(path, f"expected a finite number, got {f}")
+        return None
+    return f
+
+
+def _int(v: Any, path: str, problems: _Problems, minimum: int | None = None,
+         what: str = "an integer") -> int | None:
+    ok = isinstance(v, numbers.Integral) and not isinstance(v, bool)
+    if not ok and isinstance(v, float) and math.isfinite(v) and v.is_integer():
+        ok, v = True, int(v)
+    if not ok:
+        problems.add(path, f"expected {what}, got {_describe(v)}")
+        return None
+    v = int(v)
+    if minimum is not None and v < minimum:
+        problems.add(path, f"expected {what}, got {v}")
+        return None
+    return v
+
+
+def _unknown_keys(d: dict, allowed: tuple[str, ...], path: str, problems: _Problems) -> None:
+    for key in d:
+        if key not in allowed:
+            where = f"{path}.{key}" if path else str(key)
+            problems.add(where, f"unknown key (allowed: {', '.join(allowed)})")
+
+
+def _mapping(v: Any, path: str, problems: _Problems) -> dict | None:
+    if not isinstance(v, dict):
+        problems.add(path, f"expected a mapping, got {_describe(v)}")
+        return None
+    return v
+
+
+def _shape_str(shape: tuple[int, ...]) -> str:
+    return "x".join(str(s) for s in shape)
+
+
+def _matrix(v: Any, path: str, problems: _Problems) -> np.ndarray | None:
+    """A 2-D list of finite numbers (or a scalar for 1x1) → float array, else None."""
+    if _is_number(v):
+        f = _finite_number(v, path, problems)
+        return None if f is None else np.array([[f]])
+    if not isinstance(v, list) or not v:
+        problems.add(path, f"expected a matrix (a list of rows), got {_describe(v)}")
+        return None
+    if not all(isinstance(r, list) for r in v):
+        problems.add(path, "expected a matrix (a list of rows, each a list of numbers), "
+                           "got a list whose entries are not all lists")
+        return None
+    if len(v) > MAX_DIMENSION or any(len(r) > MAX_DIMENSION for r in v):
+        problems.add(path, f"too large: at most {MAX_DIMENSION} rows and columns are accepted")
+        return None
+    widths = {len(r) for r in v}
+    if len(widths) != 1 or 0 in widths:
+        problems.add(path, "rows of unequal or zero length "
+                           f"({', '.join(str(len(r)) for r in v[:8])}{'...' if len(v) > 8 else ''})")
+        return None
+    out = np.empty((len(v), len(v[0])))
+    bad = 0
+    for i, row in enumerate(v):
+        for j, x in enumerate(row):
+            if _is_number(x) and math.isfinite(float(x)):
+                out[i, j] = float(x)
+                continue
+            bad += 1
+            if bad <= 3:
+                kind = "finite number" if _is_number(x) else "number"
+                problems.add(f"{path}[{i}][{j}]", f"expected a {kind}, got {_describe(x)}")
+    if bad > 3:
+        problems.add(path, f"{bad - 3} more entries are not finite numbers")
+    return None if bad else out
+
+
+def _vector(v: Any, length: int | tuple[int, ...], path: str,
+            problems: _Problems) -> tuple[float, ...] | None:
+    lengths = (length,) if isinstance(length, int) else length
+    if _is_number(v) and 1 in lengths:
+        f = _finite_number(v, path, problems)
+        return None if f is None else (f,)
+    if not isinstance(v, list):
+        problems.add(path, f"expected a list of numbers, got {_describe(v)}")
+        return None
+    if len(v) not in lengths:
+        exp = " or ".join(str(n) for n in lengths)
+        problems.add(path, f"{exp} entries expected, got {len(v)}")
+        return None
+    vals = [_finite_number(x, f"{path}[{i}]", problems) for i, x in enumerate(v)]
+    return None if any(x is None for x in vals) else tuple(vals)  # type: ignore[arg-type]
+
+
+def _channels(v: Any, path: str, expected: int | None, what: str,
+              problems: _Problems) -> tuple[Channel, ...] | None:
+    if not isinstance(v, list) or not v:
+        problems.add(path, f"expected a non-empty list of channels, got {_describe(v)}")
+        return None
+    if expected is not None and len(v) != expected:
+        problems.add(path, f"{expected} entries expected ({what}), got {len(v)}")
+    prefix = path[0]  # "s" -> y, "a" -> u
+    default_stem = "y" if prefix == "s" else "u"
+    out: list[Channel] = []
+    names: dict[str, int] = {}
+    for i, c in enumerate(v):
+        cp = f"{path}[{i}]"
+        if not isinstance(c, dict):
+            problems.add(cp, "expected a mapping with period (and offset) or pattern, "
+                             f"got {_describe(c)}")
+            continue
+        _unknown_keys(c, _CHANNEL_KEYS, cp, problems)
+        name = c.get("name", f"{default_stem}{i + 1}")
+        if not isinstance(name, str) or not name.strip():
+            problems.add(f"{cp}.name", f"expected a non-empty string, got {_describe(name)}")
+            name = f"{default_stem}{i + 1}"
+        elif name in names:
+            problems.add(f"{cp}.name", f"duplicate channel name {name!r} "
+                                       f"(also {path}[{names[name]}])")
+        names.setdefault(name, i)
+        has_period, has_pattern = "period" in c, "pattern" in c
+        if has_period and has_pattern:
+            problems.add(cp, "give either period (with offset) or pattern, not both")
+            continue
+        if not has_period and not has_pattern:
+            problems.add(cp, "missing period (a positive integer) or pattern (a list of 0/1)")
+            continue
+        if has_pattern:
+            if "offset" in c:
+                problems.add(f"{cp}.offset", "offset goes with period, not with pattern "
+                                             "(shift the pattern instead)")
+            pat = c["pattern"]
+            if not isinstance(pat, list) or not pat:
+                problems.add(f"{cp}.pattern", f"expected a non-empty list of 0/1, got "
+                                              f"{_describe(pat)}")
+                continue
+            if len(pat) > DEFAULT_MAX_PERIOD * 1000:
+                problems.add(f"{cp}.pattern", f"too long ({len(pat)} entries)")
+                continue
+            bits = []
+            for j, b in enumerate(pat):
+                if isinstance(b, bool) or b not in (0, 1):
+                    problems.add(f"{cp}.pattern[{j}]", f"expected 0 or 1, got {_describe(b)}")
+                    bits = None
+                    break
+                bits.append(int(b))
+            if bits is None:
+                continue
+            if not any(bits):
+                problems.add(f"{cp}.pattern", "never active: at least one entry must be 1")
+                continue
+            out.append(Channel(name=name, pattern=tuple(bits)))
+            continue
+        period = _int(c["period"], f"{cp}.period", problems, minimum=1,
+                      what="a positive integer")
+        offset = 0
+        if "offset" in c:
+            off = _int(c["offset"], f"{cp}.offset", problems, minimum=None, what="an integer")
+            if off is None:
+                continue
+            if period is not None and not 0 <= off < period:
+                problems.add(f"{cp}.offset", f"expected an integer in [0, {period}) "
+                                             f"(the period), got {off}")
+                continue
+            offset = off
+        if period is None:
+            continue
+        out.append(Channel.periodic(name=name, period=period, offset=offset))
+    if len(out) != len(v):
+        return None
+    return tuple(out)
+
+
+def _choice(v: Any, choices: tuple[str, ...], path: str, problems: _Problems) -> str | None:
+    if not isinstance(v, str) or v not in choices:
+        problems.add(path, f"expected one of {', '.join(choices)}, got {_describe(v)}")
+        return None
+    return v
+
+
+def _eval_matrix(v: Any, path: str, cols: int | None, M: int | None,
+                 problems: _Problems) -> np.ndarray | None:
+    """A constant matrix, or a list of M matrices (an M-periodic one)."""
+    periodic = isinstance(v, list) and v and all(isinstance(r, list) for r in v) and \
+        all(isinstance(x, list) for r in v for x in r)
+    if not periodic:
+        mat = _matrix(v, path, problems)
+        if mat is not None and cols is not None and mat.shape[1] != cols:
+            problems.add(path, f"{cols} columns expected, got {_shape_str(mat.shape)}")
+            return None
+        return mat
+    if M is not None and len(v) != M:
+        problems.add(path, f"a list of M = {M} matrices expected (one per k), got {len(v)}")
+        return None
+    mats = [_matrix(x, f"{path}[{k}]", problems) for k, x in enumerate(v)]
+    if any(x is None for x in mats):
+        return None
+    shapes = {x.shape for x in mats}  # type: ignore[union-attr]
+    if len(shapes) != 1:
+        problems.add(path, "the M matrices differ in shape: "
+                           + ", ".join(sorted(_shape_str(s) for s in shapes)))
+        return None
+    stack = np.stack(mats)  # type: ignore[arg-type]
+    if cols is not None and stack.shape[2] != cols:
+        problems.add(path, f"{cols} columns expected, got {_shape_str(stack.shape[1:])}")
+        return None
+    return stack
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = np.ascontiguousarray(a, dtype=float)
+    a.flags.writeable = False
+    return a
+
+
+# --------------------------------------------------------------------------------------------
+# the spec
+
+
+def spec_from_dict(data: Any, name: str = "spec", path: str | None = None,
+                   source_text: str = "") -> Spec:
+    """Validate a parsed spec (the YAML as Python data) into a :class:`Spec`."""
+    problems = _Problems()
+    if not isinstance(data, dict):
+        raise SpecError([f"(top level): expected a mapping with plant, sensors and actuators, "
+                         f"got {_describe(data)}"], path)
+    _unknown_keys(data, _TOP_KEYS, "", problems)
+
+    spec_name = data.get("name", name)
+    if not isinstance(spec_name, str) or not spec_name.strip():
+        problems.add("name", f"expected a non-empty string, got {_describe(spec_name)}")
+        spec_name = name
+
+    # plant -------------------------------------------------------------------------------
+    mats: dict[str, np.ndarray | None] = dict.fromkeys(_PLANT_KEYS)
+    plant = data.get("plant")
+    if plant is None:
+        problems.add("plant", "missing (a mapping with A, B, C and optionally B2, D)")
+    elif _mapping(plant, "plant", problems) is not None:
+        _unknown_keys(plant, _PLANT_KEYS, "plant", problems)
+        for key in ("A", "B", "C"):
+            if key not in plant:
+                problems.add(f"plant.{key}", "missing")
+        for key in _PLANT_KEYS:
+            if key in plant:
+                mats[key] = _matrix(plant[key], f"plant.{key}", problems)
+    A, B, C = mats["A"], mats["B"], mats["C"]
+    n = m = q = None
+    if A is not None:
+        if A.shape[0] != A.shape[1]:
+            problems.add("plant.A", f"square matrix expected, got {_shape_str(A.shape)}")
+        else:
+            n = A.shape[0]
+    actuators_raw, sensors_raw = data.get("actuators"), data.get("sensors")
+    if B is not None:
+        m = B.shape[1]
+        if n is not None and B.shape[0] != n:
+            problems.add("plant.B", f"{n}x{m} expected (rows of A x inputs), got "
+                                    f"{_shape_str(B.shape)}")
+    if C is not None:
+        q = C.shape[0]
+        if n is not None and C.shape[1] != n:
+            problems.add("plant.C", f"{q}x{n} expected (outputs x columns of A), got "
+                                    f"{_shape_str(C.shape)}")
+    B2 = mats["B2"]
+    if plant is not None and isinstance(plant, dict) and "B2" not in plant and B is not None:
+        B2 = B.copy()
+    elif B2 is not None and n is not None and B2.shape[0] != n:
+        problems.add("plant.B2", f"{n} rows expected (rows of A), got {_shape_str(B2.shape)}")
+    D = mats["D"]
+    if plant is not None and isinstance(plant, dict) and "D" not in plant and q is not None:
+        D = np.eye(q)
+    elif D is not None and q is not None and D.shape[0] != q:
+        problems.add("plant.D", f"{q} rows expected (rows of C), got {_shape_str(D.shape)}")
+
+    # channels ----------------------------------------------------------------------------
+    sensors = actuators = None
+    if sensors_raw is None:
+        problems.add("sensors", "missing (one entry per row of plant.C)")
+    else:
+        sensors = _channels(sensors_raw, "sensors", q, "rows of plant.C", problems)
+    if actuators_raw is None:
+        problems.add("actuators", "missing (one entry per column of plant.B)")
+    else:
+        actuators = _channels(actuators_raw, "actuators", m, "columns of plant.B", problems)
+
+    # design ------------------------------------------------------------------------------
+    design = DesignOptions()
+    d = data.get("design", {})
+    if d is None:
+        d = {}
+    if _mapping(d, "design", problems) is not None:
+        _unknown_keys(d, _DESIGN_KEYS, "design", problems)
+        kw: dict[str, Any] = {}
+        if "iterations" in d:
+            kw["iterations"] = _int(d["iterations"], "design.iterations", problems, 0,
+                                    "a non-negative integer")
+            if kw["iterations"] is not None and kw["iterations"] > 100_000:
+                problems.add("design.iterations", f"at most 100000, got {kw['iterations']}")
+        if "rtol" in d:
+            r = _finite_number(d["rtol"], "design.rtol", problems)
+            if r is not None and not 0 <= r < 1:
+                problems.add("design.rtol", f"expected a number in [0, 1), got {r}")
+            kw["rtol"] = r
+        if "formulation" in d:
+            if d["formulation"] == "cyclic":
+                problems.add("design.formulation", "the cyclic formulation is not available "
+                                                   "in this version; use periodic")
+                kw["formulation"] = None
+            else:
+                kw["formulation"] = _choice(d["formulation"], FORMULATIONS,
+                                            "design.formulation", problems)
+        if "solver" in d:
+            s = d["solver"]
+            kw["solver"] = _choice(s.upper() if isinstance(s, str) else s, SOLVERS,
+                                   "design.solver", problems)
+        if "max_period" in d:
+            kw["max_period"] = _int(d["max_period"], "design.max_period", problems, 1,
+                                    "a positive integer")
+        if all(v is not None for v in kw.values()):
+            design = DesignOptions(**kw)
+
+    # schedule period ---------------------------------------------------------------------
+    M = None
+    if sensors is not None and actuators is not None:
+        M = schedule_period(sensors + actuators)
+        if M > design.max_period:
+            periods = ", ".join(f"{c.name}: {c.period}" for c in sensors + actuators)
+            problems.add("sensors/actuators",
+                         f"schedule period M = lcm({periods}) = {M} exceeds the limit "
+                         f"{design.max_period}; raise design.max_period to allow it")
+            M = None
+
+    # input model, evaluation -------------------------------------------------------------
+    input_model = data.get("input_model", "zero")
+    input_model = _choice(input_model, INPUT_MODELS, "input_model", problems)
+    N_d = None
+    if n is not None and m is not None and input_model is not None:
+        N_d = n + (m if input_model == "hold" else 0)
+    m2 = B2.shape[1] if B2 is not None else None
+    q2 = D.shape[1] if D is not None else None
+
+    evaluation = Evaluation("state")
+    ev = data.get("evaluation", "state")
+    if isinstance(ev, str) or not isinstance(ev, dict):
+        preset = _choice(ev, EVALUATION_PRESETS, "evaluation", problems)
+        if preset is not None:
+            evaluation = Evaluation(preset)
+    else:
+        _unknown_keys(ev, _EVAL_KEYS, "evaluation", problems)
+        if "E1" not in ev:
+            problems.add("evaluation.E1", "missing (p x 2*N_d, acting on [x; e])")
+        else:
+            cols = 2 * N_d if N_d is not None else None
+            E1 = _eval_matrix(ev["E1"], "evaluation.E1", cols, M, problems)
+            ncols2 = m2 + q2 if m2 is not None and q2 is not None else None
+            E2 = None
+            if "E2" in ev:
+                E2 = _eval_matrix(ev["E2"], "evaluation.E2", ncols2, M, problems)
+                if E1 is not None and E2 is not None and E1.shape[-2] != E2.shape[-2]:
+                    problems.add("evaluation.E2", f"{E1.shape[-2]} rows expected (rows of "
+                                                  f"evaluation.E1), got {E2.shape[-2]}")
+            if E1 is not None and ("E2" not in ev or E2 is not None):
+                evaluation = Evaluation(None, _readonly(E1),
+                                        None if E2 is None else _readonly(E2))
+
+    # simulation --------------------------------------------------------------------------
+    simulation = SimulationOptions()
+    s = data.get("simulation", {})
+    if s is None:
+        s = {}
+    if _mapping(s, "simulation", problems) is not None:
+        _unknown_keys(s, _SIM_KEYS, "simulation", problems)
+        kw = {}
+        if "steps" in s:
+            kw["steps"] = _int(s["steps"], "simulation.steps", problems, 1, "a positive integer")
+        if "noise_off_after" in s:
+            kw["noise_off_after"] = _int(s["noise_off_after"], "simulation.noise_off_after",
+                                         problems, 0, "a non-negative integer")
+        if "seed" in s:
+            kw["seed"] = _int(s["seed"], "simulation.seed", problems, 0, "a non-negative integer")
+        for key in ("process_noise_std", "measurement_noise_std"):
+            if key in s:
+                val = _finite_number(s[key], f"simulation.{key}", problems)
+                if val is not None and val < 0:
+                    problems.add(f"simulation.{key}", f"expected a number >= 0, got {val}")
+                    val = None
+                kw[key] = val
+        if "x0" in s:
+            kw["x0"] = _vector(s["x0"], n, "simulation.x0", problems) if n is not None else None
+        if "xhat0" in s:
+            lengths = tuple(sorted({n, N_d})) if n is not None and N_d is not None else None
+            kw["xhat0"] = (_vector(s["xhat0"], lengths, "simulation.xhat0", problems)
+                           if lengths else None)
+        if all(v is not None for v in kw.values()):
+            simulation = SimulationOptions(**kw)
+
+    # expect ------------------------------------------------------------------------------
+    expect: dict[str, Any] = {}
+    e = data.get("expect", {})
+    if e is None:
+        e = {}
+    if _mapping(e, "expect", problems) is not None:
+        _unknown_keys(e, _EXPECT_KEYS, "expect", problems)
+        for key in ("gamma_max", "gap_max", "lifted_rtol"):
+            if key in e:
+                val = _finite_number(e[key], f"expect.{key}", problems)
+                if val is not None and val <= 0:
+                    problems.add(f"expect.{key}", f"expected a positive number, got {val}")
+                elif val is not None:
+                    expect[key] = val
+        if "iterations_max" in e:
+            val = _int(e["iterations_max"], "expect.iterations_max", problems, 0,
+                       "a non-negative integer")
+            if val is not None:
+                expect["iterations_max"] = val
+        if "stable" in e:
+            if not isinstance(e["stable"], bool):
+                problems.add("expect.stable", f"expected true or false, got "
+                                              f"{_describe(e['stable'])}")
+            else:
+                expect["stable"] = e["stable"]
+
+    if problems:
+        raise SpecError(problems, path)
+    return Spec(
+        name=spec_name, A=_readonly(A), B=_readonly(B), B2=_readonly(B2), C=_readonly(C),
+        D=_readonly(D), sensors=sensors, actuators=actuators, input_model=input_model,
+        evaluation=evaluation, design=design, simulation=simulation, expect=expect,
+        source_text=source_text, path=path)
