@@ -10,12 +10,14 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .lifting import lifted_norm
-from .lmi import AnalysisLMI, analysis_block
+from .lifting import hinf_peak_dt, lift, sigma_max_at
+from .errors import SolverError
+from .lmi import CERTIFICATE_RTOLS, analysis_block, analysis_lmi, certificate_lmi
 from .periodic import DesignPlant, closed_loop, monodromy, spectral_radius
 
-#: default relative tolerance between the LMI γ and the lifted H∞ norm
-LIFTED_RTOL = 1e-4
+#: a design is verified when its certified γ is within this of the lifted H∞ norm (usually
+#: it is within 1e-5; degenerate LMIs, whose P is nearly singular, need up to 1e-3)
+LIFTED_RTOL = 1e-3
 
 
 @dataclass(frozen=True)
@@ -48,49 +50,157 @@ def stability_report(plant: DesignPlant, F: np.ndarray, L: np.ndarray) -> Stabil
 
 @dataclass(frozen=True)
 class Certificate:
-    """The analysis LMI (A) rebuilt in numpy from P_k and γ: valid when both are < 0."""
+    """The LMI (A) rebuilt in numpy from P_k at γ_c: a proof of ‖G‖ < γ_c when valid."""
 
+    gamma: float                 # γ_c, the γ the certificate is for
     lmi_max_eigenvalue: float    # largest eigenvalue of (A) over k (must be < 0)
-    neg_P_min_eigenvalue: float  # -(smallest eigenvalue of the P_k) (must be < 0)
+    P_min_eigenvalue: float      # smallest eigenvalue of the P_k (must be > 0)
+    status: str = "optimal"      # solver status of the certificate LMI
+    P: np.ndarray | None = None
 
     @property
     def valid(self) -> bool:
-        return self.lmi_max_eigenvalue < 0 and self.neg_P_min_eigenvalue < 0
+        return bool(self.lmi_max_eigenvalue < 0 and self.P_min_eigenvalue > 0)
 
     def to_dict(self) -> dict:
-        return {"lmi_max_eigenvalue": self.lmi_max_eigenvalue,
-                "P_min_eigenvalue": -self.neg_P_min_eigenvalue, "valid": self.valid}
+        return {"gamma": self.gamma, "lmi_max_eigenvalue": self.lmi_max_eigenvalue,
+                "P_min_eigenvalue": self.P_min_eigenvalue, "solver_status": self.status,
+                "valid": self.valid}
 
 
-def certificate(P: np.ndarray, gamma: float, Acl: np.ndarray, Bcl: np.ndarray,
-                E1k: np.ndarray, E2k: np.ndarray) -> Certificate:
+def check_certificate(P: np.ndarray, gamma: float, Acl: np.ndarray, Bcl: np.ndarray,
+                      E1k: np.ndarray, E2k: np.ndarray, status: str = "optimal") -> Certificate:
+    """Eigenvalues in numpy of (A) (METHOD §5) for the given P_k and γ."""
     M = P.shape[0]
     top = max(float(np.linalg.eigvalsh(analysis_block(P, k, Acl, Bcl, E1k, E2k, gamma))[-1])
               for k in range(M))
     pmin = min(float(np.linalg.eigvalsh(P[k])[0]) for k in range(M))
-    return Certificate(lmi_max_eigenvalue=top, neg_P_min_eigenvalue=-pmin)
+    return Certificate(gamma=float(gamma), lmi_max_eigenvalue=top, P_min_eigenvalue=pmin,
+                       status=status, P=P)
+
+
+def certify(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, gamma: float,
+            backend: str = "clarabel", rtols=CERTIFICATE_RTOLS) -> Certificate:
+    """A centred certificate at the smallest γ_c = γ (1 + rtol), rtol in ``rtols``, that the
+    numpy check accepts. Never raises: an uncertifiable γ gives an invalid Certificate.
+
+    The solver's feasibility error grows with the scale of P. When the loop has large
+    transient gains, P spans many orders of magnitude and no isotropic margin survives that
+    error; the LMI is then solved again in *balanced* periodic coordinates x̃_k = T_k x_k,
+    T_k'T_k = Q_k the solution of Q_k = A_k'Q_{k+1}A_k + I (:func:`periodic_lyapunov`), which
+    is a congruence of the same LMI. Every certificate is checked in the original coordinates.
+    """
+    cert = None
+    T = None
+    for rtol in rtols:
+        gamma_c = float(gamma) * (1 + rtol)
+        for balanced in (False, True):
+            if balanced and T is None:
+                T = _balancing(Acl)
+                if T is None:
+                    continue
+            data = _transform(T, Acl, Bcl, E1k) if balanced else (Acl, Bcl, E1k)
+            try:
+                P, _, info = certificate_lmi(*data, E2k, gamma_c, backend)
+            except SolverError as exc:
+                if cert is None:
+                    cert = Certificate(gamma=gamma_c, lmi_max_eigenvalue=float("inf"),
+                                       P_min_eigenvalue=float("-inf"), status=exc.status)
+                continue
+            if balanced:
+                P = np.einsum("kji,kjl,klm->kim", T, P, T)  # P_k = T_k' P̃_k T_k
+            cert = check_certificate(P, gamma_c, Acl, Bcl, E1k, E2k,
+                                     info.status + (" (balanced)" if balanced else ""))
+            if cert.valid:
+                return cert
+    return cert
+
+
+def periodic_lyapunov(Acl: np.ndarray) -> np.ndarray:
+    """Q_k with Q_k = A_k' Q_{k+1} A_k + I, Q_M = Q_0, for a stable periodic A_k."""
+    import scipy.linalg
+
+    M, N, _ = Acl.shape
+    trans = [np.eye(N)]
+    for k in range(M - 1):
+        trans.append(Acl[k] @ trans[-1])
+    Phi = Acl[M - 1] @ trans[-1]
+    W = sum(T.T @ T for T in trans)
+    Q = np.empty((M, N, N))
+    Q[0] = scipy.linalg.solve_discrete_lyapunov(Phi.T, W)
+    nxt = Q[0]
+    for k in range(M - 1, 0, -1):
+        nxt = Acl[k].T @ nxt @ Acl[k] + np.eye(N)
+        Q[k] = (nxt + nxt.T) / 2
+    return Q
+
+
+def _balancing(Acl: np.ndarray) -> np.ndarray | None:
+    """T_k with T_k'T_k = Q_k (:func:`periodic_lyapunov`), or None if that fails."""
+    try:
+        Q = periodic_lyapunov(Acl)
+        return np.stack([np.linalg.cholesky(Qk).T for Qk in Q])
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+
+
+def _transform(T: np.ndarray, Acl, Bcl, E1k):
+    """(T_{k+1} A_k T_k^{-1}, T_{k+1} B_k, E1_k T_k^{-1})."""
+    Ti = np.linalg.inv(T)
+    Tn = np.roll(T, -1, axis=0)
+    return Tn @ Acl @ Ti, Tn @ Bcl, E1k @ Ti
 
 
 @dataclass(frozen=True)
 class Verification:
-    """LMI γ against the lifted H∞ norm, and the certificate."""
+    """The final γ proven from two sides, and the loop's stability.
 
-    gamma_lmi: float
+    * ``lifted_hinf_norm`` ν: the H∞ norm of the lifted system (AB13DD), itself checked as a
+      lower bound by evaluating σ_max at the reported peak frequency in numpy (``peak_sigma``);
+    * ``certificate``: an LMI (A) solution at γ_c ≥ ν checked by numpy eigenvalues, a proof that
+      ‖G‖ < γ_c; ``relative_difference`` = (γ_c - ν) / γ_c;
+    * ``gamma_lmi``: the analysis LMI's own optimum for the same gains (a third value).
+    """
+
     lifted_hinf_norm: float
-    relative_difference: float
+    peak_sigma: float
     certificate: Certificate
     stability: StabilityReport
+    gamma_lmi: float | None = None
     rtol: float = LIFTED_RTOL
 
     @property
+    def relative_difference(self) -> float:
+        return relative_difference(self.certificate.gamma, self.lifted_hinf_norm)
+
+    @property
+    def gamma_lmi_relative_difference(self) -> float | None:
+        if self.gamma_lmi is None or not np.isfinite(self.gamma_lmi):
+            return None
+        return relative_difference(self.gamma_lmi, self.lifted_hinf_norm)
+
+    @property
+    def peak_ok(self) -> bool:
+        return relative_difference(self.peak_sigma, self.lifted_hinf_norm) <= 1e-8
+
+    @property
     def ok(self) -> bool:
-        return (self.stability.stable and self.certificate.valid
-                and self.relative_difference <= self.rtol)
+        return bool(self.stability.stable and self.certificate.valid and self.peak_ok
+                    and self.relative_difference <= self.rtol)
 
     def to_dict(self) -> dict:
-        return {"gamma_lmi": self.gamma_lmi, "lifted_hinf_norm": self.lifted_hinf_norm,
-                "relative_difference": self.relative_difference, "rtol": self.rtol,
+        fin = _finite_or_none
+        return {"lifted_hinf_norm": fin(self.lifted_hinf_norm),
+                "peak_sigma_max": fin(self.peak_sigma), "peak_check": self.peak_ok,
+                "gamma_certified": fin(self.certificate.gamma),
+                "relative_difference": fin(self.relative_difference), "rtol": self.rtol,
+                "gamma_lmi": fin(self.gamma_lmi) if self.gamma_lmi is not None else None,
+                "gamma_lmi_relative_difference": self.gamma_lmi_relative_difference,
                 "certificate": self.certificate.to_dict(), "verified": self.ok}
+
+
+def _finite_or_none(x):
+    return float(x) if x is not None and np.isfinite(x) else None
 
 
 def relative_difference(a: float, b: float) -> float:
@@ -100,19 +210,24 @@ def relative_difference(a: float, b: float) -> float:
 
 
 def verify(plant: DesignPlant, F: np.ndarray, L: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
-           gamma: float, P: np.ndarray, rtol: float = LIFTED_RTOL) -> Verification:
-    """Check a design whose analysis LMI gave (γ, P): stability, lifted norm, certificate."""
+           gamma_lmi: float | None = None, rtol: float = LIFTED_RTOL,
+           backend: str = "clarabel") -> Verification:
+    """Stability, the lifted norm with its peak check, and a certificate (see Verification)."""
     Acl, Bcl = closed_loop(plant, F, L)
     stab = stability_report(plant, F, L)
-    lifted = lifted_norm(Acl, Bcl, E1k, E2k) if stab.stable else float("inf")
-    return Verification(gamma_lmi=gamma, lifted_hinf_norm=lifted,
-                        relative_difference=relative_difference(gamma, lifted),
-                        certificate=certificate(P, gamma, Acl, Bcl, E1k, E2k),
-                        stability=stab, rtol=rtol)
+    if not stab.stable:
+        bad = Certificate(gamma=float("inf"), lmi_max_eigenvalue=float("inf"),
+                          P_min_eigenvalue=float("-inf"), status="unstable")
+        return Verification(float("inf"), float("nan"), bad, stab, gamma_lmi, rtol)
+    lifted = lift(Acl, Bcl, E1k, E2k)
+    nu, omega = hinf_peak_dt(*lifted)
+    return Verification(lifted_hinf_norm=nu, peak_sigma=sigma_max_at(*lifted, omega),
+                        certificate=certify(Acl, Bcl, E1k, E2k, nu, backend),
+                        stability=stab, gamma_lmi=gamma_lmi, rtol=rtol)
 
 
 def lmi_gamma(plant: DesignPlant, F: np.ndarray, L: np.ndarray, E1k: np.ndarray,
-              E2k: np.ndarray, solver: str = "CLARABEL"):
+              E2k: np.ndarray, backend: str = "clarabel"):
     """Theorem 5.1 γ of given gains: (γ, P, solver info). Raises SolverError if infeasible."""
     Acl, Bcl = closed_loop(plant, F, L)
-    return AnalysisLMI(E1k, E2k, solver=solver).solve(Acl, Bcl)
+    return analysis_lmi(Acl, Bcl, E1k, E2k, backend=backend)

@@ -98,6 +98,10 @@ class _ProgressBar:
             self.progress.update(self.task, completed=i, total=total, gamma=f"{gamma:.6g}")
 
 
+def _num(x, fmt: str) -> str:
+    return "—" if x is None else format(x, fmt)
+
+
 def _render_synth(doc: dict) -> None:
     stab, ver = doc["stability"], doc["verification"]
     t = Table(title=f"mrdesign synth: {doc['spec']['name']}", show_header=False,
@@ -107,20 +111,25 @@ def _render_synth(doc: dict) -> None:
     d = doc["dimensions"]
     t.add_row("plant", f"n = {d['n']}, m = {d['m']}, q = {d['q']}, M = {d['M']}, "
                        f"N_d = {d['N_d']} ({doc['input_model']} input model)")
-    t.add_row("γ (LMI, Theorem 5.1)", f"{doc['gamma']:.6f}")
+    t.add_row("γ (certified, Theorem 5.1)", _num(doc["gamma"], ".6f"))
     lifted = ver["lifted_hinf_norm"]
-    rel = ver["relative_difference"]
     t.add_row("lifted H∞ norm", "—" if lifted is None else
-              f"{lifted:.6f}  (relative difference {rel:.1e})")
+              f"{lifted:.6f}  (relative difference {_num(ver['relative_difference'], '.1e')})")
+    t.add_row("analysis LMI optimum", "—" if ver["gamma_lmi"] is None else
+              f"{ver['gamma_lmi']:.6f}  (relative difference "
+              f"{_num(ver['gamma_lmi_relative_difference'], '.1e')})")
     t.add_row("iterations", f"{doc['iterations']} of {doc['iterations_requested']} "
                             f"({doc['status']}; γ₀ = {doc['gamma_history'][0]:.6f})")
+    if doc["status"] != "completed":
+        t.add_row("stopped", doc["stop_reason"])
     t.add_row("ρ(Φ) feedback / observer / loop",
               f"{stab['rho_feedback']:.4g} / {stab['rho_observer']:.4g} / "
               f"{stab['rho_closed_loop']:.4g}  "
               + ("[green]stable[/]" if stab["stable"] else "[red]UNSTABLE[/]"))
     cert = ver["certificate"]
-    t.add_row("LMI certificate", f"max eigenvalue {cert['lmi_max_eigenvalue']:.2e}, "
-                                 f"min eig P {cert['P_min_eigenvalue']:.3g} "
+    t.add_row("LMI certificate", f"at γ_c = {_num(cert['gamma'], '.6f')}: max eigenvalue "
+                                 f"{_num(cert['lmi_max_eigenvalue'], '.2e')}, min eig P "
+                                 f"{_num(cert['P_min_eigenvalue'], '.3g')} "
               + ("[green]valid[/]" if cert["valid"] else "[red]INVALID[/]"))
     t.add_row("verified", "[green]yes[/]" if ver["verified"] else "[red]no[/]")
     t.add_row("time", f"{doc['timings']['total_s']:.2f} s")
@@ -196,10 +205,14 @@ def _verification_problem(doc: dict) -> str:
     if not stab["stable"]:
         return f"closed loop not stable (ρ = {stab['rho_closed_loop']:.4g})"
     if not ver["certificate"]["valid"]:
-        return (f"LMI certificate not valid (max eigenvalue "
-                f"{ver['certificate']['lmi_max_eigenvalue']:.2e})")
-    return (f"LMI γ {doc['gamma']:.6g} and lifted norm {ver['lifted_hinf_norm']} differ by "
-            f"{ver['relative_difference']:.2e} > {ver['rtol']:g}")
+        return (f"no LMI certificate within {ver['rtol']:g} of the lifted norm "
+                f"{_num(ver['lifted_hinf_norm'], '.6g')} (solver status "
+                f"{ver['certificate']['solver_status']}, max eigenvalue "
+                f"{_num(ver['certificate']['lmi_max_eigenvalue'], '.2e')})")
+    if not ver["peak_check"]:
+        return "the lifted H∞ norm is not attained at its reported peak frequency"
+    return (f"certified γ {doc['gamma']:.6g} and lifted norm {ver['lifted_hinf_norm']} differ "
+            f"by {ver['relative_difference']:.2e} > {ver['rtol']:g}")
 
 
 if __name__ == "__main__":  # pragma: no cover

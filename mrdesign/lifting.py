@@ -37,18 +37,33 @@ def lift(Ak: np.ndarray, Bk: np.ndarray, Ck: np.ndarray, Dk: np.ndarray):
     return trans[M], Gamma, Psi, Theta
 
 
-def hinf_norm_dt(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
-                 tol: float = 1e-10) -> float:
-    """H∞ norm of the discrete-time LTI system (A, B, C, D); inf when A is not Schur stable."""
+def hinf_peak_dt(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
+                 tol: float = 1e-10) -> tuple[float, float]:
+    """(H∞ norm, peak frequency in rad/sample) of the discrete-time system (A, B, C, D).
+
+    The norm is inf (frequency nan) when A is not Schur stable.
+    """
     if A.size and np.max(np.abs(np.linalg.eigvals(A))) >= 1.0:
-        return float("inf")
+        return float("inf"), float("nan")
+    if A.size == 0:
+        return float(np.linalg.norm(D, 2)), 0.0
     import control  # imported here: it is slow to import and only this function needs it
 
-    if A.size == 0:
-        return float(np.linalg.norm(D, 2))
     sys = control.ss(A, B, C, D, dt=True)
-    gpeak, _ = control.linfnorm(sys, tol=tol)
-    return float(gpeak)
+    gpeak, fpeak = control.linfnorm(sys, tol=tol)
+    return float(gpeak), float(fpeak)
+
+
+def hinf_norm_dt(A, B, C, D, tol: float = 1e-10) -> float:
+    """H∞ norm of the discrete-time LTI system (A, B, C, D); inf when A is not Schur stable."""
+    return hinf_peak_dt(A, B, C, D, tol)[0]
+
+
+def sigma_max_at(A, B, C, D, omega: float) -> float:
+    """Largest singular value of C (e^{jω} I - A)^{-1} B + D: a lower bound of the H∞ norm."""
+    z = np.exp(1j * omega)
+    G = C @ np.linalg.solve(z * np.eye(A.shape[0]) - A, B) + D
+    return float(np.linalg.norm(G, 2))
 
 
 def lifted_norm(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray) -> float:

@@ -1,8 +1,7 @@
-"""The LMIs of METHOD §5-7 in periodic form, built with cvxpy and solved by Clarabel.
+"""The LMIs of METHOD §5-7 in periodic form, one builder each, solved by Clarabel.
 
-Each LMI has one builder. The two that Algorithm 1 solves at every iteration — the analysis
-(A) with the gains as data and Problem 1 with P_k as data — are built once with cvxpy
-Parameters and re-solved with new data, so cvxpy canonicalises them only once.
+Each builder is written once against a backend of :mod:`mrdesign.conic`: by default the direct
+Clarabel assembly (fast), or cvxpy (the straightforward reference, and SCS).
 
 Strict LMIs do not exist in floating point: every ``≺ 0`` is imposed as ``≼ -μ·I`` and every
 ``P ≻ 0`` as ``P ≽ μ·I``. The analysis and Problem 1 take μ = :data:`MARGIN_REL` · max(1, γ_ref²)
@@ -18,12 +17,11 @@ not active at k is therefore a constant 0 in the problem, and exactly 0.0 in the
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 
-import cvxpy as cp
 import numpy as np
 
+from .conic import OPTIMAL, OPTIMAL_INACCURATE, ClarabelBackend, CvxpyBackend
 from .errors import SolverError
 from .periodic import DesignPlant
 
@@ -32,10 +30,34 @@ MARGIN_REL = 1e-9
 #: margin used by the initial-gain LMIs (Theorems 5.2, 5.3), which only need to be well posed
 INIT_MARGIN = 1e-6
 
-_SOLVER_OPTIONS = {
-    "CLARABEL": {},
-    "SCS": {"eps": 1e-9, "max_iters": 200_000},
-}
+#: backends by name: the direct Clarabel assembly, and cvxpy with Clarabel or SCS
+BACKENDS = ("clarabel", "cvxpy-clarabel", "cvxpy-scs")
+
+_SCS_SETTINGS = {"eps": 1e-9, "max_iters": 200_000}
+
+#: the analysis LMI asks for γ² to 1e-7 relative (γ to 5e-8), not Clarabel's default 1e-8:
+#: at the optimum of an H∞ LMI strict complementarity typically fails, and Clarabel then stalls
+#: between 1e-8 and 1e-7 ("AlmostSolved") on about one solve in ten; feasibility stays at 1e-8
+ANALYSIS_SETTINGS = {"clarabel": {"tol_gap_rel": 1e-7},
+                     "cvxpy-clarabel": {"tol_gap_rel": 1e-7}}
+
+#: the certificate is computed at γ_c = γ (1 + rtol), the first of these that verifies
+CERTIFICATE_RTOLS = (1e-6, 1e-5, 1e-4, 1e-3)
+
+
+def backend_for_solver(solver: str) -> str:
+    """The backend of a spec's ``design.solver``: CLARABEL → direct Clarabel, SCS → cvxpy."""
+    return {"CLARABEL": "clarabel", "SCS": "cvxpy-scs"}[solver.upper()]
+
+
+def make_backend(backend: str = "clarabel", settings: dict | None = None):
+    if backend == "clarabel":
+        return ClarabelBackend(settings)
+    if backend == "cvxpy-clarabel":
+        return CvxpyBackend("CLARABEL", settings)
+    if backend == "cvxpy-scs":
+        return CvxpyBackend("SCS", {**_SCS_SETTINGS, **(settings or {})})
+    raise ValueError(f"unknown backend {backend!r}; expected one of {', '.join(BACKENDS)}")
 
 
 @dataclass(frozen=True)
@@ -52,6 +74,18 @@ def margin_for(gamma_ref: float) -> float:
     return MARGIN_REL * max(1.0, float(gamma_ref) ** 2)
 
 
+def _solve(be, what: str, allow_inaccurate: bool = False) -> SolveInfo:
+    status = be.solve()
+    ok = (OPTIMAL, OPTIMAL_INACCURATE) if allow_inaccurate else (OPTIMAL,)
+    if status not in ok:
+        raise SolverError(what, status)
+    return SolveInfo(what, status, be.solve_time)
+
+
+def _scalar(be, v) -> float:
+    return float(np.asarray(be.value(v)).reshape(-1)[0])
+
+
 def _selector(active: np.ndarray) -> np.ndarray:
     """Rows of the identity for the active entries: (n_active, len(active))."""
     idx = np.flatnonzero(active)
@@ -64,120 +98,121 @@ def _sym(X):
     return (X + X.T) / 2
 
 
-def _solve(problem: cp.Problem, what: str, solver: str, allow_inaccurate: bool = False,
-           **kwargs) -> SolveInfo:
-    opts = dict(_SOLVER_OPTIONS.get(solver, {}))
-    opts.update(kwargs)
-    try:
-        with warnings.catch_warnings():
-            # cvxpy warns about inaccurate solutions; the status is handled below instead
-            warnings.simplefilter("ignore", UserWarning)
-            problem.solve(solver=solver, **opts)
-    except cp.error.SolverError as exc:
-        raise SolverError(what, "solver_error", str(exc).splitlines()[0][:200]) from None
-    except cp.error.DPPError as exc:  # pragma: no cover - a programming error
-        raise SolverError(what, "dpp_error", str(exc)) from None
-    status = problem.status
-    ok = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) if allow_inaccurate else (cp.OPTIMAL,)
-    if status not in ok:
-        raise SolverError(what, status)
-    stats = problem.solver_stats
-    return SolveInfo(what, status, getattr(stats, "solve_time", None))
-
-
-def _structured_gains(plant: DesignPlant):
-    """cvxpy expressions F_k = T̂_k' F̂_k (m x N_d) and L_k = L̂_k Ŝ_k (N_d x q), and variables."""
-    M, N_d, m, q = plant.M, plant.N_d, plant.m, plant.q
-    F, L, Fv, Lv = [], [], [], []
-    for k in range(M):
-        Tsel = _selector(plant.T[k])
-        if Tsel.shape[0]:
-            v = cp.Variable((Tsel.shape[0], N_d), name=f"F{k}")
-            Fv.append(v)
-            F.append(Tsel.T @ v)
-        else:
-            Fv.append(None)
-            F.append(cp.Constant(np.zeros((m, N_d))))
-        Ssel = _selector(plant.S[k])
-        if Ssel.shape[0]:
-            v = cp.Variable((N_d, Ssel.shape[0]), name=f"L{k}")
-            Lv.append(v)
-            L.append(v @ Ssel)
-        else:
-            Lv.append(None)
-            L.append(cp.Constant(np.zeros((N_d, q))))
-    return F, L, Fv, Lv
-
-
-def _expand(values, selectors, rows: bool, shape) -> np.ndarray:
-    """Scatter solved F̂_k / L̂_k into zero arrays; inactive entries stay exactly 0.0."""
-    out = np.zeros(shape)
-    for k, (v, active) in enumerate(zip(values, selectors)):
-        if v is None:
-            continue
-        idx = np.flatnonzero(active)
-        if rows:
-            out[k][idx, :] = v
-        else:
-            out[k][:, idx] = v
+def _structured(be, active: np.ndarray, N_d: int, rows: bool):
+    """Variables with the structure of F_k (rows=True) or L_k, one per k; None where inactive."""
+    out = []
+    for act in active:
+        r = int(act.sum())
+        out.append(None if r == 0 else be.var((r, N_d) if rows else (N_d, r)))
     return out
 
 
+def _gain_expr(v, act: np.ndarray, rows: bool, shape):
+    """F_k = T̂_k' F̂_k or L_k = L̂_k Ŝ_k; a constant zero matrix when nothing is active."""
+    if v is None:
+        return np.zeros(shape)
+    sel = _selector(act)
+    return sel.T @ v if rows else v @ sel
+
+
+def _scatter(be, vars_, active: np.ndarray, rows: bool, shape) -> np.ndarray:
+    """Solved F̂_k / L̂_k scattered into zero arrays; inactive entries stay exactly 0.0."""
+    out = np.zeros(shape)
+    for k, v in enumerate(vars_):
+        if v is None:
+            continue
+        idx = np.flatnonzero(active[k])
+        if rows:
+            out[k][idx, :] = be.value(v)
+        else:
+            out[k][:, idx] = be.value(v)
+    return out
+
+
+def _block_A(be, Pk, Pj, PA, PB, E1, E2, g, nd: int):
+    """The matrix of (A): [[-P_k + E1'E1, E1'E2, (P_j Acl)'], [·, E2'E2 - γ²I, (P_j Bcl)'],
+    [P_j Acl, P_j Bcl, -P_j]]."""
+    return be.bmat([
+        [-Pk + E1.T @ E1, E1.T @ E2, PA.T],
+        [E2.T @ E1, E2.T @ E2 - g * np.eye(nd), PB.T],
+        [PA, PB, -Pj],
+    ])
+
+
+def _block_unreduced(be, Pk, Pj, A, B, E1, E2, g):
+    """(A) with the -P_j block eliminated, linear in P for fixed gains:
+    [[A'P_j A - P_k + E1'E1, A'P_j B + E1'E2], [·, B'P_j B + E2'E2 - γ²I]]."""
+    nd = B.shape[1]
+    PA = Pj @ A
+    APA = A.T @ PA
+    APB = A.T @ (Pj @ B)
+    return be.bmat([
+        [APA - Pk + E1.T @ E1, APB + E1.T @ E2],
+        [APB.T + E2.T @ E1, B.T @ (Pj @ B) + E2.T @ E2 - g * np.eye(nd)],
+    ])
+
+
 # --------------------------------------------------------------------------------------------
-# Theorem 5.1, periodic form (A): analysis of given gains
+# Theorem 5.1, periodic form: analysis of given gains
 
 
-class AnalysisLMI:
-    """min γ² s.t. (A) for k = 0..M-1 with the closed loop (Acl_k, Bcl_k) as Parameters."""
+def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
+                 gamma_ref: float | None = None, backend: str = "clarabel",
+                 what: str = "analysis LMI (A)", settings: dict | None = None,
+                 allow_inaccurate: bool = False):
+    """min γ² s.t. (A), k = 0..M-1, for the closed loop (Acl, Bcl): (γ, P (M, N, N), info).
 
-    def __init__(self, E1k: np.ndarray, E2k: np.ndarray, solver: str = "CLARABEL"):
-        M, p, N = E1k.shape
-        nd = E2k.shape[2]
-        self.M, self.N, self.nd, self.solver = M, N, nd, solver
-        self.Acl = [cp.Parameter((N, N), name=f"Acl{k}") for k in range(M)]
-        self.Bcl = [cp.Parameter((N, nd), name=f"Bcl{k}") for k in range(M)]
-        self.P = [cp.Variable((N, N), symmetric=True, name=f"P{k}") for k in range(M)]
-        self.g = cp.Variable(name="gamma2")
-        self.margin = margin = cp.Parameter(nonneg=True, name="margin")
-        cons = []
-        for k in range(M):
-            j = (k + 1) % M
-            E1, E2 = E1k[k], E2k[k]
-            Pk, Pj = self.P[k], self.P[j]
-            PA = Pj @ self.Acl[k]
-            PB = Pj @ self.Bcl[k]
-            blk = cp.bmat([
-                [-Pk + E1.T @ E1, E1.T @ E2, PA.T],
-                [E2.T @ E1, E2.T @ E2 - self.g * np.eye(nd), PB.T],
-                [PA, PB, -Pj],
-            ])
-            size = 2 * N + nd
-            cons.append(_sym(-blk) >> margin * np.eye(size))
-            cons.append(Pk >> margin * np.eye(N))
-        self.problem = cp.Problem(cp.Minimize(self.g), cons)
+    ``gamma_ref`` sets the margin μ (module docstring); without it, γ_ref is the lifted H∞
+    norm of the loop (METHOD §9), or 1 when the loop is unstable (then (A) is infeasible).
+    """
+    if gamma_ref is None:
+        from .lifting import lifted_norm
 
-    def solve(self, Acl: np.ndarray, Bcl: np.ndarray, gamma_ref: float | None = None,
-              what: str = "analysis LMI (A)"):
-        """γ, the P_k stack (M, N, N) and the solver info for the closed loop (Acl, Bcl).
+        gamma_ref = lifted_norm(Acl, Bcl, E1k, E2k)
+        if not np.isfinite(gamma_ref):
+            gamma_ref = 1.0
+    mu = margin_for(gamma_ref)
+    M, N, _ = Acl.shape
+    be = make_backend(backend, {**ANALYSIS_SETTINGS.get(backend, {}), **(settings or {})})
+    P = [be.sym_var(N) for _ in range(M)]
+    g = be.scalar_var()
+    for k in range(M):
+        j = (k + 1) % M
+        be.psd(-_block_unreduced(be, P[k], P[j], Acl[k], Bcl[k], E1k[k], E2k[k], g), mu)
+        be.psd(P[k], mu)
+    be.minimize(g)
+    info = _solve(be, what, allow_inaccurate)
+    Pv = np.stack([_sym(be.value(Pk)) for Pk in P])
+    return float(np.sqrt(max(_scalar(be, g), 0.0))), Pv, info
 
-        ``gamma_ref`` sets the margin μ (module docstring); without it the LMI is solved twice,
-        the second time with γ_ref = the first γ.
-        """
-        if gamma_ref is None:
-            gamma, _, _ = self.solve(Acl, Bcl, 1.0, what)
-            return self.solve(Acl, Bcl, gamma, what)
-        self.margin.value = margin_for(gamma_ref)
-        for k in range(self.M):
-            self.Acl[k].value = Acl[k]
-            self.Bcl[k].value = Bcl[k]
-        info = _solve(self.problem, what, self.solver)
-        P = np.stack([_sym(Pk.value) for Pk in self.P])
-        return float(np.sqrt(max(self.g.value, 0.0))), P, info
+
+def certificate_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
+                    gamma: float, backend: str = "clarabel"):
+    """A well-centred certificate of ‖G‖ < γ: max t s.t. (A) ≼ -t·I and P_k ≽ t·I at this γ.
+
+    At a γ slightly above the analysis optimum the LMI has an interior, and the maximiser of
+    the smallest eigenvalue margin sits well inside it, so the numpy check of the returned P is
+    robust. Returns (P (M, N, N), t, info); t <= 0 means γ could not be certified.
+    """
+    M, N, _ = Acl.shape
+    be = make_backend(backend)
+    P = [be.sym_var(N) for _ in range(M)]
+    t = be.scalar_var()
+    g2 = float(gamma) ** 2
+    for k in range(M):
+        j = (k + 1) % M
+        blk = _block_unreduced(be, P[k], P[j], Acl[k], Bcl[k], E1k[k], E2k[k], g2)
+        be.psd(-blk - t * np.eye(blk.shape[0]))
+        be.psd(P[k] - t * np.eye(N))
+    be.minimize(-t)
+    info = _solve(be, "certificate LMI (A)")
+    Pv = np.stack([_sym(be.value(Pk)) for Pk in P])
+    return Pv, _scalar(be, t), info
 
 
 def analysis_block(P: np.ndarray, k: int, Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray,
                    E2k: np.ndarray, gamma: float) -> np.ndarray:
-    """The matrix of (A) at time k in numpy (should be ≺ 0 for a valid certificate)."""
+    """The matrix of (A) at time k in numpy (≺ 0 for a valid certificate)."""
     M = P.shape[0]
     j = (k + 1) % M
     E1, E2 = E1k[k], E2k[k]
@@ -195,135 +230,124 @@ def analysis_block(P: np.ndarray, k: int, Acl: np.ndarray, Bcl: np.ndarray, E1k:
 # Problem 1 (§7): gains for fixed P_k
 
 
-class Problem1:
-    """Problem 1 (§7): new gains F_k, L_k (structural zeros fixed) for fixed P_k (Parameters).
+def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray,
+             gamma_ref: float, backend: str = "clarabel", per_block: bool = True,
+             what: str = "Problem 1", settings: dict | None = None):
+    """Problem 1: new gains F_k, L_k (structural zeros fixed) for fixed P_k.
+
+    Returns (F (M, m, N_d), L (M, N_d, q), the bound γ, info).
 
     With P fixed, the k-th block of (A) involves only F_k, L_k and γ², so the paper's problem
     (minimise the common γ²) has a whole face of optimal gains: only the worst block is pinned
-    down. We pick one point of that face deliberately: each block gets its own γ_k² and the sum
-    is minimised, so every F_k, L_k is the best for its own block; max_k γ_k² is exactly the
-    optimal value of the paper's Problem 1 (``per_block=False`` gives the paper's literal form).
+    down. We pick one point of that face deliberately: each block gets its own γ_k² and their
+    sum is minimised, so every F_k, L_k is the best for its own block; max_k γ_k² is exactly
+    the optimal value of the paper's Problem 1 (``per_block=False`` gives its literal form).
     On the paper's example this reaches a lower γ in the same number of iterations.
 
-    Problem 1 only *proposes* gains: Algorithm 1 re-verifies every proposal with the analysis
-    LMI, so its solution status is returned (and recorded), not raised, unless it failed.
+    ``gamma_ref`` must be the one the analysis that produced P used, so that the old gains are
+    feasible. Problem 1 only *proposes* gains (Algorithm 1 re-verifies them), so an inaccurate
+    solve is returned with its status; any other failure raises SolverError.
     """
-
-    def __init__(self, plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray,
-                 solver: str = "CLARABEL", per_block: bool = True):
-        M, N_d = plant.M, plant.N_d
-        N, nd = 2 * N_d, plant.n_d
-        self.plant, self.solver, self.M = plant, solver, M
-        self.P = [cp.Parameter((N, N), symmetric=True, name=f"P{k}") for k in range(M)]
-        g = [cp.Variable(name=f"gamma2_{k}") for k in range(M)] if per_block \
-            else [cp.Variable(name="gamma2")] * M
-        self.gk = g
-        self.margin = margin = cp.Parameter(nonneg=True, name="margin")
-        F, L, self.Fv, self.Lv = _structured_gains(plant)
-        Z = np.zeros((N_d, N_d))
-        cons = []
-        for k in range(M):
-            j = (k + 1) % M
-            A, B, B2, C, D = plant.Ak[k], plant.Bk[k], plant.B2k[k], plant.Ck[k], plant.Dk[k]
-            BF = B @ F[k]
-            Acl = cp.bmat([[A - BF, BF], [Z, A - L[k] @ C]])
-            Bcl = cp.bmat([[B2, np.zeros((N_d, plant.q2))], [B2, -L[k] @ D]])
-            E1, E2 = E1k[k], E2k[k]
-            Pk, Pj = self.P[k], self.P[j]
-            PA, PB = Pj @ Acl, Pj @ Bcl
-            blk = cp.bmat([
-                [-Pk + E1.T @ E1, E1.T @ E2, PA.T],
-                [E2.T @ E1, E2.T @ E2 - g[k] * np.eye(nd), PB.T],
-                [PA, PB, -Pj],
-            ])
-            cons.append(_sym(-blk) >> margin * np.eye(2 * N + nd))
-        objective = cp.sum(g) if per_block else g[0]
-        self.problem = cp.Problem(cp.Minimize(objective), cons)
-
-    def solve(self, P: np.ndarray, gamma_ref: float, what: str = "Problem 1",
-              **solver_options):
-        """Proposed gains F (M, m, N_d), L (M, N_d, q), the bound γ and the solver info.
-
-        ``gamma_ref`` must be the one the analysis that produced P used, so that the old gains
-        are feasible. Raises SolverError unless the status is optimal or optimal_inaccurate.
-        """
-        self.margin.value = margin_for(gamma_ref)
-        for k in range(self.M):
-            self.P[k].value = _sym(P[k])
-        info = _solve(self.problem, what, self.solver, allow_inaccurate=True, **solver_options)
-        pl = self.plant
-        F = _expand([None if v is None else v.value for v in self.Fv], pl.T, True,
-                    (pl.M, pl.m, pl.N_d))
-        L = _expand([None if v is None else v.value for v in self.Lv], pl.S, False,
-                    (pl.M, pl.N_d, pl.q))
-        bound = max(float(gk.value) for gk in self.gk)
-        return F, L, float(np.sqrt(max(bound, 0.0))), info
+    mu = margin_for(gamma_ref)
+    M, N_d, m, q, nd = plant.M, plant.N_d, plant.m, plant.q, plant.n_d
+    be = make_backend(backend, settings)
+    Fv = _structured(be, plant.T, N_d, rows=True)
+    Lv = _structured(be, plant.S, N_d, rows=False)
+    g = [be.scalar_var() for _ in range(M)] if per_block else [be.scalar_var()] * M
+    Z = np.zeros((N_d, N_d))
+    for k in range(M):
+        j = (k + 1) % M
+        A, B, B2, C, D = plant.Ak[k], plant.Bk[k], plant.B2k[k], plant.Ck[k], plant.Dk[k]
+        Fk = _gain_expr(Fv[k], plant.T[k], True, (m, N_d))
+        Lk = _gain_expr(Lv[k], plant.S[k], False, (N_d, q))
+        Pj = P[j]
+        BF = B @ Fk
+        Acl = be.bmat([[A - BF, BF], [Z, A - Lk @ C]])  # affine in F_k, L_k
+        Bcl = be.bmat([[B2, np.zeros((N_d, plant.q2))], [B2, -(Lk @ D)]])
+        PA, PB = Pj @ Acl, Pj @ Bcl
+        be.psd(-_block_A(be, P[k], Pj, PA, PB, E1k[k], E2k[k], g[k], nd), mu)
+    if per_block:
+        total = g[0]
+        for gk in g[1:]:
+            total = total + gk
+        be.minimize(total)
+    else:
+        be.minimize(g[0])
+    info = _solve(be, what, allow_inaccurate=True)
+    F = _scatter(be, Fv, plant.T, True, (M, m, N_d))
+    L = _scatter(be, Lv, plant.S, False, (M, N_d, q))
+    bound = max(_scalar(be, gk) for gk in g)
+    return F, L, float(np.sqrt(max(bound, 0.0))), info
 
 
 # --------------------------------------------------------------------------------------------
 # Initial gains (§6)
 
 
-def initial_observer(plant: DesignPlant, solver: str = "CLARABEL",
+def initial_observer(plant: DesignPlant, backend: str = "clarabel",
                      margin: float = INIT_MARGIN):
     """Theorem 5.2: L_k = -P_{k+1}^{-1} Y_k S_k. Returns L (M, N_d, q), √γ_L, solver info."""
     M, N_d, q, m2, q2 = plant.M, plant.N_d, plant.q, plant.m2, plant.q2
-    P = [cp.Variable((N_d, N_d), symmetric=True, name=f"PL{k}") for k in range(M)]
-    gL = cp.Variable(name="gammaL")
-    _, Ylist, _, Yv = _structured_gains(plant)  # Y_k has the structure of L_k
-    cons = []
+    be = make_backend(backend)
+    P = [be.sym_var(N_d) for _ in range(M)]
+    Yv = _structured(be, plant.S, N_d, rows=False)  # Y_k has the structure of L_k
+    gL = be.scalar_var()
     for k in range(M):
         j = (k + 1) % M
         A, B2, C, D = plant.Ak[k], plant.B2k[k], plant.Ck[k], plant.Dk[k]
-        Y = Ylist[k]
+        Y = _gain_expr(Yv[k], plant.S[k], False, (N_d, q))
         PA = P[j] @ A + Y @ C
-        blk = cp.bmat([
-            [P[j], PA, P[j] @ B2, Y @ D],
-            [PA.T, P[k] - np.eye(N_d), np.zeros((N_d, m2)), np.zeros((N_d, q2))],
-            [(P[j] @ B2).T, np.zeros((m2, N_d)), gL * np.eye(m2), np.zeros((m2, q2))],
-            [(Y @ D).T, np.zeros((q2, N_d)), np.zeros((q2, m2)), gL * np.eye(q2)],
+        PB2 = P[j] @ B2
+        YD = Y @ D
+        blk = be.bmat([
+            [P[j], PA, PB2, YD],
+            [PA.T, P[k] - np.eye(N_d), None, None],
+            [PB2.T, None, gL * np.eye(m2), None],
+            [YD.T, None, None, gL * np.eye(q2)],
         ])
-        cons.append(_sym(blk) >> margin * np.eye(2 * N_d + m2 + q2))
-    prob = cp.Problem(cp.Minimize(gL), cons)
-    info = _solve(prob, "initial observer LMI (Theorem 5.2)", solver)
+        be.psd(blk, margin)
+    be.minimize(gL)
+    info = _solve(be, "initial observer LMI (Theorem 5.2)")
     L = np.zeros((M, N_d, q))
     for k in range(M):
         if Yv[k] is None:
             continue
         j = (k + 1) % M
         idx = np.flatnonzero(plant.S[k])
-        L[k][:, idx] = -np.linalg.solve(_sym(P[j].value), Yv[k].value)
-    return L, float(np.sqrt(max(gL.value, 0.0))), info
+        L[k][:, idx] = -np.linalg.solve(_sym(be.value(P[j])), be.value(Yv[k]))
+    return L, float(np.sqrt(max(_scalar(be, gL), 0.0))), info
 
 
 def initial_feedback(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray,
-                     solver: str = "CLARABEL", margin: float = INIT_MARGIN):
+                     backend: str = "clarabel", margin: float = INIT_MARGIN):
     """Theorem 5.3: F_k = T_k Y_k X_k^{-1}. Returns F (M, m, N_d), √γ_F, solver info."""
     M, N_d, m, m2 = plant.M, plant.N_d, plant.m, plant.m2
-    X = [cp.Variable((N_d, N_d), symmetric=True, name=f"X{k}") for k in range(M)]
-    gF = cp.Variable(name="gammaF")
-    Ylist, _, Yv, _ = _structured_gains(plant)  # Y_k has the structure of F_k
-    cons = []
+    be = make_backend(backend)
+    X = [be.sym_var(N_d) for _ in range(M)]
+    Yv = _structured(be, plant.T, N_d, rows=True)  # Y_k has the structure of F_k
+    gF = be.scalar_var()
     for k in range(M):
         j = (k + 1) % M
         A, B, B2 = plant.Ak[k], plant.Bk[k], plant.B2k[k]
         E11 = E1k[k][:, :N_d]
         E21 = E2k[k][:, :m2]
         p = E11.shape[0]
-        AXBY = A @ X[k] - B @ Ylist[k]
-        blk = cp.bmat([
-            [X[k], AXBY.T, X[k] @ E11.T],
+        Y = _gain_expr(Yv[k], plant.T[k], True, (m, N_d))
+        AXBY = A @ X[k] - B @ Y
+        XE = X[k] @ E11.T
+        blk = be.bmat([
+            [X[k], AXBY.T, XE],
             [AXBY, X[j] - B2 @ B2.T, -B2 @ E21.T],
-            [E11 @ X[k], -E21 @ B2.T, gF * np.eye(p) - E21 @ E21.T],
+            [XE.T, -E21 @ B2.T, gF * np.eye(p) - E21 @ E21.T],
         ])
-        cons.append(_sym(blk) >> margin * np.eye(2 * N_d + p))
-    prob = cp.Problem(cp.Minimize(gF), cons)
-    info = _solve(prob, "initial feedback LMI (Theorem 5.3)", solver)
+        be.psd(blk, margin)
+    be.minimize(gF)
+    info = _solve(be, "initial feedback LMI (Theorem 5.3)")
     F = np.zeros((M, m, N_d))
     for k in range(M):
         if Yv[k] is None:
             continue
         idx = np.flatnonzero(plant.T[k])
         # F̂_k = Ŷ_k X_k^{-1}  ⇔  X_k F̂_k' = Ŷ_k'  (X_k symmetric)
-        F[k][idx, :] = np.linalg.solve(_sym(X[k].value), Yv[k].value.T).T
-    return F, float(np.sqrt(max(gF.value, 0.0))), info
+        F[k][idx, :] = np.linalg.solve(_sym(be.value(X[k])), be.value(Yv[k]).T).T
+    return F, float(np.sqrt(max(_scalar(be, gF), 0.0))), info
