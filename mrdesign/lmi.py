@@ -307,7 +307,13 @@ def initial_observer(plant: DesignPlant, backend: str = "clarabel",
         ])
         be.psd(blk, margin)
     be.minimize(gL)
-    info = _solve(be, "initial observer LMI (Theorem 5.2)")
+    try:
+        info = _solve(be, "initial observer LMI (Theorem 5.2)")
+    except SolverError as exc:
+        if exc.status.startswith("infeasible"):
+            raise SolverError(exc.what, exc.status, "no periodic observer exists: an unstable "
+                              "mode may be invisible to the scheduled sensors") from None
+        raise
     L = np.zeros((M, N_d, q))
     for k in range(M):
         if Yv[k] is None:
@@ -342,7 +348,14 @@ def initial_feedback(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray,
         ])
         be.psd(blk, margin)
     be.minimize(gF)
-    info = _solve(be, "initial feedback LMI (Theorem 5.3)")
+    try:
+        info = _solve(be, "initial feedback LMI (Theorem 5.3)")
+    except SolverError as exc:
+        if exc.status.startswith("infeasible"):
+            raise SolverError(exc.what, exc.status, "no periodic state feedback exists: an "
+                              "unstable mode may be unreachable by the scheduled actuators") \
+                from None
+        raise
     F = np.zeros((M, m, N_d))
     for k in range(M):
         if Yv[k] is None:

@@ -1,0 +1,143 @@
+"""End-to-end: the real CLI on files, its exit codes, messages and output files."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from mrdesign.cli import app
+from mrdesign.results import NPZ_KEYS
+
+from .conftest import SPECS
+
+runner = CliRunner()
+ENV = {"COLUMNS": "120", "NO_COLOR": "1"}
+
+
+def run(*args):
+    return runner.invoke(app, [str(a) for a in args], env=ENV)
+
+
+def write_spec(tmp_path, mutate=None, name="s.yaml"):
+    data = yaml.safe_load((SPECS / "paper.yaml").read_text())
+    if mutate:
+        mutate(data)
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("synth")
+    r = run("synth", SPECS / "paper.yaml", "--out", d / "paper", "-n", "2", "--json")
+    return r, d
+
+
+def test_synth_writes_the_contract_files(short_run):
+    r, d = short_run
+    assert r.exit_code == 0, r.stderr
+    doc = json.loads(r.stdout)
+    with np.load(d / "paper.npz", allow_pickle=False) as z:
+        assert set(z.files) == set(NPZ_KEYS)
+        assert z["F"].shape == (12, 2, 3) and z["L"].shape == (12, 3, 2)
+        assert z["E1k"].shape == (12, 3, 6) and z["E2k"].shape == (12, 3, 4)
+        assert z["S"].shape == (12, 2) and z["T"].shape == (12, 2)
+        assert z["gamma_history"].shape == (3,)
+        assert float(z["gamma"]) == pytest.approx(doc["gamma"], rel=1e-15)
+        assert str(z["spec_yaml"]) == (SPECS / "paper.yaml").read_text()
+    on_disk = json.loads((d / "paper.json").read_text())
+    assert on_disk["gamma"] == doc["gamma"]
+    assert on_disk["stability"]["stable"] is True
+    assert on_disk["verification"]["verified"] is True
+    assert on_disk["iterations"] == 2 and len(on_disk["gamma_history"]) == 3
+    assert on_disk["spec"]["sha256"] and on_disk["mrdesign_version"]
+    assert set(on_disk["timings"]) >= {"total_s", "iterations_s"}
+    assert on_disk["schedule"]["sensors"]["y1"] == [1, 3, 5, 7, 9, 11]
+    assert not list(d.glob(".*.tmp"))
+
+
+def test_summary_on_screen(tmp_path):
+    r = run("synth", SPECS / "paper.yaml", "--out", tmp_path / "p", "-n", "1")
+    assert r.exit_code == 0
+    for words in ("γ (certified", "lifted H∞ norm", "stable", "wrote npz", "p.json"):
+        assert words in r.stdout
+
+
+def test_default_prefix_is_spec_stem(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    shutil.copy(SPECS / "paper.yaml", tmp_path / "mine.yaml")
+    r = run("synth", "mine.yaml", "-n", "0", "-q")
+    assert r.exit_code == 0 and r.stdout == ""
+    assert (tmp_path / "mine.npz").exists() and (tmp_path / "mine.json").exists()
+
+
+@pytest.mark.parametrize("mutate, path", [
+    (lambda d: d["plant"].update(B=[[1, 2], [3, 4]]), "plant.B"),
+    (lambda d: d["plant"]["A"][0].__setitem__(1, "abc"), "plant.A[0][1]"),
+    (lambda d: d["plant"]["A"][0].__setitem__(1, float("nan")), "plant.A[0][1]"),
+    (lambda d: d["sensors"].pop(), "sensors"),
+    (lambda d: d["actuators"].append({"period": 2}), "actuators"),
+    (lambda d: d["sensors"][0].update(period=0), "sensors[0].period"),
+    (lambda d: d["sensors"][0].update(offset=5), "sensors[0].offset"),
+    (lambda d: d["actuators"].__setitem__(0, {"pattern": []}), "actuators[0].pattern"),
+    (lambda d: d["actuators"].__setitem__(0, {"pattern": [1, 3]}), "actuators[0].pattern[1]"),
+    (lambda d: d["actuators"].__setitem__(0, {"pattern": [0, 0]}), "actuators[0].pattern"),
+    (lambda d: d.update(desgn={}), "desgn"),
+    (lambda d: d["sensors"].__setitem__(0, {"period": 1009}) or
+     d["sensors"].__setitem__(1, {"period": 1013}), "sensors/actuators"),
+])
+def test_bad_spec_exit_2_names_path_writes_nothing(tmp_path, mutate, path):
+    spec = write_spec(tmp_path, mutate)
+    r = run("synth", spec, "--out", tmp_path / "out")
+    assert r.exit_code == 2
+    assert f"{path}:" in r.stderr
+    assert "Traceback" not in r.stderr + r.stdout
+    assert not list(tmp_path.glob("out*")) and not list(tmp_path.glob(".*"))
+
+
+def test_solver_failure_exit_1_keeps_previous_results(tmp_path):
+    """An unstable mode invisible to every sensor: the observer LMI is infeasible."""
+    good = run("synth", SPECS / "paper.yaml", "--out", tmp_path / "res", "-n", "0", "-q")
+    assert good.exit_code == 0
+    before = (tmp_path / "res.npz").read_bytes(), (tmp_path / "res.json").read_bytes()
+
+    def undetectable(d):
+        d["plant"]["A"] = [[1.5, 0, 0], [0, 0.5, 0], [0, 0, 0.4]]
+        d["plant"]["C"] = [[0, 1, 0], [0, 0, 1]]
+    spec = write_spec(tmp_path, undetectable)
+    r = run("synth", spec, "--out", tmp_path / "res")
+    assert r.exit_code == 1
+    assert "error:" in r.stderr and "infeasible" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert (tmp_path / "res.npz").read_bytes() == before[0]
+    assert (tmp_path / "res.json").read_bytes() == before[1]
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_check_expectations(tmp_path):
+    spec = write_spec(tmp_path, lambda d: d["expect"].update(gamma_max=1.0))
+    r = run("synth", spec, "--out", tmp_path / "o", "-n", "1", "--check", "-q")
+    assert r.exit_code == 1 and "expect.gamma_max" in r.stderr
+    spec = write_spec(tmp_path, lambda d: d["expect"].update(gamma_max=100.0), "ok.yaml")
+    r = run("synth", spec, "--out", tmp_path / "o2", "-n", "1", "--check")
+    assert r.exit_code == 0 and "expectations met" in r.stdout
+
+
+def test_help_and_version():
+    r = run("--help")
+    assert r.exit_code == 0 and "synth" in r.stdout
+    r = run("synth", "--help")
+    assert r.exit_code == 0 and "--iterations" in r.stdout and "Algorithm 1" in r.stdout
+    r = run("--version")
+    assert r.exit_code == 0 and r.stdout.startswith("mrdesign ")
+
+
+def test_bad_option_exit_2(tmp_path):
+    r = run("synth", SPECS / "paper.yaml", "-n", "-3")
+    assert r.exit_code == 2

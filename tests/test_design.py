@@ -1,0 +1,116 @@
+"""Algorithm 1 on the paper's example, and the hold and output variants."""
+
+import numpy as np
+
+from mrdesign.design import synthesize
+from mrdesign.lifting import lifted_norm
+from mrdesign.periodic import closed_loop
+
+PAPER_GAMMA = 31.8283      # the paper's γ after 60 iterations
+BOUND_GAMMA = 30.5945      # METHOD §10: no controller of this order and schedule does better
+
+
+def _rho(Ak):
+    Phi = np.eye(Ak.shape[1])
+    for A in Ak:
+        Phi = A @ Phi
+    return np.abs(np.linalg.eigvals(Phi)).max()
+
+
+def _lmi_A(P, k, Acl, Bcl, E1, E2, gamma):
+    """METHOD §5 (A), assembled here independently of the library."""
+    M, N = P.shape[0], P.shape[1]
+    j = (k + 1) % M
+    nd = Bcl.shape[2]
+    top = np.hstack([-P[k] + E1[k].T @ E1[k], E1[k].T @ E2[k], Acl[k].T @ P[j]])
+    mid = np.hstack([E2[k].T @ E1[k], E2[k].T @ E2[k] - gamma**2 * np.eye(nd), Bcl[k].T @ P[j]])
+    bot = np.hstack([P[j] @ Acl[k], P[j] @ Bcl[k], -P[j]])
+    X = np.vstack([top, mid, bot])
+    return (X + X.T) / 2
+
+
+def test_paper_gamma(paper_result):
+    r = paper_result
+    assert r.status == "completed" and r.iterations == 60 and len(r.gamma_history) == 61
+    assert BOUND_GAMMA * (1 - 1e-4) <= r.gamma <= PAPER_GAMMA
+    assert r.ok
+
+
+def test_history_non_increasing(paper_result):
+    h = np.asarray(paper_result.gamma_history)
+    assert np.all(h[1:] <= h[:-1] * (1 + 1e-6))
+    assert h[0] > h[-1] * 1.05  # it actually improved
+
+
+def test_structural_zeros_exact(paper_result):
+    r = paper_result
+    for k in range(r.plant.M):
+        assert np.all(r.F[k][r.plant.T[k] == 0, :] == 0.0)
+        assert np.all(r.L[k][:, r.plant.S[k] == 0] == 0.0)
+        assert np.any(r.F[k] != 0) == bool(r.plant.T[k].any())
+
+
+def test_monodromy_radii(paper_result):
+    r = paper_result
+    pl = r.plant
+    Acl, _ = closed_loop(pl, r.F, r.L)
+    radii = (_rho(pl.Ak - pl.Bk @ r.F), _rho(pl.Ak - r.L @ pl.Ck), _rho(Acl))
+    assert max(radii) < 1
+    st = r.verification.stability
+    np.testing.assert_allclose((st.rho_feedback, st.rho_observer, st.rho_closed_loop), radii,
+                               rtol=1e-9)
+
+
+def test_certificate_by_numpy_eigenvalues(paper_result):
+    r = paper_result
+    cert = r.verification.certificate
+    Acl, Bcl = closed_loop(r.plant, r.F, r.L)
+    top = max(np.linalg.eigvalsh(_lmi_A(cert.P, k, Acl, Bcl, r.E1k, r.E2k, r.gamma))[-1]
+              for k in range(r.plant.M))
+    assert top < 0
+    assert min(np.linalg.eigvalsh(Pk)[0] for Pk in cert.P) > 0
+    # and at a γ 1e-3 below the lifted norm no P passes the same check
+    nu = r.verification.lifted_hinf_norm
+    low = max(np.linalg.eigvalsh(_lmi_A(cert.P, k, Acl, Bcl, r.E1k, r.E2k, nu * 0.999))[-1]
+              for k in range(r.plant.M))
+    assert low > 0
+
+
+def test_lmi_gamma_against_lifted_norm(paper_result):
+    r = paper_result
+    Acl, Bcl = closed_loop(r.plant, r.F, r.L)
+    nu = lifted_norm(Acl, Bcl, r.E1k, r.E2k)
+    assert abs(r.gamma - nu) <= 1e-4 * nu                    # certified γ
+    assert abs(r.gamma_lmi_history[-1] - nu) <= 1e-4 * nu    # the analysis LMI optimum
+    assert abs(r.gamma_history[-1] - nu) <= 1e-12 * nu
+
+
+def test_hold_and_output_design_stable_loops(hold_result, output_result):
+    for r in (hold_result, output_result):
+        Acl, _ = closed_loop(r.plant, r.F, r.L)
+        assert _rho(Acl) < 1
+        assert r.ok
+        h = np.asarray(r.gamma_history)
+        assert np.all(h[1:] <= h[:-1] * (1 + 1e-6))
+    assert hold_result.plant.N_d == 5
+    assert hold_result.gamma < hold_result.gamma_history[0]
+
+
+def test_direct_and_reference_backends_agree(paper_spec):
+    """Same γ_0 (same initial gains and analysis); after that Problem 1's optimal gains are
+    not unique (a face of optima), so the two solver paths may pick different ones."""
+    a = synthesize(paper_spec, iterations=2, backend="clarabel")
+    b = synthesize(paper_spec, iterations=2, backend="cvxpy-clarabel")
+    assert abs(a.gamma_history[0] - b.gamma_history[0]) <= 1e-6 * a.gamma_history[0]
+    np.testing.assert_allclose(a.gamma_history, b.gamma_history, rtol=2e-3)
+    assert a.ok and b.ok
+
+
+def test_early_stop_rtol(paper_spec):
+    import dataclasses
+    spec = dataclasses.replace(paper_spec, design=dataclasses.replace(paper_spec.design,
+                                                                        rtol=0.05))
+    r = synthesize(spec)
+    assert r.status == "converged" and r.iterations < 10
+    h = r.gamma_history
+    assert (h[-2] - h[-1]) <= 0.05 * h[-2]
