@@ -96,10 +96,10 @@ def certify(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, 
         gamma_c = float(gamma) * (1 + rtol)
         for balanced in (False, True):
             if balanced and T is None:
-                T = _balancing(Acl)
+                T = balancing(Acl)
                 if T is None:
                     continue
-            data = _transform(T, Acl, Bcl, E1k) if balanced else (Acl, Bcl, E1k)
+            data = transform(T, Acl, Bcl, E1k) if balanced else (Acl, Bcl, E1k)
             try:
                 P, _, info = certificate_lmi(*data, E2k, gamma_c, backend)
             except SolverError as exc:
@@ -135,7 +135,7 @@ def periodic_lyapunov(Acl: np.ndarray) -> np.ndarray:
     return Q
 
 
-def _balancing(Acl: np.ndarray) -> np.ndarray | None:
+def balancing(Acl: np.ndarray) -> np.ndarray | None:
     """T_k with T_k'T_k = Q_k (:func:`periodic_lyapunov`), or None if that fails."""
     try:
         Q = periodic_lyapunov(Acl)
@@ -144,7 +144,7 @@ def _balancing(Acl: np.ndarray) -> np.ndarray | None:
         return None
 
 
-def _transform(T: np.ndarray, Acl, Bcl, E1k):
+def transform(T: np.ndarray, Acl, Bcl, E1k):
     """(T_{k+1} A_k T_k^{-1}, T_{k+1} B_k, E1_k T_k^{-1})."""
     Ti = np.linalg.inv(T)
     Tn = np.roll(T, -1, axis=0)

@@ -81,6 +81,7 @@ def test_default_prefix_is_spec_stem(tmp_path, monkeypatch):
     (lambda d: d["plant"].update(B=[[1, 2], [3, 4]]), "plant.B"),
     (lambda d: d["plant"]["A"][0].__setitem__(1, "abc"), "plant.A[0][1]"),
     (lambda d: d["plant"]["A"][0].__setitem__(1, float("nan")), "plant.A[0][1]"),
+    (lambda d: d["plant"]["B"][1].__setitem__(0, float("-inf")), "plant.B[1][0]"),
     (lambda d: d["sensors"].pop(), "sensors"),
     (lambda d: d["actuators"].append({"period": 2}), "actuators"),
     (lambda d: d["sensors"][0].update(period=0), "sensors[0].period"),
