@@ -231,3 +231,101 @@ def lmi_gamma(plant: DesignPlant, F: np.ndarray, L: np.ndarray, E1k: np.ndarray,
     """Theorem 5.1 γ of given gains: (γ, P, solver info). Raises SolverError if infeasible."""
     Acl, Bcl = closed_loop(plant, F, L)
     return analysis_lmi(Acl, Bcl, E1k, E2k, backend=backend)
+
+
+# --------------------------------------------------------------------------------------------
+# ``mrdesign analyze``: a design checked from nothing but its gains and plant
+
+
+@dataclass(frozen=True)
+class AnalysisReport:
+    """Everything ``mrdesign analyze`` reports about one design."""
+
+    stability: StabilityReport
+    lifted_hinf_norm: float
+    peak_sigma: float
+    gamma_lmi: float | None       # the analysis LMI optimum (periodic form (A))
+    lmi_status: str
+    certificate: Certificate
+    rtol: float
+    schedule: list[dict]
+
+    @property
+    def relative_difference(self) -> float:
+        if self.certificate.valid:
+            return relative_difference(self.certificate.gamma, self.lifted_hinf_norm)
+        if self.gamma_lmi is not None:
+            return relative_difference(self.gamma_lmi, self.lifted_hinf_norm)
+        return float("inf")
+
+    @property
+    def problems(self) -> list[str]:
+        out = []
+        st = self.stability
+        if not st.stable:
+            out.append(f"closed loop not stable: ρ(Φ) = {st.rho_closed_loop:.6g} >= 1")
+            return out
+        if not self.certificate.valid:
+            out.append(f"Theorem 5.1 LMI not feasible within 1e-3 of the lifted norm "
+                       f"{self.lifted_hinf_norm:.6g} (certificate: {self.certificate.status}, "
+                       f"largest eigenvalue {self.certificate.lmi_max_eigenvalue:.3g})")
+        elif self.relative_difference > self.rtol:
+            out.append(f"LMI γ {self.certificate.gamma:.8g} and lifted norm "
+                       f"{self.lifted_hinf_norm:.8g} differ by {self.relative_difference:.2e}"
+                       f" > --rtol {self.rtol:g}")
+        if relative_difference(self.peak_sigma, self.lifted_hinf_norm) > 1e-8:
+            out.append("the lifted H∞ norm is not attained at its peak frequency")
+        return out
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems
+
+    def to_dict(self) -> dict:
+        fin = _finite_or_none
+        cert = self.certificate
+        return {
+            "ok": self.ok, "problems": self.problems,
+            "stability": self.stability.to_dict(),
+            "gamma": fin(cert.gamma) if cert.valid else None,
+            "gamma_lmi": fin(self.gamma_lmi) if self.gamma_lmi is not None else None,
+            "lmi_status": self.lmi_status,
+            "lifted_hinf_norm": fin(self.lifted_hinf_norm),
+            "peak_sigma_max": fin(self.peak_sigma),
+            "relative_difference": fin(self.relative_difference), "rtol": self.rtol,
+            "certificate": {**cert.to_dict(),
+                            "eigenvalue_margin": fin(-cert.lmi_max_eigenvalue)},
+            "schedule": self.schedule,
+        }
+
+
+def analyze_design(plant: DesignPlant, F: np.ndarray, L: np.ndarray, E1k: np.ndarray,
+                   E2k: np.ndarray, sensor_names=None, actuator_names=None,
+                   rtol: float = 1e-4, backend: str = "clarabel") -> AnalysisReport:
+    """Check given gains on a design plant by every route: monodromy radii, the periodic
+    analysis LMI, the lifted H∞ norm (with its peak check) and a numpy-checked certificate."""
+    sensor_names = sensor_names or [f"y{i + 1}" for i in range(plant.q)]
+    actuator_names = actuator_names or [f"u{j + 1}" for j in range(plant.m)]
+    schedule = [{"k": k,
+                 "read": [n for n, s in zip(sensor_names, plant.S[k]) if s],
+                 "updated": [n for n, t in zip(actuator_names, plant.T[k]) if t]}
+                for k in range(plant.M)]
+    Acl, Bcl = closed_loop(plant, F, L)
+    stab = stability_report(plant, F, L)
+    nan = float("nan")
+    if not stab.stable:
+        bad = Certificate(gamma=float("inf"), lmi_max_eigenvalue=float("inf"),
+                          P_min_eigenvalue=float("-inf"), status="unstable")
+        return AnalysisReport(stab, float("inf"), nan, None, "not solved (unstable)", bad,
+                              rtol, schedule)
+    lifted = lift(Acl, Bcl, E1k, E2k)
+    nu, omega = hinf_peak_dt(*lifted)
+    try:
+        g, _, info = analysis_lmi(Acl, Bcl, E1k, E2k, nu, backend=backend,
+                                  allow_inaccurate=True)
+        status = info.status
+    except SolverError as exc:
+        g, status = None, exc.status
+    cert = certify(Acl, Bcl, E1k, E2k, nu, backend)
+    return AnalysisReport(stab, nu, sigma_max_at(*lifted, omega), g, status, cert, rtol,
+                          schedule)

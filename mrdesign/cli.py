@@ -201,6 +201,84 @@ def synth(
     _guard(run)
 
 
+@app.command()
+def analyze(
+    gains: Annotated[Path, typer.Option("--gains", "-g", help="A design NPZ (from synth).",
+                                        show_default=False)],
+    spec: Annotated[Optional[Path], typer.Option(
+        "--spec", help="Evaluate the gains on the plant and schedule of this spec instead "
+                       "(same M and dimensions), e.g. a perturbed plant.")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the report as JSON on stdout "
+                                          "instead of the table.")] = False,
+    out_file: Annotated[Optional[Path], typer.Option("--out", "-o", help="Also write the JSON "
+                                                     "report to this file.")] = None,
+    rtol: Annotated[float, typer.Option(help="Largest accepted relative difference between "
+                                        "the LMI γ and the lifted H∞ norm.", min=0.0)] = 1e-4,
+) -> None:
+    """Verify a design from its NPZ alone, independently of how it was made.
+
+    Reports the spectral radii of the monodromy matrices of A_k - B_k F_k, A_k - L_k C_k and
+    the closed loop, the Theorem 5.1 γ (a periodic LMI certificate checked by numpy
+    eigenvalues, and the LMI optimum), the l2-induced norm of the lifted system (SLICOT
+    AB13DD), their relative difference, the certificate's eigenvalue margin, and which sensors
+    are read and which actuators updated at each k. Exit 1 when the loop is not stable, the
+    LMI is infeasible or the two γ differ by more than --rtol; 2 for an unreadable, truncated
+    or inconsistent NPZ.
+    """
+    def run():
+        from .api import analyze_file
+        from .results import write_atomic
+
+        d, report, used = analyze_file(gains, spec, rtol)
+        doc = {"gains": str(gains), "evaluated_on": used, "mrdesign_version": __version__,
+               "gamma_stored": d.gamma, **report.to_dict()}
+        text = json.dumps(doc, indent=2, sort_keys=True) + "\n"
+        if out_file is not None:
+            write_atomic({Path(out_file): text.encode("utf-8")})
+        if as_json:
+            sys.stdout.write(text)
+        else:
+            _render_analyze(doc)
+        for line in report.problems:
+            err.print(f"[bold red]check failed:[/] {line}", soft_wrap=True)
+        if not report.ok:
+            raise typer.Exit(1)
+
+    _guard(run)
+
+
+def _render_analyze(doc: dict) -> None:
+    st, cert = doc["stability"], doc["certificate"]
+    t = Table(title=f"mrdesign analyze: {doc['gains']}", show_header=False,
+              title_justify="left")
+    t.add_column(style="bold")
+    t.add_column()
+    t.add_row("evaluated on", doc["evaluated_on"])
+    t.add_row("ρ(Φ) A-BF / A-LC / loop",
+              f"{st['rho_feedback']:.4g} / {st['rho_observer']:.4g} / {st['rho_closed_loop']:.4g}"
+              + ("  [green]stable[/]" if st["stable"] else "  [red]UNSTABLE[/]"))
+    t.add_row("γ (Theorem 5.1, certified)", _num(doc["gamma"], ".6f"))
+    t.add_row("γ (analysis LMI optimum)", f"{_num(doc['gamma_lmi'], '.6f')}  "
+                                          f"({doc['lmi_status']})")
+    t.add_row("lifted H∞ norm (AB13DD)", _num(doc["lifted_hinf_norm"], ".6f"))
+    t.add_row("relative difference", f"{_num(doc['relative_difference'], '.2e')}  "
+                                      f"(--rtol {doc['rtol']:g})")
+    t.add_row("certificate margin", f"largest eigenvalue of (A) "
+                                     f"{_num(cert['lmi_max_eigenvalue'], '.3e')}, "
+                                     f"smallest of P {_num(cert['P_min_eigenvalue'], '.3g')}")
+    t.add_row("γ stored in the NPZ", f"{doc['gamma_stored']:.6f}")
+    out.print(t)
+    sched = Table(title="schedule over one period", title_justify="left")
+    sched.add_column("k", justify="right")
+    sched.add_column("sensors read")
+    sched.add_column("actuators updated")
+    for row in doc["schedule"]:
+        sched.add_row(str(row["k"]), ", ".join(row["read"]) or "—",
+                      ", ".join(row["updated"]) or "—")
+    out.print(sched)
+    out.print("[green]verified[/]" if doc["ok"] else "[red]not verified[/]")
+
+
 def _verification_problem(doc: dict) -> str:
     ver, stab = doc["verification"], doc["stability"]
     if not stab["stable"]:

@@ -18,6 +18,8 @@ How each step is made trustworthy:
   that does not help either, the run stops early with the best gains (status ``stalled``).
   ``design.rtol`` stops it when γ decreases by less than that (status ``converged``). Every
   retry and refusal is recorded in ``retries``.
+* ``design.formulation: cyclic`` solves the same two steps with the paper's dense cyclic LMIs
+  (one full P̃ of size 2 N_d M; slow, for small M and for checking the periodic form).
 * The final γ is a *certificate*: an LMI (A) solution at γ_c slightly above the exact norm,
   checked by numpy eigenvalues (:func:`mrdesign.analysis.verify`).
 """
@@ -34,8 +36,9 @@ import numpy as np
 from .analysis import Verification, verify
 from .errors import SolverError
 from .lifting import lifted_norm
-from .lmi import (SolveInfo, analysis_lmi, backend_for_solver, initial_feedback,
-                  initial_observer, problem1)
+from .cyclic import cyclic_closed_loop
+from .lmi import (SolveInfo, analysis_lmi, backend_for_solver, cyclic_analysis_lmi,
+                  cyclic_problem1, initial_feedback, initial_observer, problem1)
 from .periodic import DesignPlant, closed_loop, plant_from_spec
 from .schedule import Schedule
 from .spec import Spec
@@ -98,8 +101,9 @@ class DesignResult:
 class _Run:
     """The state of one Algorithm 1 run: counters and the solves that record into them."""
 
-    def __init__(self, plant, E1k, E2k, backend):
+    def __init__(self, plant, E1k, E2k, backend, formulation: str = "periodic"):
         self.plant, self.E1k, self.E2k, self.be = plant, E1k, E2k, backend
+        self.cyclic = formulation == "cyclic"
         self.counts: dict[str, Counter] = {"initial": Counter(), "analysis": Counter(),
                                            "problem1": Counter()}
         self.retries: list[dict] = []
@@ -113,10 +117,16 @@ class _Run:
 
     def analysis(self, F, L, gamma_ref: float, i: int):
         """(γ_LMI, P) of the analysis LMI; an inaccurate solve is kept, a failed one raises."""
-        Acl, Bcl = closed_loop(self.plant, F, L)
-        g, P, info = analysis_lmi(Acl, Bcl, self.E1k, self.E2k, gamma_ref, backend=self.be,
-                                  what=f"analysis LMI (A), iteration {i}",
-                                  allow_inaccurate=True)
+        if self.cyclic:
+            g, P, info = cyclic_analysis_lmi(
+                *cyclic_closed_loop(self.plant, F, L, self.E1k, self.E2k), gamma_ref,
+                backend=self.be, what=f"cyclic analysis LMI, iteration {i}",
+                allow_inaccurate=True)
+        else:
+            Acl, Bcl = closed_loop(self.plant, F, L)
+            g, P, info = analysis_lmi(Acl, Bcl, self.E1k, self.E2k, gamma_ref, backend=self.be,
+                                      what=f"analysis LMI (A), iteration {i}",
+                                      allow_inaccurate=True)
         self.note("analysis", info)
         return g, P
 
@@ -125,9 +135,10 @@ class _Run:
         for attempt, settings in enumerate(_PROBLEM1_SETTINGS[self.be]):
             record = {"iteration": i, "attempt": attempt + 1, "gamma_previous": gamma}
             try:
-                Fn, Ln, _bound, info = problem1(self.plant, self.E1k, self.E2k, P, gamma,
-                                                backend=self.be, settings=settings,
-                                                what=f"Problem 1, iteration {i}")
+                solve = cyclic_problem1 if self.cyclic else problem1
+                Fn, Ln, _bound, info = solve(self.plant, self.E1k, self.E2k, P, gamma,
+                                             backend=self.be, settings=settings,
+                                             what=f"Problem 1, iteration {i}")
             except SolverError as exc:
                 self.counts["problem1"][exc.status] += 1
                 self.retries.append({**record, "problem1_status": exc.status,
@@ -157,7 +168,7 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
     i_max = opts.iterations if iterations is None else iterations
     be = backend or backend_for_solver(opts.solver)
     plant, schedule, E1k, E2k = plant_from_spec(spec)
-    run = _Run(plant, E1k, E2k, be)
+    run = _Run(plant, E1k, E2k, be, opts.formulation)
 
     L, gamma_L, info = initial_observer(plant, be)
     run.note("initial", info)

@@ -364,3 +364,76 @@ def initial_feedback(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray,
         # F̂_k = Ŷ_k X_k^{-1}  ⇔  X_k F̂_k' = Ŷ_k'  (X_k symmetric)
         F[k][idx, :] = np.linalg.solve(_sym(be.value(X[k])), be.value(Yv[k]).T).T
     return F, float(np.sqrt(max(_scalar(be, gF), 0.0))), info
+
+
+# --------------------------------------------------------------------------------------------
+# The cyclic (dense) forms: the paper's Theorem 5.1 (iii) and Problem 1 with a full P̃
+
+
+def cyclic_analysis_lmi(AG: np.ndarray, BG: np.ndarray, CG: np.ndarray, DG: np.ndarray,
+                        gamma_ref: float, backend: str = "clarabel",
+                        what: str = "cyclic analysis LMI (Theorem 5.1 (iii))",
+                        allow_inaccurate: bool = False):
+    """min γ² s.t. [[Ã'P̃Ã - P̃ + C̃'C̃, Ã'P̃B̃ + C̃'D̃], [·, B̃'P̃B̃ + D̃'D̃ - γ²I]] ≺ 0, P̃ ≻ 0,
+    with one full P̃ of the size of Ã (the paper's formulation; slow beyond small M).
+    Returns (γ, P̃, info)."""
+    mu = margin_for(gamma_ref)
+    n = AG.shape[0]
+    be = make_backend(backend, ANALYSIS_SETTINGS.get(backend, {}))
+    P = be.sym_var(n)
+    g = be.scalar_var()
+    be.psd(-_block_unreduced(be, P, P, AG, BG, CG, DG, g), mu)
+    be.psd(P, mu)
+    be.minimize(g)
+    info = _solve(be, what, allow_inaccurate)
+    return float(np.sqrt(max(_scalar(be, g), 0.0))), _sym(be.value(P)), info
+
+
+def cyclic_problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray,
+                    gamma_ref: float, backend: str = "clarabel", what: str = "cyclic Problem 1",
+                    settings: dict | None = None):
+    """The paper's Problem 1 (eq. 51) in cyclic form: for the fixed full P̃ of
+    :func:`cyclic_analysis_lmi` (on the paper's [x̃; ẽ] state), minimise γ² over the structured
+    F_k, L_k. Returns (F, L, γ bound, info)."""
+    from .cyclic import cyclic_closed_loop
+
+    mu = margin_for(gamma_ref)
+    M, N_d, m, q = plant.M, plant.N_d, plant.m, plant.q
+    m2, q2 = plant.m2, plant.q2
+    be = make_backend(backend, settings)
+    Fv = _structured(be, plant.T, N_d, rows=True)
+    Lv = _structured(be, plant.S, N_d, rows=False)
+    g = be.scalar_var()
+    Fk = [_gain_expr(Fv[k], plant.T[k], True, (m, N_d)) for k in range(M)]
+    Lk = [_gain_expr(Lv[k], plant.S[k], False, (N_d, q)) for k in range(M)]
+    # the constant part (gains zero) and the gain-dependent blocks, all in the paper's layout
+    AG0, BG, CG, DG = cyclic_closed_loop(plant, np.zeros((M, m, N_d)), np.zeros((M, N_d, q)),
+                                         E1k, E2k)
+    nx = M * N_d
+
+    def grid(rows, cols):
+        return [[None] * cols for _ in range(rows)]
+
+    # B̃F̃ and L̃C̃, L̃D̃ have B_k F_k, L_k C_k, L_k D_k in block (k+1, k)
+    BF, LC, LD = grid(M, M), grid(M, M), grid(M, M)
+    for k in range(M):
+        j = (k + 1) % M
+        BF[j][k] = plant.Bk[k] @ Fk[k]
+        LC[j][k] = Lk[k] @ plant.Ck[k]
+        LD[j][k] = Lk[k] @ plant.Dk[k]
+    for blocks, rows, cols in ((BF, N_d, N_d), (LC, N_d, N_d), (LD, N_d, q2)):
+        for k in range(M):  # bmat needs a size in every row and column
+            if blocks[k][k] is None:
+                blocks[k][k] = np.zeros((rows, cols))
+    BFt, LCt, LDt = be.bmat(BF), be.bmat(LC), be.bmat(LD)
+    Zx = np.zeros((nx, nx))
+    AG = be.bmat([[-BFt, BFt], [Zx, -LCt]]) + AG0
+    BGv = be.bmat([[np.zeros((nx, M * m2)), np.zeros((nx, M * q2))],
+                   [np.zeros((nx, M * m2)), -LDt]]) + BG
+    nd = BG.shape[1]
+    be.psd(-_block_A(be, P, P, P @ AG, P @ BGv, CG, DG, g, nd), mu)
+    be.minimize(g)
+    info = _solve(be, what, allow_inaccurate=True)
+    F = _scatter(be, Fv, plant.T, True, (M, m, N_d))
+    L = _scatter(be, Lv, plant.S, False, (M, N_d, q))
+    return F, L, float(np.sqrt(max(_scalar(be, g), 0.0))), info

@@ -12,12 +12,17 @@ import io
 import json
 import os
 import tempfile
+import zipfile
+import zlib
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from . import __version__
 from .design import DesignResult
+from .errors import ResultFileError
+from .periodic import DesignPlant
 
 #: the NPZ keys of SPEC.md, in order
 NPZ_KEYS = ("F", "L", "Ak", "Bk", "B2k", "Ck", "Dk", "E1k", "E2k", "S", "T", "gamma",
@@ -120,3 +125,108 @@ def write_design(result: DesignResult, prefix: str | Path) -> tuple[Path, Path, 
     text = json.dumps(doc, indent=2, sort_keys=True, allow_nan=False) + "\n"
     write_atomic({npz_path: buf.getvalue(), json_path: text.encode("utf-8")})
     return npz_path, json_path, doc
+
+
+# --------------------------------------------------------------------------------------------
+# reading a design back (``mrdesign analyze``)
+
+
+@dataclass(frozen=True)
+class LoadedDesign:
+    """A design read from an NPZ: gains, the design plant and evaluation, and the rest."""
+
+    path: str
+    F: np.ndarray
+    L: np.ndarray
+    plant: DesignPlant
+    E1k: np.ndarray
+    E2k: np.ndarray
+    gamma: float
+    gamma_history: np.ndarray
+    spec_yaml: str
+
+
+_NUMERIC = ("F", "L", "Ak", "Bk", "B2k", "Ck", "Dk", "E1k", "E2k", "S", "T", "gamma",
+            "gamma_history")
+
+
+def _read_npz(path: Path) -> dict[str, np.ndarray]:
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            names = list(z.files)
+            out = {}
+            for key in names:
+                try:
+                    out[key] = z[key]
+                except ValueError as exc:
+                    if "allow_pickle" in str(exc) or "Object arrays" in str(exc):
+                        raise ResultFileError(f"{path}: array {key!r} holds Python objects "
+                                              "(refused: would need pickle)") from None
+                    raise ResultFileError(f"{path}: array {key!r} is unreadable "
+                                          f"({exc})") from None
+                except (zipfile.BadZipFile, EOFError, OSError, zlib.error) as exc:
+                    raise ResultFileError(f"{path}: array {key!r} is truncated or corrupt "
+                                          f"({type(exc).__name__})") from None
+            return out
+    except ResultFileError:
+        raise
+    except FileNotFoundError:
+        raise ResultFileError(f"{path}: file not found") from None
+    except IsADirectoryError:
+        raise ResultFileError(f"{path}: is a directory, an NPZ file was expected") from None
+    except (zipfile.BadZipFile, EOFError, ValueError, OSError) as exc:
+        raise ResultFileError(f"{path}: not a readable NPZ file (truncated or corrupt: "
+                              f"{type(exc).__name__})") from None
+
+
+def load_design(path: str | Path) -> LoadedDesign:
+    """Read and check a design NPZ (SPEC.md keys; ``allow_pickle=False``).
+
+    Raises ResultFileError with a one-line reason for an unreadable, truncated or inconsistent
+    file: a missing key, an object or non-numeric array, a wrong shape, NaN/Inf, a 0/1
+    schedule that is not 0/1.
+    """
+    p = Path(path)
+    z = _read_npz(p)
+    missing = [k for k in NPZ_KEYS if k not in z]
+    if missing:
+        raise ResultFileError(f"{p}: missing key{'s' if len(missing) > 1 else ''} "
+                              f"{', '.join(missing)} (a design NPZ has {', '.join(NPZ_KEYS)})")
+    for key in _NUMERIC:
+        a = z[key]
+        if a.dtype.kind not in "fiub":
+            raise ResultFileError(f"{p}: {key} has dtype {a.dtype}, numbers expected")
+        if not np.all(np.isfinite(a)):
+            raise ResultFileError(f"{p}: {key} contains NaN or Inf")
+    if z["spec_yaml"].dtype.kind != "U" or z["spec_yaml"].shape != ():
+        raise ResultFileError(f"{p}: spec_yaml must be a string, got dtype "
+                              f"{z['spec_yaml'].dtype} shape {z['spec_yaml'].shape}")
+    F, L, Ak = (z[k].astype(float) for k in ("F", "L", "Ak"))
+    if Ak.ndim != 3 or Ak.shape[1] != Ak.shape[2] or Ak.shape[0] < 1:
+        raise ResultFileError(f"{p}: Ak has shape {Ak.shape}, (M, N_d, N_d) expected")
+    M, N = Ak.shape[0], Ak.shape[1]
+    m = F.shape[1] if F.ndim == 3 else -1
+    q = L.shape[2] if L.ndim == 3 else -1
+    m2 = z["B2k"].shape[2] if z["B2k"].ndim == 3 else -1
+    q2 = z["Dk"].shape[2] if z["Dk"].ndim == 3 else -1
+    pdim = z["E1k"].shape[1] if z["E1k"].ndim == 3 else -1
+    expected = {"F": (M, m, N), "L": (M, N, q), "Bk": (M, N, m), "B2k": (M, N, m2),
+                "Ck": (M, q, N), "Dk": (M, q, q2), "E1k": (M, pdim, 2 * N),
+                "E2k": (M, pdim, m2 + q2), "S": (M, q), "T": (M, m), "gamma": ()}
+    for key, shape in expected.items():
+        if z[key].shape != shape or min(shape, default=1) < 0:
+            raise ResultFileError(f"{p}: {key} has shape {z[key].shape}, {shape} expected "
+                                  f"(from Ak: M = {M}, N_d = {N})")
+    if z["gamma_history"].ndim != 1:
+        raise ResultFileError(f"{p}: gamma_history has shape {z['gamma_history'].shape}, "
+                              "a vector expected")
+    for key in ("S", "T"):
+        if not np.isin(z[key], (0, 1)).all():
+            raise ResultFileError(f"{p}: {key} must hold only 0 and 1")
+    plant = DesignPlant(Ak=Ak, Bk=z["Bk"].astype(float), B2k=z["B2k"].astype(float),
+                        Ck=z["Ck"].astype(float), Dk=z["Dk"].astype(float),
+                        S=z["S"].astype(float), T=z["T"].astype(float), n=N)
+    return LoadedDesign(path=str(p), F=F, L=L, plant=plant, E1k=z["E1k"].astype(float),
+                        E2k=z["E2k"].astype(float), gamma=float(z["gamma"]),
+                        gamma_history=z["gamma_history"].astype(float),
+                        spec_yaml=str(z["spec_yaml"]))

@@ -22,7 +22,8 @@ from .schedule import Channel, schedule_period
 
 INPUT_MODELS = ("zero", "hold")
 EVALUATION_PRESETS = ("state", "output")
-FORMULATIONS = ("periodic",)
+FORMULATIONS = ("periodic", "cyclic")
+DEFAULT_CYCLIC_LIMIT = 120
 SOLVERS = ("CLARABEL", "SCS")
 DEFAULT_MAX_PERIOD = 1000
 #: largest state, input or output dimension accepted; refused before any array is built
@@ -34,7 +35,7 @@ _TOP_KEYS = ("name", "plant", "sensors", "actuators", "input_model", "evaluation
              "simulation", "expect")
 _PLANT_KEYS = ("A", "B", "B2", "C", "D")
 _CHANNEL_KEYS = ("name", "period", "offset", "pattern")
-_DESIGN_KEYS = ("iterations", "rtol", "formulation", "solver", "max_period")
+_DESIGN_KEYS = ("iterations", "rtol", "formulation", "solver", "max_period", "cyclic_limit")
 _SIM_KEYS = ("steps", "noise_off_after", "x0", "xhat0", "process_noise_std",
              "measurement_noise_std", "seed")
 _EXPECT_KEYS = ("gamma_max", "gap_max", "stable", "lifted_rtol", "iterations_max")
@@ -50,6 +51,7 @@ class DesignOptions:
     formulation: str = "periodic"
     solver: str = "CLARABEL"
     max_period: int = DEFAULT_MAX_PERIOD
+    cyclic_limit: int = DEFAULT_CYCLIC_LIMIT
 
 
 @dataclass(frozen=True)
@@ -532,13 +534,8 @@ def spec_from_dict(data: Any, name: str = "spec", path: str | None = None,
                 problems.add("design.rtol", f"expected a number in [0, 1), got {r}")
             kw["rtol"] = r
         if "formulation" in d:
-            if d["formulation"] == "cyclic":
-                problems.add("design.formulation", "the cyclic formulation is not available "
-                                                   "in this version; use periodic")
-                kw["formulation"] = None
-            else:
-                kw["formulation"] = _choice(d["formulation"], FORMULATIONS,
-                                            "design.formulation", problems)
+            kw["formulation"] = _choice(d["formulation"], FORMULATIONS, "design.formulation",
+                                        problems)
         if "solver" in d:
             s = d["solver"]
             kw["solver"] = _choice(s.upper() if isinstance(s, str) else s, SOLVERS,
@@ -546,6 +543,9 @@ def spec_from_dict(data: Any, name: str = "spec", path: str | None = None,
         if "max_period" in d:
             kw["max_period"] = _int(d["max_period"], "design.max_period", problems, 1,
                                     "a positive integer")
+        if "cyclic_limit" in d:
+            kw["cyclic_limit"] = _int(d["cyclic_limit"], "design.cyclic_limit", problems, 1,
+                                      "a positive integer")
         if all(v is not None for v in kw.values()):
             design = DesignOptions(**kw)
 
@@ -566,6 +566,12 @@ def spec_from_dict(data: Any, name: str = "spec", path: str | None = None,
     N_d = None
     if n is not None and m is not None and input_model is not None:
         N_d = n + (m if input_model == "hold" else 0)
+    if (design.formulation == "cyclic" and N_d is not None and M is not None
+            and 2 * N_d * M > design.cyclic_limit):
+        problems.add("design.formulation",
+                     f"cyclic: the dense LMI has a P̃ of size 2·N_d·M = 2·{N_d}·{M} = "
+                     f"{2 * N_d * M} > design.cyclic_limit = {design.cyclic_limit}; use "
+                     f"formulation: periodic (same γ, M small LMIs) or raise the limit")
     m2 = B2.shape[1] if B2 is not None else None
     q2 = D.shape[1] if D is not None else None
 
