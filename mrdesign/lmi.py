@@ -370,6 +370,13 @@ def initial_feedback(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray,
 # The cyclic (dense) forms: the paper's Theorem 5.1 (iii) and Problem 1 with a full P̃
 
 
+#: settings tried in turn for the dense cyclic LMI, which Clarabel's defaults solve less
+#: reliably than the periodic form (on 20 random problems 4 ended in numerical errors; with
+#: equilibration off or more regularisation all but one solve)
+CYCLIC_REMEDIES = ({}, {"equilibrate_enable": False},
+                   {"static_regularization_constant": 1e-6, "max_iter": 500})
+
+
 def cyclic_analysis_lmi(AG: np.ndarray, BG: np.ndarray, CG: np.ndarray, DG: np.ndarray,
                         gamma_ref: float, backend: str = "clarabel",
                         what: str = "cyclic analysis LMI (Theorem 5.1 (iii))",
@@ -379,14 +386,27 @@ def cyclic_analysis_lmi(AG: np.ndarray, BG: np.ndarray, CG: np.ndarray, DG: np.n
     Returns (γ, P̃, info)."""
     mu = margin_for(gamma_ref)
     n = AG.shape[0]
-    be = make_backend(backend, ANALYSIS_SETTINGS.get(backend, {}))
-    P = be.sym_var(n)
-    g = be.scalar_var()
-    be.psd(-_block_unreduced(be, P, P, AG, BG, CG, DG, g), mu)
-    be.psd(P, mu)
-    be.minimize(g)
-    info = _solve(be, what, allow_inaccurate)
-    return float(np.sqrt(max(_scalar(be, g), 0.0))), _sym(be.value(P)), info
+    first_error = None
+    inaccurate = None
+    for extra in CYCLIC_REMEDIES:
+        be = make_backend(backend, {**ANALYSIS_SETTINGS.get(backend, {}), **extra})
+        P = be.sym_var(n)
+        g = be.scalar_var()
+        be.psd(-_block_unreduced(be, P, P, AG, BG, CG, DG, g), mu)
+        be.psd(P, mu)
+        be.minimize(g)
+        try:
+            info = _solve(be, what, allow_inaccurate=True)
+        except SolverError as exc:
+            first_error = first_error or exc
+            continue
+        result = (float(np.sqrt(max(_scalar(be, g), 0.0))), _sym(be.value(P)), info)
+        if info.status == OPTIMAL:
+            return result
+        inaccurate = inaccurate or result
+    if inaccurate is not None and allow_inaccurate:
+        return inaccurate
+    raise first_error or SolverError(what, inaccurate[2].status)
 
 
 def cyclic_problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray,

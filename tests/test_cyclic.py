@@ -1,0 +1,119 @@
+"""The cyclic reformulation against the periodic form, on seeded random problems."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mrdesign.cyclic import (cycle_signal, cyclic, cyclic_closed_loop, simulate_lti,
+                             simulate_periodic)
+from mrdesign.design import synthesize
+from mrdesign.errors import SolverError
+from mrdesign.lifting import lifted_norm
+from mrdesign.lmi import analysis_lmi, cyclic_analysis_lmi, initial_feedback, initial_observer
+from mrdesign.periodic import closed_loop, monodromy, plant_from_spec, spectral_radius
+from mrdesign.spec import spec_from_dict
+
+
+def random_spec(rng, max_size: int, formulation="periodic"):
+    """A random unstable plant (ρ(A) ≈ 1.05), random periods 1..4 and offsets, both input
+    models, redrawn until the cyclic LMI (size 2 N_d M) is at most max_size."""
+    while True:
+        n = int(rng.integers(1, 5))
+        m, q = int(rng.integers(1, 3)), int(rng.integers(1, 3))
+        model = str(rng.choice(["zero", "hold"]))
+        chans = []
+        for _ in range(m + q):
+            P = int(rng.integers(1, 5))
+            chans.append({"period": P, "offset": int(rng.integers(0, P))})
+        M = int(np.lcm.reduce([c["period"] for c in chans]))
+        N_d = n + (m if model == "hold" else 0)
+        if 2 * N_d * M <= max_size:
+            break
+    A = rng.normal(size=(n, n))
+    A *= 1.05 / np.abs(np.linalg.eigvals(A)).max()
+    data = {"plant": {"A": A.tolist(), "B": rng.normal(size=(n, m)).tolist(),
+                      "C": rng.normal(size=(q, n)).tolist()},
+            "actuators": chans[:m], "sensors": chans[m:], "input_model": model,
+            "design": {"formulation": formulation}}
+    return spec_from_dict(data)
+
+
+def designed_loop(rng, max_size):
+    """A random problem and a stabilising observer-based loop for it (Theorems 5.2, 5.3)."""
+    for _ in range(20):
+        spec = random_spec(rng, max_size)
+        pl, _, E1k, E2k = plant_from_spec(spec)
+        try:
+            L, _, _ = initial_observer(pl)
+            F, _, _ = initial_feedback(pl, E1k, E2k)
+        except SolverError:
+            continue
+        Acl, _ = closed_loop(pl, F, L)
+        if spectral_radius(monodromy(Acl)) < 0.999:
+            return spec, pl, F, L, E1k, E2k
+    raise AssertionError("no stabilisable random problem drawn")
+
+
+def _check(seed, max_size):
+    rng = np.random.default_rng(seed)
+    spec, pl, F, L, E1k, E2k = designed_loop(rng, max_size)
+    Acl, Bcl = closed_loop(pl, F, L)
+    AG, BG, CG, DG = cyclic_closed_loop(pl, F, L, E1k, E2k)
+    # ρ(Ã)^M = ρ(Φ)
+    rho_c = spectral_radius(AG) ** pl.M
+    rho_p = spectral_radius(monodromy(Acl))
+    assert abs(rho_c - rho_p) <= 1e-8 * max(1.0, rho_p)
+    # periodic and cyclic analysis agree, and with the lifted norm
+    nu = lifted_norm(Acl, Bcl, E1k, E2k)
+    gp, _, _ = analysis_lmi(Acl, Bcl, E1k, E2k, nu, allow_inaccurate=True)
+    gc, _, _ = cyclic_analysis_lmi(AG, BG, CG, DG, nu, allow_inaccurate=True)
+    assert abs(gp - gc) <= 1e-4 * gp, (spec.M, pl.N_d, gp, gc)
+    assert abs(gp - nu) <= 1e-4 * nu
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_periodic_and_cyclic_analysis_agree(seed):
+    _check(seed, max_size=24)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(20, 40))
+def test_periodic_and_cyclic_analysis_agree_larger(seed):
+    _check(seed, max_size=64)
+
+
+def test_cyclic_simulation_reproduces_periodic():
+    rng = np.random.default_rng(7)
+    spec, pl, F, L, E1k, E2k = designed_loop(rng, 48)
+    Acl, Bcl = closed_loop(pl, F, L)
+    steps = 5 * pl.M + 3
+    d = rng.normal(size=(steps, pl.n_d))
+    z = simulate_periodic(Acl, Bcl, E1k, E2k, d)
+    # the generic cyclic form, driven by the cycled disturbance
+    At, Bt, Ct, Dt = cyclic(Acl, Bcl, E1k, E2k)
+    zt = simulate_lti(At, Bt, Ct, Dt, cycle_signal(d, pl.M))
+    p = E1k.shape[1]
+    picked = np.array([zt[k, (k % pl.M) * p:(k % pl.M + 1) * p] for k in range(steps)])
+    np.testing.assert_allclose(picked, z, atol=1e-10)
+    assert np.abs(zt).sum() == pytest.approx(np.abs(picked).sum())  # nothing elsewhere
+    # the paper's layout (eqs. 41-42): inputs [d̃v; d̃w], state [x̃; ẽ]
+    AG, BG, CG, DG = cyclic_closed_loop(pl, F, L, E1k, E2k)
+    dt = np.hstack([cycle_signal(d[:, :pl.m2], pl.M), cycle_signal(d[:, pl.m2:], pl.M)])
+    zg = simulate_lti(AG, BG, CG, DG, dt)
+    np.testing.assert_allclose(zg, zt, atol=1e-10)
+
+
+def test_cyclic_design_runs_and_matches_periodic_start():
+    rng = np.random.default_rng(11)
+    spec = random_spec(rng, 24, formulation="cyclic")
+    rc = synthesize(spec, iterations=3)
+    rp = synthesize(spec, iterations=3, backend=None)
+    import dataclasses
+    spec_p = dataclasses.replace(spec, design=dataclasses.replace(spec.design,
+                                                                  formulation="periodic"))
+    rp = synthesize(spec_p, iterations=3)
+    assert rc.gamma_history[0] == pytest.approx(rp.gamma_history[0], rel=1e-9)
+    h = np.asarray(rc.gamma_history)
+    assert np.all(h[1:] <= h[:-1] * (1 + 1e-6))
+    assert rc.ok and rp.ok
