@@ -46,3 +46,42 @@ def analyze_file(gains: str | Path, spec: str | Path | None = None,
         used = f"the plant and schedule of {spec}"
     report = analyze_design(plant, d.F, d.L, E1k, E2k, sensors, actuators, rtol=rtol)
     return d, report, used
+
+
+def simulate_file(gains: str | Path, steps: int | None = None, seed: int | None = None,
+                  zero_initial: bool = False):
+    """Simulate the loop of a design NPZ with the spec stored in it (its ``simulation`` block
+    gives the defaults). Returns (design, spec, trace)."""
+    import numpy as np
+
+    from .simulate import simulate
+    from .spec import spec_from_text
+
+    d = load_design(gains)
+    try:
+        spec = spec_from_text(d.spec_yaml, path=f"{gains}:spec_yaml")
+    except SpecError as exc:
+        raise SpecError(["the spec stored in the NPZ does not validate: " + exc.problems[0]],
+                        str(gains)) from None
+    if spec.n != d.plant.n and spec.N_d != d.plant.N_d:
+        raise SpecError([f"the stored spec has N_d = {spec.N_d}, the gains {d.plant.N_d}"],
+                        str(gains))
+    zeros = (np.zeros(spec.n), np.zeros(d.plant.N_d)) if zero_initial else (None, None)
+    trace = simulate(spec, d.plant, d.F, d.L, d.E1k, d.E2k, steps=steps, seed=seed,
+                     x0=zeros[0], xhat0=zeros[1])
+    return d, spec, trace
+
+
+def plot_design(d: LoadedDesign, spec, trace, directory: str | Path) -> list[Path]:
+    """The four figures of a design and its simulation into ``directory``."""
+    from . import plots
+
+    out = Path(directory)
+    files = [plots.plot_gamma_history(d.gamma_history, out / "gamma_history.png",
+                                      f"{spec.name}: γ by iteration")]
+    if trace is not None:
+        files.append(plots.plot_states(trace, spec.n, out / "states.png"))
+        files.append(plots.plot_errors(trace, spec.n, out / "errors.png"))
+    files.append(plots.plot_schedule(d.plant.S, d.plant.T, [c.name for c in spec.sensors],
+                                     [c.name for c in spec.actuators], out / "schedule.png"))
+    return files

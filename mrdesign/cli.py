@@ -14,6 +14,7 @@ from typing import Annotated, Optional
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from . import __version__
@@ -49,7 +50,7 @@ def main(version: Annotated[Optional[bool], typer.Option(
 
 def _fail(exc: MrDesignError) -> None:
     for line in exc.lines():
-        err.print(f"[bold red]error:[/] {line}", soft_wrap=True)
+        err.print(f"[bold red]error:[/] {escape(line)}", soft_wrap=True)
     raise typer.Exit(exc.exit_code)
 
 
@@ -67,7 +68,7 @@ def _guard(fn):
     except Exception as exc:  # noqa: BLE001 - the CLI must not print a traceback
         if os.environ.get("MRDESIGN_DEBUG"):
             raise
-        err.print(f"[bold red]internal error:[/] {type(exc).__name__}: {exc} "
+        err.print(f"[bold red]internal error:[/] {type(exc).__name__}: {escape(str(exc))} "
                   "(set MRDESIGN_DEBUG=1 for the traceback)", soft_wrap=True)
         raise typer.Exit(1) from None
 
@@ -105,7 +106,7 @@ def _num(x, fmt: str) -> str:
 
 def _render_synth(doc: dict) -> None:
     stab, ver = doc["stability"], doc["verification"]
-    t = Table(title=f"mrdesign synth: {doc['spec']['name']}", show_header=False,
+    t = Table(title=f"mrdesign synth: {escape(doc['spec']['name'])}", show_header=False,
               title_justify="left")
     t.add_column(style="bold")
     t.add_column()
@@ -122,7 +123,7 @@ def _render_synth(doc: dict) -> None:
     t.add_row("iterations", f"{doc['iterations']} of {doc['iterations_requested']} "
                             f"({doc['status']}; γ₀ = {doc['gamma_history'][0]:.6f})")
     if doc["status"] != "completed":
-        t.add_row("stopped", doc["stop_reason"])
+        t.add_row("stopped", escape(doc["stop_reason"]))
     t.add_row("ρ(Φ) feedback / observer / loop",
               f"{stab['rho_feedback']:.4g} / {stab['rho_observer']:.4g} / "
               f"{stab['rho_closed_loop']:.4g}  "
@@ -135,7 +136,7 @@ def _render_synth(doc: dict) -> None:
     t.add_row("verified", "[green]yes[/]" if ver["verified"] else "[red]no[/]")
     t.add_row("time", f"{doc['timings']['total_s']:.2f} s")
     for kind, path in doc["files"].items():
-        t.add_row(f"wrote {kind}", path)
+        t.add_row(f"wrote {kind}", escape(path))
     out.print(t)
 
 
@@ -155,6 +156,8 @@ def synth(
                                           "instead of the summary.")] = False,
     check: Annotated[bool, typer.Option("--check", help="Check the spec's expect block; exit 1 "
                                         "when an expectation is not met.")] = False,
+    plot: Annotated[Optional[Path], typer.Option("--plot", help="Write gamma_history.png into "
+                                                 "this folder (needs matplotlib).")] = None,
 ) -> None:
     """Design the gains F_k, L_k by Algorithm 1 and write PREFIX.npz and PREFIX.json.
 
@@ -174,8 +177,16 @@ def synth(
         show = not quiet and not as_json and err.is_terminal
         with _ProgressBar(show, total) as bar:
             result = synthesize(s, progress=bar, iterations=iterations)
+        if plot is not None:
+            from .plots import require_matplotlib
+            require_matplotlib()
         prefix = out_prefix if out_prefix is not None else Path(spec).stem
         _, _, doc = write_design(result, prefix)
+        if plot is not None:
+            from .plots import plot_gamma_history
+            path = plot_gamma_history(result.gamma_history, Path(plot) / "gamma_history.png",
+                                      f"{s.name}: γ by iteration")
+            doc["files"]["gamma_history_png"] = str(path)
         if as_json:
             sys.stdout.write(json.dumps(doc, indent=2, sort_keys=True) + "\n")
         elif not quiet:
@@ -183,14 +194,14 @@ def synth(
         code = 0
         if not result.ok:
             err.print("[bold red]error:[/] the design did not verify: "
-                      + _verification_problem(doc), soft_wrap=True)
+                      + escape(_verification_problem(doc)), soft_wrap=True)
             code = 1
         if check:
             failures, notes = check_expectations(s.expect, doc)
             for line in notes:
-                err.print(f"[yellow]note:[/] {line}", soft_wrap=True)
+                err.print(f"[yellow]note:[/] {escape(line)}", soft_wrap=True)
             for line in failures:
-                err.print(f"[bold red]check failed:[/] {line}", soft_wrap=True)
+                err.print(f"[bold red]check failed:[/] {escape(line)}", soft_wrap=True)
             if failures:
                 code = 1
             elif not quiet and not as_json:
@@ -240,7 +251,7 @@ def analyze(
         else:
             _render_analyze(doc)
         for line in report.problems:
-            err.print(f"[bold red]check failed:[/] {line}", soft_wrap=True)
+            err.print(f"[bold red]check failed:[/] {escape(line)}", soft_wrap=True)
         if not report.ok:
             raise typer.Exit(1)
 
@@ -249,11 +260,11 @@ def analyze(
 
 def _render_analyze(doc: dict) -> None:
     st, cert = doc["stability"], doc["certificate"]
-    t = Table(title=f"mrdesign analyze: {doc['gains']}", show_header=False,
+    t = Table(title=f"mrdesign analyze: {escape(doc['gains'])}", show_header=False,
               title_justify="left")
     t.add_column(style="bold")
     t.add_column()
-    t.add_row("evaluated on", doc["evaluated_on"])
+    t.add_row("evaluated on", escape(doc["evaluated_on"]))
     t.add_row("ρ(Φ) A-BF / A-LC / loop",
               f"{st['rho_feedback']:.4g} / {st['rho_observer']:.4g} / {st['rho_closed_loop']:.4g}"
               + ("  [green]stable[/]" if st["stable"] else "  [red]UNSTABLE[/]"))
@@ -277,6 +288,61 @@ def _render_analyze(doc: dict) -> None:
                       ", ".join(row["updated"]) or "—")
     out.print(sched)
     out.print("[green]verified[/]" if doc["ok"] else "[red]not verified[/]")
+
+
+@app.command()
+def simulate(
+    gains: Annotated[Path, typer.Option("--gains", "-g", help="A design NPZ (from synth).",
+                                        show_default=False)],
+    steps: Annotated[Optional[int], typer.Option(min=1, help="Horizon [default: the spec's "
+                                                 "simulation.steps, 600]")] = None,
+    seed: Annotated[Optional[int], typer.Option(min=0, help="Noise seed [default: the "
+                                                "spec's simulation.seed]")] = None,
+    out_prefix: Annotated[Optional[str], typer.Option(
+        "--out", "-o", help="Prefix of the trace files TRACE.npz (or .csv) and TRACE.json "
+                            "[default: the NPZ's stem + '-trace']")] = None,
+    csv: Annotated[bool, typer.Option("--csv", help="Write the trace as CSV instead of NPZ.")
+                   ] = False,
+    plot: Annotated[Optional[Path], typer.Option("--plot", help="Write PNG figures into this "
+                                                 "folder (needs matplotlib).")] = None,
+    zero_initial: Annotated[bool, typer.Option("--zero-initial", help="Start from x(0) = "
+                                               "x̂(0) = 0 (then Gsim < γ must hold).")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the summary JSON on stdout.")
+                       ] = False,
+) -> None:
+    """Simulate the multi-rate loop step by step and report Gsim = ‖z‖₂ / ‖d‖₂.
+
+    Uses the spec stored in the NPZ: its simulation block (the paper's run by default:
+    x(0) = [3, 3, 3], x̂(0) = 0, dv ~ N(0, 0.1²), dw ~ N(0, 0.05²), noise off after k = 500,
+    600 steps). A sensor's sample exists only when it is read (NaN in the trace otherwise), an
+    actuator changes only when it is updated. --plot DIR writes gamma_history.png, states.png
+    (estimates dashed), errors.png and schedule.png.
+    """
+    def run():
+        from .api import plot_design, simulate_file
+        from .results import write_trace
+
+        d, spec, trace = simulate_file(gains, steps, seed, zero_initial)
+        if plot is not None:
+            from .plots import require_matplotlib
+            require_matplotlib()  # fail before writing anything
+        prefix = out_prefix if out_prefix is not None else \
+            str(Path(gains).with_suffix("")) + "-trace"
+        extra = {"gains": str(gains), "gamma": d.gamma, "zero_initial": zero_initial}
+        _, _, doc = write_trace(trace, prefix, spec, csv, extra)
+        figures = [str(f) for f in plot_design(d, spec, trace, plot)] if plot else []
+        if as_json:
+            sys.stdout.write(json.dumps({**doc, "figures": figures}, indent=2,
+                                        sort_keys=True) + "\n")
+            return
+        out.print(f"Gsim = ‖z‖₂/‖d‖₂ = [bold]{doc['gsim']:.4f}[/] over {doc['steps']} steps "
+                  f"(seed {doc['seed']}); γ = {d.gamma:.4f}")
+        for f in doc["files"].values():
+            out.print(f"wrote {escape(str(f))}")
+        for f in figures:
+            out.print(f"wrote {escape(str(f))}")
+
+    _guard(run)
 
 
 def _verification_problem(doc: dict) -> str:

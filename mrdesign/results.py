@@ -86,6 +86,9 @@ def result_dict(result: DesignResult, files: dict[str, str] | None = None) -> di
 def _tmp_in(directory: Path, name: str) -> str:
     fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=directory)
     os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; results are ordinary files
     return tmp
 
 
@@ -230,3 +233,40 @@ def load_design(path: str | Path) -> LoadedDesign:
                         E2k=z["E2k"].astype(float), gamma=float(z["gamma"]),
                         gamma_history=z["gamma_history"].astype(float),
                         spec_yaml=str(z["spec_yaml"]))
+
+
+def write_trace(trace, prefix: str | Path, spec, as_csv: bool = False,
+                extra: dict | None = None) -> tuple[Path, Path, dict]:
+    """A simulation trace as PREFIX.npz (or PREFIX.csv) and a summary PREFIX.json, atomically."""
+    p = Path(prefix)
+    if p.suffix in (".npz", ".csv", ".json"):
+        p = p.with_suffix("")
+    data_path = p.with_name(p.name + (".csv" if as_csv else ".npz"))
+    json_path = p.with_name(p.name + ".json")
+    arrays = trace.arrays()
+    if as_csv:
+        n_d = arrays["x"].shape[1]
+        cols = (["k"] + [f"x{i + 1}" for i in range(n_d)] + [f"xhat{i + 1}" for i in range(n_d)]
+                + [f"e{i + 1}" for i in range(n_d)]
+                + [f"u_{c.name}" for c in spec.actuators] + [f"y_{c.name}" for c in spec.sensors]
+                + [f"dv{i + 1}" for i in range(arrays["dv"].shape[1])]
+                + [f"dw{i + 1}" for i in range(arrays["dw"].shape[1])]
+                + [f"z{i + 1}" for i in range(arrays["z"].shape[1])])
+        table = np.column_stack([arrays["k"]] + [arrays[k] for k in
+                                                 ("x", "xhat", "e", "u", "y", "dv", "dw", "z")])
+        buf = io.StringIO()
+        np.savetxt(buf, table, delimiter=",", header=",".join(cols), comments="", fmt="%.12g")
+        payload = buf.getvalue().encode("utf-8")
+    else:
+        b = io.BytesIO()
+        np.savez(b, **arrays)
+        payload = b.getvalue()
+    doc = {"mrdesign_version": __version__, "spec": spec.name, "steps": int(len(trace.k)),
+           "seed": trace.seed, "gsim": trace.gsim,
+           "simulation": {"noise_off_after": spec.simulation.noise_off_after,
+                          "process_noise_std": spec.simulation.process_noise_std,
+                          "measurement_noise_std": spec.simulation.measurement_noise_std},
+           "files": {"trace": str(data_path), "json": str(json_path)}, **(extra or {})}
+    text = json.dumps(doc, indent=2, sort_keys=True, allow_nan=False) + "\n"
+    write_atomic({data_path: payload, json_path: text.encode("utf-8")})
+    return data_path, json_path, doc

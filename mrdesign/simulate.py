@@ -1,0 +1,113 @@
+"""Time-domain simulation of the multi-rate loop (METHOD §11, the paper's section VI).
+
+The loop is run as it would run on hardware, one step at a time: a sensor's sample exists only
+when the sensor is scheduled (NaN otherwise), the observer uses only the samples that exist,
+and an actuator's applied value changes only when it is updated (to zero in between with the
+``zero`` input model, held with ``hold``). Nothing here uses the closed-loop matrices of
+METHOD §3, so the simulation is an independent check of them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .periodic import DesignPlant
+from .spec import SimulationOptions, Spec
+
+TRACE_KEYS = ("k", "x", "xhat", "e", "u", "y", "dv", "dw", "z")
+
+
+@dataclass(frozen=True)
+class Trace:
+    """One simulated run. Row k of each array is time k (k = 0 .. steps-1)."""
+
+    k: np.ndarray      # (steps,)
+    x: np.ndarray      # (steps, N_d) design-plant state (x, and the held inputs for hold)
+    xhat: np.ndarray   # (steps, N_d) observer state
+    e: np.ndarray      # (steps, N_d) x - xhat
+    u: np.ndarray      # (steps, m) input applied to the plant
+    y: np.ndarray      # (steps, q) sampled outputs, NaN where the sensor is not read
+    dv: np.ndarray     # (steps, m2)
+    dw: np.ndarray     # (steps, q2)
+    z: np.ndarray      # (steps, p) evaluated signal
+    seed: int
+
+    @property
+    def gsim(self) -> float:
+        """‖z‖₂ / ‖d‖₂ over the horizon (the paper's Gsim); inf when d = 0 and z ≠ 0."""
+        nd = float(np.sqrt(np.sum(self.dv ** 2) + np.sum(self.dw ** 2)))
+        nz = float(np.linalg.norm(self.z))
+        if nd == 0.0:
+            return 0.0 if nz == 0.0 else float("inf")
+        return nz / nd
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {key: getattr(self, key) for key in TRACE_KEYS}
+
+
+def noise(opts: SimulationOptions, steps: int, m2: int, q2: int, seed: int):
+    """dv ~ N(0, σv²), dw ~ N(0, σw²) i.i.d., zero from k = noise_off_after on."""
+    rng = np.random.default_rng(seed)
+    dv = rng.normal(0.0, opts.process_noise_std, size=(steps, m2))
+    dw = rng.normal(0.0, opts.measurement_noise_std, size=(steps, q2))
+    dv[opts.noise_off_after:] = 0.0
+    dw[opts.noise_off_after:] = 0.0
+    return dv, dw
+
+
+def simulate(spec: Spec, plant: DesignPlant, F: np.ndarray, L: np.ndarray, E1k: np.ndarray,
+             E2k: np.ndarray, steps: int | None = None, seed: int | None = None,
+             x0=None, xhat0=None, dv: np.ndarray | None = None,
+             dw: np.ndarray | None = None) -> Trace:
+    """Run the loop for ``steps`` steps; defaults from the spec's ``simulation`` block.
+
+    The physical plant is the spec's (A, B, B2, C, D); the observer runs on the design plant
+    (A_k, B_k, C_k) with the gains F_k, L_k. ``dv``/``dw`` override the random noise.
+    """
+    opts = spec.simulation
+    steps = opts.steps if steps is None else int(steps)
+    seed = opts.seed if seed is None else int(seed)
+    A, B, B2, C, D = spec.A, spec.B, spec.B2, spec.C, spec.D
+    n, m, q = spec.n, spec.m, spec.q
+    N_d, M = plant.N_d, plant.M
+    hold = spec.input_model == "hold"
+    if dv is None or dw is None:
+        dv_r, dw_r = noise(opts, steps, B2.shape[1], D.shape[1], seed)
+        dv = dv_r if dv is None else dv
+        dw = dw_r if dw is None else dw
+    x = np.zeros(n) if x0 is None and opts.x0 is None else \
+        np.asarray(opts.x0 if x0 is None else x0, dtype=float).copy()
+    xh = np.zeros(N_d)
+    xh0 = opts.xhat0 if xhat0 is None else xhat0
+    if xh0 is not None:
+        xh0 = np.asarray(xh0, dtype=float)
+        xh[:len(xh0)] = xh0
+    held = np.zeros(m)                      # the last applied input (what the actuator holds)
+    out = {key: [] for key in TRACE_KEYS if key not in ("k",)}
+    for k in range(steps):
+        kk = k % M
+        s, t = plant.S[kk] > 0, plant.T[kk] > 0
+        # what the sensors deliver: only scheduled samples exist
+        y_full = C @ x + D @ dw[k]
+        y = np.where(s, y_full, np.nan)
+        # the controller's command and what the actuators do with it
+        u_cmd = -F[kk] @ xh
+        applied = np.where(t, u_cmd, held if hold else 0.0)
+        # design-plant state (for the hold model it carries the held inputs)
+        xd = np.concatenate([x, held]) if hold else x.copy()
+        e = xd - xh
+        z = E1k[kk] @ np.concatenate([xd, e]) + E2k[kk] @ np.concatenate([dv[k], dw[k]])
+        for key, val in (("x", xd), ("xhat", xh.copy()), ("e", e), ("u", applied), ("y", y),
+                         ("dv", dv[k]), ("dw", dw[k]), ("z", z)):
+            out[key].append(val)
+        # observer: the innovation of the samples that exist, nothing for the others
+        C_phys = C if not hold else np.hstack([C, np.zeros((q, m))])
+        innovation = np.where(s, y_full - C_phys @ xh, 0.0)
+        xh = plant.Ak[kk] @ xh + plant.Bk[kk] @ u_cmd + L[kk] @ innovation
+        # plant
+        x = A @ x + B @ applied + B2 @ dv[k]
+        held = applied
+    arr = {key: np.asarray(v, dtype=float) for key, v in out.items()}
+    return Trace(k=np.arange(steps), seed=seed, **arr)

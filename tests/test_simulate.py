@@ -1,0 +1,136 @@
+"""The step-by-step simulation against the closed-loop recursion, and the figures."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from mrdesign.cli import app
+from mrdesign.periodic import closed_loop
+from mrdesign.results import write_design
+from mrdesign.simulate import simulate
+
+runner = CliRunner()
+ENV = {"COLUMNS": "120", "NO_COLOR": "1"}
+
+
+def _recursion_error(r, tr):
+    Acl, Bcl = closed_loop(r.plant, r.F, r.L)
+    s = np.concatenate([tr.x[0], tr.e[0]])
+    worst = 0.0
+    for k in range(len(tr.k) - 1):
+        kk = k % r.plant.M
+        s = Acl[kk] @ s + Bcl[kk] @ np.concatenate([tr.dv[k], tr.dw[k]])
+        worst = max(worst, np.abs(s - np.concatenate([tr.x[k + 1], tr.e[k + 1]])).max())
+        z = r.E1k[kk] @ np.concatenate([tr.x[k], tr.e[k]]) \
+            + r.E2k[kk] @ np.concatenate([tr.dv[k], tr.dw[k]])
+        worst = max(worst, np.abs(z - tr.z[k]).max())
+    return worst
+
+
+@pytest.mark.parametrize("which", ["paper_result", "hold_result"])
+def test_simulation_equals_closed_loop_recursion(which, request):
+    r = request.getfixturevalue(which)
+    tr = simulate(r.spec, r.plant, r.F, r.L, r.E1k, r.E2k, steps=200)
+    assert _recursion_error(r, tr) <= 1e-10 * max(1.0, np.abs(tr.x).max())
+
+
+def test_samples_exist_only_when_scheduled(paper_result):
+    r = paper_result
+    tr = simulate(r.spec, r.plant, r.F, r.L, r.E1k, r.E2k, steps=48)
+    for k in range(48):
+        s = r.plant.S[k % 12] > 0
+        assert np.all(np.isnan(tr.y[k][~s])) and np.all(np.isfinite(tr.y[k][s]))
+        t = r.plant.T[k % 12] > 0
+        assert np.all(tr.u[k][~t] == 0.0)  # zero model: no update, no input
+
+
+def test_hold_model_input_constant_between_updates(hold_result):
+    r = hold_result
+    tr = simulate(r.spec, r.plant, r.F, r.L, r.E1k, r.E2k, steps=60)
+    for k in range(1, 60):
+        t = r.plant.T[k % r.plant.M] > 0
+        np.testing.assert_array_equal(tr.u[k][~t], tr.u[k - 1][~t])
+    assert np.any(tr.u[1:] != tr.u[:-1])  # it does change at updates
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_gsim_below_gamma_from_rest(paper_result, seed):
+    r = paper_result
+    tr = simulate(r.spec, r.plant, r.F, r.L, r.E1k, r.E2k, seed=seed, x0=np.zeros(3),
+                  xhat0=np.zeros(3))
+    assert 0 < tr.gsim < r.gamma
+
+
+def test_same_seed_same_trace(paper_result):
+    r = paper_result
+    a = simulate(r.spec, r.plant, r.F, r.L, r.E1k, r.E2k, seed=4)
+    b = simulate(r.spec, r.plant, r.F, r.L, r.E1k, r.E2k, seed=4)
+    c = simulate(r.spec, r.plant, r.F, r.L, r.E1k, r.E2k, seed=5)
+    for key, val in a.arrays().items():
+        np.testing.assert_array_equal(val, b.arrays()[key])
+    assert not np.array_equal(a.dv, c.dv)
+    assert np.all(a.dv[500:] == 0) and np.all(a.dw[500:] == 0)
+    assert a.dv[:500].std() == pytest.approx(0.1, rel=0.1)
+
+
+@pytest.fixture(scope="module")
+def paper_npz(paper_result, tmp_path_factory):
+    npz, _, _ = write_design(paper_result, tmp_path_factory.mktemp("sim") / "paper")
+    return npz
+
+
+def test_simulate_cli_files_and_plots(paper_npz, tmp_path):
+    r = runner.invoke(app, ["simulate", "--gains", str(paper_npz), "--out",
+                            str(tmp_path / "tr"), "--plot", str(tmp_path / "fig"), "--json"],
+                      env=ENV)
+    assert r.exit_code == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["steps"] == 600 and doc["seed"] == 0 and 0 < doc["gsim"]
+    with np.load(tmp_path / "tr.npz", allow_pickle=False) as z:
+        assert set(z.files) == {"k", "x", "xhat", "e", "u", "y", "dv", "dw", "z"}
+        assert z["x"].shape == (600, 3) and z["y"].shape == (600, 2)
+        assert np.isnan(z["y"][0, 0]) and np.isfinite(z["y"][0, 1])  # k = 0 reads y2 only
+    for name in ("gamma_history", "states", "errors", "schedule"):
+        png = tmp_path / "fig" / f"{name}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert png.stat().st_size > 15_000  # a real figure, not an empty canvas
+
+
+def test_simulate_csv_and_overrides(paper_npz, tmp_path):
+    r = runner.invoke(app, ["simulate", "--gains", str(paper_npz), "--out",
+                            str(tmp_path / "c"), "--csv", "--steps", "50", "--seed", "3",
+                            "--zero-initial"], env=ENV)
+    assert r.exit_code == 0, r.stderr
+    lines = (tmp_path / "c.csv").read_text().splitlines()
+    assert lines[0].startswith("k,x1,x2,x3,xhat1") and "y_y1" in lines[0]
+    assert len(lines) == 51
+    doc = json.loads((tmp_path / "c.json").read_text())
+    assert doc["steps"] == 50 and doc["seed"] == 3 and doc["gsim"] < doc["gamma"]
+    assert "Gsim" in r.stdout
+
+
+def test_synth_plot(tmp_path):
+    from .conftest import SPECS
+    r = runner.invoke(app, ["synth", str(SPECS / "paper.yaml"), "-n", "2", "-q", "--out",
+                            str(tmp_path / "p"), "--plot", str(tmp_path / "f")], env=ENV)
+    assert r.exit_code == 0
+    assert (tmp_path / "f" / "gamma_history.png").stat().st_size > 10_000
+
+
+def test_missing_matplotlib_is_a_clear_error(paper_npz, tmp_path, monkeypatch):
+    import builtins
+    real = builtins.__import__
+
+    def fake(name, *a, **k):
+        if name == "matplotlib" or name.startswith("matplotlib."):
+            raise ImportError(name)
+        return real(name, *a, **k)
+    monkeypatch.setattr(builtins, "__import__", fake)
+    r = runner.invoke(app, ["simulate", "--gains", str(paper_npz), "--out",
+                            str(tmp_path / "t"), "--plot", str(tmp_path / "f")], env=ENV)
+    assert r.exit_code == 2 and "pip install 'mrdesign[plot]'" in r.stderr
+    assert not (tmp_path / "t.npz").exists()
