@@ -41,6 +41,13 @@ _SCS_SETTINGS = {"eps": 1e-9, "max_iters": 200_000}
 ANALYSIS_SETTINGS = {"clarabel": {"tol_gap_rel": 1e-7},
                      "cvxpy-clarabel": {"tol_gap_rel": 1e-7}}
 
+#: Clarabel settings tried in turn when an analysis LMI does not solve to optimality: the
+#: dense cyclic LMI fails with the defaults on about 1 random problem in 5 (numerical error),
+#: and badly scaled periodic ones (γ in the hundreds) now and then; with equilibration off,
+#: or more regularisation and iterations, most of those solve
+REMEDIES = ({}, {"equilibrate_enable": False},
+            {"static_regularization_constant": 1e-6, "max_iter": 500})
+
 #: the certificate is computed at γ_c = γ (1 + rtol), the first of these that verifies
 CERTIFICATE_RTOLS = (1e-6, 1e-5, 1e-4, 1e-3)
 
@@ -80,6 +87,30 @@ def _solve(be, what: str, allow_inaccurate: bool = False) -> SolveInfo:
     if status not in ok:
         raise SolverError(what, status)
     return SolveInfo(what, status, be.solve_time)
+
+
+def _solve_with_remedies(build, backend: str, base: dict, what: str, allow_inaccurate: bool,
+                         remedies=None):
+    """Build and solve with each settings in ``remedies`` (after ``base``) until one is
+    optimal; then the first inaccurate result if allowed; otherwise raise the first error.
+    ``build(be)`` adds the problem to a fresh backend and returns what to read back."""
+    first_error, inaccurate = None, None
+    for extra in (remedies or REMEDIES):
+        be = make_backend(backend, {**base, **extra})
+        handles = build(be)
+        try:
+            info = _solve(be, what, allow_inaccurate=True)
+        except SolverError as exc:
+            first_error = first_error or exc
+            continue
+        if info.status == OPTIMAL:
+            return be, handles, info
+        inaccurate = inaccurate or (be, handles, info)
+    if inaccurate is not None:
+        if allow_inaccurate:
+            return inaccurate
+        raise SolverError(what, inaccurate[2].status)
+    raise first_error
 
 
 def _scalar(be, v) -> float:
@@ -173,15 +204,20 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
             gamma_ref = 1.0
     mu = margin_for(gamma_ref)
     M, N, _ = Acl.shape
-    be = make_backend(backend, {**ANALYSIS_SETTINGS.get(backend, {}), **(settings or {})})
-    P = [be.sym_var(N) for _ in range(M)]
-    g = be.scalar_var()
-    for k in range(M):
-        j = (k + 1) % M
-        be.psd(-_block_unreduced(be, P[k], P[j], Acl[k], Bcl[k], E1k[k], E2k[k], g), mu)
-        be.psd(P[k], mu)
-    be.minimize(g)
-    info = _solve(be, what, allow_inaccurate)
+
+    def build(be):
+        P = [be.sym_var(N) for _ in range(M)]
+        g = be.scalar_var()
+        for k in range(M):
+            j = (k + 1) % M
+            be.psd(-_block_unreduced(be, P[k], P[j], Acl[k], Bcl[k], E1k[k], E2k[k], g), mu)
+            be.psd(P[k], mu)
+        be.minimize(g)
+        return P, g
+
+    be, (P, g), info = _solve_with_remedies(
+        build, backend, {**ANALYSIS_SETTINGS.get(backend, {}), **(settings or {})}, what,
+        allow_inaccurate, None if settings is None else ({},))
     Pv = np.stack([_sym(be.value(Pk)) for Pk in P])
     return float(np.sqrt(max(_scalar(be, g), 0.0))), Pv, info
 
@@ -370,13 +406,6 @@ def initial_feedback(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray,
 # The cyclic (dense) forms: the paper's Theorem 5.1 (iii) and Problem 1 with a full P̃
 
 
-#: settings tried in turn for the dense cyclic LMI, which Clarabel's defaults solve less
-#: reliably than the periodic form (on 20 random problems 4 ended in numerical errors; with
-#: equilibration off or more regularisation all but one solve)
-CYCLIC_REMEDIES = ({}, {"equilibrate_enable": False},
-                   {"static_regularization_constant": 1e-6, "max_iter": 500})
-
-
 def cyclic_analysis_lmi(AG: np.ndarray, BG: np.ndarray, CG: np.ndarray, DG: np.ndarray,
                         gamma_ref: float, backend: str = "clarabel",
                         what: str = "cyclic analysis LMI (Theorem 5.1 (iii))",
@@ -386,27 +415,18 @@ def cyclic_analysis_lmi(AG: np.ndarray, BG: np.ndarray, CG: np.ndarray, DG: np.n
     Returns (γ, P̃, info)."""
     mu = margin_for(gamma_ref)
     n = AG.shape[0]
-    first_error = None
-    inaccurate = None
-    for extra in CYCLIC_REMEDIES:
-        be = make_backend(backend, {**ANALYSIS_SETTINGS.get(backend, {}), **extra})
+
+    def build(be):
         P = be.sym_var(n)
         g = be.scalar_var()
         be.psd(-_block_unreduced(be, P, P, AG, BG, CG, DG, g), mu)
         be.psd(P, mu)
         be.minimize(g)
-        try:
-            info = _solve(be, what, allow_inaccurate=True)
-        except SolverError as exc:
-            first_error = first_error or exc
-            continue
-        result = (float(np.sqrt(max(_scalar(be, g), 0.0))), _sym(be.value(P)), info)
-        if info.status == OPTIMAL:
-            return result
-        inaccurate = inaccurate or result
-    if inaccurate is not None and allow_inaccurate:
-        return inaccurate
-    raise first_error or SolverError(what, inaccurate[2].status)
+        return P, g
+
+    be, (P, g), info = _solve_with_remedies(build, backend, ANALYSIS_SETTINGS.get(backend, {}),
+                                            what, allow_inaccurate)
+    return float(np.sqrt(max(_scalar(be, g), 0.0))), _sym(be.value(P)), info
 
 
 def cyclic_problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray,

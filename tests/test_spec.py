@@ -164,3 +164,18 @@ def test_large_matrix_refused_quickly():
     with pytest.raises(SpecError, match="too large"):
         spec_from_dict({"plant": {"A": big, "B": 1, "C": 1}, "sensors": [{"period": 1}],
                         "actuators": [{"period": 1}]})
+
+
+def test_cyclic_formulation_limit():
+    data = copy.deepcopy(PAPER)
+    data["design"]["formulation"] = "cyclic"
+    s = spec_from_dict(data)          # 2·N_d·M = 72 <= 120
+    assert s.design.formulation == "cyclic" and s.design.cyclic_limit == 120
+    data["input_model"] = "hold"      # 2·5·12 = 120: still allowed
+    assert spec_from_dict(data).N_d == 5
+    data["design"]["cyclic_limit"] = 100
+    with pytest.raises(SpecError) as exc:
+        spec_from_dict(data)
+    msg = " ".join(exc.value.problems)
+    assert "design.formulation: cyclic" in msg and "= 120 > design.cyclic_limit = 100" in msg
+    assert "use formulation: periodic" in msg
