@@ -4,11 +4,12 @@ Each builder is written once against a backend of :mod:`mrdesign.conic`: by defa
 Clarabel assembly (fast), or cvxpy (the straightforward reference, and SCS).
 
 Strict LMIs do not exist in floating point: every ``≺ 0`` is imposed as ``≼ -μ·I`` and every
-``P ≻ 0`` as ``P ≽ μ·I``. The analysis and Problem 1 take μ = :data:`MARGIN_REL` · max(1, γ_ref²)
-with γ_ref the current estimate of γ: the entries of (A) scale with γ² (and P with it), and the
-solver's feasibility error is relative to that scale (about 1e-10 of it with Clarabel), so a
-margin relative to γ² keeps the returned certificate strictly feasible in a numpy eigenvalue
-check while moving γ by about 1e-6 relative.
+``P ≻ 0`` as ``P ≽ μ·I``. The analysis and Problem 1 take μ = :data:`MARGIN_REL` · max(1, γ_ref)
+with γ_ref the current estimate of γ. The margin only keeps the problems strictly posed (the
+reported γ is certified separately, :func:`certificate_lmi`); it moves the LMI optimum by
+roughly μ times the loop's state amplification, so it must stay small: with μ ∝ γ² instead,
+two of 20 random problems with γ of 400 and 1150 had their LMI optimum off by 1e-4 and 2e-3,
+with μ ∝ γ by 1e-6 and 2e-6.
 
 Structural zeros: F_k is built as T̂_k' F̂_k, where the rows of T̂_k select the actuators updated
 at k and F̂_k is the variable, and L_k as L̂_k Ŝ_k likewise; a row (column) of a channel that is
@@ -25,7 +26,7 @@ from .conic import OPTIMAL, OPTIMAL_INACCURATE, ClarabelBackend, CvxpyBackend
 from .errors import SolverError
 from .periodic import DesignPlant
 
-#: margin of the strict LMIs relative to γ² (see the module docstring)
+#: margin of the strict LMIs relative to γ (see the module docstring)
 MARGIN_REL = 1e-9
 #: margin used by the initial-gain LMIs (Theorems 5.2, 5.3), which only need to be well posed
 INIT_MARGIN = 1e-6
@@ -46,7 +47,9 @@ ANALYSIS_SETTINGS = {"clarabel": {"tol_gap_rel": 1e-7},
 #: and badly scaled periodic ones (γ in the hundreds) now and then; with equilibration off,
 #: or more regularisation and iterations, most of those solve
 REMEDIES = ({}, {"equilibrate_enable": False},
-            {"static_regularization_constant": 1e-6, "max_iter": 500})
+            {"static_regularization_constant": 1e-6, "max_iter": 500},
+            {"static_regularization_constant": 1e-6, "max_iter": 500,
+             "equilibrate_enable": False})
 
 #: the certificate is computed at γ_c = γ (1 + rtol), the first of these that verifies
 CERTIFICATE_RTOLS = (1e-6, 1e-5, 1e-4, 1e-3)
@@ -78,7 +81,7 @@ class SolveInfo:
 
 def margin_for(gamma_ref: float) -> float:
     """The margin μ of the strict LMIs for a γ estimate (module docstring)."""
-    return MARGIN_REL * max(1.0, float(gamma_ref) ** 2)
+    return MARGIN_REL * max(1.0, float(gamma_ref))
 
 
 def _solve(be, what: str, allow_inaccurate: bool = False) -> SolveInfo:
