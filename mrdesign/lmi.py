@@ -92,6 +92,16 @@ def _solve(be, what: str, allow_inaccurate: bool = False) -> SolveInfo:
     return SolveInfo(what, status, be.solve_time)
 
 
+def _solve_explained(be, what: str, why_infeasible: str) -> SolveInfo:
+    """_solve, with what an infeasible status means added to the error."""
+    try:
+        return _solve(be, what)
+    except SolverError as exc:
+        if exc.status.startswith("infeasible"):
+            raise SolverError(exc.what, exc.status, why_infeasible) from None
+        raise
+
+
 def _solve_with_remedies(build, backend: str, base: dict, what: str, allow_inaccurate: bool,
                          remedies=None):
     """Build and solve with each settings in ``remedies`` (after ``base``) until one is
@@ -346,13 +356,9 @@ def initial_observer(plant: DesignPlant, backend: str = "clarabel",
         ])
         be.psd(blk, margin)
     be.minimize(gL)
-    try:
-        info = _solve(be, "initial observer LMI (Theorem 5.2)")
-    except SolverError as exc:
-        if exc.status.startswith("infeasible"):
-            raise SolverError(exc.what, exc.status, "no periodic observer exists: an unstable "
-                              "mode may be invisible to the scheduled sensors") from None
-        raise
+    info = _solve_explained(be, "initial observer LMI (Theorem 5.2)",
+                            "no periodic observer exists: an unstable mode may be invisible "
+                            "to the scheduled sensors")
     L = np.zeros((M, N_d, q))
     for k in range(M):
         if Yv[k] is None:
@@ -387,14 +393,9 @@ def initial_feedback(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray,
         ])
         be.psd(blk, margin)
     be.minimize(gF)
-    try:
-        info = _solve(be, "initial feedback LMI (Theorem 5.3)")
-    except SolverError as exc:
-        if exc.status.startswith("infeasible"):
-            raise SolverError(exc.what, exc.status, "no periodic state feedback exists: an "
-                              "unstable mode may be unreachable by the scheduled actuators") \
-                from None
-        raise
+    info = _solve_explained(be, "initial feedback LMI (Theorem 5.3)",
+                            "no periodic state feedback exists: an unstable mode may be "
+                            "unreachable by the scheduled actuators")
     F = np.zeros((M, m, N_d))
     for k in range(M):
         if Yv[k] is None:
