@@ -49,8 +49,11 @@ ACCEPT_RTOL = 1e-7
 #: solver settings for Problem 1, first try and retry. Problem 1's optimum is degenerate (a face
 #: of optimal gains, the old gains on its boundary): with Clarabel's default regularisation
 #: (1e-8) about two thirds of its solves on the paper's example end "AlmostSolved"; with 1e-7,
-#: none do. The default is the retry.
-_PROBLEM1_SETTINGS = {"clarabel": ({"static_regularization_constant": 1e-7}, {}),
+#: none do. Its primal residual then creeps along near 1e-8 for half the iterations; asking
+#: for 1e-7 (its gains are only a proposal, verified by the exact norm) saves 30 % of the
+#: solve. The default settings are the retry.
+_PROBLEM1_SETTINGS = {"clarabel": ({"static_regularization_constant": 1e-7, "tol_feas": 1e-7},
+                                   {}),
                       "cvxpy-clarabel": ({"static_regularization_constant": 1e-7}, {}),
                       "cvxpy-scs": ({}, {"eps": 1e-7})}
 
