@@ -24,8 +24,8 @@ LIFTED_RTOL = 1e-3
 class StabilityReport:
     """Spectral radii of the monodromy matrices of A_k - B_k F_k, A_k - L_k C_k, the loop."""
 
-    rho_feedback: float
-    rho_observer: float
+    rho_feedback: float | None   # None for a general (not observer-based) controller
+    rho_observer: float | None
     rho_closed_loop: float
 
     @property
@@ -34,7 +34,8 @@ class StabilityReport:
 
     def to_dict(self) -> dict:
         d = asdict(self)
-        d.update(feedback_stable=self.rho_feedback < 1.0, observer_stable=self.rho_observer < 1.0,
+        d.update(feedback_stable=None if self.rho_feedback is None else self.rho_feedback < 1.0,
+                 observer_stable=None if self.rho_observer is None else self.rho_observer < 1.0,
                  closed_loop_stable=self.rho_closed_loop < 1.0, stable=self.stable)
         return d
 
@@ -299,33 +300,56 @@ class AnalysisReport:
         }
 
 
-def analyze_design(plant: DesignPlant, F: np.ndarray, L: np.ndarray, E1k: np.ndarray,
-                   E2k: np.ndarray, sensor_names=None, actuator_names=None,
-                   rtol: float = 1e-4, backend: str = "clarabel") -> AnalysisReport:
-    """Check given gains on a design plant by every route: monodromy radii, the periodic
-    analysis LMI, the lifted H∞ norm (with its peak check) and a numpy-checked certificate."""
+def _schedule_rows(plant: DesignPlant, sensor_names, actuator_names) -> list[dict]:
     sensor_names = sensor_names or [f"y{i + 1}" for i in range(plant.q)]
     actuator_names = actuator_names or [f"u{j + 1}" for j in range(plant.m)]
-    schedule = [{"k": k,
-                 "read": [n for n, s in zip(sensor_names, plant.S[k]) if s],
-                 "updated": [n for n, t in zip(actuator_names, plant.T[k]) if t]}
-                for k in range(plant.M)]
-    Acl, Bcl = closed_loop(plant, F, L)
-    stab = stability_report(plant, F, L)
+    return [{"k": k,
+             "read": [n for n, s in zip(sensor_names, plant.S[k]) if s],
+             "updated": [n for n, t in zip(actuator_names, plant.T[k]) if t]}
+            for k in range(plant.M)]
+
+
+def analyze_loop(Acl, Bcl, Ccl, Dcl, stab: StabilityReport, schedule: list[dict],
+                 rtol: float = 1e-4, backend: str = "clarabel") -> AnalysisReport:
+    """Every check of a periodic closed loop (Acl_k, Bcl_k, Ccl_k, Dcl_k) from d to z."""
     nan = float("nan")
     if not stab.stable:
         bad = Certificate(gamma=float("inf"), lmi_max_eigenvalue=float("inf"),
                           P_min_eigenvalue=float("-inf"), status="unstable")
         return AnalysisReport(stab, float("inf"), nan, None, "not solved (unstable)", bad,
                               rtol, schedule)
-    lifted = lift(Acl, Bcl, E1k, E2k)
+    lifted = lift(Acl, Bcl, Ccl, Dcl)
     nu, omega = hinf_peak_dt(*lifted)
     try:
-        g, _, info = analysis_lmi(Acl, Bcl, E1k, E2k, nu, backend=backend,
+        g, _, info = analysis_lmi(Acl, Bcl, Ccl, Dcl, nu, backend=backend,
                                   allow_inaccurate=True)
         status = info.status
     except SolverError as exc:
         g, status = None, exc.status
-    cert = certify(Acl, Bcl, E1k, E2k, nu, backend)
+    cert = certify(Acl, Bcl, Ccl, Dcl, nu, backend)
     return AnalysisReport(stab, nu, sigma_max_at(*lifted, omega), g, status, cert, rtol,
                           schedule)
+
+
+def analyze_design(plant: DesignPlant, F: np.ndarray, L: np.ndarray, E1k: np.ndarray,
+                   E2k: np.ndarray, sensor_names=None, actuator_names=None,
+                   rtol: float = 1e-4, backend: str = "clarabel") -> AnalysisReport:
+    """Check observer-based gains on a design plant by every route: monodromy radii, the
+    periodic analysis LMI, the lifted H∞ norm (with its peak check) and a numpy-checked
+    certificate."""
+    Acl, Bcl = closed_loop(plant, F, L)
+    return analyze_loop(Acl, Bcl, E1k, E2k, stability_report(plant, F, L),
+                        _schedule_rows(plant, sensor_names, actuator_names), rtol, backend)
+
+
+def analyze_controller(plant: DesignPlant, controller, E1k: np.ndarray, E2k: np.ndarray,
+                       sensor_names=None, actuator_names=None, rtol: float = 1e-4,
+                       backend: str = "clarabel") -> AnalysisReport:
+    """The same checks for a general periodic controller (Ac, Bc, Cc, Dc), e.g. the one of
+    ``mrdesign bound``."""
+    from .bound import controller_closed_loop
+
+    Acl, Bcl, Ccl, Dcl = controller_closed_loop(plant, E1k, E2k, controller)
+    stab = StabilityReport(None, None, spectral_radius(monodromy(Acl)))
+    return analyze_loop(Acl, Bcl, Ccl, Dcl, stab,
+                        _schedule_rows(plant, sensor_names, actuator_names), rtol, backend)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .analysis import AnalysisReport, analyze_design
+from .analysis import AnalysisReport, analyze_controller, analyze_design
 from .errors import SpecError
 from .results import LoadedDesign, load_design
 
@@ -44,8 +44,31 @@ def analyze_file(gains: str | Path, spec: str | Path | None = None,
                             str(spec))
         sensors, actuators = list(sched.sensor_names), list(sched.actuator_names)
         used = f"the plant and schedule of {spec}"
-    report = analyze_design(plant, d.F, d.L, E1k, E2k, sensors, actuators, rtol=rtol)
+    if d.controller is not None:
+        report = analyze_controller(plant, d.controller, E1k, E2k, sensors, actuators,
+                                    rtol=rtol)
+    else:
+        report = analyze_design(plant, d.F, d.L, E1k, E2k, sensors, actuators, rtol=rtol)
     return d, report, used
+
+
+def bound_file(spec_path: str | Path, direct: bool = False, out: str | Path | None = None):
+    """The optimality bound of a spec (METHOD §10): (summary dict, BoundResult or None, files).
+    With ``out``, the recovered controller is written as OUT.npz / OUT.json."""
+    from .bound import bound_summary
+    from .periodic import plant_from_spec
+    from .results import write_controller
+    from .spec import load_spec
+
+    s = load_spec(spec_path)
+    plant, _, E1k, E2k = plant_from_spec(s)
+    doc, r = bound_summary(plant, E1k, E2k, direct=direct)
+    doc = {"spec": {"name": s.name, "path": s.path, "sha256": s.sha256}, **doc}
+    files = ()
+    if out is not None and r is not None:
+        files = write_controller(r.controller, plant, E1k, E2k, r.gamma, s.source_text, out,
+                                 doc)
+    return doc, r, files
 
 
 def simulate_file(gains: str | Path, steps: int | None = None, seed: int | None = None,

@@ -120,6 +120,16 @@ def _render_synth(doc: dict) -> None:
     t.add_row("analysis LMI optimum", "—" if ver["gamma_lmi"] is None else
               f"{ver['gamma_lmi']:.6f}  (relative difference "
               f"{_num(ver['gamma_lmi_relative_difference'], '.1e')})")
+    b = doc.get("bound")
+    if b is not None:
+        if not b["applicable"]:
+            t.add_row("optimality bound γ*", "not applicable (z depends on the estimation error)")
+        elif b["gamma_bound"] is None:
+            t.add_row("optimality bound γ*", "[yellow]not reliable[/]: "
+                      + escape(b.get("reason", "")))
+        else:
+            t.add_row("optimality bound γ*", f"{b['gamma_bound']:.6f}  (gap γ/γ* = "
+                                             f"{b['gap']:.6f})")
     t.add_row("iterations", f"{doc['iterations']} of {doc['iterations_requested']} "
                             f"({doc['status']}; γ₀ = {doc['gamma_history'][0]:.6f})")
     if doc["status"] != "completed":
@@ -158,6 +168,8 @@ def synth(
                                         "when an expectation is not met.")] = False,
     plot: Annotated[Optional[Path], typer.Option("--plot", help="Write gamma_history.png into "
                                                  "this folder (needs matplotlib).")] = None,
+    no_bound: Annotated[bool, typer.Option("--no-bound", help="Skip the optimality bound "
+                                           "(METHOD §10) and the gap γ/γ*.")] = False,
 ) -> None:
     """Design the gains F_k, L_k by Algorithm 1 and write PREFIX.npz and PREFIX.json.
 
@@ -181,7 +193,11 @@ def synth(
             from .plots import require_matplotlib
             require_matplotlib()
         prefix = out_prefix if out_prefix is not None else Path(spec).stem
-        _, _, doc = write_design(result, prefix)
+        bound_doc = None
+        if not no_bound:
+            from .bound import bound_summary
+            bound_doc, _ = bound_summary(result.plant, result.E1k, result.E2k, result.gamma)
+        _, _, doc = write_design(result, prefix, bound_doc)
         if plot is not None:
             from .plots import plot_gamma_history
             path = plot_gamma_history(result.gamma_history, Path(plot) / "gamma_history.png",
@@ -266,7 +282,8 @@ def _render_analyze(doc: dict) -> None:
     t.add_column()
     t.add_row("evaluated on", escape(doc["evaluated_on"]))
     t.add_row("ρ(Φ) A-BF / A-LC / loop",
-              f"{st['rho_feedback']:.4g} / {st['rho_observer']:.4g} / {st['rho_closed_loop']:.4g}"
+              f"{_num(st['rho_feedback'], '.4g')} / {_num(st['rho_observer'], '.4g')} / "
+              f"{st['rho_closed_loop']:.4g}"
               + ("  [green]stable[/]" if st["stable"] else "  [red]UNSTABLE[/]"))
     t.add_row("γ (Theorem 5.1, certified)", _num(doc["gamma"], ".6f"))
     t.add_row("γ (analysis LMI optimum)", f"{_num(doc['gamma_lmi'], '.6f')}  "
@@ -288,6 +305,49 @@ def _render_analyze(doc: dict) -> None:
                       ", ".join(row["updated"]) or "—")
     out.print(sched)
     out.print("[green]verified[/]" if doc["ok"] else "[red]not verified[/]")
+
+
+@app.command()
+def bound(
+    spec: Annotated[Path, typer.Argument(help="The YAML spec.", show_default=False)],
+    direct: Annotated[bool, typer.Option("--direct", help="Allow controllers with a direct "
+                                         "term u = ... + D_k y (a lower bound still).")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the result JSON on stdout.")
+                       ] = False,
+    out_prefix: Annotated[Optional[str], typer.Option(
+        "--out", "-o", help="Write the optimal controller as PREFIX.npz (Ac, Bc, Cc, Dc and "
+                            "the plant; `mrdesign analyze` reads it) and PREFIX.json.")] = None,
+) -> None:
+    """The best γ* any periodic controller of the design plant's order can reach with the same
+    sensing and actuation schedule (one convex SDP, METHOD §10).
+
+    Every observer-based design is such a controller, so γ(Algorithm 1) >= γ* and γ/γ* is the
+    design's optimality gap. The optimal controller is recovered from the SDP and its closed
+    loop checked by the lifted H∞ norm (within 1e-3). Exit 1 when the SDP fails or the check
+    does not pass; 2 when the bound does not apply (z depends on the estimation error).
+    """
+    def run():
+        from .api import bound_file
+        from .bound import BoundNotApplicable
+
+        doc, r, files = bound_file(spec, direct, out_prefix)
+        if not doc["applicable"]:
+            raise BoundNotApplicable(doc["reason"])
+        if as_json:
+            sys.stdout.write(json.dumps(doc, indent=2, sort_keys=True) + "\n")
+        elif doc["gamma_bound"] is not None:
+            kind = "with a direct term" if direct else "strictly proper"
+            out.print(f"γ* = [bold]{doc['gamma_bound']:.6f}[/] (best periodic controller of "
+                      f"order N_d, {kind}); its recovered controller reaches "
+                      f"{doc['controller_lifted_hinf_norm']:.6f} (lifted H∞ norm)")
+            for f in files:
+                out.print(f"wrote {escape(str(f))}")
+        if doc["gamma_bound"] is None:
+            err.print(f"[bold red]error:[/] bound not reliable: {escape(doc['reason'])}",
+                      soft_wrap=True)
+            raise typer.Exit(1)
+
+    _guard(run)
 
 
 @app.command()

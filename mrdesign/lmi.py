@@ -93,9 +93,11 @@ def _solve(be, what: str, allow_inaccurate: bool = False) -> SolveInfo:
 
 
 def _solve_explained(be, what: str, why_infeasible: str) -> SolveInfo:
-    """_solve, with what an infeasible status means added to the error."""
+    """_solve for the initial-gain LMIs, with what an infeasible status means added to the
+    error. An inaccurate solve is accepted (and its status returned): initial gains are only
+    Algorithm 1's starting point, and their exact norm is checked before anything else."""
     try:
-        return _solve(be, what)
+        return _solve(be, what, allow_inaccurate=True)
     except SolverError as exc:
         if exc.status.startswith("infeasible"):
             raise SolverError(exc.what, exc.status, why_infeasible) from None

@@ -119,12 +119,18 @@ def output_paths(prefix: str | Path) -> tuple[Path, Path]:
     return p.with_name(p.name + ".npz"), p.with_name(p.name + ".json")
 
 
-def write_design(result: DesignResult, prefix: str | Path) -> tuple[Path, Path, dict]:
-    """Write PREFIX.npz and PREFIX.json atomically; returns their paths and the JSON document."""
+def write_design(result: DesignResult, prefix: str | Path,
+                 bound: dict | None = None) -> tuple[Path, Path, dict]:
+    """Write PREFIX.npz and PREFIX.json atomically; returns their paths and the JSON document.
+    ``bound`` (from :func:`mrdesign.bound.bound_summary`) adds gamma_bound and gap."""
     npz_path, json_path = output_paths(prefix)
     buf = io.BytesIO()
     np.savez(buf, **npz_arrays(result))
     doc = result_dict(result, files={"npz": str(npz_path), "json": str(json_path)})
+    if bound is not None:
+        doc["bound"] = bound
+        doc["gamma_bound"] = bound.get("gamma_bound")
+        doc["gap"] = bound.get("gap")
     text = json.dumps(doc, indent=2, sort_keys=True, allow_nan=False) + "\n"
     write_atomic({npz_path: buf.getvalue(), json_path: text.encode("utf-8")})
     return npz_path, json_path, doc
@@ -139,18 +145,19 @@ class LoadedDesign:
     """A design read from an NPZ: gains, the design plant and evaluation, and the rest."""
 
     path: str
-    F: np.ndarray
-    L: np.ndarray
+    F: np.ndarray | None          # None for a controller file (from ``mrdesign bound``)
+    L: np.ndarray | None
     plant: DesignPlant
     E1k: np.ndarray
     E2k: np.ndarray
     gamma: float
     gamma_history: np.ndarray
     spec_yaml: str
+    controller: object | None = None   # mrdesign.bound.Controller for a controller file
 
 
-_NUMERIC = ("F", "L", "Ak", "Bk", "B2k", "Ck", "Dk", "E1k", "E2k", "S", "T", "gamma",
-            "gamma_history")
+_CONTROLLER_NPZ_KEYS = ("Ac", "Bc", "Cc", "Dc", "Ak", "Bk", "B2k", "Ck", "Dk", "E1k", "E2k",
+                        "S", "T", "gamma", "spec_yaml")
 
 
 def _read_npz(path: Path) -> dict[str, np.ndarray]:
@@ -191,11 +198,15 @@ def load_design(path: str | Path) -> LoadedDesign:
     """
     p = Path(path)
     z = _read_npz(p)
-    missing = [k for k in NPZ_KEYS if k not in z]
+    is_controller = "Ac" in z and "F" not in z
+    required = _CONTROLLER_NPZ_KEYS if is_controller else NPZ_KEYS
+    missing = [k for k in required if k not in z]
     if missing:
+        kind = "a controller NPZ" if is_controller else "a design NPZ"
         raise ResultFileError(f"{p}: missing key{'s' if len(missing) > 1 else ''} "
-                              f"{', '.join(missing)} (a design NPZ has {', '.join(NPZ_KEYS)})")
-    for key in _NUMERIC:
+                              f"{', '.join(missing)} ({kind} has {', '.join(required)})")
+    numeric = [k for k in required if k != "spec_yaml"]
+    for key in numeric:
         a = z[key]
         if a.dtype.kind not in "fiub":
             raise ResultFileError(f"{p}: {key} has dtype {a.dtype}, numbers expected")
@@ -204,23 +215,29 @@ def load_design(path: str | Path) -> LoadedDesign:
     if z["spec_yaml"].dtype.kind != "U" or z["spec_yaml"].shape != ():
         raise ResultFileError(f"{p}: spec_yaml must be a string, got dtype "
                               f"{z['spec_yaml'].dtype} shape {z['spec_yaml'].shape}")
-    F, L, Ak = (z[k].astype(float) for k in ("F", "L", "Ak"))
+    Ak = z["Ak"].astype(float)
     if Ak.ndim != 3 or Ak.shape[1] != Ak.shape[2] or Ak.shape[0] < 1:
         raise ResultFileError(f"{p}: Ak has shape {Ak.shape}, (M, N_d, N_d) expected")
     M, N = Ak.shape[0], Ak.shape[1]
-    m = F.shape[1] if F.ndim == 3 else -1
-    q = L.shape[2] if L.ndim == 3 else -1
+    m = z["Bk"].shape[2] if z["Bk"].ndim == 3 else -1
+    q = z["Ck"].shape[1] if z["Ck"].ndim == 3 else -1
     m2 = z["B2k"].shape[2] if z["B2k"].ndim == 3 else -1
     q2 = z["Dk"].shape[2] if z["Dk"].ndim == 3 else -1
     pdim = z["E1k"].shape[1] if z["E1k"].ndim == 3 else -1
-    expected = {"F": (M, m, N), "L": (M, N, q), "Bk": (M, N, m), "B2k": (M, N, m2),
+    expected = {"Bk": (M, N, m), "B2k": (M, N, m2),
                 "Ck": (M, q, N), "Dk": (M, q, q2), "E1k": (M, pdim, 2 * N),
                 "E2k": (M, pdim, m2 + q2), "S": (M, q), "T": (M, m), "gamma": ()}
+    if is_controller:
+        Nc = z["Ac"].shape[1] if z["Ac"].ndim == 3 else -1
+        expected.update({"Ac": (M, Nc, Nc), "Bc": (M, Nc, q), "Cc": (M, m, Nc),
+                         "Dc": (M, m, q)})
+    else:
+        expected.update({"F": (M, m, N), "L": (M, N, q)})
     for key, shape in expected.items():
         if z[key].shape != shape or min(shape, default=1) < 0:
             raise ResultFileError(f"{p}: {key} has shape {z[key].shape}, {shape} expected "
                                   f"(from Ak: M = {M}, N_d = {N})")
-    if z["gamma_history"].ndim != 1:
+    if not is_controller and z["gamma_history"].ndim != 1:
         raise ResultFileError(f"{p}: gamma_history has shape {z['gamma_history'].shape}, "
                               "a vector expected")
     for key in ("S", "T"):
@@ -229,10 +246,17 @@ def load_design(path: str | Path) -> LoadedDesign:
     plant = DesignPlant(Ak=Ak, Bk=z["Bk"].astype(float), B2k=z["B2k"].astype(float),
                         Ck=z["Ck"].astype(float), Dk=z["Dk"].astype(float),
                         S=z["S"].astype(float), T=z["T"].astype(float), n=N)
-    return LoadedDesign(path=str(p), F=F, L=L, plant=plant, E1k=z["E1k"].astype(float),
-                        E2k=z["E2k"].astype(float), gamma=float(z["gamma"]),
-                        gamma_history=z["gamma_history"].astype(float),
-                        spec_yaml=str(z["spec_yaml"]))
+    controller = None
+    if is_controller:
+        from .bound import Controller
+        controller = Controller(*(z[k].astype(float) for k in CONTROLLER_KEYS))
+    return LoadedDesign(
+        path=str(p), F=None if is_controller else z["F"].astype(float),
+        L=None if is_controller else z["L"].astype(float), plant=plant,
+        E1k=z["E1k"].astype(float), E2k=z["E2k"].astype(float), gamma=float(z["gamma"]),
+        gamma_history=(np.array([float(z["gamma"])]) if is_controller
+                       else z["gamma_history"].astype(float)),
+        spec_yaml=str(z["spec_yaml"]), controller=controller)
 
 
 def write_trace(trace, prefix: str | Path, spec, as_csv: bool = False,
@@ -270,3 +294,23 @@ def write_trace(trace, prefix: str | Path, spec, as_csv: bool = False,
     text = json.dumps(doc, indent=2, sort_keys=True, allow_nan=False) + "\n"
     write_atomic({data_path: payload, json_path: text.encode("utf-8")})
     return data_path, json_path, doc
+
+
+CONTROLLER_KEYS = ("Ac", "Bc", "Cc", "Dc")
+
+
+def write_controller(controller, plant, E1k, E2k, gamma_bound: float, spec_yaml: str,
+                     prefix: str | Path, doc: dict) -> tuple[Path, Path]:
+    """The bound's controller as PREFIX.npz (Ac, Bc, Cc, Dc of shape (M, ·, ·) with the design
+    plant, so that ``mrdesign analyze`` can check it) and PREFIX.json, atomically."""
+    npz_path, json_path = output_paths(prefix)
+    arrays = {"Ac": controller.Ac, "Bc": controller.Bc, "Cc": controller.Cc,
+              "Dc": controller.Dc, "Ak": plant.Ak, "Bk": plant.Bk, "B2k": plant.B2k,
+              "Ck": plant.Ck, "Dk": plant.Dk, "E1k": E1k, "E2k": E2k, "S": plant.S,
+              "T": plant.T, "gamma": np.array(gamma_bound), "spec_yaml": np.array(spec_yaml)}
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    text = json.dumps({**doc, "files": {"npz": str(npz_path), "json": str(json_path)}},
+                      indent=2, sort_keys=True, allow_nan=False) + "\n"
+    write_atomic({npz_path: buf.getvalue(), json_path: text.encode("utf-8")})
+    return npz_path, json_path
