@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-all bench clean
+.PHONY: demo test test-all bench batch clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -22,6 +22,9 @@ test: $(STAMP)
 
 test-all: $(STAMP)
 	$(BIN)/python -m pytest -q -m ''
+
+batch: $(STAMP)
+	$(BIN)/mrdesign batch specs --out out/batch --junit out/batch.xml --json out/batch.json
 
 bench: $(STAMP)
 	$(BIN)/python bench/run.py

@@ -257,8 +257,10 @@ def analyze(
         from .results import write_atomic
 
         d, report, used = analyze_file(gains, spec, rtol)
-        doc = {"gains": str(gains), "evaluated_on": used, "mrdesign_version": __version__,
-               "gamma_stored": d.gamma, **report.to_dict()}
+        from .results import json_safe
+        doc = json_safe({"gains": str(gains), "evaluated_on": used,
+                         "mrdesign_version": __version__, "gamma_stored": d.gamma,
+                         **report.to_dict()})
         text = json.dumps(doc, indent=2, sort_keys=True) + "\n"
         if out_file is not None:
             write_atomic({Path(out_file): text.encode("utf-8")})
@@ -308,6 +310,94 @@ def _render_analyze(doc: dict) -> None:
 
 
 @app.command()
+def batch(
+    folder: Annotated[Path, typer.Argument(help="Folder searched recursively for *.yaml specs.",
+                                           show_default=False)],
+    out_dir: Annotated[Path, typer.Option("--out", "-o", help="Where each spec's results go "
+                                          "(same relative path).")] = Path("batch-out"),
+    jobs: Annotated[Optional[int], typer.Option("--jobs", "-j", min=1, help="Worker processes "
+                                                "[default: the number of CPUs]")] = None,
+    junit: Annotated[Optional[Path], typer.Option("--junit", help="Write a JUnit XML report "
+                                                  "(one testcase per spec).")] = None,
+    json_file: Annotated[Optional[Path], typer.Option("--json", help="Write the summary JSON "
+                                                      "(one record per spec).")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No live table; only the final "
+                                        "line.")] = False,
+) -> None:
+    """Design every spec in a folder in parallel and check each one's expect block.
+
+    For each spec: synth (with its verification and the optimality bound), an independent
+    analyze of the result, then the expectations (gamma_max, gap_max, stable, lifted_rtol,
+    iterations_max; without an expect block a spec passes when its design succeeds and is
+    stable). An invalid spec or a crashed worker is an error for that spec only. Exit 0 when
+    all pass, 1 when any fails or errors, 2 for bad options or an empty folder.
+    """
+    def run():
+        from .batch import junit_xml, run_batch
+        from .results import write_atomic
+
+        state: dict = {}
+
+        def table():
+            t = Table(title=f"mrdesign batch: {escape(str(folder))}", title_justify="left")
+            for col in ("spec", "status", "M", "γ", "γ*", "gap", "time s"):
+                t.add_column(col, justify="left" if col in ("spec", "status") else "right")
+            colors = {"passed": "green", "failed": "red", "error": "magenta",
+                      "running": "yellow"}
+            for rel, rec in state.items():
+                st = rec.get("status", "running")
+                t.add_row(escape(rel), f"[{colors[st]}]{st}[/]", _num(rec.get("M"), "d"),
+                          _num(rec.get("gamma"), ".5f"), _num(rec.get("gamma_bound"), ".5f"),
+                          _num(rec.get("gap"), ".5f"), _num(rec.get("time_s"), ".1f"))
+            return t
+
+        live = None
+        show = not quiet and out.is_terminal
+
+        def on_start(rels):
+            nonlocal live
+            state.update({r: {} for r in rels})
+            if show:
+                from rich.live import Live
+                live = Live(table(), console=out, refresh_per_second=4)
+                live.start()
+
+        def on_result(rec):
+            state[rec["spec"]] = rec
+            if live:
+                live.update(table())
+
+        try:
+            summary = run_batch(folder, out_dir, jobs, on_result=on_result, on_start=on_start)
+        finally:
+            if live:
+                live.stop()
+        if not show and not quiet:
+            out.print(table())
+        payloads = {}
+        if json_file is not None:
+            from .results import json_safe
+            payloads[Path(json_file)] = (json.dumps(json_safe(summary), indent=2, sort_keys=True)
+                                         + "\n").encode("utf-8")
+        if junit is not None:
+            payloads[Path(junit)] = junit_xml(summary)
+        if payloads:
+            write_atomic(payloads)
+        for rec in summary["specs"]:
+            if rec["status"] != "passed":
+                for msg in rec["messages"]:
+                    err.print(f"[bold red]{rec['status']}:[/] {escape(rec['spec'])}: "
+                              f"{escape(msg)}", soft_wrap=True)
+        ne = summary["error"]
+        out.print(f"{summary['passed']} passed, {summary['failed']} failed, "
+                  f"{ne} error{'' if ne == 1 else 's'} in {summary['wall_s']:.1f} s")
+        if not summary["ok"]:
+            raise typer.Exit(1)
+
+    _guard(run)
+
+
+@app.command()
 def bound(
     spec: Annotated[Path, typer.Argument(help="The YAML spec.", show_default=False)],
     direct: Annotated[bool, typer.Option("--direct", help="Allow controllers with a direct "
@@ -330,7 +420,9 @@ def bound(
         from .api import bound_file
         from .bound import BoundNotApplicable
 
+        from .results import json_safe
         doc, r, files = bound_file(spec, direct, out_prefix)
+        doc = json_safe(doc)
         if not doc["applicable"]:
             raise BoundNotApplicable(doc["reason"])
         if as_json:
@@ -380,7 +472,7 @@ def simulate(
     """
     def run():
         from .api import plot_design, simulate_file
-        from .results import write_trace
+        from .results import json_safe, write_trace
 
         d, spec, trace = simulate_file(gains, steps, seed, zero_initial)
         if plot is not None:
@@ -392,7 +484,7 @@ def simulate(
         _, _, doc = write_trace(trace, prefix, spec, csv, extra)
         figures = [str(f) for f in plot_design(d, spec, trace, plot)] if plot else []
         if as_json:
-            sys.stdout.write(json.dumps({**doc, "figures": figures}, indent=2,
+            sys.stdout.write(json.dumps(json_safe({**doc, "figures": figures}), indent=2,
                                         sort_keys=True) + "\n")
             return
         out.print(f"Gsim = ‖z‖₂/‖d‖₂ = [bold]{doc['gsim']:.4f}[/] over {doc['steps']} steps "

@@ -53,7 +53,8 @@ ACCEPT_RTOL = 1e-7
 #: for 1e-7 (its gains are only a proposal, verified by the exact norm) saves 30 % of the
 #: solve. The default settings are the retry.
 _PROBLEM1_SETTINGS = {"clarabel": ({"static_regularization_constant": 1e-7, "tol_feas": 1e-7},
-                                   {}),
+                                   {}, {"equilibrate_enable": False},
+                                   {"static_regularization_constant": 1e-6, "max_iter": 500}),
                       "cvxpy-clarabel": ({"static_regularization_constant": 1e-7}, {}),
                       "cvxpy-scs": ({}, {"eps": 1e-7})}
 

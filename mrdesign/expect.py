@@ -26,8 +26,8 @@ def check_expectations(expect: dict, doc: dict) -> tuple[list[str], list[str]]:
                         f"{expect['iterations_max']}")
     if "gap_max" in expect:
         if doc.get("gap") is None:
-            notes.append("expect.gap_max: not checked (the optimality bound is not computed "
-                         "by this version)")
+            notes.append("expect.gap_max: not checked (no reliable optimality bound for "
+                         "this spec)")
         elif doc["gap"] > expect["gap_max"]:
             failures.append(f"expect.gap_max: gap = {doc['gap']:.6g} exceeds "
                             f"{expect['gap_max']:g}")

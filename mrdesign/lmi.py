@@ -256,7 +256,8 @@ def certificate_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.n
         be.psd(-blk - t * np.eye(blk.shape[0]))
         be.psd(P[k] - t * np.eye(N))
     be.minimize(-t)
-    info = _solve(be, "certificate LMI (A)")
+    # an inaccurate solve is fine here: the returned P is judged by its numpy eigenvalues
+    info = _solve(be, "certificate LMI (A)", allow_inaccurate=True)
     Pv = np.stack([_sym(be.value(Pk)) for Pk in P])
     return Pv, _scalar(be, t), info
 

@@ -44,6 +44,21 @@ def _finite_or_none(x: float):
     return x if np.isfinite(x) else None
 
 
+def json_safe(obj):
+    """The document with every non-finite float replaced by None (JSON has no inf or NaN)."""
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if np.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
 def result_dict(result: DesignResult, files: dict[str, str] | None = None) -> dict:
     """The JSON document of a design (plain data; sorted keys when written)."""
     spec, pl, ver = result.spec, result.plant, result.verification
@@ -131,6 +146,7 @@ def write_design(result: DesignResult, prefix: str | Path,
         doc["bound"] = bound
         doc["gamma_bound"] = bound.get("gamma_bound")
         doc["gap"] = bound.get("gap")
+    doc = json_safe(doc)
     text = json.dumps(doc, indent=2, sort_keys=True, allow_nan=False) + "\n"
     write_atomic({npz_path: buf.getvalue(), json_path: text.encode("utf-8")})
     return npz_path, json_path, doc
@@ -291,6 +307,7 @@ def write_trace(trace, prefix: str | Path, spec, as_csv: bool = False,
                           "process_noise_std": spec.simulation.process_noise_std,
                           "measurement_noise_std": spec.simulation.measurement_noise_std},
            "files": {"trace": str(data_path), "json": str(json_path)}, **(extra or {})}
+    doc = json_safe(doc)
     text = json.dumps(doc, indent=2, sort_keys=True, allow_nan=False) + "\n"
     write_atomic({data_path: payload, json_path: text.encode("utf-8")})
     return data_path, json_path, doc
@@ -310,7 +327,8 @@ def write_controller(controller, plant, E1k, E2k, gamma_bound: float, spec_yaml:
               "T": plant.T, "gamma": np.array(gamma_bound), "spec_yaml": np.array(spec_yaml)}
     buf = io.BytesIO()
     np.savez(buf, **arrays)
-    text = json.dumps({**doc, "files": {"npz": str(npz_path), "json": str(json_path)}},
+    text = json.dumps(json_safe({**doc, "files": {"npz": str(npz_path),
+                                                   "json": str(json_path)}}),
                       indent=2, sort_keys=True, allow_nan=False) + "\n"
     write_atomic({npz_path: buf.getvalue(), json_path: text.encode("utf-8")})
     return npz_path, json_path

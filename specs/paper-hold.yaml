@@ -27,4 +27,6 @@ simulation:
   measurement_noise_std: 0.05
   seed: 0
 expect:
+  gamma_max: 32.0
+  gap_max: 1.01
   stable: true

@@ -27,4 +27,5 @@ simulation:
   measurement_noise_std: 0.05
   seed: 0
 expect:
+  gamma_max: 15.0
   stable: true

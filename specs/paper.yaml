@@ -30,4 +30,5 @@ simulation:
   seed: 0
 expect:
   gamma_max: 31.8283
+  gap_max: 1.001
   stable: true

@@ -1,0 +1,159 @@
+"""``mrdesign batch``: a folder of specs designed in parallel, each checked against its
+``expect`` block, with a summary JSON and a JUnit XML report for CI.
+
+Each spec runs in a worker process: validate, synthesize (which verifies the design and
+computes the optimality bound), analyze the written NPZ independently, check the
+expectations. A spec is ``passed``, ``failed`` (the design failed or an expectation is not
+met) or ``error`` (an invalid spec, or a worker that crashed); the others run on regardless.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+import traceback
+import xml.etree.ElementTree as ET
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
+from typing import Callable
+
+from .errors import MrDesignError, SpecError
+
+
+class BatchError(MrDesignError):
+    """Bad batch options or an empty folder (exit 2)."""
+
+    exit_code = 2
+
+
+def find_specs(folder: str | Path) -> list[Path]:
+    """``*.yaml`` under folder, recursively, sorted by relative path."""
+    root = Path(folder)
+    if not root.exists():
+        raise BatchError(f"{root}: folder not found")
+    if not root.is_dir():
+        raise BatchError(f"{root}: not a folder")
+    specs = sorted(p for p in root.rglob("*.yaml") if p.is_file())
+    if not specs:
+        raise BatchError(f"{root}: no *.yaml spec found (searched recursively)")
+    return specs
+
+
+def run_one(path: str, root: str, outdir: str) -> dict:
+    """One spec, start to end; never raises (an unexpected exception is an ``error``)."""
+    t0 = time.perf_counter()
+    rel = str(Path(path).relative_to(root))
+    rec: dict = {"spec": rel, "status": "error", "M": None, "gamma": None,
+                 "lifted_hinf_norm": None, "gamma_bound": None, "gap": None, "stable": None,
+                 "failed": [], "messages": [], "files": {}}
+    try:
+        from .analysis import analyze_design
+        from .bound import bound_summary
+        from .design import synthesize
+        from .expect import check_expectations
+        from .results import write_design
+        from .spec import load_spec
+
+        try:
+            spec = load_spec(path)
+        except SpecError as exc:
+            rec["messages"] = [f"invalid spec: {p}" for p in exc.problems]
+            return rec
+        rec["M"] = spec.M
+        try:
+            result = synthesize(spec)
+        except MrDesignError as exc:
+            rec.update(status="failed", messages=[f"design failed: {exc}"])
+            return rec
+        bound_doc, _ = bound_summary(result.plant, result.E1k, result.E2k, result.gamma)
+        prefix = Path(outdir) / Path(rel).with_suffix("")
+        npz, js, doc = write_design(result, prefix, bound_doc)
+        rec["files"] = {"npz": str(npz), "json": str(js)}
+        rec.update(gamma=doc["gamma"], lifted_hinf_norm=doc["lifted_hinf_norm"],
+                   gamma_bound=doc["gamma_bound"], gap=doc["gap"],
+                   stable=doc["stability"]["stable"], iterations=doc["iterations"],
+                   design_status=doc["status"])
+        report = analyze_design(result.plant, result.F, result.L, result.E1k, result.E2k,
+                                rtol=1e-3)
+        rec["analyze_ok"] = report.ok
+        failures, notes = check_expectations(spec.expect, doc)
+        if not result.ok:
+            failures.insert(0, "the design did not verify (see the JSON's verification)")
+        if not spec.expect and not doc["stability"]["stable"]:
+            failures.append("closed loop not stable")
+        failures += [f"analyze: {p}" for p in report.problems]
+        if doc["status"] != "completed":
+            notes.append(f"Algorithm 1 {doc['status']}: {doc['stop_reason']}")
+        rec["failed"] = failures
+        rec["messages"] = failures + notes
+        rec["status"] = "failed" if failures else "passed"
+        return rec
+    except Exception as exc:  # noqa: BLE001 - a crash is reported for this spec only
+        last = traceback.format_exception_only(type(exc), exc)[-1].strip()
+        rec.update(status="error", messages=[f"worker crashed: {last}"])
+        return rec
+    finally:
+        rec["time_s"] = round(time.perf_counter() - t0, 3)
+
+
+def run_batch(folder: str | Path, outdir: str | Path, jobs: int | None = None,
+              on_result: Callable[[dict], None] | None = None,
+              on_start: Callable[[list[str]], None] | None = None) -> dict:
+    """Run every spec under folder; returns the summary (records sorted by spec path)."""
+    specs = find_specs(folder)
+    jobs = jobs or os.cpu_count() or 1
+    if jobs < 1:
+        raise BatchError(f"--jobs must be at least 1, got {jobs}")
+    root = Path(folder)
+    rels = [str(p.relative_to(root)) for p in specs]
+    if on_start:
+        on_start(rels)
+    t0 = time.perf_counter()
+    records: list[dict] = []
+    if jobs == 1:
+        for p in specs:
+            rec = run_one(str(p), str(root), str(outdir))
+            records.append(rec)
+            if on_result:
+                on_result(rec)
+    else:
+        with ProcessPoolExecutor(max_workers=min(jobs, len(specs))) as pool:
+            futures = {pool.submit(run_one, str(p), str(root), str(outdir)): r
+                       for p, r in zip(specs, rels)}
+            for fut in as_completed(futures):
+                try:
+                    rec = fut.result()
+                except (BrokenProcessPool, Exception) as exc:  # noqa: BLE001
+                    rec = {"spec": futures[fut], "status": "error", "failed": [],
+                           "messages": [f"worker crashed: {type(exc).__name__}: {exc}"],
+                           "time_s": None}
+                records.append(rec)
+                if on_result:
+                    on_result(rec)
+    records.sort(key=lambda r: r["spec"])
+    counts = {s: sum(r["status"] == s for r in records) for s in ("passed", "failed", "error")}
+    return {"folder": str(root), "out": str(outdir), "jobs": jobs, "specs": records,
+            **counts, "total": len(records), "ok": counts["passed"] == len(records),
+            "wall_s": round(time.perf_counter() - t0, 3)}
+
+
+def junit_xml(summary: dict) -> bytes:
+    """One testcase per spec; failures and errors carry their messages."""
+    suite = ET.Element("testsuite", name="mrdesign.batch", tests=str(summary["total"]),
+                       failures=str(summary["failed"]), errors=str(summary["error"]),
+                       time=f"{summary['wall_s']:.3f}")
+    for r in summary["specs"]:
+        case = ET.SubElement(suite, "testcase", classname="mrdesign.batch", name=r["spec"],
+                             time=f"{(r.get('time_s') or 0.0):.3f}")
+        text = "\n".join(r["messages"])
+        if r["status"] == "failed":
+            ET.SubElement(case, "failure", message=(r["failed"] or r["messages"] or [""])[0],
+                          type="ExpectationFailed").text = text
+        elif r["status"] == "error":
+            ET.SubElement(case, "error", message=(r["messages"] or [""])[0],
+                          type="SpecError").text = text
+        elif r["messages"]:
+            ET.SubElement(case, "system-out").text = text
+    ET.indent(suite)
+    return ET.tostring(suite, encoding="utf-8", xml_declaration=True) + b"\n"
