@@ -125,7 +125,9 @@ def test_check_expectations(tmp_path):
     spec = write_spec(tmp_path, lambda d: d["expect"].update(gamma_max=1.0))
     r = run("synth", spec, "--out", tmp_path / "o", "-n", "1", "--check", "-q")
     assert r.exit_code == 1 and "expect.gamma_max" in r.stderr
-    spec = write_spec(tmp_path, lambda d: d["expect"].update(gamma_max=100.0), "ok.yaml")
+    assert "expect.gap_max" in r.stderr   # one iteration is far from the bound
+    spec = write_spec(tmp_path, lambda d: d.update(expect={"gamma_max": 100.0, "stable": True}),
+                      "ok.yaml")
     r = run("synth", spec, "--out", tmp_path / "o2", "-n", "1", "--check")
     assert r.exit_code == 0 and "expectations met" in r.stdout
 
@@ -142,3 +144,21 @@ def test_help_and_version():
 def test_bad_option_exit_2(tmp_path):
     r = run("synth", SPECS / "paper.yaml", "-n", "-3")
     assert r.exit_code == 2
+
+
+def test_json_never_holds_inf_or_nan(paper_result, tmp_path):
+    """A design whose certificate failed has inf/NaN inside; its JSON must still be valid."""
+    import dataclasses
+
+    from mrdesign.analysis import Certificate
+    from mrdesign.results import json_safe, write_design
+
+    bad = Certificate(gamma=float("inf"), lmi_max_eigenvalue=float("inf"),
+                      P_min_eigenvalue=float("-inf"), status="numerical_error")
+    r = dataclasses.replace(paper_result, verification=dataclasses.replace(
+        paper_result.verification, certificate=bad))
+    _, js, doc = write_design(r, tmp_path / "x")
+    on_disk = json.loads(js.read_text())
+    assert on_disk["verification"]["certificate"]["lmi_max_eigenvalue"] is None
+    assert on_disk["verification"]["verified"] is False and on_disk["ok"] is False
+    assert json_safe({"a": [float("nan"), 1.0, np.float64(2.0)]}) == {"a": [None, 1.0, 2.0]}

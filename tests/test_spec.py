@@ -31,7 +31,7 @@ def test_paper_spec_loads(paper_spec):
     np.testing.assert_array_equal(s.B2, s.B)
     assert s.design.iterations == 60 and s.input_model == "zero"
     assert s.evaluation.preset == "state"
-    assert s.expect == {"gamma_max": 31.8283, "stable": True}
+    assert s.expect == {"gamma_max": 31.8283, "gap_max": 1.001, "stable": True}
     assert len(s.sha256) == 64
     with pytest.raises(ValueError):
         s.A[0, 0] = 1.0  # arrays are read-only
