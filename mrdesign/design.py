@@ -42,6 +42,7 @@ from .lmi import (SolveInfo, analysis_lmi, backend_for_solver, cyclic_analysis_l
 from .periodic import DesignPlant, closed_loop, plant_from_spec
 from .schedule import Schedule
 from .spec import Spec
+from .structure import check_well_posed
 
 #: a proposal whose exact γ exceeds the previous γ by more than this (relative) is refused
 ACCEPT_RTOL = 1e-7
@@ -172,6 +173,7 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
     i_max = opts.iterations if iterations is None else iterations
     be = backend or backend_for_solver(opts.solver)
     plant, schedule, E1k, E2k = plant_from_spec(spec)
+    check_well_posed(spec, plant)
     run = _Run(plant, E1k, E2k, be, opts.formulation)
 
     L, gamma_L, info = initial_observer(plant, be)

@@ -102,23 +102,50 @@ def test_bad_spec_exit_2_names_path_writes_nothing(tmp_path, mutate, path):
     assert not list(tmp_path.glob("out*")) and not list(tmp_path.glob(".*"))
 
 
-def test_solver_failure_exit_1_keeps_previous_results(tmp_path):
-    """An unstable mode invisible to every sensor: the observer LMI is infeasible."""
+def _previous(tmp_path):
     good = run("synth", SPECS / "paper.yaml", "--out", tmp_path / "res", "-n", "0", "-q")
     assert good.exit_code == 0
-    before = (tmp_path / "res.npz").read_bytes(), (tmp_path / "res.json").read_bytes()
+    return (tmp_path / "res.npz").read_bytes(), (tmp_path / "res.json").read_bytes()
+
+
+def _unchanged(tmp_path, before):
+    assert (tmp_path / "res.npz").read_bytes() == before[0]
+    assert (tmp_path / "res.json").read_bytes() == before[1]
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_undetectable_schedule_refused_before_any_lmi(tmp_path):
+    """An unstable mode invisible to every sensor: exit 2 naming the mode and the channels."""
+    before = _previous(tmp_path)
 
     def undetectable(d):
         d["plant"]["A"] = [[1.5, 0, 0], [0, 0.5, 0], [0, 0, 0.4]]
         d["plant"]["C"] = [[0, 1, 0], [0, 0, 1]]
-    spec = write_spec(tmp_path, undetectable)
-    r = run("synth", spec, "--out", tmp_path / "res")
+    r = run("synth", write_spec(tmp_path, undetectable), "--out", tmp_path / "res")
+    assert r.exit_code == 2
+    assert "sensors: the unstable mode" in r.stderr and "|λ|^(1/M) = 1.5" in r.stderr
+    assert "y1 (period 2, offset 1)" in r.stderr
+    _unchanged(tmp_path, before)
+
+
+def test_unreachable_mode_refused(tmp_path):
+    def unreachable(d):
+        d["plant"]["A"] = [[1.3, 0, 0], [0, 0.5, 0], [0, 0, 0.4]]
+        d["plant"]["B"] = [[0, 0], [1, 0], [0, 1]]
+    r = run("synth", write_spec(tmp_path, unreachable), "--out", tmp_path / "o")
+    assert r.exit_code == 2 and "actuators: the unstable mode" in r.stderr
+    assert "u2 (period 3, offset 0)" in r.stderr
+
+
+def test_solver_failure_exit_1_keeps_previous_results(tmp_path, monkeypatch):
+    before = _previous(tmp_path)
+    import mrdesign.conic as conic
+    monkeypatch.setattr(conic.ClarabelBackend, "solve", lambda self: "numerical_error")
+    r = run("synth", SPECS / "paper.yaml", "--out", tmp_path / "res")
     assert r.exit_code == 1
-    assert "error:" in r.stderr and "infeasible" in r.stderr
+    assert "error:" in r.stderr and "numerical_error" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
-    assert (tmp_path / "res.npz").read_bytes() == before[0]
-    assert (tmp_path / "res.json").read_bytes() == before[1]
-    assert not list(tmp_path.glob(".*.tmp"))
+    _unchanged(tmp_path, before)
 
 
 def test_check_expectations(tmp_path):
