@@ -1,12 +1,19 @@
-"""Benchmarks (not tests): wall time of whole `mrdesign synth` processes, median of repeats.
+"""Benchmarks (not tests): wall time and peak memory of whole `mrdesign synth` processes.
 
-    make bench            # or: .venv/bin/python bench/run.py [--repeats N]
+    make bench                          # the quick table (a few minutes)
+    .venv/bin/python bench/run.py --full --repeats 3
+
+Each case runs `python -m mrdesign.cli synth SPEC --quiet --no-bound` in a fresh process
+(median wall time of --repeats runs; peak RSS of the child from wait4). The table goes to
+stdout and, as JSON, to bench/results.json; with matplotlib, bench/scaling.png plots s/iteration
+against M and against n.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -14,38 +21,112 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+import yaml
+
 ROOT = Path(__file__).resolve().parents[1]
-CASES = [("paper", ROOT / "specs/paper.yaml", None),
-         ("paper-hold (10 it.)", ROOT / "specs/paper-hold.yaml", 10)]
+BENCH = Path(__file__).resolve().parent
 
 
-def run_case(spec: Path, iterations: int | None, repeats: int):
-    times, doc = [], None
+def random_spec(n: int, M: int, seed: int) -> dict:
+    """n states, 2 inputs and 2 outputs, channel periods whose lcm is M."""
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(n, n))
+    A *= 1.05 / np.abs(np.linalg.eigvals(A)).max()
+    periods = {6: (2, 3, 1, 6), 12: (2, 3, 4, 12), 24: (8, 3, 2, 4), 60: (4, 5, 2, 3),
+               120: (8, 5, 3, 2)}[M]
+    chans = [{"period": p, "offset": int(rng.integers(0, p))} for p in periods]
+    return {"name": f"random-n{n}-M{M}",
+            "plant": {"A": A.tolist(), "B": rng.normal(size=(n, 2)).tolist(),
+                      "C": rng.normal(size=(2, n)).tolist()},
+            "sensors": chans[:2], "actuators": chans[2:]}
+
+
+def run_case(spec: Path, iterations: int | None, repeats: int) -> dict:
+    times, rss, doc = [], [], None
     with tempfile.TemporaryDirectory() as d:
         for _ in range(repeats):
             cmd = [sys.executable, "-m", "mrdesign.cli", "synth", str(spec), "--quiet",
-                   "--out", str(Path(d) / "r")]
+                   "--no-bound", "--out", str(Path(d) / "r")]
             if iterations is not None:
                 cmd += ["--iterations", str(iterations)]
             t0 = time.perf_counter()
-            subprocess.run(cmd, check=True)
+            proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+            _, status, usage = os.wait4(proc.pid, 0)
             times.append(time.perf_counter() - t0)
+            rss.append(usage.ru_maxrss / 1024.0)  # KiB -> MiB
+            if os.waitstatus_to_exitcode(status) not in (0, 1):
+                raise SystemExit(f"{spec}: synth failed: {proc.stderr.read().decode()[-500:]}")
             doc = json.loads((Path(d) / "r.json").read_text())
-    return statistics.median(times), doc
+    wall = statistics.median(times)
+    it = max(doc["iterations"], 1)
+    return {"M": doc["M"], "n": doc["dimensions"]["n"], "N_d": doc["dimensions"]["N_d"],
+            "formulation": doc["formulation"], "iterations": doc["iterations"],
+            "wall_s": wall, "s_per_iteration": doc["timings"]["iterations_s"] / it,
+            "gamma": doc["gamma"], "peak_rss_mib": max(rss), "status": doc["status"]}
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--repeats", type=int, default=3)
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--repeats", type=int, default=3, help="runs per case (median) [3]")
+    ap.add_argument("--full", action="store_true", help="60 iterations for every case, and "
+                    "the cyclic formulation (slow: hours)")
+    ap.add_argument("--sweep-iterations", type=int, default=2,
+                    help="iterations per sweep case, s/iteration is reported [2]")
     args = ap.parse_args()
-    print(f"{'case':22} {'M':>4} {'N_d':>4} {'iter':>5} {'wall s':>8} {'s/iter':>7} "
-          f"{'gamma':>10}")
-    for name, spec, its in CASES:
-        wall, doc = run_case(spec, its, args.repeats)
-        n_it = max(doc["iterations"], 1)
-        print(f"{name:22} {doc['M']:>4} {doc['dimensions']['N_d']:>4} {doc['iterations']:>5} "
-              f"{wall:>8.2f} {wall / n_it:>7.3f} {doc['gamma']:>10.4f}")
-    print(f"(median of {args.repeats} runs of the whole process)")
+    sweep_it = None if args.full else args.sweep_iterations
+    cases = [("paper", ROOT / "specs/paper.yaml", None, args.repeats),
+             ("paper, rtol 1e-3", None, None, args.repeats),
+             ("m60-n6", BENCH / "specs/m60-n6.yaml", None if args.full else 2, 1)]
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        data = yaml.safe_load((ROOT / "specs/paper.yaml").read_text())
+        data["design"]["rtol"] = 1e-3
+        (tmp / "paper-rtol.yaml").write_text(yaml.safe_dump(data))
+        cases[1] = ("paper, rtol 1e-3", tmp / "paper-rtol.yaml", None, args.repeats)
+        for M in (6, 12, 24, 60, 120):
+            (tmp / f"M{M}.yaml").write_text(yaml.safe_dump(random_spec(4, M, M)))
+            cases.append((f"sweep n=4 M={M}", tmp / f"M{M}.yaml", sweep_it, 1))
+        for n in (2, 4, 8, 12):
+            (tmp / f"n{n}.yaml").write_text(yaml.safe_dump(random_spec(n, 12, 100 + n)))
+            cases.append((f"sweep M=12 n={n}", tmp / f"n{n}.yaml", sweep_it, 1))
+        if args.full:
+            data = yaml.safe_load((ROOT / "specs/paper.yaml").read_text())
+            data["design"]["formulation"] = "cyclic"
+            (tmp / "cyclic.yaml").write_text(yaml.safe_dump(data))
+            cases.append(("paper, cyclic", tmp / "cyclic.yaml", 1, 1))
+        head = (f"{'case':20} {'M':>4} {'n':>3} {'N_d':>4} {'form.':>9} {'iter':>5} "
+                f"{'wall s':>8} {'s/iter':>7} {'gamma':>10} {'RSS MiB':>8}")
+        print(head)
+        rows = []
+        for name, spec, its, reps in cases:
+            r = {"case": name, **run_case(spec, its, reps)}
+            rows.append(r)
+            print(f"{name:20} {r['M']:>4} {r['n']:>3} {r['N_d']:>4} {r['formulation']:>9} "
+                  f"{r['iterations']:>5} {r['wall_s']:>8.2f} {r['s_per_iteration']:>7.3f} "
+                  f"{r['gamma']:>10.4f} {r['peak_rss_mib']:>8.0f}", flush=True)
+    (BENCH / "results.json").write_text(json.dumps(rows, indent=2) + "\n")
+    print(f"(median of {args.repeats} runs for the paper cases; wrote bench/results.json)")
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return
+    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.5))
+    sm = [r for r in rows if r["case"].startswith("sweep n=4")]
+    sn = [r for r in rows if r["case"].startswith("sweep M=12")]
+    a.plot([r["M"] for r in sm], [r["s_per_iteration"] for r in sm], "o-")
+    a.set_xlabel("M (n = 4)")
+    a.set_ylabel("s per iteration")
+    b.plot([r["n"] for r in sn], [r["s_per_iteration"] for r in sn], "o-")
+    b.set_xlabel("n (M = 12)")
+    for ax in (a, b):
+        ax.grid(True, alpha=0.3)
+    fig.suptitle("Algorithm 1, periodic form: time per iteration")
+    fig.tight_layout()
+    fig.savefig(BENCH / "scaling.png", dpi=110)
 
 
 if __name__ == "__main__":
