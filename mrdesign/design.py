@@ -15,7 +15,7 @@ How each step is made trustworthy:
   an inaccurate solve may be used, because Problem 1 only *proposes* gains: a proposal is
   accepted only if its exact norm is not above γ_i by more than :data:`ACCEPT_RTOL`, which keeps
   the history monotone; otherwise Problem 1 is retried once with other solver settings, and if
-  that does not help either, the run stops early with the best gains (status ``stalled``).
+  that does not help either, the run stops early with the best gains (status ``stopped_early``).
   ``design.rtol`` stops it when γ decreases by less than that (status ``converged``). Every
   retry and refusal is recorded in ``retries``.
 * ``design.formulation: cyclic`` solves the same two steps with the paper's dense cyclic LMIs
@@ -79,7 +79,7 @@ class DesignResult:
     gamma_lmi_history: list[float]  # the analysis LMI's own optimum for the same iterates
     gamma_observer0: float
     gamma_feedback0: float
-    status: str                     # completed | converged | stalled
+    status: str                     # completed | converged | stopped_early
     stop_reason: str
     problem1_status: list[str]      # the Problem 1 status behind each accepted step
     solver_statuses: dict[str, dict[str, int]]
@@ -195,7 +195,7 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
     for i in range(i_max):
         proposal = run.propose(P, gamma, i)
         if proposal is None:
-            status = "stalled"
+            status = "stopped_early"
             reason = (f"iteration {i}: Problem 1 proposed no gains with γ below "
                       f"{gamma:.6g} (see solver.retries); kept the best gains")
             break
@@ -208,7 +208,7 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
             history.append(gn)
             lmi_history.append(float("nan"))
             p1_statuses.append(p1_status)
-            status = "stalled"
+            status = "stopped_early"
             reason = f"iteration {i + 1}: {exc}; kept the best gains"
             break
         previous = gamma
