@@ -187,8 +187,20 @@ def synth(
         s = load_spec(spec)
         total = s.design.iterations if iterations is None else iterations
         show = not quiet and not as_json and err.is_terminal
-        with _ProgressBar(show, total) as bar:
-            result = synthesize(s, progress=bar, iterations=iterations)
+        seen: dict = {}
+
+        def progress(i, n, gamma):
+            seen.update(i=i, gamma=gamma)
+            bar(i, n, gamma)
+
+        try:
+            with _ProgressBar(show, total) as bar:
+                result = synthesize(s, progress=progress, iterations=iterations)
+        except KeyboardInterrupt:
+            best = (f"best γ so far {seen['gamma']:.6g} at iteration {seen['i']}"
+                    if seen else "before the first iteration")
+            err.print(f"[bold red]interrupted[/] {best}; no file written", soft_wrap=True)
+            raise typer.Exit(130) from None
         if plot is not None:
             from .plots import require_matplotlib
             require_matplotlib()

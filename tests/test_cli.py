@@ -189,3 +189,25 @@ def test_json_never_holds_inf_or_nan(paper_result, tmp_path):
     assert on_disk["verification"]["certificate"]["lmi_max_eigenvalue"] is None
     assert on_disk["verification"]["verified"] is False and on_disk["ok"] is False
     assert json_safe({"a": [float("nan"), 1.0, np.float64(2.0)]}) == {"a": [None, 1.0, 2.0]}
+
+
+def test_ctrl_c_stops_cleanly(tmp_path):
+    """SIGINT during Algorithm 1: exit 130, the best γ so far, previous results intact."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    (tmp_path / "r.npz").write_bytes(b"old npz")
+    (tmp_path / "r.json").write_text("old json")
+    proc = subprocess.Popen([sys.executable, "-m", "mrdesign.cli", "synth",
+                             str(SPECS / "paper.yaml"), "--out", str(tmp_path / "r"), "-q"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    time.sleep(6)  # imports, initial gains and a few iterations
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    assert b"interrupted" in stderr and b"Traceback" not in stderr
+    assert (tmp_path / "r.npz").read_bytes() == b"old npz"
+    assert (tmp_path / "r.json").read_text() == "old json"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.json", "r.npz"]
