@@ -30,6 +30,8 @@ DEFAULT_MAX_PERIOD = 1000
 MAX_DIMENSION = 500
 #: most entries of one matrix accepted before parsing it element by element
 MAX_ENTRIES = MAX_DIMENSION * MAX_DIMENSION
+#: longest channel period or pattern accepted (refused before any pattern is built)
+MAX_CHANNEL_PERIOD = 1_000_000
 
 _TOP_KEYS = ("name", "plant", "sensors", "actuators", "input_model", "evaluation", "design",
              "simulation", "expect")
@@ -365,8 +367,9 @@ def _channels(v: Any, path: str, expected: int | None, what: str,
                 problems.add(f"{cp}.pattern", f"expected a non-empty list of 0/1, got "
                                               f"{_describe(pat)}")
                 continue
-            if len(pat) > DEFAULT_MAX_PERIOD * 1000:
-                problems.add(f"{cp}.pattern", f"too long ({len(pat)} entries)")
+            if len(pat) > MAX_CHANNEL_PERIOD:
+                problems.add(f"{cp}.pattern", f"too long: {len(pat)} entries, at most "
+                                              f"{MAX_CHANNEL_PERIOD}")
                 continue
             bits = []
             for j, b in enumerate(pat):
@@ -384,6 +387,10 @@ def _channels(v: Any, path: str, expected: int | None, what: str,
             continue
         period = _int(c["period"], f"{cp}.period", problems, minimum=1,
                       what="a positive integer")
+        if period is not None and period > MAX_CHANNEL_PERIOD:
+            problems.add(f"{cp}.period", f"too large: {period:.3g}, at most "
+                                         f"{MAX_CHANNEL_PERIOD}")
+            continue
         offset = 0
         if "offset" in c:
             off = _int(c["offset"], f"{cp}.offset", problems, minimum=None, what="an integer")
@@ -609,6 +616,9 @@ def spec_from_dict(data: Any, name: str = "spec", path: str | None = None,
         kw = {}
         if "steps" in s:
             kw["steps"] = _int(s["steps"], "simulation.steps", problems, 1, "a positive integer")
+            if kw["steps"] is not None and kw["steps"] > 10_000_000:
+                problems.add("simulation.steps", f"at most 10000000, got {kw['steps']}")
+                kw["steps"] = None
         if "noise_off_after" in s:
             kw["noise_off_after"] = _int(s["noise_off_after"], "simulation.noise_off_after",
                                          problems, 0, "a non-negative integer")

@@ -179,3 +179,12 @@ def test_cyclic_formulation_limit():
     msg = " ".join(exc.value.problems)
     assert "design.formulation: cyclic" in msg and "= 120 > design.cyclic_limit = 100" in msg
     assert "use formulation: periodic" in msg
+
+
+def test_huge_period_refused_quickly():
+    """A period of 1e12 must not build a pattern of 1e12 entries (found by hypothesis)."""
+    import time
+    t0 = time.perf_counter()
+    err = bad(lambda d: d["sensors"][0].update(period=1e12))
+    assert any(p.startswith("sensors[0].period: too large") for p in err.problems)
+    assert time.perf_counter() - t0 < 5
