@@ -458,7 +458,8 @@ def bound(
 def simulate(
     gains: Annotated[Path, typer.Option("--gains", "-g", help="A design NPZ (from synth).",
                                         show_default=False)],
-    steps: Annotated[Optional[int], typer.Option(min=1, help="Horizon [default: the spec's "
+    steps: Annotated[Optional[int], typer.Option(min=1, max=10_000_000,
+                                                 help="Horizon [default: the spec's "
                                                  "simulation.steps, 600]")] = None,
     seed: Annotated[Optional[int], typer.Option(min=0, help="Noise seed [default: the "
                                                 "spec's simulation.seed]")] = None,
