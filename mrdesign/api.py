@@ -108,3 +108,32 @@ def plot_design(d: LoadedDesign, spec, trace, directory: str | Path) -> list[Pat
     files.append(plots.plot_schedule(d.plant.S, d.plant.T, [c.name for c in spec.sensors],
                                      [c.name for c in spec.actuators], out / "schedule.png"))
     return files
+
+
+def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
+               iterations: int | None = None, with_bound: bool = True,
+               plot_dir: str | Path | None = None, progress=None):
+    """Validate a spec, run Algorithm 1, compute the bound, write PREFIX.npz / PREFIX.json
+    (and the γ history figure into ``plot_dir``). Returns (spec, result, JSON document).
+    Nothing is written when anything before the write fails."""
+    from .bound import bound_summary
+    from .design import synthesize
+    from .results import write_design
+    from .spec import load_spec
+
+    s = load_spec(spec_path)
+    result = synthesize(s, progress=progress, iterations=iterations)
+    if plot_dir is not None:
+        from .plots import require_matplotlib
+        require_matplotlib()
+    bound_doc = None
+    if with_bound:
+        bound_doc, _ = bound_summary(result.plant, result.E1k, result.E2k, result.gamma)
+    prefix = out_prefix if out_prefix is not None else Path(spec_path).stem
+    _, _, doc = write_design(result, prefix, bound_doc)
+    if plot_dir is not None:
+        from .plots import plot_gamma_history
+        path = plot_gamma_history(result.gamma_history, Path(plot_dir) / "gamma_history.png",
+                                  f"{s.name}: γ by iteration")
+        doc["files"]["gamma_history_png"] = str(path)
+    return s, result, doc

@@ -48,11 +48,8 @@ def run_one(path: str, root: str, outdir: str) -> dict:
                  "lifted_hinf_norm": None, "gamma_bound": None, "gap": None, "stable": None,
                  "failed": [], "messages": [], "files": {}}
     try:
-        from .analysis import analyze_design
-        from .bound import bound_summary
-        from .design import synthesize
+        from .api import analyze_file, synth_file
         from .expect import check_expectations
-        from .results import write_design
         from .spec import load_spec
 
         try:
@@ -61,21 +58,18 @@ def run_one(path: str, root: str, outdir: str) -> dict:
             rec["messages"] = [f"invalid spec: {p}" for p in exc.problems]
             return rec
         rec["M"] = spec.M
+        prefix = Path(outdir) / Path(rel).with_suffix("")
         try:
-            result = synthesize(spec)
+            spec, result, doc = synth_file(path, prefix)
         except MrDesignError as exc:
             rec.update(status="failed", messages=[f"design failed: {exc}"])
             return rec
-        bound_doc, _ = bound_summary(result.plant, result.E1k, result.E2k, result.gamma)
-        prefix = Path(outdir) / Path(rel).with_suffix("")
-        npz, js, doc = write_design(result, prefix, bound_doc)
-        rec["files"] = {"npz": str(npz), "json": str(js)}
+        rec["files"] = dict(doc["files"])
         rec.update(gamma=doc["gamma"], lifted_hinf_norm=doc["lifted_hinf_norm"],
                    gamma_bound=doc["gamma_bound"], gap=doc["gap"],
                    stable=doc["stability"]["stable"], iterations=doc["iterations"],
                    design_status=doc["status"])
-        report = analyze_design(result.plant, result.F, result.L, result.E1k, result.E2k,
-                                rtol=1e-3)
+        _, report, _ = analyze_file(doc["files"]["npz"], rtol=1e-3)  # from the file on disk
         rec["analyze_ok"] = report.ok
         failures, notes = check_expectations(spec.expect, doc)
         if not result.ok:

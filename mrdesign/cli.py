@@ -179,13 +179,11 @@ def synth(
     atomically. Exit 1 when a solver fails, the design does not verify, or --check fails.
     """
     def run():
-        from .design import synthesize
+        from .api import synth_file
         from .expect import check_expectations
-        from .results import write_design
         from .spec import load_spec
 
-        s = load_spec(spec)
-        total = s.design.iterations if iterations is None else iterations
+        total = load_spec(spec).design.iterations if iterations is None else iterations
         show = not quiet and not as_json and err.is_terminal
         seen: dict = {}
 
@@ -195,26 +193,13 @@ def synth(
 
         try:
             with _ProgressBar(show, total) as bar:
-                result = synthesize(s, progress=progress, iterations=iterations)
+                s, result, doc = synth_file(spec, out_prefix, iterations, not no_bound, plot,
+                                            progress)
         except KeyboardInterrupt:
             best = (f"best γ so far {seen['gamma']:.6g} at iteration {seen['i']}"
                     if seen else "before the first iteration")
             err.print(f"[bold red]interrupted[/] {best}; no file written", soft_wrap=True)
             raise typer.Exit(130) from None
-        if plot is not None:
-            from .plots import require_matplotlib
-            require_matplotlib()
-        prefix = out_prefix if out_prefix is not None else Path(spec).stem
-        bound_doc = None
-        if not no_bound:
-            from .bound import bound_summary
-            bound_doc, _ = bound_summary(result.plant, result.E1k, result.E2k, result.gamma)
-        _, _, doc = write_design(result, prefix, bound_doc)
-        if plot is not None:
-            from .plots import plot_gamma_history
-            path = plot_gamma_history(result.gamma_history, Path(plot) / "gamma_history.png",
-                                      f"{s.name}: γ by iteration")
-            doc["files"]["gamma_history_png"] = str(path)
         if as_json:
             sys.stdout.write(json.dumps(doc, indent=2, sort_keys=True) + "\n")
         elif not quiet:
