@@ -190,7 +190,7 @@ class Verification:
                     and self.relative_difference <= self.rtol)
 
     def to_dict(self) -> dict:
-        fin = _finite_or_none
+        fin = finite_or_none
         return {"lifted_hinf_norm": fin(self.lifted_hinf_norm),
                 "peak_sigma_max": fin(self.peak_sigma), "peak_check": self.peak_ok,
                 "gamma_certified": fin(self.certificate.gamma),
@@ -200,7 +200,7 @@ class Verification:
                 "certificate": self.certificate.to_dict(), "verified": self.ok}
 
 
-def _finite_or_none(x):
+def finite_or_none(x):
     return float(x) if x is not None and np.isfinite(x) else None
 
 
@@ -226,12 +226,6 @@ def verify(plant: DesignPlant, F: np.ndarray, L: np.ndarray, E1k: np.ndarray, E2
                         certificate=certify(Acl, Bcl, E1k, E2k, nu, backend),
                         stability=stab, gamma_lmi=gamma_lmi, rtol=rtol)
 
-
-def lmi_gamma(plant: DesignPlant, F: np.ndarray, L: np.ndarray, E1k: np.ndarray,
-              E2k: np.ndarray, backend: str = "clarabel"):
-    """Theorem 5.1 γ of given gains: (γ, P, solver info). Raises SolverError if infeasible."""
-    Acl, Bcl = closed_loop(plant, F, L)
-    return analysis_lmi(Acl, Bcl, E1k, E2k, backend=backend)
 
 
 # --------------------------------------------------------------------------------------------
@@ -283,7 +277,7 @@ class AnalysisReport:
         return not self.problems
 
     def to_dict(self) -> dict:
-        fin = _finite_or_none
+        fin = finite_or_none
         cert = self.certificate
         return {
             "ok": self.ok, "problems": self.problems,

@@ -86,7 +86,7 @@ def simulate_file(gains: str | Path, steps: int | None = None, seed: int | None 
     except SpecError as exc:
         raise SpecError(["the spec stored in the NPZ does not validate: " + exc.problems[0]],
                         str(gains)) from None
-    if spec.n != d.plant.n and spec.N_d != d.plant.N_d:
+    if spec.N_d != d.plant.N_d:
         raise SpecError([f"the stored spec has N_d = {spec.N_d}, the gains {d.plant.N_d}"],
                         str(gains))
     zeros = (np.zeros(spec.n), np.zeros(d.plant.N_d)) if zero_initial else (None, None)

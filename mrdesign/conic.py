@@ -76,7 +76,6 @@ class Aff:
             return Aff(self.const * other, self.lin * other)
         other = np.asarray(other, dtype=float)
         if self.shape == (1, 1):  # scalar expression times a matrix
-            r, c = other.shape
             lin = sp.csr_matrix(other.reshape(-1, 1)) @ self.lin
             return Aff(self.const[0, 0] * other, sp.csr_matrix(lin))
         raise TypeError("Aff * matrix is defined for scalar expressions only")

@@ -59,9 +59,7 @@ def cyclic_closed_loop(plant: DesignPlant, F: np.ndarray, L: np.ndarray, E1k: np
     N_d, m2 = plant.N_d, plant.m2
     A, B, B2, C, D = (_shift_blocks(plant.Ak), _shift_blocks(plant.Bk),
                       _shift_blocks(plant.B2k), _diag_blocks(plant.Ck), _diag_blocks(plant.Dk))
-    # B̃F̃: B_k F_k in block (k+1, k). With B̃ = shift(B_k) and F̃ = ⊕F_k: shift(B_k) ⊕F_k.
     Ft, Lt = cyclic_gains(F, L)
-    # L̃ C̃ with L̃ = shift(L_k), C̃ = ⊕C_k gives L_k C_k in block (k+1, k) ✓
     BF = B @ Ft
     LC = Lt @ C
     LD = Lt @ D

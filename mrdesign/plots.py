@@ -30,11 +30,17 @@ def require_matplotlib():
 
 
 def _save(fig, path: Path) -> Path:
-    from .results import write_atomic
+    """Lay out, write the PNG atomically, close the figure."""
     import io
 
+    import matplotlib.pyplot as plt
+
+    from .results import write_atomic
+
+    fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
+    plt.close(fig)
     write_atomic({path: buf.getvalue()})
     return path
 
@@ -51,10 +57,7 @@ def plot_gamma_history(history, path: Path, title: str = "") -> Path:
     ax.grid(True, alpha=0.3)
     ax.annotate(f"γ = {h[-1]:.4f}", xy=(len(h) - 1, h[-1]), xytext=(-90, 25),
                 textcoords="offset points", arrowprops={"arrowstyle": "->"})
-    fig.tight_layout()
-    out = _save(fig, path)
-    plt.close(fig)
-    return out
+    return _save(fig, path)
 
 
 def plot_states(trace, n: int, path: Path) -> Path:
@@ -70,10 +73,7 @@ def plot_states(trace, n: int, path: Path) -> Path:
         ax.legend(loc="upper right", fontsize=8)
     axes[-1, 0].set_xlabel("k")
     axes[0, 0].set_title("Plant states and their estimates")
-    fig.tight_layout()
-    out = _save(fig, path)
-    plt.close(fig)
-    return out
+    return _save(fig, path)
 
 
 def plot_errors(trace, n: int, path: Path) -> Path:
@@ -87,10 +87,7 @@ def plot_errors(trace, n: int, path: Path) -> Path:
     ax.set_title("Estimation error")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    out = _save(fig, path)
-    plt.close(fig)
-    return out
+    return _save(fig, path)
 
 
 def plot_schedule(S: np.ndarray, T: np.ndarray, sensor_names, actuator_names,
@@ -114,7 +111,4 @@ def plot_schedule(S: np.ndarray, T: np.ndarray, sensor_names, actuator_names,
     ax.set_xlabel("k (one period, M = %d)" % M)
     ax.set_title("Sampling schedule: sensor read / actuator updated")
     ax.grid(True, axis="x", alpha=0.3)
-    fig.tight_layout()
-    out = _save(fig, path)
-    plt.close(fig)
-    return out
+    return _save(fig, path)

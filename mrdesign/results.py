@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .analysis import finite_or_none as _finite_or_none
 from .design import DesignResult
 from .errors import ResultFileError
 from .periodic import DesignPlant
@@ -37,11 +38,6 @@ def npz_arrays(result: DesignResult) -> dict[str, np.ndarray]:
         "gamma": np.array(result.gamma), "gamma_history": np.asarray(result.gamma_history),
         "spec_yaml": np.array(result.spec.source_text),
     }
-
-
-def _finite_or_none(x: float):
-    x = float(x)
-    return x if np.isfinite(x) else None
 
 
 def json_safe(obj):

@@ -28,8 +28,6 @@ SOLVERS = ("CLARABEL", "SCS")
 DEFAULT_MAX_PERIOD = 1000
 #: largest state, input or output dimension accepted; refused before any array is built
 MAX_DIMENSION = 500
-#: most entries of one matrix accepted before parsing it element by element
-MAX_ENTRIES = MAX_DIMENSION * MAX_DIMENSION
 #: longest channel period or pattern accepted (refused before any pattern is built)
 MAX_CHANNEL_PERIOD = 1_000_000
 

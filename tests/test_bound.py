@@ -15,7 +15,7 @@ from mrdesign.bound import BoundNotApplicable, bound
 from mrdesign.cli import app
 from mrdesign.design import synthesize
 from mrdesign.periodic import plant_from_spec
-from mrdesign.spec import load_spec, spec_from_dict
+from mrdesign.spec import spec_from_dict
 
 from .conftest import SPECS
 from .test_cyclic import random_spec

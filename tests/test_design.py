@@ -19,7 +19,7 @@ def _rho(Ak):
 
 def _lmi_A(P, k, Acl, Bcl, E1, E2, gamma):
     """METHOD §5 (A), assembled here independently of the library."""
-    M, N = P.shape[0], P.shape[1]
+    M = P.shape[0]
     j = (k + 1) % M
     nd = Bcl.shape[2]
     top = np.hstack([-P[k] + E1[k].T @ E1[k], E1[k].T @ E2[k], Acl[k].T @ P[j]])
