@@ -1,0 +1,38 @@
+# error: actuators[1].pattern: 
+# error: non-empty
+name: paper-example
+plant:
+  A: [[0.92, 0.1, 0.2], [-0.15, 1.1, -0.25], [-0.1, 0.3, 0.95]]
+  B: [[1, -2], [-1, 1.5], [2, 0.5]]
+  B2: [[1, -2], [-1, 1.5], [2, 0.5]]
+  C: [[1, 0.5, 0.2], [-0.3, 1, 1]]
+  D: [[1, 0], [0, 1]]
+sensors:
+- name: y1
+  period: 2
+  offset: 1
+- name: y2
+  period: 4
+  offset: 0
+actuators:
+- name: u1
+  period: 2
+  offset: 0
+- pattern: []
+input_model: zero
+evaluation: state
+design:
+  iterations: 60
+  solver: CLARABEL
+simulation:
+  steps: 600
+  noise_off_after: 500
+  x0: [3, 3, 3]
+  xhat0: [0, 0, 0]
+  process_noise_std: 0.1
+  measurement_noise_std: 0.05
+  seed: 0
+expect:
+  gamma_max: 31.8283
+  gap_max: 1.001
+  stable: true

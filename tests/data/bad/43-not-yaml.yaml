@@ -1,0 +1,2 @@
+# error: not valid YAML
+plant: [1, 2

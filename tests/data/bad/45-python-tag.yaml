@@ -1,0 +1,2 @@
+# error: not valid YAML
+plant: !!python/object/apply:os.system ['echo hi']

@@ -1,0 +1,3 @@
+# error: expected a mapping
+- 1
+- 2

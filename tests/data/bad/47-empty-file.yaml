@@ -1,0 +1,1 @@
+# error: expected a mapping
