@@ -6,7 +6,7 @@ by the lifted H∞ norm; and the LMI certificate re-assembled in numpy.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -14,6 +14,7 @@ from .lifting import hinf_peak_dt, lift, sigma_max_at
 from .errors import SolverError
 from .lmi import CERTIFICATE_RTOLS, analysis_block, analysis_lmi, certificate_lmi
 from .periodic import DesignPlant, closed_loop, monodromy, spectral_radius
+from .scaling import loop_scaling, scale_loop, unscale_lyapunov
 
 #: a design is verified when its certified γ is within this of the lifted H∞ norm (usually
 #: it is within 1e-5; degenerate LMIs, whose P is nearly singular, need up to 1e-3)
@@ -220,11 +221,28 @@ def verify(plant: DesignPlant, F: np.ndarray, L: np.ndarray, E1k: np.ndarray, E2
         bad = Certificate(gamma=float("inf"), lmi_max_eigenvalue=float("inf"),
                           P_min_eigenvalue=float("-inf"), status="unstable")
         return Verification(float("inf"), float("nan"), bad, stab, gamma_lmi, rtol)
+    Acl, Bcl, E1k, d = balanced_loop(Acl, Bcl, E1k)
     lifted = lift(Acl, Bcl, E1k, E2k)
     nu, omega = hinf_peak_dt(*lifted)
+    cert = _unscale_certificate(certify(Acl, Bcl, E1k, E2k, nu, backend), d)
     return Verification(lifted_hinf_norm=nu, peak_sigma=sigma_max_at(*lifted, omega),
-                        certificate=certify(Acl, Bcl, E1k, E2k, nu, backend),
-                        stability=stab, gamma_lmi=gamma_lmi, rtol=rtol)
+                        certificate=cert, stability=stab, gamma_lmi=gamma_lmi, rtol=rtol)
+
+
+def balanced_loop(Acl, Bcl, Ccl):
+    """The loop in balanced state coordinates ξ = D ξ_b (:func:`mrdesign.scaling.loop_scaling`,
+    D a diagonal of powers of 2, I for well-scaled loops), and d. It is an exact similarity:
+    norms, LMIs and certificates in these coordinates are those of the original loop."""
+    d = loop_scaling(Acl, Bcl, Ccl)
+    return (*scale_loop(Acl, Bcl, Ccl, d), d)
+
+
+def _unscale_certificate(cert: Certificate, d: np.ndarray) -> Certificate:
+    """The certificate with its P_k mapped back to the original coordinates (it was checked
+    in the balanced ones, an exact congruence)."""
+    if cert.P is None or np.all(d == 1):
+        return cert
+    return replace(cert, P=unscale_lyapunov(cert.P, d))
 
 
 
@@ -312,6 +330,7 @@ def analyze_loop(Acl, Bcl, Ccl, Dcl, stab: StabilityReport, schedule: list[dict]
                           P_min_eigenvalue=float("-inf"), status="unstable")
         return AnalysisReport(stab, float("inf"), nan, None, "not solved (unstable)", bad,
                               rtol, schedule)
+    Acl, Bcl, Ccl, d = balanced_loop(Acl, Bcl, Ccl)
     lifted = lift(Acl, Bcl, Ccl, Dcl)
     nu, omega = hinf_peak_dt(*lifted)
     try:
@@ -320,7 +339,7 @@ def analyze_loop(Acl, Bcl, Ccl, Dcl, stab: StabilityReport, schedule: list[dict]
         status = info.status
     except SolverError as exc:
         g, status = None, exc.status
-    cert = certify(Acl, Bcl, Ccl, Dcl, nu, backend)
+    cert = _unscale_certificate(certify(Acl, Bcl, Ccl, Dcl, nu, backend), d)
     return AnalysisReport(stab, nu, sigma_max_at(*lifted, omega), g, status, cert, rtol,
                           schedule)
 

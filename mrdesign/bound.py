@@ -84,7 +84,13 @@ def controller_closed_loop(plant: DesignPlant, E1k, E2k, c: Controller):
 
 def bound(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, direct: bool = False,
           backend: str = "clarabel") -> BoundResult:
-    """Solve the METHOD §10 SDP, recover the controller and check it by the lifted norm."""
+    """Solve the METHOD §10 SDP, recover the controller and check it by the lifted norm.
+
+    The SDP is solved in balanced plant coordinates (:mod:`mrdesign.scaling`); the controller
+    maps y to u, so it is the same for the original plant."""
+    from .scaling import plant_scaling, scale_plant
+
+    plant, E1k = scale_plant(plant, E1k, plant_scaling(plant, E1k))
     A, B, B1, C, D21, C1, D11 = _plant_data(plant, E1k, E2k)
     M, N, m, q = plant.M, plant.N_d, plant.m, plant.q
     nd, p = B1.shape[2], C1.shape[1]

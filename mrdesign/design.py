@@ -14,8 +14,12 @@ How each step is made trustworthy:
 * The analysis LMI is still solved every iteration: its P^i is what Problem 1 needs. A P from
   an inaccurate solve may be used, because Problem 1 only *proposes* gains: a proposal is
   accepted only if its exact norm is not above γ_i by more than :data:`ACCEPT_RTOL`, which keeps
-  the history monotone; otherwise Problem 1 is retried once with other solver settings, and if
-  that does not help either, the run stops early with the best gains (status ``stopped_early``).
+  the history monotone. A failed or refused Problem 1 is retried with other Clarabel settings,
+  then with a well-centred P (the margin-maximising solution of (A) at γ_i (1 + 1e-5)), last
+  with SCS (:data:`FALLBACK_BACKEND`); a failed analysis is retried with SCS. If nothing
+  helps, the run stops early with the best gains (status ``stopped_early``).
+* The problem is solved in balanced state coordinates (:mod:`mrdesign.scaling`), so the
+  result does not depend on the units of the states; the gains are mapped back.
   ``design.rtol`` stops it when γ decreases by less than that (status ``converged``). Every
   retry and refusal is recorded in ``retries``.
 * ``design.formulation: cyclic`` solves the same two steps with the paper's dense cyclic LMIs
@@ -37,9 +41,10 @@ from .analysis import Verification, verify
 from .errors import SolverError
 from .lifting import lifted_norm
 from .cyclic import cyclic_closed_loop
-from .lmi import (SolveInfo, analysis_lmi, backend_for_solver, cyclic_analysis_lmi,
-                  cyclic_problem1, initial_feedback, initial_observer, problem1)
+from .lmi import (SolveInfo, analysis_lmi, backend_for_solver, certificate_lmi,
+                  cyclic_analysis_lmi, cyclic_problem1, initial_feedback, initial_observer, problem1)
 from .periodic import DesignPlant, closed_loop, plant_from_spec
+from .scaling import plant_scaling, scale_plant, unscale_gains, unscale_lyapunov
 from .schedule import Schedule
 from .spec import Spec
 from .structure import check_well_posed
@@ -52,12 +57,24 @@ ACCEPT_RTOL = 1e-7
 #: (1e-8) about two thirds of its solves on the paper's example end "AlmostSolved"; with 1e-7,
 #: none do. Its primal residual then creeps along near 1e-8 for half the iterations; asking
 #: for 1e-7 (its gains are only a proposal, verified by the exact norm) saves 30 % of the
-#: solve. The default settings are the retry.
+#: solve. The default settings and then more regularisation are the retries (the hold model
+#: with irregular patterns, specs/patterns.yaml, needs 1e-5 now and then).
 _PROBLEM1_SETTINGS = {"clarabel": ({"static_regularization_constant": 1e-7, "tol_feas": 1e-7},
                                    {}, {"equilibrate_enable": False},
-                                   {"static_regularization_constant": 1e-6, "max_iter": 500}),
+                                   {"static_regularization_constant": 1e-6, "max_iter": 500},
+                                   {"static_regularization_constant": 1e-5, "max_iter": 500}),
                       "cvxpy-clarabel": ({"static_regularization_constant": 1e-7}, {}),
                       "cvxpy-scs": ({}, {"eps": 1e-7})}
+
+#: the solver tried last, when every attempt with the spec's own solver failed: a first-order
+#: method, robust where an interior-point method stalls (its less accurate answers are safe
+#: here: Problem 1's gains are verified by the exact norm, and the analysis P only feeds
+#: Problem 1)
+FALLBACK_BACKEND = "cvxpy-scs"
+_FALLBACK_SETTINGS = {"eps": 1e-8, "max_iters": 50_000}
+
+#: the centred P of a retry is computed at γ (1 + CENTRED_RTOL): an interior point of (A)
+CENTRED_RTOL = 1e-5
 
 #: progress(i, i_max, γ_i) is called after each analysis step
 Progress = Callable[[int, int, float], None]
@@ -120,29 +137,75 @@ class _Run:
         Acl, Bcl = closed_loop(self.plant, F, L)
         return lifted_norm(Acl, Bcl, self.E1k, self.E2k)
 
-    def analysis(self, F, L, gamma_ref: float, i: int):
-        """(γ_LMI, P) of the analysis LMI; an inaccurate solve is kept, a failed one raises."""
+    def _analysis(self, F, L, gamma_ref: float, i: int, backend: str, settings=None):
         if self.cyclic:
-            g, P, info = cyclic_analysis_lmi(
+            return cyclic_analysis_lmi(
                 *cyclic_closed_loop(self.plant, F, L, self.E1k, self.E2k), gamma_ref,
-                backend=self.be, what=f"cyclic analysis LMI, iteration {i}",
-                allow_inaccurate=True)
-        else:
-            Acl, Bcl = closed_loop(self.plant, F, L)
-            g, P, info = analysis_lmi(Acl, Bcl, self.E1k, self.E2k, gamma_ref, backend=self.be,
-                                      what=f"analysis LMI (A), iteration {i}",
-                                      allow_inaccurate=True)
+                backend=backend, what=f"cyclic analysis LMI, iteration {i}",
+                allow_inaccurate=True, settings=settings)
+        Acl, Bcl = closed_loop(self.plant, F, L)
+        return analysis_lmi(Acl, Bcl, self.E1k, self.E2k, gamma_ref, backend=backend,
+                            what=f"analysis LMI (A), iteration {i}", allow_inaccurate=True,
+                            settings=settings)
+
+    def analysis(self, F, L, gamma_ref: float, i: int):
+        """(γ_LMI, P) of the analysis LMI; an inaccurate solve is kept. A failed one is
+        retried with :data:`FALLBACK_BACKEND`; if that fails too, SolverError."""
+        try:
+            g, P, info = self._analysis(F, L, gamma_ref, i, self.be)
+        except SolverError as exc:
+            self.counts["analysis"][exc.status] += 1
+            if self.be == FALLBACK_BACKEND:
+                raise
+            record = {"iteration": i, "step": "analysis", "backend": self.be,
+                      "status": exc.status}
+            try:
+                g, P, info = self._analysis(F, L, gamma_ref, i, FALLBACK_BACKEND,
+                                            _FALLBACK_SETTINGS)
+            except SolverError as exc2:
+                self.counts["analysis"][exc2.status] += 1
+                self.retries.append({**record, "outcome": f"failed, and with "
+                                     f"{FALLBACK_BACKEND}: {exc2.status}"})
+                raise
+            self.retries.append({**record, "outcome": f"solved with {FALLBACK_BACKEND} "
+                                 f"({info.status})"})
         self.note("analysis", info)
         return g, P
 
-    def propose(self, P, gamma: float, i: int):
-        """Problem 1 with P^i, retried once; (F, L, γ, status) of an accepted proposal or None."""
-        for attempt, settings in enumerate(_PROBLEM1_SETTINGS[self.be]):
-            record = {"iteration": i, "attempt": attempt + 1, "gamma_previous": gamma}
+    def centred_P(self, F, L, gamma: float):
+        """A well-centred P for the current gains at γ (1 + :data:`CENTRED_RTOL`): the
+        maximiser of the eigenvalue margin of (A) (:func:`certificate_lmi`), or None."""
+        if self.cyclic:
+            return None
+        Acl, Bcl = closed_loop(self.plant, F, L)
+        try:
+            P, t, _ = certificate_lmi(Acl, Bcl, self.E1k, self.E2k,
+                                      gamma * (1 + CENTRED_RTOL), self.be)
+        except SolverError:
+            return None
+        return P if t > 0 else None
+
+    def propose(self, P, gamma: float, i: int, F, L):
+        """Problem 1 with P^i; an attempt that fails or is refused is retried with other
+        solver settings, then with a centred P (:meth:`centred_P`), last with
+        :data:`FALLBACK_BACKEND`. (F, L, γ, status) of an accepted proposal, or None."""
+        settings = _PROBLEM1_SETTINGS[self.be]
+        attempts = [(self.be, s, "analysis") for s in settings]
+        attempts += [(self.be, s, "centred") for s in settings[:2]]
+        if self.be != FALLBACK_BACKEND:
+            attempts.append((FALLBACK_BACKEND, _FALLBACK_SETTINGS, "centred"))
+        Ps = {"analysis": P}
+        for attempt, (backend, opts, which) in enumerate(attempts):
+            if which not in Ps:
+                Ps[which] = self.centred_P(F, L, gamma)
+            if Ps[which] is None:
+                which = "analysis"
+            record = {"iteration": i, "step": "problem1", "attempt": attempt + 1,
+                      "backend": backend, "P": which, "gamma_previous": gamma}
             try:
                 solve = cyclic_problem1 if self.cyclic else problem1
-                Fn, Ln, _bound, info = solve(self.plant, self.E1k, self.E2k, P, gamma,
-                                             backend=self.be, settings=settings,
+                Fn, Ln, _bound, info = solve(self.plant, self.E1k, self.E2k, Ps[which], gamma,
+                                             backend=backend, settings=opts,
                                              what=f"Problem 1, iteration {i}")
             except SolverError as exc:
                 self.counts["problem1"][exc.status] += 1
@@ -174,11 +237,14 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
     be = backend or backend_for_solver(opts.solver)
     plant, schedule, E1k, E2k = plant_from_spec(spec)
     check_well_posed(spec, plant)
-    run = _Run(plant, E1k, E2k, be, opts.formulation)
+    # solve in balanced state coordinates x = D x_b (mrdesign.scaling)
+    d = plant_scaling(plant, E1k)
+    plant_b, E1k_b = scale_plant(plant, E1k, d)
+    run = _Run(plant_b, E1k_b, E2k, be, opts.formulation)
 
-    L, gamma_L, info = initial_observer(plant, be)
+    L, gamma_L, info = initial_observer(plant_b, be)
     run.note("initial", info)
-    F, gamma_F, info = initial_feedback(plant, E1k, E2k, be)
+    F, gamma_F, info = initial_feedback(plant_b, E1k_b, E2k, be)
     run.note("initial", info)
     t_init = time.perf_counter()
 
@@ -193,7 +259,7 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
         progress(0, i_max, gamma)
     status, reason = "completed", f"ran all {i_max} iterations"
     for i in range(i_max):
-        proposal = run.propose(P, gamma, i)
+        proposal = run.propose(P, gamma, i, F, L)
         if proposal is None:
             status = "stopped_early"
             reason = (f"iteration {i}: Problem 1 proposed no gains with γ below "
@@ -225,6 +291,8 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
             break
     t_iter = time.perf_counter()
 
+    F, L = unscale_gains(F, L, d)
+    P = unscale_lyapunov(P, np.tile(d, 2 if P.ndim == 3 else 2 * plant.M))
     ver = verify(plant, F, L, E1k, E2k, gamma_lmi=lmi_history[-1], backend=be)
     t_end = time.perf_counter()
     timings = {"initial_gains_s": t_init - t0, "iterations_s": t_iter - t_init,

@@ -110,7 +110,9 @@ def _solve_with_remedies(build, backend: str, base: dict, what: str, allow_inacc
     optimal; then the first inaccurate result if allowed; otherwise raise the first error.
     ``build(be)`` adds the problem to a fresh backend and returns what to read back."""
     first_error, inaccurate = None, None
-    for extra in (remedies or REMEDIES):
+    if remedies is None:
+        remedies = ({},) if backend == "cvxpy-scs" else REMEDIES   # REMEDIES are Clarabel's
+    for extra in remedies:
         be = make_backend(backend, {**base, **extra})
         handles = build(be)
         try:
@@ -296,6 +298,11 @@ def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray
     the optimal value of the paper's Problem 1 (``per_block=False`` gives its literal form).
     On the paper's example this reaches a lower γ in the same number of iterations.
 
+    A block k with no gain at all (no actuator updated, no sensor read at k) has nothing to
+    choose: with P fixed it only bounds its own γ_k, and as a constraint with a single scalar
+    variable it is nearly degenerate (Clarabel stops at its first step with a numerical
+    error). In the per-block form it is left out; the proposal is verified by its exact norm.
+
     ``gamma_ref`` must be the one the analysis that produced P used, so that the old gains are
     feasible. Problem 1 only *proposes* gains (Algorithm 1 re-verifies them), so an inaccurate
     solve is returned with its status; any other failure raises SolverError.
@@ -305,9 +312,12 @@ def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray
     be = make_backend(backend, settings)
     Fv = _structured(be, plant.T, N_d, rows=True)
     Lv = _structured(be, plant.S, N_d, rows=False)
-    g = [be.scalar_var() for _ in range(M)] if per_block else [be.scalar_var()] * M
+    free = [bool(plant.T[k].any() or plant.S[k].any()) for k in range(M)]
+    g = [be.scalar_var() if f else None for f in free] if per_block else [be.scalar_var()] * M
     Z = np.zeros((N_d, N_d))
     for k in range(M):
+        if g[k] is None:
+            continue
         j = (k + 1) % M
         A, B, B2, C, D = plant.Ak[k], plant.Bk[k], plant.B2k[k], plant.Ck[k], plant.Dk[k]
         Fk = _gain_expr(Fv[k], plant.T[k], True, (m, N_d))
@@ -318,9 +328,10 @@ def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray
         Bcl = be.bmat([[B2, np.zeros((N_d, plant.q2))], [B2, -(Lk @ D)]])
         PA, PB = Pj @ Acl, Pj @ Bcl
         be.psd(-_block_A(be, P[k], Pj, PA, PB, E1k[k], E2k[k], g[k], nd), mu)
+    used = [gk for gk in g if gk is not None]
     if per_block:
-        total = g[0]
-        for gk in g[1:]:
+        total = used[0]
+        for gk in used[1:]:
             total = total + gk
         be.minimize(total)
     else:
@@ -328,7 +339,7 @@ def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray
     info = _solve(be, what, allow_inaccurate=True)
     F = _scatter(be, Fv, plant.T, True, (M, m, N_d))
     L = _scatter(be, Lv, plant.S, False, (M, N_d, q))
-    bound = max(_scalar(be, gk) for gk in g)
+    bound = max(_scalar(be, gk) for gk in used)
     return F, L, float(np.sqrt(max(bound, 0.0))), info
 
 
@@ -416,7 +427,7 @@ def initial_feedback(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray,
 def cyclic_analysis_lmi(AG: np.ndarray, BG: np.ndarray, CG: np.ndarray, DG: np.ndarray,
                         gamma_ref: float, backend: str = "clarabel",
                         what: str = "cyclic analysis LMI (Theorem 5.1 (iii))",
-                        allow_inaccurate: bool = False):
+                        allow_inaccurate: bool = False, settings: dict | None = None):
     """min γ² s.t. [[Ã'P̃Ã - P̃ + C̃'C̃, Ã'P̃B̃ + C̃'D̃], [·, B̃'P̃B̃ + D̃'D̃ - γ²I]] ≺ 0, P̃ ≻ 0,
     with one full P̃ of the size of Ã (the paper's formulation; slow beyond small M).
     Returns (γ, P̃, info)."""
@@ -431,8 +442,9 @@ def cyclic_analysis_lmi(AG: np.ndarray, BG: np.ndarray, CG: np.ndarray, DG: np.n
         be.minimize(g)
         return P, g
 
-    be, (P, g), info = _solve_with_remedies(build, backend, ANALYSIS_SETTINGS.get(backend, {}),
-                                            what, allow_inaccurate)
+    be, (P, g), info = _solve_with_remedies(
+        build, backend, {**ANALYSIS_SETTINGS.get(backend, {}), **(settings or {})}, what,
+        allow_inaccurate)
     return float(np.sqrt(max(_scalar(be, g), 0.0))), _sym(be.value(P)), info
 
 

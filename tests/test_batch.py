@@ -65,6 +65,17 @@ def test_jobs_1_and_2_give_the_same_summary(batch_runs):
     assert strip(batch_runs[1][1]) == strip(batch_runs[2][1])
 
 
+def test_jobs_1_and_2_write_the_same_gains(batch_runs):
+    import numpy as np
+    out1, out2 = batch_runs[1][3], batch_runs[2][3]
+    files = sorted(p.relative_to(out1) for p in out1.rglob("*.npz"))
+    assert files and files == sorted(p.relative_to(out2) for p in out2.rglob("*.npz"))
+    for f in files:
+        with np.load(out1 / f, allow_pickle=False) as a, np.load(out2 / f, allow_pickle=False) as b:
+            for key in ("F", "L", "gamma", "gamma_history"):
+                np.testing.assert_allclose(a[key], b[key], rtol=1e-9, atol=1e-12)
+
+
 def test_spec_without_expect_passes_when_stable(tmp_path):
     (tmp_path / "a.yaml").write_text((DATA / "passing.yaml").read_text()
                                      .replace("expect: {stable: true, gamma_max: 100}\n", ""))
