@@ -205,6 +205,9 @@ def synth(
         elif not quiet:
             _render_synth(doc)
         code = 0
+        if result.status == "stopped_early":
+            err.print("[yellow]warning:[/] stopped early: " + escape(result.stop_reason),
+                      soft_wrap=True)
         if not result.ok:
             err.print("[bold red]error:[/] the design did not verify: "
                       + escape(_verification_problem(doc)), soft_wrap=True)
@@ -491,6 +494,59 @@ def simulate(
             out.print(f"wrote {escape(str(f))}")
         for f in figures:
             out.print(f"wrote {escape(str(f))}")
+
+    _guard(run)
+
+
+@app.command()
+def schema(
+    out_file: Annotated[Optional[Path], typer.Option("--out", "-o", help="Write the schema to "
+                                                     "this file instead of stdout.")] = None,
+) -> None:
+    """Print the JSON Schema of the spec format (for editors and other tools).
+
+    It is generated from the tables the spec loader uses, so it never disagrees with it on
+    keys, types, choices and ranges; cross-field rules (matrix shapes, one channel per row
+    of C, the schedule period limit) are checked by the loader only. The committed copy is
+    `schema/spec.schema.json`; a spec's first line
+    `# yaml-language-server: $schema=PATH` makes VS Code and other editors use it.
+    """
+    def run():
+        from .results import write_atomic
+        from .schema import schema_text
+
+        text = schema_text()
+        if out_file is None:
+            sys.stdout.write(text)
+        else:
+            write_atomic({out_file: text.encode("utf-8")})
+            err.print(f"wrote {escape(str(out_file))}")
+
+    _guard(run)
+
+
+@app.command()
+def new(
+    path: Annotated[Path, typer.Argument(help="The spec file to write (.yaml).",
+                                         show_default=False)],
+    states: Annotated[int, typer.Option("--states", "-n", min=1, help="States n.")] = 3,
+    inputs: Annotated[int, typer.Option("--inputs", "-m", min=1, help="Inputs m (actuators)."
+                                        )] = 2,
+    outputs: Annotated[int, typer.Option("--outputs", "-q", min=1, help="Outputs q (sensors)."
+                                         )] = 2,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing file.")] = False,
+) -> None:
+    """Write a commented template spec to start from.
+
+    The template validates and designs as written (a placeholder plant with one unstable
+    mode, sensors at periods 1, 2, 4, actuators at 1, 3); replace the plant and the
+    schedule with yours. Refuses to overwrite a file unless --force.
+    """
+    def run():
+        from .template import write_template
+
+        p = write_template(path, states, inputs, outputs, force)
+        out.print(f"wrote {escape(str(p))}; next: mrdesign synth {escape(str(p))}")
 
     _guard(run)
 

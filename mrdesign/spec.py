@@ -31,15 +31,6 @@ MAX_DIMENSION = 500
 #: longest channel period or pattern accepted (refused before any pattern is built)
 MAX_CHANNEL_PERIOD = 1_000_000
 
-_TOP_KEYS = ("name", "plant", "sensors", "actuators", "input_model", "evaluation", "design",
-             "simulation", "expect")
-_PLANT_KEYS = ("A", "B", "B2", "C", "D")
-_CHANNEL_KEYS = ("name", "period", "offset", "pattern")
-_DESIGN_KEYS = ("iterations", "rtol", "formulation", "solver", "max_period", "cyclic_limit")
-_SIM_KEYS = ("steps", "noise_off_after", "x0", "xhat0", "process_noise_std",
-             "measurement_noise_std", "seed")
-_EXPECT_KEYS = ("gamma_max", "gap_max", "stable", "lifted_rtol", "iterations_max")
-_EVAL_KEYS = ("E1", "E2")
 
 
 @dataclass(frozen=True)
@@ -123,6 +114,97 @@ class Spec:
     @property
     def sha256(self) -> str:
         return hashlib.sha256(self.source_text.encode("utf-8")).hexdigest()
+
+
+#: the spec's blocks and fields, with what they mean: the loader's key checks and the JSON
+#: Schema (mrdesign.schema) are both made from these tables
+TOP_FIELDS = {
+    "name": "Name of the design (default: the file name without .yaml).",
+    "plant": "The plant x(k+1) = A x + B u + B2 dv, y = C x + D dw.",
+    "sensors": "One entry per row of C, in order: when each output is read.",
+    "actuators": "One entry per column of B, in order: when each input is updated.",
+    "input_model": "What an actuator does between updates: zero (input 0) or hold "
+                   "(keeps its last value).",
+    "evaluation": "The evaluated signal z: state (z = x), output (z = y), or matrices E1, E2.",
+    "design": "How Algorithm 1 is run.",
+    "simulation": "The step-by-step simulation of mrdesign simulate.",
+    "expect": "Expectations checked by synth --check and by batch.",
+}
+PLANT_FIELDS = {
+    "A": "n x n state matrix.",
+    "B": "n x m input matrix.",
+    "B2": "n x m2 process-noise input matrix (default: B).",
+    "C": "q x n output matrix.",
+    "D": "q x q2 measurement-noise matrix (default: the q x q identity).",
+}
+CHANNEL_FIELDS = {
+    "name": "Channel name (default y1, y2, ... for sensors, u1, u2, ... for actuators).",
+    "period": "Active at k with (k - offset) mod period = 0.",
+    "offset": "First active step, in [0, period) (default 0).",
+    "pattern": "Explicit 0/1 activity over the channel's own period (instead of period).",
+}
+EVALUATION_FIELDS = {
+    "E1": "p x 2N_d matrix acting on [x; e], or a list of M such matrices (one per k).",
+    "E2": "p x (m2 + q2) matrix acting on [dv; dw], or M of them (default: zero).",
+}
+
+
+@dataclass(frozen=True)
+class Option:
+    """One scalar option of the design, simulation or expect block: how the loader checks it
+    and how the JSON Schema describes it (one source for both)."""
+
+    kind: str                       # integer | number | choice | boolean | vector
+    description: str
+    minimum: float | None = None    # inclusive bounds
+    maximum: float | None = None
+    exclusive_minimum: float | None = None
+    exclusive_maximum: float | None = None
+    choices: tuple[str, ...] = ()
+    case_insensitive: bool = False
+
+
+DESIGN_OPTIONS = {
+    "iterations": Option("integer", "Iterations of Algorithm 1 (i_max).", minimum=0,
+                         maximum=100_000),
+    "rtol": Option("number", "Stop early when γ decreases by less than this fraction in one "
+                   "iteration (0: run all iterations).", minimum=0, exclusive_maximum=1),
+    "formulation": Option("choice", "periodic (M small LMIs) or cyclic (the paper's dense "
+                          "cyclic LMI; small problems only).", choices=FORMULATIONS),
+    "solver": Option("choice", "SDP solver.", choices=SOLVERS, case_insensitive=True),
+    "max_period": Option("integer", "Largest schedule period M accepted.", minimum=1),
+    "cyclic_limit": Option("integer", "Largest 2·N_d·M accepted with formulation: cyclic.",
+                           minimum=1),
+}
+SIMULATION_OPTIONS = {
+    "steps": Option("integer", "Steps simulated.", minimum=1, maximum=10_000_000),
+    "noise_off_after": Option("integer", "Noise is switched off from this step on.",
+                              minimum=0),
+    "x0": Option("vector", "Initial plant state (n entries; default zero)."),
+    "xhat0": Option("vector", "Initial observer state (n or N_d entries; default zero)."),
+    "process_noise_std": Option("number", "Standard deviation of dv.", minimum=0),
+    "measurement_noise_std": Option("number", "Standard deviation of dw.", minimum=0),
+    "seed": Option("integer", "Seed of the noise generator.", minimum=0),
+}
+EXPECT_OPTIONS = {
+    "gamma_max": Option("number", "The certified γ must not exceed this.",
+                        exclusive_minimum=0),
+    "gap_max": Option("number", "γ/γ* (the optimality gap) must not exceed this.",
+                      exclusive_minimum=0),
+    "stable": Option("boolean", "The closed loop must be stable (true) or not (false)."),
+    "lifted_rtol": Option("number", "Largest relative difference between the certified γ and "
+                          "the lifted H∞ norm.", exclusive_minimum=0),
+    "iterations_max": Option("integer", "Algorithm 1 must not run more iterations than this.",
+                             minimum=0),
+}
+
+_TOP_KEYS = tuple(TOP_FIELDS)
+_PLANT_KEYS = tuple(PLANT_FIELDS)
+_CHANNEL_KEYS = tuple(CHANNEL_FIELDS)
+_DESIGN_KEYS = tuple(DESIGN_OPTIONS)
+_SIM_KEYS = tuple(SIMULATION_OPTIONS)
+_EXPECT_KEYS = tuple(EXPECT_OPTIONS)
+_EVAL_KEYS = tuple(EVALUATION_FIELDS)
 
 
 # --------------------------------------------------------------------------------------------
@@ -414,6 +496,50 @@ def _choice(v: Any, choices: tuple[str, ...], path: str, problems: _Problems) ->
     return v
 
 
+def _integer_words(minimum) -> str:
+    return {0: "a non-negative integer", 1: "a positive integer"}.get(minimum, "an integer")
+
+
+def _number_words(o: Option) -> str:
+    if o.minimum is not None and o.exclusive_maximum is not None:
+        return f"a number in [{o.minimum:g}, {o.exclusive_maximum:g})"
+    if o.exclusive_minimum == 0:
+        return "a positive number"
+    if o.minimum is not None:
+        return f"a number >= {o.minimum:g}"
+    return "a number"
+
+
+def _option(v: Any, path: str, o: Option, problems: _Problems) -> Any:
+    """The value of a scalar option checked against its :class:`Option`, or None."""
+    if o.kind == "integer":
+        val = _int(v, path, problems, o.minimum, _integer_words(o.minimum))
+        if val is not None and o.maximum is not None and val > o.maximum:
+            problems.add(path, f"at most {o.maximum}, got {val}")
+            return None
+        return val
+    if o.kind == "number":
+        val = _finite_number(v, path, problems)
+        if val is None:
+            return None
+        if ((o.minimum is not None and val < o.minimum)
+                or (o.exclusive_minimum is not None and val <= o.exclusive_minimum)
+                or (o.maximum is not None and val > o.maximum)
+                or (o.exclusive_maximum is not None and val >= o.exclusive_maximum)):
+            problems.add(path, f"expected {_number_words(o)}, got {val}")
+            return None
+        return val
+    if o.kind == "choice":
+        return _choice(v.upper() if o.case_insensitive and isinstance(v, str) else v,
+                       o.choices, path, problems)
+    if o.kind == "boolean":
+        if not isinstance(v, bool):
+            problems.add(path, f"expected true or false, got {_describe(v)}")
+            return None
+        return v
+    raise ValueError(f"not a scalar option kind: {o.kind}")
+
+
 def _eval_matrix(v: Any, path: str, cols: int | None, M: int | None,
                  problems: _Problems) -> np.ndarray | None:
     """A constant matrix, or a list of M matrices (an M-periodic one)."""
@@ -527,30 +653,8 @@ def spec_from_dict(data: Any, name: str = "spec", path: str | None = None,
         d = {}
     if _mapping(d, "design", problems) is not None:
         _unknown_keys(d, _DESIGN_KEYS, "design", problems)
-        kw: dict[str, Any] = {}
-        if "iterations" in d:
-            kw["iterations"] = _int(d["iterations"], "design.iterations", problems, 0,
-                                    "a non-negative integer")
-            if kw["iterations"] is not None and kw["iterations"] > 100_000:
-                problems.add("design.iterations", f"at most 100000, got {kw['iterations']}")
-        if "rtol" in d:
-            r = _finite_number(d["rtol"], "design.rtol", problems)
-            if r is not None and not 0 <= r < 1:
-                problems.add("design.rtol", f"expected a number in [0, 1), got {r}")
-            kw["rtol"] = r
-        if "formulation" in d:
-            kw["formulation"] = _choice(d["formulation"], FORMULATIONS, "design.formulation",
-                                        problems)
-        if "solver" in d:
-            s = d["solver"]
-            kw["solver"] = _choice(s.upper() if isinstance(s, str) else s, SOLVERS,
-                                   "design.solver", problems)
-        if "max_period" in d:
-            kw["max_period"] = _int(d["max_period"], "design.max_period", problems, 1,
-                                    "a positive integer")
-        if "cyclic_limit" in d:
-            kw["cyclic_limit"] = _int(d["cyclic_limit"], "design.cyclic_limit", problems, 1,
-                                      "a positive integer")
+        kw: dict[str, Any] = {key: _option(d[key], f"design.{key}", o, problems)
+                              for key, o in DESIGN_OPTIONS.items() if key in d}
         if all(v is not None for v in kw.values()):
             design = DesignOptions(**kw)
 
@@ -611,24 +715,8 @@ def spec_from_dict(data: Any, name: str = "spec", path: str | None = None,
         s = {}
     if _mapping(s, "simulation", problems) is not None:
         _unknown_keys(s, _SIM_KEYS, "simulation", problems)
-        kw = {}
-        if "steps" in s:
-            kw["steps"] = _int(s["steps"], "simulation.steps", problems, 1, "a positive integer")
-            if kw["steps"] is not None and kw["steps"] > 10_000_000:
-                problems.add("simulation.steps", f"at most 10000000, got {kw['steps']}")
-                kw["steps"] = None
-        if "noise_off_after" in s:
-            kw["noise_off_after"] = _int(s["noise_off_after"], "simulation.noise_off_after",
-                                         problems, 0, "a non-negative integer")
-        if "seed" in s:
-            kw["seed"] = _int(s["seed"], "simulation.seed", problems, 0, "a non-negative integer")
-        for key in ("process_noise_std", "measurement_noise_std"):
-            if key in s:
-                val = _finite_number(s[key], f"simulation.{key}", problems)
-                if val is not None and val < 0:
-                    problems.add(f"simulation.{key}", f"expected a number >= 0, got {val}")
-                    val = None
-                kw[key] = val
+        kw = {key: _option(s[key], f"simulation.{key}", o, problems)
+              for key, o in SIMULATION_OPTIONS.items() if key in s and o.kind != "vector"}
         if "x0" in s:
             kw["x0"] = _vector(s["x0"], n, "simulation.x0", problems) if n is not None else None
         if "xhat0" in s:
@@ -645,24 +733,11 @@ def spec_from_dict(data: Any, name: str = "spec", path: str | None = None,
         e = {}
     if _mapping(e, "expect", problems) is not None:
         _unknown_keys(e, _EXPECT_KEYS, "expect", problems)
-        for key in ("gamma_max", "gap_max", "lifted_rtol"):
+        for key, o in EXPECT_OPTIONS.items():
             if key in e:
-                val = _finite_number(e[key], f"expect.{key}", problems)
-                if val is not None and val <= 0:
-                    problems.add(f"expect.{key}", f"expected a positive number, got {val}")
-                elif val is not None:
+                val = _option(e[key], f"expect.{key}", o, problems)
+                if val is not None:
                     expect[key] = val
-        if "iterations_max" in e:
-            val = _int(e["iterations_max"], "expect.iterations_max", problems, 0,
-                       "a non-negative integer")
-            if val is not None:
-                expect["iterations_max"] = val
-        if "stable" in e:
-            if not isinstance(e["stable"], bool):
-                problems.add("expect.stable", f"expected true or false, got "
-                                              f"{_describe(e['stable'])}")
-            else:
-                expect["stable"] = e["stable"]
 
     if problems:
         raise SpecError(problems, path)

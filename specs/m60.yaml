@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/spec.schema.json
 # A longer period: sensors every 3rd and 4th step, actuators every 5th and every step
 # (M = lcm(3, 4, 5, 1) = 60). Algorithm 1 stops early once γ improves by less than 1e-4.
 name: m60

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/spec.schema.json
 # The paper's example evaluated on the measured output: z = y = C_k x + D_k dw (METHOD §3).
 # Same plant and schedule as paper.yaml; only the evaluation preset differs.
 name: paper-output

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/spec.schema.json
 # The numerical example of Okajima, Arinaga & Hayashida (IEEE Access 2023), section VI.
 # An unstable 3-state plant with 2 inputs and 2 outputs sampled at four different rates:
 # y1 read at odd k, y2 every 4th step, u1 updated at even k, u2 every 3rd step (M = 12).

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/spec.schema.json
 # Irregular schedules given as explicit 0/1 patterns over each channel's own period: a camera
 # that delivers two frames out of three, a sensor read once in four steps, actuators updated
 # in bursts. M = lcm(3, 4, 2, 4) = 12.

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/spec.schema.json
 # The paper's plant with every channel at every step (M = 1): an LTI design problem, the
 # baseline that shows what the multi-rate schedule costs.
 name: single-rate

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../schema/spec.schema.json
 # Benchmark case (issue 5): n = 6, m = 2, q = 2; inputs every 2nd and 3rd step, outputs
 # every 4th and 5th (M = 60); a random unstable A (numpy default_rng(60), rho(A) = 1.05).
 name: m60-n6
