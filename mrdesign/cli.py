@@ -551,6 +551,33 @@ def new(
     _guard(run)
 
 
+@app.command()
+def export(
+    gains: Annotated[Path, typer.Argument(help="A design NPZ (synth) or controller NPZ "
+                                          "(bound --out).", show_default=False)],
+    to: Annotated[str, typer.Option("--to", "-t", help="mat (MATLAB), control "
+                                    "(python-control state-space matrices) or json.",
+                                    show_default=False)],
+    out_file: Annotated[Optional[Path], typer.Option(
+        "--out", "-o", help="Output file [default: GAINS with .mat, .control.npz or "
+                            ".gains.json]")] = None,
+) -> None:
+    """Export a design for MATLAB, python-control or other tools.
+
+    **mat**: F (m x N_d x M) and L (N_d x q x M) with `F(:,:,k+1)` = F_k, the design plant
+    (Ak, Bk, B2k, Ck, Dk), E1k, E2k, the schedules S and T, gamma and gamma_history.
+    **control**: the cyclic (LTI) closed loop and controller as state-space matrices
+    (load them with `mrdesign.export.load_control`). **json**: the same as plain lists.
+    """
+    def run():
+        from .export import export_file
+
+        path = export_file(gains, to, out_file)
+        out.print(f"wrote {escape(str(path))}")
+
+    _guard(run)
+
+
 def _verification_problem(doc: dict) -> str:
     ver, stab = doc["verification"], doc["stability"]
     if not stab["stable"]:
