@@ -1,24 +1,34 @@
 """mrdesign: observer-based controllers for multi-rate systems (Okajima, Arinaga & Hayashida 2023).
 
-Library entry points::
+The Python API (numpydoc-documented, in :mod:`mrdesign.public`)::
 
-    from mrdesign import load_spec, synthesize
-    result = synthesize(load_spec("specs/paper.yaml"))
-    result.gamma, result.F, result.L
+    from mrdesign import load_spec, synthesize, analyze, simulate
+    spec = load_spec("specs/paper.yaml")
+    result = synthesize(spec, iterations=10)      # DesignResult: gamma, F, L, verification
+    report = analyze(result)                      # AnalysisReport: ok, lifted_hinf_norm, ...
+    trace = simulate(result, seed=1)              # Trace: x, xhat, u, y, z, gsim
 """
+
+from __future__ import annotations
 
 __version__ = "0.1.0"
 
 from .errors import DesignError, MrDesignError, ResultFileError, SolverError, SpecError  # noqa: E402
 from .spec import Spec, load_spec, spec_from_text  # noqa: E402
 
+_LAZY = {"synthesize", "analyze", "simulate"}
 
-def synthesize(spec, progress=None, iterations=None):
-    """Run Algorithm 1 on a :class:`Spec` (see :func:`mrdesign.design.synthesize`)."""
-    from .design import synthesize as _synthesize
 
-    return _synthesize(spec, progress=progress, iterations=iterations)
+def __getattr__(name: str):
+    # the solver stack (cvxpy, clarabel, scipy.sparse) is imported on first use only, so
+    # `import mrdesign` and `mrdesign --help` stay fast
+    if name in _LAZY:
+        from . import public
+
+        return getattr(public, name)
+    raise AttributeError(f"module 'mrdesign' has no attribute {name!r}")
 
 
 __all__ = ["__version__", "DesignError", "MrDesignError", "ResultFileError", "SolverError",
-           "Spec", "SpecError", "load_spec", "spec_from_text", "synthesize"]
+           "Spec", "SpecError", "analyze", "load_spec", "simulate", "spec_from_text",
+           "synthesize"]
