@@ -77,7 +77,7 @@ def simulate_file(gains: str | Path, steps: int | None = None, seed: int | None 
     gives the defaults). Returns (design, spec, trace)."""
     import numpy as np
 
-    from .simulate import simulate
+    from .simulation import simulate
     from .spec import spec_from_text
 
     d = load_design(gains)

@@ -91,21 +91,77 @@ def run_one(path: str, root: str, outdir: str) -> dict:
         rec["time_s"] = round(time.perf_counter() - t0, 3)
 
 
+EXECUTORS = ("local", "dask")
+
+
+def _crashed(rel: str, exc: BaseException) -> dict:
+    return {"spec": rel, "status": "error", "failed": [],
+            "messages": [f"worker crashed: {type(exc).__name__}: {exc}"], "time_s": None}
+
+
+def _run_dask(specs, rels, root, outdir, scheduler: str, on_result) -> list[dict]:
+    """Every spec as one task on an existing Dask cluster (dask.distributed)."""
+    try:
+        from distributed import Client, as_completed as dask_completed
+    except ImportError:
+        raise BatchError("--executor dask needs dask.distributed: "
+                         "pip install 'mrdesign[dask]'") from None
+    try:
+        client = Client(scheduler, timeout="10s", set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise BatchError(f"--scheduler {scheduler}: cannot connect to a Dask scheduler "
+                         f"({type(exc).__name__}: {exc})") from None
+    records = []
+    try:
+        futures = {client.submit(run_one, str(p), str(root), str(outdir), pure=False,
+                                 key=f"mrdesign-{r}-{time.time_ns()}"): r
+                   for p, r in zip(specs, rels)}
+        for fut in dask_completed(list(futures), loop=client.loop):
+            try:
+                rec = fut.result()
+            except Exception as exc:  # noqa: BLE001 - a lost worker is this spec's error
+                rec = _crashed(futures[fut], exc)
+            records.append(rec)
+            if on_result:
+                on_result(rec)
+    finally:
+        client.close()
+    return records
+
+
 def run_batch(folder: str | Path, outdir: str | Path, jobs: int | None = None,
               on_result: Callable[[dict], None] | None = None,
-              on_start: Callable[[list[str]], None] | None = None) -> dict:
-    """Run every spec under folder; returns the summary (records sorted by spec path)."""
+              on_start: Callable[[list[str]], None] | None = None,
+              executor: str = "local", scheduler: str | None = None) -> dict:
+    """Run every spec under folder; returns the summary (records sorted by spec path).
+
+    ``executor="local"`` runs ``jobs`` worker processes here; ``"dask"`` submits one task
+    per spec to the Dask scheduler at ``scheduler`` (its workers must see the same files:
+    the specs and ``outdir``)."""
+    if executor not in EXECUTORS:
+        raise BatchError(f"--executor: expected one of {', '.join(EXECUTORS)}, got "
+                         f"{executor!r}")
+    if executor == "dask" and not scheduler:
+        raise BatchError("--executor dask needs --scheduler ADDRESS (e.g. tcp://host:8786)")
+    if executor == "local" and scheduler:
+        raise BatchError("--scheduler goes with --executor dask")
     specs = find_specs(folder)
     jobs = jobs or os.cpu_count() or 1
     if jobs < 1:
         raise BatchError(f"--jobs must be at least 1, got {jobs}")
     root = Path(folder)
     rels = [str(p.relative_to(root)) for p in specs]
+    outdir = Path(outdir).resolve() if executor == "dask" else outdir
+    if executor == "dask":
+        root = root.resolve()
+        specs = [p.resolve() for p in specs]
     if on_start:
         on_start(rels)
     t0 = time.perf_counter()
     records: list[dict] = []
-    if jobs == 1:
+    if executor == "dask":
+        records = _run_dask(specs, rels, root, outdir, scheduler, on_result)
+    elif jobs == 1:
         for p in specs:
             rec = run_one(str(p), str(root), str(outdir))
             records.append(rec)
@@ -119,15 +175,14 @@ def run_batch(folder: str | Path, outdir: str | Path, jobs: int | None = None,
                 try:
                     rec = fut.result()
                 except (BrokenProcessPool, Exception) as exc:  # noqa: BLE001
-                    rec = {"spec": futures[fut], "status": "error", "failed": [],
-                           "messages": [f"worker crashed: {type(exc).__name__}: {exc}"],
-                           "time_s": None}
+                    rec = _crashed(futures[fut], exc)
                 records.append(rec)
                 if on_result:
                     on_result(rec)
     records.sort(key=lambda r: r["spec"])
     counts = {s: sum(r["status"] == s for r in records) for s in ("passed", "failed", "error")}
-    return {"folder": str(root), "out": str(outdir), "jobs": jobs, "specs": records,
+    return {"folder": str(folder), "out": str(outdir), "jobs": jobs, "executor": executor,
+            "specs": records,
             **counts, "total": len(records), "ok": counts["passed"] == len(records),
             "wall_s": round(time.perf_counter() - t0, 3)}
 

@@ -26,7 +26,7 @@ app = typer.Typer(
          "with different sampling periods) that minimise the l2-induced norm from noise to "
          "the evaluated signal. Exit codes: 0 success, 1 design or check failed, 2 bad input.",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,
     pretty_exceptions_enable=False,
     rich_markup_mode="markdown",
 )
@@ -323,6 +323,14 @@ def batch(
                                                       "(one record per spec).")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No live table; only the final "
                                         "line.")] = False,
+    executor: Annotated[str, typer.Option("--executor", help="local (worker processes on "
+                                          "this machine) or dask (an existing Dask cluster, "
+                                          "see --scheduler).",
+                                          autocompletion=lambda: ["local", "dask"])] = "local",
+    scheduler: Annotated[Optional[str], typer.Option(
+        "--scheduler", help="Address of the Dask scheduler for --executor dask, e.g. "
+                            "tcp://10.0.0.5:8786. Its workers need mrdesign installed and "
+                            "the same paths to FOLDER and --out.")] = None,
 ) -> None:
     """Design every spec in a folder in parallel and check each one's expect block.
 
@@ -368,7 +376,8 @@ def batch(
                 live.update(table())
 
         try:
-            summary = run_batch(folder, out_dir, jobs, on_result=on_result, on_start=on_start)
+            summary = run_batch(folder, out_dir, jobs, on_result=on_result, on_start=on_start,
+                                executor=executor, scheduler=scheduler)
         finally:
             if live:
                 live.stop()
@@ -557,7 +566,8 @@ def export(
                                           "(bound --out).", show_default=False)],
     to: Annotated[str, typer.Option("--to", "-t", help="mat (MATLAB), control "
                                     "(python-control state-space matrices) or json.",
-                                    show_default=False)],
+                                    show_default=False,
+                                    autocompletion=lambda: ["mat", "control", "json"])],
     out_file: Annotated[Optional[Path], typer.Option(
         "--out", "-o", help="Output file [default: GAINS with .mat, .control.npz or "
                             ".gains.json]")] = None,

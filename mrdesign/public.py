@@ -18,7 +18,7 @@ if TYPE_CHECKING:                       # imported lazily: `import mrdesign` sta
     from .analysis import AnalysisReport
     from .design import DesignResult
     from .results import LoadedDesign
-    from .simulate import Trace
+    from .simulation import Trace
 
 PathLike = Union[str, Path]
 
@@ -141,7 +141,7 @@ def simulate(design: "DesignResult | LoadedDesign | PathLike", *, steps: int | N
         sensor is not read) and ``gsim`` = ‖z‖₂/‖d‖₂.
     """
     from .errors import SpecError
-    from .simulate import simulate as _simulate
+    from .simulation import simulate as _simulate
     from .spec import spec_from_text
 
     d = _loaded(design)

@@ -211,3 +211,29 @@ def test_ctrl_c_stops_cleanly(tmp_path):
     assert (tmp_path / "r.npz").read_bytes() == b"old npz"
     assert (tmp_path / "r.json").read_text() == "old json"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r.json", "r.npz"]
+
+
+def test_version_and_shell_completion():
+    """--version, and Typer's completion: the script, and live completion of commands and
+    of --to's choices (what the shell calls on TAB)."""
+    import os
+    import subprocess
+    import sys
+
+    import mrdesign
+
+    r = run("--version")
+    assert r.exit_code == 0 and r.stdout.strip() == f"mrdesign {mrdesign.__version__}"
+    from pathlib import Path
+    exe = [str(Path(sys.executable).with_name("mrdesign"))]       # the installed script
+    script = subprocess.run(exe + ["--show-completion", "bash"], capture_output=True, text=True,
+                            env={**os.environ, "_TYPER_COMPLETE_TEST_DISABLE_SHELL_DETECTION": "1"})
+    assert script.returncode == 0 and "_mrdesign_completion" in script.stdout
+
+    def complete(words, cword):
+        env = {**os.environ, "_MRDESIGN_COMPLETE": "complete_bash", "COMP_WORDS": words,
+               "COMP_CWORD": str(cword)}
+        return subprocess.run(exe, capture_output=True, text=True, env=env).stdout.split()
+
+    assert complete("mrdesign sy", 1) == ["synth"]
+    assert complete("mrdesign export x.npz --to ", 4) == ["mat", "control", "json"]

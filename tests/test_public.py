@@ -68,3 +68,18 @@ def test_import_is_light():
     code = "import sys, mrdesign; print('cvxpy' in sys.modules or 'clarabel' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_api_names_are_functions_after_every_submodule_is_imported():
+    """A submodule named like an API function would shadow it once imported (it did:
+    mrdesign/simulate.py, now simulation.py)."""
+    import importlib
+    import pkgutil
+
+    from mrdesign import public
+    for info in pkgutil.iter_modules(mrdesign.__path__):
+        if info.name not in ("cli",):
+            importlib.import_module(f"mrdesign.{info.name}")
+    for name in ("synthesize", "analyze", "simulate", "load_spec"):
+        assert callable(getattr(mrdesign, name)), name
+    assert mrdesign.simulate is public.simulate and mrdesign.analyze is public.analyze

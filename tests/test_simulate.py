@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 from mrdesign.cli import app
 from mrdesign.periodic import closed_loop
 from mrdesign.results import write_design
-from mrdesign.simulate import simulate
+from mrdesign.simulation import simulate
 
 runner = CliRunner()
 ENV = {"COLUMNS": "120", "NO_COLOR": "1"}
