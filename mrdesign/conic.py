@@ -152,6 +152,32 @@ def _svec_map(n: int) -> tuple[sp.csr_matrix, np.ndarray]:
     return sp.csr_matrix((vals, (rows, cols)), shape=(len(k), n * n)), np.stack([i, j])
 
 
+def solve_psd_conic(q: np.ndarray, A: sp.csc_matrix, b: np.ndarray, sizes, settings: dict):
+    """Clarabel on min q'x s.t. b - A x ∈ PSD(sizes[0]) × PSD(sizes[1]) × ... (svec form);
+    returns (status, x or None, solve time). ``settings`` extend :attr:`ClarabelBackend.DEFAULTS`."""
+    import clarabel
+
+    nv = q.size
+    # one canonical sparse structure (no explicit zeros, sorted indices): Clarabel's path
+    # depends on the pattern, so equal data assembled two ways must give equal matrices
+    A = sp.csc_matrix(A)
+    A.sum_duplicates()
+    A.eliminate_zeros()
+    A.sort_indices()
+    cones = [clarabel.PSDTriangleConeT(n) for n in sizes]
+    opts = clarabel.DefaultSettings()
+    opts.verbose = False
+    for key, val in {**ClarabelBackend.DEFAULTS, **settings}.items():
+        setattr(opts, key, val)
+    t0 = time.perf_counter()
+    solver = clarabel.DefaultSolver(sp.csc_matrix((nv, nv)), q, A, b, cones, opts)
+    sol = solver.solve()
+    elapsed = time.perf_counter() - t0
+    status = _CLARABEL_STATUS.get(str(sol.status).split(".")[-1], str(sol.status))
+    x = np.asarray(sol.x) if status in (OPTIMAL, OPTIMAL_INACCURATE) else None
+    return status, x, elapsed
+
+
 class ClarabelBackend:
     """Direct assembly into Clarabel (see the module docstring)."""
 
@@ -213,10 +239,14 @@ class ClarabelBackend:
         self._objective = self.expr(objective) if isinstance(objective, _Var) else objective
 
     def solve(self) -> str:
-        import clarabel
+        q, A, b, sizes = self.conic_data()
+        status, self._x, self.solve_time = solve_psd_conic(q, A, b, sizes, self.settings)
+        return status
 
+    def conic_data(self):
+        """(q, A, b, cone sizes) of min q'x s.t. b - A x ∈ PSD × ... (Clarabel's form)."""
         nv = self.nv
-        A_parts, b_parts, cones = [], [], []
+        A_parts, b_parts, sizes = [], [], []
         for X in self._psd:
             n = X.shape[0]
             W, _ = _svec_map(n)
@@ -224,25 +254,14 @@ class ClarabelBackend:
                 (X.lin.data, X.lin.indices, X.lin.indptr), shape=(X.lin.shape[0], nv))
             A_parts.append(-(W @ lin))
             b_parts.append(W @ X.const.ravel())
-            cones.append(clarabel.PSDTriangleConeT(n))
+            sizes.append(n)
         A = sp.vstack(A_parts, format="csc")
         b = np.concatenate(b_parts)
         obj = self._objective
         q = np.asarray(obj.lin.todense()).ravel()
         if q.size < nv:
             q = np.concatenate([q, np.zeros(nv - q.size)])
-        P = sp.csc_matrix((nv, nv))
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
-        for key, val in self.settings.items():
-            setattr(settings, key, val)
-        t0 = time.perf_counter()
-        solver = clarabel.DefaultSolver(P, q, A, b, cones, settings)
-        sol = solver.solve()
-        self.solve_time = time.perf_counter() - t0
-        status = _CLARABEL_STATUS.get(str(sol.status).split(".")[-1], str(sol.status))
-        self._x = np.asarray(sol.x) if status in (OPTIMAL, OPTIMAL_INACCURATE) else None
-        return status
+        return q, A, b, sizes
 
     def value(self, v) -> np.ndarray:
         if isinstance(v, _Var):

@@ -64,6 +64,8 @@ _PROBLEM1_SETTINGS = {"clarabel": ({"static_regularization_constant": 1e-7, "tol
                                    {"static_regularization_constant": 1e-6, "max_iter": 500},
                                    {"static_regularization_constant": 1e-5, "max_iter": 500}),
                       "cvxpy-clarabel": ({"static_regularization_constant": 1e-7}, {}),
+                      "clarabel-expr": ({"static_regularization_constant": 1e-7, "tol_feas": 1e-7},
+                                        {}),
                       "cvxpy-scs": ({}, {"eps": 1e-7})}
 
 #: the solver tried last, when every attempt with the spec's own solver failed: a first-order
@@ -203,10 +205,11 @@ class _Run:
             record = {"iteration": i, "step": "problem1", "attempt": attempt + 1,
                       "backend": backend, "P": which, "gamma_previous": gamma}
             try:
+                extra = {} if self.cyclic else {"F_old": F, "L_old": L}
                 solve = cyclic_problem1 if self.cyclic else problem1
                 Fn, Ln, _bound, info = solve(self.plant, self.E1k, self.E2k, Ps[which], gamma,
                                              backend=backend, settings=opts,
-                                             what=f"Problem 1, iteration {i}")
+                                             what=f"Problem 1, iteration {i}", **extra)
             except SolverError as exc:
                 self.counts["problem1"][exc.status] += 1
                 self.retries.append({**record, "problem1_status": exc.status,

@@ -21,8 +21,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 
-from .conic import OPTIMAL, OPTIMAL_INACCURATE, ClarabelBackend, CvxpyBackend
+from .conic import (OPTIMAL, OPTIMAL_INACCURATE, ClarabelBackend, CvxpyBackend,
+                    solve_psd_conic)
 from .errors import SolverError
 from .periodic import DesignPlant
 
@@ -31,15 +33,17 @@ MARGIN_REL = 1e-9
 #: margin used by the initial-gain LMIs (Theorems 5.2, 5.3), which only need to be well posed
 INIT_MARGIN = 1e-6
 
-#: backends by name: the direct Clarabel assembly, and cvxpy with Clarabel or SCS
-BACKENDS = ("clarabel", "cvxpy-clarabel", "cvxpy-scs")
+#: backends by name: Clarabel with the analysis and Problem 1 LMIs assembled in numpy
+#: ("clarabel"), the same through the expression layer of mrdesign.conic ("clarabel-expr",
+#: the reference the numpy assembly is tested against), and cvxpy with Clarabel or SCS
+BACKENDS = ("clarabel", "clarabel-expr", "cvxpy-clarabel", "cvxpy-scs")
 
 _SCS_SETTINGS = {"eps": 1e-9, "max_iters": 200_000}
 
 #: the analysis LMI asks for γ² to 1e-7 relative (γ to 5e-8), not Clarabel's default 1e-8:
 #: at the optimum of an H∞ LMI strict complementarity typically fails, and Clarabel then stalls
 #: between 1e-8 and 1e-7 ("AlmostSolved") on about one solve in ten; feasibility stays at 1e-8
-ANALYSIS_SETTINGS = {"clarabel": {"tol_gap_rel": 1e-7},
+ANALYSIS_SETTINGS = {"clarabel": {"tol_gap_rel": 1e-7}, "clarabel-expr": {"tol_gap_rel": 1e-7},
                      "cvxpy-clarabel": {"tol_gap_rel": 1e-7}}
 
 #: Clarabel settings tried in turn when an analysis LMI does not solve to optimality: the
@@ -61,7 +65,7 @@ def backend_for_solver(solver: str) -> str:
 
 
 def make_backend(backend: str = "clarabel", settings: dict | None = None):
-    if backend == "clarabel":
+    if backend in ("clarabel", "clarabel-expr"):
         return ClarabelBackend(settings)
     if backend == "cvxpy-clarabel":
         return CvxpyBackend("CLARABEL", settings)
@@ -204,6 +208,96 @@ def _block_unreduced(be, Pk, Pj, A, B, E1, E2, g):
 # Theorem 5.1, periodic form: analysis of given gains
 
 
+def _svec_order(n: int):
+    """(rows, cols, scale) of Clarabel's svec: upper triangle column by column, √2 off the
+    diagonal."""
+    cols = np.concatenate([np.full(c + 1, c) for c in range(n)])
+    rows = np.concatenate([np.arange(c + 1) for c in range(n)])
+    return rows, cols, np.where(rows == cols, 1.0, np.sqrt(2.0))
+
+
+def _analysis_conic(Acl, Bcl, E1k, E2k, mu: float):
+    """The analysis LMI of :func:`analysis_lmi` as Clarabel data (q, A, b, cone sizes):
+    variables P_k (upper triangle, row-major, k = 0..M-1) then γ²; cones, for each k, the
+    block -(A)_k - μI of size N + n_d, then P_k - μI. Entry (r, c) of the coefficient of
+    P_j[a, b] in W_k'P_jW_k (W_k = [Acl_k Bcl_k]) is W[a, r]W[b, c] + W[b, r]W[a, c]."""
+    M, N, _ = Acl.shape
+    nd = Bcl.shape[2]
+    s = N + nd
+    npar = N * (N + 1) // 2
+    nv = M * npar + 1
+    ig = M * npar
+    a_t, b_t = np.triu_indices(N)
+    r_s, c_s, sc_s = _svec_order(s)               # LMI block svec positions
+    r_p, c_p, sc_p = _svec_order(N)               # P cone svec positions
+    sv, svp = len(r_s), len(r_p)
+    W = np.concatenate([Acl, Bcl], axis=2)        # (M, N, s)
+    # C[k, t, p]: coefficient of P_{k+1}[t] in W_k'P W_k at svec position p (scaled)
+    Wa_r, Wb_c = W[:, a_t][:, :, r_s], W[:, b_t][:, :, c_s]
+    Wb_r, Wa_c = W[:, b_t][:, :, r_s], W[:, a_t][:, :, c_s]
+    C = Wa_r * Wb_c + Wb_r * Wa_c
+    C[:, a_t == b_t] *= 0.5
+    C *= sc_s
+    # row offsets: cones in the order LMI_0, P_0, LMI_1, P_1, ...
+    off = np.arange(M) * (sv + svp)
+    # P_j columns in LMI_k: A = +C
+    rows = [np.broadcast_to(off[:, None, None] + np.arange(sv)[None, None, :], C.shape)]
+    jcol = ((np.arange(M) + 1) % M)[:, None, None] * npar + np.arange(npar)[None, :, None]
+    cols = [np.broadcast_to(jcol, C.shape)]
+    vals = [C]
+    # P_k columns in LMI_k: the -P_k in the top-left of (A): A = -svec(E_t)
+    pos_s = {(int(r), int(c)): p for p, (r, c) in enumerate(zip(r_s, c_s))}
+    pos_p = {(int(r), int(c)): p for p, (r, c) in enumerate(zip(r_p, c_p))}
+    t_rows_s = np.array([pos_s[(int(a), int(b))] for a, b in zip(a_t, b_t)])
+    t_rows_p = np.array([pos_p[(int(a), int(b))] for a, b in zip(a_t, b_t)])
+    t_scale = np.where(a_t == b_t, 1.0, np.sqrt(2.0))
+    kcol = np.arange(M)[:, None] * npar + np.arange(npar)[None, :]
+    rows.append(off[:, None] + t_rows_s[None, :])
+    cols.append(kcol)
+    vals.append(np.broadcast_to(-t_scale, (M, npar)))
+    # γ² column: +γ²I in the lower-right of -(A): A = -1 on those diagonal entries
+    g_rows = np.array([pos_s[(N + i, N + i)] for i in range(nd)])
+    rows.append(off[:, None] + g_rows[None, :])
+    cols.append(np.full((M, nd), ig))
+    vals.append(np.full((M, nd), -1.0))
+    # the P_k ≽ μI cones
+    rows.append(off[:, None] + sv + t_rows_p[None, :])
+    cols.append(kcol)
+    vals.append(np.broadcast_to(-t_scale, (M, npar)))
+    A = sp.csc_matrix((np.concatenate([np.ravel(v) for v in vals]),
+                       (np.concatenate([np.ravel(r) for r in rows]),
+                        np.concatenate([np.ravel(c) for c in cols]))),
+                      shape=(M * (sv + svp), nv))
+    # b: svec of the constant parts, -E'E - μI and -μI
+    E = np.concatenate([E1k, E2k], axis=2)        # (M, p, s)
+    EE = np.swapaxes(E, 1, 2) @ E
+    b_lmi = -(EE[:, r_s, c_s] * sc_s) - mu * (r_s == c_s)
+    b_p = np.broadcast_to(-mu * (r_p == c_p).astype(float), (M, svp))
+    b = np.concatenate([b_lmi, b_p], axis=1).ravel()
+    q = np.zeros(nv)
+    q[ig] = 1.0
+    return q, A, b, [s, N] * M
+
+
+def _conic_with_remedies(data, base: dict, what: str, allow_inaccurate: bool, remedies=None):
+    """:func:`_solve_with_remedies` for data already in Clarabel's form: (x, SolveInfo)."""
+    q, A, b, sizes = data
+    first_error, inaccurate = None, None
+    for extra in (remedies or REMEDIES):
+        status, x, t = solve_psd_conic(q, A, b, sizes, {**base, **extra})
+        if status == OPTIMAL:
+            return x, SolveInfo(what, status, t)
+        if status == OPTIMAL_INACCURATE:
+            inaccurate = inaccurate or (x, SolveInfo(what, status, t))
+        else:
+            first_error = first_error or SolverError(what, status)
+    if inaccurate is not None:
+        if allow_inaccurate:
+            return inaccurate
+        raise SolverError(what, inaccurate[1].status)
+    raise first_error
+
+
 def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
                  gamma_ref: float | None = None, backend: str = "clarabel",
                  what: str = "analysis LMI (A)", settings: dict | None = None,
@@ -221,6 +315,20 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
             gamma_ref = 1.0
     mu = margin_for(gamma_ref)
     M, N, _ = Acl.shape
+
+    base = {**ANALYSIS_SETTINGS.get(backend, {}), **(settings or {})}
+    remedies = None if settings is None else ({},)
+    if backend == "clarabel":
+        # the same problem assembled in numpy straight into Clarabel's form (no expression
+        # layer: 10-20x less assembly time); tests compare it with the expression path
+        data = _analysis_conic(Acl, Bcl, E1k, E2k, mu)
+        x, info = _conic_with_remedies(data, base, what, allow_inaccurate, remedies)
+        npar = N * (N + 1) // 2
+        iu, ju = np.triu_indices(N)
+        Pv = np.zeros((M, N, N))
+        Pv[:, iu, ju] = x[:M * npar].reshape(M, npar)
+        Pv[:, ju, iu] = Pv[:, iu, ju]
+        return float(np.sqrt(max(x[M * npar], 0.0))), Pv, info
 
     def build(be):
         P = [be.sym_var(N) for _ in range(M)]
@@ -284,19 +392,117 @@ def analysis_block(P: np.ndarray, k: int, Acl: np.ndarray, Bcl: np.ndarray, E1k:
 # Problem 1 (§7): gains for fixed P_k
 
 
+def _problem1_block(be, plant: DesignPlant, E1k, E2k, P, k: int, mu: float, g):
+    """Adds block k of Problem 1 to ``be`` with new variables F̂_k, L̂_k; returns them."""
+    M, N_d, m, q, nd = plant.M, plant.N_d, plant.m, plant.q, plant.n_d
+    j = (k + 1) % M
+    A, B, B2, C, D = plant.Ak[k], plant.Bk[k], plant.B2k[k], plant.Ck[k], plant.Dk[k]
+    rT, rS = int(plant.T[k].sum()), int(plant.S[k].sum())
+    Fv = be.var((rT, N_d)) if rT else None
+    Lv = be.var((N_d, rS)) if rS else None
+    Fk = _gain_expr(Fv, plant.T[k], True, (m, N_d))
+    Lk = _gain_expr(Lv, plant.S[k], False, (N_d, q))
+    Pj = P[j]
+    BF = B @ Fk
+    Z = np.zeros((N_d, N_d))
+    Acl = be.bmat([[A - BF, BF], [Z, A - Lk @ C]])  # affine in F_k, L_k
+    Bcl = be.bmat([[B2, np.zeros((N_d, plant.q2))], [B2, -(Lk @ D)]])
+    PA, PB = Pj @ Acl, Pj @ Bcl
+    be.psd(-_block_A(be, P[k], Pj, PA, PB, E1k[k], E2k[k], g, nd), mu)
+    return Fv, Lv
+
+
+def _problem1_conic(plant: DesignPlant, E1k, E2k, P, k: int, mu: float):
+    """Block k of Problem 1 as Clarabel data (q, A, b, [size]) with the variables of
+    :func:`_problem1_block` after a leading γ_k²: γ_k², F̂_k (row-major), L̂_k (row-major).
+
+    The gains enter (A) only through P_j Acl and P_j Bcl, and each entry of F̂_k or L̂_k
+    contributes a rank-one term (P_j u) z' there (u, z from the plant's columns and rows),
+    so the block is assembled from outer products in numpy."""
+    M, N = plant.M, plant.N_d
+    m2, q2, nd = plant.m2, plant.q2, plant.n_d
+    j = (k + 1) % M
+    A, B, B2, C, D = plant.Ak[k], plant.Bk[k], plant.B2k[k], plant.Ck[k], plant.Dk[k]
+    E1, E2, Pk, Pj = E1k[k], E2k[k], P[k], P[j]
+    ta, sa = np.flatnonzero(plant.T[k]), np.flatnonzero(plant.S[k])
+    rT, rS = len(ta), len(sa)
+    n2, o = 2 * N, 2 * N + nd
+    size = o + n2
+    # u (2N) and z = [v (2N); w (nd)] of each variable: its term in [Acl Bcl] is u z'
+    U = np.zeros((rT * N + N * rS, n2))
+    Zv = np.zeros((rT * N + N * rS, o))
+    r_f, c_f = np.divmod(np.arange(rT * N), N)              # F̂[r, c]
+    U[:rT * N, :N] = B[:, ta][:, r_f].T
+    Zv[np.arange(rT * N), c_f] = -1.0
+    Zv[np.arange(rT * N), N + c_f] = 1.0
+    r_l, c_l = np.divmod(np.arange(N * rS), rS)             # L̂[r, c]
+    iL = rT * N + np.arange(N * rS)
+    U[iL, N + r_l] = 1.0
+    Zv[iL, N:n2] = -C[sa][c_l]
+    Zv[iL, n2 + m2:] = -D[sa][c_l]
+    PU = U @ Pj.T                                            # (nvar, 2N): P_j u
+    # -(A) has -[[0, z (P_j u)'], [(P_j u) z', 0]]; its svec lives in the upper-right block
+    rows_s, cols_s, sc_s = _svec_order(size)
+    pos = np.full((size, size), -1)
+    pos[rows_s, cols_s] = np.arange(len(rows_s))
+    ii, ll = np.meshgrid(np.arange(o), np.arange(n2), indexing="ij")   # X[i, o + l]
+    prow = pos[ii, o + ll]                                   # (o, 2N)
+    vals = np.sqrt(2.0) * Zv[:, :, None] * PU[:, None, :]    # A = -svec(coef) = +√2 z (Pu)'
+    nvar = 1 + rT * N + N * rS
+    rows = [np.broadcast_to(prow, vals.shape).ravel()]
+    cols = [np.broadcast_to(1 + np.arange(vals.shape[0])[:, None, None], vals.shape).ravel()]
+    data = [vals.ravel()]
+    # γ_k²: +γ²I in the middle block of -(A)
+    g_rows = pos[n2 + np.arange(nd), n2 + np.arange(nd)]
+    rows.append(g_rows)
+    cols.append(np.zeros(nd, dtype=int))
+    data.append(-np.ones(nd))
+    Acon = sp.csc_matrix((np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))),
+                         shape=(len(rows_s), nvar))
+    # the constant part: (A) at F = L = 0, γ = 0
+    Z = np.zeros((N, N))
+    Acl0 = np.block([[A, Z], [Z, A]])
+    Bcl0 = np.block([[B2, np.zeros((N, q2))], [B2, np.zeros((N, q2))]])
+    PA, PB = Pj @ Acl0, Pj @ Bcl0
+    X0 = np.block([[-Pk + E1.T @ E1, E1.T @ E2, PA.T],
+                   [E2.T @ E1, E2.T @ E2, PB.T],
+                   [PA, PB, -Pj]])
+    X0 = -(X0 + X0.T) / 2 - mu * np.eye(size)
+    b = X0[rows_s, cols_s] * sc_s
+    q = np.zeros(nvar)
+    q[0] = 1.0
+    return q, Acon, b, [size]
+
+
+#: a Problem 1 block that fails is solved once more with these Clarabel settings added
+_BLOCK_RETRY = {"static_regularization_constant": 1e-6, "max_iter": 500}
+
+#: status order, best first: the status of a per-block Problem 1 is its worst block's
+_STATUS_RANK = {OPTIMAL: 0, OPTIMAL_INACCURATE: 1}
+
+
 def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray,
              gamma_ref: float, backend: str = "clarabel", per_block: bool = True,
-             what: str = "Problem 1", settings: dict | None = None):
+             what: str = "Problem 1", settings: dict | None = None,
+             F_old: np.ndarray | None = None, L_old: np.ndarray | None = None):
     """Problem 1: new gains F_k, L_k (structural zeros fixed) for fixed P_k.
 
     Returns (F (M, m, N_d), L (M, N_d, q), the bound γ, info).
 
     With P fixed, the k-th block of (A) involves only F_k, L_k and γ², so the paper's problem
     (minimise the common γ²) has a whole face of optimal gains: only the worst block is pinned
-    down. We pick one point of that face deliberately: each block gets its own γ_k² and their
-    sum is minimised, so every F_k, L_k is the best for its own block; max_k γ_k² is exactly
-    the optimal value of the paper's Problem 1 (``per_block=False`` gives its literal form).
-    On the paper's example this reaches a lower γ in the same number of iterations.
+    down. We pick one point of that face deliberately: each block gets its own γ_k² and its
+    own F_k, L_k, the best for that block; max_k γ_k² is exactly the optimal value of the
+    paper's Problem 1 (``per_block=False`` gives its literal form, one SDP). On the paper's
+    example this reaches a lower γ in the same number of iterations.
+
+    The blocks are then M independent SDPs, and are solved as such: one small problem per k
+    costs about half of what the M blocks cost in one problem (an interior-point iteration
+    factors a dense scaling block per cone either way, but converges in fewer iterations on a
+    small problem). A block whose solve fails, also when retried with more regularisation
+    (:data:`_BLOCK_RETRY`), keeps its old gains (``F_old``, ``L_old``, when
+    given): a valid choice, since the old gains satisfy every block at the old γ. The status is
+    the worst block's (``optimal_inaccurate`` when a block kept its old gains).
 
     A block k with no gain at all (no actuator updated, no sensor read at k) has nothing to
     choose: with P fixed it only bounds its own γ_k, and as a constraint with a single scalar
@@ -308,39 +514,81 @@ def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray
     solve is returned with its status; any other failure raises SolverError.
     """
     mu = margin_for(gamma_ref)
-    M, N_d, m, q, nd = plant.M, plant.N_d, plant.m, plant.q, plant.n_d
-    be = make_backend(backend, settings)
-    Fv = _structured(be, plant.T, N_d, rows=True)
-    Lv = _structured(be, plant.S, N_d, rows=False)
-    free = [bool(plant.T[k].any() or plant.S[k].any()) for k in range(M)]
-    g = [be.scalar_var() if f else None for f in free] if per_block else [be.scalar_var()] * M
-    Z = np.zeros((N_d, N_d))
-    for k in range(M):
-        if g[k] is None:
+    M, N_d, m, q = plant.M, plant.N_d, plant.m, plant.q
+    F = np.zeros((M, m, N_d))
+    L = np.zeros((M, N_d, q))
+    if not per_block:
+        be = make_backend(backend, settings)
+        g = be.scalar_var()
+        handles = [_problem1_block(be, plant, E1k, E2k, P, k, mu, g) for k in range(M)]
+        be.minimize(g)
+        info = _solve(be, what, allow_inaccurate=True)
+        for k, (Fv, Lv) in enumerate(handles):
+            _put(be, F, L, plant, k, Fv, Lv)
+        return F, L, float(np.sqrt(max(_scalar(be, g), 0.0))), info
+    worst, bound, t_solve, failed = OPTIMAL, 0.0, 0.0, []
+    active = [k for k in range(M) if plant.T[k].any() or plant.S[k].any()]
+    for k in active:
+        try:
+            Fk, Lk, g2, info = _problem1_solve_block(plant, E1k, E2k, P, k, mu, backend,
+                                                     settings, what)
+        except SolverError as exc:
+            if F_old is None or L_old is None:
+                raise SolverError(what, exc.status, f"block k = {k}") from None
+            failed.append(k)
+            F[k], L[k] = F_old[k], L_old[k]
+            worst = OPTIMAL_INACCURATE
             continue
-        j = (k + 1) % M
-        A, B, B2, C, D = plant.Ak[k], plant.Bk[k], plant.B2k[k], plant.Ck[k], plant.Dk[k]
-        Fk = _gain_expr(Fv[k], plant.T[k], True, (m, N_d))
-        Lk = _gain_expr(Lv[k], plant.S[k], False, (N_d, q))
-        Pj = P[j]
-        BF = B @ Fk
-        Acl = be.bmat([[A - BF, BF], [Z, A - Lk @ C]])  # affine in F_k, L_k
-        Bcl = be.bmat([[B2, np.zeros((N_d, plant.q2))], [B2, -(Lk @ D)]])
-        PA, PB = Pj @ Acl, Pj @ Bcl
-        be.psd(-_block_A(be, P[k], Pj, PA, PB, E1k[k], E2k[k], g[k], nd), mu)
-    used = [gk for gk in g if gk is not None]
-    if per_block:
-        total = used[0]
-        for gk in used[1:]:
-            total = total + gk
-        be.minimize(total)
+        F[k], L[k] = Fk, Lk
+        t_solve += info.solve_time or 0.0
+        if _STATUS_RANK.get(info.status, 2) > _STATUS_RANK.get(worst, 2):
+            worst = info.status
+        bound = max(bound, g2)
+    if len(failed) == len(active):
+        raise SolverError(what, "numerical_error", "every block failed")
+    return F, L, float(np.sqrt(max(bound, 0.0))), SolveInfo(what, worst, t_solve)
+
+
+def _problem1_solve_block(plant, E1k, E2k, P, k, mu, backend, settings, what):
+    """(F_k, L_k, γ_k², info) of block k alone; with Clarabel from the numpy assembly
+    (:func:`_problem1_conic`, retried with :data:`_BLOCK_RETRY`), else via the backend."""
+    N, m, q = plant.N_d, plant.m, plant.q
+    Fk, Lk = np.zeros((m, N)), np.zeros((N, q))
+    ta, sa = np.flatnonzero(plant.T[k]), np.flatnonzero(plant.S[k])
+    if backend == "clarabel":
+        data = _problem1_conic(plant, E1k, E2k, P, k, mu)
+        for extra in ({}, _BLOCK_RETRY):
+            status, x, t = solve_psd_conic(*data, {**(settings or {}), **extra})
+            if status in (OPTIMAL, OPTIMAL_INACCURATE):
+                Fk[ta, :] = x[1:1 + len(ta) * N].reshape(len(ta), N)
+                Lk[:, sa] = x[1 + len(ta) * N:].reshape(N, len(sa))
+                return Fk, Lk, float(x[0]), SolveInfo(what, status, t)
+        raise SolverError(what, status)
+    for extra in ({}, _BLOCK_RETRY) if backend == "clarabel-expr" else ({},):
+        be = make_backend(backend, {**(settings or {}), **extra})
+        g = be.scalar_var()
+        Fv, Lv = _problem1_block(be, plant, E1k, E2k, P, k, mu, g)
+        be.minimize(g)
+        try:
+            info = _solve(be, f"{what}, block k = {k}", allow_inaccurate=True)
+            break
+        except SolverError as exc:
+            error = exc
     else:
-        be.minimize(g[0])
-    info = _solve(be, what, allow_inaccurate=True)
-    F = _scatter(be, Fv, plant.T, True, (M, m, N_d))
-    L = _scatter(be, Lv, plant.S, False, (M, N_d, q))
-    bound = max(_scalar(be, gk) for gk in used)
-    return F, L, float(np.sqrt(max(bound, 0.0))), info
+        raise error
+    if Fv is not None:
+        Fk[ta, :] = be.value(Fv)
+    if Lv is not None:
+        Lk[:, sa] = be.value(Lv)
+    return Fk, Lk, _scalar(be, g), info
+
+
+def _put(be, F, L, plant, k, Fv, Lv) -> None:
+    """Solved F̂_k / L̂_k into F[k], L[k]; inactive rows/columns stay exactly 0.0."""
+    if Fv is not None:
+        F[k][np.flatnonzero(plant.T[k]), :] = be.value(Fv)
+    if Lv is not None:
+        L[k][:, np.flatnonzero(plant.S[k])] = be.value(Lv)
 
 
 # --------------------------------------------------------------------------------------------

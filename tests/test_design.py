@@ -1,6 +1,7 @@
 """Algorithm 1 on the paper's example, and the hold and output variants."""
 
 import numpy as np
+import pytest
 
 from mrdesign.design import synthesize
 from mrdesign.lifting import lifted_norm
@@ -96,14 +97,90 @@ def test_hold_and_output_design_stable_loops(hold_result, output_result):
     assert hold_result.gamma < hold_result.gamma_history[0]
 
 
-def test_direct_and_reference_backends_agree(paper_spec):
-    """Same γ_0 (same initial gains and analysis); after that Problem 1's optimal gains are
-    not unique (a face of optima), so the two solver paths may pick different ones."""
-    a = synthesize(paper_spec, iterations=2, backend="clarabel")
-    b = synthesize(paper_spec, iterations=2, backend="cvxpy-clarabel")
-    assert abs(a.gamma_history[0] - b.gamma_history[0]) <= 1e-6 * a.gamma_history[0]
-    np.testing.assert_allclose(a.gamma_history, b.gamma_history, rtol=2e-3)
+def test_numpy_assembly_equals_the_expression_layer():
+    """The analysis LMI and every Problem 1 block, assembled in numpy (backend "clarabel"),
+    equal the same problems built through mrdesign.conic's expression layer (the reference,
+    "clarabel-expr"): same variables, rows and values."""
+    from mrdesign.conic import ClarabelBackend
+    from mrdesign.lmi import (_analysis_conic, _block_unreduced, _problem1_block,
+                              _problem1_conic, analysis_lmi, initial_feedback,
+                              initial_observer, margin_for)
+    from mrdesign.periodic import plant_from_spec
+    from mrdesign.spec import load_spec
+
+    from .conftest import SPECS
+
+    for name in ("paper", "paper-hold", "paper-output", "patterns"):
+        pl, _, E1k, E2k = plant_from_spec(load_spec(SPECS / f"{name}.yaml"))
+        L, _, _ = initial_observer(pl)
+        F, _, _ = initial_feedback(pl, E1k, E2k)
+        Acl, Bcl = closed_loop(pl, F, L)
+        mu = margin_for(30.0)
+        be = ClarabelBackend()
+        P = [be.sym_var(Acl.shape[1]) for _ in range(pl.M)]
+        g = be.scalar_var()
+        for k in range(pl.M):
+            j = (k + 1) % pl.M
+            be.psd(-_block_unreduced(be, P[k], P[j], Acl[k], Bcl[k], E1k[k], E2k[k], g), mu)
+            be.psd(P[k], mu)
+        be.minimize(g)
+        _same(be.conic_data(), _analysis_conic(Acl, Bcl, E1k, E2k, mu))
+        _, Pv, _ = analysis_lmi(Acl, Bcl, E1k, E2k)
+        for k in range(pl.M):
+            if not (pl.T[k].any() or pl.S[k].any()):
+                continue
+            be = ClarabelBackend()
+            g = be.scalar_var()
+            _problem1_block(be, pl, E1k, E2k, Pv, k, mu, g)
+            be.minimize(g)
+            _same(be.conic_data(), _problem1_conic(pl, E1k, E2k, Pv, k, mu))
+
+
+def _same(a, b):
+    (q1, A1, b1, s1), (q2, A2, b2, s2) = a, b
+    assert s1 == s2 and A1.shape == A2.shape
+    np.testing.assert_array_equal(q1, q2)
+    scale = abs(A1).max()
+    assert abs(A1 - A2).max() <= 1e-14 * scale
+    np.testing.assert_allclose(b1, b2, rtol=0, atol=1e-14 * max(1.0, np.abs(b1).max()))
+
+
+SISO_M2 = """
+plant: {A: [[1.2]], B: 1, C: 1}
+sensors: [{name: slow, period: 2}]
+actuators: [{period: 1}]
+"""
+
+
+@pytest.mark.parametrize("case", ["single-rate", "siso-M2"])
+def test_fast_path_gives_the_reference_history(case):
+    """Algorithm 1 with the numpy assembly against the straightforward cvxpy formulation,
+    10 iterations, on two small cases whose LMI optima are unique (the single-rate spec;
+    an unstable scalar plant sensed every second step): the same γ history to 1e-5
+    (measured 5e-6 and 3e-6)."""
+    from mrdesign.spec import load_spec, spec_from_text
+
+    from .conftest import SPECS
+
+    spec = (load_spec(SPECS / "single-rate.yaml") if case == "single-rate"
+            else spec_from_text(SISO_M2))
+    a = synthesize(spec, iterations=10, backend="clarabel")
+    b = synthesize(spec, iterations=10, backend="cvxpy-clarabel")
+    np.testing.assert_allclose(a.gamma_history, b.gamma_history, rtol=1e-5)
     assert a.ok and b.ok
+
+
+def test_fast_and_reference_paths_on_the_paper(paper_spec):
+    """Same γ_0 (same initial gains and analysis) on every path; after that the analysis
+    optimum P and Problem 1's optimal gains are not unique (faces of optima), and which
+    point an interior-point method stops at moves with rounding-level differences of the
+    data, so the histories agree only to a few 1e-3."""
+    runs = [synthesize(paper_spec, iterations=2, backend=be)
+            for be in ("clarabel", "clarabel-expr", "cvxpy-clarabel")]
+    g0 = runs[0].gamma_history[0]
+    for r in runs:
+        assert abs(r.gamma_history[0] - g0) <= 1e-6 * g0 and r.ok
+        np.testing.assert_allclose(r.gamma_history, runs[0].gamma_history, rtol=5e-3)
 
 
 def test_early_stop_rtol(paper_spec):
