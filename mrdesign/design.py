@@ -257,6 +257,7 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
                           "the initial closed loop is not stable")
     gamma_lmi, P = run.analysis(F, L, gamma, 0)
     history, lmi_history = [gamma], [gamma_lmi]
+    iterates = [(F, L, P)]          # iterate i's gains and P, for falling back at the end
     p1_statuses: list[str] = []
     if progress:
         progress(0, i_max, gamma)
@@ -276,6 +277,7 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
             F, L = Fn, Ln
             history.append(gn)
             lmi_history.append(float("nan"))
+            iterates.append((F, L, P))
             p1_statuses.append(p1_status)
             status = "stopped_early"
             reason = f"iteration {i + 1}: {exc}; kept the best gains"
@@ -284,6 +286,7 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
         F, L, gamma, gamma_lmi, P = Fn, Ln, gn, gn_lmi, Pn
         history.append(gamma)
         lmi_history.append(gamma_lmi)
+        iterates.append((F, L, P))
         p1_statuses.append(p1_status)
         if progress:
             progress(i + 1, i_max, gamma)
@@ -294,9 +297,31 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
             break
     t_iter = time.perf_counter()
 
-    F, L = unscale_gains(F, L, d)
-    P = unscale_lyapunov(P, np.tile(d, 2 if P.ndim == 3 else 2 * plant.M))
-    ver = verify(plant, F, L, E1k, E2k, gamma_lmi=lmi_history[-1], backend=be)
+    def final(j):
+        Fj, Lj = unscale_gains(iterates[j][0], iterates[j][1], d)
+        Pj = iterates[j][2]
+        Pj = unscale_lyapunov(Pj, np.tile(d, 2 if Pj.ndim == 3 else 2 * plant.M))
+        return Fj, Lj, Pj, verify(plant, Fj, Lj, E1k, E2k, gamma_lmi=lmi_history[j], backend=be)
+
+    last = len(iterates) - 1
+    F, L, P, ver = final(last)
+    if not ver.ok and ver.stability.stable and last > 0:
+        # keep the best *verified* gains: step back through the iterates (1, 2, 4, ...
+        # iterations back) to the last one whose certificate verifies
+        why = (f"no certificate verifies within {ver.rtol:g} of the exact norm "
+               f"{ver.lifted_hinf_norm:.6g} (certificate: {ver.certificate.status})")
+        back = 1
+        while last - back >= 0:
+            j = last - back
+            cand = final(j)
+            if cand[3].ok:
+                F, L, P, ver = cand
+                del history[j + 1:], lmi_history[j + 1:], p1_statuses[j:]
+                status = "stopped_early"
+                reason = (f"the gains of iteration {last} ({reason}) could not be certified: "
+                          f"{why}; reverted to iteration {j}, whose certificate verifies")
+                break
+            back *= 2
     t_end = time.perf_counter()
     timings = {"initial_gains_s": t_init - t0, "iterations_s": t_iter - t_init,
                "verification_s": t_end - t_iter, "total_s": t_end - t0}

@@ -130,3 +130,31 @@ def test_same_spec_same_gains(spec):
     np.testing.assert_allclose(a.F, b.F, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(a.L, b.L, rtol=1e-9, atol=1e-12)
     assert a.gamma_history == pytest.approx(b.gamma_history, rel=1e-12)
+
+
+def test_uncertifiable_final_gains_fall_back_to_the_last_verified_iterate(spec, monkeypatch):
+    """Keep the best *verified* gains: when the last iterate's certificate fails, Algorithm 1
+    steps back to the last iterate that verifies, and says so."""
+    import dataclasses
+
+    from mrdesign.analysis import Certificate
+
+    real = design.verify
+    calls = []
+
+    def verify(plant, F, L, *a, **kw):
+        v = real(plant, F, L, *a, **kw)
+        calls.append(v.lifted_hinf_norm)
+        if len(calls) == 1:                        # the final iterate: no certificate
+            bad = Certificate(gamma=v.certificate.gamma, lmi_max_eigenvalue=1e-3,
+                              P_min_eigenvalue=1.0, status="optimal_inaccurate")
+            return dataclasses.replace(v, certificate=bad)
+        return v
+
+    monkeypatch.setattr(design, "verify", verify)
+    r = design.synthesize(spec, iterations=4)
+    assert r.ok and r.status == "stopped_early"
+    assert "could not be certified" in r.stop_reason and "reverted to iteration 3" in r.stop_reason
+    assert r.iterations == 3 and len(r.gamma_lmi_history) == 4 and len(r.problem1_status) == 3
+    assert r.verification.lifted_hinf_norm == pytest.approx(r.gamma_history[-1], rel=1e-9)
+    assert calls[1] > calls[0]                      # the earlier iterate has the larger norm

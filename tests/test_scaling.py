@@ -137,7 +137,7 @@ def test_bound_in_other_units(paper_spec):
 
 @pytest.mark.slow
 def test_paper_in_other_units_full(paper_result):
-    """The paper's 60 iterations in units 1e-3 .. 1e3: the same γ to 1e-4 (measured 2.6e-5;
+    """The paper's 60 iterations in units 1e-3 .. 1e3: the same γ to 1e-4 (measured 1.7e-5;
     Problem 1's optimum is not unique, so the two runs' iterates drift apart by ~1e-5)."""
     resc = synthesize(spec_from_dict(rescaled("paper")))
     assert resc.ok
