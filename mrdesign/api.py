@@ -112,7 +112,7 @@ def plot_design(d: LoadedDesign, spec, trace, directory: str | Path) -> list[Pat
 
 def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
                iterations: int | None = None, with_bound: bool = True,
-               plot_dir: str | Path | None = None, progress=None):
+               plot_dir: str | Path | None = None, progress=None, workers: int | None = None):
     """Validate a spec, run Algorithm 1, compute the bound, write PREFIX.npz / PREFIX.json
     (and the γ history figure into ``plot_dir``). Returns (spec, result, JSON document).
     Nothing is written when anything before the write fails."""
@@ -122,7 +122,7 @@ def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
     from .spec import load_spec
 
     s = load_spec(spec_path)
-    result = synthesize(s, progress=progress, iterations=iterations)
+    result = synthesize(s, progress=progress, iterations=iterations, workers=workers)
     if plot_dir is not None:
         from .plots import require_matplotlib
         require_matplotlib()

@@ -60,7 +60,8 @@ def run_one(path: str, root: str, outdir: str) -> dict:
         rec["M"] = spec.M
         prefix = Path(outdir) / Path(rel).with_suffix("")
         try:
-            spec, result, doc = synth_file(path, prefix)
+            # one process per spec already: no pool inside
+            spec, result, doc = synth_file(path, prefix, workers=1)
         except MrDesignError as exc:
             rec.update(status="failed", messages=[f"design failed: {exc}"])
             return rec

@@ -170,6 +170,10 @@ def synth(
                                                  "this folder (needs matplotlib).")] = None,
     no_bound: Annotated[bool, typer.Option("--no-bound", help="Skip the optimality bound "
                                            "(METHOD §10) and the gap γ/γ*.")] = False,
+    workers: Annotated[Optional[int], typer.Option(
+        "--workers", "-w", min=1, help="Processes for Problem 1's independent blocks "
+                                       "[default: the CPUs when M·N_d >= 100, else 1]; the "
+                                       "result does not depend on it.")] = None,
 ) -> None:
     """Design the gains F_k, L_k by Algorithm 1 and write PREFIX.npz and PREFIX.json.
 
@@ -194,7 +198,7 @@ def synth(
         try:
             with _ProgressBar(show, total) as bar:
                 s, result, doc = synth_file(spec, out_prefix, iterations, not no_bound, plot,
-                                            progress)
+                                            progress, workers)
         except KeyboardInterrupt:
             best = (f"best γ so far {seen['gamma']:.6g} at iteration {seen['i']}"
                     if seen else "before the first iteration")

@@ -30,8 +30,10 @@ How each step is made trustworthy:
 
 from __future__ import annotations
 
+import os
 import time
 from collections import Counter
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -128,6 +130,7 @@ class _Run:
     def __init__(self, plant, E1k, E2k, backend, formulation: str = "periodic"):
         self.plant, self.E1k, self.E2k, self.be = plant, E1k, E2k, backend
         self.cyclic = formulation == "cyclic"
+        self.pool = None            # a process pool for Problem 1's blocks, or None
         self.counts: dict[str, Counter] = {"initial": Counter(), "analysis": Counter(),
                                            "problem1": Counter()}
         self.retries: list[dict] = []
@@ -205,7 +208,7 @@ class _Run:
             record = {"iteration": i, "step": "problem1", "attempt": attempt + 1,
                       "backend": backend, "P": which, "gamma_previous": gamma}
             try:
-                extra = {} if self.cyclic else {"F_old": F, "L_old": L}
+                extra = {} if self.cyclic else {"F_old": F, "L_old": L, "executor": self.pool}
                 solve = cyclic_problem1 if self.cyclic else problem1
                 Fn, Ln, _bound, info = solve(self.plant, self.E1k, self.E2k, Ps[which], gamma,
                                              backend=backend, settings=opts,
@@ -227,13 +230,37 @@ class _Run:
         return None
 
 
+#: Problem 1 is solved in worker processes when M·N_d is at least this (below, starting the
+#: workers costs more than it saves: about 1 s against 0.035 s per iteration on the paper)
+PARALLEL_MIN_SIZE = 100
+
+
+def default_workers(M: int, N_d: int) -> int:
+    """Worker processes for Problem 1's blocks: the CPUs for large problems, else 1."""
+    return max(1, min(os.cpu_count() or 1, M)) if M * N_d >= PARALLEL_MIN_SIZE else 1
+
+
 def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | None = None,
-               backend: str | None = None) -> DesignResult:
+               backend: str | None = None, workers: int | None = None) -> DesignResult:
     """Run Algorithm 1 on a validated spec.
 
     Raises SolverError when the initial gains or the first analysis cannot be computed.
     ``backend`` overrides the one of ``design.solver`` (see :data:`mrdesign.lmi.BACKENDS`).
+    ``workers`` processes solve Problem 1's independent blocks (default:
+    :func:`default_workers`; 1 = in this process). The result does not depend on it.
     """
+    plant = plant_from_spec(spec)[0]
+    n = default_workers(plant.M, plant.N_d) if workers is None else max(1, int(workers))
+    if n == 1 or spec.design.formulation == "cyclic":
+        return _synthesize(spec, progress, iterations, backend, None, 1)
+    import multiprocessing
+
+    # spawn, not fork: the parent may hold solver or BLAS threads
+    with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn")) as pool:
+        return _synthesize(spec, progress, iterations, backend, pool, n)
+
+
+def _synthesize(spec, progress, iterations, backend, pool, n_workers) -> DesignResult:
     t0 = time.perf_counter()
     opts = spec.design
     i_max = opts.iterations if iterations is None else iterations
@@ -244,6 +271,7 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
     d = plant_scaling(plant, E1k)
     plant_b, E1k_b = scale_plant(plant, E1k, d)
     run = _Run(plant_b, E1k_b, E2k, be, opts.formulation)
+    run.pool = pool
 
     L, gamma_L, info = initial_observer(plant_b, be)
     run.note("initial", info)
@@ -324,7 +352,8 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
             back *= 2
     t_end = time.perf_counter()
     timings = {"initial_gains_s": t_init - t0, "iterations_s": t_iter - t_init,
-               "verification_s": t_end - t_iter, "total_s": t_end - t0}
+               "verification_s": t_end - t_iter, "total_s": t_end - t0,
+               "workers": n_workers}
     return DesignResult(
         spec=spec, plant=plant, schedule=schedule, E1k=E1k, E2k=E2k, F=F, L=L, P=P,
         gamma_history=history, gamma_lmi_history=lmi_history, gamma_observer0=gamma_L,

@@ -32,6 +32,9 @@ class SpecError(MrDesignError, ValueError):
         prefix = f"{self.source}: " if self.source else ""
         return [prefix + p for p in self.problems]
 
+    def __reduce__(self):
+        return (type(self), (self.problems, self.source))
+
 
 class ResultFileError(MrDesignError, ValueError):
     """An unreadable, truncated or inconsistent result file (NPZ)."""
@@ -47,10 +50,14 @@ class SolverError(MrDesignError, RuntimeError):
     def __init__(self, what: str, status: str, detail: str = ""):
         self.what = what
         self.status = status
+        self.detail = detail
         msg = f"{what}: solver status {status}"
         if detail:
             msg += f" ({detail})"
         super().__init__(msg)
+
+    def __reduce__(self):            # picklable, so that worker processes can return it
+        return (type(self), (self.what, self.status, self.detail))
 
 
 class DesignError(MrDesignError, RuntimeError):

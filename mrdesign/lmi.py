@@ -484,7 +484,8 @@ _STATUS_RANK = {OPTIMAL: 0, OPTIMAL_INACCURATE: 1}
 def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray,
              gamma_ref: float, backend: str = "clarabel", per_block: bool = True,
              what: str = "Problem 1", settings: dict | None = None,
-             F_old: np.ndarray | None = None, L_old: np.ndarray | None = None):
+             F_old: np.ndarray | None = None, L_old: np.ndarray | None = None,
+             executor=None):
     """Problem 1: new gains F_k, L_k (structural zeros fixed) for fixed P_k.
 
     Returns (F (M, m, N_d), L (M, N_d, q), the bound γ, info).
@@ -502,7 +503,9 @@ def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray
     small problem). A block whose solve fails, also when retried with more regularisation
     (:data:`_BLOCK_RETRY`), keeps its old gains (``F_old``, ``L_old``, when
     given): a valid choice, since the old gains satisfy every block at the old γ. The status is
-    the worst block's (``optimal_inaccurate`` when a block kept its old gains).
+    the worst block's (``optimal_inaccurate`` when a block kept its old gains). With an
+    ``executor`` (a process pool) the blocks are solved in its workers, in as many chunks as
+    it has workers; the results are the same.
 
     A block k with no gain at all (no actuator updated, no sensor read at k) has nothing to
     choose: with P fixed it only bounds its own γ_k, and as a constraint with a single scalar
@@ -528,10 +531,20 @@ def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray
         return F, L, float(np.sqrt(max(_scalar(be, g), 0.0))), info
     worst, bound, t_solve, failed = OPTIMAL, 0.0, 0.0, []
     active = [k for k in range(M) if plant.T[k].any() or plant.S[k].any()]
+    if executor is not None and len(active) > 1:
+        n = min(executor._max_workers, len(active))
+        chunks = [active[i::n] for i in range(n)]
+        args = [(plant, E1k, E2k, P, c, mu, backend, settings, what) for c in chunks]
+        solved = {k: out for part in executor.map(_problem1_chunk, args) for k, out in part}
+    else:
+        solved = dict(_problem1_chunk((plant, E1k, E2k, P, active, mu, backend, settings,
+                                       what)))
     for k in active:
         try:
-            Fk, Lk, g2, info = _problem1_solve_block(plant, E1k, E2k, P, k, mu, backend,
-                                                     settings, what)
+            out = solved[k]
+            if isinstance(out, SolverError):
+                raise out
+            Fk, Lk, g2, info = out
         except SolverError as exc:
             if F_old is None or L_old is None:
                 raise SolverError(what, exc.status, f"block k = {k}") from None
@@ -547,6 +560,19 @@ def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray
     if len(failed) == len(active):
         raise SolverError(what, "numerical_error", "every block failed")
     return F, L, float(np.sqrt(max(bound, 0.0))), SolveInfo(what, worst, t_solve)
+
+
+def _problem1_chunk(args):
+    """Problem 1 blocks ``ks`` (one task of a process pool): [(k, result or SolverError)]."""
+    plant, E1k, E2k, P, ks, mu, backend, settings, what = args
+    out = []
+    for k in ks:
+        try:
+            out.append((k, _problem1_solve_block(plant, E1k, E2k, P, k, mu, backend, settings,
+                                                 what)))
+        except SolverError as exc:
+            out.append((k, exc))
+    return out
 
 
 def _problem1_solve_block(plant, E1k, E2k, P, k, mu, backend, settings, what):

@@ -29,7 +29,7 @@ def _spec(spec: Spec | PathLike) -> Spec:
 
 def synthesize(spec: Spec | PathLike, *, iterations: int | None = None,
                progress: Callable[[int, int, float], None] | None = None,
-               save: PathLike | None = None) -> "DesignResult":
+               save: PathLike | None = None, workers: int | None = None) -> "DesignResult":
     """Design periodic observer-based gains by Algorithm 1 and verify them.
 
     Parameters
@@ -43,6 +43,9 @@ def synthesize(spec: Spec | PathLike, *, iterations: int | None = None,
     save : path, optional
         Also write ``SAVE.npz`` and ``SAVE.json`` (the files of ``mrdesign synth --out SAVE``,
         without the optimality bound).
+    workers : int, optional
+        Processes solving Problem 1's independent blocks; default: the CPUs when
+        M·N_d >= 100, else 1. The result does not depend on it.
 
     Returns
     -------
@@ -61,7 +64,7 @@ def synthesize(spec: Spec | PathLike, *, iterations: int | None = None,
     """
     from .design import synthesize as _synthesize
 
-    result = _synthesize(_spec(spec), progress=progress, iterations=iterations)
+    result = _synthesize(_spec(spec), progress=progress, iterations=iterations, workers=workers)
     if save is not None:
         from .results import write_design
 

@@ -158,3 +158,19 @@ def test_uncertifiable_final_gains_fall_back_to_the_last_verified_iterate(spec, 
     assert r.iterations == 3 and len(r.gamma_lmi_history) == 4 and len(r.problem1_status) == 3
     assert r.verification.lifted_hinf_norm == pytest.approx(r.gamma_history[-1], rel=1e-9)
     assert calls[1] > calls[0]                      # the earlier iterate has the larger norm
+
+
+def test_worker_processes_give_the_same_design(paper_spec, tmp_path):
+    """Problem 1's blocks solved in 2 worker processes: the same gains and history as in
+    one process (the same small SDPs, solved the same way)."""
+    a = design.synthesize(paper_spec, iterations=2, workers=1)
+    b = design.synthesize(paper_spec, iterations=2, workers=2)
+    assert a.timings["workers"] == 1 and b.timings["workers"] == 2
+    np.testing.assert_array_equal(a.F, b.F)
+    np.testing.assert_array_equal(a.L, b.L)
+    assert a.gamma_history == b.gamma_history
+    r = CliRunner().invoke(app, ["synth", str(SPECS / "paper.yaml"), "--out", str(tmp_path / "p"),
+                                 "-n", "1", "--workers", "2", "--no-bound", "-q"])
+    assert r.exit_code == 0, r.output
+    assert json.loads((tmp_path / "p.json").read_text())["timings"]["workers"] == 2
+    assert design.default_workers(12, 3) == 1 and design.default_workers(60, 6) >= 1
