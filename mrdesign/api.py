@@ -122,7 +122,8 @@ def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
     from .spec import load_spec
 
     s = load_spec(spec_path)
-    result = synthesize(s, progress=progress, iterations=iterations, workers=workers)
+    result = synthesize(s, progress=progress, iterations=iterations,
+                        workers="auto" if workers is None else workers)
     if plot_dir is not None:
         from .plots import require_matplotlib
         require_matplotlib()

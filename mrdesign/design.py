@@ -18,14 +18,18 @@ How each step is made trustworthy:
   then with a well-centred P (the margin-maximising solution of (A) at γ_i (1 + 1e-5)), last
   with SCS (:data:`FALLBACK_BACKEND`); a failed analysis is retried with SCS. If nothing
   helps, the run stops early with the best gains (status ``stopped_early``).
-* The problem is solved in balanced state coordinates (:mod:`mrdesign.scaling`), so the
-  result does not depend on the units of the states; the gains are mapped back.
   ``design.rtol`` stops it when γ decreases by less than that (status ``converged``). Every
   retry and refusal is recorded in ``retries``.
+* Problem 1's M blocks share no variable once P is fixed and are solved as M small SDPs
+  (:func:`mrdesign.lmi.problem1`), in worker processes for large problems
+  (:func:`default_workers`).
+* The problem is solved in balanced state coordinates (:mod:`mrdesign.scaling`), so the
+  result does not depend on the units of the states; the gains are mapped back.
 * ``design.formulation: cyclic`` solves the same two steps with the paper's dense cyclic LMIs
   (one full P̃ of size 2 N_d M; slow, for small M and for checking the periodic form).
 * The final γ is a *certificate*: an LMI (A) solution at γ_c slightly above the exact norm,
-  checked by numpy eigenvalues (:func:`mrdesign.analysis.verify`).
+  checked by numpy eigenvalues (:func:`mrdesign.analysis.verify`). When the last iterate has
+  none, the run falls back to the last iterate that verifies (status ``stopped_early``).
 """
 
 from __future__ import annotations
@@ -76,6 +80,9 @@ _PROBLEM1_SETTINGS = {"clarabel": ({"static_regularization_constant": 1e-7, "tol
 #: Problem 1)
 FALLBACK_BACKEND = "cvxpy-scs"
 _FALLBACK_SETTINGS = {"eps": 1e-8, "max_iters": 50_000}
+
+#: earlier iterates tried (1, 2, 4 iterations back) when the last one has no certificate
+FALLBACK_TRIES = 3
 
 #: the centred P of a retry is computed at γ (1 + CENTRED_RTOL): an interior point of (A)
 CENTRED_RTOL = 1e-5
@@ -241,16 +248,18 @@ def default_workers(M: int, N_d: int) -> int:
 
 
 def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | None = None,
-               backend: str | None = None, workers: int | None = None) -> DesignResult:
+               backend: str | None = None, workers: int | str = 1) -> DesignResult:
     """Run Algorithm 1 on a validated spec.
 
     Raises SolverError when the initial gains or the first analysis cannot be computed.
     ``backend`` overrides the one of ``design.solver`` (see :data:`mrdesign.lmi.BACKENDS`).
-    ``workers`` processes solve Problem 1's independent blocks (default:
-    :func:`default_workers`; 1 = in this process). The result does not depend on it.
+    ``workers`` processes solve Problem 1's independent blocks: 1 (default) in this process,
+    ``"auto"`` for :func:`default_workers` (what ``mrdesign synth`` uses). The result does
+    not depend on it. Workers are *spawned*: a script that asks for them must guard its
+    entry point with ``if __name__ == "__main__":``.
     """
     plant = plant_from_spec(spec)[0]
-    n = default_workers(plant.M, plant.N_d) if workers is None else max(1, int(workers))
+    n = default_workers(plant.M, plant.N_d) if workers == "auto" else max(1, int(workers))
     if n == 1 or spec.design.formulation == "cyclic":
         return _synthesize(spec, progress, iterations, backend, None, 1)
     import multiprocessing
@@ -334,12 +343,13 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers) -> DesignR
     last = len(iterates) - 1
     F, L, P, ver = final(last)
     if not ver.ok and ver.stability.stable and last > 0:
-        # keep the best *verified* gains: step back through the iterates (1, 2, 4, ...
+        # keep the best *verified* gains: step back through the iterates (1, 2, 4
         # iterations back) to the last one whose certificate verifies
         why = (f"no certificate verifies within {ver.rtol:g} of the exact norm "
                f"{ver.lifted_hinf_norm:.6g} (certificate: {ver.certificate.status})")
-        back = 1
-        while last - back >= 0:
+        back, tries = 1, 0
+        while last - back >= 0 and tries < FALLBACK_TRIES:
+            tries += 1
             j = last - back
             cand = final(j)
             if cand[3].ok:

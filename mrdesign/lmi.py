@@ -20,6 +20,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from concurrent.futures.process import BrokenProcessPool
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -347,6 +349,31 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
     return float(np.sqrt(max(_scalar(be, g), 0.0))), Pv, info
 
 
+def _certificate_conic(Acl, Bcl, E1k, E2k, g2: float):
+    """The certificate LMI of :func:`certificate_lmi` as Clarabel data: the analysis data of
+    :func:`_analysis_conic` (μ = 0) with γ² a constant and the last variable t instead, which
+    enters every cone as -t·I; minimise -t."""
+    q, A, b, sizes = _analysis_conic(Acl, Bcl, E1k, E2k, 0.0)
+    M, N, _ = Acl.shape
+    nd = Bcl.shape[2]
+    s = N + nd
+    sv, svp = s * (s + 1) // 2, N * (N + 1) // 2
+    r_s, c_s, _ = _svec_order(s)
+    r_p, c_p, _ = _svec_order(N)
+    off = np.arange(M) * (sv + svp)
+    g_rows = (off[:, None] + np.flatnonzero((r_s == c_s) & (r_s >= N))[None, :]).ravel()
+    b = b.copy()
+    b[g_rows] += g2                     # +γ²I in the lower-right block of -(A), now constant
+    diag = np.concatenate([(off[:, None] + np.flatnonzero(r_s == c_s)[None, :]).ravel(),
+                           (off[:, None] + sv + np.flatnonzero(r_p == c_p)[None, :]).ravel()])
+    A = sp.csc_matrix(A)
+    A = sp.hstack([A[:, :-1], sp.csc_matrix((np.ones(diag.size), (diag, np.zeros(diag.size))),
+                                            shape=(A.shape[0], 1))], format="csc")
+    q = np.zeros(A.shape[1])
+    q[-1] = -1.0
+    return q, A, b, sizes
+
+
 def certificate_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
                     gamma: float, backend: str = "clarabel"):
     """A well-centred certificate of ‖G‖ < γ: max t s.t. (A) ≼ -t·I and P_k ≽ t·I at this γ.
@@ -356,10 +383,22 @@ def certificate_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.n
     robust. Returns (P (M, N, N), t, info); t <= 0 means γ could not be certified.
     """
     M, N, _ = Acl.shape
+    g2 = float(gamma) ** 2
+    if backend == "clarabel":            # numpy assembly (tested against the expression path)
+        q, A, b, sizes = _certificate_conic(Acl, Bcl, E1k, E2k, g2)
+        status, x, t_s = solve_psd_conic(q, A, b, sizes, {})
+        info = SolveInfo("certificate LMI (A)", status, t_s)
+        if status not in (OPTIMAL, OPTIMAL_INACCURATE):
+            raise SolverError("certificate LMI (A)", status)
+        npar = N * (N + 1) // 2
+        iu, ju = np.triu_indices(N)
+        Pv = np.zeros((M, N, N))
+        Pv[:, iu, ju] = x[:M * npar].reshape(M, npar)
+        Pv[:, ju, iu] = Pv[:, iu, ju]
+        return Pv, float(x[M * npar]), info
     be = make_backend(backend)
     P = [be.sym_var(N) for _ in range(M)]
     t = be.scalar_var()
-    g2 = float(gamma) ** 2
     for k in range(M):
         j = (k + 1) % M
         blk = _block_unreduced(be, P[k], P[j], Acl[k], Bcl[k], E1k[k], E2k[k], g2)
@@ -531,12 +570,16 @@ def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray
         return F, L, float(np.sqrt(max(_scalar(be, g), 0.0))), info
     worst, bound, t_solve, failed = OPTIMAL, 0.0, 0.0, []
     active = [k for k in range(M) if plant.T[k].any() or plant.S[k].any()]
+    solved = None
     if executor is not None and len(active) > 1:
         n = min(executor._max_workers, len(active))
         chunks = [active[i::n] for i in range(n)]
         args = [(plant, E1k, E2k, P, c, mu, backend, settings, what) for c in chunks]
-        solved = {k: out for part in executor.map(_problem1_chunk, args) for k, out in part}
-    else:
+        try:
+            solved = {k: out for part in executor.map(_problem1_chunk, args) for k, out in part}
+        except (BrokenProcessPool, RuntimeError, OSError):
+            solved = None           # a pool that cannot run: solve here instead
+    if solved is None:
         solved = dict(_problem1_chunk((plant, E1k, E2k, P, active, mu, backend, settings,
                                        what)))
     for k in active:

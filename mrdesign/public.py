@@ -29,7 +29,7 @@ def _spec(spec: Spec | PathLike) -> Spec:
 
 def synthesize(spec: Spec | PathLike, *, iterations: int | None = None,
                progress: Callable[[int, int, float], None] | None = None,
-               save: PathLike | None = None, workers: int | None = None) -> "DesignResult":
+               save: PathLike | None = None, workers: int | str = 1) -> "DesignResult":
     """Design periodic observer-based gains by Algorithm 1 and verify them.
 
     Parameters
@@ -43,9 +43,11 @@ def synthesize(spec: Spec | PathLike, *, iterations: int | None = None,
     save : path, optional
         Also write ``SAVE.npz`` and ``SAVE.json`` (the files of ``mrdesign synth --out SAVE``,
         without the optimality bound).
-    workers : int, optional
-        Processes solving Problem 1's independent blocks; default: the CPUs when
-        M·N_d >= 100, else 1. The result does not depend on it.
+    workers : int or "auto"
+        Processes solving Problem 1's independent blocks: 1 (default) here, or ``"auto"``
+        (the CPUs when M·N_d >= 100, what ``mrdesign synth`` uses). The result does not
+        depend on it. Workers are spawned: in a script, guard the entry point with
+        ``if __name__ == "__main__":``.
 
     Returns
     -------

@@ -98,13 +98,13 @@ def test_hold_and_output_design_stable_loops(hold_result, output_result):
 
 
 def test_numpy_assembly_equals_the_expression_layer():
-    """The analysis LMI and every Problem 1 block, assembled in numpy (backend "clarabel"),
-    equal the same problems built through mrdesign.conic's expression layer (the reference,
-    "clarabel-expr"): same variables, rows and values."""
+    """The analysis LMI, every Problem 1 block and the certificate LMI, assembled in numpy
+    (backend "clarabel"), equal the same problems built through mrdesign.conic's expression
+    layer (the reference, "clarabel-expr"): same variables, rows and values."""
     from mrdesign.conic import ClarabelBackend
-    from mrdesign.lmi import (_analysis_conic, _block_unreduced, _problem1_block,
-                              _problem1_conic, analysis_lmi, initial_feedback,
-                              initial_observer, margin_for)
+    from mrdesign.lmi import (_analysis_conic, _block_unreduced, _certificate_conic,
+                              _problem1_block, _problem1_conic, analysis_lmi,
+                              initial_feedback, initial_observer, margin_for)
     from mrdesign.periodic import plant_from_spec
     from mrdesign.spec import load_spec
 
@@ -125,6 +125,17 @@ def test_numpy_assembly_equals_the_expression_layer():
             be.psd(P[k], mu)
         be.minimize(g)
         _same(be.conic_data(), _analysis_conic(Acl, Bcl, E1k, E2k, mu))
+        # the certificate LMI: max t s.t. -(A) ≽ tI, P ≽ tI at a fixed γ
+        be = ClarabelBackend()
+        P = [be.sym_var(Acl.shape[1]) for _ in range(pl.M)]
+        t = be.scalar_var()
+        for k in range(pl.M):
+            j = (k + 1) % pl.M
+            blk = _block_unreduced(be, P[k], P[j], Acl[k], Bcl[k], E1k[k], E2k[k], 900.0)
+            be.psd(-blk - t * np.eye(blk.shape[0]))
+            be.psd(P[k] - t * np.eye(Acl.shape[1]))
+        be.minimize(-t)
+        _same(be.conic_data(), _certificate_conic(Acl, Bcl, E1k, E2k, 900.0))
         _, Pv, _ = analysis_lmi(Acl, Bcl, E1k, E2k)
         for k in range(pl.M):
             if not (pl.T[k].any() or pl.S[k].any()):
