@@ -104,12 +104,17 @@ def _num(x, fmt: str) -> str:
     return "—" if x is None else format(x, fmt)
 
 
-def _render_synth(doc: dict) -> None:
-    stab, ver = doc["stability"], doc["verification"]
-    t = Table(title=f"mrdesign synth: {escape(doc['spec']['name'])}", show_header=False,
-              title_justify="left")
+def _kv_table(title: str) -> Table:
+    """A two-column (name, value) summary table."""
+    t = Table(title=title, show_header=False, title_justify="left")
     t.add_column(style="bold")
     t.add_column()
+    return t
+
+
+def _render_synth(doc: dict) -> None:
+    stab, ver = doc["stability"], doc["verification"]
+    t = _kv_table(f"mrdesign synth: {escape(doc['spec']['name'])}")
     d = doc["dimensions"]
     t.add_row("plant", f"n = {d['n']}, m = {d['m']}, q = {d['q']}, M = {d['M']}, "
                        f"N_d = {d['N_d']} ({doc['input_model']} input model)")
@@ -282,10 +287,7 @@ def analyze(
 
 def _render_analyze(doc: dict) -> None:
     st, cert = doc["stability"], doc["certificate"]
-    t = Table(title=f"mrdesign analyze: {escape(doc['gains'])}", show_header=False,
-              title_justify="left")
-    t.add_column(style="bold")
-    t.add_column()
+    t = _kv_table(f"mrdesign analyze: {escape(doc['gains'])}")
     t.add_row("evaluated on", escape(doc["evaluated_on"]))
     t.add_row("ρ(Φ) A-BF / A-LC / loop",
               f"{_num(st['rho_feedback'], '.4g')} / {_num(st['rho_observer'], '.4g')} / "
