@@ -3,7 +3,8 @@
 The lifted system maps x(0) and the stacked disturbance [d(0); …; d(M-1)] to x(M) and the
 stacked output [z(0); …; z(M-1)]. It is LTI with the same l2-induced norm as the periodic
 system and involves no LMI, so its H∞ norm, computed by SLICOT AB13DD (a Bruinsma-Steinbuch
-type algorithm, through python-control's ``linfnorm``), is an independent check of the LMI γ.
+type algorithm, called through slycot exactly as python-control's ``linfnorm`` calls it, without
+importing python-control, which takes 1.5 s), is an independent check of the LMI γ.
 """
 
 from __future__ import annotations
@@ -47,10 +48,13 @@ def hinf_peak_dt(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
         return float("inf"), float("nan")
     if A.size == 0:
         return float(np.linalg.norm(D, 2)), 0.0
-    import control  # imported here: it is slow to import and only this function needs it
+    from slycot import ab13dd
 
-    sys = control.ss(A, B, C, D, dt=True)
-    gpeak, fpeak = control.linfnorm(sys, tol=tol)
+    A, B, C, D = (np.asarray(X, dtype=float) for X in (A, B, C, D))
+    n, m, p = A.shape[0], B.shape[1], C.shape[0]
+    jobd = "Z" if not np.any(D) else "D"
+    # the arguments of control.linfnorm: discrete, E = I, equilibrated
+    gpeak, fpeak = ab13dd("D", "I", "S", jobd, n, m, p, A, np.eye(n), B, C, D, tol)
     return float(gpeak), float(fpeak)
 
 
