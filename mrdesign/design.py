@@ -112,6 +112,8 @@ class DesignResult:
     problem1_status: list[str]      # the Problem 1 status behind each accepted step
     solver_statuses: dict[str, dict[str, int]]
     retries: list[dict]
+    #: how the accepted Problem 1 steps were solved: {"barrier": n, "clarabel": n, ...}
+    problem1_methods: dict[str, int]
     verification: Verification
     timings: dict[str, float] = field(default_factory=dict)
 
@@ -134,9 +136,15 @@ class DesignResult:
 class _Run:
     """The state of one Algorithm 1 run: counters and the solves that record into them."""
 
-    def __init__(self, plant, E1k, E2k, backend, formulation: str = "periodic"):
+    def __init__(self, plant, E1k, E2k, backend, formulation: str = "periodic",
+                 fast: bool = True):
         self.plant, self.E1k, self.E2k, self.be = plant, E1k, E2k, backend
         self.cyclic = formulation == "cyclic"
+        #: design.fast: Problem 1 by mrdesign.barrier first (Clarabel on any failure), the
+        #: analysis without its implied P_k ≽ μI cones
+        self.fast = fast
+        self.barrier = fast and backend == "clarabel" and not self.cyclic
+        self.methods: Counter = Counter()     # which method solved each accepted Problem 1
         self.pool = None            # a process pool for Problem 1's blocks, or None
         self.counts: dict[str, Counter] = {"initial": Counter(), "analysis": Counter(),
                                            "problem1": Counter()}
@@ -158,7 +166,8 @@ class _Run:
         Acl, Bcl = closed_loop(self.plant, F, L)
         return analysis_lmi(Acl, Bcl, self.E1k, self.E2k, gamma_ref, backend=backend,
                             what=f"analysis LMI (A), iteration {i}", allow_inaccurate=True,
-                            settings=settings)
+                            settings=settings,
+                            stable=self.fast and bool(np.isfinite(gamma_ref)))
 
     def analysis(self, F, L, gamma_ref: float, i: int):
         """(γ_LMI, P) of the analysis LMI; an inaccurate solve is kept. A failed one is
@@ -198,24 +207,29 @@ class _Run:
         return P if t > 0 else None
 
     def propose(self, P, gamma: float, i: int, F, L):
-        """Problem 1 with P^i; an attempt that fails or is refused is retried with other
-        solver settings, then with a centred P (:meth:`centred_P`), last with
-        :data:`FALLBACK_BACKEND`. (F, L, γ, status) of an accepted proposal, or None."""
+        """Problem 1 with P^i: by the barrier method when enabled (``design.fast``), then,
+        if that fails or is refused, by Clarabel with each of its settings, then with a
+        centred P (:meth:`centred_P`), last with :data:`FALLBACK_BACKEND`. (F, L, γ, status)
+        of an accepted proposal, or None."""
         settings = _PROBLEM1_SETTINGS[self.be]
-        attempts = [(self.be, s, "analysis") for s in settings]
-        attempts += [(self.be, s, "centred") for s in settings[:2]]
+        attempts = [(self.be, s, "analysis", False) for s in settings]
+        attempts += [(self.be, s, "centred", False) for s in settings[:2]]
         if self.be != FALLBACK_BACKEND:
-            attempts.append((FALLBACK_BACKEND, _FALLBACK_SETTINGS, "centred"))
+            attempts.append((FALLBACK_BACKEND, _FALLBACK_SETTINGS, "centred", False))
+        if self.barrier:
+            attempts.insert(0, (self.be, settings[0], "analysis", True))
         Ps = {"analysis": P}
-        for attempt, (backend, opts, which) in enumerate(attempts):
+        for attempt, (backend, opts, which, use_barrier) in enumerate(attempts):
             if which not in Ps:
                 Ps[which] = self.centred_P(F, L, gamma)
             if Ps[which] is None:
                 which = "analysis"
             record = {"iteration": i, "step": "problem1", "attempt": attempt + 1,
-                      "backend": backend, "P": which, "gamma_previous": gamma}
+                      "backend": "barrier" if use_barrier else backend, "P": which,
+                      "gamma_previous": gamma}
             try:
-                extra = {} if self.cyclic else {"F_old": F, "L_old": L, "executor": self.pool}
+                extra = {} if self.cyclic else {"F_old": F, "L_old": L, "executor": self.pool,
+                                                "use_barrier": use_barrier}
                 solve = cyclic_problem1 if self.cyclic else problem1
                 Fn, Ln, _bound, info = solve(self.plant, self.E1k, self.E2k, Ps[which], gamma,
                                              backend=backend, settings=opts,
@@ -232,6 +246,7 @@ class _Run:
             if gn <= gamma * (1 + ACCEPT_RTOL):
                 if attempt:
                     self.retries.append({**record, "outcome": "accepted"})
+                self.methods[info.method if backend == "clarabel" else backend] += 1
                 return Fn, Ln, gn, info.status
             self.retries.append({**record, "outcome": "refused"})
         return None
@@ -279,7 +294,7 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers) -> DesignR
     # solve in balanced state coordinates x = D x_b (mrdesign.scaling)
     d = plant_scaling(plant, E1k)
     plant_b, E1k_b = scale_plant(plant, E1k, d)
-    run = _Run(plant_b, E1k_b, E2k, be, opts.formulation)
+    run = _Run(plant_b, E1k_b, E2k, be, opts.formulation, opts.fast)
     run.pool = pool
 
     L, gamma_L, info = initial_observer(plant_b, be)
@@ -369,4 +384,5 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers) -> DesignR
         gamma_history=history, gamma_lmi_history=lmi_history, gamma_observer0=gamma_L,
         gamma_feedback0=gamma_F, status=status, stop_reason=reason,
         problem1_status=p1_statuses, solver_statuses={k: dict(v) for k, v in run.counts.items()},
-        retries=run.retries, verification=ver, timings=timings)
+        retries=run.retries, problem1_methods=dict(run.methods), verification=ver,
+        timings=timings)

@@ -18,6 +18,7 @@ not active at k is therefore a constant 0 in the problem, and exactly 0.0 in the
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 from concurrent.futures.process import BrokenProcessPool
@@ -25,6 +26,7 @@ from concurrent.futures.process import BrokenProcessPool
 import numpy as np
 import scipy.sparse as sp
 
+from . import barrier
 from .conic import (OPTIMAL, OPTIMAL_INACCURATE, ClarabelBackend, CvxpyBackend,
                     solve_psd_conic)
 from .errors import SolverError
@@ -83,6 +85,7 @@ class SolveInfo:
     what: str
     status: str
     solve_time: float | None
+    method: str = "clarabel"          # "barrier" when mrdesign.barrier solved it
 
 
 def margin_for(gamma_ref: float) -> float:
@@ -281,6 +284,19 @@ def _analysis_conic(Acl, Bcl, E1k, E2k, mu: float):
     return q, A, b, [s, N] * M
 
 
+def _without_P_cones(data):
+    """:func:`_analysis_conic`'s data without its P_k ≽ μI cones. For a stable loop they are
+    implied: the state block of (A) gives P_k ≽ Acl_k'P_{k+1}Acl_k + μI, so over one period
+    P_0 ≽ Φ'P_0Φ + μI, and with ρ(Φ) < 1 that makes P_0 ≻ μI (Lyapunov), and every P_k likewise.
+    Clarabel then solves a quarter faster (paper's example: 40 → 30 ms)."""
+    q, A, b, sizes = data
+    s, n = sizes[0], sizes[1]
+    sv, svp = s * (s + 1) // 2, n * (n + 1) // 2
+    M = len(sizes) // 2
+    keep = (np.arange(M)[:, None] * (sv + svp) + np.arange(sv)[None, :]).ravel()
+    return q, sp.csr_matrix(A)[keep].tocsc(), b[keep], [s] * M
+
+
 def _conic_with_remedies(data, base: dict, what: str, allow_inaccurate: bool, remedies=None):
     """:func:`_solve_with_remedies` for data already in Clarabel's form: (x, SolveInfo)."""
     q, A, b, sizes = data
@@ -303,11 +319,15 @@ def _conic_with_remedies(data, base: dict, what: str, allow_inaccurate: bool, re
 def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
                  gamma_ref: float | None = None, backend: str = "clarabel",
                  what: str = "analysis LMI (A)", settings: dict | None = None,
-                 allow_inaccurate: bool = False):
+                 allow_inaccurate: bool = False, stable: bool = False):
     """min γ² s.t. (A), k = 0..M-1, for the closed loop (Acl, Bcl): (γ, P (M, N, N), info).
 
     ``gamma_ref`` sets the margin μ (module docstring); without it, γ_ref is the lifted H∞
     norm of the loop (METHOD §9), or 1 when the loop is unstable (then (A) is infeasible).
+
+    ``stable=True`` (the caller knows the loop is stable, e.g. from its finite lifted norm)
+    leaves out the implied P_k ≽ μI cones (:func:`_without_P_cones`), on every backend; the P
+    found is checked against μ, and the full problem solved if it falls short.
     """
     if gamma_ref is None:
         from .lifting import lifted_norm
@@ -324,29 +344,54 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
         # the same problem assembled in numpy straight into Clarabel's form (no expression
         # layer: 10-20x less assembly time); tests compare it with the expression path
         data = _analysis_conic(Acl, Bcl, E1k, E2k, mu)
-        x, info = _conic_with_remedies(data, base, what, allow_inaccurate, remedies)
         npar = N * (N + 1) // 2
         iu, ju = np.triu_indices(N)
-        Pv = np.zeros((M, N, N))
-        Pv[:, iu, ju] = x[:M * npar].reshape(M, npar)
-        Pv[:, ju, iu] = Pv[:, iu, ju]
-        return float(np.sqrt(max(x[M * npar], 0.0))), Pv, info
 
-    def build(be):
-        P = [be.sym_var(N) for _ in range(M)]
-        g = be.scalar_var()
-        for k in range(M):
-            j = (k + 1) % M
-            be.psd(-_block_unreduced(be, P[k], P[j], Acl[k], Bcl[k], E1k[k], E2k[k], g), mu)
-            be.psd(P[k], mu)
-        be.minimize(g)
-        return P, g
+        def unpack(x):
+            Pv = np.zeros((M, N, N))
+            Pv[:, iu, ju] = x[:M * npar].reshape(M, npar)
+            Pv[:, ju, iu] = Pv[:, iu, ju]
+            return Pv
 
-    be, (P, g), info = _solve_with_remedies(
-        build, backend, {**ANALYSIS_SETTINGS.get(backend, {}), **(settings or {})}, what,
-        allow_inaccurate, None if settings is None else ({},))
-    Pv = np.stack([_sym(be.value(Pk)) for Pk in P])
-    return float(np.sqrt(max(_scalar(be, g), 0.0))), Pv, info
+        if stable:
+            try:
+                x, info = _conic_with_remedies(_without_P_cones(data), base, what,
+                                               allow_inaccurate, remedies)
+                Pv = unpack(x)
+                if np.linalg.eigvalsh(Pv)[:, 0].min() >= mu * (1 - 1e-6):
+                    return float(np.sqrt(max(x[M * npar], 0.0))), Pv, info
+            except SolverError:
+                pass                      # the full problem below
+        x, info = _conic_with_remedies(data, base, what, allow_inaccurate, remedies)
+        return float(np.sqrt(max(x[M * npar], 0.0))), unpack(x), info
+
+    def builder(p_cones: bool):
+        def build(be):
+            P = [be.sym_var(N) for _ in range(M)]
+            g = be.scalar_var()
+            for k in range(M):
+                j = (k + 1) % M
+                be.psd(-_block_unreduced(be, P[k], P[j], Acl[k], Bcl[k], E1k[k], E2k[k], g),
+                       mu)
+                if p_cones:
+                    be.psd(P[k], mu)
+            be.minimize(g)
+            return P, g
+        return build
+
+    for p_cones in ((False, True) if stable else (True,)):
+        try:
+            be, (P, g), info = _solve_with_remedies(
+                builder(p_cones), backend,
+                {**ANALYSIS_SETTINGS.get(backend, {}), **(settings or {})}, what,
+                allow_inaccurate, None if settings is None else ({},))
+        except SolverError:
+            if p_cones:
+                raise
+            continue
+        Pv = np.stack([_sym(be.value(Pk)) for Pk in P])
+        if p_cones or np.linalg.eigvalsh(Pv)[:, 0].min() >= mu * (1 - 1e-6):
+            return float(np.sqrt(max(_scalar(be, g), 0.0))), Pv, info
 
 
 def _certificate_conic(Acl, Bcl, E1k, E2k, g2: float):
@@ -451,13 +496,14 @@ def _problem1_block(be, plant: DesignPlant, E1k, E2k, P, k: int, mu: float, g):
     return Fv, Lv
 
 
-def _problem1_conic(plant: DesignPlant, E1k, E2k, P, k: int, mu: float):
-    """Block k of Problem 1 as Clarabel data (q, A, b, [size]) with the variables of
-    :func:`_problem1_block` after a leading γ_k²: γ_k², F̂_k (row-major), L̂_k (row-major).
+def _problem1_parts(plant: DesignPlant, E1k, E2k, P, k: int, mu: float):
+    """Block k of Problem 1 in structured form: the slack -(A) - μI is
+    X0 + γ_k² Jγ - Σ_i θ_i (b_i a_i' + a_i b_i') with a_i = [0; P_j u_i], b_i = [z_i; 0].
+    Returns (X0 (size, size), PU (nvar, 2N): the P_j u_i, Zv (nvar, 2N + n_d): the z_i).
 
     The gains enter (A) only through P_j Acl and P_j Bcl, and each entry of F̂_k or L̂_k
-    contributes a rank-one term (P_j u) z' there (u, z from the plant's columns and rows),
-    so the block is assembled from outer products in numpy."""
+    (row-major, F̂ first) contributes a rank-one term (P_j u) z' there (u, z from the plant's
+    columns and rows)."""
     M, N = plant.M, plant.N_d
     m2, q2, nd = plant.m2, plant.q2, plant.n_d
     j = (k + 1) % M
@@ -480,6 +526,26 @@ def _problem1_conic(plant: DesignPlant, E1k, E2k, P, k: int, mu: float):
     Zv[iL, N:n2] = -C[sa][c_l]
     Zv[iL, n2 + m2:] = -D[sa][c_l]
     PU = U @ Pj.T                                            # (nvar, 2N): P_j u
+    # the constant part: (A) at F = L = 0, γ = 0
+    Z = np.zeros((N, N))
+    Acl0 = np.block([[A, Z], [Z, A]])
+    Bcl0 = np.block([[B2, np.zeros((N, q2))], [B2, np.zeros((N, q2))]])
+    PA, PB = Pj @ Acl0, Pj @ Bcl0
+    X0 = np.block([[-Pk + E1.T @ E1, E1.T @ E2, PA.T],
+                   [E2.T @ E1, E2.T @ E2, PB.T],
+                   [PA, PB, -Pj]])
+    X0 = -(X0 + X0.T) / 2 - mu * np.eye(size)
+    return X0, PU, Zv
+
+
+def _problem1_conic(plant: DesignPlant, E1k, E2k, P, k: int, mu: float):
+    """Block k of Problem 1 as Clarabel data (q, A, b, [size]) with the variables of
+    :func:`_problem1_block` after a leading γ_k²: γ_k², F̂_k (row-major), L̂_k (row-major);
+    assembled from the outer products of :func:`_problem1_parts`."""
+    X0, PU, Zv = _problem1_parts(plant, E1k, E2k, P, k, mu)
+    n2, nd = 2 * plant.N_d, plant.n_d
+    o = n2 + nd
+    size = o + n2
     # -(A) has -[[0, z (P_j u)'], [(P_j u) z', 0]]; its svec lives in the upper-right block
     rows_s, cols_s, sc_s = _svec_order(size)
     pos = np.full((size, size), -1)
@@ -487,7 +553,7 @@ def _problem1_conic(plant: DesignPlant, E1k, E2k, P, k: int, mu: float):
     ii, ll = np.meshgrid(np.arange(o), np.arange(n2), indexing="ij")   # X[i, o + l]
     prow = pos[ii, o + ll]                                   # (o, 2N)
     vals = np.sqrt(2.0) * Zv[:, :, None] * PU[:, None, :]    # A = -svec(coef) = +√2 z (Pu)'
-    nvar = 1 + rT * N + N * rS
+    nvar = 1 + PU.shape[0]
     rows = [np.broadcast_to(prow, vals.shape).ravel()]
     cols = [np.broadcast_to(1 + np.arange(vals.shape[0])[:, None, None], vals.shape).ravel()]
     data = [vals.ravel()]
@@ -498,19 +564,45 @@ def _problem1_conic(plant: DesignPlant, E1k, E2k, P, k: int, mu: float):
     data.append(-np.ones(nd))
     Acon = sp.csc_matrix((np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))),
                          shape=(len(rows_s), nvar))
-    # the constant part: (A) at F = L = 0, γ = 0
-    Z = np.zeros((N, N))
-    Acl0 = np.block([[A, Z], [Z, A]])
-    Bcl0 = np.block([[B2, np.zeros((N, q2))], [B2, np.zeros((N, q2))]])
-    PA, PB = Pj @ Acl0, Pj @ Bcl0
-    X0 = np.block([[-Pk + E1.T @ E1, E1.T @ E2, PA.T],
-                   [E2.T @ E1, E2.T @ E2, PB.T],
-                   [PA, PB, -Pj]])
-    X0 = -(X0 + X0.T) / 2 - mu * np.eye(size)
     b = X0[rows_s, cols_s] * sc_s
     q = np.zeros(nvar)
     q[0] = 1.0
     return q, Acon, b, [size]
+
+
+def _problem1_barrier(plant: DesignPlant, E1k, E2k, P, ks, mu: float, F_old, L_old,
+                      gamma_ref: float):
+    """Problem 1's blocks ``ks`` by the batched barrier method (:mod:`mrdesign.barrier`),
+    started from the old gains: {k: (F_k, L_k, γ_k²)}. Raises BarrierError."""
+    N = plant.N_d
+    n2, nd = 2 * N, plant.n_d
+    o = n2 + nd
+    parts = [_problem1_parts(plant, E1k, E2k, P, k, mu) for k in ks]
+    nmax = max(pu.shape[0] for _, pu, _ in parts)
+    B, size = len(ks), o + n2
+    S0 = np.stack([x0 for x0, _, _ in parts])
+    a = np.zeros((B, nmax, size))
+    b = np.zeros((B, nmax, size))
+    theta0 = np.zeros((B, nmax))
+    active = np.zeros((B, nmax), dtype=bool)
+    for r, (k, (_, PU, Zv)) in enumerate(zip(ks, parts)):
+        nv = PU.shape[0]
+        a[r, :nv, o:] = PU
+        b[r, :nv, :o] = Zv
+        active[r, :nv] = True
+        ta, sa = np.flatnonzero(plant.T[k]), np.flatnonzero(plant.S[k])
+        theta0[r, :nv] = np.concatenate([F_old[k][ta, :].ravel(), L_old[k][:, sa].ravel()])
+    g2, theta, _ = barrier.problem1_blocks(S0, a, b, slice(n2, o), theta0, active,
+                                           float(gamma_ref) ** 2)
+    out = {}
+    for r, k in enumerate(ks):
+        ta, sa = np.flatnonzero(plant.T[k]), np.flatnonzero(plant.S[k])
+        Fk, Lk = np.zeros((plant.m, N)), np.zeros((N, plant.q))
+        nf = len(ta) * N
+        Fk[ta, :] = theta[r, :nf].reshape(len(ta), N)
+        Lk[:, sa] = theta[r, nf:nf + N * len(sa)].reshape(N, len(sa))
+        out[k] = (Fk, Lk, float(g2[r]))
+    return out
 
 
 #: a Problem 1 block that fails is solved once more with these Clarabel settings added
@@ -524,7 +616,7 @@ def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray
              gamma_ref: float, backend: str = "clarabel", per_block: bool = True,
              what: str = "Problem 1", settings: dict | None = None,
              F_old: np.ndarray | None = None, L_old: np.ndarray | None = None,
-             executor=None):
+             executor=None, use_barrier: bool = False):
     """Problem 1: new gains F_k, L_k (structural zeros fixed) for fixed P_k.
 
     Returns (F (M, m, N_d), L (M, N_d, q), the bound γ, info).
@@ -551,6 +643,10 @@ def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray
     variable it is nearly degenerate (Clarabel stops at its first step with a numerical
     error). In the per-block form it is left out; the proposal is verified by its exact norm.
 
+    With ``use_barrier`` (and the old gains) all blocks are solved at once by the batched
+    barrier method of :mod:`mrdesign.barrier`, started from the old gains; if it fails,
+    SolverError (the caller's next attempt is Clarabel).
+
     ``gamma_ref`` must be the one the analysis that produced P used, so that the old gains are
     feasible. Problem 1 only *proposes* gains (Algorithm 1 re-verifies them), so an inaccurate
     solve is returned with its status; any other failure raises SolverError.
@@ -571,6 +667,17 @@ def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray
     worst, bound, t_solve, failed = OPTIMAL, 0.0, 0.0, []
     active = [k for k in range(M) if plant.T[k].any() or plant.S[k].any()]
     solved = None
+    if use_barrier and F_old is not None and L_old is not None and active:
+        t0 = time.perf_counter()
+        try:
+            out = _problem1_barrier(plant, E1k, E2k, P, active, mu, F_old, L_old, gamma_ref)
+        except barrier.BarrierError as exc:
+            raise SolverError(what, "numerical_error", f"barrier method: {exc}") from None
+        for k, (Fk, Lk, _g2) in out.items():
+            F[k], L[k] = Fk, Lk
+        bound = max(g2 for _, _, g2 in out.values())
+        return (F, L, float(np.sqrt(max(bound, 0.0))),
+                SolveInfo(what, OPTIMAL, time.perf_counter() - t0, "barrier"))
     if executor is not None and len(active) > 1:
         n = min(executor._max_workers, len(active))
         chunks = [active[i::n] for i in range(n)]

@@ -41,6 +41,7 @@ class DesignOptions:
     rtol: float = 0.0
     formulation: str = "periodic"
     solver: str = "CLARABEL"
+    fast: bool = True
     max_period: int = DEFAULT_MAX_PERIOD
     cyclic_limit: int = DEFAULT_CYCLIC_LIMIT
 
@@ -172,6 +173,10 @@ DESIGN_OPTIONS = {
     "formulation": Option("choice", "periodic (M small LMIs) or cyclic (the paper's dense "
                           "cyclic LMI; small problems only).", choices=FORMULATIONS),
     "solver": Option("choice", "SDP solver.", choices=SOLVERS, case_insensitive=True),
+    "fast": Option("boolean", "With solver CLARABEL: Problem 1's blocks by mrdesign's "
+                   "structured barrier method (Clarabel when it fails) and the analysis LMI "
+                   "without its implied P_k > 0 cones; false: Clarabel on the full LMIs, step "
+                   "for step the reference formulation."),
     "max_period": Option("integer", "Largest schedule period M accepted.", minimum=1),
     "cyclic_limit": Option("integer", "Largest 2·N_d·M accepted with formulation: cyclic.",
                            minimum=1),

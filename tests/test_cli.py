@@ -201,9 +201,10 @@ def test_ctrl_c_stops_cleanly(tmp_path):
     (tmp_path / "r.npz").write_bytes(b"old npz")
     (tmp_path / "r.json").write_text("old json")
     proc = subprocess.Popen([sys.executable, "-m", "mrdesign.cli", "synth",
-                             str(SPECS / "paper.yaml"), "--out", str(tmp_path / "r"), "-q"],
+                             str(SPECS / "paper.yaml"), "--out", str(tmp_path / "r"), "-q",
+                             "--iterations", "5000"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    time.sleep(6)  # imports, initial gains and a few iterations
+    time.sleep(5)  # imports, initial gains and some of the (many) iterations
     proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130, stderr

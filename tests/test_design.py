@@ -165,16 +165,21 @@ actuators: [{period: 1}]
 
 @pytest.mark.parametrize("case", ["single-rate", "siso-M2"])
 def test_fast_path_gives_the_reference_history(case):
-    """Algorithm 1 with the numpy assembly against the straightforward cvxpy formulation,
-    10 iterations, on two small cases whose LMI optima are unique (the single-rate spec;
-    an unstable scalar plant sensed every second step): the same γ history to 1e-5
-    (measured 5e-6 and 3e-6)."""
+    """Algorithm 1 with the numpy assembly (Problem 1 by Clarabel: ``design.fast: false``)
+    against the straightforward cvxpy formulation, 10 iterations, on two small cases whose
+    LMI optima are (nearly) unique (the single-rate spec; an unstable scalar plant sensed
+    every second step): the same γ history to 1e-5 (measured 5e-6 and 3e-6). The barrier
+    path reaches the same Problem 1 optima (test_barrier.py) at other points of their
+    optimal faces, so its history is its own."""
     from mrdesign.spec import load_spec, spec_from_text
 
     from .conftest import SPECS
 
     spec = (load_spec(SPECS / "single-rate.yaml") if case == "single-rate"
             else spec_from_text(SISO_M2))
+    import dataclasses
+
+    spec = dataclasses.replace(spec, design=dataclasses.replace(spec.design, fast=False))
     a = synthesize(spec, iterations=10, backend="clarabel")
     b = synthesize(spec, iterations=10, backend="cvxpy-clarabel")
     np.testing.assert_allclose(a.gamma_history, b.gamma_history, rtol=1e-5)
@@ -185,12 +190,21 @@ def test_fast_and_reference_paths_on_the_paper(paper_spec):
     """Same γ_0 (same initial gains and analysis) on every path; after that the analysis
     optimum P and Problem 1's optimal gains are not unique (faces of optima), and which
     point an interior-point method stops at moves with rounding-level differences of the
-    data, so the histories agree only to a few 1e-3."""
-    runs = [synthesize(paper_spec, iterations=2, backend=be)
-            for be in ("clarabel", "clarabel-expr", "cvxpy-clarabel")]
+    data, so the Clarabel paths agree only to a few 1e-3. The fast path (Problem 1 by the
+    barrier method, at another point of each face) is compared at 60 iterations in
+    test_barrier.py."""
+    import dataclasses
+
+    clarabel_only = dataclasses.replace(paper_spec, design=dataclasses.replace(
+        paper_spec.design, fast=False))
+    runs = [synthesize(spec, iterations=2, backend=be)
+            for spec, be in ((clarabel_only, "clarabel"), (clarabel_only, "clarabel-expr"),
+                             (clarabel_only, "cvxpy-clarabel"), (paper_spec, "clarabel"))]
     g0 = runs[0].gamma_history[0]
     for r in runs:
         assert abs(r.gamma_history[0] - g0) <= 1e-6 * g0 and r.ok
+        assert np.all(np.diff(r.gamma_history) < 0)
+    for r in runs[1:3]:
         np.testing.assert_allclose(r.gamma_history, runs[0].gamma_history, rtol=5e-3)
 
 

@@ -1,0 +1,219 @@
+"""A log-barrier interior-point method for Problem 1's blocks, using their structure.
+
+With P fixed, Problem 1 (METHOD §7) is M independent small SDPs, one per k: minimise γ_k² over
+the free entries θ of F_k, L_k subject to the block's LMI (A). Each starts from a known
+strictly feasible point: the old gains, with γ_k² a little above the least their LMI allows.
+So the classical feasible-start barrier method (Boyd & Vandenberghe, Convex Optimization,
+§11.3) fits them:
+
+    minimise  t·γ_k² - log det S_k(θ, γ_k²)      for t = t_0, 20 t_0, 400 t_0, ...
+
+by Newton steps, each ended by an exact line search (the eigenvalues of the slack's change give
+the barrier in closed form along the whole step). On the central path the duality gap is m/t
+(m the cone size); a block is done when that is at most :data:`TOL` times max(1, γ_k²). The end
+point is strictly feasible, margin μ included.
+
+What makes it fast: every gain entry enters block k as A_i = -(a_i b_i' + b_i a_i') (the
+rank-one term P_{k+1} u z' of :func:`mrdesign.lmi._problem1_parts`), so the Newton system
+H_ij = tr(S⁻¹A_i S⁻¹A_j) is a few Gram matrices of S⁻¹a_i and S⁻¹b_i (O(n s²) per block instead
+of a general conic solver's dense s(s+1)/2-square scaling block), and all M blocks are one
+batched numpy computation per Newton step. (Tried for the analysis LMI too, with the Hessian
+in symmetric-Kronecker form: correct, but 40-180 Newton steps from a warm start against
+Clarabel's 14 primal-dual iterations, so slower on the paper; not kept, bench/README.md.)
+
+Any trouble (no strictly feasible start, a singular Newton system, too many steps) raises
+:class:`BarrierError`; the caller then solves the blocks with Clarabel.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: the duality gap m/t is driven below TOL · max(1, objective)
+TOL = 1e-8
+#: growth of t between centerings
+T_GROWTH = 20.0
+#: a point is centred when half the squared Newton decrement is below this
+CENTRED = 1e-3
+#: Newton steps allowed in one solve
+MAX_STEPS = 150
+
+
+class BarrierError(RuntimeError):
+    """The barrier method could not solve this problem (the caller falls back to Clarabel)."""
+
+
+# --------------------------------------------------------------------------------------------
+# the driver: a batch of independent problems
+
+
+def _chol(S: np.ndarray) -> np.ndarray | None:
+    try:
+        return np.linalg.cholesky(S)
+    except np.linalg.LinAlgError:
+        return None
+
+
+def _line_eigs(Li: np.ndarray, dS: np.ndarray) -> np.ndarray:
+    """Eigenvalues of L⁻¹ dS L⁻ᵀ (batched; Li = L⁻¹, S = LL'): S + α dS ≻ 0 ⇔ 1 + α λ > 0
+    for all of them."""
+    return np.linalg.eigvalsh(Li @ dS @ np.swapaxes(Li, -1, -2))
+
+
+def _step_length(lam: np.ndarray, slope: np.ndarray, alpha0: np.ndarray) -> np.ndarray:
+    """Exact line search of f(α) = α·slope - Σ_j log(1 + α λ_j) for each problem (row of
+    λ: the eigenvalues of its slack's change), by 1-D Newton from the damped step α0,
+    safeguarded by bisection on a bracket of the minimiser."""
+    lo = lam.min(axis=1)
+    amax = np.where(lo < 0, -1.0 / np.minimum(lo, -1e-300), np.inf)
+    lo_b = np.zeros(len(slope))               # f' < 0 at lo_b; f' >= 0 at hi_b
+    hi_b = np.minimum(amax, 1e6)
+    alpha = np.minimum(alpha0, 0.5 * hi_b)
+    for _ in range(8):
+        q = lam / (1.0 + alpha[:, None] * lam)
+        d1 = slope - q.sum(axis=1)
+        d2 = (q * q).sum(axis=1)
+        lo_b = np.where(d1 < 0, alpha, lo_b)
+        hi_b = np.where(d1 >= 0, alpha, hi_b)
+        new = alpha - d1 / np.maximum(d2, 1e-300)
+        alpha = np.where((new > lo_b) & (new < hi_b), new, 0.5 * (lo_b + hi_b))
+    return np.where(alpha >= amax, 0.5 * (lo_b + amax), alpha)
+
+
+def _run(prob, x: np.ndarray, tol: float) -> tuple[np.ndarray, int]:
+    """Barrier method on the batch of problems ``prob`` (interface: :class:`_Problem1`) from
+    the strictly feasible x (nb, nv); returns (x, Newton steps)."""
+    nb = x.shape[0]
+    c, m = prob.c, prob.m          # objective rows; barrier parameter per problem
+    t = None
+    done = np.zeros(nb, dtype=bool)
+    for step in range(1, MAX_STEPS + 1):
+        L = _chol(prob.slack(x))
+        if L is None:
+            raise BarrierError("iterate left the interior")
+        Li = np.linalg.inv(L)
+        g, H = prob.grad_hess(Li)
+        solve = prob.factor(H)
+        if t is None:
+            # the t at which x is best centred: min over t of ||t c + g|| in H⁻¹
+            Hc = solve(c)
+            t = np.maximum(-np.einsum("bi,bi->b", g, Hc) / np.einsum("bi,bi->b", c, Hc),
+                           1e-6 * m / np.maximum(np.abs(np.einsum("bi,bi->b", c, x)), 1e-300))
+        while True:
+            G = t[:, None] * c + g
+            dx = -solve(G)
+            dx[done] = 0.0
+            lam2 = np.maximum(-np.einsum("bi,bi->b", G, dx), 0.0)
+            centred = (lam2 / 2 <= CENTRED) & ~done
+            if not centred.any():
+                break
+            # centred problems are done when their gap is small enough, else t grows
+            obj = np.einsum("bi,bi->b", c, x)
+            finished = centred & (m / t <= tol * np.maximum(1.0, np.abs(obj)))
+            done |= finished
+            if done.all():
+                return x, step
+            t = np.where(centred & ~finished, t * T_GROWTH, t)
+        lam = _line_eigs(Li, prob.dslack(dx))
+        slope = t * np.einsum("bi,bi->b", c, dx)
+        alpha = _step_length(lam, slope, 1.0 / (1.0 + np.sqrt(lam2)))
+        if not np.all(np.isfinite(alpha)):
+            raise BarrierError("line search failed")
+        x = x + alpha[:, None] * dx
+    raise BarrierError(f"no convergence in {MAX_STEPS} Newton steps")
+
+
+# --------------------------------------------------------------------------------------------
+# Problem 1: a batch of blocks, each min γ² s.t. S0 + γ² Jγ - Σ θ_i (a_i b_i' + b_i a_i') ≻ 0
+
+
+class _Problem1:
+    def __init__(self, S0, a, b, gsl: slice, active: np.ndarray):
+        self.S0, self.a, self.b, self.gsl = S0, a, b, gsl
+        nb, n, s = a.shape
+        self.c = np.zeros((nb, n + 1))
+        self.c[:, 0] = 1.0
+        self.m = np.full(nb, float(s))
+        self.fixed = ~active              # padded or ineffective variables: no step
+        self.Jg = np.zeros((s, s))
+        self.Jg[gsl, gsl] = np.eye(gsl.stop - gsl.start)
+
+    def _lin(self, x):
+        ta = x[:, 1:, None] * self.a
+        T = np.swapaxes(ta, 1, 2) @ self.b
+        return x[:, :1, None] * self.Jg - (T + np.swapaxes(T, 1, 2))
+
+    def slack(self, x):
+        return self.S0 + self._lin(x)
+
+    def dslack(self, dx):
+        return self._lin(dx)
+
+    def grad_hess(self, Li):
+        """Gradient and Hessian of -log det S from Li = L⁻¹ (S = LL')."""
+        nb, n, s = self.a.shape
+        U = np.swapaxes(Li, 1, 2) @ Li
+        Ua = self.a @ U                      # rows: (U a_i)'
+        Ub = self.b @ U
+        aUa = Ua @ np.swapaxes(self.a, 1, 2)
+        bUb = Ub @ np.swapaxes(self.b, 1, 2)
+        aUb = Ua @ np.swapaxes(self.b, 1, 2)   # [i, j] = a_i' U b_j
+        H = np.empty((nb, n + 1, n + 1))
+        H[:, 1:, 1:] = 2.0 * (aUa * bUb + aUb * np.swapaxes(aUb, 1, 2))
+        gs = self.gsl
+        Ugg = U[:, gs, gs]
+        H[:, 0, 0] = np.einsum("bij,bij->b", Ugg, Ugg)
+        hg = -2.0 * np.einsum("bip,bip->bi", Ub[:, :, gs], Ua[:, :, gs])
+        H[:, 0, 1:] = hg
+        H[:, 1:, 0] = hg
+        g = np.empty((nb, n + 1))
+        g[:, 0] = -np.einsum("bii->b", Ugg)
+        g[:, 1:] = 2.0 * np.einsum("bii->bi", aUb)
+        # fixed variables: unit diagonal, no coupling, no gradient
+        fx = self.fixed
+        H[:, 1:, :][fx] = 0.0
+        H[:, :, 1:] = np.where(fx[:, None, :], 0.0, H[:, :, 1:])
+        idx = np.arange(1, n + 1)
+        H[:, idx, idx] = np.where(fx, 1.0, H[:, idx, idx])
+        g[:, 1:][fx] = 0.0
+        return g, H
+
+    def factor(self, H):
+        """r -> H⁻¹r, batched; Jacobi-scaled (the variables' curvatures differ by many
+        orders of magnitude)."""
+        d = 1.0 / np.sqrt(np.maximum(np.einsum("bii->bi", H), 1e-300))
+        Hs = H * d[:, :, None] * d[:, None, :] + 1e-13 * np.eye(H.shape[1])
+
+        def solve(r):
+            try:
+                return d * np.linalg.solve(Hs, (d * r)[..., None])[..., 0]
+            except np.linalg.LinAlgError as exc:
+                raise BarrierError("singular Newton system") from exc
+        return solve
+
+
+def problem1_blocks(S0: np.ndarray, a: np.ndarray, b: np.ndarray, gsl: slice,
+                    theta0: np.ndarray, active: np.ndarray, gamma2_scale: float,
+                    tol: float = TOL):
+    """Problem 1's blocks, batched: for each block, min γ² s.t. S0 + γ²Jγ - Σ θ_i(a_i b_i' +
+    b_i a_i') ≻ 0 (Jγ the identity on rows ``gsl``), starting from the gains θ0, which must
+    keep the part of the slack outside rows ``gsl`` positive definite. ``active`` marks real
+    variables (False: padding). Returns (γ² (nb,), θ (nb, n), Newton steps)."""
+    nb, n, s = a.shape
+    eff = active & (np.abs(a).max(axis=2) > 0) & (np.abs(b).max(axis=2) > 0)
+    prob = _Problem1(S0, a, b, gsl, eff)
+    x = np.zeros((nb, n + 1))
+    x[:, 1:] = np.where(active, theta0, 0.0)
+    S = prob.slack(x)                         # at γ² = 0
+    keep = np.ones(s, dtype=bool)
+    keep[gsl] = False
+    R = S[:, keep][:, :, keep]
+    LR = _chol(R)
+    if LR is None:
+        raise BarrierError("the old gains are not strictly feasible")
+    X = np.linalg.solve(LR, S[:, keep][:, :, gsl])
+    Sch = np.swapaxes(X, 1, 2) @ X - S[:, gsl, gsl]
+    g2min = np.linalg.eigvalsh(Sch)[:, -1]
+    x[:, 0] = g2min + 0.1 * np.maximum(np.abs(g2min), gamma2_scale) + 1e-12
+    x, steps = _run(prob, x, tol)
+    return x[:, 0], x[:, 1:], steps

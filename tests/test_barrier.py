@@ -1,0 +1,135 @@
+"""The barrier method for Problem 1 (mrdesign.barrier) against Clarabel on the same data."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from mrdesign import barrier
+from mrdesign.design import (initial_feedback, initial_observer, plant_from_spec,
+                             plant_scaling, scale_plant, synthesize)
+from mrdesign.lifting import lifted_norm
+from mrdesign.lmi import (_problem1_barrier, _problem1_parts, _problem1_solve_block,
+                          analysis_block, analysis_lmi, margin_for, problem1)
+from mrdesign.periodic import closed_loop
+from mrdesign.spec import load_spec, spec_from_text
+
+from .conftest import SPECS
+
+SISO_M2 = """
+plant: {A: [[1.2]], B: 1, C: 1}
+sensors: [{name: slow, period: 2}]
+actuators: [{period: 1}]
+"""
+
+
+def _first_step(spec):
+    """Balanced plant, initial gains and the analysis P of Algorithm 1's first step."""
+    plant, _, E1k, E2k = plant_from_spec(spec)
+    plant, E1k = scale_plant(plant, E1k, plant_scaling(plant, E1k))
+    L, _, _ = initial_observer(plant)
+    F, _, _ = initial_feedback(plant, E1k, E2k)
+    Acl, Bcl = closed_loop(plant, F, L)
+    gn = lifted_norm(Acl, Bcl, E1k, E2k)
+    _, P, _ = analysis_lmi(Acl, Bcl, E1k, E2k, gn)
+    return plant, E1k, E2k, F, L, P, gn
+
+
+@pytest.fixture(params=["paper", "patterns", "single-rate", "siso-M2"])
+def step(request):
+    name = request.param
+    spec = spec_from_text(SISO_M2) if name == "siso-M2" else load_spec(SPECS / f"{name}.yaml")
+    return _first_step(spec)
+
+
+def test_barrier_reaches_clarabels_optimum_block_by_block(step):
+    """Each block's optimal γ_k² equals Clarabel's to 1e-6 (measured ≤ 6e-8: the barrier
+    stops at gap 1e-8, strictly inside), the gains satisfy the block's LMI with its margin
+    (numpy eigenvalues of (A)), and structural zeros are exactly zero. (On specs/patterns.yaml
+    Clarabel fails on some blocks of this first step, insufficient progress, where the
+    barrier method solves them: those are checked for feasibility only.)"""
+    from mrdesign.errors import SolverError
+
+    plant, E1k, E2k, F, L, P, gn = step
+    mu = margin_for(gn)
+    ks = [k for k in range(plant.M) if plant.T[k].any() or plant.S[k].any()]
+    out = _problem1_barrier(plant, E1k, E2k, P, ks, mu, F, L, gn)
+    compared = 0
+    for k in ks:
+        Fk, Lk, g2 = out[k]
+        try:
+            _, _, g2_ref, _ = _problem1_solve_block(
+                plant, E1k, E2k, P, k, mu, "clarabel",
+                {"static_regularization_constant": 1e-7, "tol_feas": 1e-7}, "Problem 1")
+        except SolverError:
+            g2_ref = None
+        if g2_ref is not None:
+            compared += 1
+            assert g2 == pytest.approx(g2_ref, rel=1e-6)
+            assert g2 >= g2_ref * (1 - 1e-7)         # never below the optimum
+        Fs, Ls = F.copy(), L.copy()
+        Fs[k], Ls[k] = Fk, Lk
+        Acl, Bcl = closed_loop(plant, Fs, Ls)
+        X = analysis_block(P, k, Acl, Bcl, E1k, E2k, np.sqrt(g2))
+        assert np.linalg.eigvalsh(X).max() < -mu * (1 - 1e-6)
+        T, S = plant.T[k].astype(bool), plant.S[k].astype(bool)
+        assert np.all(Fk[~T] == 0.0) and np.all(Lk[:, ~S] == 0.0)
+    assert compared >= len(ks) / 2
+
+
+def test_structured_block_equals_the_lmi(step):
+    """The structured data (X0, a_i, b_i) rebuild block k's slack -(A) - μI exactly."""
+    plant, E1k, E2k, F, L, P, gn = step
+    mu = margin_for(gn)
+    n2 = 2 * plant.N_d
+    for k in range(plant.M):
+        if not (plant.T[k].any() or plant.S[k].any()):
+            continue
+        X0, PU, Zv = _problem1_parts(plant, E1k, E2k, P, k, mu)
+        ta, sa = np.flatnonzero(plant.T[k]), np.flatnonzero(plant.S[k])
+        theta = np.concatenate([F[k][ta].ravel(), L[k][:, sa].ravel()])
+        o = Zv.shape[1]
+        a = np.zeros((len(theta), X0.shape[0]))
+        b = np.zeros_like(a)
+        a[:, o:], b[:, :o] = PU, Zv
+        g2 = 1.3 * gn ** 2
+        S = X0 + g2 * np.diag(np.r_[np.zeros(n2), np.ones(plant.n_d), np.zeros(n2)])
+        S -= np.einsum("i,ip,iq->pq", theta, a, b) + np.einsum("i,ip,iq->pq", theta, b, a)
+        Acl, Bcl = closed_loop(plant, F, L)
+        X = analysis_block(P, k, Acl, Bcl, E1k, E2k, np.sqrt(g2))
+        np.testing.assert_allclose(S, -X - mu * np.eye(len(S)), atol=1e-10 * np.abs(S).max())
+
+
+
+def test_infeasible_start_raises_and_problem1_reports_it(step):
+    """Old gains that violate the LMI give BarrierError; problem1 turns it into a
+    SolverError (the design's next attempt is Clarabel)."""
+    from mrdesign.errors import SolverError
+
+    plant, E1k, E2k, F, L, P, gn = step
+    with pytest.raises(SolverError, match="barrier method"):
+        problem1(plant, E1k, E2k, P, gn, F_old=F * 0 + 1e3, L_old=L * 0 - 1e3,
+                 use_barrier=True)
+
+
+def test_fast_design_records_the_method_and_verifies(paper_spec):
+    r = synthesize(paper_spec, iterations=3)
+    assert r.problem1_methods == {"barrier": 3}
+    assert r.ok and np.all(np.diff(r.gamma_history) < 0)
+    slow = synthesize(dataclasses.replace(paper_spec, design=dataclasses.replace(
+        paper_spec.design, fast=False)), iterations=1)
+    assert slow.problem1_methods == {"clarabel": 1}
+
+
+def test_barrier_error_is_a_runtime_error():
+    assert issubclass(barrier.BarrierError, RuntimeError)
+
+
+@pytest.mark.slow
+def test_fast_paper_gamma_within_1e4_of_the_straightforward_formulation(paper_spec):
+    """Issue 5's criterion: 60 iterations of the fast path against cvxpy + Clarabel
+    (measured 30.59985 against 30.60026: 1.3e-5)."""
+    fast = synthesize(paper_spec)
+    ref = synthesize(paper_spec, backend="cvxpy-clarabel")
+    assert fast.ok and ref.ok
+    assert fast.gamma == pytest.approx(ref.gamma, rel=1e-4)
