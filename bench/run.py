@@ -42,7 +42,9 @@ def random_spec(n: int, M: int, seed: int) -> dict:
             "sensors": chans[:2], "actuators": chans[2:]}
 
 
-def run_case(spec: Path, iterations: int | None, repeats: int) -> dict:
+def run_case(spec: Path, iterations: int | None, repeats: int, timeout: float) -> dict:
+    """Median wall time and peak RSS of ``repeats`` runs; a run longer than ``timeout`` s is
+    killed and the case reported as timed out."""
     times, rss, doc = [], [], None
     with tempfile.TemporaryDirectory() as d:
         for _ in range(repeats):
@@ -52,7 +54,18 @@ def run_case(spec: Path, iterations: int | None, repeats: int) -> dict:
                 cmd += ["--iterations", str(iterations)]
             t0 = time.perf_counter()
             proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-            _, status, usage = os.wait4(proc.pid, 0)
+            while True:
+                pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+                if pid:
+                    break
+                if time.perf_counter() - t0 > timeout:
+                    proc.kill()
+                    os.wait4(proc.pid, 0)
+                    return {"M": None, "n": None, "N_d": None, "formulation": "-",
+                            "iterations": None, "wall_s": float(timeout),
+                            "s_per_iteration": float("nan"), "gamma": float("nan"),
+                            "peak_rss_mib": float("nan"), "status": "timeout"}
+                time.sleep(0.05)
             times.append(time.perf_counter() - t0)
             rss.append(usage.ru_maxrss / 1024.0)  # KiB -> MiB
             if os.waitstatus_to_exitcode(status) not in (0, 1):
@@ -74,6 +87,10 @@ def main() -> None:
                     "the cyclic formulation (slow: hours)")
     ap.add_argument("--sweep-iterations", type=int, default=2,
                     help="iterations per sweep case, s/iteration is reported [2]")
+    ap.add_argument("--case-timeout", type=float, default=900.0,
+                    help="seconds after which a run is killed and its case reported as timed "
+                    "out [900]")
+    ap.add_argument("--only", default="", help="run only the cases whose name contains this")
     args = ap.parse_args()
     sweep_it = None if args.full else args.sweep_iterations
     cases = [("paper", ROOT / "specs/paper.yaml", None, args.repeats),
@@ -101,8 +118,13 @@ def main() -> None:
         print(head)
         rows = []
         for name, spec, its, reps in cases:
-            r = {"case": name, **run_case(spec, its, reps)}
+            if args.only not in name:
+                continue
+            r = {"case": name, **run_case(spec, its, reps, args.case_timeout)}
             rows.append(r)
+            if r["status"] == "timeout":
+                print(f"{name:20} timed out after {args.case_timeout:.0f} s", flush=True)
+                continue
             print(f"{name:20} {r['M']:>4} {r['n']:>3} {r['N_d']:>4} {r['formulation']:>9} "
                   f"{r['iterations']:>5} {r['wall_s']:>8.2f} {r['s_per_iteration']:>7.3f} "
                   f"{r['gamma']:>10.4f} {r['peak_rss_mib']:>8.0f}", flush=True)
@@ -115,8 +137,8 @@ def main() -> None:
     except ImportError:
         return
     fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.5))
-    sm = [r for r in rows if r["case"].startswith("sweep n=4")]
-    sn = [r for r in rows if r["case"].startswith("sweep M=12")]
+    sm = [r for r in rows if r["case"].startswith("sweep n=4") and r["status"] != "timeout"]
+    sn = [r for r in rows if r["case"].startswith("sweep M=12") and r["status"] != "timeout"]
     a.plot([r["M"] for r in sm], [r["s_per_iteration"] for r in sm], "o-")
     a.set_xlabel("M (n = 4)")
     a.set_ylabel("s per iteration")

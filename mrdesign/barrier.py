@@ -6,7 +6,7 @@ strictly feasible point: the old gains, with γ_k² a little above the least the
 So the classical feasible-start barrier method (Boyd & Vandenberghe, Convex Optimization,
 §11.3) fits them:
 
-    minimise  t·γ_k² - log det S_k(θ, γ_k²)      for t = t_0, 20 t_0, 400 t_0, ...
+    minimise  t·γ_k² - log det S_k(θ, γ_k²)      for t = t_0, 50 t_0, 2500 t_0, ...
 
 by Newton steps, each ended by an exact line search (the eigenvalues of the slack's change give
 the barrier in closed form along the whole step). On the central path the duality gap is m/t
@@ -32,7 +32,7 @@ import numpy as np
 #: the duality gap m/t is driven below TOL · max(1, objective)
 TOL = 1e-8
 #: growth of t between centerings
-T_GROWTH = 20.0
+T_GROWTH = 50.0
 #: a point is centred when half the squared Newton decrement is below this
 CENTRED = 1e-3
 #: Newton steps allowed in one solve

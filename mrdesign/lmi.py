@@ -50,6 +50,11 @@ _SCS_SETTINGS = {"eps": 1e-9, "max_iters": 200_000}
 ANALYSIS_SETTINGS = {"clarabel": {"tol_gap_rel": 1e-7}, "clarabel-expr": {"tol_gap_rel": 1e-7},
                      "cvxpy-clarabel": {"tol_gap_rel": 1e-7}}
 
+#: added for the reduced analysis of a stable loop (design.fast): Clarabel's iterative
+#: refinement of each KKT solve off, 10 % faster on the paper's example, the same γ to 2e-8
+#: there; the full problem with the usual settings remains the fallback
+FAST_ANALYSIS_SETTINGS = {"iterative_refinement_enable": False}
+
 #: Clarabel settings tried in turn when an analysis LMI does not solve to optimality: the
 #: dense cyclic LMI fails with the defaults on about 1 random problem in 5 (numerical error),
 #: and badly scaled periodic ones (γ in the hundreds) now and then; with equilibration off,
@@ -355,7 +360,8 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
 
         if stable:
             try:
-                x, info = _conic_with_remedies(_without_P_cones(data), base, what,
+                x, info = _conic_with_remedies(_without_P_cones(data),
+                                               {**base, **FAST_ANALYSIS_SETTINGS}, what,
                                                allow_inaccurate, remedies)
                 Pv = unpack(x)
                 if np.linalg.eigvalsh(Pv)[:, 0].min() >= mu * (1 - 1e-6):
