@@ -36,7 +36,7 @@ T_GROWTH = 50.0
 #: a point is centred when half the squared Newton decrement is below this
 CENTRED = 1e-3
 #: Newton steps allowed in one solve
-MAX_STEPS = 150
+MAX_STEPS = 100
 
 
 class BarrierError(RuntimeError):
@@ -52,6 +52,15 @@ def _chol(S: np.ndarray) -> np.ndarray | None:
         return np.linalg.cholesky(S)
     except np.linalg.LinAlgError:
         return None
+
+
+def _pd(S: np.ndarray):
+    """(which of the stacked matrices S are positive definite, their Cholesky factors when
+    all are, else None)."""
+    try:
+        return np.ones(S.shape[0], dtype=bool), np.linalg.cholesky(S)
+    except np.linalg.LinAlgError:
+        return np.array([_chol(Si) is not None for Si in S]), None
 
 
 def _line_eigs(Li: np.ndarray, dS: np.ndarray) -> np.ndarray:
@@ -80,17 +89,27 @@ def _step_length(lam: np.ndarray, slope: np.ndarray, alpha0: np.ndarray) -> np.n
     return np.where(alpha >= amax, 0.5 * (lo_b + amax), alpha)
 
 
-def _run(prob, x: np.ndarray, tol: float) -> tuple[np.ndarray, int]:
+def _run(prob, x: np.ndarray, tol: float):
     """Barrier method on the batch of problems ``prob`` (interface: :class:`_Problem1`) from
-    the strictly feasible x (nb, nv); returns (x, Newton steps)."""
+    the strictly feasible x (nb, nv); returns (x, Newton steps, which problems reached the
+    tolerance). Numerical trouble of any kind (overflow, a failed eigensolver) is a
+    BarrierError."""
+    with np.errstate(over="raise", invalid="raise", divide="raise"):
+        try:
+            return _newton(prob, x, tol)
+        except (np.linalg.LinAlgError, FloatingPointError) as exc:
+            raise BarrierError(f"numerical trouble: {exc}") from None
+
+
+def _newton(prob, x: np.ndarray, tol: float):
     nb = x.shape[0]
     c, m = prob.c, prob.m          # objective rows; barrier parameter per problem
     t = None
     done = np.zeros(nb, dtype=bool)
+    L = _chol(prob.slack(x))
+    if L is None:
+        raise BarrierError("the start is not strictly feasible")
     for step in range(1, MAX_STEPS + 1):
-        L = _chol(prob.slack(x))
-        if L is None:
-            raise BarrierError("iterate left the interior")
         Li = np.linalg.inv(L)
         g, H = prob.grad_hess(Li)
         solve = prob.factor(H)
@@ -112,15 +131,29 @@ def _run(prob, x: np.ndarray, tol: float) -> tuple[np.ndarray, int]:
             finished = centred & (m / t <= tol * np.maximum(1.0, np.abs(obj)))
             done |= finished
             if done.all():
-                return x, step
+                return x, step, done
             t = np.where(centred & ~finished, t * T_GROWTH, t)
         lam = _line_eigs(Li, prob.dslack(dx))
         slope = t * np.einsum("bi,bi->b", c, dx)
         alpha = _step_length(lam, slope, 1.0 / (1.0 + np.sqrt(lam2)))
         if not np.all(np.isfinite(alpha)):
             raise BarrierError("line search failed")
-        x = x + alpha[:, None] * dx
-    raise BarrierError(f"no convergence in {MAX_STEPS} Newton steps")
+        # the step keeps every slack positive definite in exact arithmetic; near the boundary
+        # rounding can break that, so halve the step of any block whose slack is not
+        x_new = x + alpha[:, None] * dx
+        for _ in range(60):
+            ok, L = _pd(prob.slack(x_new))
+            if L is not None:
+                break
+            bad = ~ok
+            alpha = np.where(bad, 0.5 * alpha, alpha)
+            x_new = x + alpha[:, None] * dx
+        else:
+            raise BarrierError("iterate left the interior")
+        x = x_new
+    # out of steps: every iterate is strictly feasible, so the blocks not done are returned
+    # as they are (their γ_k² a little above the optimum; the caller reports it)
+    return x, MAX_STEPS, done
 
 
 # --------------------------------------------------------------------------------------------
@@ -181,14 +214,16 @@ class _Problem1:
     def factor(self, H):
         """r -> H⁻¹r, batched; Jacobi-scaled (the variables' curvatures differ by many
         orders of magnitude)."""
-        d = 1.0 / np.sqrt(np.maximum(np.einsum("bii->bi", H), 1e-300))
+        dg = np.einsum("bii->bi", H)
+        d = 1.0 / np.sqrt(np.maximum(dg, 1e-30 * dg.max(axis=1, keepdims=True) + 1e-300))
         Hs = H * d[:, :, None] * d[:, None, :] + 1e-13 * np.eye(H.shape[1])
 
         def solve(r):
             try:
                 return d * np.linalg.solve(Hs, (d * r)[..., None])[..., 0]
-            except np.linalg.LinAlgError as exc:
-                raise BarrierError("singular Newton system") from exc
+            except np.linalg.LinAlgError:
+                # exactly singular (variables with dependent effects): least squares
+                return d * (np.linalg.pinv(Hs, hermitian=True) @ (d * r)[..., None])[..., 0]
         return solve
 
 
@@ -198,7 +233,8 @@ def problem1_blocks(S0: np.ndarray, a: np.ndarray, b: np.ndarray, gsl: slice,
     """Problem 1's blocks, batched: for each block, min γ² s.t. S0 + γ²Jγ - Σ θ_i(a_i b_i' +
     b_i a_i') ≻ 0 (Jγ the identity on rows ``gsl``), starting from the gains θ0, which must
     keep the part of the slack outside rows ``gsl`` positive definite. ``active`` marks real
-    variables (False: padding). Returns (γ² (nb,), θ (nb, n), Newton steps)."""
+    variables (False: padding). Returns (γ² (nb,), θ (nb, n), Newton steps, which blocks
+    reached the tolerance within :data:`MAX_STEPS`; the others are feasible, not optimal)."""
     nb, n, s = a.shape
     eff = active & (np.abs(a).max(axis=2) > 0) & (np.abs(b).max(axis=2) > 0)
     prob = _Problem1(S0, a, b, gsl, eff)
@@ -215,5 +251,5 @@ def problem1_blocks(S0: np.ndarray, a: np.ndarray, b: np.ndarray, gsl: slice,
     Sch = np.swapaxes(X, 1, 2) @ X - S[:, gsl, gsl]
     g2min = np.linalg.eigvalsh(Sch)[:, -1]
     x[:, 0] = g2min + 0.1 * np.maximum(np.abs(g2min), gamma2_scale) + 1e-12
-    x, steps = _run(prob, x, tol)
-    return x[:, 0], x[:, 1:], steps
+    x, steps, done = _run(prob, x, tol)
+    return x[:, 0], x[:, 1:], steps, done

@@ -42,6 +42,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from .analysis import Verification, verify
 from .errors import SolverError
@@ -112,8 +113,9 @@ class DesignResult:
     problem1_status: list[str]      # the Problem 1 status behind each accepted step
     solver_statuses: dict[str, dict[str, int]]
     retries: list[dict]
-    #: how the accepted Problem 1 steps were solved: {"barrier": n, "clarabel": n, ...}
-    problem1_methods: dict[str, int]
+    #: how the analyses and the accepted Problem 1 steps were solved:
+    #: {"analysis": {"clarabel": n, "ipm": n}, "problem1": {"barrier": n, "clarabel": n}}
+    methods: dict[str, dict[str, int]]
     verification: Verification
     timings: dict[str, float] = field(default_factory=dict)
 
@@ -144,7 +146,8 @@ class _Run:
         #: analysis without its implied P_k ≽ μI cones
         self.fast = fast
         self.barrier = fast and backend == "clarabel" and not self.cyclic
-        self.methods: Counter = Counter()     # which method solved each accepted Problem 1
+        #: which method solved each analysis and each accepted Problem 1
+        self.methods: dict[str, Counter] = {"analysis": Counter(), "problem1": Counter()}
         self.pool = None            # a process pool for Problem 1's blocks, or None
         self.counts: dict[str, Counter] = {"initial": Counter(), "analysis": Counter(),
                                            "problem1": Counter()}
@@ -191,6 +194,7 @@ class _Run:
             self.retries.append({**record, "outcome": f"solved with {FALLBACK_BACKEND} "
                                  f"({info.status})"})
         self.note("analysis", info)
+        self.methods["analysis"][info.method if self.be == "clarabel" else self.be] += 1
         return g, P
 
     def centred_P(self, F, L, gamma: float):
@@ -246,7 +250,7 @@ class _Run:
             if gn <= gamma * (1 + ACCEPT_RTOL):
                 if attempt:
                     self.retries.append({**record, "outcome": "accepted"})
-                self.methods[info.method if backend == "clarabel" else backend] += 1
+                self.methods["problem1"][info.method if backend == "clarabel" else backend] += 1
                 return Fn, Ln, gn, info.status
             self.retries.append({**record, "outcome": "refused"})
         return None
@@ -257,8 +261,12 @@ class _Run:
 PARALLEL_MIN_SIZE = 100
 
 
-def default_workers(M: int, N_d: int) -> int:
-    """Worker processes for Problem 1's blocks: the CPUs for large problems, else 1."""
+def default_workers(M: int, N_d: int, fast: bool = False) -> int:
+    """Worker processes for Problem 1's blocks: the CPUs for large problems, else 1; always
+    1 with the barrier method (``fast``), which solves all blocks in one batched computation
+    here faster than a pool can start (m60-n6: 0.2 s per iteration)."""
+    if fast:
+        return 1
     return max(1, min(os.cpu_count() or 1, M)) if M * N_d >= PARALLEL_MIN_SIZE else 1
 
 
@@ -274,14 +282,29 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
     entry point with ``if __name__ == "__main__":``.
     """
     plant = plant_from_spec(spec)[0]
-    n = default_workers(plant.M, plant.N_d) if workers == "auto" else max(1, int(workers))
-    if n == 1 or spec.design.formulation == "cyclic":
-        return _synthesize(spec, progress, iterations, backend, None, 1)
+    fast = (spec.design.fast and (backend or backend_for_solver(spec.design.solver)) == "clarabel"
+            and spec.design.formulation == "periodic")
+    n = (default_workers(plant.M, plant.N_d, fast) if workers == "auto"
+         else max(1, int(workers)))
+    with threadpool_limits(limits=1, user_api="blas"):
+        # one BLAS thread: OpenBLAS's threads on these small matrices cost far more than they
+        # save (a block factorisation of the analysis' Schur complement: 27 ms against 580)
+        if n == 1 or spec.design.formulation == "cyclic":
+            return _synthesize(spec, progress, iterations, backend, None, 1)
+        return _synthesize_pool(spec, progress, iterations, backend, n)
+
+
+def _synthesize_pool(spec, progress, iterations, backend, n: int) -> DesignResult:
     import multiprocessing
 
     # spawn, not fork: the parent may hold solver or BLAS threads
-    with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn")) as pool:
+    with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn"),
+                             initializer=_one_blas_thread) as pool:
         return _synthesize(spec, progress, iterations, backend, pool, n)
+
+
+def _one_blas_thread() -> None:
+    threadpool_limits(limits=1, user_api="blas")
 
 
 def _synthesize(spec, progress, iterations, backend, pool, n_workers) -> DesignResult:
@@ -384,5 +407,6 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers) -> DesignR
         gamma_history=history, gamma_lmi_history=lmi_history, gamma_observer0=gamma_L,
         gamma_feedback0=gamma_F, status=status, stop_reason=reason,
         problem1_status=p1_statuses, solver_statuses={k: dict(v) for k, v in run.counts.items()},
-        retries=run.retries, problem1_methods=dict(run.methods), verification=ver,
+        retries=run.retries, methods={k: dict(v) for k, v in run.methods.items()},
+        verification=ver,
         timings=timings)

@@ -579,7 +579,8 @@ def _problem1_conic(plant: DesignPlant, E1k, E2k, P, k: int, mu: float):
 def _problem1_barrier(plant: DesignPlant, E1k, E2k, P, ks, mu: float, F_old, L_old,
                       gamma_ref: float):
     """Problem 1's blocks ``ks`` by the batched barrier method (:mod:`mrdesign.barrier`),
-    started from the old gains: {k: (F_k, L_k, γ_k²)}. Raises BarrierError."""
+    started from the old gains: {k: (F_k, L_k, γ_k², whether it reached the tolerance)}.
+    Raises BarrierError."""
     N = plant.N_d
     n2, nd = 2 * N, plant.n_d
     o = n2 + nd
@@ -598,8 +599,8 @@ def _problem1_barrier(plant: DesignPlant, E1k, E2k, P, ks, mu: float, F_old, L_o
         active[r, :nv] = True
         ta, sa = np.flatnonzero(plant.T[k]), np.flatnonzero(plant.S[k])
         theta0[r, :nv] = np.concatenate([F_old[k][ta, :].ravel(), L_old[k][:, sa].ravel()])
-    g2, theta, _ = barrier.problem1_blocks(S0, a, b, slice(n2, o), theta0, active,
-                                           float(gamma_ref) ** 2)
+    g2, theta, _, done = barrier.problem1_blocks(S0, a, b, slice(n2, o), theta0, active,
+                                                 float(gamma_ref) ** 2)
     out = {}
     for r, k in enumerate(ks):
         ta, sa = np.flatnonzero(plant.T[k]), np.flatnonzero(plant.S[k])
@@ -607,7 +608,7 @@ def _problem1_barrier(plant: DesignPlant, E1k, E2k, P, ks, mu: float, F_old, L_o
         nf = len(ta) * N
         Fk[ta, :] = theta[r, :nf].reshape(len(ta), N)
         Lk[:, sa] = theta[r, nf:nf + N * len(sa)].reshape(N, len(sa))
-        out[k] = (Fk, Lk, float(g2[r]))
+        out[k] = (Fk, Lk, float(g2[r]), bool(done[r]))
     return out
 
 
@@ -679,11 +680,12 @@ def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray
             out = _problem1_barrier(plant, E1k, E2k, P, active, mu, F_old, L_old, gamma_ref)
         except barrier.BarrierError as exc:
             raise SolverError(what, "numerical_error", f"barrier method: {exc}") from None
-        for k, (Fk, Lk, _g2) in out.items():
+        for k, (Fk, Lk, _g2, _done) in out.items():
             F[k], L[k] = Fk, Lk
-        bound = max(g2 for _, _, g2 in out.values())
+        bound = max(g2 for _, _, g2, _ in out.values())
+        status = OPTIMAL if all(d for *_, d in out.values()) else OPTIMAL_INACCURATE
         return (F, L, float(np.sqrt(max(bound, 0.0))),
-                SolveInfo(what, OPTIMAL, time.perf_counter() - t0, "barrier"))
+                SolveInfo(what, status, time.perf_counter() - t0, "barrier"))
     if executor is not None and len(active) > 1:
         n = min(executor._max_workers, len(active))
         chunks = [active[i::n] for i in range(n)]

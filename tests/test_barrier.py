@@ -56,7 +56,8 @@ def test_barrier_reaches_clarabels_optimum_block_by_block(step):
     out = _problem1_barrier(plant, E1k, E2k, P, ks, mu, F, L, gn)
     compared = 0
     for k in ks:
-        Fk, Lk, g2 = out[k]
+        Fk, Lk, g2, done = out[k]
+        assert done
         try:
             _, _, g2_ref, _ = _problem1_solve_block(
                 plant, E1k, E2k, P, k, mu, "clarabel",
@@ -114,11 +115,12 @@ def test_infeasible_start_raises_and_problem1_reports_it(step):
 
 def test_fast_design_records_the_method_and_verifies(paper_spec):
     r = synthesize(paper_spec, iterations=3)
-    assert r.problem1_methods == {"barrier": 3}
+    assert r.methods["problem1"] == {"barrier": 3}
+    assert r.methods["analysis"] == {"clarabel": 4}            # M·N(N+1)/2 = 252: Clarabel
     assert r.ok and np.all(np.diff(r.gamma_history) < 0)
     slow = synthesize(dataclasses.replace(paper_spec, design=dataclasses.replace(
         paper_spec.design, fast=False)), iterations=1)
-    assert slow.problem1_methods == {"clarabel": 1}
+    assert slow.methods["problem1"] == {"clarabel": 1}
 
 
 def test_barrier_error_is_a_runtime_error():
@@ -133,3 +135,39 @@ def test_fast_paper_gamma_within_1e4_of_the_straightforward_formulation(paper_sp
     ref = synthesize(paper_spec, backend="cvxpy-clarabel")
     assert fast.ok and ref.ok
     assert fast.gamma == pytest.approx(ref.gamma, rel=1e-4)
+
+
+def test_blocks_out_of_steps_are_feasible_and_reported_inaccurate(step, monkeypatch):
+    """With too few Newton steps the blocks not done are returned as they are: strictly
+    feasible (numpy eigenvalues of (A)), γ_k² above the optimum, status inaccurate."""
+    from mrdesign.conic import OPTIMAL_INACCURATE
+
+    plant, E1k, E2k, F, L, P, gn = step
+    monkeypatch.setattr(barrier, "MAX_STEPS", 3)
+    Fn, Ln, bound, info = problem1(plant, E1k, E2k, P, gn, F_old=F, L_old=L, use_barrier=True)
+    assert info.status == OPTIMAL_INACCURATE and info.method == "barrier"
+    mu = margin_for(gn)
+    Acl, Bcl = closed_loop(plant, Fn, Ln)
+    for k in range(plant.M):
+        if plant.T[k].any() or plant.S[k].any():
+            X = analysis_block(P, k, Acl, Bcl, E1k, E2k, bound)
+            assert np.linalg.eigvalsh(X).max() < 0
+
+
+def test_synthesis_runs_with_one_blas_thread(paper_spec):
+    """OpenBLAS's threads make the small dense algebra of the design 5-20x slower: synthesis
+    limits BLAS to one thread (checked from inside the run) and restores it afterwards."""
+    from threadpoolctl import threadpool_info
+
+    seen = []
+    before = [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
+    synthesize(paper_spec, iterations=1, progress=lambda *a: seen.append(
+        [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]))
+    assert seen and all(n == [1] * len(n) for n in seen)
+    assert [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"] == before
+
+
+def test_no_worker_pool_with_the_barrier_method():
+    from mrdesign.design import default_workers
+
+    assert default_workers(60, 6, fast=True) == 1
