@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, replace
 
+import time
+
 import numpy as np
 
 from .lifting import hinf_peak_dt, lift, sigma_max_at
@@ -82,9 +84,16 @@ def check_certificate(P: np.ndarray, gamma: float, Acl: np.ndarray, Bcl: np.ndar
 
 
 def certify(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, gamma: float,
-            backend: str = "clarabel", rtols=CERTIFICATE_RTOLS) -> Certificate:
+            backend: str = "clarabel", rtols=CERTIFICATE_RTOLS,
+            P_hint: np.ndarray | None = None, deadline: float | None = None) -> Certificate:
     """A centred certificate at the smallest γ_c = γ (1 + rtol), rtol in ``rtols``, that the
     numpy check accepts. Never raises: an uncertifiable γ gives an invalid Certificate.
+
+    ``P_hint`` (e.g. the P_k of the design's last analysis) is checked first at each γ_c, in
+    numpy: when it verifies, no LMI is solved (the certificate LMI of a large loop costs
+    minutes: n = 12 at M = 12, cones of 38x38). ``deadline`` (a time.perf_counter() value)
+    bounds the LMI solves: none is started after it, and each is stopped there (the
+    certificate is then invalid, status ``time_limit``).
 
     The solver's feasibility error grows with the scale of P. When the loop has large
     transient gains, P spans many orders of magnitude and no isotropic margin survives that
@@ -96,14 +105,22 @@ def certify(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, 
     T = None
     for rtol in rtols:
         gamma_c = float(gamma) * (1 + rtol)
+        if P_hint is not None:
+            hint = check_certificate(P_hint, gamma_c, Acl, Bcl, E1k, E2k, "analysis P")
+            if hint.valid:
+                return hint
         for balanced in (False, True):
             if balanced and T is None:
                 T = balancing(Acl)
                 if T is None:
                     continue
             data = transform(T, Acl, Bcl, E1k) if balanced else (Acl, Bcl, E1k)
+            left = None if deadline is None else deadline - time.perf_counter()
+            if left is not None and left <= 0:
+                return cert or Certificate(gamma=gamma_c, lmi_max_eigenvalue=float("inf"),
+                                           P_min_eigenvalue=float("-inf"), status="time_limit")
             try:
-                P, _, info = certificate_lmi(*data, E2k, gamma_c, backend)
+                P, _, info = certificate_lmi(*data, E2k, gamma_c, backend, time_limit=left)
             except SolverError as exc:
                 if cert is None:
                     cert = Certificate(gamma=gamma_c, lmi_max_eigenvalue=float("inf"),
@@ -213,8 +230,10 @@ def relative_difference(a: float, b: float) -> float:
 
 def verify(plant: DesignPlant, F: np.ndarray, L: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
            gamma_lmi: float | None = None, rtol: float = LIFTED_RTOL,
-           backend: str = "clarabel") -> Verification:
-    """Stability, the lifted norm with its peak check, and a certificate (see Verification)."""
+           backend: str = "clarabel", P_hint: np.ndarray | None = None,
+           deadline: float | None = None) -> Verification:
+    """Stability, the lifted norm with its peak check, and a certificate (see Verification;
+    ``P_hint``, ``deadline``: see :func:`certify`)."""
     Acl, Bcl = closed_loop(plant, F, L)
     stab = stability_report(plant, F, L)
     if not stab.stable:
@@ -224,7 +243,10 @@ def verify(plant: DesignPlant, F: np.ndarray, L: np.ndarray, E1k: np.ndarray, E2
     Acl, Bcl, E1k, d = balanced_loop(Acl, Bcl, E1k)
     lifted = lift(Acl, Bcl, E1k, E2k)
     nu, omega = hinf_peak_dt(*lifted)
-    cert = _unscale_certificate(certify(Acl, Bcl, E1k, E2k, nu, backend), d)
+    if P_hint is not None:
+        P_hint = P_hint * np.multiply.outer(d, d)      # into the balanced coordinates
+    cert = _unscale_certificate(certify(Acl, Bcl, E1k, E2k, nu, backend, P_hint=P_hint,
+                                        deadline=deadline), d)
     return Verification(lifted_hinf_norm=nu, peak_sigma=sigma_max_at(*lifted, omega),
                         certificate=cert, stability=stab, gamma_lmi=gamma_lmi, rtol=rtol)
 

@@ -85,6 +85,11 @@ _FALLBACK_SETTINGS = {"eps": 1e-8, "max_iters": 50_000}
 #: earlier iterates tried (1, 2, 4 iterations back) when the last one has no certificate
 FALLBACK_TRIES = 3
 
+#: seconds allowed for the certificate LMI solves of the final verification, fallbacks
+#: included (the design's own analysis P is tried first, in numpy, at no cost): a large loop
+#: whose γ has no certificate at any rung otherwise takes many minutes (n = 12, M = 12: > 15)
+VERIFY_BUDGET_S = 120.0
+
 #: the centred P of a retry is computed at γ (1 + CENTRED_RTOL): an interior point of (A)
 CENTRED_RTOL = 1e-5
 
@@ -371,12 +376,14 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers) -> DesignR
                       f"iteration {i + 1} is below design.rtol = {opts.rtol:g}")
             break
     t_iter = time.perf_counter()
+    deadline = t_iter + VERIFY_BUDGET_S
 
     def final(j):
         Fj, Lj = unscale_gains(iterates[j][0], iterates[j][1], d)
         Pj = iterates[j][2]
         Pj = unscale_lyapunov(Pj, np.tile(d, 2 if Pj.ndim == 3 else 2 * plant.M))
-        return Fj, Lj, Pj, verify(plant, Fj, Lj, E1k, E2k, gamma_lmi=lmi_history[j], backend=be)
+        return Fj, Lj, Pj, verify(plant, Fj, Lj, E1k, E2k, gamma_lmi=lmi_history[j], backend=be,
+                                  P_hint=Pj if Pj.ndim == 3 else None, deadline=deadline)
 
     last = len(iterates) - 1
     F, L, P, ver = final(last)

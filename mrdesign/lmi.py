@@ -426,18 +426,20 @@ def _certificate_conic(Acl, Bcl, E1k, E2k, g2: float):
 
 
 def certificate_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
-                    gamma: float, backend: str = "clarabel"):
+                    gamma: float, backend: str = "clarabel", time_limit: float | None = None):
     """A well-centred certificate of ‖G‖ < γ: max t s.t. (A) ≼ -t·I and P_k ≽ t·I at this γ.
 
     At a γ slightly above the analysis optimum the LMI has an interior, and the maximiser of
     the smallest eigenvalue margin sits well inside it, so the numpy check of the returned P is
     robust. Returns (P (M, N, N), t, info); t <= 0 means γ could not be certified.
+    ``time_limit`` (s, "clarabel" backend) stops the solve there (status time_limit).
     """
     M, N, _ = Acl.shape
     g2 = float(gamma) ** 2
     if backend == "clarabel":            # numpy assembly (tested against the expression path)
         q, A, b, sizes = _certificate_conic(Acl, Bcl, E1k, E2k, g2)
-        status, x, t_s = solve_psd_conic(q, A, b, sizes, {})
+        status, x, t_s = solve_psd_conic(q, A, b, sizes,
+                                         {} if time_limit is None else {"time_limit": time_limit})
         info = SolveInfo("certificate LMI (A)", status, t_s)
         if status not in (OPTIMAL, OPTIMAL_INACCURATE):
             raise SolverError("certificate LMI (A)", status)

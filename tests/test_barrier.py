@@ -171,3 +171,31 @@ def test_no_worker_pool_with_the_barrier_method():
     from mrdesign.design import default_workers
 
     assert default_workers(60, 6, fast=True) == 1
+
+
+def test_final_certificate_from_the_design_P_is_checked_in_numpy(paper_spec):
+    """The design's own last analysis P certifies the paper's γ without a certificate LMI;
+    the certificate is re-checked here with eigenvalues assembled in the test."""
+    r = synthesize(paper_spec, iterations=3)
+    cert = r.verification.certificate
+    assert cert.valid and cert.status == "analysis P"
+    Acl, Bcl = closed_loop(r.plant, r.F, r.L)
+    for k in range(r.plant.M):
+        X = analysis_block(cert.P, k, Acl, Bcl, r.E1k, r.E2k, cert.gamma)
+        assert np.linalg.eigvalsh(X).max() < 0 and np.linalg.eigvalsh(cert.P[k]).min() > 0
+    assert r.verification.lifted_hinf_norm <= cert.gamma <= r.verification.lifted_hinf_norm * (
+        1 + 1e-4)
+
+
+def test_certificate_deadline_stops_before_solving(paper_spec, monkeypatch):
+    import time
+
+    import mrdesign.analysis as analysis
+
+    def no_solve(*a, **k):
+        raise AssertionError("no certificate LMI after the deadline")
+    monkeypatch.setattr(analysis, "certificate_lmi", no_solve)
+    plant, E1k, E2k, F, L, P, gn = _first_step(paper_spec)
+    Acl, Bcl = closed_loop(plant, F, L)
+    cert = analysis.certify(Acl, Bcl, E1k, E2k, gn, deadline=time.perf_counter() - 1.0)
+    assert not cert.valid and cert.status == "time_limit"

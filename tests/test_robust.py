@@ -103,7 +103,7 @@ def test_cli_unverified_design_exits_1(tmp_path, monkeypatch):
     """A certificate that cannot be found: γ is not reported as certified, exit 1."""
     import mrdesign.analysis as analysis
 
-    def no_certificate(Acl, Bcl, E1k, E2k, gamma, backend="clarabel", rtols=()):
+    def no_certificate(Acl, Bcl, E1k, E2k, gamma, backend="clarabel", rtols=(), **_):
         return analysis.Certificate(gamma=gamma * 1.001, lmi_max_eigenvalue=1e-3,
                                     P_min_eigenvalue=1.0, status="inaccurate")
     monkeypatch.setattr(analysis, "certify", no_certificate)
