@@ -143,15 +143,17 @@ def test_blocks_out_of_steps_are_feasible_and_reported_inaccurate(step, monkeypa
     from mrdesign.conic import OPTIMAL_INACCURATE
 
     plant, E1k, E2k, F, L, P, gn = step
+    *_, full, _ = problem1(plant, E1k, E2k, P, gn, F_old=F, L_old=L, use_barrier=True)
     monkeypatch.setattr(barrier, "MAX_STEPS", 3)
     Fn, Ln, bound, info = problem1(plant, E1k, E2k, P, gn, F_old=F, L_old=L, use_barrier=True)
     assert info.status == OPTIMAL_INACCURATE and info.method == "barrier"
+    assert bound >= full * (1 - 1e-9)
     mu = margin_for(gn)
     Acl, Bcl = closed_loop(plant, Fn, Ln)
     for k in range(plant.M):
         if plant.T[k].any() or plant.S[k].any():
             X = analysis_block(P, k, Acl, Bcl, E1k, E2k, bound)
-            assert np.linalg.eigvalsh(X).max() < 0
+            assert np.linalg.eigvalsh(X).max() < -mu * (1 - 1e-6)
 
 
 def test_synthesis_runs_with_one_blas_thread(paper_spec):
