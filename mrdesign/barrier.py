@@ -78,7 +78,7 @@ def _step_length(lam: np.ndarray, slope: np.ndarray, alpha0: np.ndarray) -> np.n
     lo_b = np.zeros(len(slope))               # f' < 0 at lo_b; f' >= 0 at hi_b
     hi_b = np.minimum(amax, 1e6)
     alpha = np.minimum(alpha0, 0.5 * hi_b)
-    for _ in range(8):
+    for _ in range(4):
         q = lam / (1.0 + alpha[:, None] * lam)
         d1 = slope - q.sum(axis=1)
         d2 = (q * q).sum(axis=1)

@@ -513,7 +513,7 @@ def _problem1_parts(plant: DesignPlant, E1k, E2k, P, k: int, mu: float):
     (row-major, F̂ first) contributes a rank-one term (P_j u) z' there (u, z from the plant's
     columns and rows)."""
     M, N = plant.M, plant.N_d
-    m2, q2, nd = plant.m2, plant.q2, plant.n_d
+    m2, nd = plant.m2, plant.n_d
     j = (k + 1) % M
     A, B, B2, C, D = plant.Ak[k], plant.Bk[k], plant.B2k[k], plant.Ck[k], plant.Dk[k]
     E1, E2, Pk, Pj = E1k[k], E2k[k], P[k], P[j]
@@ -534,14 +534,23 @@ def _problem1_parts(plant: DesignPlant, E1k, E2k, P, k: int, mu: float):
     Zv[iL, N:n2] = -C[sa][c_l]
     Zv[iL, n2 + m2:] = -D[sa][c_l]
     PU = U @ Pj.T                                            # (nvar, 2N): P_j u
-    # the constant part: (A) at F = L = 0, γ = 0
-    Z = np.zeros((N, N))
-    Acl0 = np.block([[A, Z], [Z, A]])
-    Bcl0 = np.block([[B2, np.zeros((N, q2))], [B2, np.zeros((N, q2))]])
+    # the constant part: (A) at F = L = 0, γ = 0 (filled block by block: np.block is slow)
+    Acl0 = np.zeros((n2, n2))
+    Acl0[:N, :N] = A
+    Acl0[N:, N:] = A
+    Bcl0 = np.zeros((n2, nd))
+    Bcl0[:N, :m2] = B2
+    Bcl0[N:, :m2] = B2
     PA, PB = Pj @ Acl0, Pj @ Bcl0
-    X0 = np.block([[-Pk + E1.T @ E1, E1.T @ E2, PA.T],
-                   [E2.T @ E1, E2.T @ E2, PB.T],
-                   [PA, PB, -Pj]])
+    X0 = np.empty((size, size))
+    X0[:n2, :n2] = -Pk + E1.T @ E1
+    X0[:n2, n2:o] = E1.T @ E2
+    X0[n2:o, n2:o] = E2.T @ E2
+    X0[o:, :n2] = PA
+    X0[o:, n2:o] = PB
+    X0[o:, o:] = -Pj
+    X0[n2:o, :n2] = X0[:n2, n2:o].T
+    X0[:o, o:] = X0[o:, :o].T
     X0 = -(X0 + X0.T) / 2 - mu * np.eye(size)
     return X0, PU, Zv
 
