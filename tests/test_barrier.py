@@ -130,7 +130,7 @@ def test_barrier_error_is_a_runtime_error():
 @pytest.mark.slow
 def test_fast_paper_gamma_within_1e4_of_the_straightforward_formulation(paper_spec):
     """Issue 5's criterion: 60 iterations of the fast path against cvxpy + Clarabel
-    (measured 30.59985 against 30.60026: 1.3e-5)."""
+    (measured 30.59951 against 30.60026: 2.5e-5)."""
     fast = synthesize(paper_spec)
     ref = synthesize(paper_spec, backend="cvxpy-clarabel")
     assert fast.ok and ref.ok
