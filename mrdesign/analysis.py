@@ -6,9 +6,8 @@ by the lifted H∞ norm; and the LMI certificate re-assembled in numpy.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, replace
-
 import time
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 

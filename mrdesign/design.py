@@ -119,7 +119,8 @@ class DesignResult:
     solver_statuses: dict[str, dict[str, int]]
     retries: list[dict]
     #: how the analyses and the accepted Problem 1 steps were solved:
-    #: {"analysis": {"clarabel": n, "ipm": n}, "problem1": {"barrier": n, "clarabel": n}}
+    #: {"analysis": {"clarabel": n}, "problem1": {"barrier": n, "clarabel": n}} (SCS fallbacks
+    #: under their backend's name)
     methods: dict[str, dict[str, int]]
     verification: Verification
     timings: dict[str, float] = field(default_factory=dict)
@@ -269,7 +270,7 @@ PARALLEL_MIN_SIZE = 100
 def default_workers(M: int, N_d: int, fast: bool = False) -> int:
     """Worker processes for Problem 1's blocks: the CPUs for large problems, else 1; always
     1 with the barrier method (``fast``), which solves all blocks in one batched computation
-    here faster than a pool can start (m60-n6: 0.2 s per iteration)."""
+    here faster than a pool can start (m60-n6: 0.1 s per iteration)."""
     if fast:
         return 1
     return max(1, min(os.cpu_count() or 1, M)) if M * N_d >= PARALLEL_MIN_SIZE else 1
@@ -293,7 +294,7 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
          else max(1, int(workers)))
     with threadpool_limits(limits=1, user_api="blas"):
         # one BLAS thread: OpenBLAS's threads on these small matrices cost far more than they
-        # save (a block factorisation of the analysis' Schur complement: 27 ms against 580)
+        # save (a 78x78 triangular solve here: 175 µs with two threads, 78 µs with one)
         if n == 1 or spec.design.formulation == "cyclic":
             return _synthesize(spec, progress, iterations, backend, None, 1)
         return _synthesize_pool(spec, progress, iterations, backend, n)
