@@ -28,12 +28,22 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from scipy.sparse.csgraph import connected_components
 
 from .periodic import DesignPlant
 
 #: loop scale ratios max(D)/min(D) up to this are not worth a change of coordinates
 THRESHOLD = 8.0
+
+
+def strongly_connected(adj: np.ndarray) -> bool:
+    """Whether the directed graph with adjacency ``adj`` (n x n, bool) is strongly connected:
+    every node reaches every other (transitive closure by repeated squaring; these graphs
+    have a few dozen nodes, and scipy.sparse.csgraph costs 40 ms to import)."""
+    n = adj.shape[0]
+    R = (np.asarray(adj, dtype=bool) | np.eye(n, dtype=bool)).astype(float)
+    for _ in range(max(1, int(np.ceil(np.log2(max(n, 2)))))):
+        R = ((R @ R) > 0).astype(float)
+    return bool(R.all())
 
 
 def balance(G: np.ndarray) -> np.ndarray:
@@ -53,8 +63,7 @@ def balance(G: np.ndarray) -> np.ndarray:
         return np.ones(n)
     G = G / G.max()
     # a ridge only where it is needed: it would pull u towards 0 and spoil the invariance
-    strong, _ = connected_components(G > 0, directed=True, connection="strong")
-    ridge = 0.0 if strong == 1 else 1e-3
+    ridge = 0.0 if strongly_connected(G > 0) else 1e-3
     u = np.zeros(n - 1)                     # u_{n-1} = 0 fixes the free common factor
 
     def parts(u):

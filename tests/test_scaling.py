@@ -142,3 +142,23 @@ def test_paper_in_other_units_full(paper_result):
     resc = synthesize(spec_from_dict(rescaled("paper")))
     assert resc.ok
     assert resc.gamma == pytest.approx(paper_result.gamma, rel=1e-4)
+
+
+def test_strongly_connected_matches_scipy():
+    """The small transitive-closure test against scipy.sparse.csgraph on random digraphs
+    (sparse ones are often not strongly connected, dense ones are), and the edge cases."""
+    from scipy.sparse.csgraph import connected_components
+
+    from mrdesign.scaling import strongly_connected
+
+    rng = np.random.default_rng(3)
+    seen = set()
+    for _ in range(300):
+        n = int(rng.integers(1, 25))
+        adj = rng.random((n, n)) < rng.uniform(0.02, 0.4)
+        want = connected_components(adj, directed=True, connection="strong")[0] == 1
+        assert strongly_connected(adj) == want
+        seen.add(want)
+    assert seen == {True, False}
+    ring = np.roll(np.eye(17, dtype=bool), 1, axis=1)            # one long cycle
+    assert strongly_connected(ring) and not strongly_connected(np.triu(ring))
