@@ -4,7 +4,9 @@
     .venv/bin/python bench/run.py --full --repeats 3
 
 Each case runs `python -m mrdesign.cli synth SPEC --quiet --no-bound` in a fresh process
-(median wall time of --repeats runs; peak RSS of the child from wait4). The table goes to
+(median wall time of --repeats runs; peak RSS of the child from wait4); the first row is the
+issue's own command, `synth specs/paper.yaml --quiet`, which also computes the optimality
+bound (METHOD §10, about 0.25 s). The table goes to
 stdout and, as JSON, to bench/results.json; with matplotlib, bench/scaling.png plots s/iteration
 against M and against n.
 """
@@ -42,14 +44,15 @@ def random_spec(n: int, M: int, seed: int) -> dict:
             "sensors": chans[:2], "actuators": chans[2:]}
 
 
-def run_case(spec: Path, iterations: int | None, repeats: int, timeout: float) -> dict:
+def run_case(spec: Path, iterations: int | None, repeats: int, timeout: float,
+             bound: bool = False) -> dict:
     """Median wall time and peak RSS of ``repeats`` runs; a run longer than ``timeout`` s is
     killed and the case reported as timed out."""
     times, rss, doc = [], [], None
     with tempfile.TemporaryDirectory() as d:
         for _ in range(repeats):
             cmd = [sys.executable, "-m", "mrdesign.cli", "synth", str(spec), "--quiet",
-                   "--no-bound", "--out", str(Path(d) / "r")]
+                   "--out", str(Path(d) / "r")] + ([] if bound else ["--no-bound"])
             if iterations is not None:
                 cmd += ["--iterations", str(iterations)]
             t0 = time.perf_counter()
@@ -93,7 +96,8 @@ def main() -> None:
     ap.add_argument("--only", default="", help="run only the cases whose name contains this")
     args = ap.parse_args()
     sweep_it = None if args.full else args.sweep_iterations
-    cases = [("paper", ROOT / "specs/paper.yaml", None, args.repeats),
+    cases = [("paper, with bound", ROOT / "specs/paper.yaml", None, args.repeats),
+             ("paper", ROOT / "specs/paper.yaml", None, args.repeats),
              ("paper, rtol 1e-3", None, None, args.repeats),
              ("m60-n6", BENCH / "specs/m60-n6.yaml", None if args.full else 2, 1)]
     with tempfile.TemporaryDirectory() as tmp:
@@ -101,7 +105,7 @@ def main() -> None:
         data = yaml.safe_load((ROOT / "specs/paper.yaml").read_text())
         data["design"]["rtol"] = 1e-3
         (tmp / "paper-rtol.yaml").write_text(yaml.safe_dump(data))
-        cases[1] = ("paper, rtol 1e-3", tmp / "paper-rtol.yaml", None, args.repeats)
+        cases[2] = ("paper, rtol 1e-3", tmp / "paper-rtol.yaml", None, args.repeats)
         for M in (6, 12, 24, 60, 120):
             (tmp / f"M{M}.yaml").write_text(yaml.safe_dump(random_spec(4, M, M)))
             cases.append((f"sweep n=4 M={M}", tmp / f"M{M}.yaml", sweep_it, 1))
@@ -120,7 +124,8 @@ def main() -> None:
         for name, spec, its, reps in cases:
             if args.only not in name:
                 continue
-            r = {"case": name, **run_case(spec, its, reps, args.case_timeout)}
+            r = {"case": name, **run_case(spec, its, reps, args.case_timeout,
+                                          bound=name.endswith("with bound"))}
             rows.append(r)
             if r["status"] == "timeout":
                 print(f"{name:20} timed out after {args.case_timeout:.0f} s", flush=True)
