@@ -10,8 +10,11 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
+# bytecode compiled as a regular pip install would (an editable checkout under
+# PYTHONDONTWRITEBYTECODE=1 never gets any: every run then compiles mrdesign again, ~50 ms)
 $(STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[dev,plot]'
+	$(BIN)/python -m compileall -q mrdesign
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -27,6 +30,7 @@ batch: $(STAMP)
 	$(BIN)/mrdesign batch specs --out out/batch --junit out/batch.xml --json out/batch.json
 
 bench: $(STAMP)
+	$(BIN)/python -m compileall -q mrdesign
 	$(BIN)/python bench/run.py
 
 clean:
