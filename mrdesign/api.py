@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .analysis import AnalysisReport, analyze_controller, analyze_design
+from .blas import single_blas_thread
 from .errors import SpecError
 from .results import LoadedDesign, load_design
 
@@ -20,6 +21,7 @@ def _names(spec_yaml: str):
     return [c.name for c in s.sensors], [c.name for c in s.actuators]
 
 
+@single_blas_thread
 def analyze_file(gains: str | Path, spec: str | Path | None = None,
                  rtol: float = 1e-4) -> tuple[LoadedDesign, AnalysisReport, str]:
     """Read a design NPZ and check it, on its own plant or on the plant and schedule of
@@ -52,6 +54,7 @@ def analyze_file(gains: str | Path, spec: str | Path | None = None,
     return d, report, used
 
 
+@single_blas_thread
 def bound_file(spec_path: str | Path, direct: bool = False, out: str | Path | None = None):
     """The optimality bound of a spec (METHOD §10): (summary dict, BoundResult or None, files).
     With ``out``, the recovered controller is written as OUT.npz / OUT.json."""
@@ -71,6 +74,7 @@ def bound_file(spec_path: str | Path, direct: bool = False, out: str | Path | No
     return doc, r, files
 
 
+@single_blas_thread
 def simulate_file(gains: str | Path, steps: int | None = None, seed: int | None = None,
                   zero_initial: bool = False):
     """Simulate the loop of a design NPZ with the spec stored in it (its ``simulation`` block
@@ -110,6 +114,7 @@ def plot_design(d: LoadedDesign, spec, trace, directory: str | Path) -> list[Pat
     return files
 
 
+@single_blas_thread
 def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
                iterations: int | None = None, with_bound: bool = True,
                plot_dir: str | Path | None = None, progress=None, workers: int | None = None):

@@ -42,9 +42,9 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from .analysis import Verification, verify
+from .blas import one_blas_thread
 from .errors import SolverError
 from .lifting import lifted_norm
 from .cyclic import cyclic_closed_loop
@@ -292,9 +292,7 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
             and spec.design.formulation == "periodic")
     n = (default_workers(plant.M, plant.N_d, fast) if workers == "auto"
          else max(1, int(workers)))
-    with threadpool_limits(limits=1, user_api="blas"):
-        # one BLAS thread: OpenBLAS's threads on these small matrices cost far more than they
-        # save (a 78x78 triangular solve here: 175 µs with two threads, 78 µs with one)
+    with one_blas_thread():
         if n == 1 or spec.design.formulation == "cyclic":
             return _synthesize(spec, progress, iterations, backend, None, 1)
         return _synthesize_pool(spec, progress, iterations, backend, n)
@@ -305,12 +303,8 @@ def _synthesize_pool(spec, progress, iterations, backend, n: int) -> DesignResul
 
     # spawn, not fork: the parent may hold solver or BLAS threads
     with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn"),
-                             initializer=_one_blas_thread) as pool:
+                             initializer=one_blas_thread) as pool:
         return _synthesize(spec, progress, iterations, backend, pool, n)
-
-
-def _one_blas_thread() -> None:
-    threadpool_limits(limits=1, user_api="blas")
 
 
 def _synthesize(spec, progress, iterations, backend, pool, n_workers) -> DesignResult:

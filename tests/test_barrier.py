@@ -161,12 +161,48 @@ def test_synthesis_runs_with_one_blas_thread(paper_spec):
     limits BLAS to one thread (checked from inside the run) and restores it afterwards."""
     from threadpoolctl import threadpool_info
 
+    def blas():
+        return {p["filepath"]: p["num_threads"] for p in threadpool_info()
+                if p["user_api"] == "blas"}
+
     seen = []
-    before = [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
-    synthesize(paper_spec, iterations=1, progress=lambda *a: seen.append(
-        [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]))
-    assert seen and all(n == [1] * len(n) for n in seen)
-    assert [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"] == before
+    before = blas()
+    synthesize(paper_spec, iterations=1, progress=lambda *a: seen.append(blas()))
+    assert seen and all(set(n.values()) == {1} for n in seen)
+    after = blas()                    # the libraries loaded before the run are restored
+    assert {f: after[f] for f in before} == before
+
+
+def test_one_blas_thread_covers_slycots_openblas():
+    """slycot (AB13DD) brings its own OpenBLAS, loaded on first use; threadpoolctl limits only
+    libraries already loaded, so in a fresh interpreter every BLAS library seen inside the run
+    (slycot's included, which is loaded by then) must be at one thread."""
+    import json
+    import subprocess
+    import sys
+
+    from .conftest import SPECS
+
+    code = f"""
+import json
+from threadpoolctl import threadpool_info
+from mrdesign.design import synthesize
+from mrdesign.spec import load_spec
+seen = []
+def progress(*a):
+    seen.append([(p["filepath"], p["num_threads"]) for p in threadpool_info()
+                 if p["user_api"] == "blas"])
+synthesize(load_spec({str(SPECS / "paper.yaml")!r}), iterations=1, progress=progress)
+import slycot
+print(json.dumps([seen, [p["filepath"] for p in threadpool_info() if p["user_api"] == "blas"]]))
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    seen, libs = json.loads(out.strip().splitlines()[-1])
+    assert len(seen) == 2
+    for snapshot in seen:
+        assert sorted(f for f, _ in snapshot) == sorted(libs)     # slycot's library included
+        assert all(n == 1 for _, n in snapshot)
 
 
 def test_no_worker_pool_with_the_barrier_method():
