@@ -174,9 +174,10 @@ def test_synthesis_runs_with_one_blas_thread(paper_spec):
 
 
 def test_one_blas_thread_covers_slycots_openblas():
-    """slycot (AB13DD) brings its own OpenBLAS, loaded on first use; threadpoolctl limits only
-    libraries already loaded, so in a fresh interpreter every BLAS library seen inside the run
-    (slycot's included, which is loaded by then) must be at one thread."""
+    """numpy, scipy.linalg and slycot (AB13DD) each bring their own OpenBLAS, loaded on first
+    use; threadpoolctl limits only libraries already loaded, so in a fresh interpreter every
+    BLAS library seen inside the run (all three are loaded by then) must be at one thread.
+    Before mrdesign.blas, scipy's and slycot's ran with two."""
     import json
     import subprocess
     import sys
