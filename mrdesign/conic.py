@@ -184,8 +184,11 @@ class ClarabelBackend:
     name = "clarabel"
 
     #: Clarabel settings applied to every solve: one thread is 2.5x faster than Clarabel's
-    #: default thread pool on these small problems (measured on the paper's example)
-    DEFAULTS = {"max_threads": 1}
+    #: default thread pool on these small problems (measured on the paper's example); no
+    #: presolve, which only drops constraints with an infinite bound (these problems have
+    #: none; the solutions are bit-identical) and took 0.8 ms of each paper analysis, 110 ms
+    #: of each m60-n6 one
+    DEFAULTS = {"max_threads": 1, "presolve_enable": False}
 
     def __init__(self, settings: dict | None = None):
         self.settings = {**self.DEFAULTS, **(settings or {})}
