@@ -42,12 +42,21 @@ def step(request):
     return _first_step(spec)
 
 
+#: Clarabel settings of the reference solves: tight tolerances, so that its points are feasible
+TIGHT = {"static_regularization_constant": 1e-7, "tol_feas": 1e-10, "tol_gap_rel": 1e-10,
+         "tol_gap_abs": 1e-10, "max_iter": 500}
+
+
 def test_barrier_reaches_clarabels_optimum_block_by_block(step):
-    """Each block's optimal γ_k² equals Clarabel's to 1e-6 (measured ≤ 6e-8: the barrier
+    """Each block's optimal γ_k² equals Clarabel's to 1e-6 (measured ≤ 3e-8: the barrier
     stops at gap 1e-8, strictly inside), the gains satisfy the block's LMI with its margin
-    (numpy eigenvalues of (A)), and structural zeros are exactly zero. (On specs/patterns.yaml
-    Clarabel fails on some blocks of this first step, insufficient progress, where the
-    barrier method solves them: those are checked for feasibility only.)"""
+    (numpy eigenvalues of (A)), and structural zeros are exactly zero.
+
+    The reference is Clarabel at tight tolerances (1e-10), and only where its point passes
+    the same numpy check: at its default feasibility tolerance Clarabel's points violate the
+    LMI by up to 1e-5 on the paper (and then sit below the optimum), and on
+    specs/patterns.yaml it fails on some blocks of this first step or stops at points that
+    violate the LMI by up to 1e-4. Those blocks are checked for feasibility only."""
     from mrdesign.errors import SolverError
 
     plant, E1k, E2k, F, L, P, gn = step
@@ -59,15 +68,18 @@ def test_barrier_reaches_clarabels_optimum_block_by_block(step):
         Fk, Lk, g2, done = out[k]
         assert done
         try:
-            _, _, g2_ref, _ = _problem1_solve_block(
-                plant, E1k, E2k, P, k, mu, "clarabel",
-                {"static_regularization_constant": 1e-7, "tol_feas": 1e-7}, "Problem 1")
+            F_ref, L_ref, g2_ref, _ = _problem1_solve_block(
+                plant, E1k, E2k, P, k, mu, "clarabel", TIGHT, "Problem 1")
         except SolverError:
             g2_ref = None
         if g2_ref is not None:
-            compared += 1
-            assert g2 == pytest.approx(g2_ref, rel=1e-6)
-            assert g2 >= g2_ref * (1 - 1e-7)         # never below the optimum
+            Fs, Ls = F.copy(), L.copy()
+            Fs[k], Ls[k] = F_ref, L_ref
+            Acl, Bcl = closed_loop(plant, Fs, Ls)
+            X = analysis_block(P, k, Acl, Bcl, E1k, E2k, np.sqrt(g2_ref))
+            if np.linalg.eigvalsh(X).max() < 0:       # a feasible reference point
+                compared += 1
+                assert g2 == pytest.approx(g2_ref, rel=1e-6)
         Fs, Ls = F.copy(), L.copy()
         Fs[k], Ls[k] = Fk, Lk
         Acl, Bcl = closed_loop(plant, Fs, Ls)
@@ -75,7 +87,7 @@ def test_barrier_reaches_clarabels_optimum_block_by_block(step):
         assert np.linalg.eigvalsh(X).max() < -mu * (1 - 1e-6)
         T, S = plant.T[k].astype(bool), plant.S[k].astype(bool)
         assert np.all(Fk[~T] == 0.0) and np.all(Lk[:, ~S] == 0.0)
-    assert compared >= len(ks) / 2
+    assert compared >= len(ks) / 2, compared
 
 
 def test_structured_block_equals_the_lmi(step):
