@@ -20,7 +20,7 @@ _LAZY = {"synthesize", "analyze", "simulate"}
 
 
 def __getattr__(name: str):
-    # the solver stack (cvxpy, clarabel, scipy.sparse) is imported on first use only, so
+    # the solver stack (cvxpy, clarabel, scipy) is imported on first use only, so
     # `import mrdesign` and `mrdesign --help` stay fast
     if name in _LAZY:
         from . import public

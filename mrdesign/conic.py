@@ -20,7 +20,8 @@ import numbers
 import time
 
 import numpy as np
-import scipy.sparse as sp
+
+from .sparse import CSC, Coo
 
 OPTIMAL, OPTIMAL_INACCURATE = "optimal", "optimal_inaccurate"
 
@@ -34,11 +35,12 @@ _CLARABEL_STATUS = {
 
 
 class Aff:
-    """An affine matrix expression ``const + reshape(lin @ x)`` (row-major vec) of shape (r, c)."""
+    """An affine matrix expression ``const + reshape(lin @ x)`` (row-major vec) of shape
+    (r, c); ``lin`` is a :class:`mrdesign.sparse.Coo` with r·c rows."""
 
     __array_ufunc__ = None  # ndarray @ Aff, ndarray * Aff defer to Aff's reflected operators
 
-    def __init__(self, const: np.ndarray, lin: sp.csr_matrix):
+    def __init__(self, const: np.ndarray, lin: Coo):
         self.const = const
         self.lin = lin
 
@@ -51,7 +53,7 @@ class Aff:
         r, c = self.shape
         # entry (i, j) of X' is X(j, i): new row i*r + j takes old row j*c + i
         perm = (np.arange(r)[None, :] * c + np.arange(c)[:, None]).ravel()
-        return Aff(self.const.T.copy(), self.lin[perm])
+        return Aff(self.const.T.copy(), self.lin.permute_rows(perm))
 
     def __add__(self, other):
         if isinstance(other, _Var):
@@ -73,11 +75,13 @@ class Aff:
 
     def __mul__(self, other):
         if isinstance(other, numbers.Real):
-            return Aff(self.const * other, self.lin * other)
+            return Aff(self.const * other, self.lin.scale(float(other)))
         other = np.asarray(other, dtype=float)
         if self.shape == (1, 1):  # scalar expression times a matrix
-            lin = sp.csr_matrix(other.reshape(-1, 1)) @ self.lin
-            return Aff(self.const[0, 0] * other, sp.csr_matrix(lin))
+            v = other.ravel()
+            nz = np.flatnonzero(v)
+            lin = self.lin.mix_rows(nz, np.zeros(nz.size, dtype=np.int64), v[nz], v.size)
+            return Aff(self.const[0, 0] * other, lin)
         raise TypeError("Aff * matrix is defined for scalar expressions only")
 
     __rmul__ = __mul__
@@ -85,15 +89,24 @@ class Aff:
     def __matmul__(self, B):
         if isinstance(B, (Aff, _Var)):
             raise TypeError("the product of two affine expressions is not affine")
-        B = np.asarray(B, dtype=float)
-        r, _ = self.shape
-        lin = sp.kron(sp.identity(r, format="csr"), sp.csr_matrix(B.T), format="csr") @ self.lin
+        B = np.atleast_2d(np.asarray(B, dtype=float))
+        r, c = self.shape
+        c2 = B.shape[1]
+        # (X B)(i, b) = Σ_j X(i, j) B(j, b): M = I_r ⊗ B'
+        j, b = np.nonzero(B)
+        i = np.arange(r)[:, None]
+        lin = self.lin.mix_rows((i * c2 + b).ravel(), (i * c + j).ravel(),
+                                np.broadcast_to(B[j, b], (r, j.size)), r * c2)
         return Aff(self.const @ B, lin)
 
     def __rmatmul__(self, A):
-        A = np.asarray(A, dtype=float)
-        _, c = self.shape
-        lin = sp.kron(sp.csr_matrix(A), sp.identity(c, format="csr"), format="csr") @ self.lin
+        A = np.atleast_2d(np.asarray(A, dtype=float))
+        r, c = self.shape
+        # (A X)(a, j) = Σ_i A(a, i) X(i, j): M = A ⊗ I_c
+        a, i = np.nonzero(A)
+        j = np.arange(c)[None, :]
+        lin = self.lin.mix_rows((a[:, None] * c + j).ravel(), (i[:, None] * c + j).ravel(),
+                                np.broadcast_to(A[a, i][:, None], (a.size, c)), A.shape[0] * c)
         return Aff(A @ self.const, lin)
 
 
@@ -103,7 +116,7 @@ def _as_aff(x, nv: int, shape=None) -> Aff:
     if x is None:
         x = np.zeros(shape)
     x = np.atleast_2d(np.asarray(x, dtype=float))
-    return Aff(x, sp.csr_matrix((x.size, nv)))
+    return Aff(x, Coo.empty(x.size))
 
 
 def _bmat(blocks, nv: int) -> Aff:
@@ -112,7 +125,7 @@ def _bmat(blocks, nv: int) -> Aff:
             for j in range(len(blocks[0]))]
     R, C = sum(rows), sum(cols)
     const = np.zeros((R, C))
-    lins, idx = [], []
+    parts = []
     r0 = 0
     for i, row in enumerate(blocks):
         c0 = 0
@@ -121,21 +134,19 @@ def _bmat(blocks, nv: int) -> Aff:
                 a = _as_aff(b, nv)
                 const[r0:r0 + rows[i], c0:c0 + cols[j]] = a.const
                 if a.lin.nnz:
-                    lins.append(a.lin)
-                    idx.append(((r0 + np.arange(rows[i]))[:, None] * C
-                                + (c0 + np.arange(cols[j]))[None, :]).ravel())
+                    target = ((r0 + np.arange(rows[i]))[:, None] * C
+                              + (c0 + np.arange(cols[j]))[None, :]).ravel()
+                    parts.append(a.lin.map_rows(target, R * C))
             c0 += cols[j]
         r0 += rows[i]
-    if lins:
-        stacked = sp.vstack(lins, format="coo")
-        target = np.concatenate(idx)[stacked.row]
-        lin = sp.csr_matrix((stacked.data, (target, stacked.col)), shape=(R * C, nv))
-    else:
-        lin = sp.csr_matrix((R * C, nv))
-    return Aff(const, lin)
+    if not parts:
+        return Aff(const, Coo.empty(R * C))
+    return Aff(const, Coo(np.concatenate([p.rows for p in parts]),
+                          np.concatenate([p.cols for p in parts]),
+                          np.concatenate([p.vals for p in parts]), R * C))
 
 
-def _svec_map(n: int) -> tuple[sp.csr_matrix, np.ndarray]:
+def _svec_map(n: int) -> tuple[CSC, np.ndarray]:
     """W with svec(X) = W vec(X) for symmetric X (upper triangle, column-major, √2 off-diag)."""
     jj, ii = np.meshgrid(np.arange(n), np.arange(n))
     mask = ii <= jj
@@ -149,28 +160,30 @@ def _svec_map(n: int) -> tuple[sp.csr_matrix, np.ndarray]:
     cols = np.concatenate([(i * n + j)[diag], (i * n + j)[~diag], (j * n + i)[~diag]])
     vals = np.concatenate([np.ones(diag.sum()), np.full((~diag).sum(), s),
                            np.full((~diag).sum(), s)])
-    return sp.csr_matrix((vals, (rows, cols)), shape=(len(k), n * n)), np.stack([i, j])
+    return CSC.from_coo(rows, cols, vals, (len(k), n * n)), np.stack([i, j])
 
 
-def solve_psd_conic(q: np.ndarray, A: sp.csc_matrix, b: np.ndarray, sizes, settings: dict):
+def solve_psd_conic(q: np.ndarray, A: CSC, b: np.ndarray, sizes, settings: dict):
     """Clarabel on min q'x s.t. b - A x ∈ PSD(sizes[0]) × PSD(sizes[1]) × ... (svec form);
-    returns (status, x or None, solve time). ``settings`` extend :attr:`ClarabelBackend.DEFAULTS`."""
+    returns (status, x or None, solve time). ``settings`` extend :attr:`ClarabelBackend.DEFAULTS`.
+
+    ``A`` is a canonical :class:`mrdesign.sparse.CSC` (no stored zeros, sorted indices, as
+    every builder here makes it): Clarabel's path depends on the pattern, so equal data
+    assembled two ways give equal matrices. Anything else with a ``tocoo()`` (a scipy matrix)
+    is converted to one."""
     import clarabel
 
     nv = q.size
-    # one canonical sparse structure (no explicit zeros, sorted indices): Clarabel's path
-    # depends on the pattern, so equal data assembled two ways must give equal matrices
-    A = sp.csc_matrix(A)
-    A.sum_duplicates()
-    A.eliminate_zeros()
-    A.sort_indices()
+    if not isinstance(A, CSC):
+        c = A.tocoo()
+        A = CSC.from_coo(c.row, c.col, c.data, c.shape)
     cones = [clarabel.PSDTriangleConeT(n) for n in sizes]
     opts = clarabel.DefaultSettings()
     opts.verbose = False
     for key, val in {**ClarabelBackend.DEFAULTS, **settings}.items():
         setattr(opts, key, val)
     t0 = time.perf_counter()
-    solver = clarabel.DefaultSolver(sp.csc_matrix((nv, nv)), q, A, b, cones, opts)
+    solver = clarabel.DefaultSolver(CSC.zeros((nv, nv)), q, A, b, cones, opts)
     sol = solver.solve()
     elapsed = time.perf_counter() - t0
     status = _CLARABEL_STATUS.get(str(sol.status).split(".")[-1], str(sol.status))
@@ -228,7 +241,7 @@ class ClarabelBackend:
         X = self.expr(X) if isinstance(X, _Var) else X
         n = X.shape[0]
         rows = np.arange(n) * (n + 1)
-        lin = sp.csr_matrix(X.lin[rows].sum(axis=0))
+        lin = X.lin.mix_rows(np.zeros(n, dtype=np.int64), rows, np.ones(n), 1)
         return Aff(np.array([[np.trace(X.const)]]), lin)
 
     def psd(self, X, margin: float = 0.0) -> None:
@@ -249,27 +262,29 @@ class ClarabelBackend:
     def conic_data(self):
         """(q, A, b, cone sizes) of min q'x s.t. b - A x ∈ PSD × ... (Clarabel's form)."""
         nv = self.nv
-        A_parts, b_parts, sizes = [], [], []
+        rows, cols, vals, b_parts, sizes = [], [], [], [], []
+        off = 0
         for X in self._psd:
             n = X.shape[0]
             W, _ = _svec_map(n)
-            lin = X.lin if X.lin.shape[1] == nv else sp.csr_matrix(
-                (X.lin.data, X.lin.indices, X.lin.indptr), shape=(X.lin.shape[0], nv))
-            A_parts.append(-(W @ lin))
+            Wr, Wc, Wv = W.coo()
+            part = X.lin.mix_rows(Wr, Wc, Wv, W.shape[0])
+            rows.append(part.rows + off)
+            cols.append(part.cols)
+            vals.append(-part.vals)
             b_parts.append(W @ X.const.ravel())
             sizes.append(n)
-        A = sp.vstack(A_parts, format="csc")
+            off += W.shape[0]
+        A = CSC.from_coo(np.concatenate(rows), np.concatenate(cols), np.concatenate(vals),
+                         (off, nv))
         b = np.concatenate(b_parts)
-        obj = self._objective
-        q = np.asarray(obj.lin.todense()).ravel()
-        if q.size < nv:
-            q = np.concatenate([q, np.zeros(nv - q.size)])
+        q = self._objective.lin.dense_row(nv)
         return q, A, b, sizes
 
     def value(self, v) -> np.ndarray:
         if isinstance(v, _Var):
             return v.value(self._x)
-        return v.const + (v.lin @ self._x[:v.lin.shape[1]]).reshape(v.shape)
+        return v.const + v.lin.matvec(self._x).reshape(v.shape)
 
 
 class _Var:
@@ -283,12 +298,12 @@ class _Var:
     def aff(self, nv: int) -> Aff:
         r, c = self.shape
         if self.kind == "full":
-            lin = sp.csr_matrix((np.ones(r * c), (np.arange(r * c), self.idx)), shape=(r * c, nv))
+            lin = Coo(np.arange(r * c), self.idx, np.ones(r * c), r * c)
         else:  # symmetric: parameters are the upper triangle, row-major
             iu, ju = np.triu_indices(r)
             rows = np.concatenate([iu * r + ju, (ju * r + iu)[iu != ju]])
             cols = np.concatenate([self.idx, self.idx[iu != ju]])
-            lin = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(r * c, nv))
+            lin = Coo(rows, cols, np.ones(len(rows)), r * c)
         return Aff(np.zeros((r, c)), lin)
 
     def value(self, x: np.ndarray) -> np.ndarray:

@@ -24,13 +24,13 @@ from dataclasses import dataclass
 from concurrent.futures.process import BrokenProcessPool
 
 import numpy as np
-import scipy.sparse as sp
 
 from . import barrier
 from .conic import (OPTIMAL, OPTIMAL_INACCURATE, ClarabelBackend, CvxpyBackend,
                     solve_psd_conic)
 from .errors import SolverError
 from .periodic import DesignPlant
+from .sparse import CSC
 
 #: margin of the strict LMIs relative to γ (see the module docstring)
 MARGIN_REL = 1e-9
@@ -274,10 +274,9 @@ def _analysis_conic(Acl, Bcl, E1k, E2k, mu: float):
     rows.append(off[:, None] + sv + t_rows_p[None, :])
     cols.append(kcol)
     vals.append(np.broadcast_to(-t_scale, (M, npar)))
-    A = sp.csc_matrix((np.concatenate([np.ravel(v) for v in vals]),
-                       (np.concatenate([np.ravel(r) for r in rows]),
-                        np.concatenate([np.ravel(c) for c in cols]))),
-                      shape=(M * (sv + svp), nv))
+    A = CSC.from_coo(np.concatenate([np.ravel(r) for r in rows]),
+                     np.concatenate([np.ravel(c) for c in cols]),
+                     np.concatenate([np.ravel(v) for v in vals]), (M * (sv + svp), nv))
     # b: svec of the constant parts, -E'E - μI and -μI
     E = np.concatenate([E1k, E2k], axis=2)        # (M, p, s)
     EE = np.swapaxes(E, 1, 2) @ E
@@ -299,7 +298,7 @@ def _without_P_cones(data):
     sv, svp = s * (s + 1) // 2, n * (n + 1) // 2
     M = len(sizes) // 2
     keep = (np.arange(M)[:, None] * (sv + svp) + np.arange(sv)[None, :]).ravel()
-    return q, sp.csr_matrix(A)[keep].tocsc(), b[keep], [s] * M
+    return q, A.select_rows(keep), b[keep], [s] * M
 
 
 def _conic_with_remedies(data, base: dict, what: str, allow_inaccurate: bool, remedies=None):
@@ -417,9 +416,12 @@ def _certificate_conic(Acl, Bcl, E1k, E2k, g2: float):
     b[g_rows] += g2                     # +γ²I in the lower-right block of -(A), now constant
     diag = np.concatenate([(off[:, None] + np.flatnonzero(r_s == c_s)[None, :]).ravel(),
                            (off[:, None] + sv + np.flatnonzero(r_p == c_p)[None, :]).ravel()])
-    A = sp.csc_matrix(A)
-    A = sp.hstack([A[:, :-1], sp.csc_matrix((np.ones(diag.size), (diag, np.zeros(diag.size))),
-                                            shape=(A.shape[0], 1))], format="csc")
+    r, c, v = A.coo()
+    last = A.shape[1] - 1                # γ²'s column becomes t's
+    keep = c != last
+    A = CSC.from_coo(np.concatenate([r[keep], diag]),
+                     np.concatenate([c[keep], np.full(diag.size, last)]),
+                     np.concatenate([v[keep], np.ones(diag.size)]), A.shape)
     q = np.zeros(A.shape[1])
     q[-1] = -1.0
     return q, A, b, sizes
@@ -579,8 +581,8 @@ def _problem1_conic(plant: DesignPlant, E1k, E2k, P, k: int, mu: float):
     rows.append(g_rows)
     cols.append(np.zeros(nd, dtype=int))
     data.append(-np.ones(nd))
-    Acon = sp.csc_matrix((np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))),
-                         shape=(len(rows_s), nvar))
+    Acon = CSC.from_coo(np.concatenate(rows), np.concatenate(cols), np.concatenate(data),
+                        (len(rows_s), nvar))
     b = X0[rows_s, cols_s] * sc_s
     q = np.zeros(nvar)
     q[0] = 1.0

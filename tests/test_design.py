@@ -151,6 +151,7 @@ def _same(a, b):
     (q1, A1, b1, s1), (q2, A2, b2, s2) = a, b
     assert s1 == s2 and A1.shape == A2.shape
     np.testing.assert_array_equal(q1, q2)
+    A1, A2 = A1.toarray(), A2.toarray()
     scale = abs(A1).max()
     assert abs(A1 - A2).max() <= 1e-14 * scale
     np.testing.assert_allclose(b1, b2, rtol=0, atol=1e-14 * max(1.0, np.abs(b1).max()))
