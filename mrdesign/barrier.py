@@ -103,13 +103,22 @@ def _run(prob, x: np.ndarray, tol: float):
 
 def _newton(prob, x: np.ndarray, tol: float):
     nb = x.shape[0]
-    c, m = prob.c, prob.m          # objective rows; barrier parameter per problem
     t = None
     done = np.zeros(nb, dtype=bool)
     L = _chol(prob.slack(x))
     if L is None:
         raise BarrierError("the start is not strictly feasible")
+    # the problems still running: the batch shrinks as they finish (most finish well before
+    # the last, and every step's factorisations and eigenvalues cost per problem)
+    out, act = x.copy(), np.arange(nb)
     for step in range(1, MAX_STEPS + 1):
+        if done.any():
+            out[act] = x
+            keep = ~done
+            act, x, L, t = act[keep], x[keep], L[keep], t[keep]
+            prob = prob.subset(keep)
+            done = done[keep]
+        c, m = prob.c, prob.m          # objective rows; barrier parameter per problem
         Li = np.linalg.inv(L)
         g, H = prob.grad_hess(Li)
         solve = prob.factor(H)
@@ -131,7 +140,8 @@ def _newton(prob, x: np.ndarray, tol: float):
             finished = centred & (m / t <= tol * np.maximum(1.0, np.abs(obj)))
             done |= finished
             if done.all():
-                return x, step, done
+                out[act] = x
+                return out, step, np.ones(nb, dtype=bool)
             t = np.where(centred & ~finished, t * T_GROWTH, t)
         lam = _line_eigs(Li, prob.dslack(dx))
         slope = t * np.einsum("bi,bi->b", c, dx)
@@ -153,7 +163,10 @@ def _newton(prob, x: np.ndarray, tol: float):
         x = x_new
     # out of steps: every iterate is strictly feasible, so the blocks not done are returned
     # as they are (their γ_k² a little above the optimum; the caller reports it)
-    return x, MAX_STEPS, done
+    out[act] = x
+    finished = np.ones(nb, dtype=bool)
+    finished[act] = done
+    return out, MAX_STEPS, finished
 
 
 # --------------------------------------------------------------------------------------------
@@ -170,6 +183,13 @@ class _Problem1:
         self.fixed = ~active              # padded or ineffective variables: no step
         self.Jg = np.zeros((s, s))
         self.Jg[gsl, gsl] = np.eye(gsl.stop - gsl.start)
+
+    def subset(self, keep: np.ndarray) -> "_Problem1":
+        """The same for the problems ``keep`` only."""
+        sub = object.__new__(_Problem1)
+        sub.S0, sub.a, sub.b, sub.gsl = self.S0[keep], self.a[keep], self.b[keep], self.gsl
+        sub.c, sub.m, sub.fixed, sub.Jg = self.c[keep], self.m[keep], self.fixed[keep], self.Jg
+        return sub
 
     def _lin(self, x):
         ta = x[:, 1:, None] * self.a
