@@ -112,6 +112,13 @@ def main() -> None:
         for n in (2, 4, 8, 12):
             (tmp / f"n{n}.yaml").write_text(yaml.safe_dump(random_spec(n, 12, 100 + n)))
             cases.append((f"sweep M=12 n={n}", tmp / f"n{n}.yaml", sweep_it, 1))
+        # the paper's cyclic formulation against the periodic one on a case small enough for
+        # every run (n = 2, M = 6: P̃ is 24x24); the paper's example in cyclic form is --full
+        for form in ("periodic", "cyclic"):
+            small = random_spec(2, 6, 106)
+            small["design"] = {"formulation": form}
+            (tmp / f"small-{form}.yaml").write_text(yaml.safe_dump(small))
+            cases.append((f"n=2 M=6, {form}", tmp / f"small-{form}.yaml", 2, 1))
         if args.full:
             data = yaml.safe_load((ROOT / "specs/paper.yaml").read_text())
             data["design"]["formulation"] = "cyclic"
