@@ -227,7 +227,11 @@ class _Run:
         if self.be != FALLBACK_BACKEND:
             attempts.append((FALLBACK_BACKEND, _FALLBACK_SETTINGS, "centred", False))
         if self.barrier:
-            attempts.insert(0, (self.be, settings[0], "analysis", True))
+            # the barrier method first; when the analysis P does not certify the old gains
+            # strictly (Clarabel's feasibility tolerance), it cannot start, and the centred P
+            # (which does, with a margin) is tried with it before Clarabel's Problem 1
+            attempts[:0] = [(self.be, settings[0], "analysis", True),
+                            (self.be, settings[0], "centred", True)]
         Ps = {"analysis": P}
         for attempt, (backend, opts, which, use_barrier) in enumerate(attempts):
             if which not in Ps:

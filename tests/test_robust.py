@@ -42,11 +42,13 @@ def test_problem1_falls_back_to_scs(spec, monkeypatch):
     r = design.synthesize(spec, iterations=3)
     assert r.status == "completed" and r.ok and r.iterations == 3
     tries = [t for t in r.retries if t["iteration"] == 1]
-    # the barrier method, each Clarabel setting, 2 with a centred P
-    n_clarabel = 1 + len(design._PROBLEM1_SETTINGS["clarabel"]) + 2
+    # the barrier method with the analysis P and the centred one, each Clarabel setting, 2
+    # with a centred P
+    n_clarabel = 2 + len(design._PROBLEM1_SETTINGS["clarabel"]) + 2
     assert [t["outcome"] for t in tries] == ["failed"] * n_clarabel + ["accepted"]
-    assert tries[0]["backend"] == "barrier"
-    assert [t["P"] for t in tries].count("centred") == 3
+    assert [t["backend"] for t in tries[:2]] == ["barrier", "barrier"]
+    assert [t["P"] for t in tries[:2]] == ["analysis", "centred"]
+    assert [t["P"] for t in tries].count("centred") == 4
     assert tries[-1]["backend"] == design.FALLBACK_BACKEND
     assert r.solver_statuses["problem1"]["numerical_error"] == n_clarabel
     assert np.all(np.diff(r.gamma_history) <= 1e-7 * r.gamma_history[0])
