@@ -18,6 +18,7 @@ not active at k is therefore a constant 0 in the problem, and exactly 0.0 in the
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass
 
@@ -30,7 +31,7 @@ from .conic import (OPTIMAL, OPTIMAL_INACCURATE, ClarabelBackend, CvxpyBackend,
                     solve_psd_conic)
 from .errors import SolverError
 from .periodic import DesignPlant
-from .sparse import CSC
+from .sparse import CSC, CooPlan
 
 #: margin of the strict LMIs relative to γ (see the module docstring)
 MARGIN_REL = 1e-9
@@ -226,79 +227,78 @@ def _svec_order(n: int):
     return rows, cols, np.where(rows == cols, 1.0, np.sqrt(2.0))
 
 
-def _analysis_conic(Acl, Bcl, E1k, E2k, mu: float):
-    """The analysis LMI of :func:`analysis_lmi` as Clarabel data (q, A, b, cone sizes):
-    variables P_k (upper triangle, row-major, k = 0..M-1) then γ²; cones, for each k, the
-    block -(A)_k - μI of size N + n_d, then P_k - μI. Entry (r, c) of the coefficient of
-    P_j[a, b] in W_k'P_jW_k (W_k = [Acl_k Bcl_k]) is W[a, r]W[b, c] + W[b, r]W[a, c]."""
-    M, N, _ = Acl.shape
-    nd = Bcl.shape[2]
+@functools.lru_cache(maxsize=16)
+def _analysis_structure(M: int, N: int, nd: int, p_cones: bool):
+    """What :func:`_analysis_conic`'s data owe to the sizes alone, computed once per shape:
+    svec positions, the rows and columns of every coefficient and their CSC sort."""
     s = N + nd
     npar = N * (N + 1) // 2
     nv = M * npar + 1
-    ig = M * npar
     a_t, b_t = np.triu_indices(N)
     r_s, c_s, sc_s = _svec_order(s)               # LMI block svec positions
-    r_p, c_p, sc_p = _svec_order(N)               # P cone svec positions
+    r_p, c_p, _ = _svec_order(N)                  # P cone svec positions
     sv, svp = len(r_s), len(r_p)
+    step = sv + (svp if p_cones else 0)           # rows per k: LMI_k, then P_k's cone
+    off = np.arange(M) * step
+    pos_s = np.full((s, s), -1)
+    pos_s[r_s, c_s] = np.arange(sv)
+    pos_p = np.full((N, N), -1)
+    pos_p[r_p, c_p] = np.arange(svp)
+    kcol = np.arange(M)[:, None] * npar + np.arange(npar)[None, :]
+    # P_{k+1} in LMI_k (all svec positions), -P_k in its top-left, γ² in its lower right
+    jcol = ((np.arange(M) + 1) % M)[:, None, None] * npar + np.arange(npar)[None, :, None]
+    rows = [np.broadcast_to(off[:, None, None] + np.arange(sv)[None, None, :], (M, npar, sv)),
+            off[:, None] + pos_s[a_t, b_t][None, :],
+            off[:, None] + pos_s[N + np.arange(nd), N + np.arange(nd)][None, :]]
+    cols = [np.broadcast_to(jcol, (M, npar, sv)), kcol, np.full((M, nd), M * npar)]
+    if p_cones:                                   # P_k - μI
+        rows.append(off[:, None] + sv + pos_p[a_t, b_t][None, :])
+        cols.append(kcol)
+    plan = CooPlan(np.concatenate([np.ravel(r) for r in rows]),
+                   np.concatenate([np.ravel(c) for c in cols]), (M * step, nv))
+    t_scale = np.where(a_t == b_t, 1.0, np.sqrt(2.0))
+    fixed = [np.broadcast_to(-t_scale, (M, npar)).ravel(), np.full(M * nd, -1.0)]
+    if p_cones:
+        fixed.append(np.broadcast_to(-t_scale, (M, npar)).ravel())
+    b_p = -(r_p == c_p).astype(float)
+    return dict(a_t=a_t, b_t=b_t, r_s=r_s, c_s=c_s, sc_s=sc_s, half=a_t == b_t, plan=plan,
+                fixed=np.concatenate(fixed), b_p=b_p, nv=nv,
+                sizes=[s, N] * M if p_cones else [s] * M)
+
+
+def _analysis_conic(Acl, Bcl, E1k, E2k, mu: float, p_cones: bool = True):
+    """The analysis LMI of :func:`analysis_lmi` as Clarabel data (q, A, b, cone sizes):
+    variables P_k (upper triangle, row-major, k = 0..M-1) then γ²; cones, for each k, the
+    block -(A)_k - μI of size N + n_d, then P_k - μI. Entry (r, c) of the coefficient of
+    P_j[a, b] in W_k'P_jW_k (W_k = [Acl_k Bcl_k]) is W[a, r]W[b, c] + W[b, r]W[a, c].
+
+    ``p_cones=False`` leaves out the P_k ≽ μI cones. For a stable loop they are implied: the
+    state block of (A) gives P_k ≽ Acl_k'P_{k+1}Acl_k + μI, so over one period
+    P_0 ≽ Φ'P_0Φ + μI, and with ρ(Φ) < 1 that makes P_0 ≻ μI (Lyapunov), and every P_k
+    likewise. Clarabel then solves a quarter faster (paper's example: 40 → 30 ms)."""
+    M, N, _ = Acl.shape
+    nd = Bcl.shape[2]
+    st = _analysis_structure(M, N, nd, p_cones)
+    a_t, b_t, r_s, c_s, sc_s = st["a_t"], st["b_t"], st["r_s"], st["c_s"], st["sc_s"]
     W = np.concatenate([Acl, Bcl], axis=2)        # (M, N, s)
     # C[k, t, p]: coefficient of P_{k+1}[t] in W_k'P W_k at svec position p (scaled)
-    Wa_r, Wb_c = W[:, a_t][:, :, r_s], W[:, b_t][:, :, c_s]
-    Wb_r, Wa_c = W[:, b_t][:, :, r_s], W[:, a_t][:, :, c_s]
-    C = Wa_r * Wb_c + Wb_r * Wa_c
-    C[:, a_t == b_t] *= 0.5
+    Wa, Wb = W[:, a_t], W[:, b_t]
+    C = Wa[:, :, r_s] * Wb[:, :, c_s] + Wb[:, :, r_s] * Wa[:, :, c_s]
+    C[:, st["half"]] *= 0.5
     C *= sc_s
-    # row offsets: cones in the order LMI_0, P_0, LMI_1, P_1, ...
-    off = np.arange(M) * (sv + svp)
-    # P_j columns in LMI_k: A = +C
-    rows = [np.broadcast_to(off[:, None, None] + np.arange(sv)[None, None, :], C.shape)]
-    jcol = ((np.arange(M) + 1) % M)[:, None, None] * npar + np.arange(npar)[None, :, None]
-    cols = [np.broadcast_to(jcol, C.shape)]
-    vals = [C]
-    # P_k columns in LMI_k: the -P_k in the top-left of (A): A = -svec(E_t)
-    pos_s = {(int(r), int(c)): p for p, (r, c) in enumerate(zip(r_s, c_s))}
-    pos_p = {(int(r), int(c)): p for p, (r, c) in enumerate(zip(r_p, c_p))}
-    t_rows_s = np.array([pos_s[(int(a), int(b))] for a, b in zip(a_t, b_t)])
-    t_rows_p = np.array([pos_p[(int(a), int(b))] for a, b in zip(a_t, b_t)])
-    t_scale = np.where(a_t == b_t, 1.0, np.sqrt(2.0))
-    kcol = np.arange(M)[:, None] * npar + np.arange(npar)[None, :]
-    rows.append(off[:, None] + t_rows_s[None, :])
-    cols.append(kcol)
-    vals.append(np.broadcast_to(-t_scale, (M, npar)))
-    # γ² column: +γ²I in the lower-right of -(A): A = -1 on those diagonal entries
-    g_rows = np.array([pos_s[(N + i, N + i)] for i in range(nd)])
-    rows.append(off[:, None] + g_rows[None, :])
-    cols.append(np.full((M, nd), ig))
-    vals.append(np.full((M, nd), -1.0))
-    # the P_k ≽ μI cones
-    rows.append(off[:, None] + sv + t_rows_p[None, :])
-    cols.append(kcol)
-    vals.append(np.broadcast_to(-t_scale, (M, npar)))
-    A = CSC.from_coo(np.concatenate([np.ravel(r) for r in rows]),
-                     np.concatenate([np.ravel(c) for c in cols]),
-                     np.concatenate([np.ravel(v) for v in vals]), (M * (sv + svp), nv))
-    # b: svec of the constant parts, -E'E - μI and -μI
+    A = st["plan"].build(np.concatenate([C.ravel(), st["fixed"]]))
+    # b: svec of the constant parts, -E'E - μI (and -μI for the P cones)
     E = np.concatenate([E1k, E2k], axis=2)        # (M, p, s)
     EE = np.swapaxes(E, 1, 2) @ E
     b_lmi = -(EE[:, r_s, c_s] * sc_s) - mu * (r_s == c_s)
-    b_p = np.broadcast_to(-mu * (r_p == c_p).astype(float), (M, svp))
-    b = np.concatenate([b_lmi, b_p], axis=1).ravel()
-    q = np.zeros(nv)
-    q[ig] = 1.0
-    return q, A, b, [s, N] * M
-
-
-def _without_P_cones(data):
-    """:func:`_analysis_conic`'s data without its P_k ≽ μI cones. For a stable loop they are
-    implied: the state block of (A) gives P_k ≽ Acl_k'P_{k+1}Acl_k + μI, so over one period
-    P_0 ≽ Φ'P_0Φ + μI, and with ρ(Φ) < 1 that makes P_0 ≻ μI (Lyapunov), and every P_k likewise.
-    Clarabel then solves a quarter faster (paper's example: 40 → 30 ms)."""
-    q, A, b, sizes = data
-    s, n = sizes[0], sizes[1]
-    sv, svp = s * (s + 1) // 2, n * (n + 1) // 2
-    M = len(sizes) // 2
-    keep = (np.arange(M)[:, None] * (sv + svp) + np.arange(sv)[None, :]).ravel()
-    return q, A.select_rows(keep), b[keep], [s] * M
+    if p_cones:
+        b = np.concatenate([b_lmi, np.broadcast_to(mu * st["b_p"], (M, st["b_p"].size))],
+                           axis=1).ravel()
+    else:
+        b = b_lmi.ravel()
+    q = np.zeros(st["nv"])
+    q[-1] = 1.0
+    return q, A, b, list(st["sizes"])
 
 
 def _conic_with_remedies(data, base: dict, what: str, allow_inaccurate: bool, remedies=None):
@@ -330,7 +330,7 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
     norm of the loop (METHOD §9), or 1 when the loop is unstable (then (A) is infeasible).
 
     ``stable=True`` (the caller knows the loop is stable, e.g. from its finite lifted norm)
-    leaves out the implied P_k ≽ μI cones (:func:`_without_P_cones`), on every backend; the P
+    leaves out the implied P_k ≽ μI cones (:func:`_analysis_conic`), on every backend; the P
     found is checked against μ, and the full problem solved if it falls short.
     """
     if gamma_ref is None:
@@ -347,7 +347,6 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
     if backend == "clarabel":
         # the same problem assembled in numpy straight into Clarabel's form (no expression
         # layer: 10-20x less assembly time); tests compare it with the expression path
-        data = _analysis_conic(Acl, Bcl, E1k, E2k, mu)
         npar = N * (N + 1) // 2
         iu, ju = np.triu_indices(N)
 
@@ -359,7 +358,7 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
 
         if stable:
             try:
-                x, info = _conic_with_remedies(_without_P_cones(data),
+                x, info = _conic_with_remedies(_analysis_conic(Acl, Bcl, E1k, E2k, mu, False),
                                                {**base, **FAST_ANALYSIS_SETTINGS}, what,
                                                allow_inaccurate, remedies)
                 Pv = unpack(x)
@@ -367,7 +366,8 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
                     return float(np.sqrt(max(x[M * npar], 0.0))), Pv, info
             except SolverError:
                 pass                      # the full problem below
-        x, info = _conic_with_remedies(data, base, what, allow_inaccurate, remedies)
+        x, info = _conic_with_remedies(_analysis_conic(Acl, Bcl, E1k, E2k, mu), base, what,
+                                       allow_inaccurate, remedies)
         return float(np.sqrt(max(x[M * npar], 0.0))), unpack(x), info
 
     def builder(p_cones: bool):

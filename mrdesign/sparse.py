@@ -95,6 +95,37 @@ class CSC:
                            minlength=self.shape[0])
 
 
+class CooPlan:
+    """:meth:`CSC.from_coo` for many value vectors on the same (rows, cols): the sort is done
+    once (the analysis LMI of every iteration has the same entries; on `m60-n6` sorting its
+    641 400 of them took most of its assembly). ``build(vals)`` gives what ``from_coo`` would,
+    bit for bit."""
+
+    def __init__(self, rows, cols, shape):
+        m, n = int(shape[0]), int(shape[1])
+        keys = (np.asarray(cols, dtype=_INT).ravel() * m
+                + np.asarray(rows, dtype=_INT).ravel())
+        self.order = np.argsort(keys, kind="stable")
+        keys = keys[self.order]
+        first = np.ones(keys.size, dtype=bool)
+        first[1:] = keys[1:] != keys[:-1]
+        self.starts = np.flatnonzero(first)
+        self.duplicates = self.starts.size != keys.size
+        unique = keys[self.starts]
+        self.cols = unique // m
+        self.rows = unique - self.cols * m
+        self.shape = (m, n)
+
+    def build(self, vals) -> CSC:
+        v = np.asarray(vals, dtype=float).ravel()[self.order]
+        if self.duplicates:
+            v = np.add.reduceat(v, self.starts)
+        nz = v != 0
+        indptr = np.zeros(self.shape[1] + 1, dtype=_INT)
+        np.cumsum(np.bincount(self.cols[nz], minlength=self.shape[1]), out=indptr[1:])
+        return CSC(self.shape, indptr, self.rows[nz], v[nz])
+
+
 class Coo:
     """Triplets of a sparse matrix with ``nrows`` rows (columns: decision variables, as many
     as there are; duplicates allowed until :meth:`canonical`)."""

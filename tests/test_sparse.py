@@ -94,3 +94,21 @@ def test_empty_products():
     E = Coo.empty(4)
     assert E.mix_rows([0], [1], [2.0], 3).nnz == 0
     np.testing.assert_array_equal(E.matvec(np.ones(5)), np.zeros(4))
+
+
+def test_plan_builds_what_from_coo_builds():
+    """CooPlan sorts the (row, col) pattern once; each build equals CSC.from_coo bit for bit,
+    duplicates and values that happen to be zero included."""
+    from mrdesign.sparse import CooPlan
+
+    rng = np.random.default_rng(21)
+    m, n = 17, 13
+    rows, cols, _ = _random_triplets(rng, m, n, 150)
+    plan = CooPlan(rows, cols, (m, n))
+    assert plan.duplicates
+    for _ in range(4):
+        vals = rng.normal(size=rows.size)
+        vals[rng.random(rows.size) < 0.3] = 0.0
+        a, b = plan.build(vals), CSC.from_coo(rows, cols, vals, (m, n))
+        for x, y in ((a.indptr, b.indptr), (a.indices, b.indices), (a.data, b.data)):
+            np.testing.assert_array_equal(x, y)
