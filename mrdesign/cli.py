@@ -609,5 +609,29 @@ def _verification_problem(doc: dict) -> str:
             f"by {ver['relative_difference']:.2e} > {ver['rtol']:g}")
 
 
+def run() -> None:
+    """The ``mrdesign`` command: :data:`app`, then an immediate exit once stdout and stderr are
+    flushed. Every file has been written (atomically) and closed, and every worker pool shut
+    down, by the time ``app`` returns; what the immediate exit skips is the interpreter's
+    teardown of numpy, scipy, Clarabel and their BLAS thread pools, 60-80 ms of every command.
+    Tests and library use call :data:`app` itself."""
+    try:
+        app()
+        code = 0
+    except SystemExit as exc:
+        code = exc.code
+    if code is None:
+        code = 0
+    elif not isinstance(code, int):
+        print(code, file=sys.stderr)
+        code = 1
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):    # a closed pipe (`mrdesign ... | head`)
+            pass
+    os._exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    app()
+    run()

@@ -238,3 +238,38 @@ def test_version_and_shell_completion():
 
     assert complete("mrdesign sy", 1) == ["synth"]
     assert complete("mrdesign export x.npz --to ", 4) == ["mat", "control", "json"]
+
+
+def test_console_entry_flushes_and_keeps_exit_codes(tmp_path):
+    """`mrdesign` (cli.run) exits at once after app(): the exit codes are app's, and what was
+    written to stdout arrives whole through a pipe (the JSON of a design parses)."""
+    import subprocess
+    import sys
+
+    def cli(*args):
+        return subprocess.run([sys.executable, "-m", "mrdesign.cli", *args],
+                              capture_output=True, text=True, timeout=300)
+
+    r = cli("--version")
+    assert r.returncode == 0 and r.stdout.strip().startswith("mrdesign ")
+    r = cli("analyze", "--gains", str(tmp_path / "missing.npz"))
+    assert r.returncode == 2 and "error:" in r.stderr and "Traceback" not in r.stderr
+    r = cli("synth", str(SPECS / "single-rate.yaml"), "--json", "--no-bound",
+            "--iterations", "1", "--out", str(tmp_path / "d"))
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["iterations"] == 1
+    assert (tmp_path / "d.npz").exists() and (tmp_path / "d.json").exists()
+
+
+def test_console_entry_maps_exit_values(monkeypatch, capsys):
+    from mrdesign import cli
+
+    codes = []
+    monkeypatch.setattr(cli.os, "_exit", codes.append)
+    for value, want in ((None, 0), (3, 3), ("a message", 1)):
+        def fake_app(value=value):
+            raise SystemExit(value)
+        monkeypatch.setattr(cli, "app", fake_app)
+        cli.run()
+        assert codes[-1] == want
+    assert "a message" in capsys.readouterr().err
