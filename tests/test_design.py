@@ -98,7 +98,8 @@ def test_hold_and_output_design_stable_loops(hold_result, output_result):
 
 
 def test_numpy_assembly_equals_the_expression_layer():
-    """The analysis LMI, every Problem 1 block and the certificate LMI, assembled in numpy
+    """The analysis LMI (with and without its P cones), every Problem 1 block and the
+    certificate LMI, assembled in numpy
     (backend "clarabel"), equal the same problems built through mrdesign.conic's expression
     layer (the reference, "clarabel-expr"): same variables, rows and values."""
     from mrdesign.conic import ClarabelBackend
@@ -125,6 +126,15 @@ def test_numpy_assembly_equals_the_expression_layer():
             be.psd(P[k], mu)
         be.minimize(g)
         _same(be.conic_data(), _analysis_conic(Acl, Bcl, E1k, E2k, mu))
+        # and without the P cones: the same problem minus them
+        be = ClarabelBackend()
+        P = [be.sym_var(Acl.shape[1]) for _ in range(pl.M)]
+        g = be.scalar_var()
+        for k in range(pl.M):
+            j = (k + 1) % pl.M
+            be.psd(-_block_unreduced(be, P[k], P[j], Acl[k], Bcl[k], E1k[k], E2k[k], g), mu)
+        be.minimize(g)
+        _same(be.conic_data(), _analysis_conic(Acl, Bcl, E1k, E2k, mu, p_cones=False))
         # the certificate LMI: max t s.t. -(A) ≽ tI, P ≽ tI at a fixed γ
         be = ClarabelBackend()
         P = [be.sym_var(Acl.shape[1]) for _ in range(pl.M)]
