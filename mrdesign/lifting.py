@@ -22,20 +22,16 @@ def lift(Ak: np.ndarray, Bk: np.ndarray, Ck: np.ndarray, Dk: np.ndarray):
     for k in range(M):
         Phi = Ak[k] @ Phi
         trans.append(Phi)
-    Gamma = np.zeros((N, M * nd))
     Psi = np.zeros((M * p, N))
     Theta = np.zeros((M * p, M * nd))
+    # G = the state at time k per unit d(0), ..., d(k-1) (N x k·nd), one product per step
+    G = np.zeros((N, 0))
     for k in range(M):
         Psi[k * p:(k + 1) * p] = Ck[k] @ trans[k]
-    # column j: the response to d(j): state after j is B_j d, then propagated
-    for j in range(M):
-        X = Bk[j]                       # state at time j+1 per unit d(j)
-        Theta[j * p:(j + 1) * p, j * nd:(j + 1) * nd] = Dk[j]
-        for k in range(j + 1, M):
-            Theta[k * p:(k + 1) * p, j * nd:(j + 1) * nd] = Ck[k] @ X
-            X = Ak[k] @ X
-        Gamma[:, j * nd:(j + 1) * nd] = X
-    return trans[M], Gamma, Psi, Theta
+        Theta[k * p:(k + 1) * p, :k * nd] = Ck[k] @ G
+        Theta[k * p:(k + 1) * p, k * nd:(k + 1) * nd] = Dk[k]
+        G = np.hstack([Ak[k] @ G, Bk[k]])
+    return trans[M], G, Psi, Theta
 
 
 def hinf_peak_dt(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
