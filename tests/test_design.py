@@ -117,24 +117,18 @@ def test_numpy_assembly_equals_the_expression_layer():
         F, _, _ = initial_feedback(pl, E1k, E2k)
         Acl, Bcl = closed_loop(pl, F, L)
         mu = margin_for(30.0)
-        be = ClarabelBackend()
-        P = [be.sym_var(Acl.shape[1]) for _ in range(pl.M)]
-        g = be.scalar_var()
-        for k in range(pl.M):
-            j = (k + 1) % pl.M
-            be.psd(-_block_unreduced(be, P[k], P[j], Acl[k], Bcl[k], E1k[k], E2k[k], g), mu)
-            be.psd(P[k], mu)
-        be.minimize(g)
-        _same(be.conic_data(), _analysis_conic(Acl, Bcl, E1k, E2k, mu))
-        # and without the P cones: the same problem minus them
-        be = ClarabelBackend()
-        P = [be.sym_var(Acl.shape[1]) for _ in range(pl.M)]
-        g = be.scalar_var()
-        for k in range(pl.M):
-            j = (k + 1) % pl.M
-            be.psd(-_block_unreduced(be, P[k], P[j], Acl[k], Bcl[k], E1k[k], E2k[k], g), mu)
-        be.minimize(g)
-        _same(be.conic_data(), _analysis_conic(Acl, Bcl, E1k, E2k, mu, p_cones=False))
+        for p_cones in (True, False):          # with the P cones, and the reduced form
+            be = ClarabelBackend()
+            P = [be.sym_var(Acl.shape[1]) for _ in range(pl.M)]
+            g = be.scalar_var()
+            for k in range(pl.M):
+                j = (k + 1) % pl.M
+                be.psd(-_block_unreduced(be, P[k], P[j], Acl[k], Bcl[k], E1k[k], E2k[k], g),
+                       mu)
+                if p_cones:
+                    be.psd(P[k], mu)
+            be.minimize(g)
+            _same(be.conic_data(), _analysis_conic(Acl, Bcl, E1k, E2k, mu, p_cones))
         # the certificate LMI: max t s.t. -(A) ≽ tI, P ≽ tI at a fixed γ
         be = ClarabelBackend()
         P = [be.sym_var(Acl.shape[1]) for _ in range(pl.M)]
