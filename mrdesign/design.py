@@ -148,7 +148,8 @@ class _Run:
                  fast: bool = True):
         self.plant, self.E1k, self.E2k, self.be = plant, E1k, E2k, backend
         self.cyclic = formulation == "cyclic"
-        #: design.fast: Problem 1 by mrdesign.barrier first (Clarabel on any failure), the
+        #: design.fast: Problem 1 by mrdesign.barrier first (from the analysis P, then a
+        #: centred one; Clarabel if both fail), the
         #: analysis without its implied P_k ≽ μI cones
         self.fast = fast
         self.barrier = fast and backend == "clarabel" and not self.cyclic
@@ -217,10 +218,10 @@ class _Run:
         return P if t > 0 else None
 
     def propose(self, P, gamma: float, i: int, F, L):
-        """Problem 1 with P^i: by the barrier method when enabled (``design.fast``), then,
-        if that fails or is refused, by Clarabel with each of its settings, then with a
-        centred P (:meth:`centred_P`), last with :data:`FALLBACK_BACKEND`. (F, L, γ, status)
-        of an accepted proposal, or None."""
+        """Problem 1 with P^i: by the barrier method when enabled (``design.fast``), first
+        from P^i, then from a centred P (:meth:`centred_P`); then, if those fail or are
+        refused, by Clarabel with each of its settings, then with a centred P, last with
+        :data:`FALLBACK_BACKEND`. (F, L, γ, status) of an accepted proposal, or None."""
         settings = _PROBLEM1_SETTINGS[self.be]
         attempts = [(self.be, s, "analysis", False) for s in settings]
         attempts += [(self.be, s, "centred", False) for s in settings[:2]]
