@@ -26,7 +26,7 @@ from concurrent.futures.process import BrokenProcessPool
 
 import numpy as np
 
-from . import barrier
+from . import analysis_ipm, barrier
 from .conic import (OPTIMAL, OPTIMAL_INACCURATE, ClarabelBackend, CvxpyBackend,
                     solve_psd_conic)
 from .errors import SolverError
@@ -91,7 +91,7 @@ class SolveInfo:
     what: str
     status: str
     solve_time: float | None
-    method: str = "clarabel"          # "barrier" when mrdesign.barrier solved it
+    method: str = "clarabel"          # "barrier" (mrdesign.barrier), "structured" (mrdesign.analysis_ipm)
 
 
 def margin_for(gamma_ref: float) -> float:
@@ -323,7 +323,8 @@ def _conic_with_remedies(data, base: dict, what: str, allow_inaccurate: bool, re
 def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
                  gamma_ref: float | None = None, backend: str = "clarabel",
                  what: str = "analysis LMI (A)", settings: dict | None = None,
-                 allow_inaccurate: bool = False, stable: bool = False):
+                 allow_inaccurate: bool = False, stable: bool = False,
+                 warm: dict | None = None):
     """min γ² s.t. (A), k = 0..M-1, for the closed loop (Acl, Bcl): (γ, P (M, N, N), info).
 
     ``gamma_ref`` sets the margin μ (module docstring); without it, γ_ref is the lifted H∞
@@ -331,7 +332,10 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
 
     ``stable=True`` (the caller knows the loop is stable, e.g. from its finite lifted norm)
     leaves out the implied P_k ≽ μI cones (:func:`_analysis_conic`), on every backend; the P
-    found is checked against μ, and the full problem solved if it falls short.
+    found is checked against μ, and the full problem solved if it falls short. Loops with
+    N >= :data:`mrdesign.analysis_ipm.MIN_STATES` states are then solved by the structured
+    method of :mod:`mrdesign.analysis_ipm` first; ``warm`` (a dict the caller keeps across the
+    analyses of one run) lets it start from the previous solve's point.
     """
     if gamma_ref is None:
         from .lifting import lifted_norm
@@ -356,6 +360,17 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
             Pv[:, ju, iu] = Pv[:, iu, ju]
             return Pv
 
+        if stable and settings is None and N >= analysis_ipm.MIN_STATES and M >= 3:
+            # large problems: the structured method (its module docstring); Clarabel when it
+            # fails or its point does not keep the margins
+            try:
+                g2, Pv, _, elapsed, zmin = analysis_ipm.analysis(Acl, Bcl, E1k, E2k, mu, warm)
+                if (zmin >= -0.5 * mu
+                        and np.linalg.eigvalsh(Pv)[:, 0].min() >= mu * (1 - 1e-6)):
+                    return (float(np.sqrt(max(g2, 0.0))), Pv,
+                            SolveInfo(what, OPTIMAL, elapsed, "structured"))
+            except analysis_ipm.StructuredError:
+                pass
         if stable:
             try:
                 x, info = _conic_with_remedies(_analysis_conic(Acl, Bcl, E1k, E2k, mu, False),

@@ -1,0 +1,401 @@
+"""The analysis LMI of a large stable loop by a homogeneous self-dual interior-point method with
+a structured Newton system.
+
+The reduced analysis LMI (:func:`mrdesign.lmi.analysis_lmi` with ``stable=True``; METHOD §5,
+no P_k ≽ μI cones) is, with y = (P_0, ..., P_{M-1}, γ²) and W_k = [Acl_k Bcl_k],
+
+    minimise γ²  s.t.  Z_k(y) = -E_k'E_k - μI - W_k'P_{k+1}W_k + [P_k 0; 0 0] + γ²Jγ ≽ 0
+
+(Jγ the identity on the disturbance rows). Clarabel solves it through a KKT system with a
+dense s(s+1)/2-square block per cone (s = N + n_d), whose factorisation is most of
+`bench/specs/m60-n6.yaml`'s time. Here CVXOPT's ``conelp`` (the homogeneous self-dual
+embedding with Nesterov-Todd scaling and Mehrotra's correction, as Clarabel's) runs on the
+same problem with its KKT systems solved by the Schur complement in P-space:
+
+* the Schur complement H_ij = Σ_k tr(A_i U_k A_j U_k) (U_k = (r_k r_k')⁻¹ from the scaling
+  W_k z = r_k' z r_k) in closed form: P_{k+1} enters block k as -W_k'P_{k+1}W_k and P_k as
+  [P_k 0; 0 0], so its blocks are "symmetric Kronecker" forms of the N×N matrices W_k U_k W_k',
+  (U_k)₁₁ and W_k (U_k)₁ (batched over k, no s(s+1)/2-square block anywhere);
+* H is block tridiagonal and cyclic (P_k couples to P_{k±1}) plus the dense γ² row, and is
+  factored by a block-cyclic Cholesky: O(M N⁶) work against Clarabel's O(M s⁶).
+
+The embedding is what keeps P bounded: these optima have an unbounded face (directions of the
+loop almost unreachable from the noise), along which an infeasible-start method's P drifts;
+the P found here is of Clarabel's size (`m60-n6`: ‖P‖ 1.29e4 against 1.21e4).
+
+Only worth it for large blocks (:data:`MIN_STATES`); any failure raises
+:class:`StructuredError` and the caller solves the problem with Clarabel. CVXOPT is GPL-3.0
+licensed; it is used as a library, unmodified.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.linalg as sla
+
+#: the structured method is used for loops with at least this many states N (and M >= 3
+#: steps); with fewer, CVXOPT's per-iteration overhead makes it no faster than Clarabel.
+#: Measured (4 iterations of Algorithm 1, whole run): N = 6 (the paper): 5.1 s against 2.7 s;
+#: N = 8, M = 60 and 120: 3.7 and 8.4 s against 3.9 and 8.2 s; N = 12, M = 60 (`m60-n6`):
+#: 1.0 s against 1.65 s per analysis; N = 16, M = 12: 4.8 s against 9.8 s
+MIN_STATES = 10
+#: conelp's stopping rule: relative gap and residuals. The dual residual (of the multipliers,
+#: which this problem does not use) stalls near 1e-6-1e-4 with normal equations, so it is not
+#: asked for more; the P and γ² found are checked in numpy by the caller
+RELTOL = 1e-6
+FEASTOL = 1e-5
+MAX_ITER = 30
+#: Tikhonov term of the Jacobi-scaled Schur complement (unit diagonal): near the optimum H
+#: is singular to working precision; conelp's iterative refinement corrects the solve
+RIDGE = 1e-12
+#: steps of iterative refinement of each Newton solve
+REFINE = 1
+#: the previous multipliers are shifted by this times I/(M n_d) for a warm start (0.1: 10.3
+#: iterations on `m60-n6`, no failure in 30 analyses; 1: 12.0; none, only I/(M n_d): 12.8)
+WARM_DUAL_SHIFT = 0.1
+
+
+_LIMITED = []
+
+
+def _solvers():
+    """cvxopt.solvers, imported on first use (7 ms; small problems never need it), its own
+    OpenBLAS limited to one thread like the others (:mod:`mrdesign.blas`)."""
+    from cvxopt import solvers
+
+    if not _LIMITED:
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(limits=1, user_api="blas")
+        _LIMITED.append(True)
+    return solvers
+
+
+class StructuredError(RuntimeError):
+    """The structured method could not solve this problem (the caller uses Clarabel)."""
+
+
+def _pairs(n: int):
+    """(a, b, w) of the upper-triangle basis E_ab = e_a e_b' + e_b e_a' (a < b), e_a e_a'
+    (a = b), in np.triu_indices order; w = 1/2 on the diagonal, 1 off it."""
+    a, b = np.triu_indices(n)
+    return a, b, np.where(a == b, 0.5, 1.0)
+
+
+def _kron_sym(X: np.ndarray, pairs) -> np.ndarray:
+    """K[p, q] = tr(E_p X E_q X'), batched over X's leading axis (X need not be symmetric):
+    with p = (a, b), q = (c, d), 2 w_p w_q (X_bc X_ad + X_bd X_ac)."""
+    a, b, w = pairs
+    Xa, Xb = np.take(X, a, axis=1), np.take(X, b, axis=1)
+    K = np.take(Xb, a, axis=2)
+    K *= np.take(Xa, b, axis=2)
+    T = np.take(Xb, b, axis=2)
+    T *= np.take(Xa, a, axis=2)
+    K += T
+    K *= 2.0 * w[:, None] * w[None, :]
+    return K
+
+
+def _tr_sym(Y: np.ndarray, pairs) -> np.ndarray:
+    """tr(E_p Y) for symmetric Y, batched: Y_ab + Y_ba."""
+    a, b, w = pairs
+    return 2.0 * w * Y[:, a, b]
+
+
+class AnalysisLMI:
+    """The blocks Z_k(y) = C_k + 𝒜_k*(y) above; y = [P_0 (upper triangle), ..., γ²]."""
+
+    def __init__(self, Acl, Bcl, E1k, E2k, mu: float):
+        M, N, _ = Acl.shape
+        self.W = np.concatenate([Acl, Bcl], axis=2)
+        self.Wt = np.swapaxes(self.W, 1, 2)
+        s = self.W.shape[2]
+        E = np.concatenate([E1k, E2k], axis=2)
+        self.C = -(np.swapaxes(E, 1, 2) @ E) - mu * np.eye(s)
+        self.M, self.N, self.s = M, N, s
+        self.pairs = _pairs(N)
+        self.npar = len(self.pairs[0])
+        self.nv = M * self.npar + 1
+        self.nxt = (np.arange(M) + 1) % M
+        self.prv = (np.arange(M) - 1) % M
+
+    def unpack(self, y):
+        a, b, _ = self.pairs
+        P = np.zeros((self.M, self.N, self.N))
+        v = y[:-1].reshape(self.M, self.npar)
+        P[:, a, b] = v
+        P[:, b, a] = v
+        return P, float(y[-1])
+
+    def adj(self, y):
+        """𝒜*(y) = Σ y_i A_i (the linear part of Z)."""
+        P, g2 = self.unpack(y)
+        N = self.N
+        Z = -(self.Wt @ P[self.nxt] @ self.W)
+        Z[:, :N, :N] += P
+        idx = np.arange(N, self.s)
+        Z[:, idx, idx] += g2
+        return Z
+
+    def op(self, X):
+        """𝒜(X)_i = Σ_k <A_i, X_k> (X symmetric)."""
+        N, pairs = self.N, self.pairs
+        WXW = self.W @ X @ self.Wt
+        vP = -_tr_sym(WXW, pairs)[self.prv] + _tr_sym(X[:, :N, :N], pairs)
+        return np.concatenate([vP.ravel(), [np.einsum("kii->", X[:, N:, N:])]])
+
+    def schur(self, U):
+        """r -> H⁻¹r for H_ij = Σ_k tr(A_i U_k A_j U_k), U_k symmetric positive definite."""
+        N, pairs = self.N, self.pairs
+        WU = self.W @ U
+        R = WU @ self.Wt                              # W U W'
+        X = WU[:, :, :N]                              # W U J1'
+        Zg = WU[:, :, N:]                             # W U Jγ'
+        Ug1 = U[:, :N, N:]
+        Ugg = U[:, N:, N:]
+        D = _kron_sym(R, pairs)[self.prv] + _kron_sym(U[:, :N, :N], pairs)
+        O = _kron_sym(X, pairs)                       # -(rows P_{k+1}, columns P_k)
+        O *= -1.0
+        hg = (-_tr_sym(Zg @ np.swapaxes(Zg, 1, 2), pairs)[self.prv]
+              + _tr_sym(Ug1 @ np.swapaxes(Ug1, 1, 2), pairs))
+        hgg = float(np.einsum("kij,kij->", Ugg, Ugg))
+        return BlockCyclic(D, O, hg.reshape(-1), hgg).solve
+
+
+class BlockCyclic:
+    """Cholesky of the Schur complement's structure: SPD blocks D_k on the diagonal, O_k at
+    (k+1, k) (cyclically: O_{M-1} at (0, M-1)), and a last variable (γ²) coupled to all by
+    h, with h_γγ. Block elimination in order 0..M-1 fills only the last block row (the cyclic
+    coupling), so the factor costs O(M n³) for blocks of size n; γ² is eliminated by its
+    Schur complement. Jacobi-scaled first, with :data:`RIDGE` on the scaled diagonal."""
+
+    def __init__(self, D, O, h, hgg: float):
+        M, n, _ = D.shape
+        if M < 3:
+            raise StructuredError("fewer than three blocks")
+        d = 1.0 / np.sqrt(np.maximum(np.einsum("kii->ki", D), 1e-300))     # (M, n)
+        dg = 1.0 / np.sqrt(max(hgg, 1e-300))
+        D = D * d[:, :, None] * d[:, None, :]
+        D[:, np.arange(n), np.arange(n)] += RIDGE
+        nxt = (np.arange(M) + 1) % M
+        O = O * d[nxt][:, :, None] * d[:, None, :]         # O_k: rows k+1, columns k
+        h = h.reshape(M, n) * d * dg
+        self.M, self.n, self.d, self.dg = M, n, d, dg
+        Linv = np.empty((M, n, n))        # inverses of the diagonal factors
+        Lsub = np.empty((M - 1, n, n))    # L[k+1, k], k = 0..M-3 (M-2: in Llast)
+        Llast = np.zeros((M - 1, n, n))   # L[M-1, k], k = 0..M-2
+        E = np.zeros((M - 1, n, n))       # running H[M-1, k]
+        E[0] = O[M - 1].T                 # H[M-1, 0] = O_{M-1}' (O_{M-1} sits at (0, M-1))
+        E[M - 2] += O[M - 2]              # H[M-1, M-2] = O_{M-2}
+        last = D[M - 1].copy()
+        trtri = sla.lapack.dtrtri
+        try:
+            for k in range(M - 1):
+                Li, info = trtri(np.linalg.cholesky(D[k]), lower=1)
+                if info:
+                    raise np.linalg.LinAlgError("singular factor")
+                Linv[k] = Li
+                Le = E[k] @ Li.T                      # L[M-1, k]
+                Llast[k] = Le
+                last -= Le @ Le.T
+                if k < M - 2:
+                    Ls = O[k] @ Li.T                  # L[k+1, k]
+                    Lsub[k] = Ls
+                    D[k + 1] -= Ls @ Ls.T
+                    E[k + 1] -= Le @ Ls.T
+            Li, info = trtri(np.linalg.cholesky(last), lower=1)
+            if info:
+                raise np.linalg.LinAlgError("singular factor")
+            Linv[M - 1] = Li
+        except np.linalg.LinAlgError as exc:
+            raise StructuredError("singular Schur complement") from exc
+        self.Linv, self.Lsub, self.Llast = Linv, Lsub, Llast
+        # transposes stored contiguously for the backward sweep
+        self.LinvT = np.ascontiguousarray(np.swapaxes(Linv, 1, 2))
+        self.LsubT = np.ascontiguousarray(np.swapaxes(Lsub, 1, 2))
+        self.LlastT = np.ascontiguousarray(np.swapaxes(Llast, 1, 2))
+        self.h = h.reshape(-1)
+        self.v = self._solve_T(self.h)
+        self.sg = 1.0 + RIDGE - self.h @ self.v     # Schur complement of γ² (h_γγ = 1)
+        if not self.sg > 0:
+            raise StructuredError("singular Schur complement")
+
+    def _solve_T(self, r):
+        """(the P part of H)⁻¹ r, from the block factor: one forward and one backward sweep
+        of two 78-vector products per block (the rest batched)."""
+        M = self.M
+        r = r.reshape(M, -1)
+        Linv, LinvT, Lsub, LsubT = self.Linv, self.LinvT, self.Lsub, self.LsubT
+        y = np.empty_like(r)
+        y[0] = Linv[0] @ r[0]
+        for k in range(1, M - 1):
+            y[k] = Linv[k] @ (r[k] - Lsub[k - 1] @ y[k - 1])
+        acc = r[M - 1] - np.einsum("kij,kj->i", self.Llast, y[:M - 1])
+        x = np.empty_like(r)
+        x[M - 1] = LinvT[M - 1] @ (Linv[M - 1] @ acc)
+        b = y[:M - 1] - self.LlastT @ x[M - 1]          # all L[M-1, k]' x_{M-1} at once
+        x[M - 2] = LinvT[M - 2] @ b[M - 2]
+        for k in range(M - 3, -1, -1):
+            x[k] = LinvT[k] @ (b[k] - LsubT[k] @ x[k + 1])
+        return x.reshape(-1)
+
+    def solve(self, r):
+        r1 = r[:-1] * self.d.reshape(-1)
+        r2 = r[-1] * self.dg
+        u = self._solve_T(r1)
+        x2 = (r2 - self.h @ u) / self.sg
+        x1 = u - self.v * x2
+        return np.concatenate([x1 * self.d.reshape(-1), [x2 * self.dg]])
+
+
+def _lower_sym(v: np.ndarray, M: int, s: int) -> np.ndarray:
+    """The symmetric matrices whose lower triangles CVXOPT stores in v (column-major, the
+    upper triangle not referenced)."""
+    Z = np.swapaxes(v.reshape(M, s, s), 1, 2)
+    return np.tril(Z) + np.swapaxes(np.tril(Z, -1), 1, 2)
+
+
+def _vec(Z: np.ndarray) -> np.ndarray:
+    """Column-major storage of the stacked matrices Z, as CVXOPT keeps them."""
+    return np.swapaxes(Z, 1, 2).reshape(-1)
+
+
+def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, mu: float,
+             warm: dict | None = None):
+    """min γ² s.t. the reduced analysis LMI with margin μ: (γ², P (M, N, N), iterations,
+    seconds, the minimum eigenvalue of the blocks Z_k at the returned point). Raises
+    :class:`StructuredError` unless conelp ends at its tolerances.
+
+    ``warm``: a dict kept by the caller across the analyses of one run. When it holds the
+    previous solve's point (same sizes), conelp starts from it (:func:`_warm_start`), and the
+    new point is stored in it. If the warm-started solve fails, the default start is tried."""
+    if warm and warm.get("shape") == (Acl.shape, Bcl.shape):
+        try:
+            return _analysis(Acl, Bcl, E1k, E2k, mu, warm)
+        except StructuredError:
+            pass
+    if warm:
+        warm.clear()
+    return _analysis(Acl, Bcl, E1k, E2k, mu, warm)
+
+
+def _warm_start(lmi: "AnalysisLMI", warm: dict) -> dict:
+    """conelp's primalstart and dualstart from the previous analysis: its (P, γ²) moved into
+    the new loop's LMI set (:func:`_restore_margin`), and its multipliers Z plus
+    :data:`WARM_DUAL_SHIFT`·I/(M n_d) (interior). From `m60-n6`'s first 30 analyses: 9.6-10.3
+    conelp iterations against 17.3 from its default start, the same γ² to 1e-6 relative."""
+    from cvxopt import matrix
+
+    y = _restore_margin(lmi, warm["y"])
+    nd = lmi.s - lmi.N
+    z = _lower_sym(warm["z"], lmi.M, lmi.s) + (WARM_DUAL_SHIFT / (lmi.M * nd)) * np.eye(lmi.s)
+    return {"primalstart": {"x": matrix(y), "s": matrix(_vec(lmi.C + lmi.adj(y)))},
+            "dualstart": {"y": matrix(0.0, (0, 1)), "z": matrix(_vec(z))}}
+
+
+def _analysis(Acl, Bcl, E1k, E2k, mu: float, warm: dict | None):
+    from cvxopt import matrix, spmatrix
+
+    solvers = _solvers()
+
+    lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    M, s, nv = lmi.M, lmi.s, lmi.nv
+
+    def G(x, y, alpha=1.0, beta=0.0, trans="N"):
+        # G = -𝒜* (conelp's constraint is h - Gx ≽ 0 with h = C), G' = -𝒜
+        xv, yv = np.asarray(x).ravel(), np.asarray(y).ravel()
+        r = _vec(lmi.adj(xv)) if trans == "N" else lmi.op(_lower_sym(xv, M, s))
+        r *= -alpha
+        if beta == 0.0:
+            yv[:] = r
+        else:
+            yv *= beta
+            yv += r
+
+    def kktsolver(W):
+        # the scaling W z = r'zr per block; (W'W)⁻¹ z = U z U with U = rti rti'
+        rti = np.stack([np.asarray(r) for r in W["rti"]])
+        U = rti @ np.swapaxes(rti, 1, 2)
+        try:
+            solve = lmi.schur(U)
+        except StructuredError as exc:
+            raise ArithmeticError(str(exc)) from None   # conelp reports it as singular KKT
+        rtiT = np.swapaxes(rti, 1, 2)
+
+        def f(x, y, z):
+            # [0 G'; G -W'W][ux; uz] = [bx; bz]: H ux = bx + G'(W'W)⁻¹bz, z := W uz
+            xv, zv = np.asarray(x).ravel(), np.asarray(z).ravel()
+            bz = _lower_sym(zv, M, s)
+            rhs = xv - lmi.op(U @ bz @ U)
+            ux = solve(rhs)
+            for _ in range(REFINE):
+                # refinement against H applied exactly (𝒜(U 𝒜*(ux) U)), not its factor
+                ux += solve(rhs - lmi.op(U @ lmi.adj(ux) @ U))
+            v = lmi.adj(ux)
+            v += bz
+            v *= -1.0                                  # G ux - bz
+            xv[:] = ux
+            zv[:] = _vec(rtiT @ v @ rti)
+        return f
+
+    c = np.zeros(nv)
+    c[-1] = 1.0
+    opts = {"show_progress": False, "reltol": RELTOL, "feastol": FEASTOL, "abstol": 1e-12,
+            "maxiters": MAX_ITER, "refinement": 1}
+    t0 = time.perf_counter()
+    try:
+        sol = solvers.conelp(matrix(c), G, matrix(_vec(lmi.C)), {"l": 0, "q": [], "s": [s] * M},
+                             spmatrix([], [], [], (0, nv)), matrix(0.0, (0, 1)),
+                             kktsolver=kktsolver, options=opts,
+                             **(_warm_start(lmi, warm) if warm else {}))
+    except (ArithmeticError, ValueError) as exc:
+        raise StructuredError(f"conelp failed: {exc}") from None
+    elapsed = time.perf_counter() - t0
+    if sol["status"] != "optimal":
+        raise StructuredError(f"conelp ended with status {sol['status']!r}")
+    y = _restore_margin(lmi, np.array(sol["x"]).ravel())
+    if warm is not None:
+        warm.update(shape=(Acl.shape, Bcl.shape), y=y, z=np.array(sol["z"]).ravel())
+    P, g2 = lmi.unpack(y)
+    zmin = float(np.linalg.eigvalsh(lmi.C + lmi.adj(y))[:, 0].min())
+    return g2, P, int(sol["iterations"]), elapsed, zmin
+
+
+def _restore_margin(lmi: AnalysisLMI, y: np.ndarray) -> np.ndarray:
+    """y moved into the LMI's set if conelp's point is outside it, which its primal residual
+    (relative, FEASTOL) allows by far more than the margin μ: y + t y0 with y0 an interior
+    direction (𝒜*(y0) ≻ 0: P0_k = Acl_k'P0_{k+1}Acl_k + I, the loop being stable, and γ0²
+    large enough) and the least t that makes every Z_k ≽ 0. On `m60-n6` t ~ 1e-6, so P and
+    γ² move by about 1e-10 relative."""
+    zmin = np.linalg.eigvalsh(lmi.C + lmi.adj(y))[:, 0].min()
+    if zmin >= 0:
+        return y
+    M, N = lmi.M, lmi.N
+    Acl = lmi.W[:, :, :N]
+    Phi = np.eye(N)
+    Qbar = np.zeros((N, N))
+    for k in range(M - 1, -1, -1):               # P0_0 = Φ'P0_0Φ + Σ (transported I)
+        Qbar = Acl[k].T @ Qbar @ Acl[k] + np.eye(N)
+        Phi = Phi @ Acl[k]
+    try:
+        P0 = sla.solve_discrete_lyapunov(Phi.T, Qbar)
+    except (np.linalg.LinAlgError, ValueError):
+        raise StructuredError("no interior direction (the loop is not stable)") from None
+    P = np.empty((M, N, N))
+    for k in range(M - 1, -1, -1):
+        P0 = Acl[k].T @ P0 @ Acl[k] + np.eye(N)
+        P[k] = (P0 + P0.T) / 2
+    a, b, _ = lmi.pairs
+    y0 = np.concatenate([P[:, a, b].ravel(), [1.0]])
+    Z0 = lmi.adj(y0)
+    Z0[:, N:, N:] -= np.eye(lmi.s - N)           # 𝒜*(y0) without its γ² part
+    # the least γ0² with 𝒜*(y0) ≽ I/2 (Schur complement on the state block, which is I)
+    Y = Z0[:, :N, N:]
+    g0 = float(np.linalg.eigvalsh(np.swapaxes(Y, 1, 2) @ Y * 2.0 - Z0[:, N:, N:])[:, -1].max())
+    y0[-1] = max(g0, 0.0) + 1.0
+    lam = float(np.linalg.eigvalsh(lmi.adj(y0))[:, 0].min())
+    if not lam > 0:
+        raise StructuredError("no interior direction")
+    return y + (-zmin / lam) * (1.0 + 1e-6) * y0

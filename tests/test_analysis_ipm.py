@@ -1,0 +1,146 @@
+"""The structured analysis method (mrdesign.analysis_ipm): its Schur complement and block
+factor against dense algebra, its optimum against Clarabel and the lifted norm, its point
+checked by numpy eigenvalues, and the fallback to Clarabel."""
+
+import numpy as np
+import pytest
+
+from mrdesign import analysis_ipm as AI
+from mrdesign import lmi
+from mrdesign.lifting import lifted_norm
+
+from .conftest import random_periodic
+
+
+def _dense_G(L: AI.AnalysisLMI) -> np.ndarray:
+    """The columns A_i of 𝒜*, each (M, s, s) flattened."""
+    cols = []
+    for i in range(L.nv):
+        e = np.zeros(L.nv)
+        e[i] = 1.0
+        cols.append(L.adj(e).ravel())
+    return np.stack(cols, axis=1)
+
+
+def _problem(seed: int, M: int = 5, N: int = 3, nd: int = 2, p: int = 2):
+    rng = np.random.default_rng(seed)
+    return random_periodic(rng, M, N, nd, p, rho=0.85)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_adjoint_and_schur_complement_match_dense_algebra(seed):
+    Acl, Bcl, E1k, E2k = _problem(seed)
+    L = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, 1e-6)
+    G = _dense_G(L)
+    rng = np.random.default_rng(seed)
+    X = rng.standard_normal((L.M, L.s, L.s))
+    X = X + np.swapaxes(X, 1, 2)
+    # 𝒜 is the adjoint of 𝒜*
+    assert np.allclose(L.op(X), G.T @ X.ravel(), atol=1e-12)
+    R = rng.standard_normal((L.M, L.s, L.s))
+    U = R @ np.swapaxes(R, 1, 2) + np.eye(L.s)
+    H = np.stack([G.T @ (U @ G[:, i].reshape(L.M, L.s, L.s) @ U).ravel()
+                  for i in range(L.nv)], axis=1)
+    r = rng.standard_normal(L.nv)
+    x = L.schur(U)(r)
+    assert np.linalg.norm(H @ x - r) <= 1e-9 * np.linalg.norm(r)
+
+
+def test_block_factor_refuses_too_few_blocks():
+    with pytest.raises(AI.StructuredError):
+        AI.BlockCyclic(np.ones((2, 1, 1)), np.zeros((2, 1, 1)), np.zeros(2), 1.0)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_optimum_matches_clarabel_and_the_lifted_norm(seed):
+    Acl, Bcl, E1k, E2k = _problem(10 + seed, M=6)
+    nu = lifted_norm(Acl, Bcl, E1k, E2k)
+    mu = lmi.margin_for(nu)
+    g2, P, its, _, zmin = AI.analysis(Acl, Bcl, E1k, E2k, mu)
+    g_clarabel, _, _ = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    assert abs(np.sqrt(g2) - g_clarabel) <= 1e-6 * g_clarabel
+    assert abs(np.sqrt(g2) - nu) <= 1e-5 * nu
+    assert 0 < its <= AI.MAX_ITER
+    # the point itself, by numpy eigenvalues: every block of the LMI and every P_k
+    L = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    y = np.concatenate([P[:, L.pairs[0], L.pairs[1]].ravel(), [g2]])
+    Z = L.C + L.adj(y)
+    assert np.isclose(np.linalg.eigvalsh(Z)[:, 0].min(), zmin)
+    assert zmin >= -0.5 * mu
+    for k in range(L.M):
+        blk = lmi.analysis_block(P, k, Acl, Bcl, E1k, E2k, np.sqrt(g2))
+        assert np.linalg.eigvalsh(blk)[-1] < 0
+    assert np.linalg.eigvalsh(P)[:, 0].min() > 0
+
+
+def test_analysis_lmi_uses_it_for_large_problems(monkeypatch):
+    Acl, Bcl, E1k, E2k = _problem(20, M=6)
+    nu = lifted_norm(Acl, Bcl, E1k, E2k)
+    g0, _, info0 = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    assert info0.method == "clarabel"            # small: below MIN_STATES
+    monkeypatch.setattr(AI, "MIN_STATES", 1)
+    g1, P1, info1 = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    assert info1.method == "structured" and info1.status == "optimal"
+    assert abs(g1 - g0) <= 1e-6 * g0
+    # not for the full problem (an unstable or unknown loop), nor with explicit settings
+    _, _, info2 = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=False)
+    assert info2.method == "clarabel"
+
+
+def test_failure_falls_back_to_clarabel(monkeypatch):
+    Acl, Bcl, E1k, E2k = _problem(21, M=6)
+    nu = lifted_norm(Acl, Bcl, E1k, E2k)
+    monkeypatch.setattr(AI, "MIN_STATES", 1)
+
+    def broken(*args, **kwargs):
+        raise AI.StructuredError("conelp ended with status 'unknown'")
+
+    monkeypatch.setattr(AI, "analysis", broken)
+    g, _, info = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    assert info.method == "clarabel" and abs(g - nu) <= 1e-5 * nu
+
+
+def test_a_point_short_of_the_margin_is_not_used(monkeypatch):
+    Acl, Bcl, E1k, E2k = _problem(22, M=6)
+    nu = lifted_norm(Acl, Bcl, E1k, E2k)
+    monkeypatch.setattr(AI, "MIN_STATES", 1)
+    real = AI.analysis
+
+    def short(*args, **kwargs):
+        g2, P, its, t, _ = real(*args, **kwargs)
+        return g2, P, its, t, -1.0                # an LMI block violated by 1
+    monkeypatch.setattr(AI, "analysis", short)
+    _, _, info = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    assert info.method == "clarabel"
+
+
+def test_warm_start_from_the_previous_point():
+    """Started from the previous analysis' point, the next (a nearby loop, as in Algorithm 1)
+    reaches the same optimum in fewer iterations; a start of other sizes is ignored."""
+    Acl, Bcl, E1k, E2k = _problem(30, M=6)
+    mu = lmi.margin_for(lifted_norm(Acl, Bcl, E1k, E2k))
+    warm = {}
+    AI.analysis(Acl, Bcl, E1k, E2k, mu, warm)
+    assert warm["y"].shape == (6 * 6 + 1,) and warm["shape"] == (Acl.shape, Bcl.shape)
+    Acl2 = Acl * 0.999
+    g_cold, _, its_cold, _, _ = AI.analysis(Acl2, Bcl, E1k, E2k, mu)
+    g_warm, P, its_warm, _, zmin = AI.analysis(Acl2, Bcl, E1k, E2k, mu, warm)
+    assert abs(g_warm - g_cold) <= 1e-6 * g_cold
+    assert its_warm < its_cold
+    assert zmin >= 0 and np.linalg.eigvalsh(P)[:, 0].min() > 0
+    # another problem size: the stored point is not used, and is replaced
+    A3, B3, C3, D3 = _problem(31, M=4)
+    AI.analysis(A3, B3, C3, D3, mu, warm)
+    assert warm["shape"] == (A3.shape, B3.shape)
+
+
+def test_a_failing_warm_start_is_retried_cold(monkeypatch):
+    Acl, Bcl, E1k, E2k = _problem(32, M=6)
+    mu = lmi.margin_for(lifted_norm(Acl, Bcl, E1k, E2k))
+    warm = {}
+    g0, *_ = AI.analysis(Acl, Bcl, E1k, E2k, mu, warm)
+    warm["z"] = -np.abs(warm["z"]) - 1.0                # not in the cone: conelp refuses it
+    g1, *_ = AI.analysis(Acl, Bcl, E1k, E2k, mu, warm)
+    assert abs(g1 - g0) <= 1e-6 * g0
+    s = Acl.shape[1] + Bcl.shape[2]
+    assert np.linalg.eigvalsh(AI._lower_sym(warm["z"], 6, s)).min() > -1e-9   # replaced
