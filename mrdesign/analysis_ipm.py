@@ -42,10 +42,12 @@ import scipy.linalg as sla
 #: 1.0 s against 1.65 s per analysis; N = 16, M = 12: 4.8 s against 9.8 s
 MIN_STATES = 10
 #: conelp's stopping rule: relative gap and residuals. The dual residual (of the multipliers,
-#: which this problem does not use) stalls near 1e-6-1e-4 with normal equations, so it is not
-#: asked for more; the P and γ² found are checked in numpy by the caller
+#: which this problem does not use) stalls near 1e-5-1e-4 with normal equations, so it is not
+#: asked for more (3e-5: the first analysis of the n = 8, M = 12 sweep case stalls at 1.2e-5
+#: with the gap already at 4e-7; 1e-3 makes conelp see primal infeasibility); the P and γ²
+#: found are checked in numpy by the caller
 RELTOL = 1e-6
-FEASTOL = 1e-5
+FEASTOL = 3e-5
 MAX_ITER = 30
 #: Tikhonov term of the Jacobi-scaled Schur complement (unit diagonal): near the optimum H
 #: is singular to working precision; conelp's iterative refinement corrects the solve
