@@ -54,9 +54,6 @@ MAX_ITER = 30
 RIDGE = 1e-12
 #: steps of iterative refinement of each Newton solve
 REFINE = 1
-#: the previous multipliers are shifted by this times I/(M n_d) for a warm start (0.1: 10.3
-#: iterations on `m60-n6`, no failure in 30 analyses; 1: 12.0; none, only I/(M n_d): 12.8)
-WARM_DUAL_SHIFT = 0.1
 
 
 _LIMITED = []
@@ -264,40 +261,12 @@ def _vec(Z: np.ndarray) -> np.ndarray:
     return np.swapaxes(Z, 1, 2).reshape(-1)
 
 
-def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, mu: float,
-             warm: dict | None = None):
+def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, mu: float):
     """min γ² s.t. the reduced analysis LMI with margin μ: (γ², P (M, N, N), iterations,
     seconds, the minimum eigenvalue of the blocks Z_k at the returned point). Raises
-    :class:`StructuredError` unless conelp ends at its tolerances.
-
-    ``warm``: a dict kept by the caller across the analyses of one run. When it holds the
-    previous solve's point (same sizes), conelp starts from it (:func:`_warm_start`), and the
-    new point is stored in it. If the warm-started solve fails, the default start is tried."""
-    if warm and warm.get("shape") == (Acl.shape, Bcl.shape):
-        try:
-            return _analysis(Acl, Bcl, E1k, E2k, mu, warm)
-        except StructuredError:
-            pass
-    if warm:
-        warm.clear()
-    return _analysis(Acl, Bcl, E1k, E2k, mu, warm)
-
-
-def _warm_start(lmi: "AnalysisLMI", warm: dict) -> dict:
-    """conelp's primalstart and dualstart from the previous analysis: its (P, γ²) moved into
-    the new loop's LMI set (:func:`_restore_margin`), and its multipliers Z plus
-    :data:`WARM_DUAL_SHIFT`·I/(M n_d) (interior). From `m60-n6`'s first 30 analyses: 9.6-10.3
-    conelp iterations against 17.3 from its default start, the same γ² to 1e-6 relative."""
-    from cvxopt import matrix
-
-    y = _restore_margin(lmi, warm["y"])
-    nd = lmi.s - lmi.N
-    z = _lower_sym(warm["z"], lmi.M, lmi.s) + (WARM_DUAL_SHIFT / (lmi.M * nd)) * np.eye(lmi.s)
-    return {"primalstart": {"x": matrix(y), "s": matrix(_vec(lmi.C + lmi.adj(y)))},
-            "dualstart": {"y": matrix(0.0, (0, 1)), "z": matrix(_vec(z))}}
-
-
-def _analysis(Acl, Bcl, E1k, E2k, mu: float, warm: dict | None):
+    :class:`StructuredError` unless conelp ends at its tolerances. conelp starts from its
+    default point (bench/README.md: a warm start from the previous analysis was faster but
+    gave Algorithm 1 a worse P)."""
     from cvxopt import matrix, spmatrix
 
     solvers = _solvers()
@@ -350,16 +319,13 @@ def _analysis(Acl, Bcl, E1k, E2k, mu: float, warm: dict | None):
     try:
         sol = solvers.conelp(matrix(c), G, matrix(_vec(lmi.C)), {"l": 0, "q": [], "s": [s] * M},
                              spmatrix([], [], [], (0, nv)), matrix(0.0, (0, 1)),
-                             kktsolver=kktsolver, options=opts,
-                             **(_warm_start(lmi, warm) if warm else {}))
+                             kktsolver=kktsolver, options=opts)
     except (ArithmeticError, ValueError) as exc:
         raise StructuredError(f"conelp failed: {exc}") from None
     elapsed = time.perf_counter() - t0
     if sol["status"] != "optimal":
         raise StructuredError(f"conelp ended with status {sol['status']!r}")
     y = _restore_margin(lmi, np.array(sol["x"]).ravel())
-    if warm is not None:
-        warm.update(shape=(Acl.shape, Bcl.shape), y=y, z=np.array(sol["z"]).ravel())
     P, g2 = lmi.unpack(y)
     zmin = float(np.linalg.eigvalsh(lmi.C + lmi.adj(y))[:, 0].min())
     return g2, P, int(sol["iterations"]), elapsed, zmin

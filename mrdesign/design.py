@@ -159,8 +159,6 @@ class _Run:
         self.counts: dict[str, Counter] = {"initial": Counter(), "analysis": Counter(),
                                            "problem1": Counter()}
         self.retries: list[dict] = []
-        #: the structured analysis' last point, its warm start (mrdesign.analysis_ipm)
-        self.warm: dict = {}
 
     def note(self, kind: str, info: SolveInfo) -> None:
         self.counts[kind][info.status] += 1
@@ -179,7 +177,7 @@ class _Run:
         return analysis_lmi(Acl, Bcl, self.E1k, self.E2k, gamma_ref, backend=backend,
                             what=f"analysis LMI (A), iteration {i}", allow_inaccurate=True,
                             settings=settings,
-                            stable=self.fast and bool(np.isfinite(gamma_ref)), warm=self.warm)
+                            stable=self.fast and bool(np.isfinite(gamma_ref)))
 
     def analysis(self, F, L, gamma_ref: float, i: int):
         """(γ_LMI, P) of the analysis LMI; an inaccurate solve is kept. A failed one is

@@ -323,8 +323,7 @@ def _conic_with_remedies(data, base: dict, what: str, allow_inaccurate: bool, re
 def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
                  gamma_ref: float | None = None, backend: str = "clarabel",
                  what: str = "analysis LMI (A)", settings: dict | None = None,
-                 allow_inaccurate: bool = False, stable: bool = False,
-                 warm: dict | None = None):
+                 allow_inaccurate: bool = False, stable: bool = False):
     """min γ² s.t. (A), k = 0..M-1, for the closed loop (Acl, Bcl): (γ, P (M, N, N), info).
 
     ``gamma_ref`` sets the margin μ (module docstring); without it, γ_ref is the lifted H∞
@@ -334,8 +333,7 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
     leaves out the implied P_k ≽ μI cones (:func:`_analysis_conic`), on every backend; the P
     found is checked against μ, and the full problem solved if it falls short. Loops with
     N >= :data:`mrdesign.analysis_ipm.MIN_STATES` states are then solved by the structured
-    method of :mod:`mrdesign.analysis_ipm` first; ``warm`` (a dict the caller keeps across the
-    analyses of one run) lets it start from the previous solve's point.
+    method of :mod:`mrdesign.analysis_ipm` first.
     """
     if gamma_ref is None:
         from .lifting import lifted_norm
@@ -364,7 +362,7 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
             # large problems: the structured method (its module docstring); Clarabel when it
             # fails or its point does not keep the margins
             try:
-                g2, Pv, _, elapsed, zmin = analysis_ipm.analysis(Acl, Bcl, E1k, E2k, mu, warm)
+                g2, Pv, _, elapsed, zmin = analysis_ipm.analysis(Acl, Bcl, E1k, E2k, mu)
                 if (zmin >= -0.5 * mu
                         and np.linalg.eigvalsh(Pv)[:, 0].min() >= mu * (1 - 1e-6)):
                     return (float(np.sqrt(max(g2, 0.0))), Pv,

@@ -112,35 +112,3 @@ def test_a_point_short_of_the_margin_is_not_used(monkeypatch):
     monkeypatch.setattr(AI, "analysis", short)
     _, _, info = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
     assert info.method == "clarabel"
-
-
-def test_warm_start_from_the_previous_point():
-    """Started from the previous analysis' point, the next (a nearby loop, as in Algorithm 1)
-    reaches the same optimum in fewer iterations; a start of other sizes is ignored."""
-    Acl, Bcl, E1k, E2k = _problem(30, M=6)
-    mu = lmi.margin_for(lifted_norm(Acl, Bcl, E1k, E2k))
-    warm = {}
-    AI.analysis(Acl, Bcl, E1k, E2k, mu, warm)
-    assert warm["y"].shape == (6 * 6 + 1,) and warm["shape"] == (Acl.shape, Bcl.shape)
-    Acl2 = Acl * 0.999
-    g_cold, _, its_cold, _, _ = AI.analysis(Acl2, Bcl, E1k, E2k, mu)
-    g_warm, P, its_warm, _, zmin = AI.analysis(Acl2, Bcl, E1k, E2k, mu, warm)
-    assert abs(g_warm - g_cold) <= 1e-6 * g_cold
-    assert its_warm < its_cold
-    assert zmin >= 0 and np.linalg.eigvalsh(P)[:, 0].min() > 0
-    # another problem size: the stored point is not used, and is replaced
-    A3, B3, C3, D3 = _problem(31, M=4)
-    AI.analysis(A3, B3, C3, D3, mu, warm)
-    assert warm["shape"] == (A3.shape, B3.shape)
-
-
-def test_a_failing_warm_start_is_retried_cold(monkeypatch):
-    Acl, Bcl, E1k, E2k = _problem(32, M=6)
-    mu = lmi.margin_for(lifted_norm(Acl, Bcl, E1k, E2k))
-    warm = {}
-    g0, *_ = AI.analysis(Acl, Bcl, E1k, E2k, mu, warm)
-    warm["z"] = -np.abs(warm["z"]) - 1.0                # not in the cone: conelp refuses it
-    g1, *_ = AI.analysis(Acl, Bcl, E1k, E2k, mu, warm)
-    assert abs(g1 - g0) <= 1e-6 * g0
-    s = Acl.shape[1] + Bcl.shape[2]
-    assert np.linalg.eigvalsh(AI._lower_sym(warm["z"], 6, s)).min() > -1e-9   # replaced
