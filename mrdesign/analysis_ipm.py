@@ -8,24 +8,25 @@ no P_k ≽ μI cones) is, with y = (P_0, ..., P_{M-1}, γ²) and W_k = [Acl_k Bc
 
 (Jγ the identity on the disturbance rows). Clarabel solves it through a KKT system with a
 dense s(s+1)/2-square block per cone (s = N + n_d), whose factorisation is most of
-`bench/specs/m60-n6.yaml`'s time. Here CVXOPT's ``conelp`` (the homogeneous self-dual
-embedding with Nesterov-Todd scaling and Mehrotra's correction, as Clarabel's) runs on the
-same problem with its KKT systems solved by the Schur complement in P-space:
+`bench/specs/m60-n6.yaml`'s time. Here the same kind of method (:mod:`mrdesign.hsd`: the
+homogeneous self-dual embedding with Nesterov-Todd scaling and Mehrotra's correction, CVXOPT's
+``conelp`` algorithm) runs on the same problem with its KKT systems solved by the Schur
+complement in P-space:
 
 * the Schur complement H_ij = Σ_k tr(A_i U_k A_j U_k) (U_k = (r_k r_k')⁻¹ from the scaling
   W_k z = r_k' z r_k) in closed form: P_{k+1} enters block k as -W_k'P_{k+1}W_k and P_k as
   [P_k 0; 0 0], so its blocks are "symmetric Kronecker" forms of the N×N matrices W_k U_k W_k',
   (U_k)₁₁ and W_k (U_k)₁ (batched over k, no s(s+1)/2-square block anywhere);
 * H is block tridiagonal and cyclic (P_k couples to P_{k±1}) plus the dense γ² row, and is
-  factored by a block-cyclic Cholesky: O(M N⁶) work against Clarabel's O(M s⁶).
+  factored by a block-cyclic Cholesky: O(M N⁶) work against Clarabel's O(M s⁶); each solve
+  is refined once against H applied exactly.
 
 The embedding is what keeps P bounded: these optima have an unbounded face (directions of the
 loop almost unreachable from the noise), along which an infeasible-start method's P drifts;
 the P found here is of Clarabel's size (`m60-n6`: ‖P‖ 1.29e4 against 1.21e4).
 
 Only worth it for large blocks (:data:`MIN_STATES`); any failure raises
-:class:`StructuredError` and the caller solves the problem with Clarabel. CVXOPT is GPL-3.0
-licensed; it is used as a library, unmodified.
+:class:`StructuredError` and the caller solves the problem with Clarabel.
 """
 
 from __future__ import annotations
@@ -36,40 +37,17 @@ import numpy as np
 import scipy.linalg as sla
 
 #: the structured method is used for loops with at least this many states N (and M >= 3
-#: steps); with fewer, CVXOPT's per-iteration overhead makes it no faster than Clarabel.
-#: Measured (4 iterations of Algorithm 1, whole run): N = 6 (the paper): 5.1 s against 2.7 s;
-#: N = 8, M = 60 and 120: 3.7 and 8.4 s against 3.9 and 8.2 s; N = 12, M = 60 (`m60-n6`):
-#: 1.0 s against 1.65 s per analysis; N = 16, M = 12: 4.8 s against 9.8 s
+#: steps); with fewer, its per-iteration overhead in Python makes it no faster than Clarabel.
+#: Measured with CVXOPT's conelp as the driver (4 iterations of Algorithm 1, whole run):
+#: N = 6 (the paper): 5.1 s against 2.7 s; N = 8, M = 60 and 120: 3.7 and 8.4 s against 3.9
+#: and 8.2 s; N = 12, M = 60 (`m60-n6`): 1.0 s against 1.65 s per analysis
 MIN_STATES = 10
-#: conelp's stopping rule: relative gap and residuals. The dual residual (of the multipliers,
-#: which this problem does not use) stalls near 1e-5-1e-4 with normal equations, so it is not
-#: asked for more (3e-5: the first analysis of the n = 8, M = 12 sweep case stalls at 1.2e-5
-#: with the gap already at 4e-7; 1e-3 makes conelp see primal infeasibility); the P and γ²
-#: found are checked in numpy by the caller
-RELTOL = 1e-6
-FEASTOL = 3e-5
-MAX_ITER = 30
 #: Tikhonov term of the Jacobi-scaled Schur complement (unit diagonal): near the optimum H
-#: is singular to working precision; conelp's iterative refinement corrects the solve
+#: is singular to working precision; the refinement against the exact H corrects the solve
 RIDGE = 1e-12
-#: steps of iterative refinement of each Newton solve
+#: steps of iterative refinement of each Newton solve against H applied exactly
+#: (without: 8 of `m60-n6`'s first 31 analyses do not converge)
 REFINE = 1
-
-
-_LIMITED = []
-
-
-def _solvers():
-    """cvxopt.solvers, imported on first use (7 ms; small problems never need it), its own
-    OpenBLAS limited to one thread like the others (:mod:`mrdesign.blas`)."""
-    from cvxopt import solvers
-
-    if not _LIMITED:
-        from threadpoolctl import threadpool_limits
-
-        threadpool_limits(limits=1, user_api="blas")
-        _LIMITED.append(True)
-    return solvers
 
 
 class StructuredError(RuntimeError):
@@ -249,91 +227,9 @@ class BlockCyclic:
         return np.concatenate([x1 * self.d.reshape(-1), [x2 * self.dg]])
 
 
-def _lower_sym(v: np.ndarray, M: int, s: int) -> np.ndarray:
-    """The symmetric matrices whose lower triangles CVXOPT stores in v (column-major, the
-    upper triangle not referenced)."""
-    Z = np.swapaxes(v.reshape(M, s, s), 1, 2)
-    return np.tril(Z) + np.swapaxes(np.tril(Z, -1), 1, 2)
-
-
-def _vec(Z: np.ndarray) -> np.ndarray:
-    """Column-major storage of the stacked matrices Z, as CVXOPT keeps them."""
-    return np.swapaxes(Z, 1, 2).reshape(-1)
-
-
-def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, mu: float):
-    """min γ² s.t. the reduced analysis LMI with margin μ: (γ², P (M, N, N), iterations,
-    seconds, the minimum eigenvalue of the blocks Z_k at the returned point). Raises
-    :class:`StructuredError` unless conelp ends at its tolerances. conelp starts from its
-    default point (bench/README.md: a warm start from the previous analysis was faster but
-    gave Algorithm 1 a worse P)."""
-    from cvxopt import matrix, spmatrix
-
-    solvers = _solvers()
-
-    lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
-    M, s, nv = lmi.M, lmi.s, lmi.nv
-
-    def G(x, y, alpha=1.0, beta=0.0, trans="N"):
-        # G = -𝒜* (conelp's constraint is h - Gx ≽ 0 with h = C), G' = -𝒜
-        xv, yv = np.asarray(x).ravel(), np.asarray(y).ravel()
-        r = _vec(lmi.adj(xv)) if trans == "N" else lmi.op(_lower_sym(xv, M, s))
-        r *= -alpha
-        if beta == 0.0:
-            yv[:] = r
-        else:
-            yv *= beta
-            yv += r
-
-    def kktsolver(W):
-        # the scaling W z = r'zr per block; (W'W)⁻¹ z = U z U with U = rti rti'
-        rti = np.stack([np.asarray(r) for r in W["rti"]])
-        U = rti @ np.swapaxes(rti, 1, 2)
-        try:
-            solve = lmi.schur(U)
-        except StructuredError as exc:
-            raise ArithmeticError(str(exc)) from None   # conelp reports it as singular KKT
-        rtiT = np.swapaxes(rti, 1, 2)
-
-        def f(x, y, z):
-            # [0 G'; G -W'W][ux; uz] = [bx; bz]: H ux = bx + G'(W'W)⁻¹bz, z := W uz
-            xv, zv = np.asarray(x).ravel(), np.asarray(z).ravel()
-            bz = _lower_sym(zv, M, s)
-            rhs = xv - lmi.op(U @ bz @ U)
-            ux = solve(rhs)
-            for _ in range(REFINE):
-                # refinement against H applied exactly (𝒜(U 𝒜*(ux) U)), not its factor
-                ux += solve(rhs - lmi.op(U @ lmi.adj(ux) @ U))
-            v = lmi.adj(ux)
-            v += bz
-            v *= -1.0                                  # G ux - bz
-            xv[:] = ux
-            zv[:] = _vec(rtiT @ v @ rti)
-        return f
-
-    c = np.zeros(nv)
-    c[-1] = 1.0
-    opts = {"show_progress": False, "reltol": RELTOL, "feastol": FEASTOL, "abstol": 1e-12,
-            "maxiters": MAX_ITER, "refinement": 1}
-    t0 = time.perf_counter()
-    try:
-        sol = solvers.conelp(matrix(c), G, matrix(_vec(lmi.C)), {"l": 0, "q": [], "s": [s] * M},
-                             spmatrix([], [], [], (0, nv)), matrix(0.0, (0, 1)),
-                             kktsolver=kktsolver, options=opts)
-    except (ArithmeticError, ValueError) as exc:
-        raise StructuredError(f"conelp failed: {exc}") from None
-    elapsed = time.perf_counter() - t0
-    if sol["status"] != "optimal":
-        raise StructuredError(f"conelp ended with status {sol['status']!r}")
-    y = _restore_margin(lmi, np.array(sol["x"]).ravel())
-    P, g2 = lmi.unpack(y)
-    zmin = float(np.linalg.eigvalsh(lmi.C + lmi.adj(y))[:, 0].min())
-    return g2, P, int(sol["iterations"]), elapsed, zmin
-
-
 def _restore_margin(lmi: AnalysisLMI, y: np.ndarray) -> np.ndarray:
-    """y moved into the LMI's set if conelp's point is outside it, which its primal residual
-    (relative, FEASTOL) allows by far more than the margin μ: y + t y0 with y0 an interior
+    """y moved into the LMI's set if the method's point is outside it, which its primal
+    residual (relative, :data:`mrdesign.hsd.PTOL`) allows by more than the margin μ: y + t y0 with y0 an interior
     direction (𝒜*(y0) ≻ 0: P0_k = Acl_k'P0_{k+1}Acl_k + I, the loop being stable, and γ0²
     large enough) and the least t that makes every Z_k ≽ 0. On `m60-n6` t ~ 1e-6, so P and
     γ² move by about 1e-10 relative."""
@@ -367,3 +263,41 @@ def _restore_margin(lmi: AnalysisLMI, y: np.ndarray) -> np.ndarray:
     if not lam > 0:
         raise StructuredError("no interior direction")
     return y + (-zmin / lam) * (1.0 + 1e-6) * y0
+
+
+def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, mu: float):
+    """min γ² s.t. the reduced analysis LMI with margin μ: (γ², P (M, N, N), iterations,
+    seconds, the minimum eigenvalue of the blocks Z_k at the returned point, ≥ 0). Raises
+    :class:`StructuredError` when the method fails. It starts from its default point
+    (bench/README.md: a warm start from the previous analysis was faster but gave Algorithm 1
+    a worse P)."""
+    from . import hsd
+
+    lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+
+    def kkt(r, rti):
+        U = rti @ np.swapaxes(rti, 1, 2)
+        solve = lmi.schur(U)
+        rtiT = np.swapaxes(rti, 1, 2)
+
+        def f(bx, bz):
+            rhs = bx - lmi.op(U @ bz @ U)
+            ux = solve(rhs)
+            for _ in range(REFINE):
+                ux = ux + solve(rhs - lmi.op(U @ lmi.adj(ux) @ U))
+            v = -(lmi.adj(ux) + bz)                     # G ux - bz
+            return ux, rtiT @ v @ rti
+        return f
+
+    c = np.zeros(lmi.nv)
+    c[-1] = 1.0
+    t0 = time.perf_counter()
+    try:
+        x, its = hsd.solve(c, lambda x: -lmi.adj(x), lambda Z: -lmi.op(Z), lmi.C, kkt)
+    except (hsd.HSDError, StructuredError, np.linalg.LinAlgError) as exc:
+        raise StructuredError(f"the structured method failed: {exc}") from None
+    elapsed = time.perf_counter() - t0
+    y = _restore_margin(lmi, x)
+    P, g2 = lmi.unpack(y)
+    zmin = float(np.linalg.eigvalsh(lmi.C + lmi.adj(y))[:, 0].min())
+    return g2, P, its, elapsed, zmin

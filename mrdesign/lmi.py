@@ -363,7 +363,8 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
             # fails or its point does not keep the margins
             try:
                 g2, Pv, _, elapsed, zmin = analysis_ipm.analysis(Acl, Bcl, E1k, E2k, mu)
-                if (zmin >= -0.5 * mu
+                # kept if feasible (margins, in numpy) and optimal: its γ at the exact norm
+                if (zmin >= -0.5 * mu and np.sqrt(max(g2, 0.0)) <= gamma_ref * (1 + 1e-5)
                         and np.linalg.eigvalsh(Pv)[:, 0].min() >= mu * (1 - 1e-6)):
                     return (float(np.sqrt(max(g2, 0.0))), Pv,
                             SolveInfo(what, OPTIMAL, elapsed, "structured"))

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from mrdesign import analysis_ipm as AI
+from mrdesign import hsd
 from mrdesign import lmi
 from mrdesign.lifting import lifted_norm
 
@@ -60,7 +61,7 @@ def test_optimum_matches_clarabel_and_the_lifted_norm(seed):
     g_clarabel, _, _ = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
     assert abs(np.sqrt(g2) - g_clarabel) <= 1e-6 * g_clarabel
     assert abs(np.sqrt(g2) - nu) <= 1e-5 * nu
-    assert 0 < its <= AI.MAX_ITER
+    assert 0 < its <= hsd.MAX_ITER
     # the point itself, by numpy eigenvalues: every block of the LMI and every P_k
     L = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     y = np.concatenate([P[:, L.pairs[0], L.pairs[1]].ravel(), [g2]])
@@ -93,7 +94,7 @@ def test_failure_falls_back_to_clarabel(monkeypatch):
     monkeypatch.setattr(AI, "MIN_STATES", 1)
 
     def broken(*args, **kwargs):
-        raise AI.StructuredError("conelp ended with status 'unknown'")
+        raise AI.StructuredError("no convergence in 30 iterations")
 
     monkeypatch.setattr(AI, "analysis", broken)
     g, _, info = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
