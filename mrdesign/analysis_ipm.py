@@ -133,12 +133,12 @@ class AnalysisLMI:
         Ug1 = U[:, :N, N:]
         Ugg = U[:, N:, N:]
         D = _kron_sym(R, pairs)[self.prv] + _kron_sym(U[:, :N, :N], pairs)
-        O = _kron_sym(X, pairs)                       # -(rows P_{k+1}, columns P_k)
-        O *= -1.0
+        OT = _kron_sym(np.swapaxes(X, 1, 2), pairs)   # -(rows P_{k+1}, columns P_k)'
+        OT *= -1.0
         hg = (-_tr_sym(Zg @ np.swapaxes(Zg, 1, 2), pairs)[self.prv]
               + _tr_sym(Ug1 @ np.swapaxes(Ug1, 1, 2), pairs))
         hgg = float(np.einsum("kij,kij->", Ugg, Ugg))
-        return BlockCyclic(D, O, hg.reshape(-1), hgg).solve
+        return BlockCyclic(D, OT, hg.reshape(-1), hgg).solve
 
 
 class BlockCyclic:
@@ -148,51 +148,71 @@ class BlockCyclic:
     coupling), so the factor costs O(M n³) for blocks of size n; γ² is eliminated by its
     Schur complement. Jacobi-scaled first, with :data:`RIDGE` on the scaled diagonal."""
 
-    def __init__(self, D, O, h, hgg: float):
+    def __init__(self, D, OT, h, hgg: float):
         M, n, _ = D.shape
         if M < 3:
             raise StructuredError("fewer than three blocks")
         d = 1.0 / np.sqrt(np.maximum(np.einsum("kii->ki", D), 1e-300))     # (M, n)
         dg = 1.0 / np.sqrt(max(hgg, 1e-300))
-        D = D * d[:, :, None] * d[:, None, :]
-        D[:, np.arange(n), np.arange(n)] += RIDGE
         nxt = (np.arange(M) + 1) % M
-        O = O * d[nxt][:, :, None] * d[:, None, :]         # O_k: rows k+1, columns k
         h = h.reshape(M, n) * d * dg
         self.M, self.n, self.d, self.dg = M, n, d, dg
-        Linv = np.empty((M, n, n))        # inverses of the diagonal factors
-        Lsub = np.empty((M - 1, n, n))    # L[k+1, k], k = 0..M-3 (M-2: in Llast)
-        Llast = np.zeros((M - 1, n, n))   # L[M-1, k], k = 0..M-2
-        E = np.zeros((M - 1, n, n))       # running H[M-1, k]
-        E[0] = O[M - 1].T                 # H[M-1, 0] = O_{M-1}' (O_{M-1} sits at (0, M-1))
-        E[M - 2] += O[M - 2]              # H[M-1, M-2] = O_{M-2}
-        last = D[M - 1].copy()
-        trtri = sla.lapack.dtrtri
+        diag = np.arange(n)
+        # the factor is stored transposed, block by block: BLAS returns Fortran-ordered
+        # blocks, whose transposes are C-contiguous (a plain copy each)
+        LinvT = np.empty((M, n, n))       # inverses of the diagonal factors, transposed
+        LsubT = np.empty((M - 1, n, n))   # L[k+1, k]', k = 0..M-3 (M-2: in Llast)
+        LlastT = np.zeros((M - 1, n, n))  # L[M-1, k]', k = 0..M-2
+        # BLAS-level, in Fortran order (D_k symmetric: D_k' is its Fortran view): triangular
+        # products by trmm, symmetric updates by syrk (lower triangles only); each block is
+        # Jacobi-scaled when first touched, while it is in cache
+        potrf, trtri = sla.lapack.dpotrf, sla.lapack.dtrtri
+        trmm, syrk, gemm = sla.blas.dtrmm, sla.blas.dsyrk, sla.blas.dgemm
+
+        def scaled(k):
+            D[k] *= d[k][:, None] * d[k][None, :]
+            D[k, diag, diag] += RIDGE
+            return D[k].T
+
+        # O_k is given transposed (OT[k] = O_k', C order), so OT[k].T is O_k in Fortran order
+        # Ef: the running H[M-1, k], from H[M-1, 0] = O_{M-1}' (O_{M-1} sits at (0, M-1))
+        Ef = np.asfortranarray(OT[M - 1] * (d[M - 1][:, None] * d[0][None, :]))
+        last = np.asfortranarray(scaled(M - 1))
+        Dk = scaled(0)
         try:
             for k in range(M - 1):
-                Li, info = trtri(np.linalg.cholesky(D[k]), lower=1)
+                L, info = potrf(Dk, lower=1, clean=1, overwrite_a=1)
+                if info:
+                    raise np.linalg.LinAlgError("not positive definite")
+                Li, info = trtri(L, lower=1, overwrite_c=1)
                 if info:
                     raise np.linalg.LinAlgError("singular factor")
-                Linv[k] = Li
-                Le = E[k] @ Li.T                      # L[M-1, k]
-                Llast[k] = Le
-                last -= Le @ Le.T
+                LinvT[k] = Li.T
+                if k == M - 2:
+                    Ef = Ef + OT[M - 2].T * (d[M - 1][:, None] * d[M - 2][None, :])
+                Le = trmm(1.0, Li, Ef, side=1, lower=1, trans_a=1)      # L[M-1, k]
+                LlastT[k] = Le.T
+                last = syrk(-1.0, Le, beta=1.0, c=last, lower=1, overwrite_c=1)
                 if k < M - 2:
-                    Ls = O[k] @ Li.T                  # L[k+1, k]
-                    Lsub[k] = Ls
-                    D[k + 1] -= Ls @ Ls.T
-                    E[k + 1] -= Le @ Ls.T
-            Li, info = trtri(np.linalg.cholesky(last), lower=1)
+                    OT[k] *= d[k][:, None] * d[nxt[k]][None, :]       # O_k: rows k+1, columns k
+                    Ls = trmm(1.0, Li, OT[k].T, side=1, lower=1, trans_a=1)  # L[k+1, k]
+                    LsubT[k] = Ls.T
+                    Dk = scaled(k + 1)
+                    syrk(-1.0, Ls, beta=1.0, c=Dk, lower=1, overwrite_c=1)
+                    Ef = gemm(-1.0, Le, Ls, trans_b=1)                   # -L[M-1,k] L[k+1,k]'
+            L, info = potrf(last, lower=1, clean=1)
+            if info:
+                raise np.linalg.LinAlgError("not positive definite")
+            Li, info = trtri(L, lower=1)
             if info:
                 raise np.linalg.LinAlgError("singular factor")
-            Linv[M - 1] = Li
+            LinvT[M - 1] = Li.T
         except np.linalg.LinAlgError as exc:
             raise StructuredError("singular Schur complement") from exc
-        self.Linv, self.Lsub, self.Llast = Linv, Lsub, Llast
-        # transposes stored contiguously for the backward sweep
-        self.LinvT = np.ascontiguousarray(np.swapaxes(Linv, 1, 2))
-        self.LsubT = np.ascontiguousarray(np.swapaxes(Lsub, 1, 2))
-        self.LlastT = np.ascontiguousarray(np.swapaxes(Llast, 1, 2))
+        self.LinvT, self.LsubT, self.LlastT = LinvT, LsubT, LlastT
+        self.Linv = np.swapaxes(LinvT, 1, 2)            # views
+        self.Lsub = np.swapaxes(LsubT, 1, 2)
+        self.Llast = np.swapaxes(LlastT, 1, 2)
         self.h = h.reshape(-1)
         self.v = self._solve_T(self.h)
         self.sg = 1.0 + RIDGE - self.h @ self.v     # Schur complement of γ² (h_γγ = 1)
