@@ -33,6 +33,11 @@ DTOL = 1e-3
 #: infeasibility certificates are accepted at this residual
 INFTOL = 1e-8
 MAX_ITER = 30
+#: a solve still 100 times above RELTOL whose gap has not halved in this many iterations is
+#: abandoned (a badly scaled n = 12, M = 12 loop, γ ≈ 560: stuck at 1e-4 from iteration 20)
+STALL = 5
+#: ... from this iteration on (before, the embedding's gap can grow while τ and κ settle)
+STALL_FROM = 15
 STEP = 0.99
 EXPON = 3
 #: steps of iterative refinement of each Newton solve of the embedding (conelp: 1). With the
@@ -97,6 +102,7 @@ def solve(c: np.ndarray, G, Gt, h: np.ndarray, kkt):
         z = z + (1.0 + tz) * eye
     tau = kappa = 1.0
     gap = _dot(sv, z)
+    history = []
     r = rti = lam = None
     dg = dgi = lt = None
     for it in range(max_iter + 1):
@@ -121,6 +127,13 @@ def solve(c: np.ndarray, G, Gt, h: np.ndarray, kkt):
             raise HSDError("dual infeasible")
         if it == max_iter:
             break
+        # far from the tolerance and no longer converging (the gap not halved in STALL
+        # iterations): give up early, the caller has another solver
+        if relgap is not None:
+            history.append(relgap)
+            if (it >= STALL_FROM and relgap > 100 * reltol
+                    and relgap > 0.5 * history[-1 - STALL]):
+                raise HSDError(f"stalled at a relative gap of {relgap:.1e}")
         try:
             if it == 0:
                 r, rti, lam = _scaling(sv, z)

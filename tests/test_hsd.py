@@ -97,3 +97,29 @@ def test_iterates_follow_cvxopt_conelp(seed, monkeypatch):
     assert abs(its - sol["iterations"]) <= 1
     assert np.allclose(x, np.array(sol["x"]).ravel(), rtol=1e-5, atol=1e-7)
     assert cvxopt is not None
+
+
+def test_a_stalled_solve_is_abandoned_early(monkeypatch):
+    """A KKT solver too inaccurate to converge (10 % noise on ux): the method gives up once
+    the gap stops shrinking far above the tolerance, before MAX_ITER."""
+    A, B, c = _program(3)
+    G, Gt, kkt = _dense(A)
+    rng = np.random.default_rng(0)
+
+    def noisy(r, rti):
+        f = kkt(r, rti)
+
+        def g(bx, bz):
+            ux, uz = f(bx, bz)
+            return ux * (1 + 0.1 * rng.standard_normal(ux.shape)), uz
+        return g
+    calls = []
+    real = hsd._scaling
+    monkeypatch.setattr(hsd, "_scaling", lambda s, z: calls.append(1) or real(s, z))
+    with pytest.raises(hsd.HSDError, match="stalled"):
+        hsd.solve(c, G, Gt, B, noisy)
+    # without the stall test it runs to MAX_ITER
+    monkeypatch.setattr(hsd, "STALL", 10**6)
+    with pytest.raises(hsd.HSDError, match="no convergence"):
+        hsd.solve(c, G, Gt, B, noisy)
+    assert calls            # the scaling was computed (the solve did iterate)
