@@ -113,3 +113,30 @@ def test_a_point_short_of_the_margin_is_not_used(monkeypatch):
     monkeypatch.setattr(AI, "analysis", short)
     _, _, info = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
     assert info.method == "clarabel"
+
+
+def test_algorithm1_with_the_structured_analysis(monkeypatch):
+    """A loop with N = 10 states (n = 5, M = 6) runs Algorithm 1 with every analysis by the
+    structured method: its γ history is non-increasing, the design verifies, and it ends
+    within 1e-3 of the same run with Clarabel's analysis (a different point of each optimal
+    face, so not closer); its analysis γ equal the exact norms of the iterates."""
+    import sys
+    from pathlib import Path
+
+    from mrdesign.design import synthesize
+    from mrdesign.spec import spec_from_dict
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+    from run import random_spec
+
+    spec = spec_from_dict(random_spec(5, 6, 501))
+    a = synthesize(spec, iterations=4)
+    assert dict(a.methods["analysis"]) == {"structured": 5}
+    assert a.ok
+    h = np.array(a.gamma_history)
+    assert np.all(np.diff(h) <= 1e-7 * h[:-1])
+    np.testing.assert_allclose(a.gamma_lmi_history, a.gamma_history, rtol=1e-5)
+    monkeypatch.setattr(AI, "MIN_STATES", 10**6)
+    b = synthesize(spec, iterations=4)
+    assert dict(b.methods["analysis"]) == {"clarabel": 5}
+    assert abs(a.gamma - b.gamma) <= 1e-3 * b.gamma
