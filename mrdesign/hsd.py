@@ -7,13 +7,15 @@ cones, with a caller's KKT solver; all cones batched in numpy.
 This is the algorithm of CVXOPT's ``conelp`` (L. Vandenberghe, "The CVXOPT linear and quadratic
 cone program solvers", 2010, §7): the self-dual embedding in (x, z, τ, s, κ), Nesterov-Todd
 scaling W (W(u) = r'ur per block, λ = W z = W⁻ᵀs diagonal), Mehrotra's predictor-corrector
-(σ = (1 - α_aff)³, step 0.99 of the way to the boundary) and one step of iterative refinement
-of every Newton solve, ported for this one cone type with every per-cone operation batched
-(``conelp`` loops over cones and their columns in Python: 17-21 ms of each of its iterations on
-`bench/specs/m60-n6.yaml`). Two differences: the start is always the default one (the two
-least-squares problems of the KKT system with W = I), and the stopping rule separates the
-residuals: the primal one (the point's feasibility) is asked for to :data:`PTOL`, the dual one
-(the multipliers', which stall near 1e-5 with normal-equation KKT solvers) to :data:`DTOL`.
+(σ = (1 - α_aff)³, step 0.99 of the way to the boundary), ported for this one cone type with
+every per-cone operation batched (``conelp`` loops over cones and their columns in Python:
+17-21 ms of each of its iterations on `bench/specs/m60-n6.yaml`). The differences: the start
+is always the default one (the two least-squares problems of the KKT system with W = I); the
+stopping rule separates the residuals, the primal one (the point's feasibility) asked for to
+:data:`PTOL`, the dual one (the multipliers', which stall near 1e-5 with normal-equation KKT
+solvers) to :data:`DTOL`; a solve that stalls far from the tolerance is abandoned
+(:data:`STALL`); and conelp's iterative refinement of each Newton solve is optional
+(:data:`REFINEMENT`, off: the caller's KKT solver refines itself).
 
 The caller's ``kkt(r, rti)`` returns ``f(bx, bz) -> (ux, W uz)`` solving
 [[0, G'], [G, -W'W]] [ux; uz] = [bx; bz] for the scaling given by the stacked r and r⁻ᵀ.
@@ -44,7 +46,6 @@ EXPON = 3
 #: KKT solver refined itself (:data:`mrdesign.analysis_ipm.REFINE`) none is needed: the same
 #: 31 `m60-n6` analyses converge in 17.5 iterations, 0.89 s each against 0.95 s with it
 REFINEMENT = 0
-_DEBUG = False
 
 
 class HSDError(RuntimeError):
@@ -117,8 +118,6 @@ def solve(c: np.ndarray, G, Gt, h: np.ndarray, kkt):
         pcost, dcost = cx / tau, -hz / tau
         relgap = gap / -pcost if pcost < 0 else (gap / dcost if dcost > 0 else None)
         pres, dres = resz / resz0, resx / resx0
-        if _DEBUG:
-            print(it, f"pcost {pcost:.6e} gap {gap:.1e} relgap {relgap} pres {pres:.1e} dres {dres:.1e} k/t {kappa/tau:.1e}")
         if pres <= ptol and dres <= dtol and relgap is not None and relgap <= reltol:
             return x / tau, it
         if hz < 0 and float(np.linalg.norm(hrx)) / resx0 / -hz <= INFTOL:
