@@ -91,7 +91,8 @@ class SolveInfo:
     what: str
     status: str
     solve_time: float | None
-    method: str = "clarabel"          # "barrier" (mrdesign.barrier), "structured" (mrdesign.analysis_ipm)
+    #: "clarabel", "barrier" (mrdesign.barrier) or "structured" (mrdesign.analysis_ipm)
+    method: str = "clarabel"
 
 
 def margin_for(gamma_ref: float) -> float:
