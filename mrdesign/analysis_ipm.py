@@ -36,6 +36,8 @@ import time
 import numpy as np
 import scipy.linalg as sla
 
+from . import hsd
+
 #: the structured method is used for loops with at least this many states N (and M >= 3
 #: steps); with fewer, its per-iteration overhead in Python makes it no faster than Clarabel.
 #: Measured with CVXOPT's conelp as the driver (4 iterations of Algorithm 1, whole run):
@@ -143,8 +145,8 @@ class AnalysisLMI:
 
 class BlockCyclic:
     """Cholesky of the Schur complement's structure: SPD blocks D_k on the diagonal, O_k at
-    (k+1, k) (cyclically: O_{M-1} at (0, M-1)), and a last variable (γ²) coupled to all by
-    h, with h_γγ. Block elimination in order 0..M-1 fills only the last block row (the cyclic
+    (k+1, k) (cyclically: O_{M-1} at (0, M-1)), given transposed (``OT[k]`` = O_k'), and a
+    last variable (γ²) coupled to all by h, with h_γγ. D and OT are overwritten. Block elimination in order 0..M-1 fills only the last block row (the cyclic
     coupling), so the factor costs O(M n³) for blocks of size n; γ² is eliminated by its
     Schur complement. Jacobi-scaled first, with :data:`RIDGE` on the scaled diagonal."""
 
@@ -249,8 +251,8 @@ class BlockCyclic:
 
 def _restore_margin(lmi: AnalysisLMI, y: np.ndarray) -> np.ndarray:
     """y moved into the LMI's set if the method's point is outside it, which its primal
-    residual (relative, :data:`mrdesign.hsd.PTOL`) allows by more than the margin μ: y + t y0 with y0 an interior
-    direction (𝒜*(y0) ≻ 0: P0_k = Acl_k'P0_{k+1}Acl_k + I, the loop being stable, and γ0²
+    residual (relative, :data:`mrdesign.hsd.PTOL`) allows by more than the margin μ:
+    y + t y0 with y0 an interior direction (𝒜*(y0) ≻ 0: P0_k = Acl_k'P0_{k+1}Acl_k + I, the loop being stable, and γ0²
     large enough) and the least t that makes every Z_k ≽ 0. On `m60-n6` t ~ 1e-6, so P and
     γ² move by about 1e-10 relative."""
     zmin = np.linalg.eigvalsh(lmi.C + lmi.adj(y))[:, 0].min()
@@ -291,8 +293,6 @@ def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
     :class:`StructuredError` when the method fails. It starts from its default point
     (bench/README.md: a warm start from the previous analysis was faster but gave Algorithm 1
     a worse P)."""
-    from . import hsd
-
     lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
 
     def kkt(r, rti):
