@@ -114,27 +114,52 @@ def plot_design(d: LoadedDesign, spec, trace, directory: str | Path) -> list[Pat
     return files
 
 
+def _start_bound(spec):
+    """(executor, future of the bound document without its gap) for this spec's plant."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from .bound import bound_summary
+    from .periodic import plant_from_spec
+
+    plant, _, E1k, E2k = plant_from_spec(spec)
+    pool = ThreadPoolExecutor(1, thread_name_prefix="mrdesign-bound")
+    return pool, pool.submit(lambda: bound_summary(plant, E1k, E2k)[0])
+
+
 @single_blas_thread
 def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
                iterations: int | None = None, with_bound: bool = True,
                plot_dir: str | Path | None = None, progress=None, workers: int | None = None):
     """Validate a spec, run Algorithm 1, compute the bound, write PREFIX.npz / PREFIX.json
     (and the γ history figure into ``plot_dir``). Returns (spec, result, JSON document).
-    Nothing is written when anything before the write fails."""
-    from .bound import bound_summary
+    Nothing is written when anything before the write fails.
+
+    The bound depends on the plant only, so it is computed in a second thread while
+    Algorithm 1 runs: its SDP solve (Clarabel releases the GIL) then costs no wall time on a
+    machine with two cores (the paper: 0.13-0.18 s of about 3 s)."""
     from .design import synthesize
     from .results import write_design
     from .spec import load_spec
 
     s = load_spec(spec_path)
-    result = synthesize(s, progress=progress, iterations=iterations,
-                        workers="auto" if workers is None else workers)
     if plot_dir is not None:
         from .plots import require_matplotlib
         require_matplotlib()
+    pending = _start_bound(s) if with_bound else None
+    try:
+        result = synthesize(s, progress=progress, iterations=iterations,
+                            workers="auto" if workers is None else workers)
+    except BaseException:
+        if pending is not None:
+            pending[0].shutdown(wait=False, cancel_futures=True)
+        raise
     bound_doc = None
-    if with_bound:
-        bound_doc, _ = bound_summary(result.plant, result.E1k, result.E2k, result.gamma)
+    if pending is not None:
+        from .bound import with_gap
+
+        pool, future = pending
+        bound_doc = with_gap(future.result(), result.gamma)
+        pool.shutdown()
     prefix = out_prefix if out_prefix is not None else Path(spec_path).stem
     _, _, doc = write_design(result, prefix, bound_doc)
     if plot_dir is not None:

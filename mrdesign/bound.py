@@ -175,8 +175,15 @@ def bound_summary(plant: DesignPlant, E1k, E2k, gamma: float | None = None,
     if not reliable:
         doc["reason"] = (f"SDP status {r.info.status}; the recovered controller reaches "
                          f"{r.lifted_hinf_norm:.6g} against γ* = {r.gamma:.6g}")
-    doc["gap"] = gamma / r.gamma if (gamma is not None and reliable) else None
     if not reliable:
         doc["gamma_bound"] = None
         doc["gamma_bound_unreliable"] = r.gamma
-    return doc, r
+    return with_gap(doc, gamma), r
+
+
+def with_gap(doc: dict, gamma: float | None) -> dict:
+    """The bound document of :func:`bound_summary` with its gap γ/γ* for this γ (None when γ
+    is None or the bound is not usable)."""
+    gb = doc.get("gamma_bound")
+    doc["gap"] = gamma / gb if (gamma is not None and gb is not None) else None
+    return doc

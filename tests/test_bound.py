@@ -142,3 +142,32 @@ def test_synth_reports_gap(tmp_path):
     r = runner.invoke(app, ["synth", str(SPECS / "paper.yaml"), "-n", "1", "--json",
                             "--no-bound", "--out", str(tmp_path / "q")], env=ENV)
     assert "gap" not in json.loads(r.stdout)
+
+
+def test_synth_file_bound_from_its_thread_is_the_serial_one(tmp_path):
+    """synth_file computes the bound in a second thread while Algorithm 1 runs: the same
+    numbers as bound_summary called afterwards, bit for bit."""
+    from mrdesign.api import synth_file
+    from mrdesign.bound import bound_summary
+
+    _, res, doc = synth_file(SPECS / "paper.yaml", tmp_path / "p", iterations=1)
+    serial, _ = bound_summary(res.plant, res.E1k, res.E2k, res.gamma)
+    assert serial["reliable"] and doc["bound"]["reliable"]
+    assert doc["gamma_bound"] == serial["gamma_bound"]
+    assert doc["gap"] == serial["gap"] == res.gamma / serial["gamma_bound"]
+    assert doc["bound"]["controller_lifted_hinf_norm"] == serial["controller_lifted_hinf_norm"]
+
+
+def test_synth_file_failure_with_the_bound_running_writes_nothing(tmp_path, monkeypatch):
+    """Algorithm 1 failing while the bound's thread runs: its error comes out, no file."""
+    import mrdesign.design
+    from mrdesign.api import synth_file
+    from mrdesign.errors import SolverError
+
+    def fail(*args, **kwargs):
+        raise SolverError("initial gains (Theorems 5.2, 5.3)", "infeasible")
+
+    monkeypatch.setattr(mrdesign.design, "synthesize", fail)
+    with pytest.raises(SolverError, match="infeasible"):
+        synth_file(SPECS / "paper.yaml", tmp_path / "p", iterations=1)
+    assert list(tmp_path.iterdir()) == []
