@@ -82,17 +82,26 @@ def check_certificate(P: np.ndarray, gamma: float, Acl: np.ndarray, Bcl: np.ndar
                        status=status, P=P)
 
 
+#: once the design's own P (:func:`moved_inside`) certifies some γ_c, certificate LMIs are
+#: still tried for the smaller rtols, but only for this long (s): on large loops each takes
+#: tens of seconds (n = 12 at M = 12: 45 s), which used to exhaust the whole verification
+#: budget and leave the design unverified
+POLISH_S = 10.0
+
+
 def certify(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, gamma: float,
             backend: str = "clarabel", rtols=CERTIFICATE_RTOLS,
             P_hint: np.ndarray | None = None, deadline: float | None = None) -> Certificate:
-    """A centred certificate at the smallest γ_c = γ (1 + rtol), rtol in ``rtols``, that the
-    numpy check accepts. Never raises: an uncertifiable γ gives an invalid Certificate.
+    """A certificate at the smallest γ_c = γ (1 + rtol), rtol in ``rtols``, that the numpy
+    check accepts. Never raises: an uncertifiable γ gives an invalid Certificate.
 
-    ``P_hint`` (e.g. the P_k of the design's last analysis) is checked first at each γ_c, in
-    numpy: when it verifies, no LMI is solved (the certificate LMI of a large loop costs
-    minutes: n = 12 at M = 12, cones of 38x38). ``deadline`` (a time.perf_counter() value)
-    bounds the LMI solves: none is started after it, and each is stopped there (the
-    certificate is then invalid, status ``time_limit``).
+    ``P_hint`` (e.g. the P_k of the design's last analysis) comes first, in numpy: at each
+    γ_c, as it is and moved inside the LMI along an interior direction (:func:`moved_inside`).
+    When that verifies at the smallest rtol, no LMI is solved (the certificate LMI of a large
+    loop costs minutes: n = 12 at M = 12, cones of 38x38); when it verifies at a larger one,
+    the centred certificate LMI is tried for the smaller rtols within :data:`POLISH_S`.
+    ``deadline`` (a time.perf_counter() value) bounds the LMI solves: none is started after
+    it, and each is stopped there (the certificate is then invalid, status ``time_limit``).
 
     The solver's feasibility error grows with the scale of P. When the loop has large
     transient gains, P spans many orders of magnitude and no isotropic margin survives that
@@ -100,14 +109,34 @@ def certify(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, 
     T_k'T_k = Q_k the solution of Q_k = A_k'Q_{k+1}A_k + I (:func:`periodic_lyapunov`), which
     is a congruence of the same LMI. Every certificate is checked in the original coordinates.
     """
+    best = None                         # the numpy certificate from P_hint, smallest rtol
+    if P_hint is not None:
+        Q = None
+        for rtol in rtols:
+            gamma_c = float(gamma) * (1 + rtol)
+            hint = check_certificate(P_hint, gamma_c, Acl, Bcl, E1k, E2k, "analysis P")
+            if not hint.valid:
+                if Q is None:
+                    try:
+                        Q = periodic_lyapunov(Acl)
+                    except (np.linalg.LinAlgError, ValueError):
+                        Q = False
+                if Q is not False:
+                    hint = moved_inside(P_hint, Q, gamma_c, Acl, Bcl, E1k, E2k)
+            if hint.valid:
+                best = hint
+                break
+        if best is not None:
+            if best.gamma <= float(gamma) * (1 + rtols[0]):
+                return best
+            polish = time.perf_counter() + POLISH_S
+            deadline = polish if deadline is None else min(deadline, polish)
     cert = None
     T = None
     for rtol in rtols:
         gamma_c = float(gamma) * (1 + rtol)
-        if P_hint is not None:
-            hint = check_certificate(P_hint, gamma_c, Acl, Bcl, E1k, E2k, "analysis P")
-            if hint.valid:
-                return hint
+        if best is not None and gamma_c >= best.gamma:
+            return best
         for balanced in (False, True):
             if balanced and T is None:
                 T = balancing(Acl)
@@ -116,8 +145,9 @@ def certify(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, 
             data = transform(T, Acl, Bcl, E1k) if balanced else (Acl, Bcl, E1k)
             left = None if deadline is None else deadline - time.perf_counter()
             if left is not None and left <= 0:
-                return cert or Certificate(gamma=gamma_c, lmi_max_eigenvalue=float("inf"),
-                                           P_min_eigenvalue=float("-inf"), status="time_limit")
+                return best or cert or Certificate(
+                    gamma=gamma_c, lmi_max_eigenvalue=float("inf"),
+                    P_min_eigenvalue=float("-inf"), status="time_limit")
             try:
                 P, _, info = certificate_lmi(*data, E2k, gamma_c, backend, time_limit=left)
             except SolverError as exc:
@@ -131,7 +161,49 @@ def certify(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, 
                                      info.status + (" (balanced)" if balanced else ""))
             if cert.valid:
                 return cert
-    return cert
+    return best or cert
+
+
+def moved_inside(P: np.ndarray, Q: np.ndarray, gamma: float, Acl, Bcl, E1k, E2k,
+                 scan=range(-14, 3), steps: int = 30) -> Certificate:
+    """The certificate check of P + εQ at γ, for the ε >= 0 that minimises the largest
+    eigenvalue of (A) there (Q_k = Acl_k'Q_{k+1}Acl_k + I, :func:`periodic_lyapunov`).
+
+    An analysis P sits on the boundary of (A) at its own γ, and the solver's feasibility
+    tolerance may leave it outside by a little (1e-3 at ‖P‖ = 2e5 on the n = 12 sweep case).
+    At γ > γ_LMI there is room: Q improves every state direction by εI at a cost of ε B'QB in
+    the disturbance block, which γ² - γ_LMI² pays for. The largest eigenvalue of (A) is
+    convex in ε (the matrix is affine in it), so a scan over ε = s·10^i (s = ‖P‖/‖Q‖, i in
+    ``scan``) brackets its minimum and a golden-section search in log ε refines it."""
+    M = P.shape[0]
+    X0 = np.stack([analysis_block(P, k, Acl, Bcl, E1k, E2k, gamma) for k in range(M)])
+    zero = np.zeros_like(Q)
+    X1 = np.stack([analysis_block(Q, k, Acl, Bcl, E1k, E2k, gamma)
+                   - analysis_block(zero, k, Acl, Bcl, E1k, E2k, gamma) for k in range(M)])
+
+    def top(log_eps: float) -> float:
+        return float(np.linalg.eigvalsh(X0 + np.exp(log_eps) * X1)[:, -1].max())
+
+    s = np.log(max(float(np.abs(P).max()), 1e-300) / max(float(np.abs(Q).max()), 1e-300))
+    grid = s + np.log(10.0) * np.asarray(list(scan), dtype=float)
+    vals = [top(g) for g in grid]
+    i = int(np.argmin(vals))
+    a, b = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
+    r = (np.sqrt(5.0) - 1.0) / 2.0
+    c, d = b - r * (b - a), a + r * (b - a)
+    fc, fd = top(c), top(d)
+    for _ in range(steps):
+        if fc < fd:
+            b, d, fd = d, c, fc
+            c = b - r * (b - a)
+            fc = top(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + r * (b - a)
+            fd = top(d)
+    best = min([(vals[i], grid[i]), (fc, c), (fd, d)])[1]
+    return check_certificate(P + np.exp(best) * Q, gamma, Acl, Bcl, E1k, E2k,
+                             "analysis P, moved inside")
 
 
 def periodic_lyapunov(Acl: np.ndarray) -> np.ndarray:
