@@ -90,6 +90,11 @@ FALLBACK_TRIES = 3
 #: whose γ has no certificate at any rung otherwise takes many minutes (n = 12, M = 12: > 15)
 VERIFY_BUDGET_S = 120.0
 
+#: after this many consecutive analyses in which the structured method failed (Clarabel
+#: solved them), it is not tried again in the run: on the n = 12, M = 12 sweep case of
+#: `make bench` it stalls every time, 2.1-2.4 s before Clarabel's 5.4 s
+STRUCTURED_GIVE_UP = 2
+
 #: the centred P of a retry is computed at γ (1 + CENTRED_RTOL): an interior point of (A)
 CENTRED_RTOL = 1e-5
 
@@ -156,6 +161,9 @@ class _Run:
         #: which method solved each analysis and each accepted Problem 1
         self.methods: dict[str, Counter] = {"analysis": Counter(), "problem1": Counter()}
         self.pool = None            # a process pool for Problem 1's blocks, or None
+        #: consecutive analyses the structured method failed (Clarabel solved them); at
+        #: STRUCTURED_GIVE_UP it is no longer tried in this run
+        self.structured_failures = 0
         self.counts: dict[str, Counter] = {"initial": Counter(), "analysis": Counter(),
                                            "problem1": Counter()}
         self.retries: list[dict] = []
@@ -177,7 +185,8 @@ class _Run:
         return analysis_lmi(Acl, Bcl, self.E1k, self.E2k, gamma_ref, backend=backend,
                             what=f"analysis LMI (A), iteration {i}", allow_inaccurate=True,
                             settings=settings,
-                            stable=self.fast and bool(np.isfinite(gamma_ref)))
+                            stable=self.fast and bool(np.isfinite(gamma_ref)),
+                            structured=self.structured_failures < STRUCTURED_GIVE_UP)
 
     def analysis(self, F, L, gamma_ref: float, i: int):
         """(γ_LMI, P) of the analysis LMI; an inaccurate solve is kept. A failed one is
@@ -202,6 +211,10 @@ class _Run:
                                  f"({info.status})"})
         self.note("analysis", info)
         self.methods["analysis"][info.method if self.be == "clarabel" else self.be] += 1
+        if info.method == "structured":
+            self.structured_failures = 0
+        elif info.method == "clarabel after structured":
+            self.structured_failures += 1
         return g, P
 
     def centred_P(self, F, L, gamma: float):

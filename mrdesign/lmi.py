@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import functools
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace as _replace
 
 from concurrent.futures.process import BrokenProcessPool
 
@@ -91,7 +91,8 @@ class SolveInfo:
     what: str
     status: str
     solve_time: float | None
-    #: "clarabel", "barrier" (mrdesign.barrier) or "structured" (mrdesign.analysis_ipm)
+    #: "clarabel", "barrier" (mrdesign.barrier), "structured" (mrdesign.analysis_ipm) or
+    #: "clarabel after structured" (the structured method failed, Clarabel solved it)
     method: str = "clarabel"
 
 
@@ -324,7 +325,8 @@ def _conic_with_remedies(data, base: dict, what: str, allow_inaccurate: bool, re
 def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
                  gamma_ref: float | None = None, backend: str = "clarabel",
                  what: str = "analysis LMI (A)", settings: dict | None = None,
-                 allow_inaccurate: bool = False, stable: bool = False):
+                 allow_inaccurate: bool = False, stable: bool = False,
+                 structured: bool = True):
     """min γ² s.t. (A), k = 0..M-1, for the closed loop (Acl, Bcl): (γ, P (M, N, N), info).
 
     ``gamma_ref`` sets the margin μ (module docstring); without it, γ_ref is the lifted H∞
@@ -334,7 +336,8 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
     leaves out the implied P_k ≽ μI cones (:func:`_analysis_conic`), on every backend; the P
     found is checked against μ, and the full problem solved if it falls short. Loops with
     N >= :data:`mrdesign.analysis_ipm.MIN_STATES` states are then solved by the structured
-    method of :mod:`mrdesign.analysis_ipm` first.
+    method of :mod:`mrdesign.analysis_ipm` first, unless ``structured=False``; when it fails
+    and Clarabel solves the problem, ``info.method`` is "clarabel after structured".
     """
     if gamma_ref is None:
         from .lifting import lifted_norm
@@ -359,7 +362,10 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
             Pv[:, ju, iu] = Pv[:, iu, ju]
             return Pv
 
-        if stable and settings is None and N >= analysis_ipm.MIN_STATES and M >= 3:
+        method = "clarabel"
+        if (structured and stable and settings is None and N >= analysis_ipm.MIN_STATES
+                and M >= 3):
+            method = "clarabel after structured"
             # large problems: the structured method (its module docstring); Clarabel when it
             # fails or its point does not keep the margins
             try:
@@ -378,12 +384,14 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
                                                allow_inaccurate, remedies)
                 Pv = unpack(x)
                 if np.linalg.eigvalsh(Pv)[:, 0].min() >= mu * (1 - 1e-6):
-                    return float(np.sqrt(max(x[M * npar], 0.0))), Pv, info
+                    return (float(np.sqrt(max(x[M * npar], 0.0))), Pv,
+                            _replace(info, method=method))
             except SolverError:
                 pass                      # the full problem below
         x, info = _conic_with_remedies(_analysis_conic(Acl, Bcl, E1k, E2k, mu), base, what,
                                        allow_inaccurate, remedies)
-        return float(np.sqrt(max(x[M * npar], 0.0))), unpack(x), info
+        return (float(np.sqrt(max(x[M * npar], 0.0))), unpack(x),
+                _replace(info, method=method))
 
     def builder(p_cones: bool):
         def build(be):

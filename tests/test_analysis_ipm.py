@@ -98,7 +98,9 @@ def test_failure_falls_back_to_clarabel(monkeypatch):
 
     monkeypatch.setattr(AI, "analysis", broken)
     g, _, info = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
-    assert info.method == "clarabel" and abs(g - nu) <= 1e-5 * nu
+    assert info.method == "clarabel after structured" and abs(g - nu) <= 1e-5 * nu
+    _, _, info = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, structured=False)
+    assert info.method == "clarabel"
 
 
 def test_a_point_short_of_the_margin_is_not_used(monkeypatch):
@@ -112,7 +114,7 @@ def test_a_point_short_of_the_margin_is_not_used(monkeypatch):
         return g2, P, its, t, -1.0                # an LMI block violated by 1
     monkeypatch.setattr(AI, "analysis", short)
     _, _, info = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
-    assert info.method == "clarabel"
+    assert info.method == "clarabel after structured"
 
 
 def test_algorithm1_with_the_structured_analysis(monkeypatch):
@@ -140,3 +142,38 @@ def test_algorithm1_with_the_structured_analysis(monkeypatch):
     b = synthesize(spec, iterations=4)
     assert dict(b.methods["analysis"]) == {"clarabel": 5}
     assert abs(a.gamma - b.gamma) <= 1e-3 * b.gamma
+
+
+@pytest.mark.parametrize("fails, expect", [
+    # every call fails: given up after STRUCTURED_GIVE_UP (2), Clarabel alone after that
+    (lambda i: True, {"clarabel after structured": 2, "clarabel": 3}),
+    # every second call fails: a success resets the count, it is never given up
+    (lambda i: i % 2 == 0, {"clarabel after structured": 3, "structured": 2}),
+])
+def test_algorithm1_gives_up_a_failing_structured_method(monkeypatch, fails, expect):
+    """The structured method stalling on every analysis of a run (the n = 12 sweep case) is
+    not tried again after two consecutive failures; the design is the same as Clarabel's."""
+    import sys
+    from pathlib import Path
+
+    from mrdesign.design import STRUCTURED_GIVE_UP, synthesize
+    from mrdesign.spec import spec_from_dict
+
+    assert STRUCTURED_GIVE_UP == 2
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+    from run import random_spec
+
+    real, calls = AI.analysis, []
+
+    def flaky(*args, **kwargs):
+        calls.append(1)
+        if fails(len(calls) - 1):
+            raise AI.StructuredError("stalled at a relative gap of 1.2e-04")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(AI, "analysis", flaky)
+    spec = spec_from_dict(random_spec(5, 6, 501))
+    a = synthesize(spec, iterations=4)
+    assert dict(a.methods["analysis"]) == expect
+    assert len(calls) == sum(v for k, v in expect.items() if "structured" in k)
+    assert a.ok
