@@ -40,10 +40,11 @@ from . import hsd
 
 #: the structured method is used for loops with at least this many states N (and M >= 3
 #: steps); with fewer, its per-iteration overhead in Python makes it no faster than Clarabel.
-#: Measured with CVXOPT's conelp as the driver (4 iterations of Algorithm 1, whole run):
-#: N = 6 (the paper): 5.1 s against 2.7 s; N = 8, M = 60 and 120: 3.7 and 8.4 s against 3.9
-#: and 8.2 s; N = 12, M = 60 (`m60-n6`): 1.0 s against 1.65 s per analysis
-MIN_STATES = 10
+#: Median time per analysis against Clarabel's (session 7, random plants, numpy HSD driver):
+#: N = 6: 27 / 19 ms (M = 6), 32 / 25 (M = 12, as the paper), 54 / 52 (M = 24), a tie at
+#: M = 60; N = 8: 28 / 36 ms (M = 6), 43-47 / 64-70 (M = 12), 76 / 131 (M = 24), 284 / 493
+#: (M = 60), 508 / 970 (M = 120); N = 12, M = 60 (`m60-n6`): 0.73 s against 1.65 s
+MIN_STATES = 8
 #: Tikhonov term of the Jacobi-scaled Schur complement (unit diagonal): near the optimum H
 #: is singular to working precision; the refinement against the exact H corrects the solve
 RIDGE = 1e-12
