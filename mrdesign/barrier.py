@@ -82,8 +82,9 @@ def _step_length(lam: np.ndarray, slope: np.ndarray, alpha0: np.ndarray) -> np.n
         q = lam / (1.0 + alpha[:, None] * lam)
         d1 = slope - q.sum(axis=1)
         d2 = (q * q).sum(axis=1)
-        lo_b = np.where(d1 < 0, alpha, lo_b)
-        hi_b = np.where(d1 >= 0, alpha, hi_b)
+        neg = d1 < 0                  # d1 is never NaN: the caller raises on invalid values
+        lo_b = np.where(neg, alpha, lo_b)
+        hi_b = np.where(neg, hi_b, alpha)
         new = alpha - d1 / np.maximum(d2, 1e-300)
         alpha = np.where((new > lo_b) & (new < hi_b), new, 0.5 * (lo_b + hi_b))
     return np.where(alpha >= amax, 0.5 * (lo_b + amax), alpha)
@@ -183,12 +184,23 @@ class _Problem1:
         self.fixed = ~active              # padded or ineffective variables: no step
         self.Jg = np.zeros((s, s))
         self.Jg[gsl, gsl] = np.eye(gsl.stop - gsl.start)
+        # fixed variables get a unit row and column in H and no gradient: as masks, computed
+        # once (H * keep + unit, g * gkeep)
+        free = np.concatenate([np.ones((nb, 1), dtype=bool), active], axis=1)
+        self.gkeep = free.astype(float)
+        self.hkeep = (free[:, :, None] & free[:, None, :]).astype(float)
+        self.hunit = np.zeros((nb, n + 1, n + 1))
+        idx = np.arange(1, n + 1)
+        self.hunit[:, idx, idx] = self.fixed
+        self.ridge = 1e-13 * np.eye(n + 1)
 
     def subset(self, keep: np.ndarray) -> "_Problem1":
         """The same for the problems ``keep`` only."""
         sub = object.__new__(_Problem1)
         sub.S0, sub.a, sub.b, sub.gsl = self.S0[keep], self.a[keep], self.b[keep], self.gsl
         sub.c, sub.m, sub.fixed, sub.Jg = self.c[keep], self.m[keep], self.fixed[keep], self.Jg
+        sub.gkeep, sub.hkeep, sub.hunit = self.gkeep[keep], self.hkeep[keep], self.hunit[keep]
+        sub.ridge = self.ridge
         return sub
 
     def _lin(self, x):
@@ -223,12 +235,9 @@ class _Problem1:
         g[:, 0] = -np.einsum("bii->b", Ugg)
         g[:, 1:] = 2.0 * np.einsum("bii->bi", aUb)
         # fixed variables: unit diagonal, no coupling, no gradient
-        fx = self.fixed
-        H[:, 1:, :][fx] = 0.0
-        H[:, :, 1:] = np.where(fx[:, None, :], 0.0, H[:, :, 1:])
-        idx = np.arange(1, n + 1)
-        H[:, idx, idx] = np.where(fx, 1.0, H[:, idx, idx])
-        g[:, 1:][fx] = 0.0
+        H *= self.hkeep
+        H += self.hunit
+        g *= self.gkeep
         return g, H
 
     def factor(self, H):
@@ -236,7 +245,7 @@ class _Problem1:
         orders of magnitude)."""
         dg = np.einsum("bii->bi", H)
         d = 1.0 / np.sqrt(np.maximum(dg, 1e-30 * dg.max(axis=1, keepdims=True) + 1e-300))
-        Hs = H * d[:, :, None] * d[:, None, :] + 1e-13 * np.eye(H.shape[1])
+        Hs = H * d[:, :, None] * d[:, None, :] + self.ridge
 
         def solve(r):
             try:

@@ -266,3 +266,43 @@ def test_barrier_falls_back_to_the_centred_P():
     assert ("barrier", "centred", "accepted") in tried
     h = np.array(r.gamma_history)
     assert np.all(np.diff(h) < 0) and r.ok
+
+
+def test_gradient_and_hessian_of_the_barrier_with_fixed_variables():
+    """-log det S(x) of a batch with padded (fixed) variables: gradient and Hessian against
+    central differences for the free ones; the fixed ones get no gradient, a unit diagonal
+    and no coupling, so their Newton step is zero."""
+    rng = np.random.default_rng(7)
+    nb, n, s = 3, 4, 6
+    gsl = slice(2, 4)
+    a, b = rng.normal(size=(nb, n, s)), rng.normal(size=(nb, n, s))
+    X = rng.normal(size=(nb, s, s))
+    S0 = X @ np.swapaxes(X, 1, 2) + s * np.eye(s)
+    active = np.array([[True] * 4, [True, True, False, False], [True, False, True, False]])
+    prob = barrier._Problem1(S0, a, b, gsl, active)
+    x = 0.01 * rng.normal(size=(nb, n + 1))
+
+    def f(x):
+        return -np.linalg.slogdet(prob.slack(x))[1]
+
+    g, H = prob.grad_hess(np.linalg.inv(np.linalg.cholesky(prob.slack(x))))
+    h = 1e-5
+    for r in range(nb):
+        free = np.concatenate([[True], active[r]])
+        for i in range(n + 1):
+            e = np.zeros((nb, n + 1))
+            e[r, i] = h
+            if not free[i]:
+                assert g[r, i] == 0 and H[r, i, i] == 1
+                assert not np.delete(H[r, i], i).any() and not np.delete(H[r, :, i], i).any()
+                continue
+            num = (f(x + e)[r] - f(x - e)[r]) / (2 * h)
+            assert abs(g[r, i] - num) <= 1e-6 * max(1.0, abs(num))
+            gp, _ = prob.grad_hess(np.linalg.inv(np.linalg.cholesky(prob.slack(x + e))))
+            gm, _ = prob.grad_hess(np.linalg.inv(np.linalg.cholesky(prob.slack(x - e))))
+            col = (gp[r] - gm[r]) / (2 * h)
+            np.testing.assert_allclose(H[r, free, i], col[free], rtol=1e-5, atol=1e-7)
+    sub = prob.subset(np.array([False, True, True]))
+    g2, H2 = sub.grad_hess(np.linalg.inv(np.linalg.cholesky(sub.slack(x[1:]))))
+    np.testing.assert_array_equal(g2, g[1:])
+    np.testing.assert_array_equal(H2, H[1:])
