@@ -135,8 +135,9 @@ def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
     Nothing is written when anything before the write fails.
 
     The bound depends on the plant only, so it is computed in a second thread while
-    Algorithm 1 runs: its SDP solve (Clarabel releases the GIL) then costs no wall time on a
-    machine with two cores (the paper: 0.13-0.18 s of about 3 s)."""
+    Algorithm 1 runs: its SDP solve (Clarabel releases the GIL) overlaps the design; its
+    assembly in Python does not (the paper: 0.13-0.18 s for the bound, of which the issue's
+    command saves about 0.1 s: 3.01 → 2.89 s, medians of 9 interleaved runs)."""
     from .design import synthesize
     from .results import write_design
     from .spec import load_spec
