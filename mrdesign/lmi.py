@@ -56,6 +56,13 @@ ANALYSIS_SETTINGS = {"clarabel": {"tol_gap_rel": 1e-7}, "clarabel-expr": {"tol_g
 #: there; the full problem with the usual settings remains the fallback
 FAST_ANALYSIS_SETTINGS = {"iterative_refinement_enable": False}
 
+#: a point of the structured analysis (mrdesign.analysis_ipm) is used when its γ is within
+#: this of the exact lifted norm (the optimum), after it has been moved into the LMI's set.
+#: 1e-5 until session 7 refused every point on some N = 8 loops (moved inside, their γ was
+#: 1.0-2.4e-5 above the norm; random n = 4, M = 12, seed 12: 5.02 s and gap to the bound
+#: 1.02266 with Clarabel, 4.16 s and 1.02135 with all 61 structured at 1e-4)
+STRUCTURED_GAMMA_RTOL = 1e-4
+
 #: Clarabel settings tried in turn when an analysis LMI does not solve to optimality: the
 #: dense cyclic LMI fails with the defaults on about 1 random problem in 5 (numerical error),
 #: and badly scaled periodic ones (γ in the hundreds) now and then; with equilibration off,
@@ -371,7 +378,8 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
             try:
                 g2, Pv, _, elapsed, zmin = analysis_ipm.analysis(Acl, Bcl, E1k, E2k, mu)
                 # kept if feasible (margins, in numpy) and optimal: its γ at the exact norm
-                if (zmin >= -0.5 * mu and np.sqrt(max(g2, 0.0)) <= gamma_ref * (1 + 1e-5)
+                if (zmin >= -0.5 * mu
+                        and np.sqrt(max(g2, 0.0)) <= gamma_ref * (1 + STRUCTURED_GAMMA_RTOL)
                         and np.linalg.eigvalsh(Pv)[:, 0].min() >= mu * (1 - 1e-6)):
                     return (float(np.sqrt(max(g2, 0.0))), Pv,
                             SolveInfo(what, OPTIMAL, elapsed, "structured"))

@@ -117,6 +117,29 @@ def test_a_point_short_of_the_margin_is_not_used(monkeypatch):
     assert info.method == "clarabel after structured"
 
 
+@pytest.mark.parametrize("excess, method", [(0.5, "structured"),
+                                             (3.0, "clarabel after structured")])
+def test_a_point_above_the_optimum_is_used_within_its_tolerance(monkeypatch, excess, method):
+    """A structured point whose γ exceeds the exact norm by less than
+    STRUCTURED_GAMMA_RTOL (1e-4) is used; by more, Clarabel solves the problem."""
+    Acl, Bcl, E1k, E2k = _problem(23, M=6)
+    nu = lifted_norm(Acl, Bcl, E1k, E2k)
+    monkeypatch.setattr(AI, "MIN_STATES", 1)
+    real = AI.analysis
+    assert lmi.STRUCTURED_GAMMA_RTOL == 1e-4
+
+    def high(*args, **kwargs):
+        g2, P, its, t, zmin = real(*args, **kwargs)
+        return (nu * (1 + excess * lmi.STRUCTURED_GAMMA_RTOL)) ** 2, P, its, t, zmin
+    monkeypatch.setattr(AI, "analysis", high)
+    g, _, info = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    assert info.method == method
+    if method == "structured":
+        assert g == pytest.approx(nu * (1 + excess * 1e-4), rel=1e-12)
+    else:
+        assert abs(g - nu) <= 1e-5 * nu
+
+
 def test_algorithm1_with_the_structured_analysis(monkeypatch):
     """A loop with N = 10 states (n = 5, M = 6) runs Algorithm 1 with every analysis by the
     structured method: its γ history is non-increasing, the design verifies, and it ends
