@@ -129,10 +129,13 @@ def _start_bound(spec):
 @single_blas_thread
 def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
                iterations: int | None = None, with_bound: bool = True,
-               plot_dir: str | Path | None = None, progress=None, workers: int | None = None):
+               plot_dir: str | Path | None = None, progress=None, workers: int | None = None,
+               phase=None):
     """Validate a spec, run Algorithm 1, compute the bound, write PREFIX.npz / PREFIX.json
     (and the γ history figure into ``plot_dir``). Returns (spec, result, JSON document).
-    Nothing is written when anything before the write fails.
+    Nothing is written when anything before the write fails. ``progress`` and ``phase`` as
+    in :func:`mrdesign.design.synthesize`; ``phase("optimality bound")`` too when the design
+    is done before the bound.
 
     The bound depends on the plant only, so it is computed in a second thread while
     Algorithm 1 runs: its SDP solve (Clarabel releases the GIL) overlaps the design; its
@@ -149,7 +152,7 @@ def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
     pending = _start_bound(s) if with_bound else None
     try:
         result = synthesize(s, progress=progress, iterations=iterations,
-                            workers="auto" if workers is None else workers)
+                            workers="auto" if workers is None else workers, phase=phase)
     except BaseException:
         if pending is not None:
             pending[0].shutdown(wait=False, cancel_futures=True)
@@ -159,6 +162,8 @@ def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
         from .bound import with_gap
 
         pool, future = pending
+        if phase and not future.done():
+            phase("optimality bound")
         bound_doc = with_gap(future.result(), result.gamma)
         pool.shutdown()
     prefix = out_prefix if out_prefix is not None else Path(spec_path).stem

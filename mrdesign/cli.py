@@ -81,10 +81,11 @@ class _ProgressBar:
         if enabled:
             from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, \
                 TimeElapsedColumn
-            self.progress = Progress(TextColumn("Algorithm 1"), BarColumn(), MofNCompleteColumn(),
+            self.progress = Progress(TextColumn("{task.description}"), BarColumn(),
+                                     MofNCompleteColumn(),
                                      TextColumn("γ = {task.fields[gamma]}"), TimeElapsedColumn(),
                                      console=err, transient=True)
-            self.task = self.progress.add_task("design", total=total, gamma="…")
+            self.task = self.progress.add_task("Algorithm 1", total=total, gamma="…")
 
     def __enter__(self):
         if self.progress:
@@ -98,6 +99,11 @@ class _ProgressBar:
     def __call__(self, i: int, total: int, gamma: float) -> None:
         if self.progress:
             self.progress.update(self.task, completed=i, total=total, gamma=f"{gamma:.6g}")
+
+    def phase(self, text: str) -> None:
+        """The label in front of the bar, for the steps after the iterations."""
+        if self.progress:
+            self.progress.update(self.task, description=text)
 
 
 def _num(x, fmt: str) -> str:
@@ -203,7 +209,7 @@ def synth(
         try:
             with _ProgressBar(show, total) as bar:
                 s, result, doc = synth_file(spec, out_prefix, iterations, not no_bound, plot,
-                                            progress, workers)
+                                            progress, workers, bar.phase)
         except KeyboardInterrupt:
             best = (f"best γ so far {seen['gamma']:.6g} at iteration {seen['i']}"
                     if seen else "before the first iteration")

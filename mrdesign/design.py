@@ -100,6 +100,8 @@ CENTRED_RTOL = 1e-5
 
 #: progress(i, i_max, γ_i) is called after each analysis step
 Progress = Callable[[int, int, float], None]
+#: phase(text) is called when a long step without iterations starts ("verifying", ...)
+Phase = Callable[[str], None]
 
 
 @dataclass
@@ -295,7 +297,8 @@ def default_workers(M: int, N_d: int, fast: bool = False) -> int:
 
 
 def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | None = None,
-               backend: str | None = None, workers: int | str = 1) -> DesignResult:
+               backend: str | None = None, workers: int | str = 1,
+               phase: Phase | None = None) -> DesignResult:
     """Run Algorithm 1 on a validated spec.
 
     Raises SolverError when the initial gains or the first analysis cannot be computed.
@@ -303,7 +306,10 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
     ``workers`` processes solve Problem 1's independent blocks: 1 (default) in this process,
     ``"auto"`` for :func:`default_workers` (what ``mrdesign synth`` uses). The result does
     not depend on it. Workers are *spawned*: a script that asks for them must guard its
-    entry point with ``if __name__ == "__main__":``.
+    entry point with ``if __name__ == "__main__":``. ``progress(i, i_max, γ_i)`` is called
+    after each iteration, ``phase(text)`` when the verification of the final gains starts
+    ("verifying"; "verifying iteration j" when it steps back): on large loops it can take
+    longer than the iterations.
     """
     plant = plant_from_spec(spec)[0]
     fast = (spec.design.fast and (backend or backend_for_solver(spec.design.solver)) == "clarabel"
@@ -312,20 +318,21 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
          else max(1, int(workers)))
     with one_blas_thread():
         if n == 1 or spec.design.formulation == "cyclic":
-            return _synthesize(spec, progress, iterations, backend, None, 1)
-        return _synthesize_pool(spec, progress, iterations, backend, n)
+            return _synthesize(spec, progress, iterations, backend, None, 1, phase)
+        return _synthesize_pool(spec, progress, iterations, backend, n, phase)
 
 
-def _synthesize_pool(spec, progress, iterations, backend, n: int) -> DesignResult:
+def _synthesize_pool(spec, progress, iterations, backend, n: int, phase=None) -> DesignResult:
     import multiprocessing
 
     # spawn, not fork: the parent may hold solver or BLAS threads
     with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn"),
                              initializer=one_blas_thread) as pool:
-        return _synthesize(spec, progress, iterations, backend, pool, n)
+        return _synthesize(spec, progress, iterations, backend, pool, n, phase)
 
 
-def _synthesize(spec, progress, iterations, backend, pool, n_workers) -> DesignResult:
+def _synthesize(spec, progress, iterations, backend, pool, n_workers,
+                phase=None) -> DesignResult:
     t0 = time.perf_counter()
     opts = spec.design
     i_max = opts.iterations if iterations is None else iterations
@@ -399,6 +406,8 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers) -> DesignR
                                   P_hint=Pj if Pj.ndim == 3 else None, deadline=deadline)
 
     last = len(iterates) - 1
+    if phase:
+        phase("verifying")
     F, L, P, ver = final(last)
     if not ver.ok and ver.stability.stable and last > 0:
         # keep the best *verified* gains: step back through the iterates (1, 2, 4
@@ -409,6 +418,8 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers) -> DesignR
         while last - back >= 0 and tries < FALLBACK_TRIES:
             tries += 1
             j = last - back
+            if phase:
+                phase(f"verifying iteration {j}")
             cand = final(j)
             if cand[3].ok:
                 F, L, P, ver = cand

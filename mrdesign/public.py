@@ -29,7 +29,8 @@ def _spec(spec: Spec | PathLike) -> Spec:
 
 def synthesize(spec: Spec | PathLike, *, iterations: int | None = None,
                progress: Callable[[int, int, float], None] | None = None,
-               save: PathLike | None = None, workers: int | str = 1) -> "DesignResult":
+               save: PathLike | None = None, workers: int | str = 1,
+               phase: Callable[[str], None] | None = None) -> "DesignResult":
     """Design periodic observer-based gains by Algorithm 1 and verify them.
 
     Parameters
@@ -40,6 +41,9 @@ def synthesize(spec: Spec | PathLike, *, iterations: int | None = None,
         Iterations of Algorithm 1; default: the spec's ``design.iterations``.
     progress : callable, optional
         Called as ``progress(i, i_max, gamma_i)`` after each iteration.
+    phase : callable, optional
+        Called as ``phase(text)`` when the verification of the final gains starts
+        (``"verifying"``; ``"verifying iteration j"`` when it steps back to iteration j).
     save : path, optional
         Also write ``SAVE.npz`` and ``SAVE.json`` (the files of ``mrdesign synth --out SAVE``,
         without the optimality bound).
@@ -66,7 +70,8 @@ def synthesize(spec: Spec | PathLike, *, iterations: int | None = None,
     """
     from .design import synthesize as _synthesize
 
-    result = _synthesize(_spec(spec), progress=progress, iterations=iterations, workers=workers)
+    result = _synthesize(_spec(spec), progress=progress, iterations=iterations, workers=workers,
+                         phase=phase)
     if save is not None:
         from .results import write_design
 

@@ -273,3 +273,43 @@ def test_console_entry_maps_exit_values(monkeypatch, capsys):
         cli.run()
         assert codes[-1] == want
     assert "a message" in capsys.readouterr().err
+
+
+def test_progress_bar_names_the_phase_after_the_iterations():
+    """On a terminal the bar reads 'Algorithm 1', then the phase synth reports
+    ('verifying', 'optimality bound'); off a terminal it is disabled and phase() is a no-op."""
+    from mrdesign.cli import _ProgressBar
+
+    bar = _ProgressBar(True, 3)
+    assert bar.progress.tasks[0].description == "Algorithm 1"
+    bar(3, 3, 30.5)
+    bar.phase("verifying")
+    task = bar.progress.tasks[0]
+    assert task.description == "verifying" and task.completed == 3
+    assert task.fields["gamma"] == "30.5"
+    off = _ProgressBar(False, 3)
+    off.phase("verifying")
+    assert off.progress is None
+
+
+def test_synth_reports_its_phases_in_order(tmp_path, monkeypatch):
+    """synth_file: progress after every iteration, then phase('verifying'), then (the bound
+    being slower here) phase('optimality bound')."""
+    import time
+
+    import mrdesign.bound as bound_mod
+    from mrdesign.api import synth_file
+
+    real = bound_mod.bound_summary
+
+    def slow(*args, **kwargs):
+        time.sleep(3.0)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(bound_mod, "bound_summary", slow)
+    seen = []
+    synth_file(SPECS / "paper.yaml", tmp_path / "p", iterations=2,
+               progress=lambda i, n, g: seen.append(("progress", i, n)),
+               phase=lambda text: seen.append(("phase", text)))
+    assert seen == [("progress", 0, 2), ("progress", 1, 2), ("progress", 2, 2),
+                    ("phase", "verifying"), ("phase", "optimality bound")]
