@@ -162,10 +162,12 @@ def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
         from .bound import with_gap
 
         pool, future = pending
-        if phase and not future.done():
-            phase("optimality bound")
-        bound_doc = with_gap(future.result(), result.gamma)
-        pool.shutdown()
+        try:
+            if phase and not future.done():
+                phase("optimality bound")
+            bound_doc = with_gap(future.result(), result.gamma)
+        finally:
+            pool.shutdown(wait=False)
     prefix = out_prefix if out_prefix is not None else Path(spec_path).stem
     _, _, doc = write_design(result, prefix, bound_doc)
     if plot_dir is not None:
