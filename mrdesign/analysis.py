@@ -11,6 +11,7 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
+from .blas import scipy_linalg
 from .lifting import hinf_peak_dt, lift, sigma_max_at
 from .errors import SolverError
 from .lmi import CERTIFICATE_RTOLS, analysis_block, analysis_lmi, certificate_lmi
@@ -208,8 +209,6 @@ def moved_inside(P: np.ndarray, Q: np.ndarray, gamma: float, Acl, Bcl, E1k, E2k,
 
 def periodic_lyapunov(Acl: np.ndarray) -> np.ndarray:
     """Q_k with Q_k = A_k' Q_{k+1} A_k + I, Q_M = Q_0, for a stable periodic A_k."""
-    import scipy.linalg
-
     M, N, _ = Acl.shape
     trans = [np.eye(N)]
     for k in range(M - 1):
@@ -217,7 +216,7 @@ def periodic_lyapunov(Acl: np.ndarray) -> np.ndarray:
     Phi = Acl[M - 1] @ trans[-1]
     W = sum(T.T @ T for T in trans)
     Q = np.empty((M, N, N))
-    Q[0] = scipy.linalg.solve_discrete_lyapunov(Phi.T, W)
+    Q[0] = scipy_linalg().solve_discrete_lyapunov(Phi.T, W)
     nxt = Q[0]
     for k in range(M - 1, 0, -1):
         nxt = Acl[k].T @ nxt @ Acl[k] + np.eye(N)

@@ -34,9 +34,9 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import scipy.linalg as sla
 
 from . import hsd
+from .blas import scipy_linalg
 
 #: the structured method is used for loops with at least this many states N (and M >= 3
 #: steps); with fewer, its per-iteration overhead in Python makes it no faster than Clarabel.
@@ -169,6 +169,7 @@ class BlockCyclic:
         # BLAS-level, in Fortran order (D_k symmetric: D_k' is its Fortran view): triangular
         # products by trmm, symmetric updates by syrk (lower triangles only); each block is
         # Jacobi-scaled when first touched, while it is in cache
+        sla = scipy_linalg()
         potrf, trtri = sla.lapack.dpotrf, sla.lapack.dtrtri
         trmm, syrk, gemm = sla.blas.dtrmm, sla.blas.dsyrk, sla.blas.dgemm
 
@@ -267,7 +268,7 @@ def _restore_margin(lmi: AnalysisLMI, y: np.ndarray) -> np.ndarray:
         Qbar = Acl[k].T @ Qbar @ Acl[k] + np.eye(N)
         Phi = Phi @ Acl[k]
     try:
-        P0 = sla.solve_discrete_lyapunov(Phi.T, Qbar)
+        P0 = scipy_linalg().solve_discrete_lyapunov(Phi.T, Qbar)
     except (np.linalg.LinAlgError, ValueError):
         raise StructuredError("no interior direction (the loop is not stable)") from None
     P = np.empty((M, N, N))

@@ -21,6 +21,7 @@ import time
 
 import numpy as np
 
+from .blas import scipy_lapack
 from .sparse import CSC, Coo
 
 OPTIMAL, OPTIMAL_INACCURATE = "optimal", "optimal_inaccurate"
@@ -173,6 +174,7 @@ def solve_psd_conic(q: np.ndarray, A: CSC, b: np.ndarray, sizes, settings: dict)
     is converted to one."""
     import clarabel
 
+    scipy_lapack()
     nv = q.size
     if not isinstance(A, CSC):
         c = A.tocoo()
