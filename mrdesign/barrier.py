@@ -119,15 +119,15 @@ def _newton(prob, x: np.ndarray, tol: float):
             act, x, L, t = act[keep], x[keep], L[keep], t[keep]
             prob = prob.subset(keep)
             done = done[keep]
-        c, m = prob.c, prob.m          # objective rows; barrier parameter per problem
+        c, m = prob.c, prob.m          # objective rows (e_0: γ²); barrier parameter per problem
         Li = np.linalg.inv(L)
         g, H = prob.grad_hess(Li)
         solve = prob.factor(H)
         if t is None:
             # the t at which x is best centred: min over t of ||t c + g|| in H⁻¹
             Hc = solve(c)
-            t = np.maximum(-np.einsum("bi,bi->b", g, Hc) / np.einsum("bi,bi->b", c, Hc),
-                           1e-6 * m / np.maximum(np.abs(np.einsum("bi,bi->b", c, x)), 1e-300))
+            t = np.maximum(-np.einsum("bi,bi->b", g, Hc) / Hc[:, 0],
+                           1e-6 * m / np.maximum(np.abs(x[:, 0]), 1e-300))
         while True:
             G = t[:, None] * c + g
             dx = -solve(G)
@@ -137,7 +137,7 @@ def _newton(prob, x: np.ndarray, tol: float):
             if not centred.any():
                 break
             # centred problems are done when their gap is small enough, else t grows
-            obj = np.einsum("bi,bi->b", c, x)
+            obj = x[:, 0]
             finished = centred & (m / t <= tol * np.maximum(1.0, np.abs(obj)))
             done |= finished
             if done.all():
@@ -145,7 +145,7 @@ def _newton(prob, x: np.ndarray, tol: float):
                 return out, step, np.ones(nb, dtype=bool)
             t = np.where(centred & ~finished, t * T_GROWTH, t)
         lam = _line_eigs(Li, prob.dslack(dx))
-        slope = t * np.einsum("bi,bi->b", c, dx)
+        slope = t * dx[:, 0]
         alpha = _step_length(lam, slope, 1.0 / (1.0 + np.sqrt(lam2)))
         if not np.all(np.isfinite(alpha)):
             raise BarrierError("line search failed")
