@@ -13,9 +13,6 @@ from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
-from rich.console import Console
-from rich.markup import escape
-from rich.table import Table
 
 from . import __version__
 from .errors import MrDesignError
@@ -31,8 +28,43 @@ app = typer.Typer(
     rich_markup_mode="markdown",
 )
 
-out = Console(highlight=False)
-err = Console(stderr=True, highlight=False)
+
+
+class _Console:
+    """A rich Console made on first use: a quiet run that succeeds prints nothing, and
+    importing rich costs ~20 ms of the paper's ~2.8 s process."""
+
+    def __init__(self, **options):
+        self._options, self._console = options, None
+
+    def get(self):
+        """The rich Console itself (for rich's own Progress and Live)."""
+        if self._console is None:
+            from rich.console import Console
+
+            self._console = Console(**self._options)
+        return self._console
+
+    def __getattr__(self, name):
+        return getattr(self.get(), name)
+
+
+def escape(text: str) -> str:
+    """rich.markup.escape, imported on first use (:class:`_Console`)."""
+    from rich.markup import escape as rich_escape
+
+    return rich_escape(text)
+
+
+def Table(*args, **kwargs):  # noqa: N802 - stands for rich.table.Table
+    """A rich Table, imported on first use (:class:`_Console`)."""
+    from rich.table import Table as RichTable
+
+    return RichTable(*args, **kwargs)
+
+
+out = _Console(highlight=False)
+err = _Console(stderr=True, highlight=False)
 
 
 def _version(value: bool) -> None:
@@ -84,7 +116,7 @@ class _ProgressBar:
             self.progress = Progress(TextColumn("{task.description}"), BarColumn(),
                                      MofNCompleteColumn(),
                                      TextColumn("γ = {task.fields[gamma]}"), TimeElapsedColumn(),
-                                     console=err, transient=True)
+                                     console=err.get(), transient=True)
             self.task = self.progress.add_task("Algorithm 1", total=total, gamma="…")
 
     def __enter__(self):
@@ -379,7 +411,7 @@ def batch(
             state.update({r: {} for r in rels})
             if show:
                 from rich.live import Live
-                live = Live(table(), console=out, refresh_per_second=4)
+                live = Live(table(), console=out.get(), refresh_per_second=4)
                 live.start()
 
         def on_result(rec):
