@@ -164,14 +164,20 @@ def _svec_map(n: int) -> tuple[CSC, np.ndarray]:
     return CSC.from_coo(rows, cols, vals, (len(k), n * n)), np.stack([i, j])
 
 
-def solve_psd_conic(q: np.ndarray, A: CSC, b: np.ndarray, sizes, settings: dict):
+def solve_psd_conic(q: np.ndarray, A: CSC, b: np.ndarray, sizes, settings: dict,
+                    reuse: "SolverCache | None" = None):
     """Clarabel on min q'x s.t. b - A x ∈ PSD(sizes[0]) × PSD(sizes[1]) × ... (svec form);
     returns (status, x or None, solve time). ``settings`` extend :attr:`ClarabelBackend.DEFAULTS`.
 
     ``A`` is a canonical :class:`mrdesign.sparse.CSC` (no stored zeros, sorted indices, as
     every builder here makes it): Clarabel's path depends on the pattern, so equal data
     assembled two ways give equal matrices. Anything else with a ``tocoo()`` (a scipy matrix)
-    is converted to one."""
+    is converted to one.
+
+    With ``reuse`` (:class:`SolverCache`), the solver of the previous call is given the new
+    data by Clarabel's ``update`` when the cones, the settings and A's pattern are the same
+    (which Clarabel allows only without chordal decomposition and presolve), saving its setup;
+    the result is the same as a new solver's."""
     import clarabel
 
     scipy_lapack()
@@ -179,18 +185,90 @@ def solve_psd_conic(q: np.ndarray, A: CSC, b: np.ndarray, sizes, settings: dict)
     if not isinstance(A, CSC):
         c = A.tocoo()
         A = CSC.from_coo(c.row, c.col, c.data, c.shape)
-    cones = [clarabel.PSDTriangleConeT(n) for n in sizes]
-    opts = clarabel.DefaultSettings()
-    opts.verbose = False
-    for key, val in {**ClarabelBackend.DEFAULTS, **settings}.items():
-        setattr(opts, key, val)
+    merged = {**ClarabelBackend.DEFAULTS, **settings}
     t0 = time.perf_counter()
-    solver = clarabel.DefaultSolver(CSC.zeros((nv, nv)), q, A, b, cones, opts)
+    solver = reuse.updated(q, A, b, sizes, merged) if reuse is not None else None
+    if solver is None:
+        cones = [clarabel.PSDTriangleConeT(n) for n in sizes]
+        opts = clarabel.DefaultSettings()
+        opts.verbose = False
+        for key, val in merged.items():
+            setattr(opts, key, val)
+        t0 = time.perf_counter()
+        solver = clarabel.DefaultSolver(CSC.zeros((nv, nv)), q, A, b, cones, opts)
+        if reuse is not None:
+            reuse.keep(solver, A, sizes, merged)
     sol = solver.solve()
     elapsed = time.perf_counter() - t0
     status = _CLARABEL_STATUS.get(str(sol.status).split(".")[-1], str(sol.status))
     x = np.asarray(sol.x) if status in (OPTIMAL, OPTIMAL_INACCURATE) else None
     return status, x, elapsed
+
+
+class SolverCache:
+    """One Clarabel solver kept across a sequence of problems with the same cones, settings
+    and constraint pattern (the analyses of one design run), for :func:`solve_psd_conic`.
+    Clarabel's ``update`` replaces q, A's values and b and keeps the rest of its setup (the
+    KKT system's pattern, its ordering and symbolic factorisation): 1.4 ms of the paper's
+    ~22 ms analysis. Only for settings with chordal decomposition, presolve and
+    equilibration off: with equilibration on, ``update`` would keep the first problem's
+    scaling (session 7: +1.7 iterations); the caller equilibrates (:func:`ruiz_scaling`)."""
+
+    def __init__(self):
+        self._solver, self._key, self._pattern = None, None, None
+        #: how many solves reused the solver
+        self.reused = 0
+
+    @staticmethod
+    def _settings_key(sizes, settings: dict):
+        return (tuple(int(n) for n in sizes), tuple(sorted(settings.items())))
+
+    def updated(self, q, A: CSC, b, sizes, settings: dict):
+        """The kept solver with this data, or None (nothing kept, or another pattern)."""
+        if (self._solver is None or self._key != self._settings_key(sizes, settings)
+                or not (np.array_equal(self._pattern[0], A.indptr)
+                        and np.array_equal(self._pattern[1], A.indices))):
+            return None
+        self._solver.update(q=q, A=A, b=b)
+        self.reused += 1
+        return self._solver
+
+    def keep(self, solver, A: CSC, sizes, settings: dict) -> None:
+        if settings.get("chordal_decomposition_enable", True) or \
+                settings.get("presolve_enable", True) or settings.get("equilibrate_enable", True):
+            return                          # Clarabel refuses or mis-scales updates then
+        self._solver, self._key = solver, self._settings_key(sizes, settings)
+        self._pattern = (A.indptr.copy(), A.indices.copy())
+
+
+def ruiz_scaling(A: CSC, sizes, iterations: int = 10, bounds=(1e-4, 1e4)):
+    """Ruiz equilibration of min q'x s.t. b - A x ∈ PSD(sizes...): (d per column, e per row)
+    with every row of a cone sharing one factor (a positive multiple keeps a matrix in the
+    PSD cone), so that D A E has columns and cones of largest entry near 1. The problem in
+    the scaled variables x = d ∘ x̃ is min (d ∘ q)'x̃ s.t. e ∘ b - (E A D) x̃ ∈ the same cones.
+    As Clarabel's own equilibration, with the same iteration count and bounds; done here so
+    that a solver can be reused (:class:`SolverCache`)."""
+    m, n = A.shape
+    counts = np.diff(A.indptr)
+    cols = np.repeat(np.arange(n), counts)
+    lengths = np.array([k * (k + 1) // 2 for k in sizes])
+    cone_of_row = np.repeat(np.arange(len(sizes)), lengths)
+    cone = cone_of_row[A.indices]
+    by_cone = np.argsort(cone, kind="stable")
+    cone_starts = np.searchsorted(cone[by_cone], np.arange(len(sizes)))
+    has_entries = np.bincount(cone, minlength=len(sizes)) > 0
+    col_starts = np.minimum(A.indptr[:-1], max(A.data.size - 1, 0))
+    cone_starts = np.minimum(cone_starts, max(A.data.size - 1, 0))
+    d, e = np.ones(n), np.ones(len(sizes))
+    size = np.abs(A.data)
+    lo, hi = bounds
+    for _ in range(iterations if size.size else 0):
+        v = size * d[cols] * e[cone]
+        cmax = np.where(counts > 0, np.maximum.reduceat(v, col_starts), 1.0)
+        rmax = np.where(has_entries, np.maximum.reduceat(v[by_cone], cone_starts), 1.0)
+        d = np.clip(d / np.sqrt(np.maximum(cmax, 1e-300)), lo, hi)
+        e = np.clip(e / np.sqrt(np.maximum(rmax, 1e-300)), lo, hi)
+    return d, e[cone_of_row]
 
 
 class ClarabelBackend:

@@ -48,6 +48,7 @@ from .blas import one_blas_thread
 from .errors import SolverError
 from .lifting import lifted_norm
 from .cyclic import cyclic_closed_loop
+from .conic import SolverCache
 from .lmi import (SolveInfo, analysis_lmi, backend_for_solver, certificate_lmi,
                   cyclic_analysis_lmi, cyclic_problem1, initial_feedback, initial_observer, problem1)
 from .periodic import DesignPlant, closed_loop, plant_from_spec
@@ -166,6 +167,8 @@ class _Run:
         #: consecutive analyses the structured method failed (Clarabel solved them); at
         #: STRUCTURED_GIVE_UP it is no longer tried in this run
         self.structured_failures = 0
+        #: one Clarabel solver for the run's analyses (lmi.analysis_lmi, ``reuse``)
+        self.analysis_solver = SolverCache()
         self.counts: dict[str, Counter] = {"initial": Counter(), "analysis": Counter(),
                                            "problem1": Counter()}
         self.retries: list[dict] = []
@@ -188,7 +191,8 @@ class _Run:
                             what=f"analysis LMI (A), iteration {i}", allow_inaccurate=True,
                             settings=settings,
                             stable=self.fast and bool(np.isfinite(gamma_ref)),
-                            structured=self.structured_failures < STRUCTURED_GIVE_UP)
+                            structured=self.structured_failures < STRUCTURED_GIVE_UP,
+                            reuse=self.analysis_solver)
 
     def analysis(self, F, L, gamma_ref: float, i: int):
         """(γ_LMI, P) of the analysis LMI; an inaccurate solve is kept. A failed one is

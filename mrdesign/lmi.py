@@ -28,7 +28,7 @@ import numpy as np
 
 from . import analysis_ipm, barrier
 from .conic import (OPTIMAL, OPTIMAL_INACCURATE, ClarabelBackend, CvxpyBackend,
-                    solve_psd_conic)
+                    SolverCache, ruiz_scaling, solve_psd_conic)
 from .errors import SolverError
 from .periodic import DesignPlant
 from .sparse import CSC, CooPlan
@@ -55,6 +55,13 @@ ANALYSIS_SETTINGS = {"clarabel": {"tol_gap_rel": 1e-7}, "clarabel-expr": {"tol_g
 #: refinement of each KKT solve off, 10 % faster on the paper's example, the same γ to 2e-8
 #: there; the full problem with the usual settings remains the fallback
 FAST_ANALYSIS_SETTINGS = {"iterative_refinement_enable": False}
+
+#: the reduced analysis of a stable loop solved by :func:`_reduced_analysis`: Clarabel's
+#: chordal decomposition off (it found nothing but the decoupled rows, now dropped first) and
+#: its equilibration replaced by ours, so that ``update`` can reuse one solver across a run.
+#: Paper, 61 captured analyses: 14.5 → 12.5 iterations, 24.6 → 21.5 ms each (session 8)
+REUSE_SETTINGS = {"chordal_decomposition_enable": False, "equilibrate_enable": False,
+                  "tol_feas": 1e-9}
 
 #: a point of the structured analysis (mrdesign.analysis_ipm) is used when its γ is within
 #: this of the exact lifted norm (the optimum), after it has been moved into the LMI's set.
@@ -310,6 +317,52 @@ def _analysis_conic(Acl, Bcl, E1k, E2k, mu: float, p_cones: bool = True):
     return q, A, b, list(st["sizes"])
 
 
+def _drop_decoupled(data, Acl, Bcl, E1k, E2k):
+    """The data of :func:`_analysis_conic` (without P cones) with the decoupled noise rows of
+    each block removed: a disturbance that acts on nothing at step k (its columns of
+    [Acl_k Bcl_k] and [E1_k E2_k] zero: the noise of a sensor not read at k) leaves only
+    γ² - μ ≥ 0 in its row and column of (A)_k, implied by any other disturbance row. Cones
+    shrink (the paper: from 10 to 8-9); the variables are the same. If no disturbance row
+    would remain anywhere, the data are returned as they are."""
+    q, A, b, sizes = data
+    M, N, _ = Acl.shape
+    W = np.concatenate([Acl, Bcl], axis=2)
+    E = np.concatenate([E1k, E2k], axis=2)
+    s = W.shape[2]
+    acts = np.ones((M, s), dtype=bool)
+    acts[:, N:] = np.any(W[:, :, N:] != 0, axis=1) | np.any(E[:, :, N:] != 0, axis=1)
+    if acts.all() or not acts[:, N:].any():
+        return data
+    r, c, _ = _svec_order(s)
+    keep = (acts[:, r] & acts[:, c]).ravel()              # (M · s(s+1)/2) rows
+    new_row = np.cumsum(keep) - 1
+    ent = keep[A.indices]
+    counts = np.add.reduceat(ent.astype(np.int64), A.indptr[:-1]) if ent.size else 0
+    counts = np.where(np.diff(A.indptr) > 0, counts, 0)
+    indptr = np.zeros(A.shape[1] + 1, dtype=A.indptr.dtype)
+    np.cumsum(counts, out=indptr[1:])
+    Ar = CSC((int(keep.sum()), A.shape[1]), indptr, new_row[A.indices[ent]].astype(A.indices.dtype),
+             A.data[ent])
+    return q, Ar, b[keep], [int(n) for n in acts.sum(axis=1)]
+
+
+def _reduced_analysis(Acl, Bcl, E1k, E2k, mu: float, settings: dict, reuse):
+    """The reduced analysis (no P cones, decoupled rows dropped, :func:`_drop_decoupled`)
+    equilibrated here (:func:`mrdesign.conic.ruiz_scaling`) and solved by Clarabel with
+    chordal decomposition and its own equilibration off, so that one solver serves the whole
+    run (``reuse``, a :class:`mrdesign.conic.SolverCache`). (status, x, time)."""
+    q, A, b, sizes = _drop_decoupled(_analysis_conic(Acl, Bcl, E1k, E2k, mu, False),
+                                     Acl, Bcl, E1k, E2k)
+    d, e = ruiz_scaling(A, sizes)
+    cols = np.repeat(np.arange(A.shape[1]), np.diff(A.indptr))
+    As = CSC(A.shape, A.indptr, A.indices, A.data * d[cols] * e[A.indices])
+    qs = q * d
+    qs = qs / np.abs(qs).max()
+    status, x, t = solve_psd_conic(qs, As, b * e, sizes, {**settings, **REUSE_SETTINGS},
+                                   reuse=reuse)
+    return status, (None if x is None else x * d), t
+
+
 def _conic_with_remedies(data, base: dict, what: str, allow_inaccurate: bool, remedies=None):
     """:func:`_solve_with_remedies` for data already in Clarabel's form: (x, SolveInfo)."""
     q, A, b, sizes = data
@@ -333,7 +386,7 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
                  gamma_ref: float | None = None, backend: str = "clarabel",
                  what: str = "analysis LMI (A)", settings: dict | None = None,
                  allow_inaccurate: bool = False, stable: bool = False,
-                 structured: bool = True):
+                 structured: bool = True, reuse: SolverCache | None = None):
     """min γ² s.t. (A), k = 0..M-1, for the closed loop (Acl, Bcl): (γ, P (M, N, N), info).
 
     ``gamma_ref`` sets the margin μ (module docstring); without it, γ_ref is the lifted H∞
@@ -345,6 +398,12 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
     N >= :data:`mrdesign.analysis_ipm.MIN_STATES` states are then solved by the structured
     method of :mod:`mrdesign.analysis_ipm` first, unless ``structured=False``; when it fails
     and Clarabel solves the problem, ``info.method`` is "clarabel after structured".
+
+    Clarabel solves the reduced problem first in the form of :func:`_reduced_analysis`
+    (decoupled rows dropped, equilibrated here, one solver for a whole run when ``reuse``, a
+    :class:`mrdesign.conic.SolverCache`, is given: the results are the same without it); if
+    that is not optimal, or its P misses the margin, with its chordal decomposition and
+    equilibration as before, then the full problem.
     """
     if gamma_ref is None:
         from .lifting import lifted_norm
@@ -385,6 +444,14 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
                             SolveInfo(what, OPTIMAL, elapsed, "structured"))
             except analysis_ipm.StructuredError:
                 pass
+        if stable and settings is None:
+            status, x, t = _reduced_analysis(Acl, Bcl, E1k, E2k, mu,
+                                             {**base, **FAST_ANALYSIS_SETTINGS}, reuse)
+            if status == OPTIMAL:
+                Pv = unpack(x)
+                if np.linalg.eigvalsh(Pv)[:, 0].min() >= mu * (1 - 1e-6):
+                    return (float(np.sqrt(max(x[M * npar], 0.0))), Pv,
+                            SolveInfo(what, OPTIMAL, t, method))
         if stable:
             try:
                 x, info = _conic_with_remedies(_analysis_conic(Acl, Bcl, E1k, E2k, mu, False),

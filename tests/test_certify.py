@@ -15,10 +15,14 @@ from mrdesign.periodic import closed_loop
 
 @pytest.fixture(scope="module")
 def loop(paper_result):
+    """The paper's final loop and the P of its certificate (the last analysis P, moved
+    inside if it was not: it is valid at ν (1 + 1e-6))."""
     r = paper_result
     Acl, Bcl = closed_loop(r.plant, r.F, r.L)
     nu = lifted_norm(Acl, Bcl, r.E1k, r.E2k)
-    return Acl, Bcl, r.E1k, r.E2k, nu, r.P
+    cert = r.verification.certificate
+    assert cert.valid and cert.status.startswith("analysis P")
+    return Acl, Bcl, r.E1k, r.E2k, nu, cert.P
 
 
 def _proof(cert, Acl, Bcl, E1k, E2k):

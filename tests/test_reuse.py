@@ -1,0 +1,134 @@
+"""The reduced analysis of design.fast: decoupled rows dropped, our own Ruiz equilibration, one
+Clarabel solver reused across a run (mrdesign.lmi._reduced_analysis, mrdesign.conic)."""
+
+import numpy as np
+import pytest
+
+from mrdesign.conic import SolverCache, ruiz_scaling, solve_psd_conic
+from mrdesign.lifting import lifted_norm
+from mrdesign.lmi import (REUSE_SETTINGS, _analysis_conic, _drop_decoupled, _reduced_analysis,
+                          analysis_lmi, margin_for)
+from mrdesign.periodic import closed_loop, plant_from_spec
+from mrdesign.sparse import CSC
+
+from .conftest import random_periodic
+
+BASE = {"tol_gap_rel": 1e-7, "iterative_refinement_enable": False}
+
+
+def _loop(seed, M=4, N=3, nd=3, p=2, dead=()):
+    """A random stable loop whose disturbances ``dead`` = [(k, j)] act on nothing at k."""
+    rng = np.random.default_rng(seed)
+    Acl, Bcl, E1k, E2k = random_periodic(rng, M, N, nd, p, rho=0.9)
+    for k, j in dead:
+        Bcl[k][:, j] = 0.0
+        E2k[k][:, j] = 0.0
+    return Acl, Bcl, E1k, E2k
+
+
+def _scaled_max(A: CSC, d, e, sizes):
+    cols = np.repeat(np.arange(A.shape[1]), np.diff(A.indptr))
+    v = np.abs(A.data * d[cols] * e[A.indices])
+    col = np.zeros(A.shape[1])
+    np.maximum.at(col, cols, v)
+    cone_of = np.repeat(np.arange(len(sizes)), [n * (n + 1) // 2 for n in sizes])
+    cone = np.zeros(len(sizes))
+    np.maximum.at(cone, cone_of[A.indices], v)
+    return col, cone, cone_of
+
+
+def test_ruiz_scaling_equilibrates_columns_and_cones():
+    """Columns and cones of E A D have their largest entry near 1, one factor per cone, and
+    the scaled problem has the optimum of the original (x = d ∘ x̃)."""
+    Acl, Bcl, E1k, E2k = _loop(1)
+    Acl[2] *= 30.0                                   # badly scaled data, as large γ give
+    Acl[2] /= max(np.abs(np.linalg.eigvals(Acl[2])).max(), 1) * 1.2
+    q, A, b, sizes = _analysis_conic(Acl, Bcl, E1k, E2k, 1e-8, False)
+    d, e = ruiz_scaling(A, sizes)
+    col, cone, cone_of = _scaled_max(A, d, e, sizes)
+    raw, raw_cone, _ = _scaled_max(A, np.ones_like(d), np.ones_like(e), sizes)
+    assert np.ptp(np.log(col)) < 0.5 * np.ptp(np.log(raw))
+    assert np.all((cone > 0.3) & (cone < 3)) and np.all((col > 0.1) & (col < 3))
+    for c in range(len(sizes)):                      # one factor per cone
+        assert np.ptp(e[cone_of == c]) == 0.0
+    st0, x0, _ = solve_psd_conic(q, A, b, sizes, BASE)
+    cols = np.repeat(np.arange(A.shape[1]), np.diff(A.indptr))
+    As = CSC(A.shape, A.indptr, A.indices, A.data * d[cols] * e[A.indices])
+    st1, x1, _ = solve_psd_conic(q * d, As, b * e, sizes, {**BASE, **REUSE_SETTINGS})
+    assert st0 == st1 == "optimal"
+    assert abs((x1 * d)[-1] - x0[-1]) <= 1e-6 * x0[-1]
+
+
+def test_decoupled_rows_are_dropped_with_the_same_optimum():
+    """Disturbance j at step k acting on nothing: its row of (A)_k is γ² - μ only. Dropping
+    those rows shrinks exactly those cones and keeps the optimum; with none, nothing
+    changes."""
+    dead = [(0, 2), (1, 0), (1, 2), (3, 1)]
+    Acl, Bcl, E1k, E2k = _loop(2, dead=dead)
+    full = _analysis_conic(Acl, Bcl, E1k, E2k, 1e-8, False)
+    q, A, b, sizes = _drop_decoupled(full, Acl, Bcl, E1k, E2k)
+    assert sizes == [6 - 1, 6 - 2, 6, 6 - 1] and full[3] == [6] * 4
+    assert A.shape == (sum(n * (n + 1) // 2 for n in sizes), full[1].shape[1])
+    assert b.size == A.shape[0]
+    st0, x0, _ = solve_psd_conic(*full, BASE)
+    st1, x1, _ = solve_psd_conic(q, A, b, sizes, BASE)
+    assert st0 == st1 == "optimal"
+    assert abs(x1[-1] - x0[-1]) <= 1e-6 * x0[-1]
+    nu = lifted_norm(Acl, Bcl, E1k, E2k)
+    assert abs(np.sqrt(x1[-1]) - nu) <= 1e-5 * nu
+    clean = _loop(3)
+    data = _analysis_conic(*clean, 1e-8, False)
+    assert _drop_decoupled(data, *clean) is data
+
+
+def test_a_reused_solver_gives_what_a_new_one_gives(paper_spec):
+    """The paper's initial loop and two perturbations of its gains: the analyses through one
+    SolverCache equal, bit for bit, those with a new solver each; the cache is used from the
+    second problem on, and not for another pattern."""
+    from mrdesign.lmi import initial_feedback, initial_observer
+
+    pl, _, E1k, E2k = plant_from_spec(paper_spec)
+    L, _, _ = initial_observer(pl)
+    F, _, _ = initial_feedback(pl, E1k, E2k)
+    cache = SolverCache()
+    for scale in (1.0, 0.97, 1.02):
+        Acl, Bcl = closed_loop(pl, F * scale, L)
+        g_ref = lifted_norm(Acl, Bcl, E1k, E2k)
+        mu = margin_for(g_ref)
+        settings = {**BASE, "tol_gap_rel": 1e-7}
+        st1, x1, _ = _reduced_analysis(Acl, Bcl, E1k, E2k, mu, settings, cache)
+        st2, x2, _ = _reduced_analysis(Acl, Bcl, E1k, E2k, mu, settings, None)
+        assert st1 == st2 == "optimal" and np.array_equal(x1, x2)
+        assert abs(np.sqrt(x1[-1]) - g_ref) <= 1e-5 * g_ref
+    assert cache.reused == 2
+    other = _loop(4, M=pl.M, N=Acl.shape[1], nd=Bcl.shape[2], p=E1k.shape[1])
+    _reduced_analysis(*other, 1e-8, settings, cache)
+    assert cache.reused == 2                         # another pattern: a new solver
+
+
+def test_the_cache_keeps_only_updatable_solvers():
+    """Clarabel refuses updates with chordal decomposition (or presolve) on, and with its own
+    equilibration on an update would keep the first problem's scaling: never kept then."""
+    Acl, Bcl, E1k, E2k = _loop(5)
+    data = _analysis_conic(Acl, Bcl, E1k, E2k, 1e-8, False)
+    cache = SolverCache()
+    for _ in range(2):
+        solve_psd_conic(*data, BASE, reuse=cache)            # Clarabel's defaults: chordal on
+    assert cache.reused == 0
+    for _ in range(2):
+        solve_psd_conic(*data, {**BASE, **REUSE_SETTINGS}, reuse=cache)
+    assert cache.reused == 1
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_analysis_lmi_with_reuse_equals_the_lifted_norm(seed):
+    """analysis_lmi(stable=True) takes the reduced path; its γ is the exact norm and its P
+    keeps P_k ≽ μI, also through a shared cache."""
+    Acl, Bcl, E1k, E2k = _loop(10 + seed, M=3 + seed, dead=[(0, 1)])
+    nu = lifted_norm(Acl, Bcl, E1k, E2k)
+    cache = SolverCache()
+    for _ in range(2):
+        g, P, info = analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, reuse=cache)
+        assert info.status == "optimal" and abs(g - nu) <= 1e-5 * nu
+        assert np.linalg.eigvalsh(P)[:, 0].min() >= margin_for(nu) * (1 - 1e-6)
+    assert cache.reused == 1
