@@ -15,13 +15,19 @@ def _fresh(code: str) -> dict:
 
 def test_synthesis_does_not_import_scipy_linalg():
     """A design's Clarabel solves get scipy's capsule modules loaded on their own (0.12-0.16 s
-    less per process than through the scipy.linalg package). Fails when any module of the
-    synthesis path imports scipy.linalg again, or Clarabel stops finding the capsules."""
+    less per process than through the scipy.linalg package), and the certificate's small
+    Lyapunov solve is numpy's. Fails when any module of the synthesis path (the final
+    certificate's moved-inside search included) imports scipy.linalg again, or Clarabel stops
+    finding the capsules."""
     res = _fresh(f"""
 import json, sys
 from mrdesign.design import synthesize
 from mrdesign.spec import load_spec
+from mrdesign.analysis import moved_inside, periodic_lyapunov
+from mrdesign.periodic import closed_loop
 r = synthesize(load_spec({str(SPECS / "paper.yaml")!r}), iterations=1)
+Acl, Bcl = closed_loop(r.plant, r.F, r.L)      # the final certificate's "moved inside" path
+moved_inside(r.P, periodic_lyapunov(Acl), r.gamma, Acl, Bcl, r.E1k, r.E2k)
 print(json.dumps({{"linalg": "scipy.linalg" in sys.modules,
                   "capsules": [m in sys.modules for m in ("scipy.linalg.cython_lapack",
                                                           "scipy.linalg.cython_blas")],
@@ -68,3 +74,20 @@ print(json.dumps({"linalg": "scipy.linalg" in sys.modules, "status": status, "x"
 """)
     assert res["linalg"] is True and res["status"] == "optimal"
     assert abs(res["x"] - 3.0) < 1e-6
+
+
+def test_discrete_lyapunov_small_in_numpy_and_large_by_scipy():
+    """X = a X a' + q, both ways, checked by its residual."""
+    import numpy as np
+
+    from mrdesign.analysis import LYAPUNOV_DIRECT_MAX, discrete_lyapunov
+
+    rng = np.random.default_rng(3)
+    for n in (2, LYAPUNOV_DIRECT_MAX - 1, LYAPUNOV_DIRECT_MAX + 2):
+        a = rng.normal(size=(n, n))
+        a *= 0.95 / np.abs(np.linalg.eigvals(a)).max()
+        q = rng.normal(size=(n, n))
+        q = q @ q.T + np.eye(n)
+        x = discrete_lyapunov(a, q)
+        assert np.abs(x - a @ x @ a.T - q).max() <= 1e-10 * np.abs(x).max()
+        assert np.linalg.eigvalsh((x + x.T) / 2)[0] > 0
