@@ -247,27 +247,38 @@ def ruiz_scaling(A: CSC, sizes, iterations: int = 10, bounds=(1e-4, 1e4)):
     PSD cone), so that D A E has columns and cones of largest entry near 1. The problem in
     the scaled variables x = d ∘ x̃ is min (d ∘ q)'x̃ s.t. e ∘ b - (E A D) x̃ ∈ the same cones.
     As Clarabel's own equilibration, with the same iteration count and bounds; done here so
-    that a solver can be reused (:class:`SolverCache`)."""
-    m, n = A.shape
-    counts = np.diff(A.indptr)
-    cols = np.repeat(np.arange(n), counts)
+    that a solver can be reused (:class:`SolverCache`).
+
+    The entries of a column within one cone share both factors, so the iterations run on
+    the largest |entry| of each (column, cone) pair (contiguous runs in CSC order: rows
+    sorted, cones are row ranges): the paper's 7 356 entries are 3-4 hundred pairs."""
+    n = A.shape[1]
     lengths = np.array([k * (k + 1) // 2 for k in sizes])
     cone_of_row = np.repeat(np.arange(len(sizes)), lengths)
-    cone = cone_of_row[A.indices]
-    by_cone = np.argsort(cone, kind="stable")
-    cone_starts = np.searchsorted(cone[by_cone], np.arange(len(sizes)))
-    has_entries = np.bincount(cone, minlength=len(sizes)) > 0
-    col_starts = np.minimum(A.indptr[:-1], max(A.data.size - 1, 0))
-    cone_starts = np.minimum(cone_starts, max(A.data.size - 1, 0))
     d, e = np.ones(n), np.ones(len(sizes))
-    size = np.abs(A.data)
+    if A.data.size == 0:
+        return d, e[cone_of_row]
+    cols = np.repeat(np.arange(n), np.diff(A.indptr))
+    cone = cone_of_row[A.indices]
+    new = np.ones(A.data.size, dtype=bool)              # starts of (column, cone) runs
+    new[1:] = (cols[1:] != cols[:-1]) | (cone[1:] != cone[:-1])
+    starts = np.flatnonzero(new)
+    top = np.maximum.reduceat(np.abs(A.data), starts)   # the largest |entry| of each pair
+    gcol, gcone = cols[starts], cone[starts]
+    col_runs = np.flatnonzero(np.r_[True, gcol[1:] != gcol[:-1]])
+    used_cols = gcol[col_runs]
+    by_cone = np.argsort(gcone, kind="stable")
+    cone_runs = np.flatnonzero(np.r_[True, gcone[by_cone][1:] != gcone[by_cone][:-1]])
+    used_cones = gcone[by_cone][cone_runs]
+    top_by_cone, gcol_by_cone, gcone_by_cone = top[by_cone], gcol[by_cone], gcone[by_cone]
     lo, hi = bounds
-    for _ in range(iterations if size.size else 0):
-        v = size * d[cols] * e[cone]
-        cmax = np.where(counts > 0, np.maximum.reduceat(v, col_starts), 1.0)
-        rmax = np.where(has_entries, np.maximum.reduceat(v[by_cone], cone_starts), 1.0)
-        d = np.clip(d / np.sqrt(np.maximum(cmax, 1e-300)), lo, hi)
-        e = np.clip(e / np.sqrt(np.maximum(rmax, 1e-300)), lo, hi)
+    cmax, rmax = np.ones(n), np.ones(len(sizes))
+    for _ in range(iterations):
+        cmax[used_cols] = np.maximum.reduceat(top * d[gcol] * e[gcone], col_runs)
+        rmax[used_cones] = np.maximum.reduceat(
+            top_by_cone * d[gcol_by_cone] * e[gcone_by_cone], cone_runs)
+        d = np.minimum(np.maximum(d / np.sqrt(np.maximum(cmax, 1e-300)), lo), hi)
+        e = np.minimum(np.maximum(e / np.sqrt(np.maximum(rmax, 1e-300)), lo), hi)
     return d, e[cone_of_row]
 
 
