@@ -4,7 +4,8 @@
     .venv/bin/python bench/run.py --full --repeats 3
 
 Each case runs `python -m mrdesign.cli synth SPEC --quiet --no-bound` in a fresh process
-(median wall time of --repeats runs; peak RSS of the child from wait4); the first row is the
+(the median wall time of --repeats runs for the paper's cases, one run for the others; every
+run's time is in the JSON; peak RSS of the child from wait4); the first row is the
 issue's own command, `synth specs/paper.yaml --quiet`, which also computes the optimality
 bound (METHOD §10, about 0.25 s). The table goes to
 stdout and, as JSON, to bench/results.json; with matplotlib, bench/scaling.png plots s/iteration
@@ -20,6 +21,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -57,21 +59,21 @@ def run_case(spec: Path, iterations: int | None, repeats: int, timeout: float,
                 cmd += ["--iterations", str(iterations)]
             t0 = time.perf_counter()
             proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-            while True:
-                pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
-                if pid:
-                    break
-                if time.perf_counter() - t0 > timeout:
-                    proc.kill()
-                    os.wait4(proc.pid, 0)
-                    return {"M": None, "n": None, "N_d": None, "formulation": "-",
-                            "iterations": None, "wall_s": float(timeout),
-                            "s_per_iteration": float("nan"), "gamma": float("nan"),
-                            "peak_rss_mib": float("nan"), "status": "timeout"}
-                time.sleep(0.05)
-            times.append(time.perf_counter() - t0)
+            # a blocking wait4 (exact end time and the child's rusage); a timer kills it
+            killer = threading.Timer(timeout, proc.kill)
+            killer.start()
+            _, status, usage = os.wait4(proc.pid, 0)
+            elapsed = time.perf_counter() - t0
+            killer.cancel()
+            proc.returncode = os.waitstatus_to_exitcode(status)
+            if elapsed >= timeout:
+                return {"M": None, "n": None, "N_d": None, "formulation": "-",
+                        "iterations": None, "wall_s": float(timeout),
+                        "s_per_iteration": float("nan"), "gamma": float("nan"),
+                        "peak_rss_mib": float("nan"), "status": "timeout"}
+            times.append(elapsed)
             rss.append(usage.ru_maxrss / 1024.0)  # KiB -> MiB
-            if os.waitstatus_to_exitcode(status) not in (0, 1):
+            if proc.returncode not in (0, 1):
                 raise SystemExit(f"{spec}: synth failed: {proc.stderr.read().decode()[-500:]}")
             doc = json.loads((Path(d) / "r.json").read_text())
     wall = statistics.median(times)
@@ -79,13 +81,15 @@ def run_case(spec: Path, iterations: int | None, repeats: int, timeout: float,
     return {"M": doc["M"], "n": doc["dimensions"]["n"], "N_d": doc["dimensions"]["N_d"],
             "formulation": doc["formulation"], "iterations": doc["iterations"],
             "wall_s": wall, "s_per_iteration": doc["timings"]["iterations_s"] / it,
-            "gamma": doc["gamma"], "peak_rss_mib": max(rss), "status": doc["status"]}
+            "gamma": doc["gamma"], "peak_rss_mib": max(rss), "status": doc["status"],
+            "runs_wall_s": [round(t, 3) for t in times]}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--repeats", type=int, default=3, help="runs per case (median) [3]")
+    ap.add_argument("--repeats", type=int, default=5,
+                    help="runs of each paper case (median; the others run once) [5]")
     ap.add_argument("--full", action="store_true", help="60 iterations for every case, and "
                     "the cyclic formulation (slow: hours)")
     ap.add_argument("--sweep-iterations", type=int, default=2,

@@ -139,8 +139,10 @@ def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
 
     The bound depends on the plant only, so it is computed in a second thread while
     Algorithm 1 runs: its SDP solve (Clarabel releases the GIL) overlaps the design; its
-    assembly in Python does not (the paper: 0.13-0.18 s for the bound, of which the issue's
-    command saves about 0.1 s: 3.01 → 2.89 s, medians of 9 interleaved runs)."""
+    assembly in Python does not (the paper: 0.13-0.18 s for the bound; with the thread the
+    issue's command takes about the same time with and without it: 2.78 s against 2.79 s,
+    and 2.92 s against 2.83 s in a noisier half-hour, medians of 10 alternating runs each,
+    session 8)."""
     from .design import synthesize
     from .results import write_design
     from .spec import load_spec
