@@ -336,13 +336,12 @@ def _drop_decoupled(data, Acl, Bcl, E1k, E2k):
     r, c, _ = _svec_order(s)
     keep = (acts[:, r] & acts[:, c]).ravel()              # (M · s(s+1)/2) rows
     new_row = np.cumsum(keep) - 1
-    ent = keep[A.indices]
-    counts = np.add.reduceat(ent.astype(np.int64), A.indptr[:-1]) if ent.size else 0
-    counts = np.where(np.diff(A.indptr) > 0, counts, 0)
+    ent = keep[A.indices]                                   # the entries kept, in CSC order
+    cols = np.repeat(np.arange(A.shape[1]), np.diff(A.indptr))
     indptr = np.zeros(A.shape[1] + 1, dtype=A.indptr.dtype)
-    np.cumsum(counts, out=indptr[1:])
-    Ar = CSC((int(keep.sum()), A.shape[1]), indptr, new_row[A.indices[ent]].astype(A.indices.dtype),
-             A.data[ent])
+    np.cumsum(np.bincount(cols[ent], minlength=A.shape[1]), out=indptr[1:])
+    rows = new_row[A.indices[ent]].astype(A.indices.dtype)
+    Ar = CSC((int(keep.sum()), A.shape[1]), indptr, rows, A.data[ent])
     return q, Ar, b[keep], [int(n) for n in acts.sum(axis=1)]
 
 
@@ -357,7 +356,7 @@ def _reduced_analysis(Acl, Bcl, E1k, E2k, mu: float, settings: dict, reuse):
     cols = np.repeat(np.arange(A.shape[1]), np.diff(A.indptr))
     As = CSC(A.shape, A.indptr, A.indices, A.data * d[cols] * e[A.indices])
     qs = q * d
-    qs = qs / np.abs(qs).max()
+    qs = qs / max(float(np.abs(qs).max()), 1e-300)
     status, x, t = solve_psd_conic(qs, As, b * e, sizes, {**settings, **REUSE_SETTINGS},
                                    reuse=reuse)
     return status, (None if x is None else x * d), t

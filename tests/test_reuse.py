@@ -79,6 +79,13 @@ def test_decoupled_rows_are_dropped_with_the_same_optimum():
     clean = _loop(3)
     data = _analysis_conic(*clean, 1e-8, False)
     assert _drop_decoupled(data, *clean) is data
+    # a variable with no entry (an empty last column) keeps its empty column
+    qf, Af, bf, sf = full
+    wide = CSC((Af.shape[0], Af.shape[1] + 1), np.append(Af.indptr, Af.indptr[-1]), Af.indices,
+               Af.data)
+    _, Aw, _, _ = _drop_decoupled((np.append(qf, 0.0), wide, bf, sf), Acl, Bcl, E1k, E2k)
+    assert Aw.shape == (A.shape[0], A.shape[1] + 1) and np.array_equal(Aw.indptr[:-1], A.indptr)
+    assert np.array_equal(Aw.indices, A.indices) and np.array_equal(Aw.data, A.data)
 
 
 def test_a_reused_solver_gives_what_a_new_one_gives(paper_spec):
