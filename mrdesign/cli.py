@@ -29,7 +29,6 @@ app = typer.Typer(
 )
 
 
-
 class _Console:
     """A rich Console made on first use: a quiet run that succeeds prints nothing, and
     importing rich costs ~20 ms of the paper's ~2.8 s process."""

@@ -258,7 +258,7 @@ def ruiz_scaling(A: CSC, sizes, iterations: int = 10, bounds=(1e-4, 1e4)):
     d, e = np.ones(n), np.ones(len(sizes))
     if A.data.size == 0:
         return d, e[cone_of_row]
-    cols = np.repeat(np.arange(n), np.diff(A.indptr))
+    _, cols, _ = A.coo()
     cone = cone_of_row[A.indices]
     new = np.ones(A.data.size, dtype=bool)              # starts of (column, cone) runs
     new[1:] = (cols[1:] != cols[:-1]) | (cone[1:] != cone[:-1])

@@ -335,14 +335,8 @@ def _drop_decoupled(data, Acl, Bcl, E1k, E2k):
         return data
     r, c, _ = _svec_order(s)
     keep = (acts[:, r] & acts[:, c]).ravel()              # (M · s(s+1)/2) rows
-    new_row = np.cumsum(keep) - 1
-    ent = keep[A.indices]                                   # the entries kept, in CSC order
-    cols = np.repeat(np.arange(A.shape[1]), np.diff(A.indptr))
-    indptr = np.zeros(A.shape[1] + 1, dtype=A.indptr.dtype)
-    np.cumsum(np.bincount(cols[ent], minlength=A.shape[1]), out=indptr[1:])
-    rows = new_row[A.indices[ent]].astype(A.indices.dtype)
-    Ar = CSC((int(keep.sum()), A.shape[1]), indptr, rows, A.data[ent])
-    return q, Ar, b[keep], [int(n) for n in acts.sum(axis=1)]
+    return (q, A.select_rows(np.flatnonzero(keep)), b[keep],
+            [int(n) for n in acts.sum(axis=1)])
 
 
 def _reduced_analysis(Acl, Bcl, E1k, E2k, mu: float, settings: dict, reuse):
@@ -353,8 +347,8 @@ def _reduced_analysis(Acl, Bcl, E1k, E2k, mu: float, settings: dict, reuse):
     q, A, b, sizes = _drop_decoupled(_analysis_conic(Acl, Bcl, E1k, E2k, mu, False),
                                      Acl, Bcl, E1k, E2k)
     d, e = ruiz_scaling(A, sizes)
-    cols = np.repeat(np.arange(A.shape[1]), np.diff(A.indptr))
-    As = CSC(A.shape, A.indptr, A.indices, A.data * d[cols] * e[A.indices])
+    rows, cols, vals = A.coo()
+    As = CSC(A.shape, A.indptr, rows, vals * d[cols] * e[rows])
     qs = q * d
     qs = qs / max(float(np.abs(qs).max()), 1e-300)
     status, x, t = solve_psd_conic(qs, As, b * e, sizes, {**settings, **REUSE_SETTINGS},

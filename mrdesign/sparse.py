@@ -74,13 +74,18 @@ class CSC:
         return self.indices, cols, self.data
 
     def select_rows(self, keep: np.ndarray) -> "CSC":
-        """Rows ``keep`` (distinct indices), in that order."""
+        """Rows ``keep`` (distinct indices), in that order. Increasing ``keep`` keeps the
+        entries' order, so they are filtered in place (no sort)."""
         keep = np.asarray(keep, dtype=_INT)
         new = np.full(self.shape[0], -1, dtype=_INT)
         new[keep] = np.arange(keep.size, dtype=_INT)
         r, c, v = self.coo()
         r = new[r]
         on = r >= 0
+        if np.all(keep[1:] > keep[:-1]):
+            indptr = np.zeros(self.shape[1] + 1, dtype=_INT)
+            np.cumsum(np.bincount(c[on], minlength=self.shape[1]), out=indptr[1:])
+            return CSC((keep.size, self.shape[1]), indptr, r[on], v[on])
         return CSC.from_coo(r[on], c[on], v[on], (keep.size, self.shape[1]))
 
     def toarray(self) -> np.ndarray:

@@ -46,6 +46,13 @@ def test_csc_from_triplets_is_canonical_and_exact(seed):
     np.testing.assert_allclose(A @ x, ref @ x, atol=1e-12)
     keep = rng.permutation(m)[:max(1, m // 2)]
     np.testing.assert_array_equal(A.select_rows(keep).toarray(), A.toarray()[keep])
+    inc = np.sort(keep)                      # increasing rows: filtered in place, canonical
+    S = A.select_rows(inc)
+    r, c, v = A.coo()
+    on = np.isin(r, inc)
+    F = CSC.from_coo(np.searchsorted(inc, r[on]), c[on], v[on], (inc.size, n))
+    for a, b in ((S.indptr, F.indptr), (S.indices, F.indices), (S.data, F.data)):
+        np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(CSC.from_coo(*A.coo(), A.shape).toarray(), A.toarray())
 
 
