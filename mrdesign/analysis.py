@@ -11,8 +11,8 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from .blas import scipy_linalg
 from .lifting import hinf_peak_dt, lift, sigma_max_at
+from .lyapunov import periodic_lyapunov
 from .errors import SolverError
 from .lmi import CERTIFICATE_RTOLS, analysis_block, analysis_lmi, certificate_lmi
 from .periodic import DesignPlant, closed_loop, monodromy, spectral_radius
@@ -205,40 +205,6 @@ def moved_inside(P: np.ndarray, Q: np.ndarray, gamma: float, Acl, Bcl, E1k, E2k,
     best = min([(vals[i], grid[i]), (fc, c), (fd, d)])[1]
     return check_certificate(P + np.exp(best) * Q, gamma, Acl, Bcl, E1k, E2k,
                              "analysis P, moved inside")
-
-
-#: below this size :func:`discrete_lyapunov` solves the Kronecker system in numpy (what
-#: scipy.linalg.solve_discrete_lyapunov does below 10), above it calls scipy
-LYAPUNOV_DIRECT_MAX = 10
-
-
-def discrete_lyapunov(a: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """X = a X a' + q. Small ones (N < :data:`LYAPUNOV_DIRECT_MAX`) as (I - a⊗a) vec X =
-    vec q in numpy, as scipy's ``solve_discrete_lyapunov`` does there: the final
-    certificate of a small design then does not import scipy.linalg (0.12-0.16 s here, most
-    of it the package's import, for a 6x6 solve); larger ones by scipy's bilinear method."""
-    n = a.shape[0]
-    if n >= LYAPUNOV_DIRECT_MAX:
-        return scipy_linalg().solve_discrete_lyapunov(a, q)
-    x = np.linalg.solve(np.eye(n * n) - np.kron(a, a), q.reshape(-1))
-    return x.reshape(n, n)
-
-
-def periodic_lyapunov(Acl: np.ndarray) -> np.ndarray:
-    """Q_k with Q_k = A_k' Q_{k+1} A_k + I, Q_M = Q_0, for a stable periodic A_k."""
-    M, N, _ = Acl.shape
-    trans = [np.eye(N)]
-    for k in range(M - 1):
-        trans.append(Acl[k] @ trans[-1])
-    Phi = Acl[M - 1] @ trans[-1]
-    W = sum(T.T @ T for T in trans)
-    Q = np.empty((M, N, N))
-    Q[0] = discrete_lyapunov(Phi.T, W)
-    nxt = Q[0]
-    for k in range(M - 1, 0, -1):
-        nxt = Acl[k].T @ nxt @ Acl[k] + np.eye(N)
-        Q[k] = (nxt + nxt.T) / 2
-    return Q
 
 
 def balancing(Acl: np.ndarray) -> np.ndarray | None:

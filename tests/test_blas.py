@@ -80,7 +80,7 @@ def test_discrete_lyapunov_small_in_numpy_and_large_by_scipy():
     """X = a X a' + q, both ways, checked by its residual."""
     import numpy as np
 
-    from mrdesign.analysis import LYAPUNOV_DIRECT_MAX, discrete_lyapunov
+    from mrdesign.lyapunov import LYAPUNOV_DIRECT_MAX, discrete_lyapunov
 
     rng = np.random.default_rng(3)
     for n in (2, LYAPUNOV_DIRECT_MAX - 1, LYAPUNOV_DIRECT_MAX + 2):

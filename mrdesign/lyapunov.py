@@ -1,0 +1,43 @@
+"""Discrete Lyapunov equations: the one-period X = a X a' + q and the periodic
+Q_k = A_k'Q_{k+1}A_k + I, whose solution is the interior direction of the analysis LMI (A)
+that the certificate checks (:func:`mrdesign.analysis.moved_inside`) and the analyses
+(:func:`mrdesign.analysis_ipm.restore_margin`) move P along."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .blas import scipy_linalg
+
+#: below this size :func:`discrete_lyapunov` solves the Kronecker system in numpy (what
+#: scipy.linalg.solve_discrete_lyapunov does below 10), above it calls scipy
+LYAPUNOV_DIRECT_MAX = 10
+
+
+def discrete_lyapunov(a: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """X = a X a' + q. Small ones (N < :data:`LYAPUNOV_DIRECT_MAX`) as (I - a⊗a) vec X =
+    vec q in numpy, as scipy's ``solve_discrete_lyapunov`` does there: a small design then
+    never imports scipy.linalg (0.12-0.16 s here, most of it the package's import, for a
+    6x6 solve); larger ones by scipy's bilinear method."""
+    n = a.shape[0]
+    if n >= LYAPUNOV_DIRECT_MAX:
+        return scipy_linalg().solve_discrete_lyapunov(a, q)
+    x = np.linalg.solve(np.eye(n * n) - np.kron(a, a), q.reshape(-1))
+    return x.reshape(n, n)
+
+
+def periodic_lyapunov(Acl: np.ndarray) -> np.ndarray:
+    """Q_k with Q_k = A_k' Q_{k+1} A_k + I, Q_M = Q_0, for a stable periodic A_k."""
+    M, N, _ = Acl.shape
+    trans = [np.eye(N)]
+    for k in range(M - 1):
+        trans.append(Acl[k] @ trans[-1])
+    Phi = Acl[M - 1] @ trans[-1]
+    W = sum(T.T @ T for T in trans)
+    Q = np.empty((M, N, N))
+    Q[0] = discrete_lyapunov(Phi.T, W)
+    nxt = Q[0]
+    for k in range(M - 1, 0, -1):
+        nxt = Acl[k].T @ nxt @ Acl[k] + np.eye(N)
+        Q[k] = (nxt + nxt.T) / 2
+    return Q
