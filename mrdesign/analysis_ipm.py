@@ -37,6 +37,7 @@ import numpy as np
 
 from . import hsd
 from .blas import scipy_linalg
+from .lyapunov import periodic_lyapunov
 
 #: the structured method is used for loops with at least this many states N (and M >= 3
 #: steps); with fewer, its per-iteration overhead in Python makes it no faster than Clarabel.
@@ -251,30 +252,24 @@ class BlockCyclic:
         return np.concatenate([x1 * self.d.reshape(-1), [x2 * self.dg]])
 
 
-def _restore_margin(lmi: AnalysisLMI, y: np.ndarray) -> np.ndarray:
-    """y moved into the LMI's set if the method's point is outside it, which its primal
-    residual (relative, :data:`mrdesign.hsd.PTOL`) allows by more than the margin μ:
-    y + t y0 with y0 an interior direction (𝒜*(y0) ≻ 0: P0_k = Acl_k'P0_{k+1}Acl_k + I, the loop being stable, and γ0²
-    large enough) and the least t that makes every Z_k ≽ 0. On `m60-n6` t ~ 1e-6, so P and
-    γ² move by about 1e-10 relative."""
+def restore_margin(lmi: AnalysisLMI, y: np.ndarray) -> np.ndarray | None:
+    """y moved into the LMI's set if a solver's point is outside it, as its feasibility
+    tolerance allows by more than the margin μ (Clarabel's at 1e-8 by a median 35 μ on the
+    paper's analyses; this method's primal residual, :data:`mrdesign.hsd.PTOL`): y + t y0
+    with y0 an interior direction (𝒜*(y0) ≻ 0: P0_k = Acl_k'P0_{k+1}Acl_k + I,
+    :func:`mrdesign.lyapunov.periodic_lyapunov`, the loop being stable, and γ0² large enough)
+    and the least t that makes every Z_k ≽ 0. On `m60-n6` t ~ 1e-6, so P and γ² move by about
+    1e-10 relative. None when there is no interior direction (the loop is not stable)."""
     zmin = np.linalg.eigvalsh(lmi.C + lmi.adj(y))[:, 0].min()
     if zmin >= 0:
         return y
-    M, N = lmi.M, lmi.N
-    Acl = lmi.W[:, :, :N]
-    Phi = np.eye(N)
-    Qbar = np.zeros((N, N))
-    for k in range(M - 1, -1, -1):               # P0_0 = Φ'P0_0Φ + Σ (transported I)
-        Qbar = Acl[k].T @ Qbar @ Acl[k] + np.eye(N)
-        Phi = Phi @ Acl[k]
+    N = lmi.N
     try:
-        P0 = scipy_linalg().solve_discrete_lyapunov(Phi.T, Qbar)
+        P = periodic_lyapunov(lmi.W[:, :, :N])
     except (np.linalg.LinAlgError, ValueError):
-        raise StructuredError("no interior direction (the loop is not stable)") from None
-    P = np.empty((M, N, N))
-    for k in range(M - 1, -1, -1):
-        P0 = Acl[k].T @ P0 @ Acl[k] + np.eye(N)
-        P[k] = (P0 + P0.T) / 2
+        return None
+    if not np.all(np.isfinite(P)):
+        return None
     a, b, _ = lmi.pairs
     y0 = np.concatenate([P[:, a, b].ravel(), [1.0]])
     Z0 = lmi.adj(y0)
@@ -285,8 +280,35 @@ def _restore_margin(lmi: AnalysisLMI, y: np.ndarray) -> np.ndarray:
     y0[-1] = max(g0, 0.0) + 1.0
     lam = float(np.linalg.eigvalsh(lmi.adj(y0))[:, 0].min())
     if not lam > 0:
-        raise StructuredError("no interior direction")
-    return y + (-zmin / lam) * (1.0 + 1e-6) * y0
+        return None
+    y = y + (-zmin / lam) * (1.0 + 1e-6) * y0
+    # that γ² is a bound (the paper: 1.8e-5 above the norm, median); the least γ² of the
+    # moved P is the largest eigenvalue of the blocks' Schur complements (the state blocks
+    # are now positive definite): 7e-7 above it
+    tight = _least_gamma2(lmi, y)
+    if tight is not None and tight < y[-1]:
+        yt = y.copy()
+        yt[-1] = tight
+        if np.linalg.eigvalsh(lmi.C + lmi.adj(yt))[:, 0].min() >= 0:
+            return yt
+    return y
+
+
+def _least_gamma2(lmi: AnalysisLMI, y: np.ndarray) -> float | None:
+    """The least γ² with every Z_k ≽ 0 at y's P, by the Schur complement on the state block
+    (positive definite there): max_k λ_max(Z_sγ'Z_ss⁻¹Z_sγ - Z_γγ) at γ² = 0, with a relative
+    1e-12 for rounding. None if a state block is not positive definite."""
+    N = lmi.N
+    Z = lmi.C + lmi.adj(np.concatenate([y[:-1], [0.0]]))
+    Zss, Zsg = Z[:, :N, :N], Z[:, :N, N:]
+    try:
+        Ls = np.linalg.cholesky(Zss)
+    except np.linalg.LinAlgError:
+        return None
+    X = np.linalg.solve(Ls, Zsg)
+    S = np.swapaxes(X, 1, 2) @ X - Z[:, N:, N:]
+    g2 = float(np.linalg.eigvalsh((S + np.swapaxes(S, 1, 2)) / 2)[:, -1].max())
+    return g2 + 1e-12 * abs(g2)
 
 
 def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, mu: float):
@@ -319,7 +341,9 @@ def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
     except (hsd.HSDError, StructuredError, np.linalg.LinAlgError) as exc:
         raise StructuredError(f"the structured method failed: {exc}") from None
     elapsed = time.perf_counter() - t0
-    y = _restore_margin(lmi, x)
+    y = restore_margin(lmi, x)
+    if y is None:
+        raise StructuredError("no interior direction to restore the margin along")
     P, g2 = lmi.unpack(y)
     zmin = float(np.linalg.eigvalsh(lmi.C + lmi.adj(y))[:, 0].min())
     return g2, P, its, elapsed, zmin

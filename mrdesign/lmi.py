@@ -59,9 +59,13 @@ FAST_ANALYSIS_SETTINGS = {"iterative_refinement_enable": False}
 #: the reduced analysis of a stable loop solved by :func:`_reduced_analysis`: Clarabel's
 #: chordal decomposition off (it found nothing but the decoupled rows, now dropped first) and
 #: its equilibration replaced by ours, so that ``update`` can reuse one solver across a run.
-#: Paper, 61 captured analyses: 14.5 → 12.5 iterations, 24.6 → 21.5 ms each (session 8)
+#: Paper, 61 captured analyses: 14.5 → 12.5 iterations, 24.6 → 21.5 ms each (session 8).
+#: Feasibility to 1e-8 (Clarabel's default), then the point moved inside (A) with its margin
+#: (:func:`mrdesign.analysis_ipm.restore_margin`): 13.1 → 12.1 iterations, and Problem 1 from
+#: that P takes 8 % fewer barrier steps (session 9; at 1e-9 the points were outside (A) too,
+#: by a median 6.5 μ, with only P ≽ μI checked)
 REUSE_SETTINGS = {"chordal_decomposition_enable": False, "equilibrate_enable": False,
-                  "tol_feas": 1e-9}
+                  "tol_feas": 1e-8}
 
 #: a point of the structured analysis (mrdesign.analysis_ipm) is used when its γ is within
 #: this of the exact lifted norm (the optimum), after it has been moved into the LMI's set.
@@ -396,7 +400,10 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
     (decoupled rows dropped, equilibrated here, one solver for a whole run when ``reuse``, a
     :class:`mrdesign.conic.SolverCache`, is given: the results are the same without it); if
     that is not optimal, or its P misses the margin, with its chordal decomposition and
-    equilibration as before, then the full problem.
+    equilibration as before, then the full problem. The reduced problem's point is moved
+    inside (A), margin μ kept, and given the least γ for its P
+    (:func:`mrdesign.analysis_ipm.restore_margin`): Clarabel's feasibility tolerance leaves it
+    outside by some μ.
     """
     if gamma_ref is None:
         from .lifting import lifted_norm
@@ -441,6 +448,11 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
             status, x, t = _reduced_analysis(Acl, Bcl, E1k, E2k, mu,
                                              {**base, **FAST_ANALYSIS_SETTINGS}, reuse)
             if status == OPTIMAL:
+                # Clarabel's point is outside (A) by up to its feasibility tolerance: moved
+                # inside, margin μ kept (:data:`REUSE_SETTINGS`)
+                x = analysis_ipm.restore_margin(
+                    analysis_ipm.AnalysisLMI(Acl, Bcl, E1k, E2k, mu), x)
+            if x is not None and status == OPTIMAL:
                 Pv = unpack(x)
                 if np.linalg.eigvalsh(Pv)[:, 0].min() >= mu * (1 - 1e-6):
                     return (float(np.sqrt(max(x[M * npar], 0.0))), Pv,

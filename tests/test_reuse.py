@@ -139,3 +139,57 @@ def test_analysis_lmi_with_reuse_equals_the_lifted_norm(seed):
         assert info.status == "optimal" and abs(g - nu) <= 1e-5 * nu
         assert np.linalg.eigvalsh(P)[:, 0].min() >= margin_for(nu) * (1 - 1e-6)
     assert cache.reused == 1
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_reduced_analysis_point_is_moved_inside_A(seed):
+    """Clarabel's point of the reduced analysis is outside (A) by up to its feasibility
+    tolerance (checked here: its blocks Z_k have negative eigenvalues beyond the margin);
+    analysis_lmi returns it moved inside (analysis_ipm.restore_margin): every block of (A) at
+    the returned (P, γ), assembled independently (lmi.analysis_block), is negative definite,
+    and γ is still the norm to 2e-7."""
+    from mrdesign import analysis_ipm
+    from mrdesign.lmi import FAST_ANALYSIS_SETTINGS, analysis_block
+
+    Acl, Bcl, E1k, E2k = _loop(10 + seed, M=3 + seed, dead=[(0, 1)])
+    nu = lifted_norm(Acl, Bcl, E1k, E2k)
+    mu = margin_for(nu)
+    status, x, _ = _reduced_analysis(Acl, Bcl, E1k, E2k, mu,
+                                     {**BASE, **FAST_ANALYSIS_SETTINGS}, None)
+    lmi_ = analysis_ipm.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    assert status == "optimal"
+    assert np.linalg.eigvalsh(lmi_.C + lmi_.adj(x))[:, 0].min() < -mu
+    g, P, info = analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    assert info.method == "clarabel" and nu <= g <= nu * (1 + 2e-7)
+    top = max(np.linalg.eigvalsh(analysis_block(P, k, Acl, Bcl, E1k, E2k, g))[-1]
+              for k in range(len(P)))
+    assert top < 0
+
+
+def test_restore_margin_keeps_inside_points_and_tightens_gamma():
+    """restore_margin: a point inside (A) with its margin is returned as it is; a point pushed
+    outside comes back with every Z_k ≽ 0 (numpy eigenvalues) and the least γ² for its P:
+    some block is singular there, and a γ² 1e-6 smaller is outside again."""
+    from mrdesign import analysis_ipm
+
+    Acl, Bcl, E1k, E2k = _loop(21, M=4, dead=[(1, 0)])
+    nu = lifted_norm(Acl, Bcl, E1k, E2k)
+    mu = margin_for(nu)
+    g, P, _ = analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    lmi_ = analysis_ipm.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    a, b, _ = lmi_.pairs
+    y = np.concatenate([P[:, a, b].ravel(), [g * g]])
+    assert analysis_ipm.restore_margin(lmi_, y) is y
+
+    def zmin(v):
+        return np.linalg.eigvalsh(lmi_.C + lmi_.adj(v))[:, 0].min()
+
+    out = y.copy()
+    out[:-1] *= 1 - 1e-4                     # P shrunk: the state blocks lose their margin
+    assert zmin(out) < 0
+    back = analysis_ipm.restore_margin(lmi_, out)
+    assert zmin(back) >= 0
+    assert zmin(back) <= 1e-9 * g * g
+    lower = back.copy()
+    lower[-1] *= 1 - 1e-6
+    assert zmin(lower) < 0
