@@ -78,13 +78,17 @@ def _step_length(lam: np.ndarray, slope: np.ndarray, alpha0: np.ndarray) -> np.n
     lo_b = np.zeros(len(slope))               # f' < 0 at lo_b; f' >= 0 at hi_b
     hi_b = np.minimum(amax, 1e6)
     alpha = np.minimum(alpha0, 0.5 * hi_b)
+    q = np.empty_like(lam)
     for _ in range(4):
-        q = lam / (1.0 + alpha[:, None] * lam)
+        np.multiply(alpha[:, None], lam, out=q)       # q = λ / (1 + αλ), in place
+        q += 1.0
+        np.divide(lam, q, out=q)
         d1 = slope - q.sum(axis=1)
-        d2 = (q * q).sum(axis=1)
+        q *= q
+        d2 = q.sum(axis=1)
         neg = d1 < 0                  # d1 is never NaN: the caller raises on invalid values
-        lo_b = np.where(neg, alpha, lo_b)
-        hi_b = np.where(neg, hi_b, alpha)
+        np.copyto(lo_b, alpha, where=neg)
+        np.copyto(hi_b, alpha, where=~neg)
         new = alpha - d1 / np.maximum(d2, 1e-300)
         alpha = np.where((new > lo_b) & (new < hi_b), new, 0.5 * (lo_b + hi_b))
     return np.where(alpha >= amax, 0.5 * (lo_b + amax), alpha)
