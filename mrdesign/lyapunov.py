@@ -27,17 +27,18 @@ def discrete_lyapunov(a: np.ndarray, q: np.ndarray) -> np.ndarray:
 
 
 def periodic_lyapunov(Acl: np.ndarray) -> np.ndarray:
-    """Q_k with Q_k = A_k' Q_{k+1} A_k + I, Q_M = Q_0, for a stable periodic A_k."""
+    """Q_k with Q_k = A_k' Q_{k+1} A_k + I, Q_M = Q_0, for a stable periodic A_k: Q_0 from
+    Q_0 = Φ'Q_0Φ + W (Φ = A_{M-1}...A_0, W = Σ_k T_k'T_k, T_k = A_{k-1}...A_0), then the
+    recursion from Q_M = Q_0 down to Q_0 again, each symmetrised."""
     M, N, _ = Acl.shape
-    trans = [np.eye(N)]
-    for k in range(M - 1):
-        trans.append(Acl[k] @ trans[-1])
-    Phi = Acl[M - 1] @ trans[-1]
-    W = sum(T.T @ T for T in trans)
+    Phi = np.eye(N)
+    W = np.zeros((N, N))
+    for k in range(M - 1, -1, -1):
+        W = Acl[k].T @ W @ Acl[k] + np.eye(N)
+        Phi = Phi @ Acl[k]
+    X = discrete_lyapunov(Phi.T, W)
     Q = np.empty((M, N, N))
-    Q[0] = discrete_lyapunov(Phi.T, W)
-    nxt = Q[0]
-    for k in range(M - 1, 0, -1):
-        nxt = Acl[k].T @ nxt @ Acl[k] + np.eye(N)
-        Q[k] = (nxt + nxt.T) / 2
+    for k in range(M - 1, -1, -1):
+        X = Acl[k].T @ X @ Acl[k] + np.eye(N)
+        Q[k] = (X + X.T) / 2
     return Q

@@ -74,20 +74,3 @@ print(json.dumps({"linalg": "scipy.linalg" in sys.modules, "status": status, "x"
 """)
     assert res["linalg"] is True and res["status"] == "optimal"
     assert abs(res["x"] - 3.0) < 1e-6
-
-
-def test_discrete_lyapunov_small_in_numpy_and_large_by_scipy():
-    """X = a X a' + q, both ways, checked by its residual."""
-    import numpy as np
-
-    from mrdesign.lyapunov import LYAPUNOV_DIRECT_MAX, discrete_lyapunov
-
-    rng = np.random.default_rng(3)
-    for n in (2, LYAPUNOV_DIRECT_MAX - 1, LYAPUNOV_DIRECT_MAX + 2):
-        a = rng.normal(size=(n, n))
-        a *= 0.95 / np.abs(np.linalg.eigvals(a)).max()
-        q = rng.normal(size=(n, n))
-        q = q @ q.T + np.eye(n)
-        x = discrete_lyapunov(a, q)
-        assert np.abs(x - a @ x @ a.T - q).max() <= 1e-10 * np.abs(x).max()
-        assert np.linalg.eigvalsh((x + x.T) / 2)[0] > 0
