@@ -1,6 +1,6 @@
 """Benchmarks (not tests): wall time and peak memory of whole `mrdesign synth` processes.
 
-    make bench                          # the quick table (a few minutes)
+    make bench                          # the table (about 3 minutes)
     .venv/bin/python bench/run.py --full --repeats 3
 
 Each case runs `python -m mrdesign.cli synth SPEC --quiet --no-bound` in a fresh process
@@ -85,6 +85,24 @@ def run_case(spec: Path, iterations: int | None, repeats: int, timeout: float,
             "runs_wall_s": [round(t, 3) for t in times]}
 
 
+#: issue 5's targets: (case, wall s, peak RSS MiB or None, iterations it is stated for)
+TARGETS = [("paper, with bound", 3.0, None, 60), ("m60-n6", 60.0, 1536.0, 60)]
+
+
+def target_lines(rows) -> list[str]:
+    """One line per target whose case ran with the iterations it is stated for."""
+    out = []
+    for case, wall, rss, its in TARGETS:
+        r = next((r for r in rows if r["case"] == case), None)
+        if r is None or r.get("status") == "timeout" or r["iterations"] != its:
+            continue
+        ok = r["wall_s"] <= wall and (rss is None or r["peak_rss_mib"] <= rss)
+        mem = "" if rss is None else f", {r['peak_rss_mib']:.0f} MiB (≤ {rss:.0f})"
+        out.append(f"target {case}: {r['wall_s']:.2f} s (≤ {wall:g}){mem}: "
+                   f"{'met' if ok else 'NOT met'}")
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -94,6 +112,9 @@ def main() -> None:
                     "the cyclic formulation (slow: hours)")
     ap.add_argument("--sweep-iterations", type=int, default=2,
                     help="iterations per sweep case, s/iteration is reported [2]")
+    ap.add_argument("--m60-iterations", type=int, default=None,
+                    help="iterations of the m60-n6 case (its target is for the spec's 60, "
+                    "about a minute) [60]")
     ap.add_argument("--case-timeout", type=float, default=900.0,
                     help="seconds after which a run is killed and its case reported as timed "
                     "out [900]")
@@ -103,7 +124,7 @@ def main() -> None:
     cases = [("paper, with bound", ROOT / "specs/paper.yaml", None, args.repeats),
              ("paper", ROOT / "specs/paper.yaml", None, args.repeats),
              ("paper, rtol 1e-3", None, None, args.repeats),
-             ("m60-n6", BENCH / "specs/m60-n6.yaml", None if args.full else 2, 1)]
+             ("m60-n6", BENCH / "specs/m60-n6.yaml", args.m60_iterations, 1)]
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         data = yaml.safe_load((ROOT / "specs/paper.yaml").read_text())
@@ -146,6 +167,8 @@ def main() -> None:
                   f"{r['gamma']:>10.4f} {r['peak_rss_mib']:>8.0f}", flush=True)
     (BENCH / "results.json").write_text(json.dumps(rows, indent=2) + "\n")
     print(f"(median of {args.repeats} runs for the paper cases; wrote bench/results.json)")
+    for line in target_lines(rows):
+        print(line)
     try:
         import matplotlib
         matplotlib.use("Agg")
