@@ -409,12 +409,14 @@ def analyze_loop(Acl, Bcl, Ccl, Dcl, stab: StabilityReport, schedule: list[dict]
     lifted = lift(Acl, Bcl, Ccl, Dcl)
     nu, omega = hinf_peak_dt(*lifted)
     try:
-        g, _, info = analysis_lmi(Acl, Bcl, Ccl, Dcl, nu, backend=backend,
+        g, P, info = analysis_lmi(Acl, Bcl, Ccl, Dcl, nu, backend=backend,
                                   allow_inaccurate=True)
         status = info.status
     except SolverError as exc:
-        g, status = None, exc.status
-    cert = _unscale_certificate(certify(Acl, Bcl, Ccl, Dcl, nu, backend), d)
+        g, P, status = None, None, exc.status
+    # this analysis's own P first (numpy-checked, as synth's verification does with the
+    # design's), then the certificate LMIs
+    cert = _unscale_certificate(certify(Acl, Bcl, Ccl, Dcl, nu, backend, P_hint=P), d)
     return AnalysisReport(stab, nu, sigma_max_at(*lifted, omega), g, status, cert, rtol,
                           schedule)
 

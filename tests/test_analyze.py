@@ -45,6 +45,9 @@ def test_analyze_paper_design(paper_npz, paper_result):
     assert abs(doc["gamma_lmi"] - nu) <= 1e-4 * nu
     assert doc["relative_difference"] <= 1e-4
     assert doc["certificate"]["eigenvalue_margin"] > 0
+    # its own analysis P (not the design's) certifies γ_c = ν(1 + 1e-6), checked in numpy
+    assert doc["certificate"]["solver_status"].startswith("analysis P")
+    assert doc["relative_difference"] <= 1.01e-6
     assert doc["stability"]["rho_closed_loop"] == pytest.approx(
         paper_result.verification.stability.rho_closed_loop, rel=1e-9)
     assert doc["schedule"][0] == {"k": 0, "read": ["y2"], "updated": ["u1", "u2"]}
