@@ -252,18 +252,14 @@ def test_certificate_deadline_stops_before_solving(paper_spec, monkeypatch):
     assert not cert.valid and cert.status == "time_limit"
 
 
-def test_barrier_falls_back_to_the_centred_P(monkeypatch):
-    """specs/paper-output.yaml with Clarabel's analysis points used as they are (not moved
-    inside (A), analysis_ipm.restore_margin): from iteration 3 on, the analysis P does not
-    certify the old gains strictly (Clarabel's feasibility tolerance), so the barrier method
-    cannot start from them; it is then run with the centred P (the certificate LMI's, which
-    does) before Clarabel's Problem 1 is tried, and its proposal is accepted on its exact
-    norm."""
-    from mrdesign import analysis_ipm
+def test_barrier_falls_back_to_the_centred_P():
+    """specs/paper-output.yaml: from iteration 3 on, the analysis P does not certify the old
+    gains strictly (Clarabel's feasibility tolerance), so the barrier method cannot start from
+    them; it is then run with the centred P (the certificate LMI's, which does) before
+    Clarabel's Problem 1 is tried, and its proposal is accepted on its exact norm."""
     from mrdesign.design import synthesize
     from mrdesign.spec import load_spec
 
-    monkeypatch.setattr(analysis_ipm, "restore_margin", lambda lmi, y: y)
     r = synthesize(load_spec(SPECS / "paper-output.yaml"), iterations=4)
     tried = [(x["backend"], x["P"], x["outcome"]) for x in r.retries if x["step"] == "problem1"]
     assert ("barrier", "analysis", "failed") in tried
