@@ -47,16 +47,31 @@ TIGHT = {"static_regularization_constant": 1e-7, "tol_feas": 1e-10, "tol_gap_rel
          "tol_gap_abs": 1e-10, "max_iter": 500}
 
 
+def _least_g2(P, k, Acl, Bcl, E1k, E2k, mu, hi):
+    """The least γ² at which block k of (A) keeps the margin μ (max eigenvalue ≤ -μ) for these
+    gains: bisection on numpy eigenvalues (the block is monotone in γ²), from ``hi`` up."""
+    def ok(g2):
+        return np.linalg.eigvalsh(analysis_block(P, k, Acl, Bcl, E1k, E2k, np.sqrt(g2))).max() <= -mu
+    lo = 0.0
+    while not ok(hi):
+        lo, hi = hi, 2.0 * hi
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if ok(mid) else (mid, hi)
+    return hi
+
+
 def test_barrier_reaches_clarabels_optimum_block_by_block(step):
     """Each block's optimal γ_k² equals Clarabel's to 1e-6 (measured ≤ 3e-8: the barrier
     stops at gap 1e-8, strictly inside), the gains satisfy the block's LMI with its margin
     (numpy eigenvalues of (A)), and structural zeros are exactly zero.
 
-    The reference is Clarabel at tight tolerances (1e-10), and only where its point passes
-    the same numpy check: at its default feasibility tolerance Clarabel's points violate the
-    LMI by up to 1e-5 on the paper (and then sit below the optimum), and on
-    specs/patterns.yaml it fails on some blocks of this first step or stops at points that
-    violate the LMI by up to 1e-4. Those blocks are checked for feasibility only."""
+    The reference is Clarabel at tight tolerances (1e-10). Its points may violate the LMI
+    by a rounding-level amount (at its default feasibility tolerance by up to 1e-5 on the
+    paper, 1e-4 on patterns; which blocks, moves with the BLAS kernel of the machine), so
+    the barrier's γ_k² is bracketed: not below Clarabel's γ_k² and not above the least γ_k²
+    at which Clarabel's own gains keep the margin (numpy eigenvalues), each to 1e-6. Blocks
+    where Clarabel fails are checked for feasibility only."""
     from mrdesign.errors import SolverError
 
     plant, E1k, E2k, F, L, P, gn = step
@@ -76,10 +91,9 @@ def test_barrier_reaches_clarabels_optimum_block_by_block(step):
             Fs, Ls = F.copy(), L.copy()
             Fs[k], Ls[k] = F_ref, L_ref
             Acl, Bcl = closed_loop(plant, Fs, Ls)
-            X = analysis_block(P, k, Acl, Bcl, E1k, E2k, np.sqrt(g2_ref))
-            if np.linalg.eigvalsh(X).max() < 0:       # a feasible reference point
-                compared += 1
-                assert g2 == pytest.approx(g2_ref, rel=1e-6)
+            g2_hi = _least_g2(P, k, Acl, Bcl, E1k, E2k, mu, g2_ref)
+            compared += 1
+            assert g2_ref * (1 - 1e-6) <= g2 <= g2_hi * (1 + 1e-6), (k, g2, g2_ref, g2_hi)
         Fs, Ls = F.copy(), L.copy()
         Fs[k], Ls[k] = Fk, Lk
         Acl, Bcl = closed_loop(plant, Fs, Ls)
@@ -252,20 +266,44 @@ def test_certificate_deadline_stops_before_solving(paper_spec, monkeypatch):
     assert not cert.valid and cert.status == "time_limit"
 
 
-def test_barrier_falls_back_to_the_centred_P():
-    """specs/paper-output.yaml: from iteration 3 on, the analysis P does not certify the old
-    gains strictly (Clarabel's feasibility tolerance), so the barrier method cannot start from
-    them; it is then run with the centred P (the certificate LMI's, which does) before
-    Clarabel's Problem 1 is tried, and its proposal is accepted on its exact norm."""
-    from mrdesign.design import synthesize
+def test_barrier_falls_back_to_the_centred_P(monkeypatch):
+    """When the barrier method cannot start from the analysis P (it does not certify the old
+    gains strictly: Clarabel's feasibility tolerance; seen on specs/paper-output.yaml from
+    iteration 3 on with some BLAS kernels, not with others), it is run with the centred P
+    (the certificate LMI's, which does) before Clarabel's Problem 1 is tried, and its
+    proposal is accepted on its exact norm. The failure to start is forced here (every
+    barrier call with a P that is not a centred one fails as the barrier does), so that the
+    test does not depend on rounding."""
+    import mrdesign.design as design
+    from mrdesign.errors import SolverError
     from mrdesign.spec import load_spec
 
-    r = synthesize(load_spec(SPECS / "paper-output.yaml"), iterations=4)
+    centred, calls = [], []             # the centred P kept alive: their ids stay theirs
+    real_centred, real_problem1 = design._Run.centred_P, design.problem1
+
+    def centred_P(self, *a, **k):
+        P = real_centred(self, *a, **k)
+        if P is not None:
+            centred.append(P)
+        return P
+
+    def problem1(plant, E1k, E2k, P, *a, use_barrier=False, **k):
+        is_centred = any(P is C for C in centred)
+        calls.append((use_barrier, is_centred))
+        if use_barrier and not is_centred:
+            raise SolverError(k.get("what", "Problem 1"), "numerical_error",
+                              "barrier method: the old gains are not strictly feasible")
+        return real_problem1(plant, E1k, E2k, P, *a, use_barrier=use_barrier, **k)
+
+    monkeypatch.setattr(design._Run, "centred_P", centred_P)
+    monkeypatch.setattr(design, "problem1", problem1)
+    r = design.synthesize(load_spec(SPECS / "paper-output.yaml"), iterations=4)
     tried = [(x["backend"], x["P"], x["outcome"]) for x in r.retries if x["step"] == "problem1"]
-    assert ("barrier", "analysis", "failed") in tried
-    assert ("barrier", "centred", "accepted") in tried
+    assert tried.count(("barrier", "analysis", "failed")) == 4
+    assert tried.count(("barrier", "centred", "accepted")) == 4
+    assert calls == [(True, False), (True, True)] * 4      # Clarabel's Problem 1 never needed
     h = np.array(r.gamma_history)
-    assert np.all(np.diff(h) < 0) and r.ok
+    assert len(h) == 5 and np.all(np.diff(h) < 0) and r.ok
 
 
 def test_gradient_and_hessian_of_the_barrier_with_fixed_variables():

@@ -39,8 +39,16 @@ def random_spec(rng, max_size: int, formulation="periodic"):
     return spec_from_dict(data)
 
 
+#: loops whose l2-induced norm is above this are redrawn: on them the dense cyclic LMI (γ² of
+#: 1e5 and more) can end in Clarabel's numerical_error at every remedy, and whether it does
+#: moves with the BLAS kernel (seed 19: ν = 39.9 with OpenBLAS's Haswell kernels, whose
+#: initial gains differ from the Sandybridge kernels' ν = 784 loop, which no remedy solves)
+NU_MAX = 200.0
+
+
 def designed_loop(rng, max_size):
-    """A random problem and a stabilising observer-based loop for it (Theorems 5.2, 5.3)."""
+    """A random problem and a stabilising observer-based loop for it (Theorems 5.2, 5.3),
+    with an l2-induced norm of at most :data:`NU_MAX`."""
     for _ in range(20):
         spec = random_spec(rng, max_size)
         pl, _, E1k, E2k = plant_from_spec(spec)
@@ -49,8 +57,9 @@ def designed_loop(rng, max_size):
             F, _, _ = initial_feedback(pl, E1k, E2k)
         except SolverError:
             continue
-        Acl, _ = closed_loop(pl, F, L)
-        if spectral_radius(monodromy(Acl)) < 0.999:
+        Acl, Bcl = closed_loop(pl, F, L)
+        if (spectral_radius(monodromy(Acl)) < 0.999
+                and lifted_norm(Acl, Bcl, E1k, E2k) <= NU_MAX):
             return spec, pl, F, L, E1k, E2k
     raise AssertionError("no stabilisable random problem drawn")
 

@@ -167,27 +167,40 @@ sensors: [{name: slow, period: 2}]
 actuators: [{period: 1}]
 """
 
+SISO_M3 = """
+plant: {A: [[1.1]], B: 1, C: 1}
+sensors: [{name: slow, period: 3}]
+actuators: [{period: 1}]
+"""
 
-@pytest.mark.parametrize("case", ["single-rate", "siso-M2"])
-def test_fast_path_gives_the_reference_history(case):
+
+@pytest.mark.parametrize("case, rtol", [("siso-M2", 1e-5), ("siso-M3", 1e-5),
+                                        ("single-rate", 2e-4)])
+def test_fast_path_gives_the_reference_history(case, rtol):
     """Algorithm 1 with the numpy assembly (Problem 1 by Clarabel: ``design.fast: false``)
-    against the straightforward cvxpy formulation, 10 iterations, on two small cases whose
-    LMI optima are (nearly) unique (the single-rate spec; an unstable scalar plant sensed
-    every second step): the same γ history to 1e-5 (measured 5e-6 and 3e-6). The barrier
-    path reaches the same Problem 1 optima (test_barrier.py) at other points of their
-    optimal faces, so its history is its own."""
+    against the straightforward cvxpy formulation, 10 iterations: the same γ history to
+    1e-5 on two small cases whose LMI optima are (nearly) unique (unstable scalar plants
+    sensed every second and every third step; measured 1.9e-6 and 1.7e-7 with OpenBLAS's
+    Haswell kernels, 1.7e-6 and 3.0e-6 with its Sandybridge and Nehalem ones).
+
+    Where the optima are faces (specs/single-rate.yaml, n = 3), which point of a face an
+    interior-point method stops at moves with the rounding of the data, and the histories
+    part by more: 1.2e-5 (Haswell) and 5e-5 (Sandybridge) at the first iteration, so that
+    case is held to 2e-4. The barrier path reaches the same Problem 1 optima
+    (test_barrier.py) at other points of their optimal faces, so its history is its own."""
+    import dataclasses
+
     from mrdesign.spec import load_spec, spec_from_text
 
     from .conftest import SPECS
 
     spec = (load_spec(SPECS / "single-rate.yaml") if case == "single-rate"
-            else spec_from_text(SISO_M2))
-    import dataclasses
-
+            else spec_from_text(SISO_M2 if case == "siso-M2" else SISO_M3))
     spec = dataclasses.replace(spec, design=dataclasses.replace(spec.design, fast=False))
     a = synthesize(spec, iterations=10, backend="clarabel")
     b = synthesize(spec, iterations=10, backend="cvxpy-clarabel")
-    np.testing.assert_allclose(a.gamma_history, b.gamma_history, rtol=1e-5)
+    assert len(a.gamma_history) == len(b.gamma_history) == 11
+    np.testing.assert_allclose(a.gamma_history, b.gamma_history, rtol=rtol)
     assert a.ok and b.ok
 
 

@@ -72,7 +72,8 @@ def test_rescaled_plant_is_solved_in_the_same_coordinates():
     b1, Eb1 = scale_plant(p1, E1, plant_scaling(p1, E1))
     for X0, X1 in ((b0.Ak, b1.Ak), (b0.Bk, b1.Bk), (b0.B2k, b1.B2k), (b0.Ck, b1.Ck),
                    (Eb0, Eb1)):
-        np.testing.assert_allclose(X1, X0, rtol=1e-12, atol=1e-14)
+        # rounding-level differences only (1.5e-12 relative with OpenBLAS's Haswell kernels)
+        np.testing.assert_allclose(X1, X0, rtol=1e-10, atol=1e-13)
 
 
 def test_gains_map_back_to_a_similar_loop(paper_spec):
@@ -111,14 +112,20 @@ def test_design_in_other_units_single_rate():
 
 def test_paper_in_other_units_short(paper_spec):
     """Before balancing, this spec's analysis LMI ended in numerical_error and no certificate
-    verified. Now: the same initial γ, verified gains, and those gains analysed in the other
-    units by `analyze` (loop balancing) give the same norm."""
+    verified. Now: nearly the same initial γ, verified gains, and the original gains analysed
+    in the other units by `analyze` (loop balancing) give the same norm and certificate.
+
+    The initial observer LMI (Theorem 5.2) ends optimal_inaccurate on the paper, and where
+    Clarabel stops on its face of optima moves with rounding: the balanced plants differ by
+    1e-12 relative, the initial L by up to 1e-4 (OpenBLAS's Haswell kernels) or 2e-2
+    (Sandybridge kernels), γ_0 by 4e-7 or 1.6e-4, γ after two iterations by 3e-6 or
+    1.7e-3. Hence the tolerances 1e-3 and 1e-2 of the first two checks."""
     spec = spec_from_dict(rescaled("paper"))
     base = synthesize(paper_spec, iterations=2)
     resc = synthesize(spec, iterations=2)
     assert resc.ok and resc.verification.certificate.valid
-    assert resc.gamma_history[0] == pytest.approx(base.gamma_history[0], rel=1e-6)
-    assert resc.gamma == pytest.approx(base.gamma, rel=1e-3)
+    assert resc.gamma_history[0] == pytest.approx(base.gamma_history[0], rel=1e-3)
+    assert resc.gamma == pytest.approx(base.gamma, rel=1e-2)
     # the original gains expressed in the other units: F' = F T⁻¹, L' = T L
     F1, L1 = base.F / T[None, None, :], T[None, :, None] * base.L
     rep = analyze_design(resc.plant, F1, L1, resc.E1k, resc.E2k)
