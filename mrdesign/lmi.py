@@ -127,16 +127,24 @@ def _solve(be, what: str, allow_inaccurate: bool = False) -> SolveInfo:
     return SolveInfo(what, status, be.solve_time)
 
 
-def _solve_explained(be, what: str, why_infeasible: str) -> SolveInfo:
-    """_solve for the initial-gain LMIs, with what an infeasible status means added to the
-    error. An inaccurate solve is accepted (and its status returned): initial gains are only
-    Algorithm 1's starting point, and their exact norm is checked before anything else."""
-    try:
-        return _solve(be, what, allow_inaccurate=True)
-    except SolverError as exc:
-        if exc.status.startswith("infeasible"):
-            raise SolverError(exc.what, exc.status, why_infeasible) from None
-        raise
+def _solve_explained(build, backend: str, what: str, why_infeasible: str):
+    """Build and solve an initial-gain LMI, with what an infeasible status means added to
+    the error. An inaccurate solve is accepted (and its status returned): initial gains are
+    only Algorithm 1's starting point, and their exact norm is checked before anything
+    else. A failed solve (insufficient_progress, numerical_error, ...) is retried with each
+    of :data:`REMEDIES`; an infeasible one is not. ``build(be)`` adds the problem to a fresh
+    backend and returns what to read back. Returns (backend, handles, info)."""
+    first_error = None
+    for extra in REMEDIES if backend.endswith("clarabel") else ({},):
+        be = make_backend(backend, extra or None)
+        handles = build(be)
+        try:
+            return be, handles, _solve(be, what, allow_inaccurate=True)
+        except SolverError as exc:
+            if exc.status.startswith("infeasible"):
+                raise SolverError(exc.what, exc.status, why_infeasible) from None
+            first_error = first_error or exc
+    raise first_error
 
 
 def _solve_with_remedies(build, backend: str, base: dict, what: str, allow_inaccurate: bool,
@@ -899,28 +907,32 @@ def initial_observer(plant: DesignPlant, backend: str = "clarabel",
                      margin: float = INIT_MARGIN):
     """Theorem 5.2: L_k = -P_{k+1}^{-1} Y_k S_k. Returns L (M, N_d, q), √γ_L, solver info."""
     M, N_d, q, m2, q2 = plant.M, plant.N_d, plant.q, plant.m2, plant.q2
-    be = make_backend(backend)
-    P = [be.sym_var(N_d) for _ in range(M)]
-    Yv = _structured(be, plant.S, N_d, rows=False)  # Y_k has the structure of L_k
-    gL = be.scalar_var()
-    for k in range(M):
-        j = (k + 1) % M
-        A, B2, C, D = plant.Ak[k], plant.B2k[k], plant.Ck[k], plant.Dk[k]
-        Y = _gain_expr(Yv[k], plant.S[k], False, (N_d, q))
-        PA = P[j] @ A + Y @ C
-        PB2 = P[j] @ B2
-        YD = Y @ D
-        blk = be.bmat([
-            [P[j], PA, PB2, YD],
-            [PA.T, P[k] - np.eye(N_d), None, None],
-            [PB2.T, None, gL * np.eye(m2), None],
-            [YD.T, None, None, gL * np.eye(q2)],
-        ])
-        be.psd(blk, margin)
-    be.minimize(gL)
-    info = _solve_explained(be, "initial observer LMI (Theorem 5.2)",
-                            "no periodic observer exists: an unstable mode may be invisible "
-                            "to the scheduled sensors")
+
+    def build(be):
+        P = [be.sym_var(N_d) for _ in range(M)]
+        Yv = _structured(be, plant.S, N_d, rows=False)  # Y_k has the structure of L_k
+        gL = be.scalar_var()
+        for k in range(M):
+            j = (k + 1) % M
+            A, B2, C, D = plant.Ak[k], plant.B2k[k], plant.Ck[k], plant.Dk[k]
+            Y = _gain_expr(Yv[k], plant.S[k], False, (N_d, q))
+            PA = P[j] @ A + Y @ C
+            PB2 = P[j] @ B2
+            YD = Y @ D
+            blk = be.bmat([
+                [P[j], PA, PB2, YD],
+                [PA.T, P[k] - np.eye(N_d), None, None],
+                [PB2.T, None, gL * np.eye(m2), None],
+                [YD.T, None, None, gL * np.eye(q2)],
+            ])
+            be.psd(blk, margin)
+        be.minimize(gL)
+        return P, Yv, gL
+
+    be, (P, Yv, gL), info = _solve_explained(
+        build, backend, "initial observer LMI (Theorem 5.2)",
+        "no periodic observer exists: an unstable mode may be invisible to the scheduled "
+        "sensors")
     L = np.zeros((M, N_d, q))
     for k in range(M):
         if Yv[k] is None:
@@ -935,29 +947,33 @@ def initial_feedback(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray,
                      backend: str = "clarabel", margin: float = INIT_MARGIN):
     """Theorem 5.3: F_k = T_k Y_k X_k^{-1}. Returns F (M, m, N_d), √γ_F, solver info."""
     M, N_d, m, m2 = plant.M, plant.N_d, plant.m, plant.m2
-    be = make_backend(backend)
-    X = [be.sym_var(N_d) for _ in range(M)]
-    Yv = _structured(be, plant.T, N_d, rows=True)  # Y_k has the structure of F_k
-    gF = be.scalar_var()
-    for k in range(M):
-        j = (k + 1) % M
-        A, B, B2 = plant.Ak[k], plant.Bk[k], plant.B2k[k]
-        E11 = E1k[k][:, :N_d]
-        E21 = E2k[k][:, :m2]
-        p = E11.shape[0]
-        Y = _gain_expr(Yv[k], plant.T[k], True, (m, N_d))
-        AXBY = A @ X[k] - B @ Y
-        XE = X[k] @ E11.T
-        blk = be.bmat([
-            [X[k], AXBY.T, XE],
-            [AXBY, X[j] - B2 @ B2.T, -B2 @ E21.T],
-            [XE.T, -E21 @ B2.T, gF * np.eye(p) - E21 @ E21.T],
-        ])
-        be.psd(blk, margin)
-    be.minimize(gF)
-    info = _solve_explained(be, "initial feedback LMI (Theorem 5.3)",
-                            "no periodic state feedback exists: an unstable mode may be "
-                            "unreachable by the scheduled actuators")
+
+    def build(be):
+        X = [be.sym_var(N_d) for _ in range(M)]
+        Yv = _structured(be, plant.T, N_d, rows=True)  # Y_k has the structure of F_k
+        gF = be.scalar_var()
+        for k in range(M):
+            j = (k + 1) % M
+            A, B, B2 = plant.Ak[k], plant.Bk[k], plant.B2k[k]
+            E11 = E1k[k][:, :N_d]
+            E21 = E2k[k][:, :m2]
+            p = E11.shape[0]
+            Y = _gain_expr(Yv[k], plant.T[k], True, (m, N_d))
+            AXBY = A @ X[k] - B @ Y
+            XE = X[k] @ E11.T
+            blk = be.bmat([
+                [X[k], AXBY.T, XE],
+                [AXBY, X[j] - B2 @ B2.T, -B2 @ E21.T],
+                [XE.T, -E21 @ B2.T, gF * np.eye(p) - E21 @ E21.T],
+            ])
+            be.psd(blk, margin)
+        be.minimize(gF)
+        return X, Yv, gF
+
+    be, (X, Yv, gF), info = _solve_explained(
+        build, backend, "initial feedback LMI (Theorem 5.3)",
+        "no periodic state feedback exists: an unstable mode may be unreachable by the "
+        "scheduled actuators")
     F = np.zeros((M, m, N_d))
     for k in range(M):
         if Yv[k] is None:

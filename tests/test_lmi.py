@@ -40,6 +40,44 @@ def test_initial_gains_stabilise_with_exact_zeros(paper_spec):
         assert np.all(L[k][:, pl.S[k] == 0] == 0.0)
 
 
+@pytest.mark.parametrize("which", ["observer", "feedback"])
+def test_initial_gain_lmi_is_retried_when_its_solve_fails(paper_spec, monkeypatch, which):
+    """A failed first solve of an initial-gain LMI (insufficient_progress: seen on a random
+    n = 4, M = 12 plant of bench/run.py with OpenBLAS's Haswell kernels) is retried with the
+    remedies' settings; the gains are the retry's; an infeasible one is not retried."""
+    import mrdesign.lmi as lmi
+    from mrdesign.errors import SolverError
+
+    pl, _, E1k, E2k = plant_from_spec(paper_spec)
+    solve = (lambda: initial_observer(pl)) if which == "observer" else (
+        lambda: initial_feedback(pl, E1k, E2k))
+    G0, g0, _ = solve()
+    real, calls = lmi._solve, []
+
+    def failing(status):
+        def _solve(be, what, allow_inaccurate=False):
+            calls.append(what)
+            if len(calls) == 1:
+                raise SolverError(what, status)
+            return real(be, what, allow_inaccurate)
+        return _solve
+
+    monkeypatch.setattr(lmi, "_solve", failing("insufficient_progress"))
+    G1, g1, _ = solve()
+    assert len(calls) == 2 and g1 == pytest.approx(g0, rel=1e-4)
+    # the observer LMI's optimal L is not unique (its solve ends optimal_inaccurate on the
+    # paper; the retry's L differs by 9 %): its gains are checked as gains
+    loop = pl.Ak - G1 @ pl.Ck if which == "observer" else pl.Ak - pl.Bk @ G1
+    assert spectral_radius(monodromy(loop)) < 1
+    pattern = pl.S[:, None, :] if which == "observer" else pl.T[:, :, None]
+    assert np.all(np.broadcast_to(pattern, G1.shape)[G1 != 0])
+    calls.clear()
+    monkeypatch.setattr(lmi, "_solve", failing("infeasible"))
+    with pytest.raises(SolverError, match="no periodic"):
+        solve()
+    assert len(calls) == 1
+
+
 def test_backends_agree(paper_spec):
     """The direct Clarabel assembly and the cvxpy reference solve the same problems."""
     pl, _, E1k, E2k = plant_from_spec(paper_spec)
