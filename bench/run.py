@@ -46,6 +46,12 @@ def random_spec(n: int, M: int, seed: int) -> dict:
             "sensors": chans[:2], "actuators": chans[2:]}
 
 
+#: the row of a case that produced no result (timed out or failed)
+_NO_RESULT = {"M": None, "n": None, "N_d": None, "formulation": "-", "iterations": None,
+              "s_per_iteration": float("nan"), "gamma": float("nan"),
+              "peak_rss_mib": float("nan")}
+
+
 def run_case(spec: Path, iterations: int | None, repeats: int, timeout: float,
              bound: bool = False) -> dict:
     """Median wall time and peak RSS of ``repeats`` runs; a run longer than ``timeout`` s is
@@ -67,15 +73,17 @@ def run_case(spec: Path, iterations: int | None, repeats: int, timeout: float,
             killer.cancel()
             proc.returncode = os.waitstatus_to_exitcode(status)
             if elapsed >= timeout:
-                return {"M": None, "n": None, "N_d": None, "formulation": "-",
-                        "iterations": None, "wall_s": float(timeout),
-                        "s_per_iteration": float("nan"), "gamma": float("nan"),
-                        "peak_rss_mib": float("nan"), "status": "timeout"}
+                return {**_NO_RESULT, "wall_s": float(timeout), "status": "timeout"}
             times.append(elapsed)
             rss.append(usage.ru_maxrss / 1024.0)  # KiB -> MiB
-            if proc.returncode not in (0, 1):
-                raise SystemExit(f"{spec}: synth failed: {proc.stderr.read().decode()[-500:]}")
-            doc = json.loads((Path(d) / "r.json").read_text())
+            out = Path(d) / "r.json"
+            if proc.returncode not in (0, 1) or not out.exists():
+                # a run that wrote no result (a solver failure, exit 1; a crash): the case is
+                # reported as failed with synth's own message, and the table goes on
+                err = proc.stderr.read().decode().strip().splitlines()
+                return {**_NO_RESULT, "wall_s": elapsed, "status": "failed",
+                        "error": err[-1] if err else f"exit code {proc.returncode}"}
+            doc = json.loads(out.read_text())
     wall = statistics.median(times)
     it = max(doc["iterations"], 1)
     return {"M": doc["M"], "n": doc["dimensions"]["n"], "N_d": doc["dimensions"]["N_d"],
@@ -94,7 +102,10 @@ def target_lines(rows) -> list[str]:
     out = []
     for case, wall, rss, its in TARGETS:
         r = next((r for r in rows if r["case"] == case), None)
-        if r is None or r.get("status") == "timeout" or r["iterations"] != its:
+        if r is not None and r.get("status") in ("timeout", "failed"):
+            out.append(f"target {case}: {r['status']}: NOT met")
+            continue
+        if r is None or r["iterations"] != its:
             continue
         ok = r["wall_s"] <= wall and (rss is None or r["peak_rss_mib"] <= rss)
         mem = "" if rss is None else f", {r['peak_rss_mib']:.0f} MiB (≤ {rss:.0f})"
@@ -162,6 +173,9 @@ def main() -> None:
             if r["status"] == "timeout":
                 print(f"{name:20} timed out after {args.case_timeout:.0f} s", flush=True)
                 continue
+            if r["status"] == "failed":
+                print(f"{name:20} failed after {r['wall_s']:.2f} s: {r['error']}", flush=True)
+                continue
             print(f"{name:20} {r['M']:>4} {r['n']:>3} {r['N_d']:>4} {r['formulation']:>9} "
                   f"{r['iterations']:>5} {r['wall_s']:>8.2f} {r['s_per_iteration']:>7.3f} "
                   f"{r['gamma']:>10.4f} {r['peak_rss_mib']:>8.0f}", flush=True)
@@ -176,8 +190,9 @@ def main() -> None:
     except ImportError:
         return
     fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.5))
-    sm = [r for r in rows if r["case"].startswith("sweep n=4") and r["status"] != "timeout"]
-    sn = [r for r in rows if r["case"].startswith("sweep M=12") and r["status"] != "timeout"]
+    done = [r for r in rows if r["status"] not in ("timeout", "failed")]
+    sm = [r for r in done if r["case"].startswith("sweep n=4")]
+    sn = [r for r in done if r["case"].startswith("sweep M=12")]
     a.plot([r["M"] for r in sm], [r["s_per_iteration"] for r in sm], "o-")
     a.set_xlabel("M (n = 4)")
     a.set_ylabel("s per iteration")
