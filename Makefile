@@ -1,10 +1,10 @@
-# make demo | make test | make test-all | make bench   (each creates .venv and installs first)
+# make demo | make test | make test-all | make test-kernels | make bench   (each creates .venv and installs first)
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-all bench batch clean
+.PHONY: demo test test-all test-kernels bench batch clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -25,6 +25,12 @@ test: $(STAMP)
 
 test-all: $(STAMP)
 	$(BIN)/python -m pytest -q -m ''
+
+# the suite with two of OpenBLAS's kernel families, as two different CPUs would pick them:
+# Algorithm 1's paths amplify rounding, so a test tuned on one machine can fail on another
+test-kernels: $(STAMP)
+	OPENBLAS_CORETYPE=Haswell $(BIN)/python -m pytest -q -p no:cacheprovider
+	OPENBLAS_CORETYPE=Sandybridge $(BIN)/python -m pytest -q -p no:cacheprovider
 
 batch: $(STAMP)
 	$(BIN)/mrdesign batch specs --out out/batch --junit out/batch.xml --json out/batch.json
