@@ -10,6 +10,12 @@ issue's own command, `synth specs/paper.yaml --quiet`, which also computes the o
 bound (METHOD §10, about 0.25 s). The table goes to
 stdout and, as JSON, to bench/results.json; with matplotlib, bench/scaling.png plots s/iteration
 against M and against n.
+
+``--instructions N`` adds the instructions the paper's synthesis executes (valgrind's
+callgrind, without a BLAS thread pool and with a fixed hash seed: repeatable to about 5e-5
+whatever else the machine does, and the same on any
+x86-64 machine whose kernels OpenBLAS picks alike), at N iterations and at 0, so that changes
+can be compared across sessions whose machines differ in speed (about 2 minutes for N = 20).
 """
 
 from __future__ import annotations
@@ -17,6 +23,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
+import shutil
 import statistics
 import subprocess
 import sys
@@ -93,6 +101,40 @@ def run_case(spec: Path, iterations: int | None, repeats: int, timeout: float,
             "runs_wall_s": [round(t, 3) for t in times]}
 
 
+def instructions(spec: Path, iterations: int, timeout: float = 3600.0) -> dict | None:
+    """Instructions executed by `synth SPEC --quiet --no-bound` at ``iterations`` and at 0
+    iterations, counted by valgrind's callgrind; None when valgrind is not installed.
+    Raises RuntimeError when a run fails or valgrind prints no count."""
+    vg = shutil.which("valgrind")
+    if vg is None:
+        return None
+
+    def count(its: int) -> int:
+        with tempfile.TemporaryDirectory() as d:
+            cmd = [vg, "--tool=callgrind", "--callgrind-out-file=/dev/null", sys.executable,
+                   "-m", "mrdesign.cli", "synth", str(spec), "--quiet", "--no-bound",
+                   "--iterations", str(its), "--out", str(Path(d) / "r")]
+            # no BLAS thread pool (its spinning workers' instructions vary with timing) and
+            # a fixed hash seed: three runs agree to 5e-5
+            env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "PYTHONHASHSEED": "0"}
+            p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
+        m = re.search(r"Collected\s*:\s*(\d+)", p.stderr)
+        if p.returncode not in (0, 1) or m is None:
+            tail = p.stderr.strip().splitlines()[-1:] or [f"exit code {p.returncode}"]
+            raise RuntimeError(f"callgrind run of {spec.name} failed: {tail[0]}")
+        return int(m.group(1))
+
+    base, full = count(0), count(iterations)
+    return {"iterations": iterations, "instructions_0": base, "instructions": full,
+            "per_iteration": (full - base) / max(iterations, 1)}
+
+
+def instruction_line(r: dict) -> str:
+    return (f"instructions (callgrind), paper, {r['iterations']} iterations: "
+            f"{r['instructions'] / 1e9:.3f} G; {r['instructions_0'] / 1e9:.3f} G at 0 "
+            f"iterations; {r['per_iteration'] / 1e6:.1f} M per iteration")
+
+
 #: issue 5's targets: (case, wall s, peak RSS MiB or None, iterations it is stated for)
 TARGETS = [("paper, with bound", 3.0, None, 60), ("m60-n6", 60.0, 1536.0, 60)]
 
@@ -130,6 +172,10 @@ def main() -> None:
                     help="seconds after which a run is killed and its case reported as timed "
                     "out [900]")
     ap.add_argument("--only", default="", help="run only the cases whose name contains this")
+    ap.add_argument("--instructions", type=int, default=0, metavar="N",
+                    help="also count the paper's instructions at N iterations and at 0 with "
+                    "valgrind's callgrind (repeatable whatever the host does; ~2 minutes for "
+                    "N = 20) [0: off]")
     args = ap.parse_args()
     sweep_it = None if args.full else args.sweep_iterations
     cases = [("paper, with bound", ROOT / "specs/paper.yaml", None, args.repeats),
@@ -179,6 +225,13 @@ def main() -> None:
             print(f"{name:20} {r['M']:>4} {r['n']:>3} {r['N_d']:>4} {r['formulation']:>9} "
                   f"{r['iterations']:>5} {r['wall_s']:>8.2f} {r['s_per_iteration']:>7.3f} "
                   f"{r['gamma']:>10.4f} {r['peak_rss_mib']:>8.0f}", flush=True)
+    if args.instructions > 0:
+        ins = instructions(ROOT / "specs/paper.yaml", args.instructions)
+        if ins is None:
+            print("instructions: valgrind is not installed", flush=True)
+        else:
+            rows.append({"case": "paper, instructions", "status": "instructions", **ins})
+            print(instruction_line(ins), flush=True)
     (BENCH / "results.json").write_text(json.dumps(rows, indent=2) + "\n")
     print(f"(median of {args.repeats} runs for the paper cases; wrote bench/results.json)")
     for line in target_lines(rows):

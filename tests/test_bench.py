@@ -35,3 +35,20 @@ def test_a_case_that_writes_no_result_is_reported_failed(tmp_path):
                    "actuators: [{period: 1}]\n")
     r = bench_run.run_case(bad, 1, 1, 60.0)
     assert r["status"] == "failed" and "period" in r["error"] and r["iterations"] is None
+
+
+def test_instruction_counts_are_read_from_callgrind(tmp_path, monkeypatch):
+    """`--instructions N`: the count of valgrind's summary line at N and at 0 iterations
+    (a stand-in valgrind that prints 1000 + 100·iterations), and None without valgrind."""
+    fake = tmp_path / "valgrind"
+    fake.write_text('#!/bin/sh\nits=x\nwhile [ $# -gt 0 ]; do\n'
+                    '  if [ "$1" = "--iterations" ]; then its=$2; fi; shift\ndone\n'
+                    'echo "==42== Collected : $((1000 + its * 100))" >&2\n')
+    fake.chmod(0o755)
+    monkeypatch.setenv("PATH", str(tmp_path))
+    r = bench_run.instructions(Path("specs/paper.yaml"), 20)
+    assert r == {"iterations": 20, "instructions_0": 1000, "instructions": 3000,
+                 "per_iteration": 100.0}
+    assert bench_run.instruction_line(r).endswith("0.000 G at 0 iterations; 0.0 M per iteration")
+    monkeypatch.setenv("PATH", str(tmp_path / "none"))
+    assert bench_run.instructions(Path("specs/paper.yaml"), 20) is None
