@@ -135,7 +135,7 @@ def _solve_explained(build, backend: str, what: str, why_infeasible: str):
     of :data:`REMEDIES`; an infeasible one is not. ``build(be)`` adds the problem to a fresh
     backend and returns what to read back. Returns (backend, handles, info)."""
     first_error = None
-    for extra in REMEDIES if backend.endswith("clarabel") else ({},):
+    for extra in ({},) if backend == "cvxpy-scs" else REMEDIES:   # REMEDIES are Clarabel's
         be = make_backend(backend, extra or None)
         handles = build(be)
         try:
