@@ -62,8 +62,8 @@ def _least_g2(P, k, Acl, Bcl, E1k, E2k, mu, hi):
 
 
 def test_barrier_reaches_clarabels_optimum_block_by_block(step):
-    """Each block's optimal γ_k² equals Clarabel's to 1e-6 (measured ≤ 3e-8: the barrier
-    stops at gap 1e-8, strictly inside), the gains satisfy the block's LMI with its margin
+    """Each block's optimal γ_k² equals Clarabel's to 1e-6 (measured ≤ 2.2e-7 on patterns,
+    ≤ 2e-8 on the other steps: the barrier stops at gap 1e-8, strictly inside), the gains satisfy the block's LMI with its margin
     (numpy eigenvalues of (A)), and structural zeros are exactly zero.
 
     The reference is Clarabel at tight tolerances (1e-10). Its points may violate the LMI
