@@ -94,6 +94,9 @@ def run_one(path: str, root: str, outdir: str) -> dict:
 
 EXECUTORS = ("local", "dask")
 
+#: how long `--executor dask` tries to reach its scheduler before it gives up
+DASK_CONNECT_TIMEOUT = "10s"
+
 
 def _crashed(rel: str, exc: BaseException) -> dict:
     return {"spec": rel, "status": "error", "failed": [],
@@ -108,7 +111,7 @@ def _run_dask(specs, rels, root, outdir, scheduler: str, on_result) -> list[dict
         raise BatchError("--executor dask needs dask.distributed: "
                          "pip install 'mrdesign[dask]'") from None
     try:
-        client = Client(scheduler, timeout="10s", set_as_default=False)
+        client = Client(scheduler, timeout=DASK_CONNECT_TIMEOUT, set_as_default=False)
     except (OSError, TimeoutError, ValueError) as exc:
         raise BatchError(f"--scheduler {scheduler}: cannot connect to a Dask scheduler "
                          f"({type(exc).__name__}: {exc})") from None

@@ -43,7 +43,10 @@ def test_dask_summary_equals_local(tmp_path):
     assert (tmp_path / "dask.xml").exists()
 
 
-def test_dask_option_errors(tmp_path):
+def test_dask_option_errors(tmp_path, monkeypatch):
+    from mrdesign import batch
+
+    monkeypatch.setattr(batch, "DASK_CONNECT_TIMEOUT", "1s")    # a closed port: no waiting 10 s
     r = run("batch", DATA, "--executor", "dask")
     assert r.exit_code == 2 and "--scheduler" in r.stderr
     r = run("batch", DATA, "--executor", "ray")
