@@ -17,7 +17,9 @@ What makes it fast: every gain entry enters block k as A_i = -(a_i b_i' + b_i a_
 rank-one term P_{k+1} u z' of :func:`mrdesign.lmi._problem1_parts`), so the Newton system
 H_ij = tr(S⁻¹A_i S⁻¹A_j) is a few Gram matrices of S⁻¹a_i and S⁻¹b_i (O(n s²) per block instead
 of a general conic solver's dense s(s+1)/2-square scaling block), and all M blocks are one
-batched numpy computation per Newton step. (Tried for the analysis LMI too, with the Hessian
+batched numpy computation per Newton step, with one factorisation of H for every t tried at
+that point (the step is affine in t), L⁻¹ by LAPACK's triangular inverse and the slack updated
+along the steps rather than rebuilt. (Tried for the analysis LMI too, with the Hessian
 in symmetric-Kronecker form: correct, but 40-180 Newton steps from a warm start against
 Clarabel's 14 primal-dual iterations, so slower on the paper; not kept, bench/README.md.)
 
@@ -28,6 +30,8 @@ Any trouble (no strictly feasible start, a singular Newton system, too many step
 from __future__ import annotations
 
 import numpy as np
+
+from .blas import flapack
 
 #: the duality gap m/t is driven below TOL · max(1, objective)
 TOL = 1e-8
@@ -52,6 +56,22 @@ def _chol(S: np.ndarray) -> np.ndarray | None:
         return np.linalg.cholesky(S)
     except np.linalg.LinAlgError:
         return None
+
+
+def _tri_inv(L: np.ndarray) -> np.ndarray:
+    """L⁻¹ of stacked lower-triangular L by LAPACK's dtrtri, one call per matrix: for these
+    16x16 factors a third of the time of np.linalg.inv's batched LU (its strict upper
+    triangle stays the zeros of L)."""
+    try:
+        trtri = flapack().dtrtri
+    except Exception:               # noqa: BLE001 - another scipy: the batched LU
+        return np.linalg.inv(L)
+    out = np.empty_like(L)
+    for i in range(L.shape[0]):
+        out[i], info = trtri(L[i], lower=1)
+        if info != 0:
+            raise np.linalg.LinAlgError("singular Cholesky factor")
+    return out
 
 
 def _pd(S: np.ndarray):
@@ -110,7 +130,8 @@ def _newton(prob, x: np.ndarray, tol: float):
     nb = x.shape[0]
     t = None
     done = np.zeros(nb, dtype=bool)
-    L = _chol(prob.slack(x))
+    S = prob.slack(x)                # kept updated along the steps: S(x + α dx) = S + α dS
+    L = _chol(S)
     if L is None:
         raise BarrierError("the start is not strictly feasible")
     # the problems still running: the batch shrinks as they finish (most finish well before
@@ -120,23 +141,22 @@ def _newton(prob, x: np.ndarray, tol: float):
         if done.any():
             out[act] = x
             keep = ~done
-            act, x, L, t = act[keep], x[keep], L[keep], t[keep]
+            act, x, S, L, t = act[keep], x[keep], S[keep], L[keep], t[keep]
             prob = prob.subset(keep)
             done = done[keep]
         c, m = prob.c, prob.m          # objective rows (e_0: γ²); barrier parameter per problem
-        Li = np.linalg.inv(L)
+        Li = _tri_inv(L)
         g, H = prob.grad_hess(Li)
-        solve = prob.factor(H)
+        # the Newton step is affine in t, dx = -(t H⁻¹c + H⁻¹g): one solve for every t tried
+        Hc, Hg = prob.solve2(H, c, g)
         if t is None:
             # the t at which x is best centred: min over t of ||t c + g|| in H⁻¹
-            Hc = solve(c)
             t = np.maximum(-np.einsum("bi,bi->b", g, Hc) / Hc[:, 0],
                            1e-6 * m / np.maximum(np.abs(x[:, 0]), 1e-300))
+        # the squared Newton decrement (tc + g)'H⁻¹(tc + g), expanded in t (c = e_0)
+        cHc, cHg, gHg = Hc[:, 0], Hg[:, 0], np.einsum("bi,bi->b", g, Hg)
         while True:
-            G = t[:, None] * c + g
-            dx = -solve(G)
-            dx[done] = 0.0
-            lam2 = np.maximum(-np.einsum("bi,bi->b", G, dx), 0.0)
+            lam2 = np.maximum((t * t) * cHc + 2.0 * t * cHg + gHg, 0.0)
             centred = (lam2 / 2 <= CENTRED) & ~done
             if not centred.any():
                 break
@@ -148,7 +168,11 @@ def _newton(prob, x: np.ndarray, tol: float):
                 out[act] = x
                 return out, step, np.ones(nb, dtype=bool)
             t = np.where(centred & ~finished, t * T_GROWTH, t)
-        lam = _line_eigs(Li, prob.dslack(dx))
+        dx = -(t[:, None] * Hc + Hg)
+        dx[done] = 0.0
+        lam2 = np.where(done, 0.0, lam2)
+        dS = prob.dslack(dx)
+        lam = _line_eigs(Li, dS)
         slope = t * dx[:, 0]
         alpha = _step_length(lam, slope, 1.0 / (1.0 + np.sqrt(lam2)))
         if not np.all(np.isfinite(alpha)):
@@ -157,7 +181,8 @@ def _newton(prob, x: np.ndarray, tol: float):
         # rounding can break that, so halve the step of any block whose slack is not
         x_new = x + alpha[:, None] * dx
         for _ in range(60):
-            ok, L = _pd(prob.slack(x_new))
+            S_new = S + alpha[:, None, None] * dS
+            ok, L = _pd(S_new)
             if L is not None:
                 break
             bad = ~ok
@@ -165,7 +190,7 @@ def _newton(prob, x: np.ndarray, tol: float):
             x_new = x + alpha[:, None] * dx
         else:
             raise BarrierError("iterate left the interior")
-        x = x_new
+        x, S = x_new, S_new
     # out of steps: every iterate is strictly feasible, so the blocks not done are returned
     # as they are (their γ_k² a little above the optimum; the caller reports it)
     out[act] = x
@@ -244,20 +269,20 @@ class _Problem1:
         g *= self.gkeep
         return g, H
 
-    def factor(self, H):
-        """r -> H⁻¹r, batched; Jacobi-scaled (the variables' curvatures differ by many
-        orders of magnitude)."""
+    def solve2(self, H, c, g):
+        """(H⁻¹c, H⁻¹g), batched, one factorisation; Jacobi-scaled (the variables'
+        curvatures differ by many orders of magnitude)."""
         dg = np.einsum("bii->bi", H)
         d = 1.0 / np.sqrt(np.maximum(dg, 1e-30 * dg.max(axis=1, keepdims=True) + 1e-300))
         Hs = H * d[:, :, None] * d[:, None, :] + self.ridge
-
-        def solve(r):
-            try:
-                return d * np.linalg.solve(Hs, (d * r)[..., None])[..., 0]
-            except np.linalg.LinAlgError:
-                # exactly singular (variables with dependent effects): least squares
-                return d * (np.linalg.pinv(Hs, hermitian=True) @ (d * r)[..., None])[..., 0]
-        return solve
+        r = np.stack([d * c, d * g], axis=2)
+        try:
+            y = np.linalg.solve(Hs, r)
+        except np.linalg.LinAlgError:
+            # exactly singular (variables with dependent effects): least squares
+            y = np.linalg.pinv(Hs, hermitian=True) @ r
+        y *= d[:, :, None]
+        return y[:, :, 0], y[:, :, 1]
 
 
 def problem1_blocks(S0: np.ndarray, a: np.ndarray, b: np.ndarray, gsl: slice,

@@ -32,39 +32,59 @@ BLAS_MODULES = ("numpy", "slycot")
 #: the capsule modules Clarabel imports for its PSD cones (clarabel/src/python/pyblas)
 CAPSULE_MODULES = ("scipy.linalg.cython_blas", "scipy.linalg.cython_lapack")
 
+#: scipy's f2py LAPACK wrappers (:func:`flapack`)
+FLAPACK = "scipy.linalg._flapack"
+
 _capsule_lock = threading.Lock()
+
+
+def _load_linalg_extensions(names) -> None:
+    """Load the extension modules ``names`` (of scipy.linalg) from their files into
+    ``sys.modules`` under their own names, without running the ``scipy.linalg`` package
+    (the module docstring); anything unexpected (another scipy layout, a loader error) falls
+    back to the ordinary import. Call with ``_capsule_lock`` held."""
+    if all(name in sys.modules for name in names):
+        return
+    if "scipy.linalg" not in sys.modules:
+        try:
+            spec = importlib.util.find_spec("scipy")
+            folder = os.path.join(os.path.dirname(spec.origin), "linalg")
+            for name in names:
+                if name in sys.modules:
+                    continue
+                base = name.rsplit(".", 1)[1]
+                path = next(p for p in (os.path.join(folder, base + suffix) for suffix in
+                                        importlib.machinery.EXTENSION_SUFFIXES)
+                            if os.path.isfile(p))
+                found = importlib.util.spec_from_file_location(name, path)
+                module = importlib.util.module_from_spec(found)
+                found.loader.exec_module(module)
+                sys.modules[name] = module
+            return
+        except Exception:            # noqa: BLE001 - StopIteration too: the import below
+            pass
+    for name in names:
+        importlib.import_module(name)
 
 
 def scipy_lapack() -> None:
     """Make sure scipy's LAPACK and BLAS capsule modules are loaded (and with them scipy's
     OpenBLAS), without importing the ``scipy.linalg`` package when it is not loaded yet (the
-    module docstring). Idempotent and thread-safe. Anything unexpected (another scipy
-    layout, a loader error) falls back to the ordinary import. After this, ``import
-    scipy.linalg`` (by anyone) works as usual; only the attribute ``scipy.linalg.cython_lapack``
-    then needs :func:`scipy_linalg` (or ``from scipy.linalg import cython_lapack``)."""
+    module docstring). Idempotent and thread-safe. After this, ``import scipy.linalg`` (by
+    anyone) works as usual; only the attribute ``scipy.linalg.cython_lapack`` then needs
+    :func:`scipy_linalg` (or ``from scipy.linalg import cython_lapack``)."""
     with _capsule_lock:
-        if all(name in sys.modules for name in CAPSULE_MODULES):
-            return
-        if "scipy.linalg" not in sys.modules:
-            try:
-                spec = importlib.util.find_spec("scipy")
-                folder = os.path.join(os.path.dirname(spec.origin), "linalg")
-                for name in CAPSULE_MODULES:
-                    if name in sys.modules:
-                        continue
-                    base = name.rsplit(".", 1)[1]
-                    path = next(p for p in (os.path.join(folder, base + suffix) for suffix in
-                                            importlib.machinery.EXTENSION_SUFFIXES)
-                                if os.path.isfile(p))
-                    found = importlib.util.spec_from_file_location(name, path)
-                    module = importlib.util.module_from_spec(found)
-                    found.loader.exec_module(module)
-                    sys.modules[name] = module
-                return
-            except Exception:            # noqa: BLE001 - StopIteration too: the import below
-                pass
-        for name in CAPSULE_MODULES:
-            importlib.import_module(name)
+        _load_linalg_extensions(CAPSULE_MODULES)
+
+
+def flapack():
+    """scipy's f2py LAPACK module (``scipy.linalg._flapack``: what ``scipy.linalg.lapack``
+    exposes), loaded as :func:`scipy_lapack` loads the capsule modules: 7 ms instead of the
+    package's 0.12-0.33 s. For the LAPACK routines numpy's linalg lacks (a triangular
+    inverse)."""
+    with _capsule_lock:
+        _load_linalg_extensions((FLAPACK,))
+    return sys.modules[FLAPACK]
 
 
 def scipy_linalg():
@@ -72,7 +92,7 @@ def scipy_linalg():
     loaded them first) also reachable as its attributes."""
     import scipy.linalg
 
-    for name in CAPSULE_MODULES:
+    for name in CAPSULE_MODULES + (FLAPACK,):
         if name in sys.modules:
             setattr(scipy.linalg, name.rsplit(".", 1)[1], sys.modules[name])
     return scipy.linalg
