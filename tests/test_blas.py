@@ -30,10 +30,11 @@ Acl, Bcl = closed_loop(r.plant, r.F, r.L)      # the final certificate's "moved 
 moved_inside(r.P, periodic_lyapunov(Acl), r.gamma, Acl, Bcl, r.E1k, r.E2k)
 print(json.dumps({{"linalg": "scipy.linalg" in sys.modules,
                   "capsules": [m in sys.modules for m in ("scipy.linalg.cython_lapack",
-                                                          "scipy.linalg.cython_blas")],
+                                                          "scipy.linalg.cython_blas",
+                                                          "scipy.linalg._flapack")],
                   "gamma": r.gamma, "analyses": r.methods["analysis"]}}))
 """)
-    assert res["linalg"] is False and res["capsules"] == [True, True]
+    assert res["linalg"] is False and res["capsules"] == [True, True, True]   # + the barrier's
     assert res["gamma"] > 0 and sum(res["analyses"].values()) >= 2
 
 
@@ -43,14 +44,17 @@ def test_scipy_linalg_after_the_capsules():
     res = _fresh("""
 import json, sys
 import numpy as np
-from mrdesign.blas import scipy_lapack, scipy_linalg
+from mrdesign.blas import flapack, scipy_lapack, scipy_linalg
 scipy_lapack()
 first = sys.modules["scipy.linalg.cython_lapack"]
+fl = flapack()
 sla = scipy_linalg()
+from scipy.linalg import lapack
 from scipy.linalg import cython_blas
 X = sla.solve_discrete_lyapunov(np.array([[0.5, 0.1], [0.0, 0.2]]), np.eye(2))
 print(json.dumps({"same": sla.cython_lapack is first
-                          and cython_blas is sys.modules["scipy.linalg.cython_blas"],
+                          and cython_blas is sys.modules["scipy.linalg.cython_blas"]
+                          and sla._flapack is fl and lapack.dtrtri is fl.dtrtri,
                   "capi": "dpotrf" in first.__pyx_capi__, "x00": X[0, 0]}))
 """)
     assert res["same"] and res["capi"]
@@ -74,3 +78,28 @@ print(json.dumps({"linalg": "scipy.linalg" in sys.modules, "status": status, "x"
 """)
     assert res["linalg"] is True and res["status"] == "optimal"
     assert abs(res["x"] - 3.0) < 1e-6
+
+
+def test_triangular_inverse_by_lapack_and_its_fallback(monkeypatch):
+    """The barrier's L⁻¹ (dtrtri per matrix) equals numpy's inverse, keeps the strict upper
+    triangle exactly zero, and falls back to numpy's when scipy's LAPACK cannot be loaded."""
+    import numpy as np
+
+    from mrdesign import barrier
+
+    rng = np.random.default_rng(3)
+    X = rng.normal(size=(5, 16, 16))
+    L = np.linalg.cholesky(X @ np.swapaxes(X, 1, 2) + 16 * np.eye(16))
+    Li = barrier._tri_inv(L)
+    np.testing.assert_allclose(Li, np.linalg.inv(L), rtol=0, atol=1e-13)
+    assert not np.triu(Li, 1).any()
+    np.testing.assert_allclose(Li @ L, np.broadcast_to(np.eye(16), L.shape), atol=1e-13)
+    singular = L.copy()
+    singular[2, 4, 4] = 0.0
+    with np.testing.assert_raises(np.linalg.LinAlgError):     # dtrtri's info > 0
+        barrier._tri_inv(singular)
+
+    def broken():
+        raise ImportError("no scipy")
+    monkeypatch.setattr(barrier, "flapack", broken)
+    np.testing.assert_allclose(barrier._tri_inv(L), Li, atol=1e-13)
