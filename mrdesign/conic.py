@@ -164,6 +164,11 @@ def _svec_map(n: int) -> tuple[CSC, np.ndarray]:
     return CSC.from_coo(rows, cols, vals, (len(k), n * n)), np.stack([i, j])
 
 
+def _floats(v) -> list:
+    """A vector as a list of floats for Clarabel (see :meth:`mrdesign.sparse.CSC.as_lists`)."""
+    return np.asarray(v, dtype=float).ravel().tolist()
+
+
 def solve_psd_conic(q: np.ndarray, A: CSC, b: np.ndarray, sizes, settings: dict,
                     reuse: "SolverCache | None" = None):
     """Clarabel on min q'x s.t. b - A x ∈ PSD(sizes[0]) × PSD(sizes[1]) × ... (svec form);
@@ -195,7 +200,8 @@ def solve_psd_conic(q: np.ndarray, A: CSC, b: np.ndarray, sizes, settings: dict,
         for key, val in merged.items():
             setattr(opts, key, val)
         t0 = time.perf_counter()
-        solver = clarabel.DefaultSolver(CSC.zeros((nv, nv)), q, A, b, cones, opts)
+        solver = clarabel.DefaultSolver(CSC.zeros((nv, nv)), _floats(q), A.as_lists(),
+                                        _floats(b), cones, opts)
         if reuse is not None:
             reuse.keep(solver, A, sizes, merged)
     sol = solver.solve()
@@ -229,7 +235,7 @@ class SolverCache:
                 or not (np.array_equal(self._pattern[0], A.indptr)
                         and np.array_equal(self._pattern[1], A.indices))):
             return None
-        self._solver.update(q=q, A=A, b=b)
+        self._solver.update(q=_floats(q), A=A.as_lists(), b=_floats(b))
         self.reused += 1
         return self._solver
 

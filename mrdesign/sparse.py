@@ -63,6 +63,13 @@ class CSC:
         np.cumsum(np.bincount(c, minlength=n), out=indptr[1:])
         return cls((m, n), indptr, keys - c * m, vals)
 
+    def as_lists(self) -> "CSC":
+        """The same matrix with Python lists for arrays, for Clarabel's constructor and
+        ``update``: its bindings read each array element by element through the sequence
+        protocol, which for a numpy array makes a numpy scalar per entry (an analysis
+        update of the paper: 1.5 ms with arrays, 1.0 ms with ``tolist`` included)."""
+        return CSC(self.shape, self.indptr.tolist(), self.indices.tolist(), self.data.tolist())
+
     @classmethod
     def zeros(cls, shape) -> "CSC":
         return cls(shape, np.zeros(int(shape[1]) + 1, dtype=_INT), np.zeros(0, dtype=_INT),

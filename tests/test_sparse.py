@@ -62,6 +62,32 @@ def test_csc_zeros():
     np.testing.assert_array_equal(Z.toarray(), np.zeros((3, 4)))
 
 
+def test_lists_for_clarabel_are_the_same_matrix_and_solve():
+    """CSC.as_lists (what Clarabel is given) holds the same numbers, and Clarabel's solution
+    is bit for bit the one it computes from the numpy arrays."""
+    import clarabel
+
+    from mrdesign.conic import _floats
+
+    rng = np.random.default_rng(11)
+    A = CSC.from_coo(*_random_triplets(rng, 6, 3, 12, zeros=False), (6, 3))
+    B = A.as_lists()
+    assert B.shape == A.shape and isinstance(B.data, list)
+    assert B.indptr == A.indptr.tolist() and B.indices == A.indices.tolist()
+    assert B.data == A.data.tolist()
+    # min q'x s.t. b - Ax >= 0, bounded: q = -A'y with y > 0 is dual feasible
+    q, b = -(A.toarray().T @ (rng.random(6) + 0.1)), np.abs(rng.normal(size=6)) + 1.0
+    xs = []
+    for args in ((q, A, b), (_floats(q), B, _floats(b))):
+        opts = clarabel.DefaultSettings()
+        opts.verbose = False
+        sol = clarabel.DefaultSolver(CSC.zeros((3, 3)), args[0], args[1], args[2],
+                                     [clarabel.NonnegativeConeT(6)], opts).solve()
+        xs.append(np.asarray(sol.x))
+        assert str(sol.status).endswith("Solved")
+    np.testing.assert_array_equal(xs[0], xs[1])
+
+
 @pytest.mark.parametrize("seed", range(5))
 def test_coo_products_match_dense(seed):
     rng = np.random.default_rng(10 + seed)
