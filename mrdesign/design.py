@@ -169,6 +169,8 @@ class _Run:
         self.structured_failures = 0
         #: one Clarabel solver for the run's analyses (lmi.analysis_lmi, ``reuse``)
         self.analysis_solver = SolverCache()
+        #: what Problem 1's barrier needs that does not depend on P (lmi.problem1, ``cache``)
+        self.problem1_cache: dict = {}
         self.counts: dict[str, Counter] = {"initial": Counter(), "analysis": Counter(),
                                            "problem1": Counter()}
         self.retries: list[dict] = []
@@ -263,7 +265,8 @@ class _Run:
                       "gamma_previous": gamma}
             try:
                 extra = {} if self.cyclic else {"F_old": F, "L_old": L, "executor": self.pool,
-                                                "use_barrier": use_barrier}
+                                                "use_barrier": use_barrier,
+                                                "cache": self.problem1_cache}
                 solve = cyclic_problem1 if self.cyclic else problem1
                 Fn, Ln, _bound, info = solve(self.plant, self.E1k, self.E2k, Ps[which], gamma,
                                              backend=backend, settings=opts,

@@ -617,24 +617,15 @@ def _problem1_block(be, plant: DesignPlant, E1k, E2k, P, k: int, mu: float, g):
     return Fv, Lv
 
 
-def _problem1_parts(plant: DesignPlant, E1k, E2k, P, k: int, mu: float):
-    """Block k of Problem 1 in structured form: the slack -(A) - μI is
-    X0 + γ_k² Jγ - Σ_i θ_i (b_i a_i' + a_i b_i') with a_i = [0; P_j u_i], b_i = [z_i; 0].
-    Returns (X0 (size, size), PU (nvar, 2N): the P_j u_i, Zv (nvar, 2N + n_d): the z_i).
-
-    The gains enter (A) only through P_j Acl and P_j Bcl, and each entry of F̂_k or L̂_k
-    (row-major, F̂ first) contributes a rank-one term (P_j u) z' there (u, z from the plant's
-    columns and rows)."""
-    M, N = plant.M, plant.N_d
-    m2, nd = plant.m2, plant.n_d
-    j = (k + 1) % M
-    A, B, B2, C, D = plant.Ak[k], plant.Bk[k], plant.B2k[k], plant.Ck[k], plant.Dk[k]
-    E1, E2, Pk, Pj = E1k[k], E2k[k], P[k], P[j]
+def _problem1_uz(plant: DesignPlant, k: int):
+    """The u (2N) and z = [v (2N); w (n_d)] of each free entry of F̂_k, L̂_k (row-major, F̂
+    first): its term in [Acl Bcl] is u z'. Rows of (U (nvar, 2N), Zv (nvar, 2N + n_d));
+    they depend on the plant only, not on P."""
+    N, m2 = plant.N_d, plant.m2
+    B, C, D = plant.Bk[k], plant.Ck[k], plant.Dk[k]
     ta, sa = np.flatnonzero(plant.T[k]), np.flatnonzero(plant.S[k])
     rT, rS = len(ta), len(sa)
-    n2, o = 2 * N, 2 * N + nd
-    size = o + n2
-    # u (2N) and z = [v (2N); w (nd)] of each variable: its term in [Acl Bcl] is u z'
+    n2, o = 2 * N, 2 * N + plant.n_d
     U = np.zeros((rT * N + N * rS, n2))
     Zv = np.zeros((rT * N + N * rS, o))
     r_f, c_f = np.divmod(np.arange(rT * N), N)              # F̂[r, c]
@@ -646,26 +637,90 @@ def _problem1_parts(plant: DesignPlant, E1k, E2k, P, k: int, mu: float):
     U[iL, N + r_l] = 1.0
     Zv[iL, N:n2] = -C[sa][c_l]
     Zv[iL, n2 + m2:] = -D[sa][c_l]
-    PU = U @ Pj.T                                            # (nvar, 2N): P_j u
-    # the constant part: (A) at F = L = 0, γ = 0 (filled block by block: np.block is slow)
-    Acl0 = np.zeros((n2, n2))
-    Acl0[:N, :N] = A
-    Acl0[N:, N:] = A
-    Bcl0 = np.zeros((n2, nd))
-    Bcl0[:N, :m2] = B2
-    Bcl0[N:, :m2] = B2
-    PA, PB = Pj @ Acl0, Pj @ Bcl0
-    X0 = np.empty((size, size))
-    X0[:n2, :n2] = -Pk + E1.T @ E1
-    X0[:n2, n2:o] = E1.T @ E2
-    X0[n2:o, n2:o] = E2.T @ E2
-    X0[o:, :n2] = PA
-    X0[o:, n2:o] = PB
-    X0[o:, o:] = -Pj
-    X0[n2:o, :n2] = X0[:n2, n2:o].T
-    X0[:o, o:] = X0[o:, :o].T
-    X0 = -(X0 + X0.T) / 2 - mu * np.eye(size)
-    return X0, PU, Zv
+    return U, Zv
+
+
+def _problem1_x0(plant: DesignPlant, E1k, E2k, P, ks, mu: float) -> np.ndarray:
+    """The constant parts X0 of Problem 1's blocks ``ks``, stacked (len(ks), size, size):
+    the slack -(A) - μI at F = L = 0, γ = 0 (filled block by block: np.block is slow)."""
+    M, N, m2, nd = plant.M, plant.N_d, plant.m2, plant.n_d
+    ks = np.asarray(ks, dtype=int)
+    n2, o = 2 * N, 2 * N + nd
+    size = o + n2
+    Pk, Pj = P[ks], P[(ks + 1) % M]
+    E1, E2 = E1k[ks], E2k[ks]
+    E1t = np.swapaxes(E1, 1, 2)
+    Acl0 = np.zeros((len(ks), n2, n2))
+    Acl0[:, :N, :N] = plant.Ak[ks]
+    Acl0[:, N:, N:] = plant.Ak[ks]
+    Bcl0 = np.zeros((len(ks), n2, nd))
+    Bcl0[:, :N, :m2] = plant.B2k[ks]
+    Bcl0[:, N:, :m2] = plant.B2k[ks]
+    X0 = np.empty((len(ks), size, size))
+    X0[:, :n2, :n2] = -Pk + E1t @ E1
+    X0[:, :n2, n2:o] = E1t @ E2
+    X0[:, n2:o, n2:o] = np.swapaxes(E2, 1, 2) @ E2
+    X0[:, o:, :n2] = Pj @ Acl0
+    X0[:, o:, n2:o] = Pj @ Bcl0
+    X0[:, o:, o:] = -Pj
+    X0[:, n2:o, :n2] = np.swapaxes(X0[:, :n2, n2:o], 1, 2)
+    X0[:, :o, o:] = np.swapaxes(X0[:, o:, :o], 1, 2)
+    return -(X0 + np.swapaxes(X0, 1, 2)) / 2 - mu * np.eye(size)
+
+
+def _problem1_parts(plant: DesignPlant, E1k, E2k, P, k: int, mu: float):
+    """Block k of Problem 1 in structured form: the slack -(A) - μI is
+    X0 + γ_k² Jγ - Σ_i θ_i (b_i a_i' + a_i b_i') with a_i = [0; P_j u_i], b_i = [z_i; 0].
+    Returns (X0 (size, size), PU (nvar, 2N): the P_j u_i, Zv (nvar, 2N + n_d): the z_i).
+
+    The gains enter (A) only through P_j Acl and P_j Bcl, and each entry of F̂_k or L̂_k
+    (row-major, F̂ first) contributes a rank-one term (P_j u) z' there (u, z from the plant's
+    columns and rows: :func:`_problem1_uz`)."""
+    U, Zv = _problem1_uz(plant, k)
+    PU = U @ P[(k + 1) % plant.M].T                          # (nvar, 2N): P_j u
+    return _problem1_x0(plant, E1k, E2k, P, [k], mu)[0], PU, Zv
+
+
+class Problem1Structure:
+    """What the barrier's batch of Problem 1 blocks ``ks`` needs that does not depend on P
+    (the u and z of every gain entry, padded to the largest block; where each block's
+    variables sit in F and L): built once per Algorithm 1 run, not once per iteration."""
+
+    def __init__(self, plant: DesignPlant, ks):
+        N = plant.N_d
+        n2, o = 2 * N, 2 * N + plant.n_d
+        self.ks = np.asarray(ks, dtype=int)
+        uz = [_problem1_uz(plant, k) for k in ks]
+        self.nmax = nmax = max(U.shape[0] for U, _ in uz)
+        B = len(ks)
+        self.U = np.zeros((B, nmax, n2))
+        self.b = np.zeros((B, nmax, o + n2))
+        self.active = np.zeros((B, nmax), dtype=bool)
+        # positions of each block's variables in [F.ravel(), L.ravel()] (F (M, m, N),
+        # L (M, N, q)), F̂_k's rows ta and L̂_k's columns sa, row-major as in _problem1_uz
+        self.where = np.zeros((B, nmax), dtype=int)
+        nF = plant.M * plant.m * N
+        for r, (k, (U, Zv)) in enumerate(zip(ks, uz)):
+            nv = U.shape[0]
+            self.U[r, :nv] = U
+            self.b[r, :nv, :o] = Zv
+            self.active[r, :nv] = True
+            ta, sa = np.flatnonzero(plant.T[k]), np.flatnonzero(plant.S[k])
+            fpos = (k * plant.m + ta[:, None]) * N + np.arange(N)[None, :]
+            lpos = nF + (k * N + np.arange(N)[:, None]) * plant.q + sa[None, :]
+            self.where[r, :nv] = np.concatenate([fpos.ravel(), lpos.ravel()])
+
+    def gather(self, F, L) -> np.ndarray:
+        """The blocks' variables θ (len(ks), nmax) at gains F, L (0 in the padding)."""
+        flat = np.concatenate([F.ravel(), L.ravel()])
+        return np.where(self.active, flat[self.where], 0.0)
+
+    def scatter(self, theta, shape_F, shape_L):
+        """Gains F, L with the blocks' variables θ and zeros elsewhere."""
+        nF = int(np.prod(shape_F))
+        flat = np.zeros(nF + int(np.prod(shape_L)))
+        flat[self.where[self.active]] = theta[self.active]
+        return flat[:nF].reshape(shape_F), flat[nF:].reshape(shape_L)
 
 
 def _problem1_conic(plant: DesignPlant, E1k, E2k, P, k: int, mu: float):
@@ -701,39 +756,23 @@ def _problem1_conic(plant: DesignPlant, E1k, E2k, P, k: int, mu: float):
 
 
 def _problem1_barrier(plant: DesignPlant, E1k, E2k, P, ks, mu: float, F_old, L_old,
-                      gamma_ref: float):
+                      gamma_ref: float, structure: Problem1Structure | None = None):
     """Problem 1's blocks ``ks`` by the batched barrier method (:mod:`mrdesign.barrier`),
     started from the old gains: {k: (F_k, L_k, γ_k², whether it reached the tolerance)}.
-    Raises BarrierError."""
+    ``structure`` (:class:`Problem1Structure` of these ``ks``) saves building it. Raises
+    BarrierError."""
     N = plant.N_d
     n2, nd = 2 * N, plant.n_d
     o = n2 + nd
-    parts = [_problem1_parts(plant, E1k, E2k, P, k, mu) for k in ks]
-    nmax = max(pu.shape[0] for _, pu, _ in parts)
-    B, size = len(ks), o + n2
-    S0 = np.stack([x0 for x0, _, _ in parts])
-    a = np.zeros((B, nmax, size))
-    b = np.zeros((B, nmax, size))
-    theta0 = np.zeros((B, nmax))
-    active = np.zeros((B, nmax), dtype=bool)
-    for r, (k, (_, PU, Zv)) in enumerate(zip(ks, parts)):
-        nv = PU.shape[0]
-        a[r, :nv, o:] = PU
-        b[r, :nv, :o] = Zv
-        active[r, :nv] = True
-        ta, sa = np.flatnonzero(plant.T[k]), np.flatnonzero(plant.S[k])
-        theta0[r, :nv] = np.concatenate([F_old[k][ta, :].ravel(), L_old[k][:, sa].ravel()])
-    g2, theta, _, done = barrier.problem1_blocks(S0, a, b, slice(n2, o), theta0, active,
+    st = structure if structure is not None else Problem1Structure(plant, ks)
+    S0 = _problem1_x0(plant, E1k, E2k, P, st.ks, mu)
+    a = np.zeros_like(st.b)
+    a[:, :, o:] = st.U @ np.swapaxes(P[(st.ks + 1) % plant.M], 1, 2)     # the P_j u_i
+    g2, theta, _, done = barrier.problem1_blocks(S0, a, st.b, slice(n2, o),
+                                                 st.gather(F_old, L_old), st.active,
                                                  float(gamma_ref) ** 2)
-    out = {}
-    for r, k in enumerate(ks):
-        ta, sa = np.flatnonzero(plant.T[k]), np.flatnonzero(plant.S[k])
-        Fk, Lk = np.zeros((plant.m, N)), np.zeros((N, plant.q))
-        nf = len(ta) * N
-        Fk[ta, :] = theta[r, :nf].reshape(len(ta), N)
-        Lk[:, sa] = theta[r, nf:nf + N * len(sa)].reshape(N, len(sa))
-        out[k] = (Fk, Lk, float(g2[r]), bool(done[r]))
-    return out
+    F, L = st.scatter(theta, F_old.shape, L_old.shape)
+    return {k: (F[k], L[k], float(g2[r]), bool(done[r])) for r, k in enumerate(st.ks.tolist())}
 
 
 #: a Problem 1 block that fails is solved once more with these Clarabel settings added
@@ -747,7 +786,7 @@ def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray
              gamma_ref: float, backend: str = "clarabel", per_block: bool = True,
              what: str = "Problem 1", settings: dict | None = None,
              F_old: np.ndarray | None = None, L_old: np.ndarray | None = None,
-             executor=None, use_barrier: bool = False):
+             executor=None, use_barrier: bool = False, cache: dict | None = None):
     """Problem 1: new gains F_k, L_k (structural zeros fixed) for fixed P_k.
 
     Returns (F (M, m, N_d), L (M, N_d, q), the bound γ, info).
@@ -776,7 +815,8 @@ def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray
 
     With ``use_barrier`` (and the old gains) all blocks are solved at once by the batched
     barrier method of :mod:`mrdesign.barrier`, started from the old gains; if it fails,
-    SolverError (the caller's next attempt is Clarabel).
+    SolverError (the caller's next attempt is Clarabel). ``cache`` (a dict kept by the caller
+    for one plant, e.g. one Algorithm 1 run) keeps the blocks' :class:`Problem1Structure`.
 
     ``gamma_ref`` must be the one the analysis that produced P used, so that the old gains are
     feasible. Problem 1 only *proposes* gains (Algorithm 1 re-verifies them), so an inaccurate
@@ -801,7 +841,13 @@ def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray
     if use_barrier and F_old is not None and L_old is not None and active:
         t0 = time.perf_counter()
         try:
-            out = _problem1_barrier(plant, E1k, E2k, P, active, mu, F_old, L_old, gamma_ref)
+            st = None if cache is None else cache.get(("problem1", tuple(active)))
+            if st is None:
+                st = Problem1Structure(plant, active)
+                if cache is not None:
+                    cache[("problem1", tuple(active))] = st
+            out = _problem1_barrier(plant, E1k, E2k, P, active, mu, F_old, L_old, gamma_ref,
+                                    structure=st)
         except barrier.BarrierError as exc:
             raise SolverError(what, "numerical_error", f"barrier method: {exc}") from None
         for k, (Fk, Lk, _g2, _done) in out.items():

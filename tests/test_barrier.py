@@ -9,8 +9,9 @@ from mrdesign import barrier
 from mrdesign.design import (initial_feedback, initial_observer, plant_from_spec,
                              plant_scaling, scale_plant, synthesize)
 from mrdesign.lifting import lifted_norm
-from mrdesign.lmi import (_problem1_barrier, _problem1_parts, _problem1_solve_block,
-                          analysis_block, analysis_lmi, margin_for, problem1)
+from mrdesign.lmi import (Problem1Structure, _problem1_barrier, _problem1_parts,
+                          _problem1_solve_block, _problem1_x0, analysis_block, analysis_lmi,
+                          margin_for, problem1)
 from mrdesign.periodic import closed_loop
 from mrdesign.spec import load_spec, spec_from_text
 
@@ -126,6 +127,44 @@ def test_structured_block_equals_the_lmi(step):
         X = analysis_block(P, k, Acl, Bcl, E1k, E2k, np.sqrt(g2))
         np.testing.assert_allclose(S, -X - mu * np.eye(len(S)), atol=1e-10 * np.abs(S).max())
 
+
+def test_batched_structure_equals_the_blocks(step):
+    """Problem1Structure and the stacked X0 hold, block by block, what _problem1_parts
+    builds for one k (itself checked against the LMI above); θ gathered from F, L and scattered
+    back is the same gains, structural zeros included; a problem1 run with a cache gives the
+    same gains as one without, and keeps the structure for the next call."""
+    plant, E1k, E2k, F, L, P, gn = step
+    mu = margin_for(gn)
+    ks = [k for k in range(plant.M) if plant.T[k].any() or plant.S[k].any()]
+    st = Problem1Structure(plant, ks)
+    X0s = _problem1_x0(plant, E1k, E2k, P, ks, mu)
+    PUs = st.U @ np.swapaxes(P[(st.ks + 1) % plant.M], 1, 2)
+    theta = st.gather(F, L)
+    o = 2 * plant.N_d + plant.n_d
+    for r, k in enumerate(ks):
+        X0, PU, Zv = _problem1_parts(plant, E1k, E2k, P, k, mu)
+        nv = PU.shape[0]
+        np.testing.assert_array_equal(X0s[r], X0)
+        np.testing.assert_allclose(PUs[r, :nv], PU, rtol=0, atol=1e-13 * np.abs(PU).max())
+        np.testing.assert_array_equal(st.b[r, :nv, :o], Zv)
+        assert st.active[r].sum() == nv and not PUs[r, nv:].any() and not st.b[r, nv:].any()
+        ta, sa = np.flatnonzero(plant.T[k]), np.flatnonzero(plant.S[k])
+        np.testing.assert_array_equal(theta[r, :nv],
+                                      np.concatenate([F[k][ta].ravel(), L[k][:, sa].ravel()]))
+        assert not theta[r, nv:].any()
+    F2, L2 = st.scatter(theta, F.shape, L.shape)
+    T, S = plant.T.astype(bool), plant.S.astype(bool)
+    np.testing.assert_array_equal(F2[ks], np.where(T[ks][:, :, None], F[ks], 0.0))
+    np.testing.assert_array_equal(L2[ks], np.where(S[ks][:, None, :], L[ks], 0.0))
+    cache = {}
+    plain = problem1(plant, E1k, E2k, P, gn, F_old=F, L_old=L, use_barrier=True)
+    cached = problem1(plant, E1k, E2k, P, gn, F_old=F, L_old=L, use_barrier=True, cache=cache)
+    assert list(cache) == [("problem1", tuple(ks))]
+    again = problem1(plant, E1k, E2k, P, gn, F_old=F, L_old=L, use_barrier=True, cache=cache)
+    for got in (cached, again):
+        np.testing.assert_array_equal(got[0], plain[0])
+        np.testing.assert_array_equal(got[1], plain[1])
+        assert got[2] == plain[2]
 
 
 def test_infeasible_start_raises_and_problem1_reports_it(step):
