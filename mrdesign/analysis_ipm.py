@@ -88,13 +88,15 @@ def _tr_sym(Y: np.ndarray, pairs) -> np.ndarray:
 class AnalysisLMI:
     """The blocks Z_k(y) = C_k + 𝒜_k*(y) above; y = [P_0 (upper triangle), ..., γ²]."""
 
-    def __init__(self, Acl, Bcl, E1k, E2k, mu: float):
+    def __init__(self, Acl, Bcl, E1k, E2k, mu: float, margin: np.ndarray | None = None):
+        """``margin`` (M, s, s), symmetric positive definite: -(A)_k ≽ μ·margin_k instead of
+        μI (the LMI in congruence-scaled coordinates, :func:`mrdesign.lmi.congruence`)."""
         M, N, _ = Acl.shape
         self.W = np.concatenate([Acl, Bcl], axis=2)
         self.Wt = np.swapaxes(self.W, 1, 2)
         s = self.W.shape[2]
         E = np.concatenate([E1k, E2k], axis=2)
-        self.C = -(np.swapaxes(E, 1, 2) @ E) - mu * np.eye(s)
+        self.C = -(np.swapaxes(E, 1, 2) @ E) - mu * (np.eye(s) if margin is None else margin)
         self.M, self.N, self.s = M, N, s
         self.pairs = _pairs(N)
         self.npar = len(self.pairs[0])
@@ -109,6 +111,11 @@ class AnalysisLMI:
         P[:, a, b] = v
         P[:, b, a] = v
         return P, float(y[-1])
+
+    def pack(self, P, g2: float) -> np.ndarray:
+        """y of P (M, N, N) and γ² (the inverse of :meth:`unpack`)."""
+        a, b, _ = self.pairs
+        return np.concatenate([P[:, a, b].ravel(), [float(g2)]])
 
     def adj(self, y):
         """𝒜*(y) = Σ y_i A_i (the linear part of Z)."""
@@ -292,6 +299,73 @@ def restore_margin(lmi: AnalysisLMI, y: np.ndarray) -> np.ndarray | None:
         if np.linalg.eigvalsh(lmi.C + lmi.adj(yt))[:, 0].min() >= 0:
             return yt
     return y
+
+
+#: :func:`restore_state_blocks`: the log grid of t - t0 (in units of the state blocks'
+#: violation) and the golden-section steps after it
+_STATE_GRID = np.logspace(-4, 3, 29)
+_GOLDEN_STEPS = 25
+
+
+def restore_state_blocks(lmi: AnalysisLMI, y: np.ndarray) -> np.ndarray | None:
+    """y moved into the LMI's set by the least γ² over P + t·P0 (P0 the periodic Lyapunov
+    direction of :func:`restore_margin`, whose 𝒜* has the identity as its state blocks), for
+    t from t0, the least t that makes every state block of Z positive definite. For a fixed P
+    the least γ² is exact (:func:`_least_gamma2`), and it is convex in t (the least γ² of a
+    convex LMI along a line), so t is found on a log grid above t0 and refined by golden
+    section. :func:`restore_margin` moves by the violation of the whole of Z and lowers γ²
+    after: where P is ill-conditioned that violation is in the coupling, which γ² alone can
+    absorb, and its move of P costs γ far more (`paper-output`, congruence-scaled: median
+    1.5e-5 above the norm against 3.7e-5, session 12). None if no t gives a point that
+    passes Z ≽ 0 (with γ² raised by up to 1e-8 relative for rounding) or y has no
+    interior direction."""
+    N = lmi.N
+    P, _ = lmi.unpack(y)
+    ms = float(np.linalg.eigvalsh((lmi.C + lmi.adj(y))[:, :N, :N])[:, 0].min())
+    try:
+        P0 = periodic_lyapunov(lmi.W[:, :, :N])
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    if not np.all(np.isfinite(P0)):
+        return None
+
+    def f(t):
+        g2 = _least_gamma2(lmi, lmi.pack(P + t * P0, 0.0))
+        return np.inf if g2 is None else g2
+
+    t0 = max(-ms, 0.0)
+    ts = t0 + max(abs(ms), 1e-12) * _STATE_GRID
+    vals = np.array([f(t) for t in ts])
+    j = int(np.argmin(vals))
+    best_g2, best_t = float(vals[j]), float(ts[j])
+    lo, hi = ts[max(j - 1, 0)], ts[min(j + 1, len(ts) - 1)]
+    for _ in range(_GOLDEN_STEPS):
+        a, b = lo + 0.382 * (hi - lo), lo + 0.618 * (hi - lo)
+        if f(a) < f(b):
+            hi = b
+        else:
+            lo = a
+    tm = 0.5 * (lo + hi)
+    if f(tm) < best_g2:
+        best_g2, best_t = f(tm), tm
+    if ms > 0 and f(0.0) < best_g2:
+        best_g2, best_t = f(0.0), 0.0
+    if not np.isfinite(best_g2):
+        return None
+    return inside(lmi, lmi.pack(P + best_t * P0, best_g2))
+
+
+def inside(lmi: AnalysisLMI, y: np.ndarray) -> np.ndarray | None:
+    """y if every Z_k ≽ 0 there, else y with γ² raised by 1e-12 ... 1e-8 relative if that
+    is enough (rounding), else None."""
+    if y is None:
+        return None
+    for bump in (0.0, 1e-12, 1e-10, 1e-8):
+        yb = y.copy()
+        yb[-1] *= 1.0 + bump
+        if np.linalg.eigvalsh(lmi.C + lmi.adj(yb))[:, 0].min() >= 0:
+            return yb
+    return None
 
 
 def _least_gamma2(lmi: AnalysisLMI, y: np.ndarray) -> float | None:

@@ -74,6 +74,17 @@ REUSE_SETTINGS = {"chordal_decomposition_enable": False, "equilibrate_enable": F
 #: 1.02266 with Clarabel, 4.16 s and 1.02135 with all 61 structured at 1e-4)
 STRUCTURED_GAMMA_RTOL = 1e-4
 
+#: the reduced analysis is solved again in congruence-scaled coordinates
+#: (:func:`_congruence_analysis`) when its point, moved inside (A), is this far above the
+#: exact norm, or the solve was not optimal. The paper's 61 analyses: at most 1.7e-6 (never
+#: again); `paper-output`'s: 3e-3 to 700x, and all but 3 not optimal, before (session 12)
+CONGRUENCE_GAMMA_RTOL = 1e-4
+#: at most this many congruence-scaled solves per analysis, each from the previous one's P,
+#: until one is within CONGRUENCE_GAMMA_RTOL of the norm
+CONGRUENCE_PASSES = 3
+#: :func:`congruence` raises P_ref's eigenvalues to this fraction of its largest
+CONGRUENCE_FLOOR = 1e-9
+
 #: Clarabel settings tried in turn when an analysis LMI does not solve to optimality: the
 #: dense cyclic LMI fails with the defaults on about 1 random problem in 5 (numerical error),
 #: and badly scaled periodic ones (γ in the hundreds) now and then; with equilibration off,
@@ -294,7 +305,7 @@ def _analysis_structure(M: int, N: int, nd: int, p_cones: bool):
                 sizes=[s, N] * M if p_cones else [s] * M)
 
 
-def _analysis_conic(Acl, Bcl, E1k, E2k, mu: float, p_cones: bool = True):
+def _analysis_conic(Acl, Bcl, E1k, E2k, mu: float, p_cones: bool = True, margin=None):
     """The analysis LMI of :func:`analysis_lmi` as Clarabel data (q, A, b, cone sizes):
     variables P_k (upper triangle, row-major, k = 0..M-1) then γ²; cones, for each k, the
     block -(A)_k - μI of size N + n_d, then P_k - μI. Entry (r, c) of the coefficient of
@@ -303,7 +314,10 @@ def _analysis_conic(Acl, Bcl, E1k, E2k, mu: float, p_cones: bool = True):
     ``p_cones=False`` leaves out the P_k ≽ μI cones. For a stable loop they are implied: the
     state block of (A) gives P_k ≽ Acl_k'P_{k+1}Acl_k + μI, so over one period
     P_0 ≽ Φ'P_0Φ + μI, and with ρ(Φ) < 1 that makes P_0 ≻ μI (Lyapunov), and every P_k
-    likewise. Clarabel then solves a quarter faster (paper's example: 40 → 30 ms)."""
+    likewise. Clarabel then solves a quarter faster (paper's example: 40 → 30 ms).
+
+    ``margin`` (M, s, s): the blocks -(A)_k - μ·margin_k instead of -(A)_k - μI
+    (:func:`_congruence_analysis`)."""
     M, N, _ = Acl.shape
     nd = Bcl.shape[2]
     st = _analysis_structure(M, N, nd, p_cones)
@@ -318,7 +332,10 @@ def _analysis_conic(Acl, Bcl, E1k, E2k, mu: float, p_cones: bool = True):
     # b: svec of the constant parts, -E'E - μI (and -μI for the P cones)
     E = np.concatenate([E1k, E2k], axis=2)        # (M, p, s)
     EE = np.swapaxes(E, 1, 2) @ E
-    b_lmi = -(EE[:, r_s, c_s] * sc_s) - mu * (r_s == c_s)
+    if margin is None:
+        b_lmi = -(EE[:, r_s, c_s] * sc_s) - mu * (r_s == c_s)
+    else:
+        b_lmi = -((EE + mu * margin)[:, r_s, c_s] * sc_s)
     if p_cones:
         b = np.concatenate([b_lmi, np.broadcast_to(mu * st["b_p"], (M, st["b_p"].size))],
                            axis=1).ravel()
@@ -351,12 +368,12 @@ def _drop_decoupled(data, Acl, Bcl, E1k, E2k):
             [int(n) for n in acts.sum(axis=1)])
 
 
-def _reduced_analysis(Acl, Bcl, E1k, E2k, mu: float, settings: dict, reuse):
+def _reduced_analysis(Acl, Bcl, E1k, E2k, mu: float, settings: dict, reuse, margin=None):
     """The reduced analysis (no P cones, decoupled rows dropped, :func:`_drop_decoupled`)
     equilibrated here (:func:`mrdesign.conic.ruiz_scaling`) and solved by Clarabel with
     chordal decomposition and its own equilibration off, so that one solver serves the whole
     run (``reuse``, a :class:`mrdesign.conic.SolverCache`). (status, x, time)."""
-    q, A, b, sizes = _drop_decoupled(_analysis_conic(Acl, Bcl, E1k, E2k, mu, False),
+    q, A, b, sizes = _drop_decoupled(_analysis_conic(Acl, Bcl, E1k, E2k, mu, False, margin),
                                      Acl, Bcl, E1k, E2k)
     d, e = ruiz_scaling(A, sizes)
     rows, cols, vals = A.coo()
@@ -366,6 +383,59 @@ def _reduced_analysis(Acl, Bcl, E1k, E2k, mu: float, settings: dict, reuse):
     status, x, t = solve_psd_conic(qs, As, b * e, sizes, {**settings, **REUSE_SETTINGS},
                                    reuse=reuse)
     return status, (None if x is None else x * d), t
+
+
+def congruence(P: np.ndarray, floor: float = CONGRUENCE_FLOOR):
+    """(T, T⁻¹) per step with T_k'P_kT_k = I, P_k's eigenvalues first raised to ``floor``
+    times its largest (P may be a solver's point, slightly indefinite): T_k = V_k Λ_k^{-1/2}."""
+    ev, V = np.linalg.eigh((P + np.swapaxes(P, 1, 2)) / 2)
+    ev = np.maximum(ev, floor * np.maximum(ev[:, -1:], 1e-300))
+    sq = np.sqrt(ev)[:, None, :]
+    return V / sq, np.swapaxes(V * sq, 1, 2)
+
+
+def _congruence_analysis(Acl, Bcl, E1k, E2k, mu: float, P_ref: np.ndarray, settings: dict):
+    """The reduced analysis in the coordinates ξ_k = T_k⁻¹x_k of :func:`congruence` (P_ref):
+    the loop T_{k+1}⁻¹Acl_kT_k, T_{k+1}⁻¹Bcl_k, E1_kT_k, whose X_k = T_k'P_kT_k are near I
+    when P_ref is near the optimum, and the same set: -(A)_k ≽ μI becomes ≽ μ diag(T_k'T_k, I).
+    Solved as :func:`_reduced_analysis` (a new solver: the pattern is dense), moved inside
+    there (:func:`mrdesign.analysis_ipm.restore_margin`, the Lyapunov direction now shaped
+    like P_ref), mapped back, P_k = T_k⁻ᵀX_kT_k⁻¹, and moved inside again if the rounding of
+    the map left it outside. (status, y = (P, γ²) packed, or None, time).
+
+    For an ill-conditioned P (`paper-output`: eigenvalues from 1e-6 to 4e4) Clarabel's point
+    in the original coordinates is outside (A) by far more than μ, and moving it inside along
+    the identity-shaped direction costs γ 1e-2 to 700x relative; here 1e-5 (session 12).
+    Also returns the solver's P mapped back (the reference of another pass)."""
+    M, N, _ = Acl.shape
+    s = N + Bcl.shape[2]
+    T, Ti = congruence(P_ref)
+    nxt = (np.arange(M) + 1) % M
+    At, Bt, E1t = Ti[nxt] @ Acl @ T, Ti[nxt] @ Bcl, E1k @ T
+    margin = np.zeros((M, s, s))
+    margin[:, :N, :N] = np.swapaxes(T, 1, 2) @ T
+    margin[:, N:, N:] = np.eye(s - N)
+    status, x, t = _reduced_analysis(At, Bt, E1t, E2k, mu, settings, None, margin)
+    if status != OPTIMAL or x is None or not np.all(np.isfinite(x)):
+        return status, None, t, None
+    scaled = analysis_ipm.AnalysisLMI(At, Bt, E1t, E2k, mu, margin)
+    lmi = analysis_ipm.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    X, _ = scaled.unpack(x)
+    P_raw = np.swapaxes(Ti, 1, 2) @ X @ Ti
+    best = None
+    for restore in (analysis_ipm.restore_state_blocks, analysis_ipm.restore_margin):
+        y = restore(scaled, x)
+        if y is None:
+            continue
+        X, g2 = scaled.unpack(y)
+        y = lmi.pack(np.swapaxes(Ti, 1, 2) @ X @ Ti, g2)
+        # the map back rounds: inside in the original coordinates too (a γ² bump, or a tiny
+        # move of P)
+        yi = analysis_ipm.inside(lmi, y)
+        y = yi if yi is not None else analysis_ipm.restore_state_blocks(lmi, y)
+        if y is not None and (best is None or y[-1] < best[-1]):
+            best = y
+    return status, best, t, P_raw
 
 
 def _conic_with_remedies(data, base: dict, what: str, allow_inaccurate: bool, remedies=None):
@@ -391,7 +461,8 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
                  gamma_ref: float | None = None, backend: str = "clarabel",
                  what: str = "analysis LMI (A)", settings: dict | None = None,
                  allow_inaccurate: bool = False, stable: bool = False,
-                 structured: bool = True, reuse: SolverCache | None = None):
+                 structured: bool = True, reuse: SolverCache | None = None,
+                 P_prev: np.ndarray | None = None):
     """min γ² s.t. (A), k = 0..M-1, for the closed loop (Acl, Bcl): (γ, P (M, N, N), info).
 
     ``gamma_ref`` sets the margin μ (module docstring); without it, γ_ref is the lifted H∞
@@ -453,13 +524,40 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
             except analysis_ipm.StructuredError:
                 pass
         if stable and settings is None:
-            status, x, t = _reduced_analysis(Acl, Bcl, E1k, E2k, mu,
-                                             {**base, **FAST_ANALYSIS_SETTINGS}, reuse)
+            fast = {**base, **FAST_ANALYSIS_SETTINGS}
+            status, x, t = _reduced_analysis(Acl, Bcl, E1k, E2k, mu, fast, reuse)
+            raw = x
             if status == OPTIMAL:
                 # Clarabel's point is outside (A) by up to its feasibility tolerance: moved
                 # inside, margin μ kept (:data:`REUSE_SETTINGS`)
                 x = analysis_ipm.restore_margin(
                     analysis_ipm.AnalysisLMI(Acl, Bcl, E1k, E2k, mu), x)
+            if raw is not None and not np.all(np.isfinite(raw)):
+                raw = None
+            if ((raw is not None or P_prev is not None)
+                    and (status != OPTIMAL or x is None
+                         or x[-1] > (gamma_ref * (1 + CONGRUENCE_GAMMA_RTOL)) ** 2)):
+                # an ill-conditioned P: the same problem again in coordinates where it is
+                # near I (:func:`_congruence_analysis`) for Clarabel's P, or the previous
+                # analysis' without one; kept if it is the better point
+                P_ref = unpack(raw) if raw is not None else P_prev
+                scaled_method = f"{method} (congruence-scaled)"
+                for _ in range(CONGRUENCE_PASSES):
+                    st2, y2, t2, P_next = _congruence_analysis(Acl, Bcl, E1k, E2k, mu, P_ref,
+                                                               fast)
+                    t += t2
+                    if y2 is not None and (status != OPTIMAL or x is None or y2[-1] < x[-1]):
+                        status, x, method = st2, y2, scaled_method
+                    if status == OPTIMAL and x is not None and x[-1] <= (
+                            gamma_ref * (1 + CONGRUENCE_GAMMA_RTOL)) ** 2:
+                        break
+                    # the next pass from this one's P, or the previous analysis' if it gave
+                    # none (a badly scaled reference: Clarabel's max_iterations)
+                    if P_next is None and P_ref is not P_prev:
+                        P_next = P_prev
+                    if P_next is None:
+                        break
+                    P_ref = P_next
             if x is not None and status == OPTIMAL:
                 Pv = unpack(x)
                 if np.linalg.eigvalsh(Pv)[:, 0].min() >= mu * (1 - 1e-6):
@@ -510,11 +608,11 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
             return float(np.sqrt(max(_scalar(be, g), 0.0))), Pv, info
 
 
-def _certificate_conic(Acl, Bcl, E1k, E2k, g2: float):
+def _certificate_conic(Acl, Bcl, E1k, E2k, g2: float, mu: float = 0.0, margin=None):
     """The certificate LMI of :func:`certificate_lmi` as Clarabel data: the analysis data of
-    :func:`_analysis_conic` (μ = 0) with γ² a constant and the last variable t instead, which
-    enters every cone as -t·I; minimise -t."""
-    q, A, b, sizes = _analysis_conic(Acl, Bcl, E1k, E2k, 0.0)
+    :func:`_analysis_conic` (μ = 0, or the given μ and ``margin``) with γ² a constant and the
+    last variable t instead, which enters every cone as -t·I; minimise -t."""
+    q, A, b, sizes = _analysis_conic(Acl, Bcl, E1k, E2k, mu, True, margin)
     M, N, _ = Acl.shape
     nd = Bcl.shape[2]
     s = N + nd
@@ -768,9 +866,36 @@ def _problem1_barrier(plant: DesignPlant, E1k, E2k, P, ks, mu: float, F_old, L_o
     S0 = _problem1_x0(plant, E1k, E2k, P, st.ks, mu)
     a = np.zeros_like(st.b)
     a[:, :, o:] = st.U @ np.swapaxes(P[(st.ks + 1) % plant.M], 1, 2)     # the P_j u_i
-    g2, theta, _, done = barrier.problem1_blocks(S0, a, st.b, slice(n2, o),
-                                                 st.gather(F_old, L_old), st.active,
-                                                 float(gamma_ref) ** 2)
+    b = st.b
+    theta0 = st.gather(F_old, L_old)
+    try:
+        g2, theta, _, done = barrier.problem1_blocks(S0, a, b, slice(n2, o), theta0,
+                                                     st.active, float(gamma_ref) ** 2)
+    except barrier.BarrierError as exc:
+        if "not strictly feasible" not in str(exc):
+            raise
+        # an ill-conditioned P (`paper-output`: eigenvalues from 1e-6 to 4e5). The slack's
+        # margin μI covers its P_j block too, which (A) does not ask for: by the Schur
+        # complement on P_j - μI it takes W'P_j(P_j - μI)⁻¹P_jW instead of W'P_jW, a
+        # difference of the order of (A)'s own margin where P_j has eigenvalues near 1e-6,
+        # so the old gains, inside (A) with its margin μ, are outside. Here the margin is
+        # μ/2 on the rows of (A) and none on P_j (the proposal is judged by its exact norm,
+        # the margin only keeps the problem strict). And the blocks are solved after the
+        # congruence D = diag(T_k, I, T_j) (T'PT = I, :func:`congruence`):
+        # D'(slack)D = D'S0D + γ²Jγ - Σθ(D'a b'D + D'b a'D), the same set and, the log-det
+        # barrier being invariant under congruence, the same Newton steps in exact
+        # arithmetic, with the Cholesky factors of a well-scaled matrix
+        S0 = S0.copy()
+        S0[:, :o, :o] += 0.5 * mu * np.eye(o)
+        S0[:, o:, o:] += mu * np.eye(n2)
+        T, _ = congruence(P)
+        D = np.zeros_like(S0)
+        D[:, :n2, :n2] = T[st.ks]
+        D[:, n2:o, n2:o] = np.eye(nd)
+        D[:, o:, o:] = T[(st.ks + 1) % plant.M]
+        g2, theta, _, done = barrier.problem1_blocks(np.swapaxes(D, 1, 2) @ S0 @ D, a @ D,
+                                                     b @ D, slice(n2, o), theta0, st.active,
+                                                     float(gamma_ref) ** 2)
     F, L = st.scatter(theta, F_old.shape, L_old.shape)
     return {k: (F[k], L[k], float(g2[r]), bool(done[r])) for r, k in enumerate(st.ks.tolist())}
 
