@@ -48,7 +48,7 @@ from .blas import one_blas_thread
 from .errors import SolverError
 from .lifting import lifted_norm
 from .cyclic import cyclic_closed_loop
-from .conic import SolverCache
+from .conic import OPTIMAL, SolverCache
 from .lmi import (SolveInfo, analysis_lmi, backend_for_solver, certificate_lmi,
                   cyclic_analysis_lmi, cyclic_problem1, initial_feedback, initial_observer, problem1)
 from .periodic import DesignPlant, closed_loop, plant_from_spec
@@ -59,6 +59,12 @@ from .structure import check_well_posed
 
 #: a proposal whose exact γ exceeds the previous γ by more than this (relative) is refused
 ACCEPT_RTOL = 1e-7
+
+#: a Problem 1 solved to optimality whose proposal is refused but within this of the previous
+#: γ (relative) has found no decrease for that P: Algorithm 1 has converged there, and the
+#: other solvers of the same problem are not tried (`paper-output`, session 12: seven
+#: Clarabel settings and SCS, 60 s, all within 1e-4 or far worse)
+SETTLED_RTOL = 1e-5
 
 #: solver settings for Problem 1, first try and retry. Problem 1's optimum is degenerate (a face
 #: of optimal gains, the old gains on its boundary): with Clarabel's default regularisation
@@ -174,6 +180,9 @@ class _Run:
         self.counts: dict[str, Counter] = {"initial": Counter(), "analysis": Counter(),
                                            "problem1": Counter()}
         self.retries: list[dict] = []
+        #: the last analysis P: the reference of the next analysis' congruence-scaled remedy
+        #: when Clarabel gives no point to start from (lmi.analysis_lmi, ``P_prev``)
+        self.last_P: np.ndarray | None = None
 
     def note(self, kind: str, info: SolveInfo) -> None:
         self.counts[kind][info.status] += 1
@@ -191,7 +200,7 @@ class _Run:
         Acl, Bcl = closed_loop(self.plant, F, L)
         return analysis_lmi(Acl, Bcl, self.E1k, self.E2k, gamma_ref, backend=backend,
                             what=f"analysis LMI (A), iteration {i}", allow_inaccurate=True,
-                            settings=settings,
+                            settings=settings, P_prev=self.last_P,
                             stable=self.fast and bool(np.isfinite(gamma_ref)),
                             structured=self.structured_failures < STRUCTURED_GIVE_UP,
                             reuse=self.analysis_solver)
@@ -218,10 +227,12 @@ class _Run:
             self.retries.append({**record, "outcome": f"solved with {FALLBACK_BACKEND} "
                                  f"({info.status})"})
         self.note("analysis", info)
+        if not self.cyclic:
+            self.last_P = P
         self.methods["analysis"][info.method if self.be == "clarabel" else self.be] += 1
         if info.method == "structured":
             self.structured_failures = 0
-        elif info.method == "clarabel after structured":
+        elif info.method.startswith("clarabel after structured"):
             self.structured_failures += 1
         return g, P
 
@@ -242,7 +253,10 @@ class _Run:
         """Problem 1 with P^i: by the barrier method when enabled (``design.fast``), first
         from P^i, then from a centred P (:meth:`centred_P`); then, if those fail or are
         refused, by Clarabel with each of its settings, then with a centred P, last with
-        :data:`FALLBACK_BACKEND`. (F, L, γ, status) of an accepted proposal, or None."""
+        :data:`FALLBACK_BACKEND`, which is for solves that fail: it is skipped when an
+        interior-point solve of the same P was refused only for not lowering γ (its less
+        accurate answer would not do better; `paper-output`, session 12: 60 s for γ 7170).
+        (F, L, γ, status) of an accepted proposal, or None."""
         settings = _PROBLEM1_SETTINGS[self.be]
         attempts = [(self.be, s, "analysis", False) for s in settings]
         attempts += [(self.be, s, "centred", False) for s in settings[:2]]
@@ -255,11 +269,15 @@ class _Run:
             attempts[:0] = [(self.be, settings[0], "analysis", True),
                             (self.be, settings[0], "centred", True)]
         Ps = {"analysis": P}
+        settled = set()                 # the Ps whose Problem 1 is solved and gives no decrease
+        refused = set()                 # the Ps with a refused interior-point proposal
         for attempt, (backend, opts, which, use_barrier) in enumerate(attempts):
             if which not in Ps:
                 Ps[which] = self.centred_P(F, L, gamma)
             if Ps[which] is None:
                 which = "analysis"
+            if which in settled or (backend == FALLBACK_BACKEND and which in refused):
+                continue
             record = {"iteration": i, "step": "problem1", "attempt": attempt + 1,
                       "backend": "barrier" if use_barrier else backend, "P": which,
                       "gamma_previous": gamma}
@@ -285,6 +303,11 @@ class _Run:
                     self.retries.append({**record, "outcome": "accepted"})
                 self.methods["problem1"][info.method if backend == "clarabel" else backend] += 1
                 return Fn, Ln, gn, info.status
+            if info.status == OPTIMAL and gn <= gamma * (1 + SETTLED_RTOL):
+                settled.add(which)
+                self.retries.append({**record, "outcome": "refused, converged"})
+                continue
+            refused.add(which)
             self.retries.append({**record, "outcome": "refused"})
         return None
 
