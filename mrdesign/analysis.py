@@ -417,6 +417,20 @@ def analyze_loop(Acl, Bcl, Ccl, Dcl, stab: StabilityReport, schedule: list[dict]
     # this analysis's own P first (numpy-checked, as synth's verification does with the
     # design's), then the certificate LMIs
     cert = _unscale_certificate(certify(Acl, Bcl, Ccl, Dcl, nu, backend, P_hint=P), d)
+    if not (cert.valid and cert.gamma <= nu * (1 + rtol)) and np.isfinite(nu):
+        # an ill-conditioned P (specs/paper-output.yaml, session 12): the reduced analysis
+        # of the stable loop, with its congruence-scaled remedy (lmi.analysis_lmi), whose P
+        # may certify where the full problem's does not; the better certificate is kept
+        try:
+            g2, P2, info2 = analysis_lmi(Acl, Bcl, Ccl, Dcl, nu, backend=backend,
+                                         allow_inaccurate=True, stable=True)
+        except SolverError:
+            P2 = None
+        if P2 is not None:
+            cert2 = _unscale_certificate(certify(Acl, Bcl, Ccl, Dcl, nu, backend, P_hint=P2),
+                                         d)
+            if cert2.valid and (not cert.valid or cert2.gamma < cert.gamma):
+                cert, g, status = cert2, g2, info2.status
     return AnalysisReport(stab, nu, sigma_max_at(*lifted, omega), g, status, cert, rtol,
                           schedule)
 
