@@ -82,6 +82,8 @@ CONGRUENCE_GAMMA_RTOL = 1e-4
 #: at most this many congruence-scaled solves per analysis, each from the previous one's P,
 #: until one is within CONGRUENCE_GAMMA_RTOL of the norm
 CONGRUENCE_PASSES = 3
+#: the weight of Σ tr X_k in the congruence-scaled analysis, relative to γ_ref² per state
+CONGRUENCE_TRACE = 1e-7
 #: :func:`congruence` raises P_ref's eigenvalues to this fraction of its largest
 CONGRUENCE_FLOOR = 1e-9
 
@@ -368,13 +370,20 @@ def _drop_decoupled(data, Acl, Bcl, E1k, E2k):
             [int(n) for n in acts.sum(axis=1)])
 
 
-def _reduced_analysis(Acl, Bcl, E1k, E2k, mu: float, settings: dict, reuse, margin=None):
+def _reduced_analysis(Acl, Bcl, E1k, E2k, mu: float, settings: dict, reuse, margin=None,
+                      trace_weight: float = 0.0):
     """The reduced analysis (no P cones, decoupled rows dropped, :func:`_drop_decoupled`)
     equilibrated here (:func:`mrdesign.conic.ruiz_scaling`) and solved by Clarabel with
     chordal decomposition and its own equilibration off, so that one solver serves the whole
-    run (``reuse``, a :class:`mrdesign.conic.SolverCache`). (status, x, time)."""
+    run (``reuse``, a :class:`mrdesign.conic.SolverCache`). ``trace_weight`` w: minimise
+    γ² + w Σ_k tr P_k instead (:func:`_congruence_analysis`). (status, x, time)."""
     q, A, b, sizes = _drop_decoupled(_analysis_conic(Acl, Bcl, E1k, E2k, mu, False, margin),
                                      Acl, Bcl, E1k, E2k)
+    if trace_weight:
+        M, N, _ = Acl.shape
+        iu, ju = np.triu_indices(N)
+        q = q.copy()
+        q[:M * iu.size] = np.tile(np.where(iu == ju, trace_weight, 0.0), M)
     d, e = ruiz_scaling(A, sizes)
     rows, cols, vals = A.coo()
     As = CSC(A.shape, A.indptr, rows, vals * d[cols] * e[rows])
@@ -394,7 +403,8 @@ def congruence(P: np.ndarray, floor: float = CONGRUENCE_FLOOR):
     return V / sq, np.swapaxes(V * sq, 1, 2)
 
 
-def _congruence_analysis(Acl, Bcl, E1k, E2k, mu: float, P_ref: np.ndarray, settings: dict):
+def _congruence_analysis(Acl, Bcl, E1k, E2k, mu: float, P_ref: np.ndarray, settings: dict,
+                         gamma_ref: float = 1.0):
     """The reduced analysis in the coordinates ξ_k = T_k⁻¹x_k of :func:`congruence` (P_ref):
     the loop T_{k+1}⁻¹Acl_kT_k, T_{k+1}⁻¹Bcl_k, E1_kT_k, whose X_k = T_k'P_kT_k are near I
     when P_ref is near the optimum, and the same set: -(A)_k ≽ μI becomes ≽ μ diag(T_k'T_k, I).
@@ -402,6 +412,11 @@ def _congruence_analysis(Acl, Bcl, E1k, E2k, mu: float, P_ref: np.ndarray, setti
     there (:func:`mrdesign.analysis_ipm.restore_margin`, the Lyapunov direction now shaped
     like P_ref), mapped back, P_k = T_k⁻ᵀX_kT_k⁻¹, and moved inside again if the rounding of
     the map left it outside. (status, y = (P, γ²) packed, or None, time).
+
+    The objective is γ² + w Σ tr X_k, w = :data:`CONGRUENCE_TRACE` γ_ref²/(M N): the optimum
+    is a face with unbounded directions (modes the noise barely reaches), along which X
+    drifted to 1e6 and the mapped-back P to 1e12, beyond what double precision can check;
+    at X ≈ I the term is CONGRUENCE_TRACE of γ².
 
     For an ill-conditioned P (`paper-output`: eigenvalues from 1e-6 to 4e4) Clarabel's point
     in the original coordinates is outside (A) by far more than μ, and moving it inside along
@@ -415,7 +430,8 @@ def _congruence_analysis(Acl, Bcl, E1k, E2k, mu: float, P_ref: np.ndarray, setti
     margin = np.zeros((M, s, s))
     margin[:, :N, :N] = np.swapaxes(T, 1, 2) @ T
     margin[:, N:, N:] = np.eye(s - N)
-    status, x, t = _reduced_analysis(At, Bt, E1t, E2k, mu, settings, None, margin)
+    w = CONGRUENCE_TRACE * max(1.0, float(gamma_ref)) ** 2 / (M * N)
+    status, x, t = _reduced_analysis(At, Bt, E1t, E2k, mu, settings, None, margin, w)
     if status != OPTIMAL or x is None or not np.all(np.isfinite(x)):
         return status, None, t, None
     scaled = analysis_ipm.AnalysisLMI(At, Bt, E1t, E2k, mu, margin)
@@ -544,7 +560,7 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
                 scaled_method = f"{method} (congruence-scaled)"
                 for _ in range(CONGRUENCE_PASSES):
                     st2, y2, t2, P_next = _congruence_analysis(Acl, Bcl, E1k, E2k, mu, P_ref,
-                                                               fast)
+                                                               fast, gamma_ref)
                     t += t2
                     if y2 is not None and (status != OPTIMAL or x is None or y2[-1] < x[-1]):
                         status, x, method = st2, y2, scaled_method
