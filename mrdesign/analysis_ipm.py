@@ -259,6 +259,16 @@ class BlockCyclic:
         return np.concatenate([x1 * self.d.reshape(-1), [x2 * self.dg]])
 
 
+def _lyapunov_direction(lmi: AnalysisLMI) -> np.ndarray | None:
+    """P0_k = Acl_k'P0_{k+1}Acl_k + I (:func:`mrdesign.lyapunov.periodic_lyapunov`), or None
+    when the loop is not stable enough for it to exist in floating point."""
+    try:
+        P0 = periodic_lyapunov(lmi.W[:, :, :lmi.N])
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    return P0 if np.all(np.isfinite(P0)) else None
+
+
 def restore_margin(lmi: AnalysisLMI, y: np.ndarray) -> np.ndarray | None:
     """y moved into the LMI's set if a solver's point is outside it, as its feasibility
     tolerance allows by more than the margin μ (Clarabel's at 1e-8 by a median 35 μ on the
@@ -271,11 +281,8 @@ def restore_margin(lmi: AnalysisLMI, y: np.ndarray) -> np.ndarray | None:
     if zmin >= 0:
         return y
     N = lmi.N
-    try:
-        P = periodic_lyapunov(lmi.W[:, :, :N])
-    except (np.linalg.LinAlgError, ValueError):
-        return None
-    if not np.all(np.isfinite(P)):
+    P = _lyapunov_direction(lmi)
+    if P is None:
         return None
     a, b, _ = lmi.pairs
     y0 = np.concatenate([P[:, a, b].ravel(), [1.0]])
@@ -322,11 +329,8 @@ def restore_state_blocks(lmi: AnalysisLMI, y: np.ndarray) -> np.ndarray | None:
     N = lmi.N
     P, _ = lmi.unpack(y)
     ms = float(np.linalg.eigvalsh((lmi.C + lmi.adj(y))[:, :N, :N])[:, 0].min())
-    try:
-        P0 = periodic_lyapunov(lmi.W[:, :, :N])
-    except (np.linalg.LinAlgError, ValueError):
-        return None
-    if not np.all(np.isfinite(P0)):
+    P0 = _lyapunov_direction(lmi)
+    if P0 is None:
         return None
 
     def f(t):
