@@ -203,7 +203,11 @@ def test_ctrl_c_stops_cleanly(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "mrdesign.cli", "synth",
                              str(SPECS / "paper.yaml"), "--out", str(tmp_path / "r"), "-q",
                              "--iterations", "5000"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            # SIGINT at its default in the child: a suite started in the
+                            # background of a non-interactive shell inherits it ignored, and
+                            # Python then installs no KeyboardInterrupt handler
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     time.sleep(5)  # imports, initial gains and some of the (many) iterations
     proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=60)
