@@ -409,19 +409,21 @@ def _congruence_analysis(Acl, Bcl, E1k, E2k, mu: float, P_ref: np.ndarray, setti
     the loop T_{k+1}⁻¹Acl_kT_k, T_{k+1}⁻¹Bcl_k, E1_kT_k, whose X_k = T_k'P_kT_k are near I
     when P_ref is near the optimum, and the same set: -(A)_k ≽ μI becomes ≽ μ diag(T_k'T_k, I).
     Solved as :func:`_reduced_analysis` (a new solver: the pattern is dense), moved inside
-    there (:func:`mrdesign.analysis_ipm.restore_margin`, the Lyapunov direction now shaped
-    like P_ref), mapped back, P_k = T_k⁻ᵀX_kT_k⁻¹, and moved inside again if the rounding of
-    the map left it outside. (status, y = (P, γ²) packed, or None, time).
+    there by both :func:`mrdesign.analysis_ipm.restore_state_blocks` and
+    :func:`mrdesign.analysis_ipm.restore_margin` (their Lyapunov direction now shaped like
+    P_ref), each mapped back, P_k = T_k⁻ᵀX_kT_k⁻¹, and moved inside again if the rounding of
+    the map left it outside; the one with the lower γ is kept. (status, y = (P, γ²) packed,
+    or None, time, the solver's P mapped back: the reference of another pass).
 
     The objective is γ² + w Σ tr X_k, w = :data:`CONGRUENCE_TRACE` γ_ref²/(M N): the optimum
     is a face with unbounded directions (modes the noise barely reaches), along which X
     drifted to 1e6 and the mapped-back P to 1e12, beyond what double precision can check;
     at X ≈ I the term is CONGRUENCE_TRACE of γ².
 
-    For an ill-conditioned P (`paper-output`: eigenvalues from 1e-6 to 4e4) Clarabel's point
+    For an ill-conditioned P (`paper-output`: eigenvalues from 1e-6 to 4e5) Clarabel's point
     in the original coordinates is outside (A) by far more than μ, and moving it inside along
-    the identity-shaped direction costs γ 1e-2 to 700x relative; here 1e-5 (session 12).
-    Also returns the solver's P mapped back (the reference of another pass)."""
+    the identity-shaped direction costs γ 3e-3 to 700x relative; here a median 2e-5
+    (session 12)."""
     M, N, _ = Acl.shape
     s = N + Bcl.shape[2]
     T, Ti = congruence(P_ref)
@@ -498,7 +500,12 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
     equilibration as before, then the full problem. The reduced problem's point is moved
     inside (A), margin μ kept, and given the least γ for its P
     (:func:`mrdesign.analysis_ipm.restore_margin`): Clarabel's feasibility tolerance leaves it
-    outside by some μ.
+    outside by some μ. When that point is more than :data:`CONGRUENCE_GAMMA_RTOL` above
+    ``gamma_ref`` (the exact norm) or the solve is not optimal, the problem is solved again in
+    congruence-scaled coordinates (:func:`_congruence_analysis`, up to
+    :data:`CONGRUENCE_PASSES` times) from Clarabel's P, or from ``P_prev`` (the previous
+    analysis' P) when Clarabel gave none; the better point is kept, and ``info.method`` then
+    ends in " (congruence-scaled)".
     """
     if gamma_ref is None:
         from .lifting import lifted_norm
@@ -624,11 +631,11 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
             return float(np.sqrt(max(_scalar(be, g), 0.0))), Pv, info
 
 
-def _certificate_conic(Acl, Bcl, E1k, E2k, g2: float, mu: float = 0.0, margin=None):
+def _certificate_conic(Acl, Bcl, E1k, E2k, g2: float):
     """The certificate LMI of :func:`certificate_lmi` as Clarabel data: the analysis data of
-    :func:`_analysis_conic` (μ = 0, or the given μ and ``margin``) with γ² a constant and the
-    last variable t instead, which enters every cone as -t·I; minimise -t."""
-    q, A, b, sizes = _analysis_conic(Acl, Bcl, E1k, E2k, mu, True, margin)
+    :func:`_analysis_conic` (μ = 0) with γ² a constant and the last variable t instead, which
+    enters every cone as -t·I; minimise -t."""
+    q, A, b, sizes = _analysis_conic(Acl, Bcl, E1k, E2k, 0.0)
     M, N, _ = Acl.shape
     nd = Bcl.shape[2]
     s = N + nd
