@@ -349,11 +349,10 @@ def restore_state_blocks(lmi: AnalysisLMI, y: np.ndarray) -> np.ndarray | None:
             hi = b
         else:
             lo = a
-    tm = 0.5 * (lo + hi)
-    if f(tm) < best_g2:
-        best_g2, best_t = f(tm), tm
-    if ms > 0 and f(0.0) < best_g2:
-        best_g2, best_t = f(0.0), 0.0
+    for t in ((0.5 * (lo + hi), 0.0) if ms > 0 else (0.5 * (lo + hi),)):
+        ft = f(t)
+        if ft < best_g2:
+            best_g2, best_t = ft, t
     if not np.isfinite(best_g2):
         return None
     return inside(lmi, lmi.pack(P + best_t * P0, best_g2))
