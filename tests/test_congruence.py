@@ -120,7 +120,7 @@ def test_restore_state_blocks_gives_the_least_gamma_of_its_P():
     lower = y.copy()
     lower[-1] *= 1 - 1e-9
     assert np.linalg.eigvalsh(lmi_.C + lmi_.adj(lower))[:, 0].min() < 0
-    # a point with no finite least γ² anywhere on the line: None
+    # and inside() refuses a point far outside (A) rather than bumping its γ²
     assert analysis_ipm.inside(lmi_, np.full_like(x, -1.0)) is None
 
 
@@ -216,3 +216,33 @@ def test_refused_proposals_do_not_go_to_scs(monkeypatch):
     assert ("clarabel", "refused") in tried          # Clarabel's settings are still tried
     assert all(b != "cvxpy-scs" for b, _ in tried)   # SCS is for failures only
     assert r.status == "stopped_early"
+
+
+def test_analyze_tries_the_reduced_analysis_when_the_full_one_does_not_certify(monkeypatch):
+    """analyze's second route (session 12): when the full analysis gives no P that certifies
+    (forced: it fails, and every certificate LMI fails too), the reduced analysis of the stable
+    loop is solved and its P, checked in numpy, certifies the lifted norm within 1e-4."""
+    from mrdesign import analysis
+    from mrdesign.errors import SolverError
+
+    Acl, Bcl, E1k, E2k = _ill_loop(0)
+    stab = analysis.StabilityReport(None, None,
+                                    analysis.spectral_radius(analysis.monodromy(Acl)))
+    real, calls = analysis.analysis_lmi, []
+
+    def analysis_lmi(*a, stable=False, **k):
+        calls.append(stable)
+        if not stable:
+            raise SolverError("analysis LMI (A)", "numerical_error")
+        return real(*a, stable=stable, **k)
+
+    def no_certificate_lmi(*a, **k):
+        raise SolverError("certificate LMI (A)", "numerical_error")
+
+    monkeypatch.setattr(analysis, "analysis_lmi", analysis_lmi)
+    monkeypatch.setattr(analysis, "certificate_lmi", no_certificate_lmi)
+    r = analysis.analyze_loop(Acl, Bcl, E1k, E2k, stab, [], rtol=1e-4)
+    assert calls == [False, True]
+    assert r.certificate.valid and r.certificate.status.startswith("analysis P")
+    nu = r.lifted_hinf_norm
+    assert nu <= r.certificate.gamma <= nu * (1 + 1e-4)
