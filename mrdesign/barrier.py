@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import ckernel
 from .blas import flapack
 
 #: the duality gap m/t is driven below TOL · max(1, objective)
@@ -118,7 +119,14 @@ def _run(prob, x: np.ndarray, tol: float):
     """Barrier method on the batch of problems ``prob`` (interface: :class:`_Problem1`) from
     the strictly feasible x (nb, nv); returns (x, Newton steps, which problems reached the
     tolerance). Numerical trouble of any kind (overflow, a failed eigensolver) is a
-    BarrierError."""
+    BarrierError.
+
+    The compiled kernel (:mod:`mrdesign.ckernel`), when built, runs the same algorithm block
+    by block; when it reports trouble on any block, the batch is run here in numpy."""
+    res = ckernel.newton_blocks(prob.S0, prob.a, prob.b, prob.gsl, ~prob.fixed, x, tol,
+                                CENTRED, T_GROWTH, MAX_STEPS)
+    if res is not None:
+        return res
     with np.errstate(over="raise", invalid="raise", divide="raise"):
         try:
             return _newton(prob, x, tol)

@@ -43,6 +43,7 @@ from typing import Callable
 
 import numpy as np
 
+from . import ckernel
 from .analysis import Verification, verify
 from .blas import one_blas_thread
 from .errors import SolverError
@@ -138,6 +139,9 @@ class DesignResult:
     methods: dict[str, dict[str, int]]
     verification: Verification
     timings: dict[str, float] = field(default_factory=dict)
+    #: what Problem 1's barrier method ran on: "c" (:mod:`mrdesign.ckernel`; a batch it
+    #: reports trouble on still runs in numpy) or "numpy"
+    barrier_kernel: str = "numpy"
 
     @property
     def gamma(self) -> float:
@@ -470,4 +474,4 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers,
         problem1_status=p1_statuses, solver_statuses={k: dict(v) for k, v in run.counts.items()},
         retries=run.retries, methods={k: dict(v) for k, v in run.methods.items()},
         verification=ver,
-        timings=timings)
+        timings=timings, barrier_kernel=ckernel.name())

@@ -89,6 +89,7 @@ def result_dict(result: DesignResult, files: dict[str, str] | None = None) -> di
         "solver": {"name": spec.design.solver, "statuses": result.solver_statuses,
                    "problem1_status_history": result.problem1_status,
                    "methods": result.methods,
+                   "barrier_kernel": result.barrier_kernel,
                    "retries": result.retries},
         "timings": {k: round(v, 6) for k, v in result.timings.items()},
         "files": files or {},

@@ -32,9 +32,12 @@ print(json.dumps({{"linalg": "scipy.linalg" in sys.modules,
                   "capsules": [m in sys.modules for m in ("scipy.linalg.cython_lapack",
                                                           "scipy.linalg.cython_blas",
                                                           "scipy.linalg._flapack")],
-                  "gamma": r.gamma, "analyses": r.methods["analysis"]}}))
+                  "gamma": r.gamma, "analyses": r.methods["analysis"],
+                  "kernel": r.barrier_kernel}}))
 """)
-    assert res["linalg"] is False and res["capsules"] == [True, True, True]   # + the barrier's
+    # scipy's f2py LAPACK only for the numpy barrier's triangular inverse
+    assert res["linalg"] is False
+    assert res["capsules"] == [True, True, res["kernel"] == "numpy"]
     assert res["gamma"] > 0 and sum(res["analyses"].values()) >= 2
 
 

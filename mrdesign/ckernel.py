@@ -1,0 +1,86 @@
+"""The optional compiled kernel of Problem 1's barrier method (``mrdesign/_barrier.c``).
+
+pip builds it with the package when a C compiler is there (an optional extension: without one
+the install goes on, and the numpy path is used). It runs :func:`mrdesign.barrier._newton`'s
+algorithm block by block; the numpy driver stays the reference (the tests compare the two)
+and the fallback: any block the kernel reports trouble on sends the whole batch back to
+numpy. ``MRDESIGN_KERNEL=numpy`` in the environment turns the kernel off.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import importlib.util
+import os
+import threading
+
+import numpy as np
+
+#: the environment variable that selects the barrier's kernel: ``numpy`` turns the C one off
+ENV = "MRDESIGN_KERNEL"
+
+_lock = threading.Lock()
+_lib = None
+_tried = False
+
+_dp = ctypes.POINTER(ctypes.c_double)
+_ip = ctypes.POINTER(ctypes.c_int)
+_bp = ctypes.POINTER(ctypes.c_ubyte)
+
+
+def _load():
+    global _lib, _tried
+    with _lock:
+        if not _tried:
+            _tried = True
+            try:
+                spec = importlib.util.find_spec("mrdesign._barrier")
+                if spec is not None and spec.origin and os.path.isfile(spec.origin):
+                    lib = ctypes.CDLL(spec.origin)
+                    fn = lib.mrd_newton_blocks
+                    fn.restype = ctypes.c_int
+                    fn.argtypes = [ctypes.c_int] * 5 + [_dp, _dp, _dp, _bp, _dp] + \
+                        [ctypes.c_double] * 3 + [ctypes.c_int, _ip, _ip, _ip]
+                    _lib = lib
+            except (OSError, AttributeError, ImportError, ValueError):
+                _lib = None
+    return _lib
+
+
+def available() -> bool:
+    """Whether the compiled kernel is built and not turned off by ``MRDESIGN_KERNEL``."""
+    if os.environ.get(ENV, "").strip().lower() == "numpy":
+        return False
+    return _load() is not None
+
+
+def name() -> str:
+    """"c" or "numpy": the kernel Problem 1's barrier runs on in this process."""
+    return "c" if available() else "numpy"
+
+
+def newton_blocks(S0, a, b, gsl: slice, eff, x, tol: float, centred: float, growth: float,
+                  max_steps: int):
+    """The barrier method on every block (barrier._newton's arguments, unpacked): (x, steps,
+    finished), or None when the kernel is not available or reported trouble on any block."""
+    lib = _load() if available() else None
+    if lib is None:
+        return None
+    nb, n, s = a.shape
+    S0 = np.ascontiguousarray(S0, dtype=float)
+    a = np.ascontiguousarray(a, dtype=float)
+    b = np.ascontiguousarray(b, dtype=float)
+    e = np.ascontiguousarray(eff, dtype=np.uint8)
+    out = np.array(x, dtype=float, order="C", copy=True)
+    steps = np.zeros(nb, dtype=np.intc)
+    finished = np.zeros(nb, dtype=np.intc)
+    status = np.zeros(nb, dtype=np.intc)
+    bad = lib.mrd_newton_blocks(
+        nb, n, s, gsl.start, gsl.stop, S0.ctypes.data_as(_dp), a.ctypes.data_as(_dp),
+        b.ctypes.data_as(_dp), e.ctypes.data_as(_bp), out.ctypes.data_as(_dp), tol, centred,
+        growth, int(max_steps), steps.ctypes.data_as(_ip), finished.ctypes.data_as(_ip),
+        status.ctypes.data_as(_ip))
+    if bad:
+        return None
+    done = finished.astype(bool)
+    return out, int(steps.max()) if done.all() else int(max_steps), done

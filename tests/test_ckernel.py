@@ -1,0 +1,131 @@
+"""The compiled kernel of Problem 1's barrier method (mrdesign/_barrier.c) against the numpy
+driver it replaces, which stays the reference and the fallback."""
+
+import shutil
+
+import numpy as np
+import pytest
+
+from mrdesign import barrier, ckernel
+from mrdesign.design import synthesize
+from mrdesign.lmi import analysis_block, margin_for, problem1
+from mrdesign.periodic import closed_loop
+
+from .test_barrier import _first_step, step  # noqa: F401 - the fixture
+
+
+def _numpy(monkeypatch):
+    monkeypatch.setenv(ckernel.ENV, "numpy")
+
+
+def test_the_kernel_is_built_where_there_is_a_compiler(monkeypatch):
+    monkeypatch.delenv(ckernel.ENV, raising=False)
+    if shutil.which("cc") is None and shutil.which("gcc") is None:
+        pytest.skip("no C compiler: the numpy path is the only one")
+    assert ckernel.available() and ckernel.name() == "c"
+    _numpy(monkeypatch)
+    assert not ckernel.available() and ckernel.name() == "numpy"
+
+
+def _random_batch(seed, nb=5, n=6, s=9, gsl=slice(4, 7)):
+    """Blocks min γ² s.t. S0 + γ²Jγ - Σθ(a b' + b a') ≻ 0 with a strictly feasible θ0 = 0
+    (S0 positive definite off the γ rows), some variables padded, one ineffective."""
+    rng = np.random.default_rng(seed)
+    a, b = rng.normal(size=(nb, n, s)), rng.normal(size=(nb, n, s))
+    a[:, :, gsl] = 0.0
+    X = rng.normal(size=(nb, s, s))
+    S0 = X @ np.swapaxes(X, 1, 2) + 0.5 * np.eye(s)
+    S0[:, gsl, gsl] -= 3.0 * np.eye(gsl.stop - gsl.start)
+    active = np.ones((nb, n), dtype=bool)
+    active[1, -2:] = False
+    b[2, 0] = 0.0                                   # an active variable with no effect
+    theta0 = 0.05 * rng.normal(size=(nb, n))
+    return S0, a, b, gsl, theta0, active
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_kernel_equals_numpy_on_random_blocks(seed, monkeypatch):
+    """The same optimum (γ² to 1e-9), the same Newton steps within 2, every end point
+    strictly feasible by numpy's Cholesky, padded variables untouched."""
+    S0, a, b, gsl, theta0, active = _random_batch(seed)
+    monkeypatch.delenv(ckernel.ENV, raising=False)
+    assert ckernel.available()
+    g2c, thc, stc, donec = barrier.problem1_blocks(S0, a, b, gsl, theta0, active, 1.0)
+    _numpy(monkeypatch)
+    g2n, thn, stn, donen = barrier.problem1_blocks(S0, a, b, gsl, theta0, active, 1.0)
+    assert donec.all() and donen.all()
+    np.testing.assert_allclose(g2c, g2n, rtol=1e-9)
+    assert abs(stc - stn) <= 2
+    assert np.all(thc[~active] == 0.0) and np.all(thn[~active] == 0.0)
+    assert thc[2, 0] == theta0[2, 0]                # no effect: no step
+    Jg = np.zeros(S0.shape[1:])
+    Jg[gsl, gsl] = np.eye(gsl.stop - gsl.start)
+    for g2, th in ((g2c, thc), (g2n, thn)):
+        T = np.swapaxes(th[:, :, None] * a, 1, 2) @ b
+        np.linalg.cholesky(S0 + g2[:, None, None] * Jg - (T + np.swapaxes(T, 1, 2)))
+
+
+def test_kernel_out_of_steps_matches_numpy(monkeypatch):
+    """With too few steps both return the same unfinished blocks, at the same points up to
+    rounding (the same algorithm step for step)."""
+    S0, a, b, gsl, theta0, active = _random_batch(5)
+    monkeypatch.setattr(barrier, "MAX_STEPS", 4)
+    monkeypatch.delenv(ckernel.ENV, raising=False)
+    g2c, thc, stc, donec = barrier.problem1_blocks(S0, a, b, gsl, theta0, active, 1.0)
+    _numpy(monkeypatch)
+    g2n, thn, stn, donen = barrier.problem1_blocks(S0, a, b, gsl, theta0, active, 1.0)
+    assert stc == stn == 4 and not donec.any() and not donen.any()
+    np.testing.assert_allclose(g2c, g2n, rtol=1e-8)
+    np.testing.assert_allclose(thc, thn, rtol=1e-6, atol=1e-9)
+
+
+def test_kernel_trouble_falls_back_to_numpy(monkeypatch):
+    """A start that is not strictly feasible: the kernel reports it (None), and the batch
+    raises numpy's BarrierError exactly as without the kernel."""
+    S0, a, b, gsl, theta0, active = _random_batch(1)
+    prob = barrier._Problem1(S0, a, b, gsl, active)
+    x = np.zeros((S0.shape[0], a.shape[1] + 1))
+    x[:, 0] = -1e3                                  # γ² far below the least feasible one
+    monkeypatch.delenv(ckernel.ENV, raising=False)
+    assert ckernel.newton_blocks(S0, a, b, gsl, active, x, 1e-8, barrier.CENTRED,
+                                 barrier.T_GROWTH, barrier.MAX_STEPS) is None
+    calls = []
+    real = barrier._newton
+    monkeypatch.setattr(barrier, "_newton", lambda *a: calls.append(1) or real(*a))
+    with pytest.raises(barrier.BarrierError, match="not strictly feasible"):
+        barrier._run(prob, x, 1e-8)
+    assert calls == [1]
+
+
+def test_kernel_problem1_on_real_blocks(step, monkeypatch):  # noqa: F811
+    """Problem 1 on the first step of four specs: the same bound to 1e-8 with either
+    kernel, and the kernel's gains keep every block of (A) inside its margin (numpy
+    eigenvalues)."""
+    plant, E1k, E2k, F, L, P, gn = step
+    monkeypatch.delenv(ckernel.ENV, raising=False)
+    Fc, Lc, bc, ic = problem1(plant, E1k, E2k, P, gn, F_old=F, L_old=L, use_barrier=True)
+    _numpy(monkeypatch)
+    Fn, Ln, bn, inf = problem1(plant, E1k, E2k, P, gn, F_old=F, L_old=L, use_barrier=True)
+    assert ic.method == inf.method == "barrier" and ic.status == inf.status
+    assert bc == pytest.approx(bn, rel=1e-8)
+    mu = margin_for(gn)
+    Acl, Bcl = closed_loop(plant, Fc, Lc)
+    for k in range(plant.M):
+        if plant.T[k].any() or plant.S[k].any():
+            X = analysis_block(P, k, Acl, Bcl, E1k, E2k, bc)
+            assert np.linalg.eigvalsh(X).max() < -mu * (1 - 1e-6)
+
+
+def test_paper_history_with_either_kernel(paper_spec, monkeypatch):
+    """Twelve iterations of the paper: the γ histories agree to 1e-7 and the JSON's solver
+    section names the kernel."""
+    from mrdesign.results import result_dict
+
+    monkeypatch.delenv(ckernel.ENV, raising=False)
+    rc = synthesize(paper_spec, iterations=12)
+    _numpy(monkeypatch)
+    rn = synthesize(paper_spec, iterations=12)
+    assert rc.ok and rn.ok
+    np.testing.assert_allclose(rc.gamma_history, rn.gamma_history, rtol=1e-7)
+    assert rc.barrier_kernel == "c" and rn.barrier_kernel == "numpy"
+    assert result_dict(rc)["solver"]["barrier_kernel"] == "c"
