@@ -11,145 +11,15 @@
  * Row-major arrays: S0 (nb, s, s), a and b (nb, n, s), eff (nb, n) bytes, x (nb, n + 1). */
 
 #include <Python.h>
-#include <float.h>
 #include <math.h>
 #include <string.h>
 
-#define MAXS 64
+#include "_dense.h"
+
 #define MAXV 65
 
 enum { OK = 0, E_START = 1, E_NUMERIC = 2, E_SINGULAR = 3, E_EIG = 4, E_LINE = 5,
        E_INTERIOR = 6, E_SIZE = 7 };
-
-/* lower Cholesky factor of symmetric A (its lower triangle); 0 when not positive definite */
-static int chol(int s, const double *A, double *L)
-{
-    for (int i = 0; i < s; i++) {
-        for (int j = 0; j <= i; j++) {
-            double sum = A[i * s + j];
-            for (int k = 0; k < j; k++)
-                sum -= L[i * s + k] * L[j * s + k];
-            if (i == j) {
-                if (!(sum > 0.0))
-                    return 0;
-                L[i * s + i] = sqrt(sum);
-            } else {
-                L[i * s + j] = sum / L[j * s + j];
-            }
-        }
-        for (int j = i + 1; j < s; j++)
-            L[i * s + j] = 0.0;
-    }
-    return 1;
-}
-
-/* Li = L⁻¹ for lower-triangular L */
-static void tri_inv(int s, const double *L, double *Li)
-{
-    memset(Li, 0, sizeof(double) * s * s);
-    for (int j = 0; j < s; j++) {
-        Li[j * s + j] = 1.0 / L[j * s + j];
-        for (int i = j + 1; i < s; i++) {
-            double sum = 0.0;
-            for (int k = j; k < i; k++)
-                sum += L[i * s + k] * Li[k * s + j];
-            Li[i * s + j] = -sum / L[i * s + i];
-        }
-    }
-}
-
-/* eigenvalues of symmetric A (its lower triangle; A is destroyed) into d: Householder
- * tridiagonalisation and the implicit QL method (Numerical Recipes' tred2 and tqli, without
- * eigenvectors). 0 when QL does not converge. */
-static int eigvalsh(int n, double *A, double *d)
-{
-    double e[MAXS];
-    for (int i = n - 1; i > 0; i--) {
-        int l = i - 1;
-        double h = 0.0, scale = 0.0;
-        if (l > 0) {
-            for (int k = 0; k <= l; k++)
-                scale += fabs(A[i * n + k]);
-            if (scale == 0.0) {
-                e[i] = A[i * n + l];
-            } else {
-                for (int k = 0; k <= l; k++) {
-                    A[i * n + k] /= scale;
-                    h += A[i * n + k] * A[i * n + k];
-                }
-                double f = A[i * n + l];
-                double g = f >= 0.0 ? -sqrt(h) : sqrt(h);
-                e[i] = scale * g;
-                h -= f * g;
-                A[i * n + l] = f - g;
-                f = 0.0;
-                for (int j = 0; j <= l; j++) {
-                    g = 0.0;
-                    for (int k = 0; k <= j; k++)
-                        g += A[j * n + k] * A[i * n + k];
-                    for (int k = j + 1; k <= l; k++)
-                        g += A[k * n + j] * A[i * n + k];
-                    e[j] = g / h;
-                    f += e[j] * A[i * n + j];
-                }
-                double hh = f / (h + h);
-                for (int j = 0; j <= l; j++) {
-                    f = A[i * n + j];
-                    e[j] = g = e[j] - hh * f;
-                    for (int k = 0; k <= j; k++)
-                        A[j * n + k] -= f * e[k] + g * A[i * n + k];
-                }
-            }
-        } else {
-            e[i] = A[i * n + l];
-        }
-    }
-    for (int i = 0; i < n; i++)
-        d[i] = A[i * n + i];
-    for (int i = 1; i < n; i++)
-        e[i - 1] = e[i];
-    e[n - 1] = 0.0;
-    for (int l = 0; l < n; l++) {
-        int iter = 0, m;
-        do {
-            for (m = l; m < n - 1; m++) {
-                double dd = fabs(d[m]) + fabs(d[m + 1]);
-                if (fabs(e[m]) <= DBL_EPSILON * dd)
-                    break;
-            }
-            if (m != l) {
-                if (iter++ == 60)
-                    return 0;
-                double g = (d[l + 1] - d[l]) / (2.0 * e[l]);
-                double r = hypot(g, 1.0);
-                g = d[m] - d[l] + e[l] / (g + copysign(r, g));
-                double s = 1.0, c = 1.0, p = 0.0;
-                int i;
-                for (i = m - 1; i >= l; i--) {
-                    double f = s * e[i], b = c * e[i];
-                    e[i + 1] = (r = hypot(f, g));
-                    if (r == 0.0) {
-                        d[i + 1] -= p;
-                        e[m] = 0.0;
-                        break;
-                    }
-                    s = f / r;
-                    c = g / r;
-                    g = d[i + 1] - p;
-                    r = (d[i] - g) * s + 2.0 * c * b;
-                    d[i + 1] = g + (p = s * r);
-                    g = c * r - b;
-                }
-                if (r == 0.0 && i >= l)
-                    continue;
-                d[l] -= p;
-                e[l] = g;
-                e[m] = 0.0;
-            }
-        } while (m != l);
-    }
-    return 1;
-}
 
 /* Solve A y = R (nv×nv, two right-hand sides in columns of R, nv×2) by LU with partial
  * pivoting, A destroyed; 0 for an exactly singular A (numpy's solve raises then) */
@@ -470,8 +340,8 @@ int mrd_newton_blocks(int nb, int n, int s, int g0, int g1, const double *S0,
 /* a module only so that pip builds and installs this file: the function above is reached
  * through ctypes */
 static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_barrier",
-                                    "Problem 1's barrier kernel (called through ctypes)", -1,
-                                    NULL};
+                                    "mrdesign's C kernels (called through ctypes)", -1, NULL,
+                                    NULL, NULL, NULL, NULL};
 
 PyMODINIT_FUNC PyInit__barrier(void)
 {

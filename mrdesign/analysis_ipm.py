@@ -35,7 +35,7 @@ import time
 
 import numpy as np
 
-from . import hsd
+from . import ckernel, hsd
 from .blas import scipy_linalg
 from .lyapunov import periodic_lyapunov
 
@@ -46,6 +46,14 @@ from .lyapunov import periodic_lyapunov
 #: M = 60; N = 8: 28 / 36 ms (M = 6), 43-47 / 64-70 (M = 12), 76 / 131 (M = 24), 284 / 493
 #: (M = 60), 508 / 970 (M = 120); N = 12, M = 60 (`m60-n6`): 0.73 s against 1.65 s
 MIN_STATES = 8
+#: the compiled method (loops with N < MIN_STATES, mrdesign/_hsd.c) is driven to this
+#: relative gap, and accepts :data:`mrdesign.hsd.RELTOL` if it stops before; its Schur
+#: solves are refined C_REFINE times (three are cheap in C). Against 1e-6 and one step,
+#: on the paper's 61 analyses: 15-18 iterations instead of 13-16 and no failure (with 1e-7
+#: and one step, 9 failures); and over 60 iterations γ 30.59875 against 30.60149 (Clarabel's
+#: analyses: 30.59928), `patterns` 28.92282 (Clarabel 28.92448)
+C_RELTOL = 1e-7
+C_REFINE = 3
 #: Tikhonov term of the Jacobi-scaled Schur complement (unit diagonal): near the optimum H
 #: is singular to working precision; the refinement against the exact H corrects the solve
 RIDGE = 1e-12
@@ -413,10 +421,19 @@ def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
     c = np.zeros(lmi.nv)
     c[-1] = 1.0
     t0 = time.perf_counter()
-    try:
-        x, its = hsd.solve(c, lambda x: -lmi.adj(x), lambda Z: -lmi.op(Z), lmi.C, kkt)
-    except (hsd.HSDError, StructuredError, np.linalg.LinAlgError) as exc:
-        raise StructuredError(f"the structured method failed: {exc}") from None
+    if lmi.N < MIN_STATES and ckernel.available():
+        # small blocks: the same method compiled (mrdesign/_hsd.c)
+        res = ckernel.analysis_hsd(lmi.W, lmi.C, C_RELTOL, hsd.RELTOL, hsd.PTOL, hsd.DTOL,
+                                   C_REFINE)
+        if res is None:
+            raise StructuredError("the structured method (C kernel) failed: status "
+                                  f"{ckernel.last_status}")
+        x, its = res
+    else:
+        try:
+            x, its = hsd.solve(c, lambda x: -lmi.adj(x), lambda Z: -lmi.op(Z), lmi.C, kkt)
+        except (hsd.HSDError, StructuredError, np.linalg.LinAlgError) as exc:
+            raise StructuredError(f"the structured method failed: {exc}") from None
     elapsed = time.perf_counter() - t0
     y = restore_margin(lmi, x)
     if y is None:

@@ -22,6 +22,7 @@ ENV = "MRDESIGN_KERNEL"
 _lock = threading.Lock()
 _lib = None
 _tried = False
+last_status = None
 
 _dp = ctypes.POINTER(ctypes.c_double)
 _ip = ctypes.POINTER(ctypes.c_int)
@@ -41,6 +42,9 @@ def _load():
                     fn.restype = ctypes.c_int
                     fn.argtypes = [ctypes.c_int] * 5 + [_dp, _dp, _dp, _bp, _dp] + \
                         [ctypes.c_double] * 3 + [ctypes.c_int, _ip, _ip, _ip]
+                    fa = lib.mrd_analysis_hsd
+                    fa.restype = ctypes.c_int
+                    fa.argtypes = [ctypes.c_int] * 3 + [_dp, _dp] + [ctypes.c_double] * 4 + [ctypes.c_int, _dp, _ip]
                     _lib = lib
             except (OSError, AttributeError, ImportError, ValueError):
                 _lib = None
@@ -84,3 +88,31 @@ def newton_blocks(S0, a, b, gsl: slice, eff, x, tol: float, centred: float, grow
         return None
     done = finished.astype(bool)
     return out, int(steps.max()) if done.all() else int(max_steps), done
+
+
+def analysis_hsd(W: np.ndarray, C: np.ndarray, reltol: float, reltol_ok: float, ptol: float,
+                 dtol: float, refine: int):
+    """The structured analysis' HSD solve (:func:`mrdesign.analysis_ipm.analysis`) in C:
+    (y, iterations) for W = [Acl_k Bcl_k] (M, N, s) and the constant blocks C (M, s, s).
+    Stopping as :func:`mrdesign.hsd.solve` at the relative gap ``reltol`` with the primal and
+    dual residuals ``ptol``, ``dtol``; when the method fails or stops before, its last point
+    within ``reltol_ok`` if there was one. ``refine``: steps of iterative refinement of each
+    Schur-complement solve against H applied exactly. None when the kernel is not available
+    or there is no such point (``last_status`` then says why: mrdesign/_hsd.c's codes)."""
+    lib = _load() if available() else None
+    if lib is None:
+        return None
+    M, N, s = W.shape
+    W = np.ascontiguousarray(W, dtype=float)
+    C = np.ascontiguousarray(C, dtype=float)
+    y = np.zeros(M * (N * (N + 1) // 2) + 1)
+    its = ctypes.c_int(0)
+    status = lib.mrd_analysis_hsd(M, N, s, W.ctypes.data_as(_dp), C.ctypes.data_as(_dp),
+                                  reltol, reltol_ok, ptol, dtol, int(refine),
+                                  y.ctypes.data_as(_dp),
+                                  ctypes.byref(its))
+    global last_status
+    last_status = status
+    if status != 0 or not np.all(np.isfinite(y)):
+        return None
+    return y, int(its.value)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from mrdesign import analysis_ipm as AI
+from mrdesign import ckernel
 from mrdesign import hsd
 from mrdesign import lmi
 from mrdesign.lifting import lifted_norm
@@ -75,10 +76,16 @@ def test_optimum_matches_clarabel_and_the_lifted_norm(seed):
 
 
 def test_analysis_lmi_uses_it_for_large_problems(monkeypatch):
+    """Below MIN_STATES only with the C kernel (mrdesign/_hsd.c), from MIN_STATES on in
+    numpy (here forced by MIN_STATES = 1)."""
     Acl, Bcl, E1k, E2k = _problem(20, M=6)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
+    monkeypatch.setenv(ckernel.ENV, "numpy")
     g0, _, info0 = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
-    assert info0.method == "clarabel"            # small: below MIN_STATES
+    assert info0.method == "clarabel"            # small: below MIN_STATES, no C kernel
+    monkeypatch.delenv(ckernel.ENV)
+    gc, _, infoc = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    assert infoc.method == "structured" and abs(gc - g0) <= 1e-6 * g0
     monkeypatch.setattr(AI, "MIN_STATES", 1)
     g1, P1, info1 = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
     assert info1.method == "structured" and info1.status == "optimal"
@@ -161,7 +168,8 @@ def test_algorithm1_with_the_structured_analysis(monkeypatch):
     h = np.array(a.gamma_history)
     assert np.all(np.diff(h) <= 1e-7 * h[:-1])
     np.testing.assert_allclose(a.gamma_lmi_history, a.gamma_history, rtol=1e-5)
-    monkeypatch.setattr(AI, "MIN_STATES", 10**6)
+    from mrdesign import design
+    monkeypatch.setattr(design, "STRUCTURED_GIVE_UP", 0)      # Clarabel's analyses only
     b = synthesize(spec, iterations=4)
     assert dict(b.methods["analysis"]) == {"clarabel": 5}
     assert abs(a.gamma - b.gamma) <= 1e-3 * b.gamma

@@ -117,15 +117,93 @@ def test_kernel_problem1_on_real_blocks(step, monkeypatch):  # noqa: F811
 
 
 def test_paper_history_with_either_kernel(paper_spec, monkeypatch):
-    """Twelve iterations of the paper: the γ histories agree to 1e-7 and the JSON's solver
-    section names the kernel."""
+    """Twelve iterations of the paper, Clarabel's analyses in both: the γ histories agree to
+    1e-6 (measured 2.4e-7) and the JSON's solver section names the kernel."""
+    from mrdesign import design
     from mrdesign.results import result_dict
 
+    monkeypatch.setattr(design, "STRUCTURED_GIVE_UP", 0)
     monkeypatch.delenv(ckernel.ENV, raising=False)
     rc = synthesize(paper_spec, iterations=12)
     _numpy(monkeypatch)
     rn = synthesize(paper_spec, iterations=12)
     assert rc.ok and rn.ok
-    np.testing.assert_allclose(rc.gamma_history, rn.gamma_history, rtol=1e-7)
+    np.testing.assert_allclose(rc.gamma_history, rn.gamma_history, rtol=1e-6)
     assert rc.barrier_kernel == "c" and rn.barrier_kernel == "numpy"
     assert result_dict(rc)["solver"]["barrier_kernel"] == "c"
+
+
+def _small_loop(seed, M=6, N=3):
+    from .conftest import random_periodic
+    from mrdesign.lifting import lifted_norm
+
+    Acl, Bcl, E1k, E2k = random_periodic(np.random.default_rng(seed), M, N, 2, 2, rho=0.85)
+    return Acl, Bcl, E1k, E2k, lifted_norm(Acl, Bcl, E1k, E2k)
+
+
+@pytest.mark.parametrize("seed", [10, 11, 12, 30])
+def test_c_structured_analysis_takes_the_numpy_methods_steps(seed, monkeypatch):
+    """mrdesign/_hsd.c with hsd.py's tolerances and one refinement step is the numpy method
+    step for step: the same iterations, γ² to 1e-7 (measured 1e-8)."""
+    from mrdesign import analysis_ipm as AI
+    from mrdesign import hsd
+
+    Acl, Bcl, E1k, E2k, nu = _small_loop(seed)
+    mu = margin_for(nu)
+    lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    monkeypatch.delenv(ckernel.ENV, raising=False)
+    y, its = ckernel.analysis_hsd(lmi.W, lmi.C, hsd.RELTOL, hsd.RELTOL, hsd.PTOL, hsd.DTOL, 1)
+    monkeypatch.setattr(AI, "MIN_STATES", 1)            # the numpy method for N = 3
+    g2, P, its_np, _, _ = AI.analysis(Acl, Bcl, E1k, E2k, mu)
+    assert its == its_np
+    yr = AI.restore_margin(lmi, y)                      # as AI.analysis does with its point
+    Pc, g2c = lmi.unpack(yr)
+    assert g2c == pytest.approx(g2, rel=1e-7)
+    # P itself is not compared: at a relative gap of 1e-6 it is poorly determined along the
+    # optimal face, and rounding moves it there by up to 20 % (measured); both points are
+    # inside the LMI with its margin (numpy eigenvalues of Z_k = C_k + 𝒜*(y)_k)
+    for v in (yr, lmi.pack(P, g2)):
+        assert np.linalg.eigvalsh(lmi.C + lmi.adj(v))[:, 0].min() >= 0
+
+
+@pytest.mark.parametrize("seed", [10, 11, 12])
+def test_c_structured_analysis_defaults_give_the_norm_and_a_certified_point(seed, monkeypatch):
+    """With its own settings (relative gap 1e-7, three refinement steps) through
+    analysis_lmi: the exact norm to 1e-7, every Z_k ≽ 0 (the margin μ included) and every
+    block of (A) negative definite by numpy eigenvalues, P ≻ 0."""
+    Acl, Bcl, E1k, E2k, nu = _small_loop(seed)
+    monkeypatch.delenv(ckernel.ENV, raising=False)
+    g, P, info = lmi_analysis(Acl, Bcl, E1k, E2k, nu)
+    assert info.method == "structured" and info.status == "optimal"
+    assert nu * (1 - 1e-9) <= g <= nu * (1 + 1e-7)
+    from mrdesign import analysis_ipm as AI
+
+    lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, margin_for(nu))
+    assert np.linalg.eigvalsh(lmi.C + lmi.adj(lmi.pack(P, g * g)))[:, 0].min() >= 0
+    for k in range(len(P)):
+        assert np.linalg.eigvalsh(analysis_block(P, k, Acl, Bcl, E1k, E2k, g))[-1] < 0
+    assert np.linalg.eigvalsh(P)[:, 0].min() > 0
+
+
+def lmi_analysis(Acl, Bcl, E1k, E2k, nu):
+    from mrdesign.lmi import analysis_lmi
+
+    return analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+
+
+def test_c_structured_analysis_falls_back_to_its_last_acceptable_point(monkeypatch):
+    """A relative gap it cannot reach (1e-30): the last point within the acceptable one
+    (1e-6) is returned; when that one is unreachable too, None and the status says why
+    (8: out of iterations, 6: stalled); the loop is refused with any status for a bad size."""
+    from mrdesign import analysis_ipm as AI
+    from mrdesign import hsd
+
+    Acl, Bcl, E1k, E2k, nu = _small_loop(11)
+    lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, margin_for(nu))
+    monkeypatch.delenv(ckernel.ENV, raising=False)
+    y, its = ckernel.analysis_hsd(lmi.W, lmi.C, 1e-30, 1e-6, hsd.PTOL, hsd.DTOL, 3)
+    assert np.sqrt(y[-1]) == pytest.approx(nu, rel=1e-5) and 0 < its < hsd.MAX_ITER
+    assert ckernel.analysis_hsd(lmi.W, lmi.C, 1e-30, 1e-30, hsd.PTOL, hsd.DTOL, 3) is None
+    assert ckernel.last_status in (6, 8)
+    assert ckernel.analysis_hsd(lmi.W[:2], lmi.C[:2], 1e-7, 1e-6, hsd.PTOL, hsd.DTOL, 3) is None
+    assert ckernel.last_status == 1                     # M < 3

@@ -80,7 +80,7 @@ def test_an_ill_conditioned_analysis_is_solved_in_scaled_coordinates(seed):
     plain = analysis_ipm.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     moved = analysis_ipm.restore_margin(plain, x) if x is not None else None
     assert status != OPTIMAL or moved is None or np.sqrt(moved[-1]) > nu * (1 + 1e-4)
-    g, P, info = analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    g, P, info = analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, structured=False)
     assert info.method == "clarabel (congruence-scaled)"
     assert nu <= g <= nu * (1 + 2e-5)
     assert _zmin(Acl, Bcl, E1k, E2k, mu, P, g * g) >= 0

@@ -135,7 +135,8 @@ def test_analysis_lmi_with_reuse_equals_the_lifted_norm(seed):
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     cache = SolverCache()
     for _ in range(2):
-        g, P, info = analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, reuse=cache)
+        g, P, info = analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, reuse=cache,
+                                  structured=False)
         assert info.status == "optimal" and abs(g - nu) <= 1e-5 * nu
         assert np.linalg.eigvalsh(P)[:, 0].min() >= margin_for(nu) * (1 - 1e-6)
     assert cache.reused == 1
@@ -159,7 +160,7 @@ def test_the_reduced_analysis_point_is_moved_inside_A(seed):
     lmi_ = analysis_ipm.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     assert status == "optimal"
     assert np.linalg.eigvalsh(lmi_.C + lmi_.adj(x))[:, 0].min() < -mu
-    g, P, info = analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    g, P, info = analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, structured=False)
     assert info.method == "clarabel" and nu <= g <= nu * (1 + 2e-7)
     top = max(np.linalg.eigvalsh(analysis_block(P, k, Acl, Bcl, E1k, E2k, g))[-1]
               for k in range(len(P)))

@@ -1,0 +1,970 @@
+/* The structured analysis LMI solver (mrdesign/analysis_ipm.py's analysis() with
+ * mrdesign/hsd.py's solve()) in C, for loops with small blocks.
+ *
+ *   minimise γ²  s.t.  Z_k(y) = C_k - W_k'P_{k+1}W_k + [P_k 0; 0 0] + γ²Jγ ≽ 0
+ *
+ * by the homogeneous self-dual method of hsd.py (CVXOPT's conelp: Nesterov-Todd scaling,
+ * Mehrotra's correction, the default start), its KKT systems solved by the Schur complement
+ * in P-space, block-cyclic, factored by block Cholesky, each solve refined once against H
+ * applied exactly (analysis_ipm.REFINE). The same algorithm line by line as the numpy code,
+ * which stays the reference (tests compare the two) and the fallback: any failure here
+ * returns a non-zero status and the caller uses another solver. Eigen- and singular value
+ * decompositions of the s×s blocks by cyclic and one-sided Jacobi.
+ *
+ * Row-major arrays: W (M, N, s) = [Acl_k Bcl_k], C (M, s, s); y (M·N(N+1)/2 + 1), out. */
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "_dense.h"
+
+enum { H_OK = 0, H_SIZE = 1, H_MEMORY = 2, H_SINGULAR = 3, H_CONE = 4, H_EIG = 5,
+       H_STALL = 6, H_INFEASIBLE = 7, H_MAXITER = 8, H_NUMERIC = 9, H_SCALING = 10,
+       H_SVD = 11 };
+
+/* Tikhonov terms tried in turn on the Jacobi-scaled Schur complement's diagonal when its
+ * Cholesky factorisation fails (near the optimum it is singular to working precision; the
+ * refinement against the exact H corrects the solves) */
+static const double RIDGES[] = {1e-12, 1e-10, 1e-8};
+#define INFTOL 1e-8
+#define MAX_ITER 30
+#define STALL 5
+#define STALL_FROM 15
+#define STEP 0.99
+
+/* ---------------------------------------------------------------------------------------- */
+/* small dense helpers (row-major) */
+
+/* C = A (m×k) B (k×n) */
+static void mm(int m, int k, int n, const double *A, const double *B, double *C)
+{
+    for (int i = 0; i < m; i++) {
+        double *Ci = C + i * n;
+        for (int j = 0; j < n; j++)
+            Ci[j] = 0.0;
+        for (int p = 0; p < k; p++) {
+            double a = A[i * k + p];
+            if (a == 0.0)
+                continue;
+            const double *Bp = B + p * n;
+            for (int j = 0; j < n; j++)
+                Ci[j] += a * Bp[j];
+        }
+    }
+}
+
+/* C = A' (A k×m) B (k×n) */
+static void mtm(int m, int k, int n, const double *A, const double *B, double *C)
+{
+    for (int i = 0; i < m * n; i++)
+        C[i] = 0.0;
+    for (int p = 0; p < k; p++) {
+        const double *Ap = A + p * m, *Bp = B + p * n;
+        for (int i = 0; i < m; i++) {
+            double a = Ap[i];
+            if (a == 0.0)
+                continue;
+            double *Ci = C + i * n;
+            for (int j = 0; j < n; j++)
+                Ci[j] += a * Bp[j];
+        }
+    }
+}
+
+/* C = A (m×k) B' (B n×k) */
+static void mmt(int m, int k, int n, const double *A, const double *B, double *C)
+{
+    for (int i = 0; i < m; i++)
+        for (int j = 0; j < n; j++) {
+            double sum = 0.0;
+            for (int p = 0; p < k; p++)
+                sum += A[i * k + p] * B[j * k + p];
+            C[i * n + j] = sum;
+        }
+}
+
+/* A = U diag(S) V' by one-sided Jacobi on A's columns (held as the rows of Bt, so that
+ * every rotation runs along contiguous memory; A n×n nonsingular); 0 on failure */
+static int jacobi_svd(int n, const double *A, double *U, double *S, double *V)
+{
+    double Bt[MAXS * MAXS], Vt[MAXS * MAXS];
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < n; j++) {
+            Bt[i * n + j] = A[j * n + i];
+            Vt[i * n + j] = i == j ? 1.0 : 0.0;
+        }
+    int converged = 0;
+    for (int sweep = 0; sweep < 60 && !converged; sweep++) {
+        int rotated = 0;
+        for (int i = 0; i < n - 1; i++)
+            for (int j = i + 1; j < n; j++) {
+                double *bi = Bt + i * n, *bj = Bt + j * n;
+                double al = 0.0, be = 0.0, ga = 0.0;
+                for (int k = 0; k < n; k++) {
+                    al += bi[k] * bi[k];
+                    be += bj[k] * bj[k];
+                    ga += bi[k] * bj[k];
+                }
+                if (ga == 0.0 || fabs(ga) <= n * DBL_EPSILON * sqrt(al * be))
+                    continue;
+                rotated = 1;
+                double zeta = (be - al) / (2.0 * ga);
+                double t = (zeta >= 0 ? 1.0 : -1.0) / (fabs(zeta) + sqrt(1.0 + zeta * zeta));
+                double c = 1.0 / sqrt(1.0 + t * t), s = c * t;
+                double *vi = Vt + i * n, *vj = Vt + j * n;
+                for (int k = 0; k < n; k++) {
+                    double x = bi[k], y = bj[k];
+                    bi[k] = c * x - s * y;
+                    bj[k] = s * x + c * y;
+                    double v = vi[k], w = vj[k];
+                    vi[k] = c * v - s * w;
+                    vj[k] = s * v + c * w;
+                }
+            }
+        converged = !rotated;
+    }
+    if (!converged)
+        return 0;
+    for (int j = 0; j < n; j++) {
+        double nr = 0.0;
+        for (int k = 0; k < n; k++)
+            nr += Bt[j * n + k] * Bt[j * n + k];
+        nr = sqrt(nr);
+        if (!(nr > 0.0) || !isfinite(nr))
+            return 0;
+        S[j] = nr;
+        for (int k = 0; k < n; k++) {
+            U[k * n + j] = Bt[j * n + k] / nr;
+            V[k * n + j] = Vt[j * n + k];
+        }
+    }
+    return 1;
+}
+
+/* min eigenvalue of each symmetric block, negated, max over blocks: min {t | X + tI ≽ 0} */
+static int max_step(int M, int s, const double *X, double *out)
+{
+    double A[MAXS * MAXS], w[MAXS];
+    double best = -INFINITY;
+    for (int k = 0; k < M; k++) {
+        const double *Xk = X + (size_t)k * s * s;
+        for (int i = 0; i < s; i++)          /* lower triangle of (X + X')/2 */
+            for (int j = 0; j <= i; j++)
+                A[i * s + j] = 0.5 * (Xk[i * s + j] + Xk[j * s + i]);
+        if (!eigvalsh(s, A, w))
+            return 0;
+        for (int i = 0; i < s; i++)
+            if (-w[i] > best)
+                best = -w[i];
+    }
+    *out = best;
+    return 1;
+}
+
+static double dotv(size_t n, const double *a, const double *b)
+{
+    double sum = 0.0;
+    for (size_t i = 0; i < n; i++)
+        sum += a[i] * b[i];
+    return sum;
+}
+
+/* ---------------------------------------------------------------------------------------- */
+/* the LMI's operators and the Schur complement (analysis_ipm.AnalysisLMI, BlockCyclic) */
+
+typedef struct {
+    int M, N, s, np, nv, refine;
+    const double *W, *C;
+    int pa[MAXS * (MAXS + 1) / 2], pb[MAXS * (MAXS + 1) / 2];
+    double pw[MAXS * (MAXS + 1) / 2];
+    /* the factor: diagonal blocks, L[k+1][k] (k <= M-3), L[M-1][k] (k <= M-2); scaling */
+    double *Ld, *Ls, *Ll, *d, *h, *v;
+    double dg, sg, ridge;
+    double *U;                  /* the current U_k = rti rti' */
+    double *A, *B;              /* np×np scratch */
+    double *wk1, *wk2, *wk3;    /* s×s scratch per block (M of them) */
+    double *r1, *r2, *r3, *r4, *r5;     /* nv scratch */
+} Ctx;
+
+#define BLK(p, k, n) ((p) + (size_t)(k) * (n) * (n))
+
+/* y -> Z = 𝒜*(y) (without C) */
+static void adj(Ctx *c, const double *y, double *Z)
+{
+    int M = c->M, N = c->N, s = c->s, np = c->np;
+    double P[MAXS * MAXS], T[MAXS * MAXS];
+    double g2 = y[c->nv - 1];
+    for (int k = 0; k < M; k++) {
+        int j = (k + 1) % M;
+        const double *yj = y + (size_t)j * np, *yk = y + (size_t)k * np;
+        for (int p = 0; p < np; p++) {
+            P[c->pa[p] * N + c->pb[p]] = yj[p];
+            P[c->pb[p] * N + c->pa[p]] = yj[p];
+        }
+        const double *Wk = c->W + (size_t)k * N * s;
+        mm(N, N, s, P, Wk, T);                    /* P_{k+1} W_k */
+        double *Zk = BLK(Z, k, s);
+        mtm(s, N, s, Wk, T, Zk);                  /* W_k' P_{k+1} W_k */
+        for (int i = 0; i < s * s; i++)
+            Zk[i] = -Zk[i];
+        for (int p = 0; p < np; p++) {
+            int a = c->pa[p], b = c->pb[p];
+            Zk[a * s + b] += yk[p];
+            if (a != b)
+                Zk[b * s + a] += yk[p];
+        }
+        for (int i = N; i < s; i++)
+            Zk[i * s + i] += g2;
+    }
+}
+
+/* Z (symmetric blocks) -> 𝒜(Z) */
+static void op(Ctx *c, const double *X, double *out)
+{
+    int M = c->M, N = c->N, s = c->s, np = c->np;
+    double T[MAXS * MAXS], Y[MAXS * MAXS];
+    memset(out, 0, sizeof(double) * c->nv);
+    double tr = 0.0;
+    for (int k = 0; k < M; k++) {
+        const double *Wk = c->W + (size_t)k * N * s, *Xk = BLK(X, k, s);
+        mm(N, s, s, Wk, Xk, T);
+        mmt(N, s, N, T, Wk, Y);                   /* W_k X_k W_k' */
+        double *o1 = out + (size_t)((k + 1) % M) * np, *o0 = out + (size_t)k * np;
+        for (int p = 0; p < np; p++) {
+            int a = c->pa[p], b = c->pb[p];
+            o1[p] -= 2.0 * c->pw[p] * Y[a * N + b];
+            o0[p] += 2.0 * c->pw[p] * Xk[a * s + b];
+        }
+        for (int i = N; i < s; i++)
+            tr += Xk[i * s + i];
+    }
+    out[c->nv - 1] = tr;
+}
+
+/* K[p, q] = tr(E_p X E_q X') (analysis_ipm._kron_sym), X n×n with leading dimension ld;
+ * added (scaled by f) into K (np×np) */
+static void kron_sym_add(Ctx *c, const double *X, int ld, double f, double *K)
+{
+    int np = c->np;
+    for (int p = 0; p < np; p++) {
+        int a = c->pa[p], b = c->pb[p];
+        double wp = c->pw[p];
+        for (int q = 0; q < np; q++) {
+            int cc = c->pa[q], d = c->pb[q];
+            K[p * np + q] += f * 2.0 * wp * c->pw[q] *
+                (X[b * ld + cc] * X[a * ld + d] + X[b * ld + d] * X[a * ld + cc]);
+        }
+    }
+}
+
+/* the Schur complement H(U) factored (Jacobi-scaled, ridge on its diagonal) */
+static int factor(Ctx *c)
+{
+    int M = c->M, N = c->N, s = c->s, np = c->np, nd = s - N;
+    double WU[MAXS * MAXS], R[MAXS * MAXS], Xt[MAXS * MAXS], G[MAXS * MAXS];
+    double *Hd = c->Ld;          /* the diagonal blocks D_k, factored in place */
+    double *OT = c->Ls;          /* OT_k (k = 0..M-1) first, in Ls */
+    double *h = c->h;
+    double hgg = 0.0;
+    memset(Hd, 0, sizeof(double) * M * np * np);
+    memset(OT, 0, sizeof(double) * M * np * np);
+    memset(h, 0, sizeof(double) * M * np);
+    for (int k = 0; k < M; k++) {
+        const double *Wk = c->W + (size_t)k * N * s, *Uk = BLK(c->U, k, s);
+        int j = (k + 1) % M;
+        mm(N, s, s, Wk, Uk, WU);
+        mmt(N, s, N, WU, Wk, R);                  /* W U W' */
+        kron_sym_add(c, R, N, 1.0, BLK(Hd, j, np));
+        kron_sym_add(c, Uk, s, 1.0, BLK(Hd, k, np));
+        for (int i = 0; i < N; i++)               /* X' with X = W U J1' = WU[:, :N] */
+            for (int l = 0; l < N; l++)
+                Xt[i * N + l] = WU[l * s + i];
+        kron_sym_add(c, Xt, N, -1.0, BLK(OT, k, np));
+        /* hg: -tr_sym(Zg Zg') at k+1, tr_sym(Ug1 Ug1') at k */
+        for (int i = 0; i < N; i++)
+            for (int l = 0; l < N; l++) {
+                double sz = 0.0, su = 0.0;
+                for (int m = 0; m < nd; m++) {
+                    sz += WU[i * s + N + m] * WU[l * s + N + m];
+                    su += Uk[i * s + N + m] * Uk[l * s + N + m];
+                }
+                G[i * N + l] = sz;
+                R[i * N + l] = su;
+            }
+        for (int p = 0; p < np; p++) {
+            int a = c->pa[p], b = c->pb[p];
+            h[(size_t)j * np + p] -= 2.0 * c->pw[p] * G[a * N + b];
+            h[(size_t)k * np + p] += 2.0 * c->pw[p] * R[a * N + b];
+        }
+        for (int i = N; i < s; i++)
+            for (int l = N; l < s; l++)
+                hgg += Uk[i * s + l] * Uk[i * s + l];
+    }
+    /* Jacobi scaling */
+    double *d = c->d;
+    for (int k = 0; k < M; k++)
+        for (int p = 0; p < np; p++)
+            d[(size_t)k * np + p] = 1.0 / sqrt(fmax(BLK(Hd, k, np)[p * np + p], 1e-300));
+    c->dg = 1.0 / sqrt(fmax(hgg, 1e-300));
+    for (int i = 0; i < M * np; i++)
+        h[i] *= d[i] * c->dg;
+    for (int k = 0; k < M; k++) {
+        double *Dk = BLK(Hd, k, np), *Ok = BLK(OT, k, np);
+        const double *dk = d + (size_t)k * np, *dj = d + (size_t)((k + 1) % M) * np;
+        for (int p = 0; p < np; p++) {
+            for (int q = 0; q < np; q++) {
+                Dk[p * np + q] *= dk[p] * dk[q];
+                Ok[p * np + q] *= dk[p] * dj[q];   /* OT_k = O_k': rows k, columns k+1 */
+            }
+            Dk[p * np + p] += c->ridge;
+        }
+    }
+    /* block Cholesky: O_k = OT_k' at (k+1, k), O_{M-1} at (0, M-1): H[M-1][0] = OT_{M-1} */
+    double *Ll = c->Ll, *E = c->B;
+    double *Lsave = (double *)malloc(sizeof(double) * (M > 2 ? M - 2 : 1) * np * np);
+    double *Lk = (double *)malloc(sizeof(double) * np * np);
+    if (!Lsave || !Lk) {
+        free(Lsave);
+        free(Lk);
+        return 0;
+    }
+    memcpy(E, BLK(OT, M - 1, np), sizeof(double) * np * np);     /* the running H[M-1][k] */
+    double *last = BLK(Hd, M - 1, np);
+    int ok = 1;
+    for (int k = 0; k < M - 1 && ok; k++) {
+        double *Dk = BLK(Hd, k, np);
+        if (!chol(np, Dk, Lk)) {
+            ok = 0;
+            break;
+        }
+        memcpy(Dk, Lk, sizeof(double) * np * np);
+        if (k == M - 2) {                        /* H[M-1][M-2] = O_{M-2} = OT_{M-2}' */
+            const double *O = BLK(OT, M - 2, np);
+            for (int p = 0; p < np; p++)
+                for (int q = 0; q < np; q++)
+                    E[p * np + q] += O[q * np + p];
+        }
+        /* L[M-1][k] = E Lk^{-T}: solve X Lk' = E row by row */
+        double *Lmk = BLK(Ll, k, np);
+        for (int i = 0; i < np; i++)
+            for (int jj = 0; jj < np; jj++) {
+                double sum = E[i * np + jj];
+                for (int m = 0; m < jj; m++)
+                    sum -= Lmk[i * np + m] * Lk[jj * np + m];
+                Lmk[i * np + jj] = sum / Lk[jj * np + jj];
+            }
+        /* last -= Lmk Lmk' */
+        for (int i = 0; i < np; i++)
+            for (int jj = 0; jj <= i; jj++) {
+                double sum = 0.0;
+                for (int m = 0; m < np; m++)
+                    sum += Lmk[i * np + m] * Lmk[jj * np + m];
+                last[i * np + jj] -= sum;
+            }
+        if (k < M - 2) {
+            /* L[k+1][k] = O_k Lk^{-T}, O_k = OT_k' */
+            const double *O = BLK(OT, k, np);
+            double *Lsk = BLK(Lsave, k, np);
+            for (int i = 0; i < np; i++)
+                for (int jj = 0; jj < np; jj++) {
+                    double sum = O[jj * np + i];
+                    for (int m = 0; m < jj; m++)
+                        sum -= Lsk[i * np + m] * Lk[jj * np + m];
+                    Lsk[i * np + jj] = sum / Lk[jj * np + jj];
+                }
+            double *Dn = BLK(Hd, k + 1, np);        /* lower triangle: all chol reads */
+            for (int i = 0; i < np; i++)
+                for (int jj = 0; jj <= i; jj++) {
+                    double sum = 0.0;
+                    for (int m = 0; m < np; m++)
+                        sum += Lsk[i * np + m] * Lsk[jj * np + m];
+                    Dn[i * np + jj] -= sum;
+                }
+            /* E = -L[M-1][k] L[k+1][k]' */
+            for (int i = 0; i < np; i++)
+                for (int jj = 0; jj < np; jj++) {
+                    double sum = 0.0;
+                    for (int m = 0; m < np; m++)
+                        sum += Lmk[i * np + m] * Lsk[jj * np + m];
+                    E[i * np + jj] = -sum;
+                }
+        }
+    }
+    if (ok && !chol(np, last, Lk))
+        ok = 0;
+    if (ok) {
+        memcpy(last, Lk, sizeof(double) * np * np);
+        memcpy(c->Ls, Lsave, sizeof(double) * (M > 2 ? M - 2 : 0) * np * np);
+    }
+    free(Lsave);
+    free(Lk);
+    return ok;
+}
+
+/* x = (P part of H)⁻¹ r in the scaled space, from the block factor */
+static void solve_T(Ctx *c, const double *r, double *x)
+{
+    int M = c->M, np = c->np;
+    double *y = c->r3;
+    double t[MAXS * (MAXS + 1) / 2];
+    for (int k = 0; k < M - 1; k++) {
+        const double *Lk = BLK(c->Ld, k, np);
+        for (int i = 0; i < np; i++) {
+            double sum = r[(size_t)k * np + i];
+            if (k > 0 && k <= M - 2) {
+                const double *Ls = BLK(c->Ls, k - 1, np);
+                if (k - 1 < M - 2)
+                    for (int m = 0; m < np; m++)
+                        sum -= Ls[i * np + m] * y[(size_t)(k - 1) * np + m];
+            }
+            for (int m = 0; m < i; m++)
+                sum -= Lk[i * np + m] * y[(size_t)k * np + m];
+            y[(size_t)k * np + i] = sum / Lk[i * np + i];
+        }
+    }
+    {
+        int k = M - 1;
+        const double *Lk = BLK(c->Ld, k, np);
+        for (int i = 0; i < np; i++) {
+            double sum = r[(size_t)k * np + i];
+            for (int j = 0; j < M - 1; j++) {
+                const double *Lm = BLK(c->Ll, j, np);
+                for (int m = 0; m < np; m++)
+                    sum -= Lm[i * np + m] * y[(size_t)j * np + m];
+            }
+            t[i] = sum;
+        }
+        for (int i = 0; i < np; i++) {
+            double sum = t[i];
+            for (int m = 0; m < i; m++)
+                sum -= Lk[i * np + m] * y[(size_t)k * np + m];
+            y[(size_t)k * np + i] = sum / Lk[i * np + i];
+        }
+        for (int i = np - 1; i >= 0; i--) {
+            double sum = y[(size_t)k * np + i];
+            for (int m = i + 1; m < np; m++)
+                sum -= Lk[m * np + i] * x[(size_t)k * np + m];
+            x[(size_t)k * np + i] = sum / Lk[i * np + i];
+        }
+    }
+    const double *xl = x + (size_t)(M - 1) * np;
+    for (int k = M - 2; k >= 0; k--) {
+        const double *Lk = BLK(c->Ld, k, np), *Lm = BLK(c->Ll, k, np);
+        for (int i = 0; i < np; i++) {
+            double sum = y[(size_t)k * np + i];
+            for (int m = 0; m < np; m++)
+                sum -= Lm[m * np + i] * xl[m];
+            if (k < M - 2) {
+                const double *Ls = BLK(c->Ls, k, np);
+                for (int m = 0; m < np; m++)
+                    sum -= Ls[m * np + i] * x[(size_t)(k + 1) * np + m];
+            }
+            t[i] = sum;
+        }
+        for (int i = np - 1; i >= 0; i--) {
+            double sum = t[i];
+            for (int m = i + 1; m < np; m++)
+                sum -= Lk[m * np + i] * x[(size_t)k * np + m];
+            x[(size_t)k * np + i] = sum / Lk[i * np + i];
+        }
+    }
+}
+
+static int factor_all(Ctx *c)
+{
+    for (size_t i = 0; i < sizeof(RIDGES) / sizeof(RIDGES[0]); i++) {
+        c->ridge = RIDGES[i];
+        if (!factor(c))
+            continue;
+        solve_T(c, c->h, c->v);
+        c->sg = 1.0 + c->ridge - dotv((size_t)c->M * c->np, c->h, c->v);
+        if (c->sg > 0)
+            return 1;
+    }
+    return 0;
+}
+
+/* out = H⁻¹ r (BlockCyclic.solve) */
+static void hsolve(Ctx *c, const double *r, double *out)
+{
+    size_t n = (size_t)c->M * c->np;
+    double *r1 = c->r2;
+    for (size_t i = 0; i < n; i++)
+        r1[i] = r[i] * c->d[i];
+    double r2 = r[n] * c->dg;
+    solve_T(c, r1, out);
+    double x2 = (r2 - dotv(n, c->h, out)) / c->sg;
+    for (size_t i = 0; i < n; i++)
+        out[i] = (out[i] - c->v[i] * x2) * c->d[i];
+    out[n] = x2 * c->dg;
+}
+
+/* U X U per block into Y */
+static void uxu(Ctx *c, const double *X, double *Y)
+{
+    int s = c->s;
+    double T[MAXS * MAXS];
+    for (int k = 0; k < c->M; k++) {
+        mm(s, s, s, BLK(c->U, k, s), BLK(X, k, s), T);
+        mm(s, s, s, T, BLK(c->U, k, s), BLK(Y, k, s));
+    }
+}
+
+/* the KKT solve f(bx, bz) -> (ux, W uz) of analysis_ipm.analysis (rti: the scaling) */
+static void kkt_solve(Ctx *c, const double *rti, const double *bx, const double *bz,
+                      double *ux, double *wuz)
+{
+    int M = c->M, s = c->s, nv = c->nv;
+    double *rhs = c->r1, *tmp = c->r4, *du = c->r5;
+    double *Z = c->wk1, *Y = c->wk2;
+    uxu(c, bz, Y);
+    op(c, Y, rhs);
+    for (int i = 0; i < nv; i++)
+        rhs[i] = bx[i] - rhs[i];
+    hsolve(c, rhs, ux);
+    /* refinement against H applied exactly: H u = 𝒜(U 𝒜*(u) U) */
+    for (int rep = 0; rep < c->refine; rep++) {
+        adj(c, ux, Z);
+        uxu(c, Z, Y);
+        op(c, Y, tmp);
+        for (int i = 0; i < nv; i++)
+            tmp[i] = rhs[i] - tmp[i];
+        hsolve(c, tmp, du);
+        for (int i = 0; i < nv; i++)
+            ux[i] += du[i];
+    }
+    adj(c, ux, Z);
+    double T[MAXS * MAXS], V[MAXS * MAXS];
+    for (int k = 0; k < M; k++) {
+        double *Zk = BLK(Z, k, s);
+        const double *bzk = BLK(bz, k, s), *rk = BLK(rti, k, s);
+        for (int i = 0; i < s * s; i++)
+            V[i] = -(Zk[i] + bzk[i]);
+        mtm(s, s, s, rk, V, T);                  /* rti' v */
+        mm(s, s, s, T, rk, BLK(wuz, k, s));      /* rti' v rti */
+    }
+}
+
+/* ---------------------------------------------------------------------------------------- */
+/* the homogeneous self-dual method (hsd.solve) */
+
+static void set_U(Ctx *c, const double *rti)
+{
+    int s = c->s;
+    for (int k = 0; k < c->M; k++)
+        mmt(s, s, s, BLK(rti, k, s), BLK(rti, k, s), BLK(c->U, k, s));
+}
+
+typedef struct {
+    Ctx *c;
+    const double *r, *rti;
+    double *lsum, *x1, *z1, *th;
+    double dgi, lt, z1z1;
+} F6;
+
+/* hsd.solve's f6_no_ir; bs is overwritten; outputs ux, uz, *ut, us, *uk */
+static void f6(F6 *f, const double *bx, const double *bz_in, double btau, double *bs,
+               double bkappa, double *ux, double *uz, double *ut, double *us, double *uk)
+{
+    Ctx *c = f->c;
+    int M = c->M, s = c->s, nv = c->nv;
+    size_t nz = (size_t)M * s * s;
+    double *bz = c->wk3;
+    double T[MAXS * MAXS];
+    for (size_t i = 0; i < nz; i++)
+        bs[i] = -2.0 * bs[i] / f->lsum[i];
+    for (int k = 0; k < M; k++) {
+        mm(s, s, s, BLK(f->r, k, s), BLK(bs, k, s), T);
+        mmt(s, s, s, T, BLK(f->r, k, s), BLK(bz, k, s));     /* r bs r' */
+    }
+    for (size_t i = 0; i < nz; i++)
+        bz[i] = -(bz_in[i] + bz[i]);
+    kkt_solve(c, f->rti, bx, bz, ux, uz);
+    double k = -bkappa / f->lt;
+    double t = btau + k / f->dgi;
+    t = f->dgi * (t + ux[nv - 1] + dotv(nz, f->th, uz)) / f->z1z1;
+    for (int i = 0; i < nv; i++)
+        ux[i] += t * f->x1[i];
+    for (size_t i = 0; i < nz; i++) {
+        uz[i] += t * f->z1[i];
+        us[i] = bs[i] - uz[i];
+    }
+    *ut = t;
+    *uk = k - t;
+}
+
+/* the NT scaling of (s, z): r, rti, λ (hsd._scaling) */
+static int scaling(int M, int s, const double *sv, const double *z, double *r, double *rti,
+                   double *lam)
+{
+    double Ls[MAXS * MAXS], Lz[MAXS * MAXS], A[MAXS * MAXS], U[MAXS * MAXS], V[MAXS * MAXS];
+    for (int k = 0; k < M; k++) {
+        if (!chol(s, BLK(sv, k, s), Ls) || !chol(s, BLK(z, k, s), Lz))
+            return 0;
+        mtm(s, s, s, Lz, Ls, A);                  /* Lz' Ls */
+        if (!jacobi_svd(s, A, U, lam + (size_t)k * s, V))
+            return 0;
+        double *rk = BLK(r, k, s), *tk = BLK(rti, k, s);
+        /* r = solve(Lz', U) * sqrt(λ); Lz' upper triangular */
+        for (int j = 0; j < s; j++) {
+            double sq = sqrt(lam[(size_t)k * s + j]);
+            for (int i = s - 1; i >= 0; i--) {
+                double sum = U[i * s + j];
+                for (int m = i + 1; m < s; m++)
+                    sum -= Lz[m * s + i] * rk[m * s + j];
+                rk[i * s + j] = sum / Lz[i * s + i];
+            }
+            for (int i = 0; i < s; i++)
+                rk[i * s + j] *= sq;
+        }
+        mm(s, s, s, Lz, U, tk);
+        for (int i = 0; i < s; i++)
+            for (int j = 0; j < s; j++)
+                tk[i * s + j] /= sqrt(lam[(size_t)k * s + j]);
+    }
+    return 1;
+}
+
+static int all_finite(size_t n, const double *v)
+{
+    for (size_t i = 0; i < n; i++)
+        if (!isfinite(v[i]))
+            return 0;
+    return 1;
+}
+
+/* The analysis LMI's primal point (y, its iterations), or a non-zero status. */
+int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, double RELTOL,
+                     double RELTOL_OK, double PTOL, double DTOL, int refine, double *y_out, int *iterations)
+{
+    if (M < 3 || N < 1 || s <= N || s > MAXS)
+        return H_SIZE;
+    Ctx cx, *c = &cx;
+    memset(c, 0, sizeof(Ctx));
+    int np = N * (N + 1) / 2, nv = M * np + 1;
+    c->M = M;
+    c->N = N;
+    c->s = s;
+    c->np = np;
+    c->nv = nv;
+    c->refine = refine;
+    c->W = W;
+    c->C = C;
+    for (int a = 0, p = 0; a < N; a++)
+        for (int b = a; b < N; b++, p++) {
+            c->pa[p] = a;
+            c->pb[p] = b;
+            c->pw[p] = a == b ? 0.5 : 1.0;
+        }
+    size_t nz = (size_t)M * s * s, nb = (size_t)M * np * np;
+    int status = H_MEMORY, saved = 0;
+    double *mem = calloc(3 * nb + 2 * (size_t)np * np + 4 * (size_t)M * np + 3 * (size_t)nv
+                         + 22 * nz + 3 * (size_t)M * s + 10 * (size_t)nv, sizeof(double));
+    if (!mem)
+        return H_MEMORY;
+    double *q = mem;
+#define TAKE(n) (q += (n), q - (n))
+    c->Ld = TAKE(nb);
+    c->Ls = TAKE(nb);
+    c->Ll = TAKE(nb);
+    c->A = TAKE((size_t)np * np);
+    c->B = TAKE((size_t)np * np);
+    c->d = TAKE((size_t)M * np);
+    c->h = TAKE((size_t)M * np);
+    c->v = TAKE((size_t)M * np);
+    c->r1 = TAKE(nv);
+    c->r2 = TAKE(nv);
+    c->r3 = TAKE(nv);
+    c->r4 = TAKE(nv);
+    c->r5 = TAKE(nv);
+    q += (size_t)M * np;                            /* spare */
+    c->U = TAKE(nz);
+    c->wk1 = TAKE(nz);
+    c->wk2 = TAKE(nz);
+    c->wk3 = TAKE(nz);
+    double *sv = TAKE(nz), *z = TAKE(nz), *r = TAKE(nz), *rti = TAKE(nz), *lsum = TAKE(nz);
+    double *z1 = TAKE(nz), *th = TAKE(nz), *ds = TAKE(nz), *dz = TAKE(nz), *ws3 = TAKE(nz);
+    double *rz = TAKE(nz), *hrz = TAKE(nz), *bs = TAKE(nz), *dss = TAKE(nz), *dzs = TAKE(nz);
+    double *Qs = TAKE(nz), *Qz = TAKE(nz), *zero = TAKE(nz);
+    double *lam = TAKE((size_t)M * s), *sigs = TAKE((size_t)M * s), *sigz = TAKE((size_t)M * s);
+    double *x = TAKE(nv), *cvec = TAKE(nv), *rx = TAKE(nv), *hrx = TAKE(nv), *x1 = TAKE(nv);
+    double *dx = TAKE(nv), *tmpv = TAKE(nv), *zv = TAKE(nv);
+#undef TAKE
+    cvec[nv - 1] = 1.0;
+    const double *h = C;
+    double resz0 = fmax(1.0, sqrt(dotv(nz, h, h)));
+    double resx0 = 1.0;
+    /* the default start: W = I */
+    for (int k = 0; k < M; k++)
+        for (int i = 0; i < s; i++)
+            for (int j = 0; j < s; j++) {
+                double e = i == j ? 1.0 : 0.0;
+                BLK(r, k, s)[i * s + j] = e;
+                BLK(rti, k, s)[i * s + j] = e;
+            }
+    set_U(c, rti);
+    if (!factor_all(c)) {
+        status = H_SINGULAR;
+        goto done;
+    }
+    kkt_solve(c, rti, zv, h, x, ds);               /* x, W uz = f(0, h) */
+    for (size_t i = 0; i < nz; i++)
+        sv[i] = -ds[i];
+    for (int i = 0; i < nv; i++)
+        tmpv[i] = -cvec[i];
+    kkt_solve(c, rti, tmpv, zero, dx, z);          /* _, z = f(-c, 0) */
+    double ts, tz;
+    if (!max_step(M, s, sv, &ts) || !max_step(M, s, z, &tz)) {
+        status = H_EIG;
+        goto done;
+    }
+    double nrms = sqrt(dotv(nz, sv, sv)), nrmz = sqrt(dotv(nz, z, z));
+    if (ts >= -1e-8 * fmax(nrms, 1.0))
+        for (int k = 0; k < M; k++)
+            for (int i = 0; i < s; i++)
+                BLK(sv, k, s)[i * s + i] += 1.0 + ts;
+    if (tz >= -1e-8 * fmax(nrmz, 1.0))
+        for (int k = 0; k < M; k++)
+            for (int i = 0; i < s; i++)
+                BLK(z, k, s)[i * s + i] += 1.0 + tz;
+    double tau = 1.0, kappa = 1.0, gap = dotv(nz, sv, z);
+    double hist[MAX_ITER + 2];
+    int nh = 0;
+    double dg = 0, dgi = 0, lt = 0;
+    status = H_MAXITER;
+    for (int it = 0; it <= MAX_ITER; it++) {
+        op(c, z, hrx);                              /* -Gt(z) = 𝒜(z) */
+        for (int i = 0; i < nv; i++)
+            rx[i] = hrx[i] - tau * cvec[i];
+        double resx = sqrt(dotv(nv, rx, rx)) / tau;
+        adj(c, x, hrz);                             /* G(x) + s = -𝒜*(x) + s */
+        for (size_t i = 0; i < nz; i++) {
+            hrz[i] = -hrz[i] + sv[i];
+            rz[i] = hrz[i] - tau * h[i];
+        }
+        double resz = sqrt(dotv(nz, rz, rz)) / tau;
+        double cxv = x[nv - 1], hz = dotv(nz, h, z);
+        double rt = kappa + cxv + hz;
+        double pcost = cxv / tau, dcost = -hz / tau;
+        int has_gap = 1;
+        double relgap = 0.0;
+        if (pcost < 0)
+            relgap = gap / -pcost;
+        else if (dcost > 0)
+            relgap = gap / dcost;
+        else
+            has_gap = 0;
+        double pres = resz / resz0, dres = resx / resx0;
+        if (!isfinite(pres) || !isfinite(dres) || !isfinite(gap)) {
+            status = H_NUMERIC;
+            goto done;
+        }
+        if (pres <= PTOL && dres <= DTOL && has_gap && relgap <= RELTOL) {
+            for (int i = 0; i < nv; i++)
+                y_out[i] = x[i] / tau;
+            *iterations = it;
+            status = H_OK;
+            goto done;
+        }
+        if (pres <= PTOL && dres <= DTOL && has_gap && relgap <= RELTOL_OK) {
+            /* good enough, kept in case the method fails before RELTOL */
+            for (int i = 0; i < nv; i++)
+                y_out[i] = x[i] / tau;
+            *iterations = it;
+            saved = 1;
+        }
+        if (hz < 0 && sqrt(dotv(nv, hrx, hrx)) / resx0 / -hz <= INFTOL) {
+            status = H_INFEASIBLE;
+            goto done;
+        }
+        if (cxv < 0 && sqrt(dotv(nz, hrz, hrz)) / resz0 / -cxv <= INFTOL) {
+            status = H_INFEASIBLE;
+            goto done;
+        }
+        if (it == MAX_ITER)
+            break;
+        if (has_gap) {
+            hist[nh++] = relgap;
+            if (it >= STALL_FROM && relgap > 100 * RELTOL && nh > STALL
+                && relgap > 0.5 * hist[nh - 1 - STALL]) {
+                status = H_STALL;
+                goto done;
+            }
+        }
+        if (it == 0) {
+            if (!scaling(M, s, sv, z, r, rti, lam)) {
+                status = H_SCALING;
+                goto done;
+            }
+            dg = sqrt(kappa / tau);
+            dgi = sqrt(tau / kappa);
+            lt = sqrt(tau * kappa);
+        }
+        set_U(c, rti);
+        if (!factor_all(c)) {
+            status = H_SINGULAR;
+            goto done;
+        }
+        for (int k = 0; k < M; k++)
+            for (int i = 0; i < s; i++)
+                for (int j = 0; j < s; j++)
+                    BLK(lsum, k, s)[i * s + j] = lam[k * s + i] + lam[k * s + j];
+        for (int i = 0; i < nv; i++)
+            tmpv[i] = -cvec[i];
+        kkt_solve(c, rti, tmpv, h, x1, z1);
+        for (int i = 0; i < nv; i++)
+            x1[i] *= dgi;
+        for (size_t i = 0; i < nz; i++)
+            z1[i] *= dgi;
+        {
+            double T[MAXS * MAXS];
+            for (int k = 0; k < M; k++) {
+                mtm(s, s, s, BLK(rti, k, s), BLK(h, k, s), T);
+                mm(s, s, s, T, BLK(rti, k, s), BLK(th, k, s));
+            }
+        }
+        F6 f = {c, r, rti, lsum, x1, z1, th, dgi, lt, 1.0 + dotv(nz, z1, z1)};
+        double l2sum = 0.0;
+        for (int i = 0; i < M * s; i++)
+            l2sum += lam[i] * lam[i];
+        double mu = (l2sum + lt * lt) / (M * s + 1);
+        double sigma = 0.0, step = 1.0, dtau = 0.0, dkappa = 0.0, wkappa3 = 0.0;
+        for (int pass = 0; pass < 2; pass++) {
+            memset(bs, 0, sizeof(double) * nz);
+            for (int k = 0; k < M; k++)
+                for (int i = 0; i < s; i++)
+                    BLK(bs, k, s)[i * s + i] = lam[k * s + i] * lam[k * s + i];
+            double bk = lt * lt;
+            if (pass == 1) {
+                for (size_t i = 0; i < nz; i++)
+                    bs[i] += ws3[i];
+                for (int k = 0; k < M; k++)
+                    for (int i = 0; i < s; i++)
+                        BLK(bs, k, s)[i * s + i] -= sigma * mu;
+                bk += wkappa3 - sigma * mu;
+            }
+            for (int i = 0; i < nv; i++)
+                tmpv[i] = (1.0 - sigma) * rx[i];
+            for (size_t i = 0; i < nz; i++)
+                dss[i] = (1.0 - sigma) * rz[i];
+            f6(&f, tmpv, dss, (1.0 - sigma) * rt, bs, bk, dx, dz, &dtau, ds, &dkappa);
+            if (pass == 0) {
+                double T1[MAXS * MAXS], T2[MAXS * MAXS];
+                for (int k = 0; k < M; k++) {
+                    mm(s, s, s, BLK(ds, k, s), BLK(dz, k, s), T1);
+                    mm(s, s, s, BLK(dz, k, s), BLK(ds, k, s), T2);
+                    for (int i = 0; i < s * s; i++)
+                        BLK(ws3, k, s)[i] = 0.5 * (T1[i] + T2[i]);
+                }
+                wkappa3 = dtau * dkappa;
+            }
+            for (int k = 0; k < M; k++)
+                for (int i = 0; i < s; i++)
+                    for (int j = 0; j < s; j++) {
+                        double isq = 1.0 / sqrt(lam[k * s + i] * lam[k * s + j]);
+                        size_t o = (size_t)k * s * s;
+                        dss[o + i * s + j] = 0.5 * (ds[o + i * s + j] + ds[o + j * s + i]) * isq;
+                        dzs[o + i * s + j] = 0.5 * (dz[o + i * s + j] + dz[o + j * s + i]) * isq;
+                    }
+            if (pass == 0) {
+                if (!max_step(M, s, dss, &ts) || !max_step(M, s, dzs, &tz)) {
+                    status = H_EIG;
+                    goto done;
+                }
+            } else {
+                ts = -INFINITY;
+                tz = -INFINITY;
+                for (int k = 0; k < M; k++) {
+                    if (!eigh(s, BLK(dss, k, s), sigs + k * s, BLK(Qs, k, s))
+                        || !eigh(s, BLK(dzs, k, s), sigz + k * s, BLK(Qz, k, s))) {
+                        status = H_EIG;
+                        goto done;
+                    }
+                    for (int i = 0; i < s; i++) {
+                        ts = fmax(ts, -sigs[k * s + i]);
+                        tz = fmax(tz, -sigz[k * s + i]);
+                    }
+                }
+            }
+            double tt = -dtau / lt, tk = -dkappa / lt;
+            double tmax = fmax(fmax(fmax(0.0, ts), fmax(tz, tt)), tk);
+            step = tmax == 0.0 ? 1.0 : fmin(1.0, (pass == 0 ? 1.0 : STEP) / tmax);
+            if (pass == 0)
+                sigma = (1.0 - step) * (1.0 - step) * (1.0 - step);
+            if (pass == 1) {
+                /* the scaling update (conelp's update_scaling) */
+                for (int i = 0; i < nv; i++)
+                    x[i] += step * dx[i];
+                double Ls_[MAXS * MAXS], Lz_[MAXS * MAXS], A[MAXS * MAXS], Uu[MAXS * MAXS];
+                double Vv[MAXS * MAXS], T[MAXS * MAXS], lk[MAXS];
+                for (int k = 0; k < M; k++) {
+                    for (int i = 0; i < s; i++) {
+                        double sq = sqrt(lam[k * s + i]);
+                        for (int j = 0; j < s; j++) {
+                            double as = 1.0 + step * sigs[k * s + j];
+                            double az = 1.0 + step * sigz[k * s + j];
+                            if (!(as > 0) || !(az > 0)) {
+                                status = H_CONE;
+                                goto done;
+                            }
+                            Ls_[i * s + j] = sq * BLK(Qs, k, s)[i * s + j] * sqrt(as);
+                            Lz_[i * s + j] = sq * BLK(Qz, k, s)[i * s + j] * sqrt(az);
+                        }
+                    }
+                    double *rk = BLK(r, k, s), *tk2 = BLK(rti, k, s);
+                    mm(s, s, s, rk, Ls_, T);
+                    memcpy(rk, T, sizeof(double) * s * s);
+                    mm(s, s, s, tk2, Lz_, T);
+                    memcpy(tk2, T, sizeof(double) * s * s);
+                    mtm(s, s, s, Lz_, Ls_, A);
+                    if (!jacobi_svd(s, A, Uu, lk, Vv)) {
+                        status = H_SVD;
+                        goto done;
+                    }
+                    mm(s, s, s, rk, Vv, T);           /* r V (= r Vt') */
+                    for (int i = 0; i < s; i++)
+                        for (int j = 0; j < s; j++)
+                            rk[i * s + j] = T[i * s + j] / sqrt(lk[j]);
+                    mm(s, s, s, tk2, Uu, T);
+                    for (int i = 0; i < s; i++)
+                        for (int j = 0; j < s; j++)
+                            tk2[i * s + j] = T[i * s + j] / sqrt(lk[j]);
+                    for (int i = 0; i < s; i++)
+                        lam[k * s + i] = lk[i];
+                }
+                dg *= sqrt(1.0 - step * tk) / sqrt(1.0 - step * tt);
+                dgi = 1.0 / dg;
+                lt *= sqrt(1.0 - step * tt) * sqrt(1.0 - step * tk);
+                for (int k = 0; k < M; k++) {
+                    double *rk = BLK(r, k, s), *tk2 = BLK(rti, k, s);
+                    for (int i = 0; i < s; i++)
+                        for (int j = 0; j <= i; j++) {
+                            double a1 = 0.0, a2 = 0.0;
+                            for (int m = 0; m < s; m++) {
+                                a1 += rk[i * s + m] * lam[k * s + m] * rk[j * s + m];
+                                a2 += tk2[i * s + m] * lam[k * s + m] * tk2[j * s + m];
+                            }
+                            BLK(sv, k, s)[i * s + j] = BLK(sv, k, s)[j * s + i] = a1;
+                            BLK(z, k, s)[i * s + j] = BLK(z, k, s)[j * s + i] = a2;
+                        }
+                }
+                kappa = lt / dgi;
+                tau = lt * dgi;
+                double l2 = 0.0;
+                for (int i = 0; i < M * s; i++)
+                    l2 += lam[i] * lam[i];
+                gap = (sqrt(l2) / tau) * (sqrt(l2) / tau);
+                if (!all_finite(nv, x) || !isfinite(gap)) {
+                    status = H_NUMERIC;
+                    goto done;
+                }
+            }
+        }
+    }
+done:
+    free(mem);
+    if (status != H_OK && status != H_INFEASIBLE && status != H_MEMORY && saved)
+        status = H_OK;      /* the last point within RELTOL_OK */
+    return status;
+}
