@@ -44,16 +44,16 @@ from .lyapunov import periodic_lyapunov
 #: Median time per analysis against Clarabel's (session 7, random plants, numpy HSD driver):
 #: N = 6: 27 / 19 ms (M = 6), 32 / 25 (M = 12, as the paper), 54 / 52 (M = 24), a tie at
 #: M = 60; N = 8: 28 / 36 ms (M = 6), 43-47 / 64-70 (M = 12), 76 / 131 (M = 24), 284 / 493
-#: (M = 60), 508 / 970 (M = 120); N = 12, M = 60 (`m60-n6`): 0.73 s against 1.65 s
+#: (M = 60), 508 / 970 (M = 120); N = 12, M = 60 (`m60-n6`): 0.73 s against 1.65 s.
+#: Not lowered for the compiled method (session 13: on the paper 35 % faster than Clarabel,
+#: but its γ path moves by up to 2.5e-4 with the BLAS kernel family, Clarabel's by < 4e-5;
+#: bench/README.md)
 MIN_STATES = 8
-#: the compiled method (loops with N < MIN_STATES, mrdesign/_hsd.c) is driven to this
-#: relative gap, and accepts :data:`mrdesign.hsd.RELTOL` if it stops before; its Schur
-#: solves are refined C_REFINE times (three are cheap in C). Against 1e-6 and one step,
-#: on the paper's 61 analyses: 15-18 iterations instead of 13-16 and no failure (with 1e-7
-#: and one step, 9 failures); and over 60 iterations γ 30.59875 against 30.60149 (Clarabel's
-#: analyses: 30.59928), `patterns` 28.92282 (Clarabel 28.92448)
-C_RELTOL = 1e-7
-C_REFINE = 3
+#: below this many states N the method runs compiled (mrdesign/_hsd.c, when built), with
+#: :mod:`mrdesign.hsd`'s own settings: the same iterations, ~1.8x faster at N = 10, M = 12
+#: (`paper-hold`: 186-237 ms against 340-384 ms per analysis); at N = 12, M = 60 (`m60-n6`)
+#: a tie (2.6 against 2.4 s), so numpy's BLAS from there on
+C_MAX_STATES = 12
 #: Tikhonov term of the Jacobi-scaled Schur complement (unit diagonal): near the optimum H
 #: is singular to working precision; the refinement against the exact H corrects the solve
 RIDGE = 1e-12
@@ -421,10 +421,10 @@ def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
     c = np.zeros(lmi.nv)
     c[-1] = 1.0
     t0 = time.perf_counter()
-    if lmi.N < MIN_STATES and ckernel.available():
-        # small blocks: the same method compiled (mrdesign/_hsd.c)
-        res = ckernel.analysis_hsd(lmi.W, lmi.C, C_RELTOL, hsd.RELTOL, hsd.PTOL, hsd.DTOL,
-                                   C_REFINE)
+    if lmi.N < C_MAX_STATES and ckernel.available():
+        # the same method compiled (mrdesign/_hsd.c)
+        res = ckernel.analysis_hsd(lmi.W, lmi.C, hsd.RELTOL, hsd.RELTOL, hsd.PTOL, hsd.DTOL,
+                                   REFINE)
         if res is None:
             raise StructuredError("the structured method (C kernel) failed: status "
                                   f"{ckernel.last_status}")

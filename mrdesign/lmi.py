@@ -26,7 +26,7 @@ from concurrent.futures.process import BrokenProcessPool
 
 import numpy as np
 
-from . import analysis_ipm, barrier, ckernel
+from . import analysis_ipm, barrier
 from .conic import (OPTIMAL, OPTIMAL_INACCURATE, ClarabelBackend, CvxpyBackend,
                     SolverCache, ruiz_scaling, solve_psd_conic)
 from .errors import SolverError
@@ -531,8 +531,8 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
             return Pv
 
         method = "clarabel"
-        if (structured and stable and settings is None and M >= 3
-                and (N >= analysis_ipm.MIN_STATES or ckernel.available())):
+        if (structured and stable and settings is None and N >= analysis_ipm.MIN_STATES
+                and M >= 3):
             method = "clarabel after structured"
             # large problems: the structured method (its module docstring); Clarabel when it
             # fails or its point does not keep the margins

@@ -76,17 +76,17 @@ def test_optimum_matches_clarabel_and_the_lifted_norm(seed):
 
 
 def test_analysis_lmi_uses_it_for_large_problems(monkeypatch):
-    """Below MIN_STATES only with the C kernel (mrdesign/_hsd.c), from MIN_STATES on in
-    numpy (here forced by MIN_STATES = 1)."""
+    """From MIN_STATES on (here forced by MIN_STATES = 1; with N = 3 the method runs in C
+    when the kernel is built, below C_MAX_STATES), with or without the compiled kernel."""
     Acl, Bcl, E1k, E2k = _problem(20, M=6)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
-    monkeypatch.setenv(ckernel.ENV, "numpy")
     g0, _, info0 = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
-    assert info0.method == "clarabel"            # small: below MIN_STATES, no C kernel
-    monkeypatch.delenv(ckernel.ENV)
-    gc, _, infoc = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
-    assert infoc.method == "structured" and abs(gc - g0) <= 1e-6 * g0
+    assert info0.method == "clarabel"            # small: below MIN_STATES
     monkeypatch.setattr(AI, "MIN_STATES", 1)
+    monkeypatch.setenv(ckernel.ENV, "numpy")
+    gn, _, infon = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    assert infon.method == "structured" and abs(gn - g0) <= 1e-6 * g0
+    monkeypatch.delenv(ckernel.ENV)
     g1, P1, info1 = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
     assert info1.method == "structured" and info1.status == "optimal"
     assert abs(g1 - g0) <= 1e-6 * g0

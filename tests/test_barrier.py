@@ -181,9 +181,7 @@ def test_infeasible_start_raises_and_problem1_reports_it(step):
 def test_fast_design_records_the_method_and_verifies(paper_spec):
     r = synthesize(paper_spec, iterations=3)
     assert r.methods["problem1"] == {"barrier": 3}
-    # N = 6 states: the structured analysis in C (mrdesign/_hsd.c) when built, else Clarabel
-    from mrdesign import ckernel
-    assert r.methods["analysis"] == {"structured" if ckernel.available() else "clarabel": 4}
+    assert r.methods["analysis"] == {"clarabel": 4}            # N = 6 < MIN_STATES: Clarabel
     assert r.ok and np.all(np.diff(r.gamma_history) < 0)
     slow = synthesize(dataclasses.replace(paper_spec, design=dataclasses.replace(
         paper_spec.design, fast=False)), iterations=1)

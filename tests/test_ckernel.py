@@ -117,12 +117,10 @@ def test_kernel_problem1_on_real_blocks(step, monkeypatch):  # noqa: F811
 
 
 def test_paper_history_with_either_kernel(paper_spec, monkeypatch):
-    """Twelve iterations of the paper, Clarabel's analyses in both: the γ histories agree to
-    1e-6 (measured 2.4e-7) and the JSON's solver section names the kernel."""
-    from mrdesign import design
+    """Twelve iterations of the paper (Clarabel's analyses in both): the γ histories agree
+    to 1e-6 (measured 2.4e-7) and the JSON's solver section names the kernel."""
     from mrdesign.results import result_dict
 
-    monkeypatch.setattr(design, "STRUCTURED_GIVE_UP", 0)
     monkeypatch.delenv(ckernel.ENV, raising=False)
     rc = synthesize(paper_spec, iterations=12)
     _numpy(monkeypatch)
@@ -167,16 +165,22 @@ def test_c_structured_analysis_takes_the_numpy_methods_steps(seed, monkeypatch):
 
 
 @pytest.mark.parametrize("seed", [10, 11, 12])
-def test_c_structured_analysis_defaults_give_the_norm_and_a_certified_point(seed, monkeypatch):
-    """With its own settings (relative gap 1e-7, three refinement steps) through
-    analysis_lmi: the exact norm to 1e-7, every Z_k ≽ 0 (the margin μ included) and every
-    block of (A) negative definite by numpy eigenvalues, P ≻ 0."""
+def test_c_structured_analysis_gives_the_norm_and_a_certified_point(seed, monkeypatch):
+    """Through analysis_lmi (the structured path forced for N = 3 by MIN_STATES = 1): the
+    exact norm to 1e-6, every Z_k ≽ 0 (the margin μ included) and every block of (A)
+    negative definite by numpy eigenvalues, P ≻ 0."""
+    from mrdesign import analysis_ipm as AI
+
     Acl, Bcl, E1k, E2k, nu = _small_loop(seed)
     monkeypatch.delenv(ckernel.ENV, raising=False)
+    monkeypatch.setattr(AI, "MIN_STATES", 1)
+    calls = []
+    real = ckernel.analysis_hsd
+    monkeypatch.setattr(ckernel, "analysis_hsd", lambda *a: calls.append(1) or real(*a))
     g, P, info = lmi_analysis(Acl, Bcl, E1k, E2k, nu)
+    assert calls == [1]                                 # the compiled method
     assert info.method == "structured" and info.status == "optimal"
-    assert nu * (1 - 1e-9) <= g <= nu * (1 + 1e-7)
-    from mrdesign import analysis_ipm as AI
+    assert nu * (1 - 1e-9) <= g <= nu * (1 + 1e-6)
 
     lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, margin_for(nu))
     assert np.linalg.eigvalsh(lmi.C + lmi.adj(lmi.pack(P, g * g)))[:, 0].min() >= 0
