@@ -62,111 +62,13 @@ static inline void tri_inv(int s, const double *L, double *Li)
     }
 }
 
-/* eigenvalues of symmetric A (its lower triangle; A is destroyed) into d: Householder
- * tridiagonalisation and the implicit QL method (Numerical Recipes' tred2 and tqli, without
- * eigenvectors). 0 when QL does not converge. */
-static inline int eigvalsh(int n, double *A, double *d)
+/* Eigenvalues d of the symmetric matrix in the lower triangle of a (n×n, destroyed):
+ * Householder tridiagonalisation and the implicit QL method (Numerical Recipes' tred2 and
+ * tqli); with ``vectors``, the transformations are accumulated and a's columns end as the
+ * eigenvectors. 0 when QL does not converge. */
+static inline int tridiagonal_ql(int n, double *a, double *d, int vectors)
 {
     double e[MAXS];
-    for (int i = n - 1; i > 0; i--) {
-        int l = i - 1;
-        double h = 0.0, scale = 0.0;
-        if (l > 0) {
-            for (int k = 0; k <= l; k++)
-                scale += fabs(A[i * n + k]);
-            if (scale == 0.0) {
-                e[i] = A[i * n + l];
-            } else {
-                for (int k = 0; k <= l; k++) {
-                    A[i * n + k] /= scale;
-                    h += A[i * n + k] * A[i * n + k];
-                }
-                double f = A[i * n + l];
-                double g = f >= 0.0 ? -sqrt(h) : sqrt(h);
-                e[i] = scale * g;
-                h -= f * g;
-                A[i * n + l] = f - g;
-                f = 0.0;
-                for (int j = 0; j <= l; j++) {
-                    g = 0.0;
-                    for (int k = 0; k <= j; k++)
-                        g += A[j * n + k] * A[i * n + k];
-                    for (int k = j + 1; k <= l; k++)
-                        g += A[k * n + j] * A[i * n + k];
-                    e[j] = g / h;
-                    f += e[j] * A[i * n + j];
-                }
-                double hh = f / (h + h);
-                for (int j = 0; j <= l; j++) {
-                    f = A[i * n + j];
-                    e[j] = g = e[j] - hh * f;
-                    for (int k = 0; k <= j; k++)
-                        A[j * n + k] -= f * e[k] + g * A[i * n + k];
-                }
-            }
-        } else {
-            e[i] = A[i * n + l];
-        }
-    }
-    for (int i = 0; i < n; i++)
-        d[i] = A[i * n + i];
-    for (int i = 1; i < n; i++)
-        e[i - 1] = e[i];
-    e[n - 1] = 0.0;
-    for (int l = 0; l < n; l++) {
-        int iter = 0, m;
-        do {
-            for (m = l; m < n - 1; m++) {
-                double dd = fabs(d[m]) + fabs(d[m + 1]);
-                if (fabs(e[m]) <= DBL_EPSILON * dd)
-                    break;
-            }
-            if (m != l) {
-                if (iter++ == 60)
-                    return 0;
-                double g = (d[l + 1] - d[l]) / (2.0 * e[l]);
-                double r = hyp(g, 1.0);
-                g = d[m] - d[l] + e[l] / (g + copysign(r, g));
-                double s = 1.0, c = 1.0, p = 0.0;
-                int i;
-                for (i = m - 1; i >= l; i--) {
-                    double f = s * e[i], b = c * e[i];
-                    e[i + 1] = (r = hyp(f, g));
-                    if (r == 0.0) {
-                        d[i + 1] -= p;
-                        e[m] = 0.0;
-                        break;
-                    }
-                    s = f / r;
-                    c = g / r;
-                    g = d[i + 1] - p;
-                    r = (d[i] - g) * s + 2.0 * c * b;
-                    d[i + 1] = g + (p = s * r);
-                    g = c * r - b;
-                }
-                if (r == 0.0 && i >= l)
-                    continue;
-                d[l] -= p;
-                e[l] = g;
-                e[m] = 0.0;
-            }
-        } while (m != l);
-    }
-    return 1;
-}
-
-
-/* eigenvalues d and eigenvectors (the columns of Z) of symmetric A (n×n; its lower
- * triangle): Householder tridiagonalisation and the implicit QL method with the
- * transformations accumulated (Numerical Recipes' tred2 and tqli). 0 when QL does not
- * converge. */
-static inline int eigh(int n, const double *A, double *d, double *Z)
-{
-    double e[MAXS];
-    double *a = Z;
-    for (int i = 0; i < n; i++)
-        for (int j = 0; j <= i; j++)
-            a[i * n + j] = a[j * n + i] = A[i * n + j];
     for (int i = n - 1; i > 0; i--) {
         int l = i - 1;
         double h = 0.0, scale = 0.0;
@@ -187,7 +89,8 @@ static inline int eigh(int n, const double *A, double *d, double *Z)
                 a[i * n + l] = f - g;
                 f = 0.0;
                 for (int j = 0; j <= l; j++) {
-                    a[j * n + i] = a[i * n + j] / h;
+                    if (vectors)
+                        a[j * n + i] = a[i * n + j] / h;
                     g = 0.0;
                     for (int k = 0; k <= j; k++)
                         g += a[j * n + k] * a[i * n + k];
@@ -210,21 +113,24 @@ static inline int eigh(int n, const double *A, double *d, double *Z)
         d[i] = h;
     }
     d[0] = 0.0;
-    e[0] = 0.0;
     for (int i = 0; i < n; i++) {
-        if (d[i] != 0.0) {
-            for (int j = 0; j < i; j++) {
-                double g = 0.0;
-                for (int k = 0; k < i; k++)
-                    g += a[i * n + k] * a[k * n + j];
-                for (int k = 0; k < i; k++)
-                    a[k * n + j] -= g * a[k * n + i];
+        if (vectors) {
+            if (d[i] != 0.0) {
+                for (int j = 0; j < i; j++) {
+                    double g = 0.0;
+                    for (int k = 0; k < i; k++)
+                        g += a[i * n + k] * a[k * n + j];
+                    for (int k = 0; k < i; k++)
+                        a[k * n + j] -= g * a[k * n + i];
+                }
             }
+            d[i] = a[i * n + i];
+            a[i * n + i] = 1.0;
+            for (int j = 0; j < i; j++)
+                a[j * n + i] = a[i * n + j] = 0.0;
+        } else {
+            d[i] = a[i * n + i];
         }
-        d[i] = a[i * n + i];
-        a[i * n + i] = 1.0;
-        for (int j = 0; j < i; j++)
-            a[j * n + i] = a[i * n + j] = 0.0;
     }
     for (int i = 1; i < n; i++)
         e[i - 1] = e[i];
@@ -259,11 +165,12 @@ static inline int eigh(int n, const double *A, double *d, double *Z)
                     r = (d[i] - g) * s + 2.0 * c * b;
                     d[i + 1] = g + (p = s * r);
                     g = c * r - b;
-                    for (int k = 0; k < n; k++) {
-                        f = Z[k * n + i + 1];
-                        Z[k * n + i + 1] = s * Z[k * n + i] + c * f;
-                        Z[k * n + i] = c * Z[k * n + i] - s * f;
-                    }
+                    if (vectors)
+                        for (int k = 0; k < n; k++) {
+                            f = a[k * n + i + 1];
+                            a[k * n + i + 1] = s * a[k * n + i] + c * f;
+                            a[k * n + i] = c * a[k * n + i] - s * f;
+                        }
                 }
                 if (r == 0.0 && i >= l)
                     continue;
@@ -274,6 +181,21 @@ static inline int eigh(int n, const double *A, double *d, double *Z)
         } while (m != l);
     }
     return 1;
+}
+
+/* eigenvalues d of symmetric A (its lower triangle; A is destroyed) */
+static inline int eigvalsh(int n, double *A, double *d)
+{
+    return tridiagonal_ql(n, A, d, 0);
+}
+
+/* eigenvalues d and eigenvectors (the columns of Z) of symmetric A (its lower triangle) */
+static inline int eigh(int n, const double *A, double *d, double *Z)
+{
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j <= i; j++)
+            Z[i * n + j] = Z[j * n + i] = A[i * n + j];
+    return tridiagonal_ql(n, Z, d, 1);
 }
 
 #endif

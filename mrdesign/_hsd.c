@@ -258,6 +258,18 @@ static void kron_sym_add(Ctx *c, const double *X, int ld, double f, double *K)
     }
 }
 
+/* X = B L^{-T} (n×n, L lower triangular), row by row (X L' = B); with ``transposed``, B' */
+static void right_solve_lt(int n, const double *B, int transposed, const double *L, double *X)
+{
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < n; j++) {
+            double sum = transposed ? B[j * n + i] : B[i * n + j];
+            for (int m = 0; m < j; m++)
+                sum -= X[i * n + m] * L[j * n + m];
+            X[i * n + j] = sum / L[j * n + j];
+        }
+}
+
 /* the Schur complement H(U) factored (Jacobi-scaled, ridge on its diagonal) */
 static int factor(Ctx *c)
 {
@@ -345,15 +357,8 @@ static int factor(Ctx *c)
                 for (int q = 0; q < np; q++)
                     E[p * np + q] += O[q * np + p];
         }
-        /* L[M-1][k] = E Lk^{-T}: solve X Lk' = E row by row */
         double *Lmk = BLK(Ll, k, np);
-        for (int i = 0; i < np; i++)
-            for (int jj = 0; jj < np; jj++) {
-                double sum = E[i * np + jj];
-                for (int m = 0; m < jj; m++)
-                    sum -= Lmk[i * np + m] * Lk[jj * np + m];
-                Lmk[i * np + jj] = sum / Lk[jj * np + jj];
-            }
+        right_solve_lt(np, E, 0, Lk, Lmk);               /* L[M-1][k] = E Lk^{-T} */
         /* last -= Lmk Lmk' */
         for (int i = 0; i < np; i++)
             for (int jj = 0; jj <= i; jj++) {
@@ -363,16 +368,8 @@ static int factor(Ctx *c)
                 last[i * np + jj] -= sum;
             }
         if (k < M - 2) {
-            /* L[k+1][k] = O_k Lk^{-T}, O_k = OT_k' */
-            const double *O = BLK(OT, k, np);
             double *Lsk = BLK(Lsave, k, np);
-            for (int i = 0; i < np; i++)
-                for (int jj = 0; jj < np; jj++) {
-                    double sum = O[jj * np + i];
-                    for (int m = 0; m < jj; m++)
-                        sum -= Lsk[i * np + m] * Lk[jj * np + m];
-                    Lsk[i * np + jj] = sum / Lk[jj * np + jj];
-                }
+            right_solve_lt(np, BLK(OT, k, np), 1, Lk, Lsk);   /* L[k+1][k] = O_k Lk^{-T} */
             double *Dn = BLK(Hd, k + 1, np);        /* lower triangle: all chol reads */
             for (int i = 0; i < np; i++)
                 for (int jj = 0; jj <= i; jj++) {
