@@ -186,7 +186,10 @@ def _render_synth(doc: dict) -> None:
                                  f"{_num(cert['P_min_eigenvalue'], '.3g')} "
               + ("[green]valid[/]" if cert["valid"] else "[red]INVALID[/]"))
     t.add_row("verified", "[green]yes[/]" if ver["verified"] else "[red]no[/]")
-    t.add_row("time", f"{doc['timings']['total_s']:.2f} s")
+    kernel = doc.get("solver", {}).get("barrier_kernel")
+    t.add_row("time", f"{doc['timings']['total_s']:.2f} s" + (
+        "  [dim](numpy kernels: the C extension is not built, or MRDESIGN_KERNEL=numpy)[/]"
+        if kernel == "numpy" else ""))
     for kind, path in doc["files"].items():
         t.add_row(f"wrote {kind}", escape(path))
     out.print(t)

@@ -1,6 +1,7 @@
 """The compiled kernel of Problem 1's barrier method (mrdesign/_barrier.c) against the numpy
 driver it replaces, which stays the reference and the fallback."""
 
+import json
 import shutil
 
 import numpy as np
@@ -211,3 +212,22 @@ def test_c_structured_analysis_falls_back_to_its_last_acceptable_point(monkeypat
     assert ckernel.last_status in (6, 8)
     assert ckernel.analysis_hsd(lmi.W[:2], lmi.C[:2], 1e-7, 1e-6, hsd.PTOL, hsd.DTOL, 3) is None
     assert ckernel.last_status == 1                     # M < 3
+
+
+def test_synth_says_when_the_numpy_kernels_ran(tmp_path):
+    """The CLI's table notes the slower numpy path, and only then."""
+    from typer.testing import CliRunner
+
+    from mrdesign.cli import app
+
+    from .conftest import SPECS
+
+    env = {"COLUMNS": "160", "NO_COLOR": "1"}
+    args = ["synth", str(SPECS / "paper.yaml"), "-n", "1", "--no-bound", "--out"]
+    slow = CliRunner().invoke(app, args + [str(tmp_path / "a")], env={**env, ckernel.ENV: "numpy"})
+    assert slow.exit_code == 0 and "numpy kernels" in slow.output
+    assert json.loads((tmp_path / "a.json").read_text())["solver"]["barrier_kernel"] == "numpy"
+    if ckernel._load() is None:
+        pytest.skip("the C extension is not built")
+    fast = CliRunner().invoke(app, args + [str(tmp_path / "b")], env={**env, ckernel.ENV: ""})
+    assert fast.exit_code == 0 and "numpy kernels" not in fast.output
