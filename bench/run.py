@@ -98,6 +98,7 @@ def run_case(spec: Path, iterations: int | None, repeats: int, timeout: float,
             "formulation": doc["formulation"], "iterations": doc["iterations"],
             "wall_s": wall, "s_per_iteration": doc["timings"]["iterations_s"] / it,
             "gamma": doc["gamma"], "peak_rss_mib": max(rss), "status": doc["status"],
+            "kernel": doc["solver"].get("barrier_kernel", "numpy"),
             "runs_wall_s": [round(t, 3) for t in times]}
 
 
@@ -233,7 +234,9 @@ def main() -> None:
             rows.append({"case": "paper, instructions", "status": "instructions", **ins})
             print(instruction_line(ins), flush=True)
     (BENCH / "results.json").write_text(json.dumps(rows, indent=2) + "\n")
-    print(f"(median of {args.repeats} runs for the paper cases; wrote bench/results.json)")
+    kernels = sorted({r["kernel"] for r in rows if "kernel" in r})
+    print(f"(median of {args.repeats} runs for the paper cases; barrier kernel: "
+          f"{', '.join(kernels) or '-'}; wrote bench/results.json)")
     for line in target_lines(rows):
         print(line)
     try:
