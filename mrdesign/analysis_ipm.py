@@ -26,7 +26,10 @@ loop almost unreachable from the noise), along which an infeasible-start method'
 the P found here is of Clarabel's size (`m60-n6`: ‖P‖ 1.29e4 against 1.21e4).
 
 Only worth it for large blocks (:data:`MIN_STATES`); any failure raises
-:class:`StructuredError` and the caller solves the problem with Clarabel.
+:class:`StructuredError` and the caller solves the problem with Clarabel. Below
+:data:`C_MAX_STATES` states the same method runs compiled (mrdesign/_hsd.c through
+:mod:`mrdesign.ckernel`) when the C extension is built: the same steps, with its own dense
+algebra instead of numpy calls.
 """
 
 from __future__ import annotations
