@@ -1,10 +1,13 @@
-"""The optional compiled kernel of Problem 1's barrier method (``mrdesign/_barrier.c``).
+"""The optional compiled kernels: Problem 1's barrier method (``mrdesign/_barrier.c``) and the
+structured analysis (``mrdesign/_hsd.c``), one shared library (``mrdesign._barrier``).
 
 pip builds it with the package when a C compiler is there (an optional extension: without one
-the install goes on, and the numpy path is used). It runs :func:`mrdesign.barrier._newton`'s
-algorithm block by block; the numpy driver stays the reference (the tests compare the two)
-and the fallback: any block the kernel reports trouble on sends the whole batch back to
-numpy. ``MRDESIGN_KERNEL=numpy`` in the environment turns the kernel off.
+the install goes on, and the numpy code runs). The barrier kernel runs
+:func:`mrdesign.barrier._newton`'s algorithm block by block, the analysis kernel
+:func:`mrdesign.hsd.solve` with :mod:`mrdesign.analysis_ipm`'s Schur complement; the numpy
+code stays the reference (the tests compare the two). A batch the barrier kernel reports
+trouble on runs again in numpy; a failed analysis goes to Clarabel, as a failed numpy one
+does. ``MRDESIGN_KERNEL=numpy`` in the environment turns both kernels off.
 """
 
 from __future__ import annotations
@@ -16,12 +19,14 @@ import threading
 
 import numpy as np
 
-#: the environment variable that selects the barrier's kernel: ``numpy`` turns the C one off
+#: the environment variable that selects the kernels: ``numpy`` turns the C ones off
 ENV = "MRDESIGN_KERNEL"
 
 _lock = threading.Lock()
 _lib = None
 _tried = False
+#: the status code of the last :func:`analysis_hsd` call (mrdesign/_hsd.c's enum: 0 solved,
+#: 3 singular Schur complement, 6 stalled, 8 out of iterations, ...), for error messages
 last_status = None
 
 _dp = ctypes.POINTER(ctypes.c_double)
@@ -44,7 +49,8 @@ def _load():
                         [ctypes.c_double] * 3 + [ctypes.c_int, _ip, _ip, _ip]
                     fa = lib.mrd_analysis_hsd
                     fa.restype = ctypes.c_int
-                    fa.argtypes = [ctypes.c_int] * 3 + [_dp, _dp] + [ctypes.c_double] * 4 + [ctypes.c_int, _dp, _ip]
+                    fa.argtypes = [ctypes.c_int] * 3 + [_dp, _dp] + [ctypes.c_double] * 4 + \
+                        [ctypes.c_int, _dp, _ip]
                     _lib = lib
             except (OSError, AttributeError, ImportError, ValueError):
                 _lib = None
@@ -52,7 +58,7 @@ def _load():
 
 
 def available() -> bool:
-    """Whether the compiled kernel is built and not turned off by ``MRDESIGN_KERNEL``."""
+    """Whether the compiled kernels are built and not turned off by ``MRDESIGN_KERNEL``."""
     if os.environ.get(ENV, "").strip().lower() == "numpy":
         return False
     return _load() is not None
