@@ -182,7 +182,7 @@ typedef struct {
     double *Ld, *Ls, *Ll, *d, *h, *v;
     double dg, sg, ridge;
     double *U;                  /* the current U_k = rti rti' */
-    double *A, *B;              /* np×np scratch */
+    double *B;                  /* np×np scratch */
     double *wk1, *wk2, *wk3;    /* s×s scratch per block (M of them) */
     double *r1, *r2, *r3, *r4, *r5;     /* nv scratch */
 } Ctx;
@@ -656,7 +656,7 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, doub
         }
     size_t nz = (size_t)M * s * s, nb = (size_t)M * np * np;
     int status = H_MEMORY, saved = 0;
-    double *mem = calloc(3 * nb + 2 * (size_t)np * np + 4 * (size_t)M * np + 3 * (size_t)nv
+    double *mem = calloc(3 * nb + (size_t)np * np + 3 * (size_t)M * np + 3 * (size_t)nv
                          + 22 * nz + 3 * (size_t)M * s + 10 * (size_t)nv, sizeof(double));
     if (!mem)
         return H_MEMORY;
@@ -665,7 +665,6 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, doub
     c->Ld = TAKE(nb);
     c->Ls = TAKE(nb);
     c->Ll = TAKE(nb);
-    c->A = TAKE((size_t)np * np);
     c->B = TAKE((size_t)np * np);
     c->d = TAKE((size_t)M * np);
     c->h = TAKE((size_t)M * np);
@@ -675,7 +674,6 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, doub
     c->r3 = TAKE(nv);
     c->r4 = TAKE(nv);
     c->r5 = TAKE(nv);
-    q += (size_t)M * np;                            /* spare */
     c->U = TAKE(nz);
     c->wk1 = TAKE(nz);
     c->wk2 = TAKE(nz);
