@@ -1,5 +1,5 @@
 /* The structured analysis LMI solver (mrdesign/analysis_ipm.py's analysis() with
- * mrdesign/hsd.py's solve()) in C, for loops with small blocks.
+ * mrdesign/hsd.py's solve()) in C, for blocks Z_k of up to MAXS rows.
  *
  *   minimise γ²  s.t.  Z_k(y) = C_k - W_k'P_{k+1}W_k + [P_k 0; 0 0] + γ²Jγ ≽ 0
  *
@@ -9,7 +9,10 @@
  * applied exactly (analysis_ipm.REFINE). The same algorithm line by line as the numpy code,
  * which stays the reference (tests compare the two) and the fallback: any failure here
  * returns a non-zero status and the caller uses another solver. Eigen- and singular value
- * decompositions of the s×s blocks by cyclic and one-sided Jacobi.
+ * decompositions of the s×s blocks by the QL method and one-sided Jacobi. The Schur
+ * complement's blocks of BLAS_FROM or more unknowns are factored and solved with the BLAS
+ * and LAPACK the caller registers (mrd_set_blas: scipy's, from its Cython capsules), the
+ * smaller ones (and all, when none is registered) by the loops here.
  *
  * Row-major arrays: W (M, N, s) = [Acl_k Bcl_k], C (M, s, s); y (M·N(N+1)/2 + 1), out. */
 
@@ -28,6 +31,57 @@ enum { H_OK = 0, H_SIZE = 1, H_MEMORY = 2, H_SINGULAR = 3, H_CONE = 4, H_EIG = 5
  * refinement against the exact H corrects the solves) */
 static const double RIDGES[] = {1e-12, 1e-10, 1e-8};
 #define INFTOL 1e-8
+
+/* BLAS and LAPACK from the caller (scipy's Cython capsules, Fortran interface, 32-bit
+ * integers: mrdesign.ckernel registers them); when set, the Schur complement's block
+ * Cholesky runs on them for blocks of at least BLAS_FROM unknowns, where the naive loops
+ * below fall behind a tuned BLAS (N = 12: 78x78 blocks) */
+typedef void (*gemm_t)(const char *, const char *, const int *, const int *, const int *,
+                       const double *, const double *, const int *, const double *,
+                       const int *, const double *, double *, const int *);
+typedef void (*syrk_t)(const char *, const char *, const int *, const int *, const double *,
+                       const double *, const int *, const double *, double *, const int *);
+typedef void (*trsm_t)(const char *, const char *, const char *, const char *, const int *,
+                       const int *, const double *, const double *, const int *, double *,
+                       const int *);
+typedef void (*potrf_t)(const char *, const int *, double *, const int *, int *);
+typedef void (*gemv_t)(const char *, const int *, const int *, const double *, const double *,
+                       const int *, const double *, const int *, const double *, double *,
+                       const int *);
+typedef void (*trsv_t)(const char *, const char *, const char *, const int *, const double *,
+                       const int *, double *, const int *);
+static gemv_t x_gemv;
+static trsv_t x_trsv;
+static gemm_t x_gemm;
+static syrk_t x_syrk;
+static trsm_t x_trsm;
+static potrf_t x_potrf;
+#define BLAS_FROM 28
+
+/* register (all four) or clear (any NULL) the external BLAS */
+void mrd_set_blas(void *gemm, void *syrk, void *trsm, void *potrf, void *gemv, void *trsv)
+{
+    if (gemm && syrk && trsm && potrf && gemv && trsv) {
+        x_gemm = (gemm_t)gemm;
+        x_syrk = (syrk_t)syrk;
+        x_trsm = (trsm_t)trsm;
+        x_potrf = (potrf_t)potrf;
+        x_gemv = (gemv_t)gemv;
+        x_trsv = (trsv_t)trsv;
+    } else {
+        x_gemv = NULL;
+        x_trsv = NULL;
+        x_gemm = NULL;
+        x_syrk = NULL;
+        x_trsm = NULL;
+        x_potrf = NULL;
+    }
+}
+
+int mrd_blas_set(void)
+{
+    return x_gemm != NULL;
+}
 #define MAX_ITER 30
 #define STALL 5
 #define STALL_FROM 15
@@ -40,17 +94,20 @@ static const double RIDGES[] = {1e-12, 1e-10, 1e-8};
 static void mm(int m, int k, int n, const double *A, const double *B, double *C)
 {
     for (int i = 0; i < m; i++) {
-        double *Ci = C + i * n;
+        double acc[MAXS];
         for (int j = 0; j < n; j++)
-            Ci[j] = 0.0;
+            acc[j] = 0.0;
         for (int p = 0; p < k; p++) {
             double a = A[i * k + p];
             if (a == 0.0)
                 continue;
             const double *Bp = B + p * n;
             for (int j = 0; j < n; j++)
-                Ci[j] += a * Bp[j];
+                acc[j] += a * Bp[j];
         }
+        double *Ci = C + i * n;
+        for (int j = 0; j < n; j++)
+            Ci[j] = acc[j];
     }
 }
 
@@ -175,6 +232,7 @@ static double dotv(size_t n, const double *a, const double *b)
 
 typedef struct {
     int M, N, s, np, nv, refine;
+    double ridge0;      /* the first Tikhonov term tried (the larger RIDGES after it) */
     const double *W, *C;
     int pa[MAXS * (MAXS + 1) / 2], pb[MAXS * (MAXS + 1) / 2];
     double pw[MAXS * (MAXS + 1) / 2];
@@ -246,14 +304,19 @@ static void op(Ctx *c, const double *X, double *out)
  * added (scaled by f) into K (np×np) */
 static void kron_sym_add(Ctx *c, const double *X, int ld, double f, double *K)
 {
-    int np = c->np;
+    int np = c->np, N = c->N;
     for (int p = 0; p < np; p++) {
         int a = c->pa[p], b = c->pb[p];
-        double wp = c->pw[p];
-        for (int q = 0; q < np; q++) {
-            int cc = c->pa[q], d = c->pb[q];
-            K[p * np + q] += f * 2.0 * wp * c->pw[q] *
-                (X[b * ld + cc] * X[a * ld + d] + X[b * ld + d] * X[a * ld + cc]);
+        double fw = f * 2.0 * c->pw[p];
+        const double *Xa = X + a * ld, *Xb = X + b * ld;
+        double *Kp = K + (size_t)p * np;
+        /* q = (cc, d), d = cc..N-1 contiguous in np.triu_indices order */
+        for (int cc = 0, q = 0; cc < N; q += N - cc, cc++) {
+            double xbc = Xb[cc], xac = Xa[cc];
+            double *Kq = Kp + q - cc;
+            Kq[cc] += 0.5 * fw * (xbc * Xa[cc] + Xb[cc] * xac);
+            for (int d = cc + 1; d < N; d++)
+                Kq[d] += fw * (xbc * Xa[d] + Xb[d] * xac);
         }
     }
 }
@@ -344,6 +407,69 @@ static int factor(Ctx *c)
     memcpy(E, BLK(OT, M - 1, np), sizeof(double) * np * np);     /* the running H[M-1][k] */
     double *last = BLK(Hd, M - 1, np);
     int ok = 1;
+    if (x_gemm && np >= BLAS_FROM) {
+        /* the same steps on BLAS: a row-major array is the column-major transpose, so the
+         * row-major lower factor L is LAPACK's upper U = L' ('U' below), X = B L^{-T} is
+         * X' = L^{-1} B' (trsm 'L', 'U', 'T'), S -= A A' on row-major lower triangles is
+         * syrk 'U', 'T' on the column-major views, and E = -Lm Ls' is E' = -Ls_cm' Lm_cm */
+        const int n = np;
+        const double one = 1.0, mone = -1.0, zero = 0.0;
+        int info = 0;
+        double *RHS = (double *)malloc(sizeof(double) * 2 * np * np);
+        if (!RHS)
+            ok = 0;
+        for (int k = 0; k < M - 1 && ok; k++) {
+            double *Dk = BLK(Hd, k, np);
+            x_potrf("U", &n, Dk, &n, &info);
+            if (info) {
+                ok = 0;
+                break;
+            }
+            for (int i = 0; i < np; i++)              /* the strict upper part (row-major) */
+                for (int jj = i + 1; jj < np; jj++)
+                    Dk[i * np + jj] = 0.0;
+            if (k == M - 2) {
+                const double *O = BLK(OT, M - 2, np);
+                for (int p = 0; p < np; p++)
+                    for (int q = 0; q < np; q++)
+                        E[p * np + q] += O[q * np + p];
+            }
+            /* both right-hand sides in one trsm: [L[M-1][k] | L[k+1][k]] (column-major,
+             * n × 2n) = L^{-1} [E' | O_k'] */
+            double *Lmk = BLK(Ll, k, np), *Lsk = RHS + (size_t)np * np;
+            const int two = k < M - 2 ? 2 * n : n;
+            memcpy(RHS, E, sizeof(double) * np * np);
+            if (k < M - 2) {
+                const double *O = BLK(OT, k, np);
+                for (int p = 0; p < np; p++)          /* O_k (row-major) from OT_k */
+                    for (int q = 0; q < np; q++)
+                        Lsk[p * np + q] = O[q * np + p];
+            }
+            x_trsm("L", "U", "T", "N", &n, &two, &one, Dk, &n, RHS, &n);
+            memcpy(Lmk, RHS, sizeof(double) * np * np);
+            x_syrk("U", "T", &n, &n, &mone, Lmk, &n, &one, last, &n);
+            if (k < M - 2) {
+                memcpy(BLK(Lsave, k, np), Lsk, sizeof(double) * np * np);
+                x_syrk("U", "T", &n, &n, &mone, Lsk, &n, &one, BLK(Hd, k + 1, np), &n);
+                x_gemm("T", "N", &n, &n, &n, &mone, Lsk, &n, Lmk, &n, &zero, E, &n);
+            }
+        }
+        if (ok) {
+            x_potrf("U", &n, last, &n, &info);
+            if (info)
+                ok = 0;
+            else
+                for (int i = 0; i < np; i++)
+                    for (int jj = i + 1; jj < np; jj++)
+                        last[i * np + jj] = 0.0;
+        }
+        if (ok)
+            memcpy(c->Ls, Lsave, sizeof(double) * (M > 2 ? M - 2 : 0) * np * np);
+        free(RHS);
+        free(Lsave);
+        free(Lk);
+        return ok;
+    }
     for (int k = 0; k < M - 1 && ok; k++) {
         double *Dk = BLK(Hd, k, np);
         if (!chol(np, Dk, Lk)) {
@@ -399,79 +525,135 @@ static int factor(Ctx *c)
     return ok;
 }
 
+/* t := L'^{-1} t in place (L lower, row-major): by rows of L, contiguous */
+static void back_lt(int np, const double *L, double *t)
+{
+    for (int i = np - 1; i >= 0; i--) {
+        double xi = t[i] / L[i * np + i];
+        t[i] = xi;
+        const double *Li = L + (size_t)i * np;
+        for (int m = 0; m < i; m++)
+            t[m] -= Li[m] * xi;
+    }
+}
+
+/* t -= A' x (A np×np row-major): by rows of A, contiguous */
+static void sub_atx(int np, const double *A, const double *x, double *t)
+{
+    for (int m = 0; m < np; m++) {
+        double xm = x[m];
+        const double *Am = A + (size_t)m * np;
+        for (int i = 0; i < np; i++)
+            t[i] -= Am[i] * xm;
+    }
+}
+
+/* solve_T on BLAS (the row-major blocks as column-major transposes, as in factor) */
+static void solve_T_blas(Ctx *c, const double *r, double *x)
+{
+    const int M = c->M, n = c->np, one_i = 1;
+    const double one = 1.0, mone = -1.0;
+    double *y = c->r3;
+    for (int k = 0; k < M - 1; k++) {
+        double *yk = y + (size_t)k * n;
+        memcpy(yk, r + (size_t)k * n, sizeof(double) * n);
+        if (k > 0)                                      /* yk -= Ls_{k-1} y_{k-1} */
+            x_gemv("T", &n, &n, &mone, BLK(c->Ls, k - 1, n), &n, yk - n, &one_i, &one, yk,
+                   &one_i);
+        x_trsv("U", "T", "N", &n, BLK(c->Ld, k, n), &n, yk, &one_i);     /* L yk = t */
+    }
+    double *xl = x + (size_t)(M - 1) * n;
+    memcpy(xl, r + (size_t)(M - 1) * n, sizeof(double) * n);
+    for (int j = 0; j < M - 1; j++)                     /* -= Σ_j L[M-1][j] y_j */
+        x_gemv("T", &n, &n, &mone, BLK(c->Ll, j, n), &n, y + (size_t)j * n, &one_i, &one, xl,
+               &one_i);
+    x_trsv("U", "T", "N", &n, BLK(c->Ld, M - 1, n), &n, xl, &one_i);
+    x_trsv("U", "N", "N", &n, BLK(c->Ld, M - 1, n), &n, xl, &one_i);     /* L' x = y */
+    for (int k = M - 2; k >= 0; k--) {
+        double *xk = x + (size_t)k * n;
+        memcpy(xk, y + (size_t)k * n, sizeof(double) * n);
+        x_gemv("N", &n, &n, &mone, BLK(c->Ll, k, n), &n, xl, &one_i, &one, xk, &one_i);
+        if (k < M - 2)
+            x_gemv("N", &n, &n, &mone, BLK(c->Ls, k, n), &n, xk + n, &one_i, &one, xk,
+                   &one_i);
+        x_trsv("U", "N", "N", &n, BLK(c->Ld, k, n), &n, xk, &one_i);
+    }
+}
+
 /* x = (P part of H)⁻¹ r in the scaled space, from the block factor */
 static void solve_T(Ctx *c, const double *r, double *x)
 {
     int M = c->M, np = c->np;
+    if (x_gemv && c->np >= BLAS_FROM) {
+        solve_T_blas(c, r, x);
+        return;
+    }
     double *y = c->r3;
     double t[MAXS * (MAXS + 1) / 2];
     for (int k = 0; k < M - 1; k++) {
         const double *Lk = BLK(c->Ld, k, np);
+        const double *Ls = k > 0 ? BLK(c->Ls, k - 1, np) : NULL;
+        const double *yp = y + (size_t)(k - 1) * np;
+        double *yk = y + (size_t)k * np;
         for (int i = 0; i < np; i++) {
             double sum = r[(size_t)k * np + i];
-            if (k > 0 && k <= M - 2) {
-                const double *Ls = BLK(c->Ls, k - 1, np);
-                if (k - 1 < M - 2)
-                    for (int m = 0; m < np; m++)
-                        sum -= Ls[i * np + m] * y[(size_t)(k - 1) * np + m];
+            if (Ls) {
+                const double *Li = Ls + (size_t)i * np;
+                for (int m = 0; m < np; m++)
+                    sum -= Li[m] * yp[m];
             }
+            const double *Li = Lk + (size_t)i * np;
             for (int m = 0; m < i; m++)
-                sum -= Lk[i * np + m] * y[(size_t)k * np + m];
-            y[(size_t)k * np + i] = sum / Lk[i * np + i];
+                sum -= Li[m] * yk[m];
+            yk[i] = sum / Li[i];
         }
     }
     {
         int k = M - 1;
         const double *Lk = BLK(c->Ld, k, np);
-        for (int i = 0; i < np; i++) {
-            double sum = r[(size_t)k * np + i];
-            for (int j = 0; j < M - 1; j++) {
-                const double *Lm = BLK(c->Ll, j, np);
+        for (int i = 0; i < np; i++)
+            t[i] = r[(size_t)k * np + i];
+        for (int j = 0; j < M - 1; j++) {
+            const double *Lm = BLK(c->Ll, j, np), *yj = y + (size_t)j * np;
+            for (int i = 0; i < np; i++) {
+                const double *Li = Lm + (size_t)i * np;
+                double sum = 0.0;
                 for (int m = 0; m < np; m++)
-                    sum -= Lm[i * np + m] * y[(size_t)j * np + m];
+                    sum += Li[m] * yj[m];
+                t[i] -= sum;
             }
-            t[i] = sum;
         }
+        double *xk = x + (size_t)k * np;
         for (int i = 0; i < np; i++) {
+            const double *Li = Lk + (size_t)i * np;
             double sum = t[i];
             for (int m = 0; m < i; m++)
-                sum -= Lk[i * np + m] * y[(size_t)k * np + m];
-            y[(size_t)k * np + i] = sum / Lk[i * np + i];
+                sum -= Li[m] * xk[m];
+            xk[i] = sum / Li[i];
         }
-        for (int i = np - 1; i >= 0; i--) {
-            double sum = y[(size_t)k * np + i];
-            for (int m = i + 1; m < np; m++)
-                sum -= Lk[m * np + i] * x[(size_t)k * np + m];
-            x[(size_t)k * np + i] = sum / Lk[i * np + i];
-        }
+        back_lt(np, Lk, xk);
     }
     const double *xl = x + (size_t)(M - 1) * np;
     for (int k = M - 2; k >= 0; k--) {
-        const double *Lk = BLK(c->Ld, k, np), *Lm = BLK(c->Ll, k, np);
-        for (int i = 0; i < np; i++) {
-            double sum = y[(size_t)k * np + i];
-            for (int m = 0; m < np; m++)
-                sum -= Lm[m * np + i] * xl[m];
-            if (k < M - 2) {
-                const double *Ls = BLK(c->Ls, k, np);
-                for (int m = 0; m < np; m++)
-                    sum -= Ls[m * np + i] * x[(size_t)(k + 1) * np + m];
-            }
-            t[i] = sum;
-        }
-        for (int i = np - 1; i >= 0; i--) {
-            double sum = t[i];
-            for (int m = i + 1; m < np; m++)
-                sum -= Lk[m * np + i] * x[(size_t)k * np + m];
-            x[(size_t)k * np + i] = sum / Lk[i * np + i];
-        }
+        double *xk = x + (size_t)k * np;
+        memcpy(xk, y + (size_t)k * np, sizeof(double) * np);
+        sub_atx(np, BLK(c->Ll, k, np), xl, xk);
+        if (k < M - 2)
+            sub_atx(np, BLK(c->Ls, k, np), x + (size_t)(k + 1) * np, xk);
+        back_lt(np, BLK(c->Ld, k, np), xk);
     }
 }
 
 static int factor_all(Ctx *c)
 {
-    for (size_t i = 0; i < sizeof(RIDGES) / sizeof(RIDGES[0]); i++) {
-        c->ridge = RIDGES[i];
+    size_t nr = sizeof(RIDGES) / sizeof(RIDGES[0]);
+    for (size_t i = 0; i <= nr; i++) {
+        if (i == 0)
+            c->ridge = c->ridge0;
+        else if (RIDGES[i - 1] > c->ridge0)
+            c->ridge = RIDGES[i - 1];
+        else
+            continue;
         if (!factor(c))
             continue;
         solve_T(c, c->h, c->v);
@@ -633,7 +815,8 @@ static int all_finite(size_t n, const double *v)
 
 /* The analysis LMI's primal point (y, its iterations), or a non-zero status. */
 int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, double RELTOL,
-                     double RELTOL_OK, double PTOL, double DTOL, int refine, double *y_out, int *iterations)
+                     double RELTOL_OK, double PTOL, double DTOL, int refine, double ridge, double *y_out,
+                     int *iterations)
 {
     if (M < 3 || N < 1 || s <= N || s > MAXS)
         return H_SIZE;
@@ -646,6 +829,7 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, doub
     c->np = np;
     c->nv = nv;
     c->refine = refine;
+    c->ridge0 = ridge > 0 ? ridge : RIDGES[0];
     c->W = W;
     c->C = C;
     for (int a = 0, p = 0; a < N; a++)

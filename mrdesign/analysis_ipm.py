@@ -26,10 +26,10 @@ loop almost unreachable from the noise), along which an infeasible-start method'
 the P found here is of Clarabel's size (`m60-n6`: ‖P‖ 1.29e4 against 1.21e4).
 
 Only worth it for large blocks (:data:`MIN_STATES`); any failure raises
-:class:`StructuredError` and the caller solves the problem with Clarabel. Below
-:data:`C_MAX_STATES` states the same method runs compiled (mrdesign/_hsd.c through
+:class:`StructuredError` and the caller solves the problem with Clarabel. For blocks Z_k
+of up to :data:`C_MAX_BLOCK` rows the same method runs compiled (mrdesign/_hsd.c through
 :mod:`mrdesign.ckernel`) when the C extension is built: the same steps, with its own dense
-algebra instead of numpy calls.
+algebra for small blocks and scipy's BLAS for the Schur complement's large ones.
 """
 
 from __future__ import annotations
@@ -52,11 +52,14 @@ from .lyapunov import periodic_lyapunov
 #: but its γ path moves by up to 2.5e-4 with the BLAS kernel family, Clarabel's by < 4e-5;
 #: bench/README.md)
 MIN_STATES = 8
-#: below this many states N the method runs compiled (mrdesign/_hsd.c, when built), with
-#: :mod:`mrdesign.hsd`'s own settings: the same iterations, ~1.8x faster at N = 10, M = 12
-#: (`paper-hold`: 186-237 ms against 340-384 ms per analysis); at N = 12, M = 60 (`m60-n6`)
-#: a tie (2.6 against 2.4 s), so numpy's BLAS from there on
-C_MAX_STATES = 12
+#: the method runs compiled (mrdesign/_hsd.c, when built) for blocks Z_k of up to this size
+#: s = N + n_d (the kernel's MAXS), with :mod:`mrdesign.hsd`'s own settings: at N = 10,
+#: M = 12 (`paper-hold`) the numpy method's iterations, 186-237 ms against 340-384 ms per
+#: analysis (session 13). Its Schur complement's blocks of 28 or more unknowns (N >= 7) are
+#: factored and solved with scipy's BLAS (:func:`mrdesign.ckernel._register_blas`, session
+#: 14): at N = 12, M = 60 (`m60-n6`) 65-112 ms per iteration against numpy's 130-182 ms
+#: (before, with the kernel's own loops, a tie)
+C_MAX_BLOCK = 64
 #: Tikhonov term of the Jacobi-scaled Schur complement (unit diagonal): near the optimum H
 #: is singular to working precision; the refinement against the exact H corrects the solve
 RIDGE = 1e-12
@@ -424,7 +427,7 @@ def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
     c = np.zeros(lmi.nv)
     c[-1] = 1.0
     t0 = time.perf_counter()
-    if lmi.N < C_MAX_STATES and ckernel.available():
+    if lmi.s <= C_MAX_BLOCK and ckernel.available():
         # the same method compiled (mrdesign/_hsd.c)
         res = ckernel.analysis_hsd(lmi.W, lmi.C, hsd.RELTOL, hsd.RELTOL, hsd.PTOL, hsd.DTOL,
                                    REFINE)

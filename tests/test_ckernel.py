@@ -231,3 +231,61 @@ def test_synth_says_when_the_numpy_kernels_ran(tmp_path):
         pytest.skip("the C extension is not built")
     fast = CliRunner().invoke(app, args + [str(tmp_path / "b")], env={**env, ckernel.ENV: ""})
     assert fast.exit_code == 0 and "numpy kernels" not in fast.output
+
+
+@pytest.mark.parametrize("seed", [40, 41])
+def test_c_structured_analysis_on_blas_blocks(seed, monkeypatch):
+    """N = 8 (Schur blocks of 36 unknowns: factored and solved with scipy's BLAS through
+    its Cython capsules): the same γ² as the kernel's own loops and as the numpy method, to
+    1e-7, within a few iterations of each (rounding differs); each point, moved inside as
+    AI.analysis does, keeps Z_k ≽ 0 by numpy eigenvalues and is at the lifted norm."""
+    from mrdesign import analysis_ipm as AI
+    from mrdesign import hsd
+
+    Acl, Bcl, E1k, E2k, nu = _small_loop(seed, M=6, N=8)
+    mu = margin_for(nu)
+    lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    monkeypatch.delenv(ckernel.ENV, raising=False)
+    if ckernel._load() is None:
+        pytest.skip("the C extension is not built")
+    args = (lmi.W, lmi.C, hsd.RELTOL, hsd.RELTOL, hsd.PTOL, hsd.DTOL, 1)
+    try:
+        assert ckernel.use_blas(False) is False
+        y_own, its_own = ckernel.analysis_hsd(*args)
+        assert ckernel.use_blas(True) is True
+        y_blas, its_blas = ckernel.analysis_hsd(*args)
+    finally:
+        ckernel.use_blas(True)
+    monkeypatch.setenv(ckernel.ENV, "numpy")
+    g2_np, _, its_np, _, _ = AI.analysis(Acl, Bcl, E1k, E2k, mu)
+    assert abs(its_blas - its_own) <= 3 and abs(its_blas - its_np) <= 3
+    g2 = []
+    for y in (y_own, y_blas):
+        yr = AI.restore_margin(lmi, y)
+        assert np.linalg.eigvalsh(lmi.C + lmi.adj(yr))[:, 0].min() >= 0
+        g2.append(yr[-1])
+    assert g2[1] == pytest.approx(g2[0], rel=1e-7)
+    assert g2[1] == pytest.approx(g2_np, rel=1e-7)
+    assert nu * (1 - 1e-9) <= np.sqrt(g2[1]) <= nu * (1 + 1e-6)
+
+
+def test_c_analysis_without_scipys_blas_uses_its_own_loops(monkeypatch):
+    """A capsule that cannot be found leaves the kernel on its own loops (no error), and the
+    analysis of a loop with BLAS-sized blocks still solves."""
+    from mrdesign import analysis_ipm as AI
+    from mrdesign import hsd
+
+    if ckernel._load() is None:
+        pytest.skip("the C extension is not built")
+    monkeypatch.delenv(ckernel.ENV, raising=False)
+    monkeypatch.setattr(ckernel, "_BLAS_ROUTINES",
+                        ckernel._BLAS_ROUTINES + (("cython_blas", "no_such_routine"),))
+    try:
+        assert ckernel.use_blas(True) is False
+        Acl, Bcl, E1k, E2k, nu = _small_loop(40, M=6, N=8)
+        lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, margin_for(nu))
+        y, _ = ckernel.analysis_hsd(lmi.W, lmi.C, hsd.RELTOL, hsd.RELTOL, hsd.PTOL, hsd.DTOL, 1)
+        assert np.sqrt(AI.restore_margin(lmi, y)[-1]) == pytest.approx(nu, rel=1e-6)
+    finally:
+        monkeypatch.undo()
+        assert ckernel.use_blas(True) is True
