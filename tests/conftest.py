@@ -12,6 +12,7 @@ from mrdesign.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 SPECS = ROOT / "specs"
+DATA = ROOT / "tests" / "data"
 
 
 @pytest.fixture(scope="session")

@@ -289,3 +289,30 @@ def test_c_analysis_without_scipys_blas_uses_its_own_loops(monkeypatch):
     finally:
         monkeypatch.undo()
         assert ckernel.use_blas(True) is True
+
+
+def test_c_structured_analysis_of_a_loop_whose_endgame_failed(monkeypatch):
+    """The loop of bench/run.py's n = 8 sweep case after one Algorithm 1 iteration (N = 16,
+    M = 12; tests/data/loop_n8_sweep.npz): the compiled method with the ridge 1e-12 ran out of
+    iterations on it (numpy: 14) and Clarabel took over; with analysis_ipm.C_RIDGES it
+    solves, at the lifted norm, its point inside the LMI by numpy eigenvalues."""
+    from mrdesign import analysis_ipm as AI
+    from mrdesign.lifting import lifted_norm
+
+    from .conftest import DATA
+
+    if ckernel._load() is None:
+        pytest.skip("the C extension is not built")
+    monkeypatch.delenv(ckernel.ENV, raising=False)
+    d = np.load(DATA / "loop_n8_sweep.npz", allow_pickle=False)
+    Acl, Bcl, E1k, E2k, mu = d["Acl"], d["Bcl"], d["E1k"], d["E2k"], float(d["mu"])
+    calls = []
+    real = ckernel.analysis_hsd
+    monkeypatch.setattr(ckernel, "analysis_hsd", lambda *a: calls.append(a[-1]) or real(*a))
+    g2, P, its, _, zmin = AI.analysis(Acl, Bcl, E1k, E2k, mu)
+    assert calls and calls[0] == AI.C_RIDGES[0] and its < 30
+    nu = lifted_norm(Acl, Bcl, E1k, E2k)
+    assert nu * (1 - 1e-9) <= np.sqrt(g2) <= nu * (1 + 1e-6)
+    lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    assert zmin >= 0
+    assert np.linalg.eigvalsh(lmi.C + lmi.adj(lmi.pack(P, g2)))[:, 0].min() >= 0
