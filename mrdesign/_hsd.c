@@ -26,11 +26,15 @@ enum { H_OK = 0, H_SIZE = 1, H_MEMORY = 2, H_SINGULAR = 3, H_CONE = 4, H_EIG = 5
        H_STALL = 6, H_INFEASIBLE = 7, H_MAXITER = 8, H_NUMERIC = 9, H_SCALING = 10,
        H_SVD = 11 };
 
-/* Tikhonov terms tried in turn on the Jacobi-scaled Schur complement's diagonal when its
- * Cholesky factorisation fails (near the optimum it is singular to working precision; the
- * refinement against the exact H corrects the solves) */
+/* Tikhonov terms on the Jacobi-scaled Schur complement's diagonal, tried in turn after the
+ * caller's first (the larger ones) when its Cholesky factorisation fails (near the optimum it
+ * is singular to working precision; the refinement against the exact H corrects the solves) */
 static const double RIDGES[] = {1e-12, 1e-10, 1e-8};
 #define INFTOL 1e-8
+#define MAX_ITER 30
+#define STALL 5
+#define STALL_FROM 15
+#define STEP 0.99
 
 /* BLAS and LAPACK from the caller (scipy's Cython capsules, Fortran interface, 32-bit
  * integers: mrdesign.ckernel registers them); when set, the Schur complement's block
@@ -82,10 +86,6 @@ int mrd_blas_set(void)
 {
     return x_gemm != NULL;
 }
-#define MAX_ITER 30
-#define STALL 5
-#define STALL_FROM 15
-#define STEP 0.99
 
 /* ---------------------------------------------------------------------------------------- */
 /* small dense helpers (row-major) */

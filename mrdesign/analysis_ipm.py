@@ -64,11 +64,12 @@ C_MAX_BLOCK = 64
 #: is singular to working precision; the refinement against the exact H corrects the solve
 RIDGE = 1e-12
 #: the compiled method's ridge (its first; mrdesign/_hsd.c escalates when a factorisation
-#: fails), then the ones it retries with when it runs out of iterations or stalls. With
-#: RIDGE, its endgame was slower than numpy's on some loops and failed on one (session 14:
-#: the n = 8 sweep loop, N = 16: 30 iterations without reaching the gap, numpy 14; with
-#: 1e-10, 14; `m60-n6`'s initial loop 27 → 17 iterations, γ to 4e-9)
-C_RIDGES = (1e-10, 1e-8)
+#: fails). With RIDGE, its endgame was slower than numpy's on some loops and failed on one
+#: (session 14: the n = 8 sweep loop, N = 16: 30 iterations without reaching the gap, numpy
+#: 14; with 1e-10, 14; `m60-n6`'s initial loop 27 → 17 iterations, γ to 4e-9). Not retried
+#: with a larger one: on the n = 12 sweep's loops (N = 24), where numpy's method stalls too,
+#: 1e-8 runs out of iterations as well, 8 s more per analysis before Clarabel's turn
+C_RIDGE = 1e-10
 #: steps of iterative refinement of each Newton solve against H applied exactly
 #: (without: 8 of `m60-n6`'s first 31 analyses do not converge)
 REFINE = 1
@@ -435,11 +436,8 @@ def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
     t0 = time.perf_counter()
     if lmi.s <= C_MAX_BLOCK and ckernel.available():
         # the same method compiled (mrdesign/_hsd.c)
-        for ridge in C_RIDGES:
-            res = ckernel.analysis_hsd(lmi.W, lmi.C, hsd.RELTOL, hsd.RELTOL, hsd.PTOL,
-                                       hsd.DTOL, REFINE, ridge)
-            if res is not None or ckernel.last_status not in (6, 8):   # stalled, out of its
-                break
+        res = ckernel.analysis_hsd(lmi.W, lmi.C, hsd.RELTOL, hsd.RELTOL, hsd.PTOL, hsd.DTOL,
+                                   REFINE, C_RIDGE)
         if res is None:
             raise StructuredError("the structured method (C kernel) failed: status "
                                   f"{ckernel.last_status}")

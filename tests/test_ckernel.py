@@ -310,7 +310,7 @@ def test_c_structured_analysis_of_a_loop_whose_endgame_failed(monkeypatch):
     real = ckernel.analysis_hsd
     monkeypatch.setattr(ckernel, "analysis_hsd", lambda *a: calls.append(a[-1]) or real(*a))
     g2, P, its, _, zmin = AI.analysis(Acl, Bcl, E1k, E2k, mu)
-    assert calls and calls[0] == AI.C_RIDGES[0] and its < 30
+    assert calls == [AI.C_RIDGE] and its < 30
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     assert nu * (1 - 1e-9) <= np.sqrt(g2) <= nu * (1 + 1e-6)
     lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
