@@ -333,6 +333,18 @@ static void right_solve_lt(int n, const double *B, int transposed, const double 
         }
 }
 
+/* S -= A A' on the lower triangle of S (A, S n×n row-major) */
+static void sub_aat_lower(int n, const double *A, double *S)
+{
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j <= i; j++) {
+            double sum = 0.0;
+            for (int m = 0; m < n; m++)
+                sum += A[i * n + m] * A[j * n + m];
+            S[i * n + j] -= sum;
+        }
+}
+
 /* the Schur complement H(U) factored (Jacobi-scaled, ridge on its diagonal) */
 static int factor(Ctx *c)
 {
@@ -485,25 +497,11 @@ static int factor(Ctx *c)
         }
         double *Lmk = BLK(Ll, k, np);
         right_solve_lt(np, E, 0, Lk, Lmk);               /* L[M-1][k] = E Lk^{-T} */
-        /* last -= Lmk Lmk' */
-        for (int i = 0; i < np; i++)
-            for (int jj = 0; jj <= i; jj++) {
-                double sum = 0.0;
-                for (int m = 0; m < np; m++)
-                    sum += Lmk[i * np + m] * Lmk[jj * np + m];
-                last[i * np + jj] -= sum;
-            }
+        sub_aat_lower(np, Lmk, last);                    /* last -= Lmk Lmk' */
         if (k < M - 2) {
             double *Lsk = BLK(Lsave, k, np);
             right_solve_lt(np, BLK(OT, k, np), 1, Lk, Lsk);   /* L[k+1][k] = O_k Lk^{-T} */
-            double *Dn = BLK(Hd, k + 1, np);        /* lower triangle: all chol reads */
-            for (int i = 0; i < np; i++)
-                for (int jj = 0; jj <= i; jj++) {
-                    double sum = 0.0;
-                    for (int m = 0; m < np; m++)
-                        sum += Lsk[i * np + m] * Lsk[jj * np + m];
-                    Dn[i * np + jj] -= sum;
-                }
+            sub_aat_lower(np, Lsk, BLK(Hd, k + 1, np));   /* lower triangle: all chol reads */
             /* E = -L[M-1][k] L[k+1][k]' */
             for (int i = 0; i < np; i++)
                 for (int jj = 0; jj < np; jj++) {

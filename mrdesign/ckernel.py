@@ -18,6 +18,7 @@ from __future__ import annotations
 import ctypes
 import importlib.util
 import os
+import sys
 import threading
 
 import numpy as np
@@ -86,18 +87,17 @@ def _capsule_pointer(capsule) -> int:
 
 
 def _register_blas(lib) -> bool:
-    """Give the analysis kernel scipy's BLAS and LAPACK (dgemm, dsyrk, dtrsm, dgemv, dtrsv, dpotrf from
-    ``scipy.linalg.cython_blas`` / ``cython_lapack``, loaded by
+    """Give the analysis kernel scipy's BLAS and LAPACK (dgemm, dsyrk, dtrsm, dgemv, dtrsv,
+    dpotrf from ``scipy.linalg.cython_blas`` / ``cython_lapack``, loaded by
     :func:`mrdesign.blas.scipy_lapack` without the scipy.linalg package), for the block
-    Cholesky of large Schur complements (mrdesign/_hsd.c: blocks of 28 unknowns or more, N
-    >= 7). Once per process; False (the kernel's own loops) if anything is missing."""
+    Cholesky and the block solves of large Schur complements (mrdesign/_hsd.c: blocks of
+    28 unknowns or more, N >= 7). Once per process; False (the kernel's own loops) if
+    anything is missing."""
     global _blas_tried
     with _lock:
         if not _blas_tried:
             _blas_tried = True
             try:
-                import sys
-
                 from .blas import scipy_lapack
 
                 scipy_lapack()
