@@ -80,7 +80,9 @@ STRUCTURED_GAMMA_RTOL = 1e-4
 #: again); `paper-output`'s: 3e-3 to 700x, and all but 3 not optimal, before (session 12)
 CONGRUENCE_GAMMA_RTOL = 1e-4
 #: at most this many congruence-scaled solves per analysis, each from the previous one's P,
-#: until one is within CONGRUENCE_GAMMA_RTOL of the norm
+#: until one is within CONGRUENCE_GAMMA_RTOL of the norm, or one that solved did not improve
+#: an optimal point (session 15: on `paper-output` no pass after such a one was better; on
+#: the n = 12 sweep row two more passes of 30 s each were worse, 439.7 and 493.4 against 435.2)
 CONGRUENCE_PASSES = 3
 #: the weight of Σ tr X_k in the congruence-scaled analysis, relative to γ_ref² per state
 CONGRUENCE_TRACE = 1e-7
@@ -503,7 +505,8 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
     outside by some μ. When that point is more than :data:`CONGRUENCE_GAMMA_RTOL` above
     ``gamma_ref`` (the exact norm) or the solve is not optimal, the problem is solved again in
     congruence-scaled coordinates (:func:`_congruence_analysis`, up to
-    :data:`CONGRUENCE_PASSES` times) from Clarabel's P, or from ``P_prev`` (the previous
+    :data:`CONGRUENCE_PASSES` times, not after a pass that did not improve an optimal
+    point) from Clarabel's P, or from ``P_prev`` (the previous
     analysis' P) when Clarabel gave none; the better point is kept, and ``info.method`` then
     ends in " (congruence-scaled)".
     """
@@ -569,10 +572,16 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
                     st2, y2, t2, P_next = _congruence_analysis(Acl, Bcl, E1k, E2k, mu, P_ref,
                                                                fast, gamma_ref)
                     t += t2
-                    if y2 is not None and (status != OPTIMAL or x is None or y2[-1] < x[-1]):
+                    optimal_before = status == OPTIMAL and x is not None
+                    if y2 is not None and (not optimal_before or y2[-1] < x[-1]):
                         status, x, method = st2, y2, scaled_method
                     if status == OPTIMAL and x is not None and x[-1] <= (
                             gamma_ref * (1 + CONGRUENCE_GAMMA_RTOL)) ** 2:
+                        break
+                    if optimal_before and y2 is not None and x is not y2:
+                        # a solved pass that did not improve an optimal point: a next one
+                        # from its P has not either (`paper-output`: never), and each costs
+                        # a new solver (the n = 12 sweep row: 30 s)
                         break
                     # the next pass from this one's P, or the previous analysis' if it gave
                     # none (a badly scaled reference: Clarabel's max_iterations)

@@ -102,6 +102,41 @@ def test_congruence_analysis_from_a_poor_reference_still_certifies():
     assert _zmin(Acl, Bcl, E1k, E2k, mu, P, g2) >= 0
 
 
+@pytest.mark.parametrize("better", [False, True])
+def test_congruence_passes_stop_after_one_that_did_not_improve(monkeypatch, better):
+    """Passes that improve the best point but stay above the norm's tolerance go on to
+    CONGRUENCE_PASSES; a pass that solved and did not improve an optimal point ends them (the
+    n = 12 sweep row: two more passes of 30 s each, both worse). The point kept is the best."""
+    Acl, Bcl, E1k, E2k = _ill_loop(0)
+    nu = lifted_norm(Acl, Bcl, E1k, E2k)
+    mu = margin_for(nu)
+    # Clarabel's reduced point, moved inside: optimal, above nu (1 + 1e-4) for a gamma_ref
+    # set below the norm, so the passes start
+    status, x, _ = _reduced_analysis(Acl, Bcl, E1k, E2k, mu, SETTINGS, None)
+    assert status == OPTIMAL
+    first = analysis_ipm.restore_margin(analysis_ipm.AnalysisLMI(Acl, Bcl, E1k, E2k, mu), x)
+    g_first = float(np.sqrt(first[-1]))
+    ref = g_first / 1.01
+    monkeypatch.setattr(lmi, "margin_for", lambda g: mu)       # the same μ as `first`
+    calls = []
+
+    def fake(Acl, Bcl, E1k, E2k, mu, P_ref, settings, gamma_ref=1.0):
+        calls.append(1)
+        y = first.copy()
+        y[-1] *= (1 - 1e-3 * len(calls)) ** 2 if better else (1 + 1e-3 * len(calls)) ** 2
+        return OPTIMAL, y, 0.0, P_ref
+
+    monkeypatch.setattr(lmi, "_congruence_analysis", fake)
+    g, P, info = analysis_lmi(Acl, Bcl, E1k, E2k, ref, stable=True, structured=False)
+    if better:
+        assert len(calls) == lmi.CONGRUENCE_PASSES
+        assert g == pytest.approx(g_first * (1 - 1e-3 * lmi.CONGRUENCE_PASSES), rel=1e-12)
+        assert info.method == "clarabel (congruence-scaled)"
+    else:
+        assert len(calls) == 1
+        assert g == pytest.approx(g_first, rel=1e-12) and info.method == "clarabel"
+
+
 def test_restore_state_blocks_gives_the_least_gamma_of_its_P():
     """A point outside (A) (a solver's) is moved inside: every block ≽ 0 by numpy, its γ² is
     the least for its P (lowering it by 1e-9 relative leaves (A)), and it is an upper bound
