@@ -811,10 +811,22 @@ static int all_finite(size_t n, const double *v)
     return 1;
 }
 
-/* The analysis LMI's primal point (y, its iterations), or a non-zero status. */
+/* The interface's version: mrdesign/ckernel.py refuses a build with another (a stale
+ * extension from an older checkout would be called with the wrong arguments). */
+int mrd_abi(void) { return 2; }
+
+/* The analysis LMI's primal point (y, its iterations), or a non-zero status.
+ *
+ * centre_steps: pure centring steps (σ = 1, no second-order term, the residuals kept) taken
+ * after the stopping rule is first met, the point returned after them: the last
+ * predictor-corrector steps leave the iterate near the boundary of the optimal face, and
+ * Problem 1 does better from a more central P (the lesson of sessions 3-4 with Clarabel's).
+ * Session 15, the paper with the ridge 1e-8 and three refinement steps: γ 30.5993 with two
+ * steps against 30.6015 without (Clarabel's analyses: 30.5993). They do not make one P less
+ * sensitive to the data's rounding (1e-13 relative moves P by 3e-6 to 3e-4 either way). */
 int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, double RELTOL,
-                     double RELTOL_OK, double PTOL, double DTOL, int refine, double ridge, double *y_out,
-                     int *iterations)
+                     double RELTOL_OK, double PTOL, double DTOL, int refine, double ridge,
+                     int centre_steps, double *y_out, int *iterations)
 {
     if (M < 3 || N < 1 || s <= N || s > MAXS)
         return H_SIZE;
@@ -910,7 +922,10 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, doub
     int nh = 0;
     double dg = 0, dgi = 0, lt = 0;
     status = H_MAXITER;
-    for (int it = 0; it <= MAX_ITER; it++) {
+    int centring = -1;      /* centring steps left once converged; -1 before */
+    if (centre_steps < 0)
+        centre_steps = 0;
+    for (int it = 0; it <= MAX_ITER + centre_steps; it++) {
         op(c, z, hrx);                              /* -Gt(z) = 𝒜(z) */
         for (int i = 0; i < nv; i++)
             rx[i] = hrx[i] - tau * cvec[i];
@@ -937,7 +952,12 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, doub
             status = H_NUMERIC;
             goto done;
         }
-        if (pres <= PTOL && dres <= DTOL && has_gap && relgap <= RELTOL) {
+        int met = pres <= PTOL && dres <= DTOL && has_gap && relgap <= RELTOL;
+        if (centring > 0)
+            centring--;                             /* a centring step was taken */
+        else if (centring < 0 && met && centre_steps > 0)
+            centring = centre_steps;                /* converged: centre before returning */
+        if (centring == 0 || (centring < 0 && met)) {
             for (int i = 0; i < nv; i++)
                 y_out[i] = x[i] / tau;
             *iterations = it;
@@ -959,7 +979,7 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, doub
             status = H_INFEASIBLE;
             goto done;
         }
-        if (it == MAX_ITER)
+        if (it == MAX_ITER && centring < 0)
             break;
         if (has_gap) {
             hist[nh++] = relgap;
@@ -1069,6 +1089,11 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, doub
             step = tmax == 0.0 ? 1.0 : fmin(1.0, (pass == 0 ? 1.0 : STEP) / tmax);
             if (pass == 0)
                 sigma = (1.0 - step) * (1.0 - step) * (1.0 - step);
+            if (pass == 0 && centring > 0) {       /* a pure centring step */
+                sigma = 1.0;
+                memset(ws3, 0, sizeof(double) * nz);
+                wkappa3 = 0.0;
+            }
             if (pass == 1) {
                 /* the scaling update (conelp's update_scaling) */
                 for (int i = 0; i < nv; i++)

@@ -25,7 +25,8 @@ The embedding is what keeps P bounded: these optima have an unbounded face (dire
 loop almost unreachable from the noise), along which an infeasible-start method's P drifts;
 the P found here is of Clarabel's size (`m60-n6`: ‖P‖ 1.29e4 against 1.21e4).
 
-Only worth it for large blocks (:data:`MIN_STATES`); any failure raises
+Only worth it for large blocks (:data:`MIN_STATES`; compiled, from :data:`C_MIN_STATES`
+on, the paper's size, with centring steps before it returns); any failure raises
 :class:`StructuredError` and the caller solves the problem with Clarabel. For blocks Z_k
 of up to :data:`C_MAX_BLOCK` rows the same method runs compiled (mrdesign/_hsd.c through
 :mod:`mrdesign.ckernel`) when the C extension is built: the same steps, with its own dense
@@ -48,10 +49,25 @@ from .lyapunov import periodic_lyapunov
 #: N = 6: 27 / 19 ms (M = 6), 32 / 25 (M = 12, as the paper), 54 / 52 (M = 24), a tie at
 #: M = 60; N = 8: 28 / 36 ms (M = 6), 43-47 / 64-70 (M = 12), 76 / 131 (M = 24), 284 / 493
 #: (M = 60), 508 / 970 (M = 120); N = 12, M = 60 (`m60-n6`): 0.73 s against 1.65 s.
-#: Not lowered for the compiled method (session 13: on the paper 35 % faster than Clarabel,
-#: but its γ path moves by up to 2.5e-4 with the BLAS kernel family, Clarabel's by < 4e-5;
-#: bench/README.md)
+#: This is the numpy method's threshold; the compiled one starts at :data:`C_MIN_STATES`
+#: (session 13 had not lowered it: without centring steps the paper's γ path moved by up to
+#: 2.5e-4 with the BLAS kernel family, Clarabel's by < 4e-5; bench/README.md)
 MIN_STATES = 8
+#: with the compiled method, from this N on (session 15): the paper's analyses (N = 6) in
+#: ~40 % less time than Clarabel's, and with the settings of :data:`C_SMALL` its γ path
+#: nearly as steady over OpenBLAS's kernel families as Clarabel's (the paper: 30.599271 to
+#: 30.600178 on five families against Clarabel's 30.59927-30.59928; the straightforward
+#: formulation 30.60026). :func:`min_states` says which applies
+C_MIN_STATES = 6
+#: the compiled method's settings for the loops only it takes (C_MIN_STATES <= N <
+#: MIN_STATES): the ridge, refinement steps and pure centring steps after convergence
+#: (mrdesign/_hsd.c). Chosen on the paper and ten random plants (n = 2-3, M = 6-24, 60
+#: iterations) against Clarabel: γ a median 1.1e-5 above (default kernels; Sandybridge's
+#: 2.7e-5), from -1.7e-3 to +3e-4, 20 % less time. The ridge steadies the path over the
+#: kernel families (session 13: the paper 30.6014-30.6016 with it, 30.5988-30.6045 with
+#: 1e-12), the centring steps bring γ back (30.6015 → 30.5993); with (1e-10, 1, 2) the
+#: paper was as good but two families' paths on the random plants parted by up to 6e-4
+C_SMALL = {"ridge": 1e-8, "refine": 3, "centre": 2}
 #: the method runs compiled (mrdesign/_hsd.c, when built) for blocks Z_k of up to this size
 #: s = N + n_d (the kernel's MAXS), with :mod:`mrdesign.hsd`'s own settings: at N = 10,
 #: M = 12 (`paper-hold`) the numpy method's iterations, 186-237 ms against 340-384 ms per
@@ -73,6 +89,12 @@ C_RIDGE = 1e-10
 #: steps of iterative refinement of each Newton solve against H applied exactly
 #: (without: 8 of `m60-n6`'s first 31 analyses do not converge)
 REFINE = 1
+
+
+def min_states() -> int:
+    """The least N for which the structured method is tried: :data:`C_MIN_STATES` with the
+    compiled kernel, else :data:`MIN_STATES`."""
+    return min(C_MIN_STATES, MIN_STATES) if ckernel.available() else MIN_STATES
 
 
 class StructuredError(RuntimeError):
@@ -436,8 +458,10 @@ def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
     t0 = time.perf_counter()
     if lmi.s <= C_MAX_BLOCK and ckernel.available():
         # the same method compiled (mrdesign/_hsd.c)
+        opts = (C_SMALL if lmi.N < MIN_STATES
+                else {"ridge": C_RIDGE, "refine": REFINE, "centre": 0})
         res = ckernel.analysis_hsd(lmi.W, lmi.C, hsd.RELTOL, hsd.RELTOL, hsd.PTOL, hsd.DTOL,
-                                   REFINE, C_RIDGE)
+                                   opts["refine"], opts["ridge"], opts["centre"])
         if res is None:
             raise StructuredError("the structured method (C kernel) failed: status "
                                   f"{ckernel.last_status}")

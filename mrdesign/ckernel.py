@@ -33,6 +33,10 @@ _tried = False
 #: 3 singular Schur complement, 6 stalled, 8 out of iterations, ...), for error messages
 last_status = None
 
+#: the interface version this module calls (mrdesign/_hsd.c's mrd_abi); another build is
+#: not used (the numpy methods run instead)
+ABI = 2
+
 #: blocks of the analysis kernel's Schur complement from this size on are factored with
 #: scipy's BLAS when it is registered (mrdesign/_hsd.c's BLAS_FROM)
 BLAS_FROM = 28
@@ -55,10 +59,14 @@ def _load():
                     fn.restype = ctypes.c_int
                     fn.argtypes = [ctypes.c_int] * 5 + [_dp, _dp, _dp, _bp, _dp] + \
                         [ctypes.c_double] * 3 + [ctypes.c_int, _ip, _ip, _ip]
+                    lib.mrd_abi.restype = ctypes.c_int
+                    lib.mrd_abi.argtypes = []
+                    if lib.mrd_abi() != ABI:
+                        raise ValueError("a stale build of the kernel")
                     fa = lib.mrd_analysis_hsd
                     fa.restype = ctypes.c_int
                     fa.argtypes = [ctypes.c_int] * 3 + [_dp, _dp] + [ctypes.c_double] * 4 + \
-                        [ctypes.c_int, ctypes.c_double, _dp, _ip]
+                        [ctypes.c_int, ctypes.c_double, ctypes.c_int, _dp, _ip]
                     lib.mrd_set_blas.restype = None
                     lib.mrd_set_blas.argtypes = [ctypes.c_void_p] * 6
                     lib.mrd_blas_set.restype = ctypes.c_int
@@ -168,7 +176,7 @@ def newton_blocks(S0, a, b, gsl: slice, eff, x, tol: float, centred: float, grow
 
 
 def analysis_hsd(W: np.ndarray, C: np.ndarray, reltol: float, reltol_ok: float, ptol: float,
-                 dtol: float, refine: int, ridge: float = 1e-12):
+                 dtol: float, refine: int, ridge: float = 1e-12, centre: int = 0):
     """The structured analysis' HSD solve (:func:`mrdesign.analysis_ipm.analysis`) in C:
     (y, iterations) for W = [Acl_k Bcl_k] (M, N, s) and the constant blocks C (M, s, s).
     Stopping as :func:`mrdesign.hsd.solve` at the relative gap ``reltol`` with the primal and
@@ -176,7 +184,8 @@ def analysis_hsd(W: np.ndarray, C: np.ndarray, reltol: float, reltol_ok: float, 
     within ``reltol_ok`` if there was one. ``refine``: steps of iterative refinement of each
     Schur-complement solve against H applied exactly; ``ridge``: the first Tikhonov term on
     the Jacobi-scaled Schur complement's diagonal (larger ones follow if its factorisation
-    fails). None when the kernel is not available
+    fails); ``centre``: pure centring steps after the stopping rule is met, the point
+    returned after them (mrdesign/_hsd.c). None when the kernel is not available
     or there is no such point (``last_status`` then says why: mrdesign/_hsd.c's codes)."""
     lib = _load() if available() else None
     if lib is None:
@@ -190,7 +199,7 @@ def analysis_hsd(W: np.ndarray, C: np.ndarray, reltol: float, reltol_ok: float, 
     its = ctypes.c_int(0)
     status = lib.mrd_analysis_hsd(M, N, s, W.ctypes.data_as(_dp), C.ctypes.data_as(_dp),
                                   reltol, reltol_ok, ptol, dtol, int(refine), float(ridge),
-                                  y.ctypes.data_as(_dp),
+                                  int(centre), y.ctypes.data_as(_dp),
                                   ctypes.byref(its))
     global last_status
     last_status = status

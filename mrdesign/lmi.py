@@ -491,7 +491,7 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
     ``stable=True`` (the caller knows the loop is stable, e.g. from its finite lifted norm)
     leaves out the implied P_k ≽ μI cones (:func:`_analysis_conic`), on every backend; the P
     found is checked against μ, and the full problem solved if it falls short. Loops with
-    N >= :data:`mrdesign.analysis_ipm.MIN_STATES` states are then solved by the structured
+    N >= :func:`mrdesign.analysis_ipm.min_states` states are then solved by the structured
     method of :mod:`mrdesign.analysis_ipm` first, unless ``structured=False``; when it fails
     and Clarabel solves the problem, ``info.method`` is "clarabel after structured".
 
@@ -534,7 +534,7 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
             return Pv
 
         method = "clarabel"
-        if (structured and stable and settings is None and N >= analysis_ipm.MIN_STATES
+        if (structured and stable and settings is None and N >= analysis_ipm.min_states()
                 and M >= 3):
             method = "clarabel after structured"
             # large problems: the structured method (its module docstring); Clarabel when it

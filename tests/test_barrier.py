@@ -181,7 +181,10 @@ def test_infeasible_start_raises_and_problem1_reports_it(step):
 def test_fast_design_records_the_method_and_verifies(paper_spec):
     r = synthesize(paper_spec, iterations=3)
     assert r.methods["problem1"] == {"barrier": 3}
-    assert r.methods["analysis"] == {"clarabel": 4}            # N = 6 < MIN_STATES: Clarabel
+    # N = 6: the compiled structured analysis (C_MIN_STATES), Clarabel without the kernel
+    from mrdesign import ckernel
+    assert r.methods["analysis"] == ({"structured": 4} if ckernel.available()
+                                     else {"clarabel": 4})
     assert r.ok and np.all(np.diff(r.gamma_history) < 0)
     slow = synthesize(dataclasses.replace(paper_spec, design=dataclasses.replace(
         paper_spec.design, fast=False)), iterations=1)

@@ -118,11 +118,14 @@ def test_kernel_problem1_on_real_blocks(step, monkeypatch):  # noqa: F811
 
 
 def test_paper_history_with_either_kernel(paper_spec, monkeypatch):
-    """Twelve iterations of the paper (Clarabel's analyses in both): the γ histories agree
-    to 1e-6 (measured 2.4e-7) and the JSON's solver section names the kernel."""
+    """Twelve iterations of the paper (Clarabel's analyses in both: the compiled structured
+    analysis held back to MIN_STATES): the γ histories agree to 1e-6 (measured 2.4e-7) and
+    the JSON's solver section names the kernel."""
+    from mrdesign import analysis_ipm as AI
     from mrdesign.results import result_dict
 
     monkeypatch.delenv(ckernel.ENV, raising=False)
+    monkeypatch.setattr(AI, "C_MIN_STATES", AI.MIN_STATES)
     rc = synthesize(paper_spec, iterations=12)
     _numpy(monkeypatch)
     rn = synthesize(paper_spec, iterations=12)
@@ -308,11 +311,81 @@ def test_c_structured_analysis_of_a_loop_whose_endgame_failed(monkeypatch):
     Acl, Bcl, E1k, E2k, mu = d["Acl"], d["Bcl"], d["E1k"], d["E2k"], float(d["mu"])
     calls = []
     real = ckernel.analysis_hsd
-    monkeypatch.setattr(ckernel, "analysis_hsd", lambda *a: calls.append(a[-1]) or real(*a))
+    monkeypatch.setattr(ckernel, "analysis_hsd", lambda *a: calls.append(a[7:]) or real(*a))
     g2, P, its, _, zmin = AI.analysis(Acl, Bcl, E1k, E2k, mu)
-    assert calls == [AI.C_RIDGE] and its < 30
+    assert calls == [(AI.C_RIDGE, 0)] and its < 30          # (ridge, centring steps)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     assert nu * (1 - 1e-9) <= np.sqrt(g2) <= nu * (1 + 1e-6)
     lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     assert zmin >= 0
     assert np.linalg.eigvalsh(lmi.C + lmi.adj(lmi.pack(P, g2)))[:, 0].min() >= 0
+
+
+def _paper_loops(paper_spec, monkeypatch, iterations=2):
+    """The analysis problems (Acl, Bcl, E1k, E2k, μ) of the paper's first iterations."""
+    from mrdesign import analysis_ipm as AI
+
+    loops, real = [], AI.analysis
+    monkeypatch.setattr(AI, "analysis", lambda *a: loops.append(a) or real(*a))
+    synthesize(paper_spec, iterations=iterations)
+    monkeypatch.setattr(AI, "analysis", real)
+    return loops
+
+
+def test_paper_size_loops_take_the_compiled_method_with_centring_steps(paper_spec,
+                                                                         monkeypatch):
+    """N = 6 (C_MIN_STATES <= N < MIN_STATES): the compiled method with C_SMALL's ridge,
+    refinement and two centring steps after convergence; its point is at the lifted norm
+    (to 1e-6) and inside the LMI by numpy eigenvalues, and the centring steps are taken (two
+    more iterations than without, the same γ² to 1e-6). Without the kernel, Clarabel."""
+    from mrdesign import analysis_ipm as AI
+    from mrdesign import hsd
+    from mrdesign.lifting import lifted_norm
+
+    if ckernel._load() is None:
+        pytest.skip("the C extension is not built")
+    monkeypatch.delenv(ckernel.ENV, raising=False)
+    assert AI.min_states() == AI.C_MIN_STATES == 6 < AI.MIN_STATES
+    loops = _paper_loops(paper_spec, monkeypatch)
+    assert len(loops) == 3 and loops[0][0].shape[1] == 6
+    calls, real = [], ckernel.analysis_hsd
+    monkeypatch.setattr(ckernel, "analysis_hsd", lambda *a: calls.append(a[6:]) or real(*a))
+    for Acl, Bcl, E1k, E2k, mu in loops:
+        g2, P, its, _, zmin = AI.analysis(Acl, Bcl, E1k, E2k, mu)
+        nu = lifted_norm(Acl, Bcl, E1k, E2k)
+        assert nu * (1 - 1e-9) <= np.sqrt(g2) <= nu * (1 + 1e-6)
+        lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+        Z = lmi.C + lmi.adj(lmi.pack(P, g2))
+        assert np.linalg.eigvalsh(Z)[:, 0].min() >= 0 and zmin >= 0
+        y0, its0 = real(lmi.W, lmi.C, hsd.RELTOL, hsd.RELTOL, hsd.PTOL, hsd.DTOL,
+                        AI.C_SMALL["refine"], AI.C_SMALL["ridge"], 0)
+        assert its == its0 + AI.C_SMALL["centre"] == its0 + 2
+        y2, _ = real(lmi.W, lmi.C, hsd.RELTOL, hsd.RELTOL, hsd.PTOL, hsd.DTOL,
+                     AI.C_SMALL["refine"], AI.C_SMALL["ridge"], 2)
+        assert abs(y2[-1] - y0[-1]) <= 1e-6 * y0[-1] and not np.array_equal(y2, y0)
+    c = AI.C_SMALL
+    assert calls == [(c["refine"], c["ridge"], c["centre"])] * len(loops)
+    _numpy(monkeypatch)
+    assert AI.min_states() == AI.MIN_STATES
+
+
+def test_paper_design_with_the_compiled_analysis_keeps_clarabels_gamma(paper_spec,
+                                                                       monkeypatch):
+    """60 iterations of the paper with its analyses compiled against the same design with
+    Clarabel's (C_MIN_STATES held back to MIN_STATES): the same final γ to 1e-4 relative,
+    issue 5's criterion against the straightforward formulation (measured 1.6e-7 with
+    OpenBLAS's Haswell kernels; 30.599271 against 30.599276), each design verified, its γ
+    history decreasing."""
+    from mrdesign import analysis_ipm as AI
+
+    if ckernel._load() is None:
+        pytest.skip("the C extension is not built")
+    monkeypatch.delenv(ckernel.ENV, raising=False)
+    rc = synthesize(paper_spec)
+    monkeypatch.setattr(AI, "C_MIN_STATES", AI.MIN_STATES)
+    rk = synthesize(paper_spec)
+    assert rc.ok and rk.ok and rc.iterations == rk.iterations == 60
+    assert rc.methods["analysis"].get("structured", 0) >= 55
+    assert rk.methods["analysis"] == {"clarabel": 61}
+    assert rc.gamma == pytest.approx(rk.gamma, rel=1e-4)
+    assert np.all(np.diff(rc.gamma_history) < 0)
