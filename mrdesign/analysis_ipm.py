@@ -93,7 +93,8 @@ REFINE = 1
 
 def min_states() -> int:
     """The least N for which the structured method is tried: :data:`C_MIN_STATES` with the
-    compiled kernel, else :data:`MIN_STATES`."""
+    compiled kernel (or :data:`MIN_STATES` if that is lower, as tests set it), else
+    :data:`MIN_STATES`."""
     return min(C_MIN_STATES, MIN_STATES) if ckernel.available() else MIN_STATES
 
 

@@ -389,3 +389,20 @@ def test_paper_design_with_the_compiled_analysis_keeps_clarabels_gamma(paper_spe
     assert rk.methods["analysis"] == {"clarabel": 61}
     assert rc.gamma == pytest.approx(rk.gamma, rel=1e-4)
     assert np.all(np.diff(rc.gamma_history) < 0)
+
+
+def test_a_build_with_another_interface_version_is_not_used(monkeypatch):
+    """A stale extension (an older checkout's build, whose mrd_analysis_hsd takes other
+    arguments) is refused by its mrd_abi(): the numpy methods run, and the analysis of a
+    paper-size loop goes to Clarabel."""
+    from mrdesign import analysis_ipm as AI
+
+    if ckernel._load() is None:
+        pytest.skip("the C extension is not built")
+    monkeypatch.delenv(ckernel.ENV, raising=False)
+    assert ckernel._load().mrd_abi() == ckernel.ABI
+    monkeypatch.setattr(ckernel, "_tried", False)
+    monkeypatch.setattr(ckernel, "_lib", None)
+    monkeypatch.setattr(ckernel, "ABI", ckernel.ABI + 1)
+    assert not ckernel.available() and ckernel.name() == "numpy"
+    assert AI.min_states() == AI.MIN_STATES
