@@ -1027,7 +1027,15 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, doub
             l2sum += lam[i] * lam[i];
         double mu = (l2sum + lt * lt) / (M * s + 1);
         double sigma = 0.0, step = 1.0, dtau = 0.0, dkappa = 0.0, wkappa3 = 0.0;
-        for (int pass = 0; pass < 2; pass++) {
+        int first_pass = 0;
+        if (centring > 0) {
+            /* a pure centring step: no predictor (its direction would only set σ and the
+             * second-order term, both fixed here) */
+            sigma = 1.0;
+            memset(ws3, 0, sizeof(double) * nz);
+            first_pass = 1;
+        }
+        for (int pass = first_pass; pass < 2; pass++) {
             memset(bs, 0, sizeof(double) * nz);
             for (int k = 0; k < M; k++)
                 for (int i = 0; i < s; i++)
@@ -1089,11 +1097,6 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, doub
             step = tmax == 0.0 ? 1.0 : fmin(1.0, (pass == 0 ? 1.0 : STEP) / tmax);
             if (pass == 0)
                 sigma = (1.0 - step) * (1.0 - step) * (1.0 - step);
-            if (pass == 0 && centring > 0) {       /* a pure centring step */
-                sigma = 1.0;
-                memset(ws3, 0, sizeof(double) * nz);
-                wkappa3 = 0.0;
-            }
             if (pass == 1) {
                 /* the scaling update (conelp's update_scaling) */
                 for (int i = 0; i < nv; i++)
