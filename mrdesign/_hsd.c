@@ -820,7 +820,8 @@ int mrd_abi(void) { return 2; }
  * centre_steps: pure centring steps (σ = 1, no second-order term, the residuals kept) taken
  * after the stopping rule is first met, the point returned after them: the last
  * predictor-corrector steps leave the iterate near the boundary of the optimal face, and
- * Problem 1 does better from a more central P (the lesson of sessions 3-4 with Clarabel's).
+ * Problem 1 does better from a more central P (the lesson of sessions 3-4, where Clarabel's
+ * more central P gave the better paths).
  * Session 15, the paper with the ridge 1e-8 and three refinement steps: γ 30.5993 with two
  * steps against 30.6015 without (Clarabel's analyses: 30.5993). They do not make one P less
  * sensitive to the data's rounding (1e-13 relative moves P by 3e-6 to 3e-4 either way). */

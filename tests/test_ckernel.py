@@ -393,8 +393,8 @@ def test_paper_design_with_the_compiled_analysis_keeps_clarabels_gamma(paper_spe
 
 def test_a_build_with_another_interface_version_is_not_used(monkeypatch):
     """A stale extension (an older checkout's build, whose mrd_analysis_hsd takes other
-    arguments) is refused by its mrd_abi(): the numpy methods run, and the analysis of a
-    paper-size loop goes to Clarabel."""
+    arguments) is refused by its mrd_abi(): the numpy methods run, and the structured
+    analysis is tried only from MIN_STATES on (paper-size loops go to Clarabel)."""
     from mrdesign import analysis_ipm as AI
 
     if ckernel._load() is None:
