@@ -12,7 +12,7 @@ $(BIN)/python:
 
 # bytecode compiled as a regular pip install would (an editable checkout under
 # PYTHONDONTWRITEBYTECODE=1 never gets any: every run then compiles mrdesign again, ~50 ms)
-$(STAMP): pyproject.toml mrdesign/_barrier.c mrdesign/_hsd.c mrdesign/_dense.h | $(BIN)/python
+$(STAMP): pyproject.toml $(wildcard mrdesign/solvers/_native/*) | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[dev,plot]'
 	$(BIN)/python -m compileall -q mrdesign
 	touch $(STAMP)

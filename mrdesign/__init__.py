@@ -1,6 +1,6 @@
 """mrdesign: observer-based controllers for multi-rate systems (Okajima, Arinaga & Hayashida 2023).
 
-The Python API (numpydoc-documented, in :mod:`mrdesign.public`)::
+The Python API (numpydoc-documented, in :mod:`mrdesign.api`)::
 
     from mrdesign import load_spec, synthesize, analyze, simulate
     spec = load_spec("specs/paper.yaml")
@@ -13,8 +13,8 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
-from .errors import DesignError, MrDesignError, ResultFileError, SolverError, SpecError  # noqa: E402
-from .spec import Spec, load_spec, spec_from_text  # noqa: E402
+from mrdesign.errors import DesignError, MrDesignError, ResultFileError, SolverError, SpecError  # noqa: E402
+from mrdesign.spec import Spec, load_spec, spec_from_text  # noqa: E402
 
 _LAZY = {"synthesize", "analyze", "simulate"}
 
@@ -23,9 +23,9 @@ def __getattr__(name: str):
     # the solver stack (cvxpy, clarabel, scipy) is imported on first use only, so
     # `import mrdesign` and `mrdesign --help` stay fast
     if name in _LAZY:
-        from . import public
+        from mrdesign import api
 
-        return getattr(public, name)
+        return getattr(api, name)
     raise AttributeError(f"module 'mrdesign' has no attribute {name!r}")
 
 

@@ -1,18 +1,174 @@
-"""Whole operations on files, one function per CLI command (the CLI only renders)."""
+"""The Python API: ``from mrdesign import load_spec, synthesize, analyze, simulate``, and the
+whole operations on files that the ``mrdesign`` commands call (one function per command; the
+CLI only renders).
+
+Each function takes objects or file paths and returns a result object; none prints or exits.
+Errors are :class:`~mrdesign.errors.MrDesignError` subclasses (``SpecError`` for bad input,
+``SolverError`` when an SDP fails, ``ResultFileError`` for a bad NPZ).
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING, Callable, Union
 
-from .analysis import AnalysisReport, analyze_controller, analyze_design
-from .blas import single_blas_thread
-from .errors import SpecError
-from .results import LoadedDesign, load_design
+import numpy as np
+
+from mrdesign.checks.verify import AnalysisReport, analyze_controller, analyze_design
+from mrdesign.solvers.blas import single_blas_thread
+from mrdesign.errors import SpecError
+from mrdesign.io.results import LoadedDesign, load_design
+from mrdesign.spec import Spec, load_spec
+
+if TYPE_CHECKING:                       # imported lazily: `import mrdesign` stays light
+    from mrdesign.design.result import DesignResult
+    from mrdesign.simulation import Trace
+
+PathLike = Union[str, Path]
+
+
+def _spec(spec: Spec | PathLike) -> Spec:
+    return spec if isinstance(spec, Spec) else load_spec(spec)
+
+
+def synthesize(spec: Spec | PathLike, *, iterations: int | None = None,
+               progress: Callable[[int, int, float], None] | None = None,
+               save: PathLike | None = None, workers: int | str = 1,
+               phase: Callable[[str], None] | None = None) -> "DesignResult":
+    """Design periodic observer-based gains by Algorithm 1 and verify them.
+
+    Parameters
+    ----------
+    spec : Spec or path
+        A validated spec (:func:`load_spec`) or the path of a YAML spec.
+    iterations : int, optional
+        Iterations of Algorithm 1; default: the spec's ``design.iterations``.
+    progress : callable, optional
+        Called as ``progress(i, i_max, gamma_i)`` after each iteration.
+    phase : callable, optional
+        Called as ``phase(text)`` when the verification of the final gains starts
+        (``"verifying"``; ``"verifying iteration j"`` when it steps back to iteration j).
+    save : path, optional
+        Also write ``SAVE.npz`` and ``SAVE.json`` (the files of ``mrdesign synth --out SAVE``,
+        without the optimality bound).
+    workers : int or "auto"
+        Processes solving Problem 1's independent blocks: 1 (default) here, or ``"auto"``
+        (the CPUs when M·N_d >= 100, what ``mrdesign synth`` uses). The result does not
+        depend on it. Workers are spawned: in a script, guard the entry point with
+        ``if __name__ == "__main__":``.
+
+    Returns
+    -------
+    DesignResult
+        ``gamma`` (the certified γ), ``gamma_history`` (exact norms of the iterates), ``F``
+        (M, m, N_d) and ``L`` (M, N_d, q), ``status`` and ``stop_reason``, ``verification``
+        (lifted norm, certificate, stability; ``ok`` when all pass), ``plant``, ``E1k``,
+        ``E2k``, ``timings``.
+
+    Raises
+    ------
+    SpecError
+        The spec is invalid or the schedule hides an unstable mode.
+    SolverError
+        The initial gains or the first analysis could not be computed.
+    """
+    from mrdesign.design.algorithm import synthesize as _synthesize
+
+    result = _synthesize(_spec(spec), progress=progress, iterations=iterations, workers=workers,
+                         phase=phase)
+    if save is not None:
+        from mrdesign.io.results import write_design
+
+        write_design(result, save, None)
+    return result
+
+
+def _loaded(design) -> "LoadedDesign":
+    from mrdesign.io.results import LoadedDesign, load_design
+
+    if isinstance(design, LoadedDesign):
+        return design
+    if isinstance(design, (str, Path)):
+        return load_design(design)
+    return LoadedDesign(path="", F=design.F, L=design.L, plant=design.plant, E1k=design.E1k,
+                        E2k=design.E2k, gamma=design.gamma,
+                        gamma_history=np.asarray(design.gamma_history),
+                        spec_yaml=design.spec.source_text)
+
+
+def analyze(design: "DesignResult | LoadedDesign | PathLike", *,
+            spec: Spec | PathLike | None = None, rtol: float = 1e-4) -> "AnalysisReport":
+    """Verify a design independently of how it was made (what ``mrdesign analyze`` does).
+
+    Parameters
+    ----------
+    design : DesignResult, LoadedDesign or path
+        The result of :func:`synthesize`, or a design/controller NPZ file.
+    spec : Spec or path, optional
+        Evaluate the gains on this spec's plant and schedule instead of the design's own
+        (same M and dimensions), e.g. a perturbed plant.
+    rtol : float
+        Largest accepted relative difference between the certified γ and the lifted norm.
+
+    Returns
+    -------
+    AnalysisReport
+        ``ok`` and ``problems``; ``stability`` (monodromy spectral radii), ``gamma_lmi``
+        (analysis LMI optimum), ``lifted_hinf_norm`` (AB13DD), ``certificate`` (an LMI
+        solution checked by numpy eigenvalues; its ``gamma`` is the certified γ).
+    """
+    from mrdesign.checks.verify import analyze_controller, analyze_design
+    from mrdesign.plant.periodic import plant_from_spec
+
+    d = _loaded(design)
+    plant, E1k, E2k = d.plant, d.E1k, d.E2k
+    if spec is not None:
+        s = _spec(spec)
+        plant, _, E1k, E2k = plant_from_spec(s)
+        if (plant.M, plant.N_d, plant.m, plant.q) != (d.plant.M, d.plant.N_d, d.plant.m,
+                                                      d.plant.q):
+            from mrdesign.errors import SpecError
+            raise SpecError(["M, N_d, m or q differ from the design's"], s.path)
+    if d.controller is not None:
+        return analyze_controller(plant, d.controller, E1k, E2k, rtol=rtol)
+    return analyze_design(plant, d.F, d.L, E1k, E2k, rtol=rtol)
+
+
+def simulate(design: "DesignResult | LoadedDesign | PathLike", *, steps: int | None = None,
+             seed: int | None = None, x0=None, xhat0=None) -> "Trace":
+    """Simulate the multi-rate loop step by step with random noise (``mrdesign simulate``).
+
+    Parameters
+    ----------
+    design : DesignResult, LoadedDesign or path
+        An observer-based design; the spec stored with it gives the plant and the
+        ``simulation`` defaults.
+    steps, seed : int, optional
+        Horizon and noise seed; default: the spec's ``simulation`` block.
+    x0, xhat0 : array_like, optional
+        Initial plant state (n) and observer state (n or N_d); default: the spec's.
+
+    Returns
+    -------
+    Trace
+        Arrays ``k, x, xhat, e, u, y, dv, dw, z`` (row k is time k; ``y`` is NaN where a
+        sensor is not read) and ``gsim`` = ‖z‖₂/‖d‖₂.
+    """
+    from mrdesign.errors import SpecError
+    from mrdesign.simulation import simulate as _simulate
+    from mrdesign.spec import spec_from_text
+
+    d = _loaded(design)
+    if d.F is None:
+        raise SpecError(["simulate needs an observer-based design (F, L), not a controller"])
+    s = design.spec if hasattr(design, "spec") else spec_from_text(d.spec_yaml)
+    return _simulate(s, d.plant, d.F, d.L, d.E1k, d.E2k, steps=steps, seed=seed, x0=x0,
+                     xhat0=xhat0)
 
 
 def _names(spec_yaml: str):
     """Channel names from a stored spec, or None when it does not validate."""
-    from .spec import spec_from_text
+    from mrdesign.spec import spec_from_text
 
     try:
         s = spec_from_text(spec_yaml)
@@ -30,8 +186,8 @@ def analyze_file(gains: str | Path, spec: str | Path | None = None,
     sensors, actuators = _names(d.spec_yaml)
     plant, E1k, E2k, used = d.plant, d.E1k, d.E2k, "the plant stored in the NPZ"
     if spec is not None:
-        from .periodic import plant_from_spec
-        from .spec import load_spec
+        from mrdesign.plant.periodic import plant_from_spec
+        from mrdesign.spec import load_spec
 
         s = load_spec(spec)
         plant, sched, E1k, E2k = plant_from_spec(s)
@@ -58,10 +214,10 @@ def analyze_file(gains: str | Path, spec: str | Path | None = None,
 def bound_file(spec_path: str | Path, direct: bool = False, out: str | Path | None = None):
     """The optimality bound of a spec (METHOD §10): (summary dict, BoundResult or None, files).
     With ``out``, the recovered controller is written as OUT.npz / OUT.json."""
-    from .bound import bound_summary
-    from .periodic import plant_from_spec
-    from .results import write_controller
-    from .spec import load_spec
+    from mrdesign.design.bound import bound_summary
+    from mrdesign.plant.periodic import plant_from_spec
+    from mrdesign.io.results import write_controller
+    from mrdesign.spec import load_spec
 
     s = load_spec(spec_path)
     plant, _, E1k, E2k = plant_from_spec(s)
@@ -81,8 +237,8 @@ def simulate_file(gains: str | Path, steps: int | None = None, seed: int | None 
     gives the defaults). Returns (design, spec, trace)."""
     import numpy as np
 
-    from .simulation import simulate
-    from .spec import spec_from_text
+    from mrdesign.simulation import simulate
+    from mrdesign.spec import spec_from_text
 
     d = load_design(gains)
     try:
@@ -101,7 +257,7 @@ def simulate_file(gains: str | Path, steps: int | None = None, seed: int | None 
 
 def plot_design(d: LoadedDesign, spec, trace, directory: str | Path) -> list[Path]:
     """The four figures of a design and its simulation into ``directory``."""
-    from . import plots
+    from mrdesign.io import plots
 
     out = Path(directory)
     files = [plots.plot_gamma_history(d.gamma_history, out / "gamma_history.png",
@@ -118,8 +274,8 @@ def _start_bound(spec):
     """(executor, future of the bound document without its gap) for this spec's plant."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from .bound import bound_summary
-    from .periodic import plant_from_spec
+    from mrdesign.design.bound import bound_summary
+    from mrdesign.plant.periodic import plant_from_spec
 
     plant, _, E1k, E2k = plant_from_spec(spec)
     pool = ThreadPoolExecutor(1, thread_name_prefix="mrdesign-bound")
@@ -134,7 +290,7 @@ def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
     """Validate a spec, run Algorithm 1, compute the bound, write PREFIX.npz / PREFIX.json
     (and the γ history figure into ``plot_dir``). Returns (spec, result, JSON document).
     Nothing is written when anything before the write fails. ``progress`` and ``phase`` as
-    in :func:`mrdesign.design.synthesize`; ``phase("optimality bound")`` too when the design
+    in :func:`mrdesign.design.algorithm.synthesize`; ``phase("optimality bound")`` too when the design
     is done before the bound.
 
     The bound depends on the plant only, so it is computed in a second thread while
@@ -143,13 +299,13 @@ def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
     issue's command takes about the same time with and without it: 2.78 s against 2.79 s,
     and 2.92 s against 2.83 s in a noisier half-hour, medians of 10 alternating runs each,
     session 8)."""
-    from .design import synthesize
-    from .results import write_design
-    from .spec import load_spec
+    from mrdesign.design.algorithm import synthesize
+    from mrdesign.io.results import write_design
+    from mrdesign.spec import load_spec
 
     s = load_spec(spec_path)
     if plot_dir is not None:
-        from .plots import require_matplotlib
+        from mrdesign.io.plots import require_matplotlib
         require_matplotlib()
     pending = _start_bound(s) if with_bound else None
     try:
@@ -161,7 +317,7 @@ def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
         raise
     bound_doc = None
     if pending is not None:
-        from .bound import with_gap
+        from mrdesign.design.bound import with_gap
 
         pool, future = pending
         try:
@@ -173,7 +329,7 @@ def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
     prefix = out_prefix if out_prefix is not None else Path(spec_path).stem
     _, _, doc = write_design(result, prefix, bound_doc)
     if plot_dir is not None:
-        from .plots import plot_gamma_history
+        from mrdesign.io.plots import plot_gamma_history
         path = plot_gamma_history(result.gamma_history, Path(plot_dir) / "gamma_history.png",
                                   f"{s.name}: γ by iteration")
         doc["files"]["gamma_history_png"] = str(path)

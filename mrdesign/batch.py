@@ -18,7 +18,7 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Callable
 
-from .errors import MrDesignError, SpecError
+from mrdesign.errors import MrDesignError, SpecError
 
 
 class BatchError(MrDesignError):
@@ -48,9 +48,9 @@ def run_one(path: str, root: str, outdir: str) -> dict:
                  "lifted_hinf_norm": None, "gamma_bound": None, "gap": None, "stable": None,
                  "failed": [], "messages": [], "files": {}}
     try:
-        from .api import analyze_file, synth_file
-        from .expect import check_expectations
-        from .spec import load_spec
+        from mrdesign.api import analyze_file, synth_file
+        from mrdesign.checks.expect import check_expectations
+        from mrdesign.spec import load_spec
 
         try:
             spec = load_spec(path)

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .periodic import DesignPlant
-from .spec import SimulationOptions, Spec
+from mrdesign.plant.periodic import DesignPlant
+from mrdesign.spec import SimulationOptions, Spec
 
 TRACE_KEYS = ("k", "x", "xhat", "e", "u", "y", "dv", "dw", "z")
 

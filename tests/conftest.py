@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mrdesign.design import synthesize
+from mrdesign.design.algorithm import synthesize
 from mrdesign.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,15 +1,17 @@
-"""The structured analysis method (mrdesign.analysis_ipm): its Schur complement and block
+"""The structured analysis method (mrdesign.solvers.ipm): its Schur complement and block
 factor against dense algebra, its optimum against Clarabel and the lifted norm, its point
 checked by numpy eigenvalues, and the fallback to Clarabel."""
 
 import numpy as np
 import pytest
 
-from mrdesign import analysis_ipm as AI
-from mrdesign import ckernel
-from mrdesign import hsd
-from mrdesign import lmi
-from mrdesign.lifting import lifted_norm
+from mrdesign.solvers import ipm as AI
+from mrdesign.solvers import ckernel
+from mrdesign.solvers import hsd
+from mrdesign.lmi.analysis import analysis_block
+from mrdesign.lmi.blocks import margin_for
+from mrdesign.solvers import analysis as SA
+from mrdesign.plant.lifting import lifted_norm
 
 from .conftest import random_periodic
 
@@ -57,9 +59,9 @@ def test_block_factor_refuses_too_few_blocks():
 def test_optimum_matches_clarabel_and_the_lifted_norm(seed):
     Acl, Bcl, E1k, E2k = _problem(10 + seed, M=6)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
-    mu = lmi.margin_for(nu)
+    mu = margin_for(nu)
     g2, P, its, _, zmin = AI.analysis(Acl, Bcl, E1k, E2k, mu)
-    g_clarabel, _, _ = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    g_clarabel, _, _ = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
     assert abs(np.sqrt(g2) - g_clarabel) <= 1e-6 * g_clarabel
     assert abs(np.sqrt(g2) - nu) <= 1e-5 * nu
     assert 0 < its <= hsd.MAX_ITER
@@ -70,7 +72,7 @@ def test_optimum_matches_clarabel_and_the_lifted_norm(seed):
     assert np.isclose(np.linalg.eigvalsh(Z)[:, 0].min(), zmin)
     assert zmin >= -0.5 * mu
     for k in range(L.M):
-        blk = lmi.analysis_block(P, k, Acl, Bcl, E1k, E2k, np.sqrt(g2))
+        blk = analysis_block(P, k, Acl, Bcl, E1k, E2k, np.sqrt(g2))
         assert np.linalg.eigvalsh(blk)[-1] < 0
     assert np.linalg.eigvalsh(P)[:, 0].min() > 0
 
@@ -80,18 +82,18 @@ def test_analysis_lmi_uses_it_for_large_problems(monkeypatch):
     when the kernel is built, below C_MAX_STATES), with or without the compiled kernel."""
     Acl, Bcl, E1k, E2k = _problem(20, M=6)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
-    g0, _, info0 = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    g0, _, info0 = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
     assert info0.method == "clarabel"            # small: below MIN_STATES
     monkeypatch.setattr(AI, "MIN_STATES", 1)
     monkeypatch.setenv(ckernel.ENV, "numpy")
-    gn, _, infon = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    gn, _, infon = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
     assert infon.method == "structured" and abs(gn - g0) <= 1e-6 * g0
     monkeypatch.delenv(ckernel.ENV)
-    g1, P1, info1 = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    g1, P1, info1 = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
     assert info1.method == "structured" and info1.status == "optimal"
     assert abs(g1 - g0) <= 1e-6 * g0
     # not for the full problem (an unstable or unknown loop), nor with explicit settings
-    _, _, info2 = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=False)
+    _, _, info2 = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=False)
     assert info2.method == "clarabel"
 
 
@@ -104,9 +106,9 @@ def test_failure_falls_back_to_clarabel(monkeypatch):
         raise AI.StructuredError("no convergence in 30 iterations")
 
     monkeypatch.setattr(AI, "analysis", broken)
-    g, _, info = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    g, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
     assert info.method == "clarabel after structured" and abs(g - nu) <= 1e-5 * nu
-    _, _, info = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, structured=False)
+    _, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, structured=False)
     assert info.method == "clarabel"
 
 
@@ -120,7 +122,7 @@ def test_a_point_short_of_the_margin_is_not_used(monkeypatch):
         g2, P, its, t, _ = real(*args, **kwargs)
         return g2, P, its, t, -1.0                # an LMI block violated by 1
     monkeypatch.setattr(AI, "analysis", short)
-    _, _, info = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    _, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
     assert info.method == "clarabel after structured"
 
 
@@ -133,13 +135,13 @@ def test_a_point_above_the_optimum_is_used_within_its_tolerance(monkeypatch, exc
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     monkeypatch.setattr(AI, "MIN_STATES", 1)
     real = AI.analysis
-    assert lmi.STRUCTURED_GAMMA_RTOL == 1e-4
+    assert SA.STRUCTURED_GAMMA_RTOL == 1e-4
 
     def high(*args, **kwargs):
         g2, P, its, t, zmin = real(*args, **kwargs)
-        return (nu * (1 + excess * lmi.STRUCTURED_GAMMA_RTOL)) ** 2, P, its, t, zmin
+        return (nu * (1 + excess * SA.STRUCTURED_GAMMA_RTOL)) ** 2, P, its, t, zmin
     monkeypatch.setattr(AI, "analysis", high)
-    g, _, info = lmi.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    g, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
     assert info.method == method
     if method == "structured":
         assert g == pytest.approx(nu * (1 + excess * 1e-4), rel=1e-12)
@@ -155,7 +157,7 @@ def test_algorithm1_with_the_structured_analysis(monkeypatch):
     import sys
     from pathlib import Path
 
-    from mrdesign.design import synthesize
+    from mrdesign.design.algorithm import synthesize
     from mrdesign.spec import spec_from_dict
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
@@ -168,8 +170,8 @@ def test_algorithm1_with_the_structured_analysis(monkeypatch):
     h = np.array(a.gamma_history)
     assert np.all(np.diff(h) <= 1e-7 * h[:-1])
     np.testing.assert_allclose(a.gamma_lmi_history, a.gamma_history, rtol=1e-5)
-    from mrdesign import design
-    monkeypatch.setattr(design, "STRUCTURED_GIVE_UP", 0)      # Clarabel's analyses only
+    from mrdesign.design import run
+    monkeypatch.setattr(run, "STRUCTURED_GIVE_UP", 0)      # Clarabel's analyses only
     b = synthesize(spec, iterations=4)
     assert dict(b.methods["analysis"]) == {"clarabel": 5}
     assert abs(a.gamma - b.gamma) <= 1e-3 * b.gamma
@@ -187,7 +189,8 @@ def test_algorithm1_gives_up_a_failing_structured_method(monkeypatch, fails, exp
     import sys
     from pathlib import Path
 
-    from mrdesign.design import STRUCTURED_GIVE_UP, synthesize
+    from mrdesign.design.run import STRUCTURED_GIVE_UP
+    from mrdesign.design.algorithm import synthesize
     from mrdesign.spec import spec_from_dict
 
     assert STRUCTURED_GIVE_UP == 2

@@ -10,8 +10,8 @@ import yaml
 from typer.testing import CliRunner
 
 from mrdesign.cli import app
-from mrdesign.periodic import closed_loop, monodromy, spectral_radius
-from mrdesign.results import NPZ_KEYS, write_design
+from mrdesign.plant.periodic import closed_loop, monodromy, spectral_radius
+from mrdesign.io.results import NPZ_KEYS, write_design
 
 from .conftest import SPECS
 

@@ -1,18 +1,22 @@
-"""The barrier method for Problem 1 (mrdesign.barrier) against Clarabel on the same data."""
+"""The barrier method for Problem 1 (mrdesign.solvers.barrier) against Clarabel on the same data."""
 
 import dataclasses
 
 import numpy as np
 import pytest
 
-from mrdesign import barrier
-from mrdesign.design import (initial_feedback, initial_observer, plant_from_spec,
-                             plant_scaling, scale_plant, synthesize)
-from mrdesign.lifting import lifted_norm
-from mrdesign.lmi import (Problem1Structure, _problem1_barrier, _problem1_parts,
-                          _problem1_solve_block, _problem1_x0, analysis_block, analysis_lmi,
-                          margin_for, problem1)
-from mrdesign.periodic import closed_loop
+from mrdesign.solvers import barrier
+from mrdesign.solvers.initial import initial_feedback, initial_observer
+from mrdesign.plant.periodic import plant_from_spec
+from mrdesign.plant.scaling import plant_scaling, scale_plant
+from mrdesign.design.algorithm import synthesize
+from mrdesign.plant.lifting import lifted_norm
+from mrdesign.lmi.problem1 import Problem1Structure, problem1_parts, problem1_x0
+from mrdesign.solvers.problem1 import problem1_barrier, _problem1_solve_block, problem1
+from mrdesign.lmi.analysis import analysis_block
+from mrdesign.solvers.analysis import analysis_lmi
+from mrdesign.lmi.blocks import margin_for
+from mrdesign.plant.periodic import closed_loop
 from mrdesign.spec import load_spec, spec_from_text
 
 from .conftest import SPECS
@@ -78,7 +82,7 @@ def test_barrier_reaches_clarabels_optimum_block_by_block(step):
     plant, E1k, E2k, F, L, P, gn = step
     mu = margin_for(gn)
     ks = [k for k in range(plant.M) if plant.T[k].any() or plant.S[k].any()]
-    out = _problem1_barrier(plant, E1k, E2k, P, ks, mu, F, L, gn)
+    out = problem1_barrier(plant, E1k, E2k, P, ks, mu, F, L, gn)
     compared = 0
     for k in ks:
         Fk, Lk, g2, done = out[k]
@@ -113,7 +117,7 @@ def test_structured_block_equals_the_lmi(step):
     for k in range(plant.M):
         if not (plant.T[k].any() or plant.S[k].any()):
             continue
-        X0, PU, Zv = _problem1_parts(plant, E1k, E2k, P, k, mu)
+        X0, PU, Zv = problem1_parts(plant, E1k, E2k, P, k, mu)
         ta, sa = np.flatnonzero(plant.T[k]), np.flatnonzero(plant.S[k])
         theta = np.concatenate([F[k][ta].ravel(), L[k][:, sa].ravel()])
         o = Zv.shape[1]
@@ -129,7 +133,7 @@ def test_structured_block_equals_the_lmi(step):
 
 
 def test_batched_structure_equals_the_blocks(step):
-    """Problem1Structure and the stacked X0 hold, block by block, what _problem1_parts
+    """Problem1Structure and the stacked X0 hold, block by block, what problem1_parts
     builds for one k (itself checked against the LMI above); θ gathered from F, L and scattered
     back is the same gains, structural zeros included; a problem1 run with a cache gives the
     same gains as one without, and keeps the structure for the next call."""
@@ -137,12 +141,12 @@ def test_batched_structure_equals_the_blocks(step):
     mu = margin_for(gn)
     ks = [k for k in range(plant.M) if plant.T[k].any() or plant.S[k].any()]
     st = Problem1Structure(plant, ks)
-    X0s = _problem1_x0(plant, E1k, E2k, P, ks, mu)
+    X0s = problem1_x0(plant, E1k, E2k, P, ks, mu)
     PUs = st.U @ np.swapaxes(P[(st.ks + 1) % plant.M], 1, 2)
     theta = st.gather(F, L)
     o = 2 * plant.N_d + plant.n_d
     for r, k in enumerate(ks):
-        X0, PU, Zv = _problem1_parts(plant, E1k, E2k, P, k, mu)
+        X0, PU, Zv = problem1_parts(plant, E1k, E2k, P, k, mu)
         nv = PU.shape[0]
         np.testing.assert_array_equal(X0s[r], X0)
         np.testing.assert_allclose(PUs[r, :nv], PU, rtol=0, atol=1e-13 * np.abs(PU).max())
@@ -182,7 +186,7 @@ def test_fast_design_records_the_method_and_verifies(paper_spec):
     r = synthesize(paper_spec, iterations=3)
     assert r.methods["problem1"] == {"barrier": 3}
     # N = 6: the compiled structured analysis (C_MIN_STATES), Clarabel without the kernel
-    from mrdesign import ckernel
+    from mrdesign.solvers import ckernel
     assert r.methods["analysis"] == ({"structured": 4} if ckernel.available()
                                      else {"clarabel": 4})
     assert r.ok and np.all(np.diff(r.gamma_history) < 0)
@@ -208,7 +212,7 @@ def test_fast_paper_gamma_within_1e4_of_the_straightforward_formulation(paper_sp
 def test_blocks_out_of_steps_are_feasible_and_reported_inaccurate(step, monkeypatch):
     """With too few Newton steps the blocks not done are returned as they are: strictly
     feasible (numpy eigenvalues of (A)), γ_k² above the optimum, status inaccurate."""
-    from mrdesign.conic import OPTIMAL_INACCURATE
+    from mrdesign.solvers.conic import OPTIMAL_INACCURATE
 
     plant, E1k, E2k, F, L, P, gn = step
     *_, full, _ = problem1(plant, E1k, E2k, P, gn, F_old=F, L_old=L, use_barrier=True)
@@ -245,7 +249,7 @@ def test_one_blas_thread_covers_slycots_openblas():
     """numpy, scipy.linalg and slycot (AB13DD) each bring their own OpenBLAS, loaded on first
     use; threadpoolctl limits only libraries already loaded, so in a fresh interpreter every
     BLAS library seen inside the run (all three are loaded by then) must be at one thread.
-    Before mrdesign.blas, scipy's and slycot's ran with two."""
+    Before mrdesign.solvers.blas, scipy's and slycot's ran with two."""
     import json
     import subprocess
     import sys
@@ -275,7 +279,7 @@ print(json.dumps([seen, [p["filepath"] for p in threadpool_info() if p["user_api
 
 
 def test_no_worker_pool_with_the_barrier_method():
-    from mrdesign.design import default_workers
+    from mrdesign.design.algorithm import default_workers
 
     assert default_workers(60, 6, fast=True) == 1
 
@@ -297,7 +301,7 @@ def test_final_certificate_from_the_design_P_is_checked_in_numpy(paper_spec):
 def test_certificate_deadline_stops_before_solving(paper_spec, monkeypatch):
     import time
 
-    import mrdesign.analysis as analysis
+    import mrdesign.checks.verify as analysis
 
     def no_solve(*a, **k):
         raise AssertionError("no certificate LMI after the deadline")
@@ -316,12 +320,12 @@ def test_barrier_falls_back_to_the_centred_P(monkeypatch):
     proposal is accepted on its exact norm. The failure to start is forced here (every
     barrier call with a P that is not a centred one fails as the barrier does), so that the
     test does not depend on rounding."""
-    import mrdesign.design as design
+    import mrdesign.design.run as design
     from mrdesign.errors import SolverError
     from mrdesign.spec import load_spec
 
     centred, calls = [], []             # the centred P kept alive: their ids stay theirs
-    real_centred, real_problem1 = design._Run.centred_P, design.problem1
+    real_centred, real_problem1 = design.Run.centred_P, design.problem1
 
     def centred_P(self, *a, **k):
         P = real_centred(self, *a, **k)
@@ -337,9 +341,9 @@ def test_barrier_falls_back_to_the_centred_P(monkeypatch):
                               "barrier method: the old gains are not strictly feasible")
         return real_problem1(plant, E1k, E2k, P, *a, use_barrier=use_barrier, **k)
 
-    monkeypatch.setattr(design._Run, "centred_P", centred_P)
+    monkeypatch.setattr(design.Run, "centred_P", centred_P)
     monkeypatch.setattr(design, "problem1", problem1)
-    r = design.synthesize(load_spec(SPECS / "paper-output.yaml"), iterations=4)
+    r = synthesize(load_spec(SPECS / "paper-output.yaml"), iterations=4)
     tried = [(x["backend"], x["P"], x["outcome"]) for x in r.retries if x["step"] == "problem1"]
     assert tried.count(("barrier", "analysis", "failed")) == 4
     assert tried.count(("barrier", "centred", "accepted")) == 4

@@ -1,4 +1,4 @@
-"""mrdesign.blas: Clarabel's LAPACK without the scipy.linalg package, and its fallbacks."""
+"""mrdesign.solvers.blas: Clarabel's LAPACK without the scipy.linalg package, and its fallbacks."""
 
 import json
 import subprocess
@@ -23,8 +23,8 @@ def test_synthesis_does_not_import_scipy_linalg():
 import json, sys
 from mrdesign.design import synthesize
 from mrdesign.spec import load_spec
-from mrdesign.analysis import moved_inside, periodic_lyapunov
-from mrdesign.periodic import closed_loop
+from mrdesign.checks.verify import moved_inside, periodic_lyapunov
+from mrdesign.plant.periodic import closed_loop
 r = synthesize(load_spec({str(SPECS / "paper.yaml")!r}), iterations=1)
 Acl, Bcl = closed_loop(r.plant, r.F, r.L)      # the final certificate's "moved inside" path
 moved_inside(r.P, periodic_lyapunov(Acl), r.gamma, Acl, Bcl, r.E1k, r.E2k)
@@ -47,7 +47,7 @@ def test_scipy_linalg_after_the_capsules():
     res = _fresh("""
 import json, sys
 import numpy as np
-from mrdesign.blas import flapack, scipy_lapack, scipy_linalg
+from mrdesign.solvers.blas import flapack, scipy_lapack, scipy_linalg
 scipy_lapack()
 first = sys.modules["scipy.linalg.cython_lapack"]
 fl = flapack()
@@ -71,8 +71,8 @@ def test_capsules_fall_back_to_the_ordinary_import():
 import json, sys, importlib.machinery
 import numpy as np
 importlib.machinery.EXTENSION_SUFFIXES[:] = [".no-such-suffix"]
-from mrdesign.conic import solve_psd_conic
-from mrdesign.sparse import CSC
+from mrdesign.solvers.conic import solve_psd_conic
+from mrdesign.solvers.sparse import CSC
 status, x, _ = solve_psd_conic(np.array([1.0]),
                                CSC.from_coo(np.array([0, 2, 5]), np.zeros(3, int),
                                             -np.ones(3), (6, 1)),
@@ -88,7 +88,7 @@ def test_triangular_inverse_by_lapack_and_its_fallback(monkeypatch):
     triangle exactly zero, and falls back to numpy's when scipy's LAPACK cannot be loaded."""
     import numpy as np
 
-    from mrdesign import barrier
+    from mrdesign.solvers import barrier
 
     rng = np.random.default_rng(3)
     X = rng.normal(size=(5, 16, 16))

@@ -11,10 +11,11 @@ import pytest
 import scipy.linalg
 from typer.testing import CliRunner
 
-from mrdesign.bound import BoundNotApplicable, bound
+from mrdesign.lmi.bound import BoundNotApplicable
+from mrdesign.design.bound import bound
 from mrdesign.cli import app
-from mrdesign.design import synthesize
-from mrdesign.periodic import plant_from_spec
+from mrdesign.design.algorithm import synthesize
+from mrdesign.plant.periodic import plant_from_spec
 from mrdesign.spec import spec_from_dict
 
 from .conftest import SPECS
@@ -40,7 +41,7 @@ def test_paper_bound_and_gap(paper_result):
 def test_bound_below_algorithm1_on_random_problems():
     """On 12 seeded random problems (both input models) every bound the SDP solves reliably
     is below the Algorithm 1 design and attained by its controller; at least 10 are."""
-    from mrdesign.bound import bound_summary
+    from mrdesign.design.bound import bound_summary
     reliable = 0
     models = set()
     for seed in range(12):
@@ -148,7 +149,7 @@ def test_synth_file_bound_from_its_thread_is_the_serial_one(tmp_path):
     """synth_file computes the bound in a second thread while Algorithm 1 runs: the same
     numbers as bound_summary called afterwards, bit for bit."""
     from mrdesign.api import synth_file
-    from mrdesign.bound import bound_summary
+    from mrdesign.design.bound import bound_summary
 
     _, res, doc = synth_file(SPECS / "paper.yaml", tmp_path / "p", iterations=1)
     serial, _ = bound_summary(res.plant, res.E1k, res.E2k, res.gamma)
@@ -160,14 +161,14 @@ def test_synth_file_bound_from_its_thread_is_the_serial_one(tmp_path):
 
 def test_synth_file_failure_with_the_bound_running_writes_nothing(tmp_path, monkeypatch):
     """Algorithm 1 failing while the bound's thread runs: its error comes out, no file."""
-    import mrdesign.design
+    import mrdesign.design.algorithm
     from mrdesign.api import synth_file
     from mrdesign.errors import SolverError
 
     def fail(*args, **kwargs):
         raise SolverError("initial gains (Theorems 5.2, 5.3)", "infeasible")
 
-    monkeypatch.setattr(mrdesign.design, "synthesize", fail)
+    monkeypatch.setattr(mrdesign.design.algorithm, "synthesize", fail)
     with pytest.raises(SolverError, match="infeasible"):
         synth_file(SPECS / "paper.yaml", tmp_path / "p", iterations=1)
     assert list(tmp_path.iterdir()) == []

@@ -1,4 +1,4 @@
-"""The final certificate from the design's own P (mrdesign.analysis.certify, moved_inside):
+"""The final certificate from the design's own P (mrdesign.checks.verify.certify, moved_inside):
 an analysis P a little outside (A) is moved inside in numpy, no LMI solved; every
 certificate is checked again here by numpy eigenvalues of (A)."""
 
@@ -7,10 +7,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import mrdesign.analysis as analysis
-from mrdesign.lifting import lifted_norm
-from mrdesign.lmi import CERTIFICATE_RTOLS, analysis_block, certificate_lmi
-from mrdesign.periodic import closed_loop
+import mrdesign.checks.verify as analysis
+from mrdesign.plant.lifting import lifted_norm
+from mrdesign.solvers.analysis import CERTIFICATE_RTOLS, certificate_lmi
+from mrdesign.lmi.analysis import analysis_block
+from mrdesign.plant.periodic import closed_loop
 
 
 @pytest.fixture(scope="module")

@@ -7,10 +7,12 @@ import shutil
 import numpy as np
 import pytest
 
-from mrdesign import barrier, ckernel
-from mrdesign.design import synthesize
-from mrdesign.lmi import analysis_block, margin_for, problem1
-from mrdesign.periodic import closed_loop
+from mrdesign.solvers import barrier, ckernel
+from mrdesign.design.algorithm import synthesize
+from mrdesign.lmi.analysis import analysis_block
+from mrdesign.lmi.blocks import margin_for
+from mrdesign.solvers.problem1 import problem1
+from mrdesign.plant.periodic import closed_loop
 
 from .test_barrier import _first_step, step  # noqa: F401 - the fixture
 
@@ -121,8 +123,8 @@ def test_paper_history_with_either_kernel(paper_spec, monkeypatch):
     """Twelve iterations of the paper (Clarabel's analyses in both: the compiled structured
     analysis held back to MIN_STATES): the γ histories agree to 1e-6 (measured 2.4e-7) and
     the JSON's solver section names the kernel."""
-    from mrdesign import analysis_ipm as AI
-    from mrdesign.results import result_dict
+    from mrdesign.solvers import ipm as AI
+    from mrdesign.io.results import result_dict
 
     monkeypatch.delenv(ckernel.ENV, raising=False)
     monkeypatch.setattr(AI, "C_MIN_STATES", AI.MIN_STATES)
@@ -137,7 +139,7 @@ def test_paper_history_with_either_kernel(paper_spec, monkeypatch):
 
 def _small_loop(seed, M=6, N=3):
     from .conftest import random_periodic
-    from mrdesign.lifting import lifted_norm
+    from mrdesign.plant.lifting import lifted_norm
 
     Acl, Bcl, E1k, E2k = random_periodic(np.random.default_rng(seed), M, N, 2, 2, rho=0.85)
     return Acl, Bcl, E1k, E2k, lifted_norm(Acl, Bcl, E1k, E2k)
@@ -147,8 +149,8 @@ def _small_loop(seed, M=6, N=3):
 def test_c_structured_analysis_takes_the_numpy_methods_steps(seed, monkeypatch):
     """mrdesign/_hsd.c with hsd.py's tolerances and one refinement step is the numpy method
     step for step: the same iterations, γ² to 1e-7 (measured 1e-8)."""
-    from mrdesign import analysis_ipm as AI
-    from mrdesign import hsd
+    from mrdesign.solvers import ipm as AI
+    from mrdesign.solvers import hsd
 
     Acl, Bcl, E1k, E2k, nu = _small_loop(seed)
     mu = margin_for(nu)
@@ -173,7 +175,7 @@ def test_c_structured_analysis_gives_the_norm_and_a_certified_point(seed, monkey
     """Through analysis_lmi (the structured path forced for N = 3 by MIN_STATES = 1): the
     exact norm to 1e-6, every Z_k ≽ 0 (the margin μ included) and every block of (A)
     negative definite by numpy eigenvalues, P ≻ 0."""
-    from mrdesign import analysis_ipm as AI
+    from mrdesign.solvers import ipm as AI
 
     Acl, Bcl, E1k, E2k, nu = _small_loop(seed)
     monkeypatch.delenv(ckernel.ENV, raising=False)
@@ -194,7 +196,7 @@ def test_c_structured_analysis_gives_the_norm_and_a_certified_point(seed, monkey
 
 
 def lmi_analysis(Acl, Bcl, E1k, E2k, nu):
-    from mrdesign.lmi import analysis_lmi
+    from mrdesign.solvers.analysis import analysis_lmi
 
     return analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
 
@@ -203,8 +205,8 @@ def test_c_structured_analysis_falls_back_to_its_last_acceptable_point(monkeypat
     """A relative gap it cannot reach (1e-30): the last point within the acceptable one
     (1e-6) is returned; when that one is unreachable too, None and the status says why
     (8: out of iterations, 6: stalled); the loop is refused with any status for a bad size."""
-    from mrdesign import analysis_ipm as AI
-    from mrdesign import hsd
+    from mrdesign.solvers import ipm as AI
+    from mrdesign.solvers import hsd
 
     Acl, Bcl, E1k, E2k, nu = _small_loop(11)
     lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, margin_for(nu))
@@ -242,8 +244,8 @@ def test_c_structured_analysis_on_blas_blocks(seed, monkeypatch):
     its Cython capsules): the same γ² as the kernel's own loops and as the numpy method, to
     1e-7, within a few iterations of each (rounding differs); each point, moved inside as
     AI.analysis does, keeps Z_k ≽ 0 by numpy eigenvalues and is at the lifted norm."""
-    from mrdesign import analysis_ipm as AI
-    from mrdesign import hsd
+    from mrdesign.solvers import ipm as AI
+    from mrdesign.solvers import hsd
 
     Acl, Bcl, E1k, E2k, nu = _small_loop(seed, M=6, N=8)
     mu = margin_for(nu)
@@ -275,8 +277,8 @@ def test_c_structured_analysis_on_blas_blocks(seed, monkeypatch):
 def test_c_analysis_without_scipys_blas_uses_its_own_loops(monkeypatch):
     """A capsule that cannot be found leaves the kernel on its own loops (no error), and the
     analysis of a loop with BLAS-sized blocks still solves."""
-    from mrdesign import analysis_ipm as AI
-    from mrdesign import hsd
+    from mrdesign.solvers import ipm as AI
+    from mrdesign.solvers import hsd
 
     if ckernel._load() is None:
         pytest.skip("the C extension is not built")
@@ -299,8 +301,8 @@ def test_c_structured_analysis_of_a_loop_whose_endgame_failed(monkeypatch):
     M = 12; tests/data/loop_n8_sweep.npz): the compiled method with the ridge 1e-12 ran out of
     iterations on it (numpy: 14) and Clarabel took over; with analysis_ipm.C_RIDGES it
     solves, at the lifted norm, its point inside the LMI by numpy eigenvalues."""
-    from mrdesign import analysis_ipm as AI
-    from mrdesign.lifting import lifted_norm
+    from mrdesign.solvers import ipm as AI
+    from mrdesign.plant.lifting import lifted_norm
 
     from .conftest import DATA
 
@@ -323,7 +325,7 @@ def test_c_structured_analysis_of_a_loop_whose_endgame_failed(monkeypatch):
 
 def _paper_loops(paper_spec, monkeypatch, iterations=2):
     """The analysis problems (Acl, Bcl, E1k, E2k, μ) of the paper's first iterations."""
-    from mrdesign import analysis_ipm as AI
+    from mrdesign.solvers import ipm as AI
 
     loops, real = [], AI.analysis
     monkeypatch.setattr(AI, "analysis", lambda *a: loops.append(a) or real(*a))
@@ -338,9 +340,9 @@ def test_paper_size_loops_take_the_compiled_method_with_centring_steps(paper_spe
     refinement and two centring steps after convergence; its point is at the lifted norm
     (to 1e-6) and inside the LMI by numpy eigenvalues, and the centring steps are taken (two
     more iterations than without, the same γ² to 1e-6). Without the kernel, Clarabel."""
-    from mrdesign import analysis_ipm as AI
-    from mrdesign import hsd
-    from mrdesign.lifting import lifted_norm
+    from mrdesign.solvers import ipm as AI
+    from mrdesign.solvers import hsd
+    from mrdesign.plant.lifting import lifted_norm
 
     if ckernel._load() is None:
         pytest.skip("the C extension is not built")
@@ -376,7 +378,7 @@ def test_paper_design_with_the_compiled_analysis_keeps_clarabels_gamma(paper_spe
     issue 5's criterion against the straightforward formulation (measured 1.6e-7 with
     OpenBLAS's Haswell kernels; 30.599271 against 30.599276), each design verified, its γ
     history decreasing."""
-    from mrdesign import analysis_ipm as AI
+    from mrdesign.solvers import ipm as AI
 
     if ckernel._load() is None:
         pytest.skip("the C extension is not built")
@@ -395,7 +397,7 @@ def test_a_build_with_another_interface_version_is_not_used(monkeypatch):
     """A stale extension (an older checkout's build, whose mrd_analysis_hsd takes other
     arguments) is refused by its mrd_abi(): the numpy methods run, and the structured
     analysis is tried only from MIN_STATES on (paper-size loops go to Clarabel)."""
-    from mrdesign import analysis_ipm as AI
+    from mrdesign.solvers import ipm as AI
 
     if ckernel._load() is None:
         pytest.skip("the C extension is not built")

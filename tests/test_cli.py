@@ -11,7 +11,7 @@ import yaml
 from typer.testing import CliRunner
 
 from mrdesign.cli import app
-from mrdesign.results import NPZ_KEYS
+from mrdesign.io.results import NPZ_KEYS
 
 from .conftest import SPECS
 
@@ -139,7 +139,7 @@ def test_unreachable_mode_refused(tmp_path):
 
 def test_solver_failure_exit_1_keeps_previous_results(tmp_path, monkeypatch):
     before = _previous(tmp_path)
-    import mrdesign.conic as conic
+    import mrdesign.solvers.conic as conic
     monkeypatch.setattr(conic.ClarabelBackend, "solve", lambda self: "numerical_error")
     r = run("synth", SPECS / "paper.yaml", "--out", tmp_path / "res")
     assert r.exit_code == 1
@@ -177,8 +177,8 @@ def test_json_never_holds_inf_or_nan(paper_result, tmp_path):
     """A design whose certificate failed has inf/NaN inside; its JSON must still be valid."""
     import dataclasses
 
-    from mrdesign.analysis import Certificate
-    from mrdesign.results import json_safe, write_design
+    from mrdesign.checks.verify import Certificate
+    from mrdesign.io.results import json_safe, write_design
 
     bad = Certificate(gamma=float("inf"), lmi_max_eigenvalue=float("inf"),
                       P_min_eigenvalue=float("-inf"), status="numerical_error")
@@ -301,7 +301,7 @@ def test_synth_reports_its_phases_in_order(tmp_path, monkeypatch):
     being slower here) phase('optimality bound')."""
     import time
 
-    import mrdesign.bound as bound_mod
+    import mrdesign.design.bound as bound_mod
     from mrdesign.api import synth_file
 
     real = bound_mod.bound_summary

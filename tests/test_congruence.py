@@ -1,6 +1,6 @@
 """Ill-conditioned analyses (session 12): the reduced analysis solved again in congruence-scaled
-coordinates (mrdesign.lmi._congruence_analysis), the point moved inside by the least γ² along
-the state blocks' direction (mrdesign.analysis_ipm.restore_state_blocks), Problem 1's barrier
+coordinates (mrdesign.solvers.analysis.congruence_analysis), the point moved inside by the least γ² along
+the state blocks' direction (mrdesign.solvers.ipm.restore_state_blocks), Problem 1's barrier
 retried in scaled form, and Algorithm 1's convergence rule for refused proposals."""
 
 from pathlib import Path
@@ -8,12 +8,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mrdesign import analysis_ipm, barrier, design, lmi
-from mrdesign.conic import OPTIMAL
-from mrdesign.lifting import lifted_norm
-from mrdesign.lmi import (FAST_ANALYSIS_SETTINGS, ANALYSIS_SETTINGS, _analysis_conic,
-                          _congruence_analysis, _reduced_analysis, analysis_lmi, congruence,
-                          margin_for)
+from mrdesign.solvers import ipm as analysis_ipm, barrier
+from mrdesign.design import algorithm, run
+from mrdesign.solvers import analysis as SA
+from mrdesign.solvers.initial import initial_feedback, initial_observer
+from mrdesign.solvers.problem1 import problem1_barrier
+from mrdesign.solvers.conic import OPTIMAL
+from mrdesign.plant.lifting import lifted_norm
+from mrdesign.solvers.analysis import (FAST_ANALYSIS_SETTINGS, ANALYSIS_SETTINGS,
+    congruence_analysis, reduced_analysis, analysis_lmi)
+from mrdesign.lmi.analysis import analysis_conic, congruence
+from mrdesign.lmi.blocks import margin_for
 
 from .conftest import random_periodic
 
@@ -59,8 +64,8 @@ def test_the_margin_matrix_form_equals_the_scalar_margin():
     Acl, Bcl, E1k, E2k = _ill_loop(0, scale=3.0)
     s = Acl.shape[1] + Bcl.shape[2]
     for p_cones in (False, True):
-        q, A, b, sizes = _analysis_conic(Acl, Bcl, E1k, E2k, 1e-6, p_cones)
-        q2, A2, b2, sizes2 = _analysis_conic(Acl, Bcl, E1k, E2k, 1e-6, p_cones,
+        q, A, b, sizes = analysis_conic(Acl, Bcl, E1k, E2k, 1e-6, p_cones)
+        q2, A2, b2, sizes2 = analysis_conic(Acl, Bcl, E1k, E2k, 1e-6, p_cones,
                                              np.broadcast_to(np.eye(s), (6, s, s)))
         np.testing.assert_array_equal(q, q2)
         np.testing.assert_array_equal(A.data, A2.data)
@@ -76,7 +81,7 @@ def test_an_ill_conditioned_analysis_is_solved_in_scaled_coordinates(seed):
     Acl, Bcl, E1k, E2k = _ill_loop(seed)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     mu = margin_for(nu)
-    status, x, _ = _reduced_analysis(Acl, Bcl, E1k, E2k, mu, SETTINGS, None)
+    status, x, _ = reduced_analysis(Acl, Bcl, E1k, E2k, mu, SETTINGS, None)
     plain = analysis_ipm.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     moved = analysis_ipm.restore_margin(plain, x) if x is not None else None
     assert status != OPTIMAL or moved is None or np.sqrt(moved[-1]) > nu * (1 + 1e-4)
@@ -94,7 +99,7 @@ def test_congruence_analysis_from_a_poor_reference_still_certifies():
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     mu = margin_for(nu)
     P_ref = np.broadcast_to(np.eye(Acl.shape[1]), Acl.shape).copy()
-    status, y, _, P_raw = _congruence_analysis(Acl, Bcl, E1k, E2k, mu, P_ref, SETTINGS)
+    status, y, _, P_raw = congruence_analysis(Acl, Bcl, E1k, E2k, mu, P_ref, SETTINGS)
     assert status == OPTIMAL and P_raw.shape == Acl.shape
     plain = analysis_ipm.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     P, g2 = plain.unpack(y)
@@ -112,12 +117,12 @@ def test_congruence_passes_stop_after_one_that_did_not_improve(monkeypatch, bett
     mu = margin_for(nu)
     # Clarabel's reduced point, moved inside: optimal, above nu (1 + 1e-4) for a gamma_ref
     # set below the norm, so the passes start
-    status, x, _ = _reduced_analysis(Acl, Bcl, E1k, E2k, mu, SETTINGS, None)
+    status, x, _ = reduced_analysis(Acl, Bcl, E1k, E2k, mu, SETTINGS, None)
     assert status == OPTIMAL
     first = analysis_ipm.restore_margin(analysis_ipm.AnalysisLMI(Acl, Bcl, E1k, E2k, mu), x)
     g_first = float(np.sqrt(first[-1]))
     ref = g_first / 1.01
-    monkeypatch.setattr(lmi, "margin_for", lambda g: mu)       # the same μ as `first`
+    monkeypatch.setattr(SA, "margin_for", lambda g: mu)       # the same μ as `first`
     calls = []
 
     def fake(Acl, Bcl, E1k, E2k, mu, P_ref, settings, gamma_ref=1.0):
@@ -126,11 +131,11 @@ def test_congruence_passes_stop_after_one_that_did_not_improve(monkeypatch, bett
         y[-1] *= (1 - 1e-3 * len(calls)) ** 2 if better else (1 + 1e-3 * len(calls)) ** 2
         return OPTIMAL, y, 0.0, P_ref
 
-    monkeypatch.setattr(lmi, "_congruence_analysis", fake)
+    monkeypatch.setattr(SA, "congruence_analysis", fake)
     g, P, info = analysis_lmi(Acl, Bcl, E1k, E2k, ref, stable=True, structured=False)
     if better:
-        assert len(calls) == lmi.CONGRUENCE_PASSES
-        assert g == pytest.approx(g_first * (1 - 1e-3 * lmi.CONGRUENCE_PASSES), rel=1e-12)
+        assert len(calls) == SA.CONGRUENCE_PASSES
+        assert g == pytest.approx(g_first * (1 - 1e-3 * SA.CONGRUENCE_PASSES), rel=1e-12)
         assert info.method == "clarabel (congruence-scaled)"
     else:
         assert len(calls) == 1
@@ -144,7 +149,7 @@ def test_restore_state_blocks_gives_the_least_gamma_of_its_P():
     Acl, Bcl, E1k, E2k = _ill_loop(2, scale=3.0)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     mu = margin_for(nu)
-    _, x, _ = _reduced_analysis(Acl, Bcl, E1k, E2k, mu, SETTINGS, None)
+    _, x, _ = reduced_analysis(Acl, Bcl, E1k, E2k, mu, SETTINGS, None)
     lmi_ = analysis_ipm.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     x = x.copy()
     x[-1] *= 1 - 1e-4                        # now certainly outside
@@ -180,19 +185,19 @@ def test_problem1_barrier_retry_in_scaled_form_gives_the_same_optimum(monkeypatc
     congruence diag(T_k, I, T_j), with the margin μ/2 on (A)'s rows and none on P_j: forced
     here on the paper's first Problem 1, the optimal γ_k² agree with the direct solve to 1e-5
     relative (the margin on P_j moves them by up to ~2e-6 there)."""
-    from mrdesign.periodic import plant_from_spec
+    from mrdesign.plant.periodic import plant_from_spec
     from mrdesign.spec import load_spec
 
     plant, _, E1k, E2k = plant_from_spec(load_spec(SPECS / "paper.yaml"))
-    F, _, _ = lmi.initial_feedback(plant, E1k, E2k, "clarabel")
-    L, _, _ = lmi.initial_observer(plant, "clarabel")
-    from mrdesign.periodic import closed_loop
+    F, _, _ = initial_feedback(plant, E1k, E2k, "clarabel")
+    L, _, _ = initial_observer(plant, "clarabel")
+    from mrdesign.plant.periodic import closed_loop
     Acl, Bcl = closed_loop(plant, F, L)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     _, P, _ = analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
     mu = margin_for(nu)
     ks = [k for k in range(plant.M) if plant.T[k].any() or plant.S[k].any()]
-    direct = lmi._problem1_barrier(plant, E1k, E2k, P, ks, mu, F, L, nu)
+    direct = problem1_barrier(plant, E1k, E2k, P, ks, mu, F, L, nu)
     real = barrier.problem1_blocks
     calls = []
 
@@ -203,7 +208,7 @@ def test_problem1_barrier_retry_in_scaled_form_gives_the_same_optimum(monkeypatc
         return real(*args, **kw)
 
     monkeypatch.setattr(barrier, "problem1_blocks", first_fails)
-    retried = lmi._problem1_barrier(plant, E1k, E2k, P, ks, mu, F, L, nu)
+    retried = problem1_barrier(plant, E1k, E2k, P, ks, mu, F, L, nu)
     assert len(calls) == 2
     # the scaled slack's P_j blocks are the identity (T'P_jT = I)
     n2, nd = 2 * plant.N_d, plant.n_d
@@ -220,7 +225,7 @@ def _converged_run(monkeypatch, excess):
     """One paper iteration with every proposal's exact norm set to γ (1 + excess)."""
     from mrdesign.spec import load_spec
 
-    real_norm = design._Run.norm
+    real_norm = run.Run.norm
     state = {"gamma": None}
 
     def norm(self, F, L):
@@ -230,8 +235,8 @@ def _converged_run(monkeypatch, excess):
             return g
         return state["gamma"] * (1 + excess)
 
-    monkeypatch.setattr(design._Run, "norm", norm)
-    return design.synthesize(load_spec(SPECS / "paper.yaml"), iterations=1)
+    monkeypatch.setattr(run.Run, "norm", norm)
+    return algorithm.synthesize(load_spec(SPECS / "paper.yaml"), iterations=1)
 
 
 def test_a_solved_problem1_without_decrease_ends_the_run_at_once(monkeypatch):
@@ -257,7 +262,7 @@ def test_analyze_tries_the_reduced_analysis_when_the_full_one_does_not_certify(m
     """analyze's second route (session 12): when the full analysis gives no P that certifies
     (forced: it fails, and every certificate LMI fails too), the reduced analysis of the stable
     loop is solved and its P, checked in numpy, certifies the lifted norm within 1e-4."""
-    from mrdesign import analysis
+    from mrdesign.checks import verify as analysis
     from mrdesign.errors import SolverError
 
     Acl, Bcl, E1k, E2k = _ill_loop(0)

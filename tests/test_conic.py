@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from mrdesign.conic import ClarabelBackend, CvxpyBackend, _svec_map
+from mrdesign.solvers.conic import ClarabelBackend, CvxpyBackend, _svec_map
 
 
 def test_affine_algebra_matches_numpy():

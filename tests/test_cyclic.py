@@ -5,13 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mrdesign.cyclic import (cycle_signal, cyclic, cyclic_closed_loop, simulate_lti,
-                             simulate_periodic)
-from mrdesign.design import synthesize
+from mrdesign.plant.cyclic import (cycle_signal, cyclic, cyclic_closed_loop, simulate_lti,
+    simulate_periodic)
+from mrdesign.design.algorithm import synthesize
 from mrdesign.errors import SolverError
-from mrdesign.lifting import lifted_norm
-from mrdesign.lmi import analysis_lmi, cyclic_analysis_lmi, initial_feedback, initial_observer
-from mrdesign.periodic import closed_loop, monodromy, plant_from_spec, spectral_radius
+from mrdesign.plant.lifting import lifted_norm
+from mrdesign.solvers.analysis import analysis_lmi, cyclic_analysis_lmi
+from mrdesign.solvers.initial import initial_feedback, initial_observer
+from mrdesign.plant.periodic import closed_loop, monodromy, plant_from_spec, spectral_radius
 from mrdesign.spec import spec_from_dict
 
 

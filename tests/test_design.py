@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from mrdesign.design import synthesize
-from mrdesign.lifting import lifted_norm
-from mrdesign.periodic import closed_loop
+from mrdesign.design.algorithm import synthesize
+from mrdesign.plant.lifting import lifted_norm
+from mrdesign.plant.periodic import closed_loop
 
 PAPER_GAMMA = 31.8283      # the paper's γ after 60 iterations
 BOUND_GAMMA = 30.5945      # METHOD §10: no controller of this order and schedule does better
@@ -100,13 +100,15 @@ def test_hold_and_output_design_stable_loops(hold_result, output_result):
 def test_numpy_assembly_equals_the_expression_layer():
     """The analysis LMI (with and without its P cones), every Problem 1 block and the
     certificate LMI, assembled in numpy
-    (backend "clarabel"), equal the same problems built through mrdesign.conic's expression
+    (backend "clarabel"), equal the same problems built through mrdesign.solvers.conic's expression
     layer (the reference, "clarabel-expr"): same variables, rows and values."""
-    from mrdesign.conic import ClarabelBackend
-    from mrdesign.lmi import (_analysis_conic, _block_unreduced, _certificate_conic,
-                              _problem1_block, _problem1_conic, analysis_lmi,
-                              initial_feedback, initial_observer, margin_for)
-    from mrdesign.periodic import plant_from_spec
+    from mrdesign.solvers.conic import ClarabelBackend
+    from mrdesign.lmi.analysis import analysis_conic, certificate_conic
+    from mrdesign.lmi.blocks import block_unreduced, margin_for
+    from mrdesign.lmi.problem1 import problem1_block, problem1_conic
+    from mrdesign.solvers.analysis import analysis_lmi
+    from mrdesign.solvers.initial import initial_feedback, initial_observer
+    from mrdesign.plant.periodic import plant_from_spec
     from mrdesign.spec import load_spec
 
     from .conftest import SPECS
@@ -123,32 +125,32 @@ def test_numpy_assembly_equals_the_expression_layer():
             g = be.scalar_var()
             for k in range(pl.M):
                 j = (k + 1) % pl.M
-                be.psd(-_block_unreduced(be, P[k], P[j], Acl[k], Bcl[k], E1k[k], E2k[k], g),
+                be.psd(-block_unreduced(be, P[k], P[j], Acl[k], Bcl[k], E1k[k], E2k[k], g),
                        mu)
                 if p_cones:
                     be.psd(P[k], mu)
             be.minimize(g)
-            _same(be.conic_data(), _analysis_conic(Acl, Bcl, E1k, E2k, mu, p_cones))
+            _same(be.conic_data(), analysis_conic(Acl, Bcl, E1k, E2k, mu, p_cones))
         # the certificate LMI: max t s.t. -(A) ≽ tI, P ≽ tI at a fixed γ
         be = ClarabelBackend()
         P = [be.sym_var(Acl.shape[1]) for _ in range(pl.M)]
         t = be.scalar_var()
         for k in range(pl.M):
             j = (k + 1) % pl.M
-            blk = _block_unreduced(be, P[k], P[j], Acl[k], Bcl[k], E1k[k], E2k[k], 900.0)
+            blk = block_unreduced(be, P[k], P[j], Acl[k], Bcl[k], E1k[k], E2k[k], 900.0)
             be.psd(-blk - t * np.eye(blk.shape[0]))
             be.psd(P[k] - t * np.eye(Acl.shape[1]))
         be.minimize(-t)
-        _same(be.conic_data(), _certificate_conic(Acl, Bcl, E1k, E2k, 900.0))
+        _same(be.conic_data(), certificate_conic(Acl, Bcl, E1k, E2k, 900.0))
         _, Pv, _ = analysis_lmi(Acl, Bcl, E1k, E2k)
         for k in range(pl.M):
             if not (pl.T[k].any() or pl.S[k].any()):
                 continue
             be = ClarabelBackend()
             g = be.scalar_var()
-            _problem1_block(be, pl, E1k, E2k, Pv, k, mu, g)
+            problem1_block(be, pl, E1k, E2k, Pv, k, mu, g)
             be.minimize(g)
-            _same(be.conic_data(), _problem1_conic(pl, E1k, E2k, Pv, k, mu))
+            _same(be.conic_data(), problem1_conic(pl, E1k, E2k, Pv, k, mu))
 
 
 def _same(a, b):

@@ -10,12 +10,12 @@ import pytest
 import scipy.io
 from typer.testing import CliRunner
 
-from mrdesign.bound import controller_closed_loop
+from mrdesign.lmi.bound import controller_closed_loop
 from mrdesign.cli import app
-from mrdesign.export import controller_of, load_control
-from mrdesign.lifting import lifted_norm
-from mrdesign.periodic import closed_loop
-from mrdesign.results import load_design
+from mrdesign.io.export import controller_of, load_control
+from mrdesign.plant.lifting import lifted_norm
+from mrdesign.plant.periodic import closed_loop
+from mrdesign.io.results import load_design
 
 from .conftest import SPECS
 

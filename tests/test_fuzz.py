@@ -11,7 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from mrdesign.errors import ResultFileError, SpecError
-from mrdesign.results import load_design
+from mrdesign.io.results import load_design
 from mrdesign.spec import spec_from_dict, spec_from_text
 
 from .conftest import SPECS

@@ -1,11 +1,11 @@
-"""The homogeneous self-dual method of mrdesign.hsd on small dense cone programs: its optimum
+"""The homogeneous self-dual method of mrdesign.solvers.hsd on small dense cone programs: its optimum
 against cvxpy, its certificates of infeasibility, and (when CVXOPT is installed) its
 iterations against CVXOPT's conelp, whose algorithm it ports."""
 
 import numpy as np
 import pytest
 
-from mrdesign import hsd
+from mrdesign.solvers import hsd
 
 
 def _program(seed: int, M: int = 3, s: int = 4, n: int = 5):

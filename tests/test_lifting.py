@@ -2,7 +2,8 @@
 
 import numpy as np
 
-from mrdesign.lifting import compress, hinf_norm_dt, hinf_peak_dt, lift, lifted_norm, sigma_max_at
+from mrdesign.plant.lifting import (compress, hinf_norm_dt, hinf_peak_dt, lift, lifted_norm,
+    sigma_max_at)
 
 from .conftest import random_periodic
 

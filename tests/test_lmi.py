@@ -3,9 +3,11 @@
 import numpy as np
 import pytest
 
-from mrdesign.lifting import lifted_norm
-from mrdesign.lmi import analysis_lmi, initial_feedback, initial_observer, problem1
-from mrdesign.periodic import closed_loop, monodromy, plant_from_spec, spectral_radius
+from mrdesign.plant.lifting import lifted_norm
+from mrdesign.solvers.analysis import analysis_lmi
+from mrdesign.solvers.initial import initial_feedback, initial_observer
+from mrdesign.solvers.problem1 import problem1
+from mrdesign.plant.periodic import closed_loop, monodromy, plant_from_spec, spectral_radius
 
 from .conftest import random_periodic
 
@@ -45,14 +47,14 @@ def test_initial_gain_lmi_is_retried_when_its_solve_fails(paper_spec, monkeypatc
     """A failed first solve of an initial-gain LMI (insufficient_progress: seen on a random
     n = 4, M = 12 plant of bench/run.py with OpenBLAS's Haswell kernels) is retried with the
     remedies' settings; the gains are the retry's; an infeasible one is not retried."""
-    import mrdesign.lmi as lmi
+    import mrdesign.solvers.ladder as lmi
     from mrdesign.errors import SolverError
 
     pl, _, E1k, E2k = plant_from_spec(paper_spec)
     solve = (lambda: initial_observer(pl)) if which == "observer" else (
         lambda: initial_feedback(pl, E1k, E2k))
     G0, g0, _ = solve()
-    real, calls = lmi._solve, []
+    real, calls = lmi.solve_once, []
 
     def failing(status):
         def _solve(be, what, allow_inaccurate=False):
@@ -62,7 +64,7 @@ def test_initial_gain_lmi_is_retried_when_its_solve_fails(paper_spec, monkeypatc
             return real(be, what, allow_inaccurate)
         return _solve
 
-    monkeypatch.setattr(lmi, "_solve", failing("insufficient_progress"))
+    monkeypatch.setattr(lmi, "solve_once", failing("insufficient_progress"))
     G1, g1, _ = solve()
     assert len(calls) == 2 and g1 == pytest.approx(g0, rel=1e-4)
     # the observer LMI's optimal L is not unique (its solve ends optimal_inaccurate on the
@@ -72,7 +74,7 @@ def test_initial_gain_lmi_is_retried_when_its_solve_fails(paper_spec, monkeypatc
     pattern = pl.S[:, None, :] if which == "observer" else pl.T[:, :, None]
     assert np.all(np.broadcast_to(pattern, G1.shape)[G1 != 0])
     calls.clear()
-    monkeypatch.setattr(lmi, "_solve", failing("infeasible"))
+    monkeypatch.setattr(lmi, "solve_once", failing("infeasible"))
     with pytest.raises(SolverError, match="no periodic"):
         solve()
     assert len(calls) == 1

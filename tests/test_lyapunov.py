@@ -1,8 +1,8 @@
-"""Discrete Lyapunov equations (mrdesign.lyapunov), checked by their residuals."""
+"""Discrete Lyapunov equations (mrdesign.plant.lyapunov), checked by their residuals."""
 
 import numpy as np
 
-from mrdesign.lyapunov import LYAPUNOV_DIRECT_MAX, discrete_lyapunov, periodic_lyapunov
+from mrdesign.plant.lyapunov import LYAPUNOV_DIRECT_MAX, discrete_lyapunov, periodic_lyapunov
 
 
 def test_discrete_lyapunov_small_in_numpy_and_large_by_scipy():

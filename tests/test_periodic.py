@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from mrdesign.periodic import closed_loop, design_plant, monodromy, plant_from_spec
-from mrdesign.schedule import Schedule
+from mrdesign.plant.periodic import closed_loop, design_plant, monodromy, plant_from_spec
+from mrdesign.spec.schedule import Schedule
 
 
 def _simulate_hold(spec, sch, u_cmd, dv, x0, steps):

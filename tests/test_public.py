@@ -1,4 +1,4 @@
-"""The Python API (mrdesign.public): the README example verbatim, and each function."""
+"""The Python API (mrdesign.api): the README example verbatim, and each function."""
 
 from __future__ import annotations
 
@@ -76,7 +76,7 @@ def test_api_names_are_functions_after_every_submodule_is_imported():
     import importlib
     import pkgutil
 
-    from mrdesign import public
+    from mrdesign import api as public
     for info in pkgutil.iter_modules(mrdesign.__path__):
         if info.name not in ("cli",):
             importlib.import_module(f"mrdesign.{info.name}")

@@ -1,15 +1,16 @@
 """The reduced analysis of design.fast: decoupled rows dropped, our own Ruiz equilibration, one
-Clarabel solver reused across a run (mrdesign.lmi._reduced_analysis, mrdesign.conic)."""
+Clarabel solver reused across a run (mrdesign.solvers.analysis.reduced_analysis, mrdesign.solvers.conic)."""
 
 import numpy as np
 import pytest
 
-from mrdesign.conic import SolverCache, ruiz_scaling, solve_psd_conic
-from mrdesign.lifting import lifted_norm
-from mrdesign.lmi import (REUSE_SETTINGS, _analysis_conic, _drop_decoupled, _reduced_analysis,
-                          analysis_lmi, margin_for)
-from mrdesign.periodic import closed_loop, plant_from_spec
-from mrdesign.sparse import CSC
+from mrdesign.solvers.conic import SolverCache, ruiz_scaling, solve_psd_conic
+from mrdesign.plant.lifting import lifted_norm
+from mrdesign.solvers.analysis import REUSE_SETTINGS, reduced_analysis, analysis_lmi
+from mrdesign.lmi.analysis import analysis_conic, drop_decoupled
+from mrdesign.lmi.blocks import margin_for
+from mrdesign.plant.periodic import closed_loop, plant_from_spec
+from mrdesign.solvers.sparse import CSC
 
 from .conftest import random_periodic
 
@@ -43,7 +44,7 @@ def test_ruiz_scaling_equilibrates_columns_and_cones():
     Acl, Bcl, E1k, E2k = _loop(1)
     Acl[2] *= 30.0                                   # badly scaled data, as large γ give
     Acl[2] /= max(np.abs(np.linalg.eigvals(Acl[2])).max(), 1) * 1.2
-    q, A, b, sizes = _analysis_conic(Acl, Bcl, E1k, E2k, 1e-8, False)
+    q, A, b, sizes = analysis_conic(Acl, Bcl, E1k, E2k, 1e-8, False)
     d, e = ruiz_scaling(A, sizes)
     col, cone, cone_of = _scaled_max(A, d, e, sizes)
     raw, raw_cone, _ = _scaled_max(A, np.ones_like(d), np.ones_like(e), sizes)
@@ -65,8 +66,8 @@ def test_decoupled_rows_are_dropped_with_the_same_optimum():
     changes."""
     dead = [(0, 2), (1, 0), (1, 2), (3, 1)]
     Acl, Bcl, E1k, E2k = _loop(2, dead=dead)
-    full = _analysis_conic(Acl, Bcl, E1k, E2k, 1e-8, False)
-    q, A, b, sizes = _drop_decoupled(full, Acl, Bcl, E1k, E2k)
+    full = analysis_conic(Acl, Bcl, E1k, E2k, 1e-8, False)
+    q, A, b, sizes = drop_decoupled(full, Acl, Bcl, E1k, E2k)
     assert sizes == [6 - 1, 6 - 2, 6, 6 - 1] and full[3] == [6] * 4
     assert A.shape == (sum(n * (n + 1) // 2 for n in sizes), full[1].shape[1])
     assert b.size == A.shape[0]
@@ -77,13 +78,13 @@ def test_decoupled_rows_are_dropped_with_the_same_optimum():
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     assert abs(np.sqrt(x1[-1]) - nu) <= 1e-5 * nu
     clean = _loop(3)
-    data = _analysis_conic(*clean, 1e-8, False)
-    assert _drop_decoupled(data, *clean) is data
+    data = analysis_conic(*clean, 1e-8, False)
+    assert drop_decoupled(data, *clean) is data
     # a variable with no entry (an empty last column) keeps its empty column
     qf, Af, bf, sf = full
     wide = CSC((Af.shape[0], Af.shape[1] + 1), np.append(Af.indptr, Af.indptr[-1]), Af.indices,
                Af.data)
-    _, Aw, _, _ = _drop_decoupled((np.append(qf, 0.0), wide, bf, sf), Acl, Bcl, E1k, E2k)
+    _, Aw, _, _ = drop_decoupled((np.append(qf, 0.0), wide, bf, sf), Acl, Bcl, E1k, E2k)
     assert Aw.shape == (A.shape[0], A.shape[1] + 1) and np.array_equal(Aw.indptr[:-1], A.indptr)
     assert np.array_equal(Aw.indices, A.indices) and np.array_equal(Aw.data, A.data)
 
@@ -92,7 +93,7 @@ def test_a_reused_solver_gives_what_a_new_one_gives(paper_spec):
     """The paper's initial loop and two perturbations of its gains: the analyses through one
     SolverCache equal, bit for bit, those with a new solver each; the cache is used from the
     second problem on, and not for another pattern."""
-    from mrdesign.lmi import initial_feedback, initial_observer
+    from mrdesign.solvers.initial import initial_feedback, initial_observer
 
     pl, _, E1k, E2k = plant_from_spec(paper_spec)
     L, _, _ = initial_observer(pl)
@@ -103,13 +104,13 @@ def test_a_reused_solver_gives_what_a_new_one_gives(paper_spec):
         g_ref = lifted_norm(Acl, Bcl, E1k, E2k)
         mu = margin_for(g_ref)
         settings = {**BASE, "tol_gap_rel": 1e-7}
-        st1, x1, _ = _reduced_analysis(Acl, Bcl, E1k, E2k, mu, settings, cache)
-        st2, x2, _ = _reduced_analysis(Acl, Bcl, E1k, E2k, mu, settings, None)
+        st1, x1, _ = reduced_analysis(Acl, Bcl, E1k, E2k, mu, settings, cache)
+        st2, x2, _ = reduced_analysis(Acl, Bcl, E1k, E2k, mu, settings, None)
         assert st1 == st2 == "optimal" and np.array_equal(x1, x2)
         assert abs(np.sqrt(x1[-1]) - g_ref) <= 1e-5 * g_ref
     assert cache.reused == 2
     other = _loop(4, M=pl.M, N=Acl.shape[1], nd=Bcl.shape[2], p=E1k.shape[1])
-    _reduced_analysis(*other, 1e-8, settings, cache)
+    reduced_analysis(*other, 1e-8, settings, cache)
     assert cache.reused == 2                         # another pattern: a new solver
 
 
@@ -117,7 +118,7 @@ def test_the_cache_keeps_only_updatable_solvers():
     """Clarabel refuses updates with chordal decomposition (or presolve) on, and with its own
     equilibration on an update would keep the first problem's scaling: never kept then."""
     Acl, Bcl, E1k, E2k = _loop(5)
-    data = _analysis_conic(Acl, Bcl, E1k, E2k, 1e-8, False)
+    data = analysis_conic(Acl, Bcl, E1k, E2k, 1e-8, False)
     cache = SolverCache()
     for _ in range(2):
         solve_psd_conic(*data, BASE, reuse=cache)            # Clarabel's defaults: chordal on
@@ -149,13 +150,14 @@ def test_the_reduced_analysis_point_is_moved_inside_A(seed):
     analysis_lmi returns it moved inside (analysis_ipm.restore_margin): every block of (A) at
     the returned (P, γ), assembled independently (lmi.analysis_block), is negative definite,
     and γ is still the norm to 2e-7."""
-    from mrdesign import analysis_ipm
-    from mrdesign.lmi import FAST_ANALYSIS_SETTINGS, analysis_block
+    from mrdesign.solvers import ipm as analysis_ipm
+    from mrdesign.solvers.analysis import FAST_ANALYSIS_SETTINGS
+    from mrdesign.lmi.analysis import analysis_block
 
     Acl, Bcl, E1k, E2k = _loop(10 + seed, M=3 + seed, dead=[(0, 1)])
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     mu = margin_for(nu)
-    status, x, _ = _reduced_analysis(Acl, Bcl, E1k, E2k, mu,
+    status, x, _ = reduced_analysis(Acl, Bcl, E1k, E2k, mu,
                                      {**BASE, **FAST_ANALYSIS_SETTINGS}, None)
     lmi_ = analysis_ipm.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     assert status == "optimal"
@@ -171,7 +173,7 @@ def test_restore_margin_keeps_inside_points_and_tightens_gamma():
     """restore_margin: a point inside (A) with its margin is returned as it is; a point pushed
     outside comes back with every Z_k ≽ 0 (numpy eigenvalues) and the least γ² for its P:
     some block is singular there, and a γ² 1e-6 smaller is outside again."""
-    from mrdesign import analysis_ipm
+    from mrdesign.solvers import ipm as analysis_ipm
 
     Acl, Bcl, E1k, E2k = _loop(21, M=4, dead=[(1, 0)])
     nu = lifted_norm(Acl, Bcl, E1k, E2k)

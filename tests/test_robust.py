@@ -9,11 +9,13 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-import mrdesign.design as design
+import mrdesign.design.run as design
+from mrdesign.design import algorithm
+from mrdesign.design.algorithm import synthesize
 from mrdesign.cli import app
 from mrdesign.errors import SolverError
-from mrdesign.lifting import lifted_norm
-from mrdesign.periodic import closed_loop
+from mrdesign.plant.lifting import lifted_norm
+from mrdesign.plant.periodic import closed_loop
 
 from mrdesign.spec import load_spec
 
@@ -39,7 +41,7 @@ def failing(real, when):
 def test_problem1_falls_back_to_scs(spec, monkeypatch):
     monkeypatch.setattr(design, "problem1", failing(
         design.problem1, lambda what, be: what.endswith("iteration 1") and be != "cvxpy-scs"))
-    r = design.synthesize(spec, iterations=3)
+    r = synthesize(spec, iterations=3)
     assert r.status == "completed" and r.ok and r.iterations == 3
     tries = [t for t in r.retries if t["iteration"] == 1]
     # the barrier method with the analysis P and the centred one, each Clarabel setting, 2
@@ -57,7 +59,7 @@ def test_problem1_falls_back_to_scs(spec, monkeypatch):
 def test_problem1_failing_everywhere_stops_early_with_the_best_gains(spec, monkeypatch):
     monkeypatch.setattr(design, "problem1", failing(
         design.problem1, lambda what, be: what.endswith("iteration 2")))
-    r = design.synthesize(spec, iterations=5)
+    r = synthesize(spec, iterations=5)
     assert r.status == "stopped_early" and "iteration 2" in r.stop_reason
     assert r.iterations == 2 and r.ok
     assert all(t["outcome"] == "failed" for t in r.retries if t["iteration"] == 2)
@@ -70,7 +72,7 @@ def test_problem1_failing_everywhere_stops_early_with_the_best_gains(spec, monke
 def test_analysis_falls_back_to_scs(spec, monkeypatch):
     monkeypatch.setattr(design, "analysis_lmi", failing(
         design.analysis_lmi, lambda what, be: what.endswith("iteration 1") and be == "clarabel"))
-    r = design.synthesize(spec, iterations=2)
+    r = synthesize(spec, iterations=2)
     assert r.status == "completed" and r.ok
     [t] = [t for t in r.retries if t.get("step") == "analysis"]
     assert t["iteration"] == 1 and t["outcome"].startswith("solved with cvxpy-scs")
@@ -79,7 +81,7 @@ def test_analysis_falls_back_to_scs(spec, monkeypatch):
 def test_analysis_failing_everywhere_keeps_the_new_gains(spec, monkeypatch):
     monkeypatch.setattr(design, "analysis_lmi", failing(
         design.analysis_lmi, lambda what, be: what.endswith("iteration 2")))
-    r = design.synthesize(spec, iterations=4)
+    r = synthesize(spec, iterations=4)
     assert r.status == "stopped_early" and r.stop_reason.startswith("iteration 2:")
     assert r.iterations == 2 and np.isnan(r.gamma_lmi_history[-1]) and r.ok
 
@@ -103,7 +105,7 @@ def test_cli_stopped_early_but_verified_exits_0(tmp_path, monkeypatch):
 
 def test_cli_unverified_design_exits_1(tmp_path, monkeypatch):
     """A certificate that cannot be found: γ is not reported as certified, exit 1."""
-    import mrdesign.analysis as analysis
+    import mrdesign.checks.verify as analysis
 
     def no_certificate(Acl, Bcl, E1k, E2k, gamma, backend="clarabel", rtols=(), **_):
         return analysis.Certificate(gamma=gamma * 1.001, lmi_max_eigenvalue=1e-3,
@@ -120,7 +122,7 @@ def test_cli_unverified_design_exits_1(tmp_path, monkeypatch):
 def test_initial_gains_failing_is_exit_1_and_writes_nothing(tmp_path, monkeypatch):
     def broken(*a, **k):
         raise SolverError("initial observer LMI (Theorem 5.2)", "infeasible", "injected")
-    monkeypatch.setattr(design, "initial_observer", broken)
+    monkeypatch.setattr(algorithm, "initial_observer", broken)
     r = _synth(tmp_path)
     assert r.exit_code == 1 and "initial observer LMI" in r.stderr and "infeasible" in r.stderr
     assert not list(tmp_path.iterdir())
@@ -129,8 +131,8 @@ def test_initial_gains_failing_is_exit_1_and_writes_nothing(tmp_path, monkeypatc
 def test_same_spec_same_gains(spec):
     """Determinism (issue 8.6): two runs of the same spec give the same gains and γ history
     (Clarabel single-threaded, no randomness anywhere in Algorithm 1)."""
-    a = design.synthesize(spec, iterations=3)
-    b = design.synthesize(spec, iterations=3)
+    a = synthesize(spec, iterations=3)
+    b = synthesize(spec, iterations=3)
     np.testing.assert_allclose(a.F, b.F, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(a.L, b.L, rtol=1e-9, atol=1e-12)
     assert a.gamma_history == pytest.approx(b.gamma_history, rel=1e-12)
@@ -141,9 +143,9 @@ def test_uncertifiable_final_gains_fall_back_to_the_last_verified_iterate(spec, 
     steps back to the last iterate that verifies, and says so."""
     import dataclasses
 
-    from mrdesign.analysis import Certificate
+    from mrdesign.checks.verify import Certificate
 
-    real = design.verify
+    real = algorithm.verify
     calls = []
 
     def verify(plant, F, L, *a, **kw):
@@ -155,8 +157,8 @@ def test_uncertifiable_final_gains_fall_back_to_the_last_verified_iterate(spec, 
             return dataclasses.replace(v, certificate=bad)
         return v
 
-    monkeypatch.setattr(design, "verify", verify)
-    r = design.synthesize(spec, iterations=4)
+    monkeypatch.setattr(algorithm, "verify", verify)
+    r = synthesize(spec, iterations=4)
     assert r.ok and r.status == "stopped_early"
     assert "could not be certified" in r.stop_reason and "reverted to iteration 3" in r.stop_reason
     assert r.iterations == 3 and len(r.gamma_lmi_history) == 4 and len(r.problem1_status) == 3
@@ -167,8 +169,8 @@ def test_uncertifiable_final_gains_fall_back_to_the_last_verified_iterate(spec, 
 def test_worker_processes_give_the_same_design(paper_spec, tmp_path):
     """Problem 1's blocks solved in 2 worker processes: the same gains and history as in
     one process (the same small SDPs, solved the same way)."""
-    a = design.synthesize(paper_spec, iterations=2, workers=1)
-    b = design.synthesize(paper_spec, iterations=2, workers=2)
+    a = synthesize(paper_spec, iterations=2, workers=1)
+    b = synthesize(paper_spec, iterations=2, workers=2)
     assert a.timings["workers"] == 1 and b.timings["workers"] == 2
     np.testing.assert_array_equal(a.F, b.F)
     np.testing.assert_array_equal(a.L, b.L)
@@ -177,4 +179,4 @@ def test_worker_processes_give_the_same_design(paper_spec, tmp_path):
                                  "-n", "1", "--workers", "2", "--no-bound", "-q"])
     assert r.exit_code == 0, r.output
     assert json.loads((tmp_path / "p.json").read_text())["timings"]["workers"] == 2
-    assert design.default_workers(12, 3) == 1 and design.default_workers(60, 6) >= 1
+    assert algorithm.default_workers(12, 3) == 1 and algorithm.default_workers(60, 6) >= 1

@@ -1,4 +1,4 @@
-"""State units do not change results (issue 8.3): internal balancing (mrdesign.scaling)."""
+"""State units do not change results (issue 8.3): internal balancing (mrdesign.plant.scaling)."""
 
 from __future__ import annotations
 
@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 import yaml
 
-from mrdesign.analysis import analyze_design
-from mrdesign.bound import bound
-from mrdesign.design import synthesize
-from mrdesign.periodic import closed_loop, plant_from_spec
-from mrdesign.scaling import (balance, loop_scaling, plant_scaling, scale_loop, scale_plant,
-                              unscale_gains)
+from mrdesign.checks.verify import analyze_design
+from mrdesign.design.bound import bound
+from mrdesign.design.algorithm import synthesize
+from mrdesign.plant.periodic import closed_loop, plant_from_spec
+from mrdesign.plant.scaling import (balance, loop_scaling, plant_scaling, scale_loop,
+    scale_plant, unscale_gains)
 from mrdesign.spec import spec_from_dict
 
 from .conftest import SPECS
@@ -156,7 +156,7 @@ def test_strongly_connected_matches_scipy():
     (sparse ones are often not strongly connected, dense ones are), and the edge cases."""
     from scipy.sparse.csgraph import connected_components
 
-    from mrdesign.scaling import strongly_connected
+    from mrdesign.plant.scaling import strongly_connected
 
     rng = np.random.default_rng(3)
     seen = set()

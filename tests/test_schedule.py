@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from mrdesign.schedule import Channel, Schedule, activity, schedule_period
+from mrdesign.spec.schedule import Channel, Schedule, activity, schedule_period
 
 
 def test_paper_schedule_matches_the_paper(paper_spec):

@@ -10,9 +10,9 @@ import yaml
 from typer.testing import CliRunner
 
 from mrdesign.cli import app
-from mrdesign.schema import schema_text, spec_schema
+from mrdesign.spec.schema import schema_text, spec_schema
 from mrdesign.spec import load_spec, spec_from_text
-from mrdesign.template import template_text
+from mrdesign.spec.template import template_text
 
 from .conftest import ROOT, SPECS
 

@@ -9,8 +9,8 @@ import pytest
 from typer.testing import CliRunner
 
 from mrdesign.cli import app
-from mrdesign.periodic import closed_loop
-from mrdesign.results import write_design
+from mrdesign.plant.periodic import closed_loop
+from mrdesign.io.results import write_design
 from mrdesign.simulation import simulate
 
 runner = CliRunner()

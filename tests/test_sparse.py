@@ -1,9 +1,9 @@
-"""mrdesign.sparse against dense numpy: the conversions and products the LMI builders use."""
+"""mrdesign.solvers.sparse against dense numpy: the conversions and products the LMI builders use."""
 
 import numpy as np
 import pytest
 
-from mrdesign.sparse import CSC, Coo
+from mrdesign.solvers.sparse import CSC, Coo
 
 
 def _random_triplets(rng, m, n, nnz, zeros=True):
@@ -67,7 +67,7 @@ def test_lists_for_clarabel_are_the_same_matrix_and_solve():
     is bit for bit the one it computes from the numpy arrays."""
     import clarabel
 
-    from mrdesign.conic import _floats
+    from mrdesign.solvers.conic import _floats
 
     rng = np.random.default_rng(11)
     A = CSC.from_coo(*_random_triplets(rng, 6, 3, 12, zeros=False), (6, 3))
@@ -132,7 +132,7 @@ def test_empty_products():
 def test_plan_builds_what_from_coo_builds():
     """CooPlan sorts the (row, col) pattern once; each build equals CSC.from_coo bit for bit,
     duplicates and values that happen to be zero included."""
-    from mrdesign.sparse import CooPlan
+    from mrdesign.solvers.sparse import CooPlan
 
     rng = np.random.default_rng(21)
     m, n = 17, 13

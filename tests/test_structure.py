@@ -3,9 +3,9 @@
 import pytest
 
 from mrdesign.errors import SpecError
-from mrdesign.periodic import plant_from_spec
+from mrdesign.plant.periodic import plant_from_spec
 from mrdesign.spec import spec_from_dict
-from mrdesign.structure import check_well_posed, unstable_hidden_modes
+from mrdesign.plant.wellposed import check_well_posed, unstable_hidden_modes
 
 
 def _spec(A, B, C, sensor, actuator):

@@ -1,0 +1,234 @@
+"""Algorithm 1 (METHOD §8): initial gains, then alternate analysis (A) and Problem 1.
+
+    L⁰ from Theorem 5.2, F⁰ from Theorem 5.3
+    for i = 0 .. i_max-1:  (a) analysis of (F^i, L^i) → γ_i, P^i;  (b) Problem 1 with P^i
+    γ_{i_max} = analysis of the last gains
+
+How each step is made trustworthy:
+
+* γ_i, the optimum of the analysis LMI, *is* the l2-induced norm of iterate i (Theorem 5.1 is
+  necessary and sufficient). The interior-point value is accurate to about 1e-7 at best and
+  solves of H∞ LMIs at their optimum often end "AlmostSolved", so the γ history records the
+  norm computed exactly by lifting (METHOD §9, SLICOT AB13DD); the LMI solver's own value and
+  status are kept alongside (``gamma_lmi_history``, ``solver_statuses``).
+* The analysis LMI is still solved every iteration: its P^i is what Problem 1 needs. A P from
+  an inaccurate solve may be used, because Problem 1 only *proposes* gains: a proposal is
+  accepted only if its exact norm is not above γ_i by more than :data:`ACCEPT_RTOL`, which keeps
+  the history monotone. A failed or refused Problem 1 is retried with other Clarabel settings,
+  then with a well-centred P (the margin-maximising solution of (A) at γ_i (1 + 1e-5)), last
+  with SCS (:data:`FALLBACK_BACKEND`); a failed analysis is retried with SCS. If nothing
+  helps, the run stops early with the best gains (status ``stopped_early``).
+  ``design.rtol`` stops it when γ decreases by less than that (status ``converged``). Every
+  retry and refusal is recorded in ``retries``.
+* Problem 1's M blocks share no variable once P is fixed and are solved as M small SDPs
+  (:func:`mrdesign.solvers.problem1.problem1`), in worker processes for large problems
+  (:func:`default_workers`).
+* The problem is solved in balanced state coordinates (:mod:`mrdesign.plant.scaling`), so the
+  result does not depend on the units of the states; the gains are mapped back.
+* ``design.formulation: cyclic`` solves the same two steps with the paper's dense cyclic LMIs
+  (one full P̃ of size 2 N_d M; slow, for small M and for checking the periodic form).
+* The final γ is a *certificate*: an LMI (A) solution at γ_c slightly above the exact norm,
+  checked by numpy eigenvalues (:func:`mrdesign.checks.verify.verify`). When the last iterate has
+  none, the run falls back to the last iterate that verifies (status ``stopped_early``).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from typing import Callable
+
+import numpy as np
+
+from mrdesign.checks.verify import verify
+from mrdesign.design.result import DesignResult
+from mrdesign.design.run import Run
+from mrdesign.errors import SolverError
+from mrdesign.plant.periodic import plant_from_spec
+from mrdesign.plant.scaling import plant_scaling, scale_plant, unscale_gains, unscale_lyapunov
+from mrdesign.plant.wellposed import check_well_posed
+from mrdesign.solvers import ckernel
+from mrdesign.solvers.backends import backend_for_solver
+from mrdesign.solvers.blas import one_blas_thread
+from mrdesign.solvers.initial import initial_feedback, initial_observer
+from mrdesign.spec import Spec
+
+
+#: earlier iterates tried (1, 2, 4 iterations back) when the last one has no certificate
+FALLBACK_TRIES = 3
+
+
+#: seconds allowed for the certificate LMI solves of the final verification, fallbacks
+#: included (the design's own analysis P is tried first, in numpy, at no cost): a large loop
+#: whose γ has no certificate at any rung otherwise takes many minutes (n = 12, M = 12: > 15)
+VERIFY_BUDGET_S = 120.0
+
+
+#: progress(i, i_max, γ_i) is called after each analysis step
+Progress = Callable[[int, int, float], None]
+
+
+#: phase(text) is called when a long step without iterations starts ("verifying", ...)
+Phase = Callable[[str], None]
+
+
+#: Problem 1 is solved in worker processes when M·N_d is at least this (below, starting the
+#: workers costs more than it saves: about 1 s against 0.035 s per iteration on the paper)
+PARALLEL_MIN_SIZE = 100
+
+
+def default_workers(M: int, N_d: int, fast: bool = False) -> int:
+    """Worker processes for Problem 1's blocks: the CPUs for large problems, else 1; always
+    1 with the barrier method (``fast``), which solves all blocks in one batched computation
+    here faster than a pool can start (m60-n6: 0.1 s per iteration)."""
+    if fast:
+        return 1
+    return max(1, min(os.cpu_count() or 1, M)) if M * N_d >= PARALLEL_MIN_SIZE else 1
+
+
+def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | None = None,
+               backend: str | None = None, workers: int | str = 1,
+               phase: Phase | None = None) -> DesignResult:
+    """Run Algorithm 1 on a validated spec.
+
+    Raises SolverError when the initial gains or the first analysis cannot be computed.
+    ``backend`` overrides the one of ``design.solver`` (see :data:`mrdesign.solvers.backends.BACKENDS`).
+    ``workers`` processes solve Problem 1's independent blocks: 1 (default) in this process,
+    ``"auto"`` for :func:`default_workers` (what ``mrdesign synth`` uses). The result does
+    not depend on it. Workers are *spawned*: a script that asks for them must guard its
+    entry point with ``if __name__ == "__main__":``. ``progress(i, i_max, γ_i)`` is called
+    after each iteration, ``phase(text)`` when the verification of the final gains starts
+    ("verifying"; "verifying iteration j" when it steps back): on large loops it can take
+    longer than the iterations.
+    """
+    plant = plant_from_spec(spec)[0]
+    fast = (spec.design.fast and (backend or backend_for_solver(spec.design.solver)) == "clarabel"
+            and spec.design.formulation == "periodic")
+    n = (default_workers(plant.M, plant.N_d, fast) if workers == "auto"
+         else max(1, int(workers)))
+    with one_blas_thread():
+        if n == 1 or spec.design.formulation == "cyclic":
+            return _synthesize(spec, progress, iterations, backend, None, 1, phase)
+        return _synthesize_pool(spec, progress, iterations, backend, n, phase)
+
+
+def _synthesize_pool(spec, progress, iterations, backend, n: int, phase=None) -> DesignResult:
+    import multiprocessing
+
+    # spawn, not fork: the parent may hold solver or BLAS threads
+    with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn"),
+                             initializer=one_blas_thread) as pool:
+        return _synthesize(spec, progress, iterations, backend, pool, n, phase)
+
+
+def _synthesize(spec, progress, iterations, backend, pool, n_workers,
+                phase=None) -> DesignResult:
+    t0 = time.perf_counter()
+    opts = spec.design
+    i_max = opts.iterations if iterations is None else iterations
+    be = backend or backend_for_solver(opts.solver)
+    plant, schedule, E1k, E2k = plant_from_spec(spec)
+    check_well_posed(spec, plant)
+    # solve in balanced state coordinates x = D x_b (mrdesign.plant.scaling)
+    d = plant_scaling(plant, E1k)
+    plant_b, E1k_b = scale_plant(plant, E1k, d)
+    run = Run(plant_b, E1k_b, E2k, be, opts.formulation, opts.fast)
+    run.pool = pool
+
+    L, gamma_L, info = initial_observer(plant_b, be)
+    run.note("initial", info)
+    F, gamma_F, info = initial_feedback(plant_b, E1k_b, E2k, be)
+    run.note("initial", info)
+    t_init = time.perf_counter()
+
+    gamma = run.norm(F, L)
+    if not np.isfinite(gamma):
+        raise SolverError("initial gains (Theorems 5.2, 5.3)", "unstable",
+                          "the initial closed loop is not stable")
+    gamma_lmi, P = run.analysis(F, L, gamma, 0)
+    history, lmi_history = [gamma], [gamma_lmi]
+    iterates = [(F, L, P)]          # iterate i's gains and P, for falling back at the end
+    p1_statuses: list[str] = []
+    if progress:
+        progress(0, i_max, gamma)
+    status, reason = "completed", f"ran all {i_max} iterations"
+    for i in range(i_max):
+        proposal = run.propose(P, gamma, i, F, L)
+        if proposal is None:
+            status = "stopped_early"
+            reason = (f"iteration {i}: Problem 1 proposed no gains with γ below "
+                      f"{gamma:.6g} (see solver.retries); kept the best gains")
+            break
+        Fn, Ln, gn, p1_status = proposal
+        try:
+            gn_lmi, Pn = run.analysis(Fn, Ln, gn, i + 1)
+        except SolverError as exc:
+            # the new gains are good (their norm is known) but give no P to continue with
+            F, L = Fn, Ln
+            history.append(gn)
+            lmi_history.append(float("nan"))
+            iterates.append((F, L, P))
+            p1_statuses.append(p1_status)
+            status = "stopped_early"
+            reason = f"iteration {i + 1}: {exc}; kept the best gains"
+            break
+        previous = gamma
+        F, L, gamma, gamma_lmi, P = Fn, Ln, gn, gn_lmi, Pn
+        history.append(gamma)
+        lmi_history.append(gamma_lmi)
+        iterates.append((F, L, P))
+        p1_statuses.append(p1_status)
+        if progress:
+            progress(i + 1, i_max, gamma)
+        if opts.rtol > 0 and previous - gamma <= opts.rtol * previous:
+            status = "converged"
+            reason = (f"relative decrease of γ {((previous - gamma) / previous):.2e} at "
+                      f"iteration {i + 1} is below design.rtol = {opts.rtol:g}")
+            break
+    t_iter = time.perf_counter()
+    deadline = t_iter + VERIFY_BUDGET_S
+
+    def final(j):
+        Fj, Lj = unscale_gains(iterates[j][0], iterates[j][1], d)
+        Pj = iterates[j][2]
+        Pj = unscale_lyapunov(Pj, np.tile(d, 2 if Pj.ndim == 3 else 2 * plant.M))
+        return Fj, Lj, Pj, verify(plant, Fj, Lj, E1k, E2k, gamma_lmi=lmi_history[j], backend=be,
+                                  P_hint=Pj if Pj.ndim == 3 else None, deadline=deadline)
+
+    last = len(iterates) - 1
+    if phase:
+        phase("verifying")
+    F, L, P, ver = final(last)
+    if not ver.ok and ver.stability.stable and last > 0:
+        # keep the best *verified* gains: step back through the iterates (1, 2, 4
+        # iterations back) to the last one whose certificate verifies
+        why = (f"no certificate verifies within {ver.rtol:g} of the exact norm "
+               f"{ver.lifted_hinf_norm:.6g} (certificate: {ver.certificate.status})")
+        back, tries = 1, 0
+        while last - back >= 0 and tries < FALLBACK_TRIES:
+            tries += 1
+            j = last - back
+            if phase:
+                phase(f"verifying iteration {j}")
+            cand = final(j)
+            if cand[3].ok:
+                F, L, P, ver = cand
+                del history[j + 1:], lmi_history[j + 1:], p1_statuses[j:]
+                status = "stopped_early"
+                reason = (f"the gains of iteration {last} ({reason}) could not be certified: "
+                          f"{why}; reverted to iteration {j}, whose certificate verifies")
+                break
+            back *= 2
+    t_end = time.perf_counter()
+    timings = {"initial_gains_s": t_init - t0, "iterations_s": t_iter - t_init,
+               "verification_s": t_end - t_iter, "total_s": t_end - t0,
+               "workers": n_workers}
+    return DesignResult(
+        spec=spec, plant=plant, schedule=schedule, E1k=E1k, E2k=E2k, F=F, L=L, P=P,
+        gamma_history=history, gamma_lmi_history=lmi_history, gamma_observer0=gamma_L,
+        gamma_feedback0=gamma_F, status=status, stop_reason=reason,
+        problem1_status=p1_statuses, solver_statuses={k: dict(v) for k, v in run.counts.items()},
+        retries=run.retries, methods={k: dict(v) for k, v in run.methods.items()},
+        verification=ver,
+        timings=timings, barrier_kernel=ckernel.name())

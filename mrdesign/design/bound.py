@@ -1,0 +1,105 @@
+"""The best γ any periodic controller of the same order and schedule can reach (METHOD §10).
+
+Every observer-based controller is a periodic controller of order N_d, so the convex SDP of
+METHOD §10 (the linearising change of variables of Scherer, Gahinet & Chilali, in periodic
+form) bounds Algorithm 1 from below: γ(Algorithm 1) >= γ*, and their ratio is the design's
+optimality gap. The optimal controller is recovered from the SDP solution and its closed loop
+is checked with the lifted H∞ norm.
+
+Valid when z does not depend on the estimation error (E12 = 0: the ``state`` and ``output``
+presets); otherwise :class:`BoundNotApplicable` is raised.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mrdesign.lmi.bound import (BoundNotApplicable, Controller, plant_data, bound_controller,
+    bound_lmi, controller_closed_loop)
+from mrdesign.plant.lifting import lifted_norm
+from mrdesign.plant.periodic import DesignPlant, monodromy, spectral_radius
+from mrdesign.solvers.backends import SolveInfo
+from mrdesign.solvers.initial import INIT_MARGIN
+from mrdesign.solvers.ladder import scalar, solve_with_remedies
+
+
+@dataclass(frozen=True)
+class BoundResult:
+    gamma: float                 # γ* of the SDP
+    direct: bool                 # controllers with a direct term allowed
+    controller: Controller
+    lifted_hinf_norm: float      # of the reconstructed controller's closed loop
+    rho_closed_loop: float
+    info: SolveInfo
+
+    @property
+    def relative_difference(self) -> float:
+        return abs(self.lifted_hinf_norm - self.gamma) / self.gamma
+
+    def to_dict(self) -> dict:
+        fin = (lambda x: float(x) if np.isfinite(x) else None)
+        return {"gamma_bound": self.gamma, "direct": self.direct,
+                "controller_lifted_hinf_norm": fin(self.lifted_hinf_norm),
+                "relative_difference": fin(self.relative_difference),
+                "rho_closed_loop": self.rho_closed_loop, "solver_status": self.info.status}
+
+
+def bound(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, direct: bool = False,
+          backend: str = "clarabel") -> BoundResult:
+    """Solve the METHOD §10 SDP, recover the controller and check it by the lifted norm.
+
+    The SDP is solved in balanced plant coordinates (:mod:`mrdesign.plant.scaling`); the
+    controller maps y to u, so it is the same for the original plant."""
+    from mrdesign.plant.scaling import plant_scaling, scale_plant
+
+    plant, E1k = scale_plant(plant, E1k, plant_scaling(plant, E1k))
+    plant_data(plant, E1k, E2k)            # BoundNotApplicable before any solve
+    be, handles, info = solve_with_remedies(
+        lambda be: bound_lmi(be, plant, E1k, E2k, direct, INIT_MARGIN), backend, {},
+        "optimality bound SDP (METHOD §10)", allow_inaccurate=True)
+    ctrl = bound_controller(be, plant, E1k, E2k, handles, direct)
+    Acl, Bcl, Ccl, Dcl = controller_closed_loop(plant, E1k, E2k, ctrl)
+    rho = spectral_radius(monodromy(Acl))
+    nu = lifted_norm(Acl, Bcl, Ccl, Dcl)
+    return BoundResult(gamma=scalar(be, handles[-1]), direct=direct, controller=ctrl,
+                       lifted_hinf_norm=nu, rho_closed_loop=rho, info=info)
+
+
+#: the reconstructed controller must reach the SDP's γ* within this (relative)
+BOUND_RTOL = 1e-3
+
+
+def bound_summary(plant: DesignPlant, E1k, E2k, gamma: float | None = None,
+                  direct: bool = False, backend: str = "clarabel") -> tuple[dict, BoundResult | None]:
+    """The bound as plain data for reports: γ*, its check, and the gap γ/γ* when γ is given.
+
+    Never raises for a bound that does not apply or cannot be trusted; says so instead.
+    """
+    from mrdesign.errors import SolverError
+
+    try:
+        r = bound(plant, E1k, E2k, direct=direct, backend=backend)
+    except BoundNotApplicable as exc:
+        return {"applicable": False, "reason": str(exc), "gamma_bound": None, "gap": None}, None
+    except SolverError as exc:
+        return {"applicable": True, "reliable": False, "reason": str(exc),
+                "gamma_bound": None, "gap": None}, None
+    reliable = r.info.status == "optimal" and r.relative_difference <= BOUND_RTOL
+    doc = {"applicable": True, **r.to_dict(), "reliable": reliable, "rtol": BOUND_RTOL}
+    if not reliable:
+        doc["reason"] = (f"SDP status {r.info.status}; the recovered controller reaches "
+                         f"{r.lifted_hinf_norm:.6g} against γ* = {r.gamma:.6g}")
+    if not reliable:
+        doc["gamma_bound"] = None
+        doc["gamma_bound_unreliable"] = r.gamma
+    return with_gap(doc, gamma), r
+
+
+def with_gap(doc: dict, gamma: float | None) -> dict:
+    """The bound document of :func:`bound_summary` with its gap γ/γ* for this γ (None when γ
+    is None or the bound is not usable)."""
+    gb = doc.get("gamma_bound")
+    doc["gap"] = gamma / gb if (gamma is not None and gb is not None) else None
+    return doc

@@ -1,0 +1,60 @@
+"""The result of Algorithm 1: the gains, the γ history, how every step was solved, and the
+independent verification."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mrdesign.checks.verify import Verification
+from mrdesign.plant.periodic import DesignPlant
+from mrdesign.spec.schedule import Schedule
+from mrdesign.spec import Spec
+
+
+@dataclass
+class DesignResult:
+    """Everything Algorithm 1 produced, and its independent verification."""
+
+    spec: Spec
+    plant: DesignPlant
+    schedule: Schedule
+    E1k: np.ndarray
+    E2k: np.ndarray
+    F: np.ndarray
+    L: np.ndarray
+    P: np.ndarray                   # the analysis P_k of the final gains
+    gamma_history: list[float]      # exact l2-induced norms γ_0 .. γ_i of the iterates
+    gamma_lmi_history: list[float]  # the analysis LMI's own optimum for the same iterates
+    gamma_observer0: float
+    gamma_feedback0: float
+    status: str                     # completed | converged | stopped_early
+    stop_reason: str
+    problem1_status: list[str]      # the Problem 1 status behind each accepted step
+    solver_statuses: dict[str, dict[str, int]]
+    retries: list[dict]
+    #: how the analyses and the accepted Problem 1 steps were solved:
+    #: {"analysis": {"clarabel": n}, "problem1": {"barrier": n, "clarabel": n}} (SCS fallbacks
+    #: under their backend's name)
+    methods: dict[str, dict[str, int]]
+    verification: Verification
+    timings: dict[str, float] = field(default_factory=dict)
+    #: what Problem 1's barrier method ran on: "c" (:mod:`mrdesign.solvers.ckernel`; a batch it
+    #: reports trouble on still runs in numpy) or "numpy"
+    barrier_kernel: str = "numpy"
+
+    @property
+    def gamma(self) -> float:
+        """The final γ: the LMI-certified bound γ_c (Theorem 5.1), or the exact norm when no
+        certificate could be found (then ``ok`` is False)."""
+        cert = self.verification.certificate
+        return cert.gamma if cert.valid else self.gamma_history[-1]
+
+    @property
+    def iterations(self) -> int:
+        return len(self.gamma_history) - 1
+
+    @property
+    def ok(self) -> bool:
+        return self.verification.ok

@@ -1,0 +1,223 @@
+"""One Algorithm 1 run's steps: the analysis of an iterate and Problem 1's proposal, each with
+its retry ladder (other Clarabel settings, a centred P, SCS last), and the counters that record
+how every solve went."""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+
+from mrdesign.errors import SolverError
+from mrdesign.plant.cyclic import cyclic_closed_loop
+from mrdesign.plant.lifting import lifted_norm
+from mrdesign.plant.periodic import closed_loop
+from mrdesign.solvers.analysis import analysis_lmi, certificate_lmi, cyclic_analysis_lmi
+from mrdesign.solvers.backends import SolveInfo
+from mrdesign.solvers.conic import OPTIMAL, SolverCache
+from mrdesign.solvers.problem1 import cyclic_problem1, problem1
+
+
+#: a proposal whose exact γ exceeds the previous γ by more than this (relative) is refused
+ACCEPT_RTOL = 1e-7
+
+
+#: a Problem 1 solved to optimality whose proposal is refused but within this of the previous
+#: γ (relative) has found no decrease for that P: Algorithm 1 has converged there, and the
+#: other solvers of the same problem are not tried (`paper-output`, session 12: seven
+#: Clarabel settings and SCS, 60 s, all within 1e-4 or far worse)
+SETTLED_RTOL = 1e-5
+
+
+#: solver settings for Problem 1, first try and retry. Problem 1's optimum is degenerate (a face
+#: of optimal gains, the old gains on its boundary): with Clarabel's default regularisation
+#: (1e-8) about two thirds of its solves on the paper's example end "AlmostSolved"; with 1e-7,
+#: none do. Its primal residual then creeps along near 1e-8 for half the iterations; asking
+#: for 1e-7 (its gains are only a proposal, verified by the exact norm) saves 30 % of the
+#: solve. The default settings and then more regularisation are the retries (the hold model
+#: with irregular patterns, specs/patterns.yaml, needs 1e-5 now and then).
+_PROBLEM1_SETTINGS = {"clarabel": ({"static_regularization_constant": 1e-7, "tol_feas": 1e-7},
+                                   {}, {"equilibrate_enable": False},
+                                   {"static_regularization_constant": 1e-6, "max_iter": 500},
+                                   {"static_regularization_constant": 1e-5, "max_iter": 500}),
+                      "cvxpy-clarabel": ({"static_regularization_constant": 1e-7}, {}),
+                      "clarabel-expr": ({"static_regularization_constant": 1e-7, "tol_feas": 1e-7},
+                                        {}),
+                      "cvxpy-scs": ({}, {"eps": 1e-7})}
+
+
+#: the solver tried last, when every attempt with the spec's own solver failed: a first-order
+#: method, robust where an interior-point method stalls (its less accurate answers are safe
+#: here: Problem 1's gains are verified by the exact norm, and the analysis P only feeds
+#: Problem 1)
+FALLBACK_BACKEND = "cvxpy-scs"
+
+
+_FALLBACK_SETTINGS = {"eps": 1e-8, "max_iters": 50_000}
+
+
+#: after this many consecutive analyses in which the structured method failed (Clarabel
+#: solved them), it is not tried again in the run: on the n = 12, M = 12 sweep case of
+#: `make bench` it stalls every time, 2.1-2.4 s before Clarabel's 5.4 s
+STRUCTURED_GIVE_UP = 2
+
+
+#: the centred P of a retry is computed at γ (1 + CENTRED_RTOL): an interior point of (A)
+CENTRED_RTOL = 1e-5
+
+
+class Run:
+    """The state of one Algorithm 1 run: counters and the solves that record into them."""
+
+    def __init__(self, plant, E1k, E2k, backend, formulation: str = "periodic",
+                 fast: bool = True):
+        self.plant, self.E1k, self.E2k, self.be = plant, E1k, E2k, backend
+        self.cyclic = formulation == "cyclic"
+        #: design.fast: Problem 1 by mrdesign.solvers.barrier first (from the analysis P, then a
+        #: centred one; Clarabel if both fail), the
+        #: analysis without its implied P_k ≽ μI cones
+        self.fast = fast
+        self.barrier = fast and backend == "clarabel" and not self.cyclic
+        #: which method solved each analysis and each accepted Problem 1
+        self.methods: dict[str, Counter] = {"analysis": Counter(), "problem1": Counter()}
+        self.pool = None            # a process pool for Problem 1's blocks, or None
+        #: consecutive analyses the structured method failed (Clarabel solved them); at
+        #: STRUCTURED_GIVE_UP it is no longer tried in this run
+        self.structured_failures = 0
+        #: one Clarabel solver for the run's analyses (lmi.analysis_lmi, ``reuse``)
+        self.analysis_solver = SolverCache()
+        #: what Problem 1's barrier needs that does not depend on P (lmi.problem1, ``cache``)
+        self.problem1_cache: dict = {}
+        self.counts: dict[str, Counter] = {"initial": Counter(), "analysis": Counter(),
+                                           "problem1": Counter()}
+        self.retries: list[dict] = []
+        #: the last analysis P: the reference of the next analysis' congruence-scaled remedy
+        #: when Clarabel gives no point to start from (lmi.analysis_lmi, ``P_prev``)
+        self.last_P: np.ndarray | None = None
+
+    def note(self, kind: str, info: SolveInfo) -> None:
+        self.counts[kind][info.status] += 1
+
+    def norm(self, F, L) -> float:
+        Acl, Bcl = closed_loop(self.plant, F, L)
+        return lifted_norm(Acl, Bcl, self.E1k, self.E2k)
+
+    def _analysis(self, F, L, gamma_ref: float, i: int, backend: str, settings=None):
+        if self.cyclic:
+            return cyclic_analysis_lmi(
+                *cyclic_closed_loop(self.plant, F, L, self.E1k, self.E2k), gamma_ref,
+                backend=backend, what=f"cyclic analysis LMI, iteration {i}",
+                allow_inaccurate=True, settings=settings)
+        Acl, Bcl = closed_loop(self.plant, F, L)
+        return analysis_lmi(Acl, Bcl, self.E1k, self.E2k, gamma_ref, backend=backend,
+                            what=f"analysis LMI (A), iteration {i}", allow_inaccurate=True,
+                            settings=settings, P_prev=self.last_P,
+                            stable=self.fast and bool(np.isfinite(gamma_ref)),
+                            structured=self.structured_failures < STRUCTURED_GIVE_UP,
+                            reuse=self.analysis_solver)
+
+    def analysis(self, F, L, gamma_ref: float, i: int):
+        """(γ_LMI, P) of the analysis LMI; an inaccurate solve is kept. A failed one is
+        retried with :data:`FALLBACK_BACKEND`; if that fails too, SolverError."""
+        try:
+            g, P, info = self._analysis(F, L, gamma_ref, i, self.be)
+        except SolverError as exc:
+            self.counts["analysis"][exc.status] += 1
+            if self.be == FALLBACK_BACKEND:
+                raise
+            record = {"iteration": i, "step": "analysis", "backend": self.be,
+                      "status": exc.status}
+            try:
+                g, P, info = self._analysis(F, L, gamma_ref, i, FALLBACK_BACKEND,
+                                            _FALLBACK_SETTINGS)
+            except SolverError as exc2:
+                self.counts["analysis"][exc2.status] += 1
+                self.retries.append({**record, "outcome": f"failed, and with "
+                                     f"{FALLBACK_BACKEND}: {exc2.status}"})
+                raise
+            self.retries.append({**record, "outcome": f"solved with {FALLBACK_BACKEND} "
+                                 f"({info.status})"})
+        self.note("analysis", info)
+        if not self.cyclic:
+            self.last_P = P
+        self.methods["analysis"][info.method if self.be == "clarabel" else self.be] += 1
+        if info.method == "structured":
+            self.structured_failures = 0
+        elif info.method.startswith("clarabel after structured"):
+            self.structured_failures += 1
+        return g, P
+
+    def centred_P(self, F, L, gamma: float):
+        """A well-centred P for the current gains at γ (1 + :data:`CENTRED_RTOL`): the
+        maximiser of the eigenvalue margin of (A) (:func:`certificate_lmi`), or None."""
+        if self.cyclic:
+            return None
+        Acl, Bcl = closed_loop(self.plant, F, L)
+        try:
+            P, t, _ = certificate_lmi(Acl, Bcl, self.E1k, self.E2k,
+                                      gamma * (1 + CENTRED_RTOL), self.be)
+        except SolverError:
+            return None
+        return P if t > 0 else None
+
+    def propose(self, P, gamma: float, i: int, F, L):
+        """Problem 1 with P^i: by the barrier method when enabled (``design.fast``), first
+        from P^i, then from a centred P (:meth:`centred_P`); then, if those fail or are
+        refused, by Clarabel with each of its settings, then with a centred P, last with
+        :data:`FALLBACK_BACKEND`, which is for solves that fail: it is skipped when an
+        interior-point solve of the same P was refused only for not lowering γ (its less
+        accurate answer would not do better; `paper-output`, session 12: 60 s for γ 7170).
+        (F, L, γ, status) of an accepted proposal, or None."""
+        settings = _PROBLEM1_SETTINGS[self.be]
+        attempts = [(self.be, s, "analysis", False) for s in settings]
+        attempts += [(self.be, s, "centred", False) for s in settings[:2]]
+        if self.be != FALLBACK_BACKEND:
+            attempts.append((FALLBACK_BACKEND, _FALLBACK_SETTINGS, "centred", False))
+        if self.barrier:
+            # the barrier method first; when the analysis P does not certify the old gains
+            # strictly (Clarabel's feasibility tolerance), it cannot start, and the centred P
+            # (which does, with a margin) is tried with it before Clarabel's Problem 1
+            attempts[:0] = [(self.be, settings[0], "analysis", True),
+                            (self.be, settings[0], "centred", True)]
+        Ps = {"analysis": P}
+        settled = set()                 # the Ps whose Problem 1 is solved and gives no decrease
+        refused = set()                 # the Ps with a refused interior-point proposal
+        for attempt, (backend, opts, which, use_barrier) in enumerate(attempts):
+            if which not in Ps:
+                Ps[which] = self.centred_P(F, L, gamma)
+            if Ps[which] is None:
+                which = "analysis"
+            if which in settled or (backend == FALLBACK_BACKEND and which in refused):
+                continue
+            record = {"iteration": i, "step": "problem1", "attempt": attempt + 1,
+                      "backend": "barrier" if use_barrier else backend, "P": which,
+                      "gamma_previous": gamma}
+            try:
+                extra = {} if self.cyclic else {"F_old": F, "L_old": L, "executor": self.pool,
+                                                "use_barrier": use_barrier,
+                                                "cache": self.problem1_cache}
+                solve = cyclic_problem1 if self.cyclic else problem1
+                Fn, Ln, _bound, info = solve(self.plant, self.E1k, self.E2k, Ps[which], gamma,
+                                             backend=backend, settings=opts,
+                                             what=f"Problem 1, iteration {i}", **extra)
+            except SolverError as exc:
+                self.counts["problem1"][exc.status] += 1
+                self.retries.append({**record, "problem1_status": exc.status,
+                                     "outcome": "failed"})
+                continue
+            self.note("problem1", info)
+            gn = self.norm(Fn, Ln)
+            record.update(problem1_status=info.status,
+                          gamma_proposed=gn if np.isfinite(gn) else None)
+            if gn <= gamma * (1 + ACCEPT_RTOL):
+                if attempt:
+                    self.retries.append({**record, "outcome": "accepted"})
+                self.methods["problem1"][info.method if backend == "clarabel" else backend] += 1
+                return Fn, Ln, gn, info.status
+            if info.status == OPTIMAL and gn <= gamma * (1 + SETTLED_RTOL):
+                settled.add(which)
+                self.retries.append({**record, "outcome": "refused, converged"})
+                continue
+            refused.add(which)
+            self.retries.append({**record, "outcome": "refused"})
+        return None

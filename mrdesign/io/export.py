@@ -1,0 +1,147 @@
+"""`mrdesign export`: a design (or bound controller) NPZ for MATLAB, python-control, or JSON.
+
+* ``mat``: a MATLAB file (scipy.io.savemat) with the periodic matrices as 3-D arrays in
+  MATLAB's page convention, ``F(:,:,k+1)`` is F_k: F (m, N_d, M), L (N_d, q, M), the design
+  plant Ak Bk B2k Ck Dk, E1k E2k, the schedules S (M, q) and T (M, m), gamma and
+  gamma_history, the dimensions and the spec text.
+* ``control``: the cyclic (LTI, METHOD §4) closed loop from d = [dv; dw] to z and the cyclic
+  controller from y to u, as discrete-time state-space matrices in an NPZ
+  (``closed_loop_A`` ... ``controller_D``, no pickles); :func:`load_control` turns them into
+  ``control.StateSpace`` objects with ``dt=True``. Their H∞ norm is the design's γ.
+* ``json``: the gains, schedules, plant and γ as plain nested lists, for other tools.
+
+The observer-based controller is x̂(k+1) = (A_k - B_k F_k - L_k C_k) x̂ + L_k y(k),
+u(k) = -F_k x̂(k), i.e. (Ac_k, Bc_k, Cc_k, Dc_k) = (A_k - B_k F_k - L_k C_k, L_k, -F_k, 0).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+
+from mrdesign import __version__
+from mrdesign.errors import SpecError
+from mrdesign.io.results import LoadedDesign, load_design, write_atomic
+
+FORMATS = ("mat", "json", "control")
+SUFFIX = {"mat": ".mat", "json": ".gains.json", "control": ".control.npz"}
+
+
+def controller_of(d: LoadedDesign):
+    """The periodic controller (Ac, Bc, Cc, Dc) of a design: observer-based or from a file."""
+    from mrdesign.lmi.bound import Controller
+
+    if d.controller is not None:
+        return d.controller
+    p = d.plant
+    Ac = p.Ak - p.Bk @ d.F - d.L @ p.Ck
+    return Controller(Ac=Ac, Bc=d.L.copy(), Cc=-d.F, Dc=np.zeros((p.M, p.m, p.q)))
+
+
+def closed_loop_of(d: LoadedDesign):
+    """The periodic closed loop (Acl_k, Bcl_k, Ccl_k, Dcl_k) from d = [dv; dw] to z."""
+    from mrdesign.lmi.bound import controller_closed_loop
+    from mrdesign.plant.periodic import closed_loop
+
+    if d.controller is not None:
+        return controller_closed_loop(d.plant, d.E1k, d.E2k, d.controller)
+    Acl, Bcl = closed_loop(d.plant, d.F, d.L)
+    return Acl, Bcl, d.E1k, d.E2k
+
+
+def _pages(X: np.ndarray) -> np.ndarray:
+    """(M, r, c) → (r, c, M): MATLAB's X(:,:,k+1) is X_k."""
+    return np.ascontiguousarray(np.moveaxis(np.asarray(X, dtype=float), 0, -1))
+
+
+def _meta(d: LoadedDesign) -> dict:
+    p = d.plant
+    return {"M": p.M, "N_d": p.N_d, "n": p.n, "m": p.m, "q": p.q, "gamma": float(d.gamma),
+            "kind": "controller" if d.controller is not None else "observer-based"}
+
+
+def mat_bytes(d: LoadedDesign) -> bytes:
+    import scipy.io
+
+    p = d.plant
+    out = {k: _pages(getattr(p, k)) for k in ("Ak", "Bk", "B2k", "Ck", "Dk")}
+    out.update(E1k=_pages(d.E1k), E2k=_pages(d.E2k), S=p.S.astype(float), T=p.T.astype(float),
+               gamma=float(d.gamma), gamma_history=np.atleast_2d(d.gamma_history),
+               M=float(p.M), N_d=float(p.N_d), n=float(p.n), m=float(p.m), q=float(p.q),
+               spec_yaml=d.spec_yaml, mrdesign_version=__version__)
+    if d.controller is None:
+        out.update(F=_pages(d.F), L=_pages(d.L))
+    else:
+        c = d.controller
+        out.update(Ac=_pages(c.Ac), Bc=_pages(c.Bc), Cc=_pages(c.Cc), Dc=_pages(c.Dc))
+    buf = io.BytesIO()
+    scipy.io.savemat(buf, out, do_compression=True, oned_as="row")
+    return buf.getvalue()
+
+
+def cyclic_systems(d: LoadedDesign) -> dict[str, tuple[np.ndarray, ...]]:
+    """The cyclic closed loop and controller as (A, B, C, D) matrix tuples."""
+    from mrdesign.plant.cyclic import cyclic
+
+    c = controller_of(d)
+    return {"closed_loop": cyclic(*closed_loop_of(d)),
+            "controller": cyclic(c.Ac, c.Bc, c.Cc, c.Dc)}
+
+
+def control_bytes(d: LoadedDesign) -> bytes:
+    arrays = {}
+    for name, mats in cyclic_systems(d).items():
+        for letter, X in zip("ABCD", mats):
+            arrays[f"{name}_{letter}"] = X
+    arrays["gamma"] = np.array(float(d.gamma))
+    arrays["M"] = np.array(d.plant.M)
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return buf.getvalue()
+
+
+def load_control(path: str | Path) -> dict:
+    """``{"closed_loop": StateSpace, "controller": StateSpace}`` (dt=True) from an export."""
+    import control
+
+    with np.load(path, allow_pickle=False) as z:
+        return {name: control.ss(z[f"{name}_A"], z[f"{name}_B"], z[f"{name}_C"],
+                                 z[f"{name}_D"], True)
+                for name in ("closed_loop", "controller")}
+
+
+def json_bytes(d: LoadedDesign) -> bytes:
+    p = d.plant
+    doc = {"format": "mrdesign-gains", "mrdesign_version": __version__, **_meta(d),
+           "gamma_history": [float(g) for g in d.gamma_history],
+           "layout": "X[k][i][j] is entry (i, j) of X_k, k = 0 .. M-1",
+           "S": p.S.astype(int).tolist(), "T": p.T.astype(int).tolist(),
+           "plant": {k: getattr(p, k).tolist() for k in ("Ak", "Bk", "B2k", "Ck", "Dk")},
+           "E1k": d.E1k.tolist(), "E2k": d.E2k.tolist(), "spec_yaml": d.spec_yaml}
+    if d.controller is None:
+        doc.update(F=d.F.tolist(), L=d.L.tolist())
+    else:
+        c = d.controller
+        doc["controller"] = {"Ac": c.Ac.tolist(), "Bc": c.Bc.tolist(), "Cc": c.Cc.tolist(),
+                             "Dc": c.Dc.tolist()}
+    return (json.dumps(doc, indent=1, sort_keys=True) + "\n").encode("utf-8")
+
+
+def default_path(npz: str | Path, fmt: str) -> Path:
+    p = Path(npz)
+    stem = p.name[:-4] if p.name.endswith(".npz") else p.name
+    return p.with_name(stem + SUFFIX[fmt])
+
+
+def export_file(npz: str | Path, fmt: str, out: str | Path | None = None) -> Path:
+    """Read a design or controller NPZ and write it in ``fmt`` (one of :data:`FORMATS`)."""
+    if fmt not in FORMATS:
+        raise SpecError([f"--to: expected one of {', '.join(FORMATS)}, got {fmt!r}"])
+    d = load_design(npz)
+    data = {"mat": mat_bytes, "json": json_bytes, "control": control_bytes}[fmt](d)
+    path = Path(out) if out is not None else default_path(npz, fmt)
+    write_atomic({path: data})
+    return path

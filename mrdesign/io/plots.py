@@ -1,0 +1,114 @@
+"""Figures (matplotlib, the ``plot`` extra): the paper's Figs. 3-5 and the sampling schedule.
+
+Every function writes one PNG and returns its path; :func:`require_matplotlib` raises a
+PlotError with the install hint when matplotlib is missing.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from mrdesign.errors import MrDesignError
+
+
+class PlotError(MrDesignError):
+    exit_code = 2
+
+
+def require_matplotlib():
+    try:
+        import matplotlib
+    except ImportError:
+        raise PlotError("plots need matplotlib: pip install 'mrdesign[plot]' "
+                        "(or pip install matplotlib)") from None
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: Path) -> Path:
+    """Lay out, write the PNG atomically, close the figure."""
+    import io
+
+    import matplotlib.pyplot as plt
+
+    from mrdesign.io.results import write_atomic
+
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    write_atomic({path: buf.getvalue()})
+    return path
+
+
+def plot_gamma_history(history, path: Path, title: str = "") -> Path:
+    """γ by iteration of Algorithm 1 (the paper's Fig. 3)."""
+    plt = require_matplotlib()
+    h = np.asarray(history, dtype=float)
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    ax.plot(np.arange(len(h)), h, marker="o", ms=3, lw=1.5, color="C0")
+    ax.set_xlabel("iteration i of Algorithm 1")
+    ax.set_ylabel("γ (l2-induced norm)")
+    ax.set_title(title or "Transition of γ by iteration")
+    ax.grid(True, alpha=0.3)
+    ax.annotate(f"γ = {h[-1]:.4f}", xy=(len(h) - 1, h[-1]), xytext=(-90, 25),
+                textcoords="offset points", arrowprops={"arrowstyle": "->"})
+    return _save(fig, path)
+
+
+def plot_states(trace, n: int, path: Path) -> Path:
+    """Plant states (solid) with their estimates (dashed) (the paper's Fig. 4)."""
+    plt = require_matplotlib()
+    fig, axes = plt.subplots(n, 1, figsize=(7, 1.9 * n + 0.6), sharex=True, squeeze=False)
+    for i, ax in enumerate(axes[:, 0]):
+        ax.plot(trace.k, trace.x[:, i], color=f"C{i}", lw=1.3, label=f"x{i + 1}")
+        ax.plot(trace.k, trace.xhat[:, i], color=f"C{i}", lw=1.3, ls="--",
+                label=f"x̂{i + 1} (estimate)")
+        ax.set_ylabel(f"x{i + 1}")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    axes[-1, 0].set_xlabel("k")
+    axes[0, 0].set_title("Plant states and their estimates")
+    return _save(fig, path)
+
+
+def plot_errors(trace, n: int, path: Path) -> Path:
+    """Estimation errors e = x - x̂ (the paper's Fig. 5)."""
+    plt = require_matplotlib()
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    for i in range(n):
+        ax.plot(trace.k, trace.e[:, i], lw=1.2, label=f"e{i + 1} = x{i + 1} - x̂{i + 1}")
+    ax.set_xlabel("k")
+    ax.set_ylabel("estimation error")
+    ax.set_title("Estimation error")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def plot_schedule(S: np.ndarray, T: np.ndarray, sensor_names, actuator_names,
+                  path: Path) -> Path:
+    """Which channel is active at which k over one period."""
+    plt = require_matplotlib()
+    M = S.shape[0]
+    names = [f"{n} (sensor)" for n in sensor_names] + [f"{n} (actuator)" for n in actuator_names]
+    act = np.hstack([S, T]).T
+    fig, ax = plt.subplots(figsize=(max(4.5, 0.45 * M + 2.5), 0.5 * len(names) + 1.2))
+    for r in range(len(names)):
+        color = "C0" if r < S.shape[1] else "C3"
+        for k in range(M):
+            if act[r, k]:
+                ax.add_patch(plt.Rectangle((k - 0.4, r - 0.35), 0.8, 0.7, color=color))
+    ax.set_xlim(-0.6, M - 0.4)
+    ax.set_ylim(len(names) - 0.5, -0.5)
+    ax.set_xticks(range(M))
+    ax.set_yticks(range(len(names)))
+    ax.set_yticklabels(names)
+    ax.set_xlabel("k (one period, M = %d)" % M)
+    ax.set_title("Sampling schedule: sensor read / actuator updated")
+    ax.grid(True, axis="x", alpha=0.3)
+    return _save(fig, path)

@@ -1,0 +1,1 @@
+"""The compiled kernels (C sources; built as the optional extension ``_lib``)."""

@@ -1,0 +1,42 @@
+"""Backends by name and what a solve reports."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from mrdesign.solvers.conic import ClarabelBackend, CvxpyBackend
+
+#: backends by name: Clarabel with the analysis and Problem 1 LMIs assembled in numpy
+#: ("clarabel"), the same through the expression layer of mrdesign.solvers.conic ("clarabel-expr",
+#: the reference the numpy assembly is tested against), and cvxpy with Clarabel or SCS
+BACKENDS = ("clarabel", "clarabel-expr", "cvxpy-clarabel", "cvxpy-scs")
+
+
+_SCS_SETTINGS = {"eps": 1e-9, "max_iters": 200_000}
+
+
+def backend_for_solver(solver: str) -> str:
+    """The backend of a spec's ``design.solver``: CLARABEL → direct Clarabel, SCS → cvxpy."""
+    return {"CLARABEL": "clarabel", "SCS": "cvxpy-scs"}[solver.upper()]
+
+
+def make_backend(backend: str = "clarabel", settings: dict | None = None):
+    if backend in ("clarabel", "clarabel-expr"):
+        return ClarabelBackend(settings)
+    if backend == "cvxpy-clarabel":
+        return CvxpyBackend("CLARABEL", settings)
+    if backend == "cvxpy-scs":
+        return CvxpyBackend("SCS", {**_SCS_SETTINGS, **(settings or {})})
+    raise ValueError(f"unknown backend {backend!r}; expected one of {', '.join(BACKENDS)}")
+
+
+@dataclass(frozen=True)
+class SolveInfo:
+    """What the solver said about one SDP."""
+
+    what: str
+    status: str
+    solve_time: float | None
+    #: "clarabel", "barrier" (mrdesign.solvers.barrier), "structured" (mrdesign.solvers.ipm) or
+    #: "clarabel after structured" (the structured method failed, Clarabel solved it)
+    method: str = "clarabel"

@@ -1,0 +1,236 @@
+"""A homogeneous self-dual interior-point method for cone programs over M equal-size PSD
+cones, with a caller's KKT solver; all cones batched in numpy.
+
+    minimise c'x  s.t.  G x + s = h,  s ≽ 0 (M symmetric s×s blocks)
+    maximise -<h, z>  s.t.  G'z + c = 0,  z ≽ 0
+
+This is the algorithm of CVXOPT's ``conelp`` (L. Vandenberghe, "The CVXOPT linear and quadratic
+cone program solvers", 2010, §7): the self-dual embedding in (x, z, τ, s, κ), Nesterov-Todd
+scaling W (W(u) = r'ur per block, λ = W z = W⁻ᵀs diagonal), Mehrotra's predictor-corrector
+(σ = (1 - α_aff)³, step 0.99 of the way to the boundary), ported for this one cone type with
+every per-cone operation batched (``conelp`` loops over cones and their columns in Python:
+17-21 ms of each of its iterations on `bench/specs/m60-n6.yaml`). The differences: the start
+is always the default one (the two least-squares problems of the KKT system with W = I); the
+stopping rule separates the residuals, the primal one (the point's feasibility) asked for to
+:data:`PTOL`, the dual one (the multipliers', which stall near 1e-5 with normal-equation KKT
+solvers) to :data:`DTOL`; a solve that stalls far from the tolerance is abandoned
+(:data:`STALL`); and conelp's iterative refinement of each Newton solve is optional
+(:data:`REFINEMENT`, off: the caller's KKT solver refines itself).
+
+The caller's ``kkt(r, rti)`` returns ``f(bx, bz) -> (ux, W uz)`` solving
+[[0, G'], [G, -W'W]] [ux; uz] = [bx; bz] for the scaling given by the stacked r and r⁻ᵀ.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: stopping: relative gap, primal and dual residuals (relative to max(1, ‖h‖), max(1, ‖c‖)).
+#: The dual residual (of the multipliers) of normal-equation steps stalls near 1e-5-1e-4 once
+#: the gap is at 1e-7, so it is asked only to DTOL; the primal point is what the caller uses
+#: (and checks)
+RELTOL = 1e-6
+PTOL = 1e-7
+DTOL = 1e-3
+#: infeasibility certificates are accepted at this residual
+INFTOL = 1e-8
+MAX_ITER = 30
+#: a solve still 100 times above RELTOL whose gap has not halved in this many iterations is
+#: abandoned (a badly scaled n = 12, M = 12 loop, γ ≈ 560: stuck at 1e-4 from iteration 20)
+STALL = 5
+#: ... from this iteration on (before, the embedding's gap can grow while τ and κ settle)
+STALL_FROM = 15
+STEP = 0.99
+EXPON = 3
+#: steps of iterative refinement of each Newton solve of the embedding (conelp: 1). With the
+#: KKT solver refined itself (:data:`mrdesign.solvers.ipm.REFINE`) none is needed: the same
+#: 31 `m60-n6` analyses converge in 17.5 iterations, 0.89 s each against 0.95 s with it
+REFINEMENT = 0
+
+
+class HSDError(RuntimeError):
+    """The method did not converge, or found the problem infeasible."""
+
+
+def _sym(X):
+    return 0.5 * (X + np.swapaxes(X, -1, -2))
+
+
+def _dot(X, Y) -> float:
+    return float(np.einsum("kij,kij->", X, Y))
+
+
+def _tr(X):
+    return np.swapaxes(X, -1, -2)
+
+
+def _max_step(X) -> float:
+    """min {t | X + tI ≽ 0} over all blocks."""
+    return float(-np.linalg.eigvalsh(X)[:, 0].min())
+
+
+def _scaling(s, z):
+    """Nesterov-Todd scaling of (s, z): (r, rti, λ) with r'z r = diag(λ) = r⁻¹ s r⁻ᵀ."""
+    Ls = np.linalg.cholesky(s)
+    Lz = np.linalg.cholesky(z)
+    U, lam, Vt = np.linalg.svd(_tr(Lz) @ Ls)
+    sq = np.sqrt(lam)
+    r = np.linalg.solve(_tr(Lz), U) * sq[:, None, :]
+    rti = (Lz @ U) / sq[:, None, :]
+    return r, rti, lam
+
+
+def solve(c: np.ndarray, G, Gt, h: np.ndarray, kkt):
+    """The primal x (and iterations) of the cone program above. ``G(x)`` returns the stacked
+    symmetric blocks of G x, ``Gt(Z)`` the vector G'Z, h is (M, s, s); ``kkt`` as in the
+    module docstring. Raises :class:`HSDError`."""
+    M, s, _ = h.shape
+    reltol, ptol, dtol, max_iter = RELTOL, PTOL, DTOL, MAX_ITER
+    eye = np.eye(s)
+    resx0 = max(1.0, float(np.linalg.norm(c)))
+    resz0 = max(1.0, float(np.sqrt(_dot(h, h))))
+    # default start: the least-squares points of the KKT system with W = I
+    ident = np.broadcast_to(eye, (M, s, s)).copy()
+    f = kkt(ident, ident)
+    x, Wuz = f(np.zeros_like(c), h)
+    sv = -Wuz                                      # s = h - G x
+    _, z = f(-c, np.zeros_like(h))
+    ts, tz = _max_step(sv), _max_step(z)
+    nrms, nrmz = np.sqrt(_dot(sv, sv)), np.sqrt(_dot(z, z))
+    if ts >= -1e-8 * max(nrms, 1.0):
+        sv = sv + (1.0 + ts) * eye
+    if tz >= -1e-8 * max(nrmz, 1.0):
+        z = z + (1.0 + tz) * eye
+    tau = kappa = 1.0
+    gap = _dot(sv, z)
+    history = []
+    r = rti = lam = None
+    dg = dgi = lt = None
+    for it in range(max_iter + 1):
+        hrx = -Gt(z)
+        rx = hrx - tau * c
+        resx = float(np.linalg.norm(rx)) / tau
+        hrz = G(x) + sv
+        rz = hrz - tau * h
+        resz = float(np.sqrt(_dot(rz, rz))) / tau
+        cx, hz = float(c @ x), _dot(h, z)
+        rt = kappa + cx + hz
+        pcost, dcost = cx / tau, -hz / tau
+        relgap = gap / -pcost if pcost < 0 else (gap / dcost if dcost > 0 else None)
+        pres, dres = resz / resz0, resx / resx0
+        if pres <= ptol and dres <= dtol and relgap is not None and relgap <= reltol:
+            return x / tau, it
+        if hz < 0 and float(np.linalg.norm(hrx)) / resx0 / -hz <= INFTOL:
+            raise HSDError("primal infeasible")
+        if cx < 0 and float(np.sqrt(_dot(hrz, hrz))) / resz0 / -cx <= INFTOL:
+            raise HSDError("dual infeasible")
+        if it == max_iter:
+            break
+        # far from the tolerance and no longer converging (the gap not halved in STALL
+        # iterations): give up early, the caller has another solver
+        if relgap is not None:
+            history.append(relgap)
+            if (it >= STALL_FROM and relgap > 100 * reltol
+                    and relgap > 0.5 * history[-1 - STALL]):
+                raise HSDError(f"stalled at a relative gap of {relgap:.1e}")
+        try:
+            if it == 0:
+                r, rti, lam = _scaling(sv, z)
+                dg, dgi = np.sqrt(kappa / tau), np.sqrt(tau / kappa)
+                lt = np.sqrt(tau * kappa)
+            f3 = kkt(r, rti)
+        except (np.linalg.LinAlgError, ArithmeticError) as exc:
+            raise HSDError(f"singular KKT system: {exc}") from None
+        rT, rtiT = _tr(r), _tr(rti)
+        lsum = lam[:, :, None] + lam[:, None, :]            # λ_i + λ_j
+        x1, z1 = f3(-c, h)
+        x1, z1 = dgi * x1, dgi * z1
+        th = rtiT @ h @ rti                                 # W⁻ᵀ h
+        z1z1 = 1.0 + _dot(z1, z1)
+
+        def f6_no_ir(bx, bz, btau, bs, bkappa):
+            # the Newton system of the embedding, by two KKT solves (conelp's f6_no_ir)
+            bs = -2.0 * bs / lsum                           # s := -λ⁻¹∘s
+            bz = -(bz + r @ bs @ rT)                        # z := -(z + Wᵀs)
+            ux, uz = f3(bx, bz)
+            k = -bkappa / lt
+            t = btau + k / dgi
+            t = dgi * (t + float(c @ ux) + _dot(th, uz)) / z1z1
+            ux = ux + t * x1
+            uz = uz + t * z1
+            return ux, uz, t, bs - uz, k - t
+
+        def residual(ux, uz, utau, us, ukappa, vx, vz, vtau, vs, vkappa):
+            # the right-hand side minus the embedding's operator at u (conelp's res)
+            wz3 = rti @ uz @ rtiT                           # W⁻¹ uz
+            vx = vx - Gt(wz3) - c * (utau / dg)
+            vz = vz + G(ux) - h * (utau / dg) + r @ us @ rT
+            vtau = vtau + dg * ukappa + float(c @ ux) + _dot(h, wz3)
+            vs = vs + 0.5 * lsum * (us + uz)
+            vkappa = vkappa + lt * (utau + ukappa)
+            return vx, vz, vtau, vs, vkappa
+
+        def f6(bx, bz, btau, bs, bkappa):
+            u = f6_no_ir(bx, bz, btau, bs, bkappa)
+            for _ in range(REFINEMENT):
+                d = f6_no_ir(*residual(*u, bx, bz, btau, bs, bkappa))
+                u = tuple(a + b for a, b in zip(u, d))
+            return u
+
+        lam2 = lam * lam
+        mu = (float(lam2.sum()) + lt * lt) / (M * s + 1)
+        sigma = 0.0
+        ws3 = wkappa3 = None                                # the affine step's product terms
+        for i in (0, 1):
+            ds = np.zeros((M, s, s))
+            idx = np.arange(s)
+            ds[:, idx, idx] = lam2
+            dkappa = lt * lt
+            if i == 1:
+                ds += ws3
+                ds[:, idx, idx] -= sigma * mu
+                dkappa += wkappa3 - sigma * mu
+            dx, dz, dtau, ds, dkappa = f6((1.0 - sigma) * rx, (1.0 - sigma) * rz,
+                                          (1.0 - sigma) * rt, ds, dkappa)
+            if i == 0:
+                ws3 = 0.5 * (ds @ dz + dz @ ds)             # ds∘dz
+                wkappa3 = dtau * dkappa
+            isq = 1.0 / np.sqrt(lam[:, :, None] * lam[:, None, :])
+            dss, dzs = _sym(ds * isq), _sym(dz * isq)       # scaled by λ^{-1/2}
+            if i == 0:
+                ts, tz = _max_step(dss), _max_step(dzs)
+            else:
+                sigs, Qs = np.linalg.eigh(dss)
+                sigz, Qz = np.linalg.eigh(dzs)
+                ts, tz = float(-sigs.min()), float(-sigz.min())
+            tt, tk = -dtau / lt, -dkappa / lt
+            tmax = max(0.0, ts, tz, tt, tk)
+            if tmax == 0.0:
+                step = 1.0
+            else:
+                step = min(1.0, (1.0 if i == 0 else STEP) / tmax)
+            if i == 0:
+                sigma = (1.0 - step) ** EXPON
+        x = x + step * dx
+        # the new scaled s̃, z̃ = λ^{1/2} Q (I + step σ) Q' λ^{1/2}: their factors, then the
+        # scaling update (conelp's update_scaling)
+        sq = np.sqrt(lam)
+        Ls = sq[:, :, None] * Qs * np.sqrt(1.0 + step * sigs)[:, None, :]
+        Lz = sq[:, :, None] * Qz * np.sqrt(1.0 + step * sigz)[:, None, :]
+        if not (np.all(1.0 + step * sigs > 0) and np.all(1.0 + step * sigz > 0)):
+            raise HSDError("left the cone")
+        r = r @ Ls
+        rti = rti @ Lz
+        U, lam, Vt = np.linalg.svd(_tr(Lz) @ Ls)
+        isq = 1.0 / np.sqrt(lam)
+        r = (r @ _tr(Vt)) * isq[:, None, :]
+        rti = (rti @ U) * isq[:, None, :]
+        dg *= np.sqrt(1.0 - step * tk) / np.sqrt(1.0 - step * tt)
+        dgi = 1.0 / dg
+        lt *= np.sqrt(1.0 - step * tt) * np.sqrt(1.0 - step * tk)
+        L = lam[:, :, None] * eye
+        sv = r @ L @ _tr(r)                                 # Wᵀ diag(λ)
+        z = rti @ L @ _tr(rti)                              # W⁻¹ diag(λ)
+        kappa, tau = lt / dgi, lt * dgi
+        gap = (float(np.sqrt((lam * lam).sum())) / tau) ** 2
+    raise HSDError(f"no convergence in {max_iter} iterations")

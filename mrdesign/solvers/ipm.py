@@ -1,0 +1,481 @@
+"""The analysis LMI of a large stable loop by a homogeneous self-dual interior-point method with
+a structured Newton system.
+
+The reduced analysis LMI (:func:`mrdesign.solvers.analysis.analysis_lmi` with ``stable=True``; METHOD §5,
+no P_k ≽ μI cones) is, with y = (P_0, ..., P_{M-1}, γ²) and W_k = [Acl_k Bcl_k],
+
+    minimise γ²  s.t.  Z_k(y) = -E_k'E_k - μI - W_k'P_{k+1}W_k + [P_k 0; 0 0] + γ²Jγ ≽ 0
+
+(Jγ the identity on the disturbance rows). Clarabel solves it through a KKT system with a
+dense s(s+1)/2-square block per cone (s = N + n_d), whose factorisation is most of
+`bench/specs/m60-n6.yaml`'s time. Here the same kind of method (:mod:`mrdesign.solvers.hsd`: the
+homogeneous self-dual embedding with Nesterov-Todd scaling and Mehrotra's correction, CVXOPT's
+``conelp`` algorithm) runs on the same problem with its KKT systems solved by the Schur
+complement in P-space:
+
+* the Schur complement H_ij = Σ_k tr(A_i U_k A_j U_k) (U_k = (r_k r_k')⁻¹ from the scaling
+  W_k z = r_k' z r_k) in closed form: P_{k+1} enters block k as -W_k'P_{k+1}W_k and P_k as
+  [P_k 0; 0 0], so its blocks are "symmetric Kronecker" forms of the N×N matrices W_k U_k W_k',
+  (U_k)₁₁ and W_k (U_k)₁ (batched over k, no s(s+1)/2-square block anywhere);
+* H is block tridiagonal and cyclic (P_k couples to P_{k±1}) plus the dense γ² row, and is
+  factored by a block-cyclic Cholesky: O(M N⁶) work against Clarabel's O(M s⁶); each solve
+  is refined once against H applied exactly.
+
+The embedding is what keeps P bounded: these optima have an unbounded face (directions of the
+loop almost unreachable from the noise), along which an infeasible-start method's P drifts;
+the P found here is of Clarabel's size (`m60-n6`: ‖P‖ 1.29e4 against 1.21e4).
+
+Only worth it for large blocks (:data:`MIN_STATES`; compiled, from :data:`C_MIN_STATES`
+on, the paper's size, with centring steps before it returns); any failure raises
+:class:`StructuredError` and the caller solves the problem with Clarabel. For blocks Z_k
+of up to :data:`C_MAX_BLOCK` rows the same method runs compiled (mrdesign/_hsd.c through
+:mod:`mrdesign.solvers.ckernel`) when the C extension is built: the same steps, with its own dense
+algebra for small blocks and scipy's BLAS for the Schur complement's large ones.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from mrdesign.solvers import ckernel, hsd
+from mrdesign.solvers.blas import scipy_linalg
+from mrdesign.plant.lyapunov import periodic_lyapunov
+
+#: the structured method is used for loops with at least this many states N (and M >= 3
+#: steps); with fewer, its per-iteration overhead in Python makes it no faster than Clarabel.
+#: Median time per analysis against Clarabel's (session 7, random plants, numpy HSD driver):
+#: N = 6: 27 / 19 ms (M = 6), 32 / 25 (M = 12, as the paper), 54 / 52 (M = 24), a tie at
+#: M = 60; N = 8: 28 / 36 ms (M = 6), 43-47 / 64-70 (M = 12), 76 / 131 (M = 24), 284 / 493
+#: (M = 60), 508 / 970 (M = 120); N = 12, M = 60 (`m60-n6`): 0.73 s against 1.65 s.
+#: This is the numpy method's threshold; the compiled one starts at :data:`C_MIN_STATES`
+#: (session 13 had not lowered it: without centring steps the paper's γ path moved by up to
+#: 2.5e-4 with the BLAS kernel family, Clarabel's by < 4e-5; bench/README.md)
+MIN_STATES = 8
+#: with the compiled method, from this N on (session 15): the paper's analyses (N = 6) in
+#: ~40 % less time than Clarabel's, and with the settings of :data:`C_SMALL` its γ path
+#: nearly as steady over OpenBLAS's kernel families as Clarabel's (the paper: 30.599271 to
+#: 30.600178 on five families against Clarabel's 30.59927-30.59928; the straightforward
+#: formulation 30.60026). :func:`min_states` says which applies
+C_MIN_STATES = 6
+#: the compiled method's settings for the loops only it takes (C_MIN_STATES <= N <
+#: MIN_STATES): the ridge, refinement steps and pure centring steps after convergence
+#: (mrdesign/_hsd.c). Chosen on the paper and ten random plants (n = 2-3, M = 6-24, 60
+#: iterations) against Clarabel: γ a median 1.1e-5 above (default kernels; Sandybridge's
+#: 2.7e-5), from -1.7e-3 to +3e-4, 20 % less time. The ridge steadies the path over the
+#: kernel families (session 13: the paper 30.6014-30.6016 with it, 30.5988-30.6045 with
+#: 1e-12), the centring steps bring γ back (30.6015 → 30.5993); with (1e-10, 1, 2) the
+#: paper was as good but two families' paths on the random plants parted by up to 6e-4
+C_SMALL = {"ridge": 1e-8, "refine": 3, "centre": 2}
+#: the method runs compiled (mrdesign/_hsd.c, when built) for blocks Z_k of up to this size
+#: s = N + n_d (the kernel's MAXS), with :mod:`mrdesign.solvers.hsd`'s own settings: at N = 10,
+#: M = 12 (`paper-hold`) the numpy method's iterations, 186-237 ms against 340-384 ms per
+#: analysis (session 13). Its Schur complement's blocks of 28 or more unknowns (N >= 7) are
+#: factored and solved with scipy's BLAS (:func:`mrdesign.solvers.ckernel._register_blas`, session
+#: 14): at N = 12, M = 60 (`m60-n6`) 65-112 ms per iteration against numpy's 130-182 ms
+#: (before, with the kernel's own loops, a tie)
+C_MAX_BLOCK = 64
+#: Tikhonov term of the Jacobi-scaled Schur complement (unit diagonal): near the optimum H
+#: is singular to working precision; the refinement against the exact H corrects the solve
+RIDGE = 1e-12
+#: the compiled method's ridge (its first; mrdesign/_hsd.c escalates when a factorisation
+#: fails). With RIDGE, its endgame was slower than numpy's on some loops and failed on one
+#: (session 14: the n = 8 sweep loop, N = 16: 30 iterations without reaching the gap, numpy
+#: 14; with 1e-10, 14; `m60-n6`'s initial loop 27 → 17 iterations, γ to 4e-9). Not retried
+#: with a larger one: on the n = 12 sweep's loops (N = 24), where numpy's method stalls too,
+#: 1e-8 runs out of iterations as well, 8 s more per analysis before Clarabel's turn
+C_RIDGE = 1e-10
+#: steps of iterative refinement of each Newton solve against H applied exactly
+#: (without: 8 of `m60-n6`'s first 31 analyses do not converge)
+REFINE = 1
+
+
+def min_states() -> int:
+    """The least N for which the structured method is tried: :data:`C_MIN_STATES` with the
+    compiled kernel (or :data:`MIN_STATES` if that is lower, as tests set it), else
+    :data:`MIN_STATES`."""
+    return min(C_MIN_STATES, MIN_STATES) if ckernel.available() else MIN_STATES
+
+
+class StructuredError(RuntimeError):
+    """The structured method could not solve this problem (the caller uses Clarabel)."""
+
+
+def _pairs(n: int):
+    """(a, b, w) of the upper-triangle basis E_ab = e_a e_b' + e_b e_a' (a < b), e_a e_a'
+    (a = b), in np.triu_indices order; w = 1/2 on the diagonal, 1 off it."""
+    a, b = np.triu_indices(n)
+    return a, b, np.where(a == b, 0.5, 1.0)
+
+
+def _kron_sym(X: np.ndarray, pairs) -> np.ndarray:
+    """K[p, q] = tr(E_p X E_q X'), batched over X's leading axis (X need not be symmetric):
+    with p = (a, b), q = (c, d), 2 w_p w_q (X_bc X_ad + X_bd X_ac)."""
+    a, b, w = pairs
+    Xa, Xb = np.take(X, a, axis=1), np.take(X, b, axis=1)
+    K = np.take(Xb, a, axis=2)
+    K *= np.take(Xa, b, axis=2)
+    T = np.take(Xb, b, axis=2)
+    T *= np.take(Xa, a, axis=2)
+    K += T
+    K *= 2.0 * w[:, None] * w[None, :]
+    return K
+
+
+def _tr_sym(Y: np.ndarray, pairs) -> np.ndarray:
+    """tr(E_p Y) for symmetric Y, batched: Y_ab + Y_ba."""
+    a, b, w = pairs
+    return 2.0 * w * Y[:, a, b]
+
+
+class AnalysisLMI:
+    """The blocks Z_k(y) = C_k + 𝒜_k*(y) above; y = [P_0 (upper triangle), ..., γ²]."""
+
+    def __init__(self, Acl, Bcl, E1k, E2k, mu: float, margin: np.ndarray | None = None):
+        """``margin`` (M, s, s), symmetric positive definite: -(A)_k ≽ μ·margin_k instead of
+        μI (the LMI in congruence-scaled coordinates, :func:`mrdesign.lmi.analysis.congruence`)."""
+        M, N, _ = Acl.shape
+        self.W = np.concatenate([Acl, Bcl], axis=2)
+        self.Wt = np.swapaxes(self.W, 1, 2)
+        s = self.W.shape[2]
+        E = np.concatenate([E1k, E2k], axis=2)
+        self.C = -(np.swapaxes(E, 1, 2) @ E) - mu * (np.eye(s) if margin is None else margin)
+        self.M, self.N, self.s = M, N, s
+        self.pairs = _pairs(N)
+        self.npar = len(self.pairs[0])
+        self.nv = M * self.npar + 1
+        self.nxt = (np.arange(M) + 1) % M
+        self.prv = (np.arange(M) - 1) % M
+
+    def unpack(self, y):
+        a, b, _ = self.pairs
+        P = np.zeros((self.M, self.N, self.N))
+        v = y[:-1].reshape(self.M, self.npar)
+        P[:, a, b] = v
+        P[:, b, a] = v
+        return P, float(y[-1])
+
+    def pack(self, P, g2: float) -> np.ndarray:
+        """y of P (M, N, N) and γ² (the inverse of :meth:`unpack`)."""
+        a, b, _ = self.pairs
+        return np.concatenate([P[:, a, b].ravel(), [float(g2)]])
+
+    def adj(self, y):
+        """𝒜*(y) = Σ y_i A_i (the linear part of Z)."""
+        P, g2 = self.unpack(y)
+        N = self.N
+        Z = -(self.Wt @ P[self.nxt] @ self.W)
+        Z[:, :N, :N] += P
+        idx = np.arange(N, self.s)
+        Z[:, idx, idx] += g2
+        return Z
+
+    def op(self, X):
+        """𝒜(X)_i = Σ_k <A_i, X_k> (X symmetric)."""
+        N, pairs = self.N, self.pairs
+        WXW = self.W @ X @ self.Wt
+        vP = -_tr_sym(WXW, pairs)[self.prv] + _tr_sym(X[:, :N, :N], pairs)
+        return np.concatenate([vP.ravel(), [np.einsum("kii->", X[:, N:, N:])]])
+
+    def schur(self, U):
+        """r -> H⁻¹r for H_ij = Σ_k tr(A_i U_k A_j U_k), U_k symmetric positive definite."""
+        N, pairs = self.N, self.pairs
+        WU = self.W @ U
+        R = WU @ self.Wt                              # W U W'
+        X = WU[:, :, :N]                              # W U J1'
+        Zg = WU[:, :, N:]                             # W U Jγ'
+        Ug1 = U[:, :N, N:]
+        Ugg = U[:, N:, N:]
+        D = _kron_sym(R, pairs)[self.prv] + _kron_sym(U[:, :N, :N], pairs)
+        OT = _kron_sym(np.swapaxes(X, 1, 2), pairs)   # -(rows P_{k+1}, columns P_k)'
+        OT *= -1.0
+        hg = (-_tr_sym(Zg @ np.swapaxes(Zg, 1, 2), pairs)[self.prv]
+              + _tr_sym(Ug1 @ np.swapaxes(Ug1, 1, 2), pairs))
+        hgg = float(np.einsum("kij,kij->", Ugg, Ugg))
+        return BlockCyclic(D, OT, hg.reshape(-1), hgg).solve
+
+
+class BlockCyclic:
+    """Cholesky of the Schur complement's structure: SPD blocks D_k on the diagonal, O_k at
+    (k+1, k) (cyclically: O_{M-1} at (0, M-1)), given transposed (``OT[k]`` = O_k'), and a
+    last variable (γ²) coupled to all by h, with h_γγ. D and OT are overwritten. Block elimination in order 0..M-1 fills only the last block row (the cyclic
+    coupling), so the factor costs O(M n³) for blocks of size n; γ² is eliminated by its
+    Schur complement. Jacobi-scaled first, with :data:`RIDGE` on the scaled diagonal."""
+
+    def __init__(self, D, OT, h, hgg: float):
+        M, n, _ = D.shape
+        if M < 3:
+            raise StructuredError("fewer than three blocks")
+        d = 1.0 / np.sqrt(np.maximum(np.einsum("kii->ki", D), 1e-300))     # (M, n)
+        dg = 1.0 / np.sqrt(max(hgg, 1e-300))
+        nxt = (np.arange(M) + 1) % M
+        h = h.reshape(M, n) * d * dg
+        self.M, self.n, self.d, self.dg = M, n, d, dg
+        diag = np.arange(n)
+        # the factor is stored transposed, block by block: BLAS returns Fortran-ordered
+        # blocks, whose transposes are C-contiguous (a plain copy each)
+        LinvT = np.empty((M, n, n))       # inverses of the diagonal factors, transposed
+        LsubT = np.empty((M - 1, n, n))   # L[k+1, k]', k = 0..M-3 (M-2: in Llast)
+        LlastT = np.zeros((M - 1, n, n))  # L[M-1, k]', k = 0..M-2
+        # BLAS-level, in Fortran order (D_k symmetric: D_k' is its Fortran view): triangular
+        # products by trmm, symmetric updates by syrk (lower triangles only); each block is
+        # Jacobi-scaled when first touched, while it is in cache
+        sla = scipy_linalg()
+        potrf, trtri = sla.lapack.dpotrf, sla.lapack.dtrtri
+        trmm, syrk, gemm = sla.blas.dtrmm, sla.blas.dsyrk, sla.blas.dgemm
+
+        def scaled(k):
+            D[k] *= d[k][:, None] * d[k][None, :]
+            D[k, diag, diag] += RIDGE
+            return D[k].T
+
+        # O_k is given transposed (OT[k] = O_k', C order), so OT[k].T is O_k in Fortran order
+        # Ef: the running H[M-1, k], from H[M-1, 0] = O_{M-1}' (O_{M-1} sits at (0, M-1))
+        Ef = np.asfortranarray(OT[M - 1] * (d[M - 1][:, None] * d[0][None, :]))
+        last = np.asfortranarray(scaled(M - 1))
+        Dk = scaled(0)
+        try:
+            for k in range(M - 1):
+                L, info = potrf(Dk, lower=1, clean=1, overwrite_a=1)
+                if info:
+                    raise np.linalg.LinAlgError("not positive definite")
+                Li, info = trtri(L, lower=1, overwrite_c=1)
+                if info:
+                    raise np.linalg.LinAlgError("singular factor")
+                LinvT[k] = Li.T
+                if k == M - 2:
+                    Ef = Ef + OT[M - 2].T * (d[M - 1][:, None] * d[M - 2][None, :])
+                Le = trmm(1.0, Li, Ef, side=1, lower=1, trans_a=1)      # L[M-1, k]
+                LlastT[k] = Le.T
+                last = syrk(-1.0, Le, beta=1.0, c=last, lower=1, overwrite_c=1)
+                if k < M - 2:
+                    OT[k] *= d[k][:, None] * d[nxt[k]][None, :]       # O_k: rows k+1, columns k
+                    Ls = trmm(1.0, Li, OT[k].T, side=1, lower=1, trans_a=1)  # L[k+1, k]
+                    LsubT[k] = Ls.T
+                    Dk = scaled(k + 1)
+                    syrk(-1.0, Ls, beta=1.0, c=Dk, lower=1, overwrite_c=1)
+                    Ef = gemm(-1.0, Le, Ls, trans_b=1)                   # -L[M-1,k] L[k+1,k]'
+            L, info = potrf(last, lower=1, clean=1)
+            if info:
+                raise np.linalg.LinAlgError("not positive definite")
+            Li, info = trtri(L, lower=1)
+            if info:
+                raise np.linalg.LinAlgError("singular factor")
+            LinvT[M - 1] = Li.T
+        except np.linalg.LinAlgError as exc:
+            raise StructuredError("singular Schur complement") from exc
+        self.LinvT, self.LsubT, self.LlastT = LinvT, LsubT, LlastT
+        self.Linv = np.swapaxes(LinvT, 1, 2)            # views
+        self.Lsub = np.swapaxes(LsubT, 1, 2)
+        self.Llast = np.swapaxes(LlastT, 1, 2)
+        self.h = h.reshape(-1)
+        self.v = self._solve_T(self.h)
+        self.sg = 1.0 + RIDGE - self.h @ self.v     # Schur complement of γ² (h_γγ = 1)
+        if not self.sg > 0:
+            raise StructuredError("singular Schur complement")
+
+    def _solve_T(self, r):
+        """(the P part of H)⁻¹ r, from the block factor: one forward and one backward sweep
+        of two 78-vector products per block (the rest batched)."""
+        M = self.M
+        r = r.reshape(M, -1)
+        Linv, LinvT, Lsub, LsubT = self.Linv, self.LinvT, self.Lsub, self.LsubT
+        y = np.empty_like(r)
+        y[0] = Linv[0] @ r[0]
+        for k in range(1, M - 1):
+            y[k] = Linv[k] @ (r[k] - Lsub[k - 1] @ y[k - 1])
+        acc = r[M - 1] - np.einsum("kij,kj->i", self.Llast, y[:M - 1])
+        x = np.empty_like(r)
+        x[M - 1] = LinvT[M - 1] @ (Linv[M - 1] @ acc)
+        b = y[:M - 1] - self.LlastT @ x[M - 1]          # all L[M-1, k]' x_{M-1} at once
+        x[M - 2] = LinvT[M - 2] @ b[M - 2]
+        for k in range(M - 3, -1, -1):
+            x[k] = LinvT[k] @ (b[k] - LsubT[k] @ x[k + 1])
+        return x.reshape(-1)
+
+    def solve(self, r):
+        r1 = r[:-1] * self.d.reshape(-1)
+        r2 = r[-1] * self.dg
+        u = self._solve_T(r1)
+        x2 = (r2 - self.h @ u) / self.sg
+        x1 = u - self.v * x2
+        return np.concatenate([x1 * self.d.reshape(-1), [x2 * self.dg]])
+
+
+def _lyapunov_direction(lmi: AnalysisLMI) -> np.ndarray | None:
+    """P0_k = Acl_k'P0_{k+1}Acl_k + I (:func:`mrdesign.plant.lyapunov.periodic_lyapunov`), or None
+    when the loop is not stable enough for it to exist in floating point."""
+    try:
+        P0 = periodic_lyapunov(lmi.W[:, :, :lmi.N])
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    return P0 if np.all(np.isfinite(P0)) else None
+
+
+def restore_margin(lmi: AnalysisLMI, y: np.ndarray) -> np.ndarray | None:
+    """y moved into the LMI's set if a solver's point is outside it, as its feasibility
+    tolerance allows by more than the margin μ (Clarabel's at 1e-8 by a median 35 μ on the
+    paper's analyses; this method's primal residual, :data:`mrdesign.solvers.hsd.PTOL`): y + t y0
+    with y0 an interior direction (𝒜*(y0) ≻ 0: P0_k = Acl_k'P0_{k+1}Acl_k + I,
+    :func:`mrdesign.plant.lyapunov.periodic_lyapunov`, the loop being stable, and γ0² large enough)
+    and the least t that makes every Z_k ≽ 0. On `m60-n6` t ~ 1e-6, so P and γ² move by about
+    1e-10 relative. None when there is no interior direction (the loop is not stable)."""
+    zmin = np.linalg.eigvalsh(lmi.C + lmi.adj(y))[:, 0].min()
+    if zmin >= 0:
+        return y
+    N = lmi.N
+    P = _lyapunov_direction(lmi)
+    if P is None:
+        return None
+    a, b, _ = lmi.pairs
+    y0 = np.concatenate([P[:, a, b].ravel(), [1.0]])
+    Z0 = lmi.adj(y0)
+    Z0[:, N:, N:] -= np.eye(lmi.s - N)           # 𝒜*(y0) without its γ² part
+    # the least γ0² with 𝒜*(y0) ≽ I/2 (Schur complement on the state block, which is I)
+    Y = Z0[:, :N, N:]
+    g0 = float(np.linalg.eigvalsh(np.swapaxes(Y, 1, 2) @ Y * 2.0 - Z0[:, N:, N:])[:, -1].max())
+    y0[-1] = max(g0, 0.0) + 1.0
+    lam = float(np.linalg.eigvalsh(lmi.adj(y0))[:, 0].min())
+    if not lam > 0:
+        return None
+    y = y + (-zmin / lam) * (1.0 + 1e-6) * y0
+    # that γ² is a bound (the paper: 1.8e-5 above the norm, median); the least γ² of the
+    # moved P is the largest eigenvalue of the blocks' Schur complements (the state blocks
+    # are now positive definite): 7e-7 above it
+    tight = _least_gamma2(lmi, y)
+    if tight is not None and tight < y[-1]:
+        yt = y.copy()
+        yt[-1] = tight
+        if np.linalg.eigvalsh(lmi.C + lmi.adj(yt))[:, 0].min() >= 0:
+            return yt
+    return y
+
+
+#: :func:`restore_state_blocks`: the log grid of t - t0 (in units of the state blocks'
+#: violation) and the golden-section steps after it
+_STATE_GRID = np.logspace(-4, 3, 29)
+_GOLDEN_STEPS = 25
+
+
+def restore_state_blocks(lmi: AnalysisLMI, y: np.ndarray) -> np.ndarray | None:
+    """y moved into the LMI's set by the least γ² over P + t·P0 (P0 the periodic Lyapunov
+    direction of :func:`restore_margin`, whose 𝒜* has the identity as its state blocks), for
+    t from t0, the least t that makes every state block of Z positive definite. For a fixed P
+    the least γ² is exact (:func:`_least_gamma2`), and it is convex in t (the least γ² of a
+    convex LMI along a line), so t is found on a log grid above t0 and refined by golden
+    section. :func:`restore_margin` moves by the violation of the whole of Z and lowers γ²
+    after: where P is ill-conditioned that violation is in the coupling, which γ² alone can
+    absorb, and its move of P costs γ far more (`paper-output`, congruence-scaled: median
+    1.5e-5 above the norm against 3.7e-5, session 12). None if no t gives a point that
+    passes Z ≽ 0 (with γ² raised by up to 1e-8 relative for rounding) or y has no
+    interior direction."""
+    N = lmi.N
+    P, _ = lmi.unpack(y)
+    ms = float(np.linalg.eigvalsh((lmi.C + lmi.adj(y))[:, :N, :N])[:, 0].min())
+    P0 = _lyapunov_direction(lmi)
+    if P0 is None:
+        return None
+
+    def f(t):
+        g2 = _least_gamma2(lmi, lmi.pack(P + t * P0, 0.0))
+        return np.inf if g2 is None else g2
+
+    t0 = max(-ms, 0.0)
+    ts = t0 + max(abs(ms), 1e-12) * _STATE_GRID
+    vals = np.array([f(t) for t in ts])
+    j = int(np.argmin(vals))
+    best_g2, best_t = float(vals[j]), float(ts[j])
+    lo, hi = ts[max(j - 1, 0)], ts[min(j + 1, len(ts) - 1)]
+    for _ in range(_GOLDEN_STEPS):
+        a, b = lo + 0.382 * (hi - lo), lo + 0.618 * (hi - lo)
+        if f(a) < f(b):
+            hi = b
+        else:
+            lo = a
+    for t in ((0.5 * (lo + hi), 0.0) if ms > 0 else (0.5 * (lo + hi),)):
+        ft = f(t)
+        if ft < best_g2:
+            best_g2, best_t = ft, t
+    if not np.isfinite(best_g2):
+        return None
+    return inside(lmi, lmi.pack(P + best_t * P0, best_g2))
+
+
+def inside(lmi: AnalysisLMI, y: np.ndarray) -> np.ndarray | None:
+    """y if every Z_k ≽ 0 there, else y with γ² raised by 1e-12 ... 1e-8 relative if that
+    is enough (rounding), else None."""
+    if y is None:
+        return None
+    for bump in (0.0, 1e-12, 1e-10, 1e-8):
+        yb = y.copy()
+        yb[-1] *= 1.0 + bump
+        if np.linalg.eigvalsh(lmi.C + lmi.adj(yb))[:, 0].min() >= 0:
+            return yb
+    return None
+
+
+def _least_gamma2(lmi: AnalysisLMI, y: np.ndarray) -> float | None:
+    """The least γ² with every Z_k ≽ 0 at y's P, by the Schur complement on the state block
+    (positive definite there): max_k λ_max(Z_sγ'Z_ss⁻¹Z_sγ - Z_γγ) at γ² = 0, with a relative
+    1e-12 for rounding. None if a state block is not positive definite."""
+    N = lmi.N
+    Z = lmi.C + lmi.adj(np.concatenate([y[:-1], [0.0]]))
+    Zss, Zsg = Z[:, :N, :N], Z[:, :N, N:]
+    try:
+        Ls = np.linalg.cholesky(Zss)
+    except np.linalg.LinAlgError:
+        return None
+    X = np.linalg.solve(Ls, Zsg)
+    S = np.swapaxes(X, 1, 2) @ X - Z[:, N:, N:]
+    g2 = float(np.linalg.eigvalsh((S + np.swapaxes(S, 1, 2)) / 2)[:, -1].max())
+    return g2 + 1e-12 * abs(g2)
+
+
+def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, mu: float):
+    """min γ² s.t. the reduced analysis LMI with margin μ: (γ², P (M, N, N), iterations,
+    seconds, the minimum eigenvalue of the blocks Z_k at the returned point, ≥ 0). Raises
+    :class:`StructuredError` when the method fails. It starts from its default point
+    (bench/README.md: a warm start from the previous analysis was faster but gave Algorithm 1
+    a worse P)."""
+    lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+
+    def kkt(r, rti):
+        U = rti @ np.swapaxes(rti, 1, 2)
+        solve = lmi.schur(U)
+        rtiT = np.swapaxes(rti, 1, 2)
+
+        def f(bx, bz):
+            rhs = bx - lmi.op(U @ bz @ U)
+            ux = solve(rhs)
+            for _ in range(REFINE):
+                ux = ux + solve(rhs - lmi.op(U @ lmi.adj(ux) @ U))
+            v = -(lmi.adj(ux) + bz)                     # G ux - bz
+            return ux, rtiT @ v @ rti
+        return f
+
+    c = np.zeros(lmi.nv)
+    c[-1] = 1.0
+    t0 = time.perf_counter()
+    if lmi.s <= C_MAX_BLOCK and ckernel.available():
+        # the same method compiled (mrdesign/_hsd.c)
+        opts = (C_SMALL if lmi.N < MIN_STATES
+                else {"ridge": C_RIDGE, "refine": REFINE, "centre": 0})
+        res = ckernel.analysis_hsd(lmi.W, lmi.C, hsd.RELTOL, hsd.RELTOL, hsd.PTOL, hsd.DTOL,
+                                   opts["refine"], opts["ridge"], opts["centre"])
+        if res is None:
+            raise StructuredError("the structured method (C kernel) failed: status "
+                                  f"{ckernel.last_status}")
+        x, its = res
+    else:
+        try:
+            x, its = hsd.solve(c, lambda x: -lmi.adj(x), lambda Z: -lmi.op(Z), lmi.C, kkt)
+        except (hsd.HSDError, StructuredError, np.linalg.LinAlgError) as exc:
+            raise StructuredError(f"the structured method failed: {exc}") from None
+    elapsed = time.perf_counter() - t0
+    y = restore_margin(lmi, x)
+    if y is None:
+        raise StructuredError("no interior direction to restore the margin along")
+    P, g2 = lmi.unpack(y)
+    zmin = float(np.linalg.eigvalsh(lmi.C + lmi.adj(y))[:, 0].min())
+    return g2, P, its, elapsed, zmin

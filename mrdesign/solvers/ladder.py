@@ -1,0 +1,95 @@
+"""The retry ladders: one SDP solved with Clarabel settings tried in turn until one succeeds."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mrdesign.errors import SolverError
+from mrdesign.solvers.backends import SolveInfo, make_backend
+from mrdesign.solvers.conic import OPTIMAL, OPTIMAL_INACCURATE, solve_psd_conic
+
+#: Clarabel settings tried in turn when an analysis LMI does not solve to optimality: the
+#: dense cyclic LMI fails with the defaults on about 1 random problem in 5 (numerical error),
+#: and badly scaled periodic ones (γ in the hundreds) now and then; with equilibration off,
+#: or more regularisation and iterations, most of those solve
+REMEDIES = ({}, {"equilibrate_enable": False},
+            {"static_regularization_constant": 1e-6, "max_iter": 500},
+            {"static_regularization_constant": 1e-6, "max_iter": 500,
+             "equilibrate_enable": False})
+
+
+def solve_once(be, what: str, allow_inaccurate: bool = False) -> SolveInfo:
+    status = be.solve()
+    ok = (OPTIMAL, OPTIMAL_INACCURATE) if allow_inaccurate else (OPTIMAL,)
+    if status not in ok:
+        raise SolverError(what, status)
+    return SolveInfo(what, status, be.solve_time)
+
+
+def solve_explained(build, backend: str, what: str, why_infeasible: str):
+    """Build and solve an initial-gain LMI, with what an infeasible status means added to
+    the error. An inaccurate solve is accepted (and its status returned): initial gains are
+    only Algorithm 1's starting point, and their exact norm is checked before anything
+    else. A failed solve (insufficient_progress, numerical_error, ...) is retried with each
+    of :data:`REMEDIES`; an infeasible one is not. ``build(be)`` adds the problem to a fresh
+    backend and returns what to read back. Returns (backend, handles, info)."""
+    first_error = None
+    for extra in ({},) if backend == "cvxpy-scs" else REMEDIES:   # REMEDIES are Clarabel's
+        be = make_backend(backend, extra or None)
+        handles = build(be)
+        try:
+            return be, handles, solve_once(be, what, allow_inaccurate=True)
+        except SolverError as exc:
+            if exc.status.startswith("infeasible"):
+                raise SolverError(exc.what, exc.status, why_infeasible) from None
+            first_error = first_error or exc
+    raise first_error
+
+
+def solve_with_remedies(build, backend: str, base: dict, what: str, allow_inaccurate: bool,
+                         remedies=None):
+    """Build and solve with each settings in ``remedies`` (after ``base``) until one is
+    optimal; then the first inaccurate result if allowed; otherwise raise the first error.
+    ``build(be)`` adds the problem to a fresh backend and returns what to read back."""
+    first_error, inaccurate = None, None
+    if remedies is None:
+        remedies = ({},) if backend == "cvxpy-scs" else REMEDIES   # REMEDIES are Clarabel's
+    for extra in remedies:
+        be = make_backend(backend, {**base, **extra})
+        handles = build(be)
+        try:
+            info = solve_once(be, what, allow_inaccurate=True)
+        except SolverError as exc:
+            first_error = first_error or exc
+            continue
+        if info.status == OPTIMAL:
+            return be, handles, info
+        inaccurate = inaccurate or (be, handles, info)
+    if inaccurate is not None:
+        if allow_inaccurate:
+            return inaccurate
+        raise SolverError(what, inaccurate[2].status)
+    raise first_error
+
+
+def conic_with_remedies(data, base: dict, what: str, allow_inaccurate: bool, remedies=None):
+    """:func:`solve_with_remedies` for data already in Clarabel's form: (x, SolveInfo)."""
+    q, A, b, sizes = data
+    first_error, inaccurate = None, None
+    for extra in (remedies or REMEDIES):
+        status, x, t = solve_psd_conic(q, A, b, sizes, {**base, **extra})
+        if status == OPTIMAL:
+            return x, SolveInfo(what, status, t)
+        if status == OPTIMAL_INACCURATE:
+            inaccurate = inaccurate or (x, SolveInfo(what, status, t))
+        else:
+            first_error = first_error or SolverError(what, status)
+    if inaccurate is not None:
+        if allow_inaccurate:
+            return inaccurate
+        raise SolverError(what, inaccurate[1].status)
+    raise first_error
+
+
+def scalar(be, v) -> float:
+    return float(np.asarray(be.value(v)).reshape(-1)[0])

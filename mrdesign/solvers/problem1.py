@@ -1,0 +1,254 @@
+"""Problem 1 solved: the batched barrier method, or one Clarabel SDP per block (in worker processes
+when given a pool), old gains kept for a block that fails; the cyclic form."""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures.process import BrokenProcessPool
+
+import numpy as np
+
+from mrdesign.errors import SolverError
+from mrdesign.lmi.analysis import congruence
+from mrdesign.lmi.blocks import margin_for, scatter
+from mrdesign.lmi.cyclic import cyclic_problem1_expr
+from mrdesign.lmi.problem1 import Problem1Structure, problem1_block, problem1_conic, problem1_x0
+from mrdesign.plant.periodic import DesignPlant
+from mrdesign.solvers import barrier
+from mrdesign.solvers.backends import SolveInfo, make_backend
+from mrdesign.solvers.conic import OPTIMAL, OPTIMAL_INACCURATE, solve_psd_conic
+from mrdesign.solvers.ladder import scalar, solve_once
+
+def problem1_barrier(plant: DesignPlant, E1k, E2k, P, ks, mu: float, F_old, L_old,
+                      gamma_ref: float, structure: Problem1Structure | None = None):
+    """Problem 1's blocks ``ks`` by the batched barrier method (:mod:`mrdesign.solvers.barrier`),
+    started from the old gains: {k: (F_k, L_k, γ_k², whether it reached the tolerance)}.
+    ``structure`` (:class:`Problem1Structure` of these ``ks``) saves building it. Raises
+    BarrierError."""
+    N = plant.N_d
+    n2, nd = 2 * N, plant.n_d
+    o = n2 + nd
+    st = structure if structure is not None else Problem1Structure(plant, ks)
+    S0 = problem1_x0(plant, E1k, E2k, P, st.ks, mu)
+    a = np.zeros_like(st.b)
+    a[:, :, o:] = st.U @ np.swapaxes(P[(st.ks + 1) % plant.M], 1, 2)     # the P_j u_i
+    b = st.b
+    theta0 = st.gather(F_old, L_old)
+    try:
+        g2, theta, _, done = barrier.problem1_blocks(S0, a, b, slice(n2, o), theta0,
+                                                     st.active, float(gamma_ref) ** 2)
+    except barrier.BarrierError as exc:
+        if "not strictly feasible" not in str(exc):
+            raise
+        # an ill-conditioned P (`paper-output`: eigenvalues from 1e-6 to 4e5). The slack's
+        # margin μI covers its P_j block too, which (A) does not ask for: by the Schur
+        # complement on P_j - μI it takes W'P_j(P_j - μI)⁻¹P_jW instead of W'P_jW, a
+        # difference of the order of (A)'s own margin where P_j has eigenvalues near 1e-6,
+        # so the old gains, inside (A) with its margin μ, are outside. Here the margin is
+        # μ/2 on the rows of (A) and none on P_j (the proposal is judged by its exact norm,
+        # the margin only keeps the problem strict). And the blocks are solved after the
+        # congruence D = diag(T_k, I, T_j) (T'PT = I, :func:`congruence`):
+        # D'(slack)D = D'S0D + γ²Jγ - Σθ(D'a b'D + D'b a'D), the same set and, the log-det
+        # barrier being invariant under congruence, the same Newton steps in exact
+        # arithmetic, with the Cholesky factors of a well-scaled matrix
+        S0 = S0.copy()
+        S0[:, :o, :o] += 0.5 * mu * np.eye(o)
+        S0[:, o:, o:] += mu * np.eye(n2)
+        T, _ = congruence(P)
+        D = np.zeros_like(S0)
+        D[:, :n2, :n2] = T[st.ks]
+        D[:, n2:o, n2:o] = np.eye(nd)
+        D[:, o:, o:] = T[(st.ks + 1) % plant.M]
+        g2, theta, _, done = barrier.problem1_blocks(np.swapaxes(D, 1, 2) @ S0 @ D, a @ D,
+                                                     b @ D, slice(n2, o), theta0, st.active,
+                                                     float(gamma_ref) ** 2)
+    F, L = st.scatter(theta, F_old.shape, L_old.shape)
+    return {k: (F[k], L[k], float(g2[r]), bool(done[r])) for r, k in enumerate(st.ks.tolist())}
+
+
+#: a Problem 1 block that fails is solved once more with these Clarabel settings added
+_BLOCK_RETRY = {"static_regularization_constant": 1e-6, "max_iter": 500}
+
+
+#: status order, best first: the status of a per-block Problem 1 is its worst block's
+_STATUS_RANK = {OPTIMAL: 0, OPTIMAL_INACCURATE: 1}
+
+
+def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray,
+             gamma_ref: float, backend: str = "clarabel", per_block: bool = True,
+             what: str = "Problem 1", settings: dict | None = None,
+             F_old: np.ndarray | None = None, L_old: np.ndarray | None = None,
+             executor=None, use_barrier: bool = False, cache: dict | None = None):
+    """Problem 1: new gains F_k, L_k (structural zeros fixed) for fixed P_k.
+
+    Returns (F (M, m, N_d), L (M, N_d, q), the bound γ, info).
+
+    With P fixed, the k-th block of (A) involves only F_k, L_k and γ², so the paper's problem
+    (minimise the common γ²) has a whole face of optimal gains: only the worst block is pinned
+    down. We pick one point of that face deliberately: each block gets its own γ_k² and its
+    own F_k, L_k, the best for that block; max_k γ_k² is exactly the optimal value of the
+    paper's Problem 1 (``per_block=False`` gives its literal form, one SDP). On the paper's
+    example this reaches a lower γ in the same number of iterations.
+
+    The blocks are then M independent SDPs, and are solved as such: one small problem per k
+    costs about half of what the M blocks cost in one problem (an interior-point iteration
+    factors a dense scaling block per cone either way, but converges in fewer iterations on a
+    small problem). A block whose solve fails, also when retried with more regularisation
+    (:data:`_BLOCK_RETRY`), keeps its old gains (``F_old``, ``L_old``, when
+    given): a valid choice, since the old gains satisfy every block at the old γ. The status is
+    the worst block's (``optimal_inaccurate`` when a block kept its old gains). With an
+    ``executor`` (a process pool) the blocks are solved in its workers, in as many chunks as
+    it has workers; the results are the same.
+
+    A block k with no gain at all (no actuator updated, no sensor read at k) has nothing to
+    choose: with P fixed it only bounds its own γ_k, and as a constraint with a single scalar
+    variable it is nearly degenerate (Clarabel stops at its first step with a numerical
+    error). In the per-block form it is left out; the proposal is verified by its exact norm.
+
+    With ``use_barrier`` (and the old gains) all blocks are solved at once by the batched
+    barrier method of :mod:`mrdesign.solvers.barrier`, started from the old gains; if it fails,
+    SolverError (the caller's next attempt is Clarabel). ``cache`` (a dict kept by the caller
+    for one plant, e.g. one Algorithm 1 run) keeps the blocks' :class:`Problem1Structure`.
+
+    ``gamma_ref`` must be the one the analysis that produced P used, so that the old gains are
+    feasible. Problem 1 only *proposes* gains (Algorithm 1 re-verifies them), so an inaccurate
+    solve is returned with its status; any other failure raises SolverError.
+    """
+    mu = margin_for(gamma_ref)
+    M, N_d, m, q = plant.M, plant.N_d, plant.m, plant.q
+    F = np.zeros((M, m, N_d))
+    L = np.zeros((M, N_d, q))
+    if not per_block:
+        be = make_backend(backend, settings)
+        g = be.scalar_var()
+        handles = [problem1_block(be, plant, E1k, E2k, P, k, mu, g) for k in range(M)]
+        be.minimize(g)
+        info = solve_once(be, what, allow_inaccurate=True)
+        for k, (Fv, Lv) in enumerate(handles):
+            _put(be, F, L, plant, k, Fv, Lv)
+        return F, L, float(np.sqrt(max(scalar(be, g), 0.0))), info
+    worst, bound, t_solve, failed = OPTIMAL, 0.0, 0.0, []
+    active = [k for k in range(M) if plant.T[k].any() or plant.S[k].any()]
+    solved = None
+    if use_barrier and F_old is not None and L_old is not None and active:
+        t0 = time.perf_counter()
+        try:
+            st = None if cache is None else cache.get(("problem1", tuple(active)))
+            if st is None:
+                st = Problem1Structure(plant, active)
+                if cache is not None:
+                    cache[("problem1", tuple(active))] = st
+            out = problem1_barrier(plant, E1k, E2k, P, active, mu, F_old, L_old, gamma_ref,
+                                    structure=st)
+        except barrier.BarrierError as exc:
+            raise SolverError(what, "numerical_error", f"barrier method: {exc}") from None
+        for k, (Fk, Lk, _g2, _done) in out.items():
+            F[k], L[k] = Fk, Lk
+        bound = max(g2 for _, _, g2, _ in out.values())
+        status = OPTIMAL if all(d for *_, d in out.values()) else OPTIMAL_INACCURATE
+        return (F, L, float(np.sqrt(max(bound, 0.0))),
+                SolveInfo(what, status, time.perf_counter() - t0, "barrier"))
+    if executor is not None and len(active) > 1:
+        n = min(executor._max_workers, len(active))
+        chunks = [active[i::n] for i in range(n)]
+        args = [(plant, E1k, E2k, P, c, mu, backend, settings, what) for c in chunks]
+        try:
+            solved = {k: out for part in executor.map(_problem1_chunk, args) for k, out in part}
+        except (BrokenProcessPool, RuntimeError, OSError):
+            solved = None           # a pool that cannot run: solve here instead
+    if solved is None:
+        solved = dict(_problem1_chunk((plant, E1k, E2k, P, active, mu, backend, settings,
+                                       what)))
+    for k in active:
+        try:
+            out = solved[k]
+            if isinstance(out, SolverError):
+                raise out
+            Fk, Lk, g2, info = out
+        except SolverError as exc:
+            if F_old is None or L_old is None:
+                raise SolverError(what, exc.status, f"block k = {k}") from None
+            failed.append(k)
+            F[k], L[k] = F_old[k], L_old[k]
+            worst = OPTIMAL_INACCURATE
+            continue
+        F[k], L[k] = Fk, Lk
+        t_solve += info.solve_time or 0.0
+        if _STATUS_RANK.get(info.status, 2) > _STATUS_RANK.get(worst, 2):
+            worst = info.status
+        bound = max(bound, g2)
+    if len(failed) == len(active):
+        raise SolverError(what, "numerical_error", "every block failed")
+    return F, L, float(np.sqrt(max(bound, 0.0))), SolveInfo(what, worst, t_solve)
+
+
+def _problem1_chunk(args):
+    """Problem 1 blocks ``ks`` (one task of a process pool): [(k, result or SolverError)]."""
+    plant, E1k, E2k, P, ks, mu, backend, settings, what = args
+    out = []
+    for k in ks:
+        try:
+            out.append((k, _problem1_solve_block(plant, E1k, E2k, P, k, mu, backend, settings,
+                                                 what)))
+        except SolverError as exc:
+            out.append((k, exc))
+    return out
+
+
+def _problem1_solve_block(plant, E1k, E2k, P, k, mu, backend, settings, what):
+    """(F_k, L_k, γ_k², info) of block k alone; with Clarabel from the numpy assembly
+    (:func:`problem1_conic`, retried with :data:`_BLOCK_RETRY`), else via the backend."""
+    N, m, q = plant.N_d, plant.m, plant.q
+    Fk, Lk = np.zeros((m, N)), np.zeros((N, q))
+    ta, sa = np.flatnonzero(plant.T[k]), np.flatnonzero(plant.S[k])
+    if backend == "clarabel":
+        data = problem1_conic(plant, E1k, E2k, P, k, mu)
+        for extra in ({}, _BLOCK_RETRY):
+            status, x, t = solve_psd_conic(*data, {**(settings or {}), **extra})
+            if status in (OPTIMAL, OPTIMAL_INACCURATE):
+                Fk[ta, :] = x[1:1 + len(ta) * N].reshape(len(ta), N)
+                Lk[:, sa] = x[1 + len(ta) * N:].reshape(N, len(sa))
+                return Fk, Lk, float(x[0]), SolveInfo(what, status, t)
+        raise SolverError(what, status)
+    for extra in ({}, _BLOCK_RETRY) if backend == "clarabel-expr" else ({},):
+        be = make_backend(backend, {**(settings or {}), **extra})
+        g = be.scalar_var()
+        Fv, Lv = problem1_block(be, plant, E1k, E2k, P, k, mu, g)
+        be.minimize(g)
+        try:
+            info = solve_once(be, f"{what}, block k = {k}", allow_inaccurate=True)
+            break
+        except SolverError as exc:
+            error = exc
+    else:
+        raise error
+    if Fv is not None:
+        Fk[ta, :] = be.value(Fv)
+    if Lv is not None:
+        Lk[:, sa] = be.value(Lv)
+    return Fk, Lk, scalar(be, g), info
+
+
+def _put(be, F, L, plant, k, Fv, Lv) -> None:
+    """Solved F̂_k / L̂_k into F[k], L[k]; inactive rows/columns stay exactly 0.0."""
+    if Fv is not None:
+        F[k][np.flatnonzero(plant.T[k]), :] = be.value(Fv)
+    if Lv is not None:
+        L[k][:, np.flatnonzero(plant.S[k])] = be.value(Lv)
+
+
+def cyclic_problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray,
+                    gamma_ref: float, backend: str = "clarabel", what: str = "cyclic Problem 1",
+                    settings: dict | None = None):
+    """The paper's Problem 1 (eq. 51) in cyclic form: for the fixed full P̃ of
+    :func:`mrdesign.solvers.analysis.cyclic_analysis_lmi` (on the paper's [x̃; ẽ] state),
+    minimise γ² over the structured F_k, L_k (:func:`mrdesign.lmi.cyclic.cyclic_problem1_expr`).
+    Returns (F, L, γ bound, info)."""
+    mu = margin_for(gamma_ref)
+    M, N_d, m, q = plant.M, plant.N_d, plant.m, plant.q
+    be = make_backend(backend, settings)
+    Fv, Lv, g = cyclic_problem1_expr(be, plant, E1k, E2k, P, mu)
+    info = solve_once(be, what, allow_inaccurate=True)
+    F = scatter(be, Fv, plant.T, True, (M, m, N_d))
+    L = scatter(be, Lv, plant.S, False, (M, N_d, q))
+    return F, L, float(np.sqrt(max(scalar(be, g), 0.0))), info

@@ -1,0 +1,204 @@
+"""The spec's data model: the frozen :class:`Spec` and its option tables (each field with its
+type, default and a one-line description, which the loader, the JSON Schema and the template
+all read)."""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from mrdesign.spec.schedule import Channel, schedule_period
+
+INPUT_MODELS = ("zero", "hold")
+EVALUATION_PRESETS = ("state", "output")
+FORMULATIONS = ("periodic", "cyclic")
+DEFAULT_CYCLIC_LIMIT = 120
+SOLVERS = ("CLARABEL", "SCS")
+DEFAULT_MAX_PERIOD = 1000
+#: largest state, input or output dimension accepted; refused before any array is built
+MAX_DIMENSION = 500
+#: longest channel period or pattern accepted (refused before any pattern is built)
+MAX_CHANNEL_PERIOD = 1_000_000
+
+
+
+@dataclass(frozen=True)
+class DesignOptions:
+    """The ``design`` block: how Algorithm 1 is run."""
+
+    iterations: int = 60
+    rtol: float = 0.0
+    formulation: str = "periodic"
+    solver: str = "CLARABEL"
+    fast: bool = True
+    max_period: int = DEFAULT_MAX_PERIOD
+    cyclic_limit: int = DEFAULT_CYCLIC_LIMIT
+
+
+@dataclass(frozen=True)
+class SimulationOptions:
+    """The ``simulation`` block; defaults are the paper's run (METHOD §11)."""
+
+    steps: int = 600
+    noise_off_after: int = 500
+    x0: tuple[float, ...] | None = None
+    xhat0: tuple[float, ...] | None = None
+    process_noise_std: float = 0.1
+    measurement_noise_std: float = 0.05
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """The evaluated signal z: a preset name, or user matrices.
+
+    ``E1``/``E2`` are None for presets; for user matrices each is either one matrix (constant) or
+    an (M, p, ·) stack (M-periodic); ``E2`` None means zero.
+    """
+
+    preset: str | None
+    E1: np.ndarray | None = None
+    E2: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class Spec:
+    """A validated spec. Arrays are read-only."""
+
+    name: str
+    A: np.ndarray
+    B: np.ndarray
+    B2: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    sensors: tuple[Channel, ...]
+    actuators: tuple[Channel, ...]
+    input_model: str
+    evaluation: Evaluation
+    design: DesignOptions
+    simulation: SimulationOptions
+    expect: dict[str, Any] = field(default_factory=dict)
+    source_text: str = ""
+    path: str | None = None
+
+    @property
+    def n(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def m(self) -> int:
+        return self.B.shape[1]
+
+    @property
+    def q(self) -> int:
+        return self.C.shape[0]
+
+    @property
+    def M(self) -> int:
+        return schedule_period(self.sensors + self.actuators)
+
+    @property
+    def N_d(self) -> int:
+        return self.n + (self.m if self.input_model == "hold" else 0)
+
+    @property
+    def sha256(self) -> str:
+        return hashlib.sha256(self.source_text.encode("utf-8")).hexdigest()
+
+
+#: the spec's blocks and fields, with what they mean: the loader's key checks and the JSON
+#: Schema (mrdesign.schema) are both made from these tables
+TOP_FIELDS = {
+    "name": "Name of the design (default: the file name without .yaml).",
+    "plant": "The plant x(k+1) = A x + B u + B2 dv, y = C x + D dw.",
+    "sensors": "One entry per row of C, in order: when each output is read.",
+    "actuators": "One entry per column of B, in order: when each input is updated.",
+    "input_model": "What an actuator does between updates: zero (input 0) or hold "
+                   "(keeps its last value).",
+    "evaluation": "The evaluated signal z: state (z = x), output (z = y), or matrices E1, E2.",
+    "design": "How Algorithm 1 is run.",
+    "simulation": "The step-by-step simulation of mrdesign simulate.",
+    "expect": "Expectations checked by synth --check and by batch.",
+}
+PLANT_FIELDS = {
+    "A": "n x n state matrix.",
+    "B": "n x m input matrix.",
+    "B2": "n x m2 process-noise input matrix (default: B).",
+    "C": "q x n output matrix.",
+    "D": "q x q2 measurement-noise matrix (default: the q x q identity).",
+}
+CHANNEL_FIELDS = {
+    "name": "Channel name (default y1, y2, ... for sensors, u1, u2, ... for actuators).",
+    "period": "Active at k with (k - offset) mod period = 0.",
+    "offset": "First active step, in [0, period) (default 0).",
+    "pattern": "Explicit 0/1 activity over the channel's own period (instead of period).",
+}
+EVALUATION_FIELDS = {
+    "E1": "p x 2N_d matrix acting on [x; e], or a list of M such matrices (one per k).",
+    "E2": "p x (m2 + q2) matrix acting on [dv; dw], or M of them (default: zero).",
+}
+
+
+@dataclass(frozen=True)
+class Option:
+    """One scalar option of the design, simulation or expect block: how the loader checks it
+    and how the JSON Schema describes it (one source for both)."""
+
+    kind: str                       # integer | number | choice | boolean | vector
+    description: str
+    minimum: float | None = None    # inclusive bounds
+    maximum: float | None = None
+    exclusive_minimum: float | None = None
+    exclusive_maximum: float | None = None
+    choices: tuple[str, ...] = ()
+    case_insensitive: bool = False
+
+
+DESIGN_OPTIONS = {
+    "iterations": Option("integer", "Iterations of Algorithm 1 (i_max).", minimum=0,
+                         maximum=100_000),
+    "rtol": Option("number", "Stop early when γ decreases by less than this fraction in one "
+                   "iteration (0: run all iterations).", minimum=0, exclusive_maximum=1),
+    "formulation": Option("choice", "periodic (M small LMIs) or cyclic (the paper's dense "
+                          "cyclic LMI; small problems only).", choices=FORMULATIONS),
+    "solver": Option("choice", "SDP solver.", choices=SOLVERS, case_insensitive=True),
+    "fast": Option("boolean", "With solver CLARABEL: Problem 1's blocks by mrdesign's "
+                   "structured barrier method (Clarabel when it fails) and the analysis LMI "
+                   "without its implied P_k > 0 cones; false: Clarabel on the full LMIs, step "
+                   "for step the reference formulation."),
+    "max_period": Option("integer", "Largest schedule period M accepted.", minimum=1),
+    "cyclic_limit": Option("integer", "Largest 2·N_d·M accepted with formulation: cyclic.",
+                           minimum=1),
+}
+SIMULATION_OPTIONS = {
+    "steps": Option("integer", "Steps simulated.", minimum=1, maximum=10_000_000),
+    "noise_off_after": Option("integer", "Noise is switched off from this step on.",
+                              minimum=0),
+    "x0": Option("vector", "Initial plant state (n entries; default zero)."),
+    "xhat0": Option("vector", "Initial observer state (n or N_d entries; default zero)."),
+    "process_noise_std": Option("number", "Standard deviation of dv.", minimum=0),
+    "measurement_noise_std": Option("number", "Standard deviation of dw.", minimum=0),
+    "seed": Option("integer", "Seed of the noise generator.", minimum=0),
+}
+EXPECT_OPTIONS = {
+    "gamma_max": Option("number", "The certified γ must not exceed this.",
+                        exclusive_minimum=0),
+    "gap_max": Option("number", "γ/γ* (the optimality gap) must not exceed this.",
+                      exclusive_minimum=0),
+    "stable": Option("boolean", "The closed loop must be stable (true) or not (false)."),
+    "lifted_rtol": Option("number", "Largest relative difference between the certified γ and "
+                          "the lifted H∞ norm.", exclusive_minimum=0),
+    "iterations_max": Option("integer", "Algorithm 1 must not run more iterations than this.",
+                             minimum=0),
+}
+
+TOP_KEYS = tuple(TOP_FIELDS)
+PLANT_KEYS = tuple(PLANT_FIELDS)
+CHANNEL_KEYS = tuple(CHANNEL_FIELDS)
+DESIGN_KEYS = tuple(DESIGN_OPTIONS)
+SIM_KEYS = tuple(SIMULATION_OPTIONS)
+EXPECT_KEYS = tuple(EXPECT_OPTIONS)
+EVAL_KEYS = tuple(EVALUATION_FIELDS)
