@@ -282,16 +282,16 @@ def test_console_entry_maps_exit_values(monkeypatch, capsys):
 def test_progress_bar_names_the_phase_after_the_iterations():
     """On a terminal the bar reads 'Algorithm 1', then the phase synth reports
     ('verifying', 'optimality bound'); off a terminal it is disabled and phase() is a no-op."""
-    from mrdesign.cli import _ProgressBar
+    from mrdesign.cli.common import ProgressBar
 
-    bar = _ProgressBar(True, 3)
+    bar = ProgressBar(True, 3)
     assert bar.progress.tasks[0].description == "Algorithm 1"
     bar(3, 3, 30.5)
     bar.phase("verifying")
     task = bar.progress.tasks[0]
     assert task.description == "verifying" and task.completed == 3
     assert task.fields["gamma"] == "30.5"
-    off = _ProgressBar(False, 3)
+    off = ProgressBar(False, 3)
     off.phase("verifying")
     assert off.progress is None
 

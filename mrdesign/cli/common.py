@@ -1,0 +1,120 @@
+"""What every command shares: the consoles (stdout for results, stderr for progress and
+errors), the guard that turns library errors into one red line and an exit code, the progress
+bar, and small table helpers. rich is imported on first use."""
+
+from __future__ import annotations
+
+import os
+
+import typer
+
+from mrdesign.errors import MrDesignError
+
+
+class Console:
+    """A rich Console made on first use: a quiet run that succeeds prints nothing, and
+    importing rich costs ~20 ms of the paper's ~2.8 s process."""
+
+    def __init__(self, **options):
+        self._options, self._console = options, None
+
+    def get(self):
+        """The rich Console itself (for rich's own Progress and Live)."""
+        if self._console is None:
+            from rich.console import Console
+
+            self._console = Console(**self._options)
+        return self._console
+
+    def __getattr__(self, name):
+        return getattr(self.get(), name)
+
+
+def escape(text: str) -> str:
+    """rich.markup.escape, imported on first use (:class:`Console`)."""
+    from rich.markup import escape as rich_escape
+
+    return rich_escape(text)
+
+
+def Table(*args, **kwargs):  # noqa: N802 - stands for rich.table.Table
+    """A rich Table, imported on first use (:class:`Console`)."""
+    from rich.table import Table as RichTable
+
+    return RichTable(*args, **kwargs)
+
+
+out = Console(highlight=False)
+
+
+err = Console(stderr=True, highlight=False)
+
+
+def fail(exc: MrDesignError) -> None:
+    for line in exc.lines():
+        err.print(f"[bold red]error:[/] {escape(line)}", soft_wrap=True)
+    raise typer.Exit(exc.exit_code)
+
+
+def guard(fn):
+    """Run fn(); library errors become red lines and their exit code, never a traceback."""
+    try:
+        return fn()
+    except MrDesignError as exc:
+        fail(exc)
+    except KeyboardInterrupt:
+        err.print("[bold red]interrupted[/]")
+        raise typer.Exit(130) from None
+    except (typer.Exit, typer.Abort):
+        raise
+    except Exception as exc:  # noqa: BLE001 - the CLI must not print a traceback
+        if os.environ.get("MRDESIGN_DEBUG"):
+            raise
+        err.print(f"[bold red]internal error:[/] {type(exc).__name__}: {escape(str(exc))} "
+                  "(set MRDESIGN_DEBUG=1 for the traceback)", soft_wrap=True)
+        raise typer.Exit(1) from None
+
+
+class ProgressBar:
+    """Rich progress bar on stderr with the iteration and current γ (only on a terminal)."""
+
+    def __init__(self, enabled: bool, total: int):
+        self.progress = None
+        if enabled:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, \
+                TimeElapsedColumn
+            self.progress = Progress(TextColumn("{task.description}"), BarColumn(),
+                                     MofNCompleteColumn(),
+                                     TextColumn("γ = {task.fields[gamma]}"), TimeElapsedColumn(),
+                                     console=err.get(), transient=True)
+            self.task = self.progress.add_task("Algorithm 1", total=total, gamma="…")
+
+    def __enter__(self):
+        if self.progress:
+            self.progress.start()
+        return self
+
+    def __exit__(self, *exc):
+        if self.progress:
+            self.progress.stop()
+
+    def __call__(self, i: int, total: int, gamma: float) -> None:
+        if self.progress:
+            self.progress.update(self.task, completed=i, total=total, gamma=f"{gamma:.6g}")
+
+    def phase(self, text: str) -> None:
+        """The label in front of the bar, for the steps after the iterations."""
+        if self.progress:
+            self.progress.update(self.task, description=text)
+
+
+def num(x, fmt: str) -> str:
+    return "—" if x is None else format(x, fmt)
+
+
+def kv_table(title: str) -> Table:
+    """A two-column (name, value) summary table."""
+    t = Table(title=title, show_header=False, title_justify="left")
+    t.add_column(style="bold")
+    t.add_column()
+    return t

@@ -1,0 +1,67 @@
+"""``mrdesign simulate``: the multi-rate loop step by step, Gsim = ‖z‖₂/‖d‖₂."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from mrdesign.cli.common import escape, guard, out
+
+
+def simulate(
+    gains: Annotated[Path, typer.Option("--gains", "-g", help="A design NPZ (from synth).",
+                                        show_default=False)],
+    steps: Annotated[Optional[int], typer.Option(min=1, max=10_000_000,
+                                                 help="Horizon [default: the spec's "
+                                                 "simulation.steps, 600]")] = None,
+    seed: Annotated[Optional[int], typer.Option(min=0, help="Noise seed [default: the "
+                                                "spec's simulation.seed]")] = None,
+    out_prefix: Annotated[Optional[str], typer.Option(
+        "--out", "-o", help="Prefix of the trace files TRACE.npz (or .csv) and TRACE.json "
+                            "[default: the NPZ's stem + '-trace']")] = None,
+    csv: Annotated[bool, typer.Option("--csv", help="Write the trace as CSV instead of NPZ.")
+                   ] = False,
+    plot: Annotated[Optional[Path], typer.Option("--plot", help="Write PNG figures into this "
+                                                 "folder (needs matplotlib).")] = None,
+    zero_initial: Annotated[bool, typer.Option("--zero-initial", help="Start from x(0) = "
+                                               "x̂(0) = 0 (then Gsim < γ must hold).")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the summary JSON on stdout.")
+                       ] = False,
+) -> None:
+    """Simulate the multi-rate loop step by step and report Gsim = ‖z‖₂ / ‖d‖₂.
+
+    Uses the spec stored in the NPZ: its simulation block (the paper's run by default:
+    x(0) = [3, 3, 3], x̂(0) = 0, dv ~ N(0, 0.1²), dw ~ N(0, 0.05²), noise off after k = 500,
+    600 steps). A sensor's sample exists only when it is read (NaN in the trace otherwise), an
+    actuator changes only when it is updated. --plot DIR writes gamma_history.png, states.png
+    (estimates dashed), errors.png and schedule.png.
+    """
+    def run():
+        from mrdesign.api import plot_design, simulate_file
+        from mrdesign.io.results import json_safe, write_trace
+
+        d, spec, trace = simulate_file(gains, steps, seed, zero_initial)
+        if plot is not None:
+            from mrdesign.io.plots import require_matplotlib
+            require_matplotlib()  # fail before writing anything
+        prefix = out_prefix if out_prefix is not None else \
+            str(Path(gains).with_suffix("")) + "-trace"
+        extra = {"gains": str(gains), "gamma": d.gamma, "zero_initial": zero_initial}
+        _, _, doc = write_trace(trace, prefix, spec, csv, extra)
+        figures = [str(f) for f in plot_design(d, spec, trace, plot)] if plot else []
+        if as_json:
+            sys.stdout.write(json.dumps(json_safe({**doc, "figures": figures}), indent=2,
+                                        sort_keys=True) + "\n")
+            return
+        out.print(f"Gsim = ‖z‖₂/‖d‖₂ = [bold]{doc['gsim']:.4f}[/] over {doc['steps']} steps "
+                  f"(seed {doc['seed']}); γ = {d.gamma:.4f}")
+        for f in doc["files"].values():
+            out.print(f"wrote {escape(str(f))}")
+        for f in figures:
+            out.print(f"wrote {escape(str(f))}")
+
+    guard(run)

@@ -1,0 +1,62 @@
+"""``mrdesign new`` and ``mrdesign schema``: a template spec to start from; the spec's JSON Schema."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from mrdesign.cli.common import err, escape, guard, out
+
+
+def schema(
+    out_file: Annotated[Optional[Path], typer.Option("--out", "-o", help="Write the schema to "
+                                                     "this file instead of stdout.")] = None,
+) -> None:
+    """Print the JSON Schema of the spec format (for editors and other tools).
+
+    It is generated from the tables the spec loader uses, so it never disagrees with it on
+    keys, types, choices and ranges; cross-field rules (matrix shapes, one channel per row
+    of C, the schedule period limit) are checked by the loader only. The committed copy is
+    `schema/spec.schema.json`; a spec's first line
+    `# yaml-language-server: $schema=PATH` makes VS Code and other editors use it.
+    """
+    def run():
+        from mrdesign.io.results import write_atomic
+        from mrdesign.spec.schema import schema_text
+
+        text = schema_text()
+        if out_file is None:
+            sys.stdout.write(text)
+        else:
+            write_atomic({out_file: text.encode("utf-8")})
+            err.print(f"wrote {escape(str(out_file))}")
+
+    guard(run)
+
+
+def new(
+    path: Annotated[Path, typer.Argument(help="The spec file to write (.yaml).",
+                                         show_default=False)],
+    states: Annotated[int, typer.Option("--states", "-n", min=1, help="States n.")] = 3,
+    inputs: Annotated[int, typer.Option("--inputs", "-m", min=1, help="Inputs m (actuators)."
+                                        )] = 2,
+    outputs: Annotated[int, typer.Option("--outputs", "-q", min=1, help="Outputs q (sensors)."
+                                         )] = 2,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing file.")] = False,
+) -> None:
+    """Write a commented template spec to start from.
+
+    The template validates and designs as written (a placeholder plant with one unstable
+    mode, sensors at periods 1, 2, 4, actuators at 1, 3); replace the plant and the
+    schedule with yours. Refuses to overwrite a file unless --force.
+    """
+    def run():
+        from mrdesign.spec.template import write_template
+
+        p = write_template(path, states, inputs, outputs, force)
+        out.print(f"wrote {escape(str(p))}; next: mrdesign synth {escape(str(p))}")
+
+    guard(run)
