@@ -17,6 +17,7 @@ import numpy as np
 from mrdesign.checks.verify import AnalysisReport, analyze_controller, analyze_design
 from mrdesign.solvers.blas import single_blas_thread
 from mrdesign.errors import SpecError
+from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.io.results import LoadedDesign, load_design
 from mrdesign.spec import Spec, load_spec
 
@@ -34,7 +35,8 @@ def _spec(spec: Spec | PathLike) -> Spec:
 def synthesize(spec: Spec | PathLike, *, iterations: int | None = None,
                progress: Callable[[int, int, float], None] | None = None,
                save: PathLike | None = None, workers: int | str = 1,
-               phase: Callable[[str], None] | None = None) -> "DesignResult":
+               phase: Callable[[str], None] | None = None,
+               settings: Settings = DEFAULTS) -> "DesignResult":
     """Design periodic observer-based gains by Algorithm 1 and verify them.
 
     Parameters
@@ -56,6 +58,9 @@ def synthesize(spec: Spec | PathLike, *, iterations: int | None = None,
         (the CPUs when M·N_d >= 100, what ``mrdesign synth`` uses). The result does not
         depend on it. Workers are spawned: in a script, guard the entry point with
         ``if __name__ == "__main__":``.
+    settings : Settings, optional
+        Every tolerance and heuristic (:class:`mrdesign.settings.Settings`); default
+        :data:`mrdesign.settings.DEFAULTS`.
 
     Returns
     -------
@@ -75,7 +80,7 @@ def synthesize(spec: Spec | PathLike, *, iterations: int | None = None,
     from mrdesign.design.algorithm import synthesize as _synthesize
 
     result = _synthesize(_spec(spec), progress=progress, iterations=iterations, workers=workers,
-                         phase=phase)
+                         phase=phase, settings=settings)
     if save is not None:
         from mrdesign.io.results import write_design
 
@@ -97,7 +102,8 @@ def _loaded(design) -> "LoadedDesign":
 
 
 def analyze(design: "DesignResult | LoadedDesign | PathLike", *,
-            spec: Spec | PathLike | None = None, rtol: float = 1e-4) -> "AnalysisReport":
+            spec: Spec | PathLike | None = None, rtol: float = 1e-4,
+            settings: Settings = DEFAULTS) -> "AnalysisReport":
     """Verify a design independently of how it was made (what ``mrdesign analyze`` does).
 
     Parameters
@@ -109,6 +115,8 @@ def analyze(design: "DesignResult | LoadedDesign | PathLike", *,
         (same M and dimensions), e.g. a perturbed plant.
     rtol : float
         Largest accepted relative difference between the certified γ and the lifted norm.
+    settings : Settings, optional
+        Every tolerance and heuristic; default :data:`mrdesign.settings.DEFAULTS`.
 
     Returns
     -------
@@ -130,8 +138,8 @@ def analyze(design: "DesignResult | LoadedDesign | PathLike", *,
             from mrdesign.errors import SpecError
             raise SpecError(["M, N_d, m or q differ from the design's"], s.path)
     if d.controller is not None:
-        return analyze_controller(plant, d.controller, E1k, E2k, rtol=rtol)
-    return analyze_design(plant, d.F, d.L, E1k, E2k, rtol=rtol)
+        return analyze_controller(plant, d.controller, E1k, E2k, rtol=rtol, settings=settings)
+    return analyze_design(plant, d.F, d.L, E1k, E2k, rtol=rtol, settings=settings)
 
 
 def simulate(design: "DesignResult | LoadedDesign | PathLike", *, steps: int | None = None,
@@ -179,7 +187,8 @@ def _names(spec_yaml: str):
 
 @single_blas_thread
 def analyze_file(gains: str | Path, spec: str | Path | None = None,
-                 rtol: float = 1e-4) -> tuple[LoadedDesign, AnalysisReport, str]:
+                 rtol: float = 1e-4,
+                 settings: Settings = DEFAULTS) -> tuple[LoadedDesign, AnalysisReport, str]:
     """Read a design NPZ and check it, on its own plant or on the plant and schedule of
     another spec (same M and dimensions). Returns the design, the report and what was used."""
     d = load_design(gains)
@@ -204,14 +213,16 @@ def analyze_file(gains: str | Path, spec: str | Path | None = None,
         used = f"the plant and schedule of {spec}"
     if d.controller is not None:
         report = analyze_controller(plant, d.controller, E1k, E2k, sensors, actuators,
-                                    rtol=rtol)
+                                    rtol=rtol, settings=settings)
     else:
-        report = analyze_design(plant, d.F, d.L, E1k, E2k, sensors, actuators, rtol=rtol)
+        report = analyze_design(plant, d.F, d.L, E1k, E2k, sensors, actuators, rtol=rtol,
+                                settings=settings)
     return d, report, used
 
 
 @single_blas_thread
-def bound_file(spec_path: str | Path, direct: bool = False, out: str | Path | None = None):
+def bound_file(spec_path: str | Path, direct: bool = False, out: str | Path | None = None,
+               settings: Settings = DEFAULTS):
     """The optimality bound of a spec (METHOD §10): (summary dict, BoundResult or None, files).
     With ``out``, the recovered controller is written as OUT.npz / OUT.json."""
     from mrdesign.design.bound import bound_summary
@@ -221,7 +232,7 @@ def bound_file(spec_path: str | Path, direct: bool = False, out: str | Path | No
 
     s = load_spec(spec_path)
     plant, _, E1k, E2k = plant_from_spec(s)
-    doc, r = bound_summary(plant, E1k, E2k, direct=direct)
+    doc, r = bound_summary(plant, E1k, E2k, direct=direct, settings=settings)
     doc = {"spec": {"name": s.name, "path": s.path, "sha256": s.sha256}, **doc}
     files = ()
     if out is not None and r is not None:
@@ -270,7 +281,7 @@ def plot_design(d: LoadedDesign, spec, trace, directory: str | Path) -> list[Pat
     return files
 
 
-def _start_bound(spec):
+def _start_bound(spec, settings: Settings = DEFAULTS):
     """(executor, future of the bound document without its gap) for this spec's plant."""
     from concurrent.futures import ThreadPoolExecutor
 
@@ -279,14 +290,14 @@ def _start_bound(spec):
 
     plant, _, E1k, E2k = plant_from_spec(spec)
     pool = ThreadPoolExecutor(1, thread_name_prefix="mrdesign-bound")
-    return pool, pool.submit(lambda: bound_summary(plant, E1k, E2k)[0])
+    return pool, pool.submit(lambda: bound_summary(plant, E1k, E2k, settings=settings)[0])
 
 
 @single_blas_thread
 def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
                iterations: int | None = None, with_bound: bool = True,
                plot_dir: str | Path | None = None, progress=None, workers: int | None = None,
-               phase=None):
+               phase=None, settings: Settings = DEFAULTS):
     """Validate a spec, run Algorithm 1, compute the bound, write PREFIX.npz / PREFIX.json
     (and the γ history figure into ``plot_dir``). Returns (spec, result, JSON document).
     Nothing is written when anything before the write fails. ``progress`` and ``phase`` as
@@ -295,10 +306,8 @@ def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
 
     The bound depends on the plant only, so it is computed in a second thread while
     Algorithm 1 runs: its SDP solve (Clarabel releases the GIL) overlaps the design; its
-    assembly in Python does not (the paper: 0.13-0.18 s for the bound; with the thread the
-    issue's command takes about the same time with and without it: 2.78 s against 2.79 s,
-    and 2.92 s against 2.83 s in a noisier half-hour, medians of 10 alternating runs each,
-    session 8)."""
+    assembly in Python does not (on the paper the command takes about the same time with and
+    without the bound)."""
     from mrdesign.design.algorithm import synthesize
     from mrdesign.io.results import write_design
     from mrdesign.spec import load_spec
@@ -307,10 +316,11 @@ def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
     if plot_dir is not None:
         from mrdesign.io.plots import require_matplotlib
         require_matplotlib()
-    pending = _start_bound(s) if with_bound else None
+    pending = _start_bound(s, settings) if with_bound else None
     try:
         result = synthesize(s, progress=progress, iterations=iterations,
-                            workers="auto" if workers is None else workers, phase=phase)
+                            workers="auto" if workers is None else workers, phase=phase,
+                            settings=settings)
     except BaseException:
         if pending is not None:
             pending[0].shutdown(wait=False, cancel_futures=True)

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Callable
 
 from mrdesign.errors import MrDesignError, SpecError
+from mrdesign.settings import DEFAULTS, Settings
 
 
 class BatchError(MrDesignError):
@@ -40,7 +41,7 @@ def find_specs(folder: str | Path) -> list[Path]:
     return specs
 
 
-def run_one(path: str, root: str, outdir: str) -> dict:
+def run_one(path: str, root: str, outdir: str, settings: Settings = DEFAULTS) -> dict:
     """One spec, start to end; never raises (an unexpected exception is an ``error``)."""
     t0 = time.perf_counter()
     rel = str(Path(path).relative_to(root))
@@ -61,7 +62,7 @@ def run_one(path: str, root: str, outdir: str) -> dict:
         prefix = Path(outdir) / Path(rel).with_suffix("")
         try:
             # one process per spec already: no pool inside
-            spec, result, doc = synth_file(path, prefix, workers=1)
+            spec, result, doc = synth_file(path, prefix, workers=1, settings=settings)
         except MrDesignError as exc:
             rec.update(status="failed", messages=[f"design failed: {exc}"])
             return rec
@@ -70,7 +71,8 @@ def run_one(path: str, root: str, outdir: str) -> dict:
                    gamma_bound=doc["gamma_bound"], gap=doc["gap"],
                    stable=doc["stability"]["stable"], iterations=doc["iterations"],
                    design_status=doc["status"])
-        _, report, _ = analyze_file(doc["files"]["npz"], rtol=1e-3)  # from the file on disk
+        # from the file on disk
+        _, report, _ = analyze_file(doc["files"]["npz"], rtol=1e-3, settings=settings)
         rec["analyze_ok"] = report.ok
         failures, notes = check_expectations(spec.expect, doc)
         if not result.ok:
@@ -94,8 +96,6 @@ def run_one(path: str, root: str, outdir: str) -> dict:
 
 EXECUTORS = ("local", "dask")
 
-#: how long `--executor dask` tries to reach its scheduler before it gives up
-DASK_CONNECT_TIMEOUT = "10s"
 
 
 def _crashed(rel: str, exc: BaseException) -> dict:
@@ -103,7 +103,8 @@ def _crashed(rel: str, exc: BaseException) -> dict:
             "messages": [f"worker crashed: {type(exc).__name__}: {exc}"], "time_s": None}
 
 
-def _run_dask(specs, rels, root, outdir, scheduler: str, on_result) -> list[dict]:
+def _run_dask(specs, rels, root, outdir, scheduler: str, on_result,
+              settings: Settings = DEFAULTS) -> list[dict]:
     """Every spec as one task on an existing Dask cluster (dask.distributed)."""
     try:
         from distributed import Client, as_completed as dask_completed
@@ -111,13 +112,13 @@ def _run_dask(specs, rels, root, outdir, scheduler: str, on_result) -> list[dict
         raise BatchError("--executor dask needs dask.distributed: "
                          "pip install 'mrdesign[dask]'") from None
     try:
-        client = Client(scheduler, timeout=DASK_CONNECT_TIMEOUT, set_as_default=False)
+        client = Client(scheduler, timeout=settings.dask_connect_timeout, set_as_default=False)
     except (OSError, TimeoutError, ValueError) as exc:
         raise BatchError(f"--scheduler {scheduler}: cannot connect to a Dask scheduler "
                          f"({type(exc).__name__}: {exc})") from None
     records = []
     try:
-        futures = {client.submit(run_one, str(p), str(root), str(outdir), pure=False,
+        futures = {client.submit(run_one, str(p), str(root), str(outdir), settings, pure=False,
                                  key=f"mrdesign-{r}-{time.time_ns()}"): r
                    for p, r in zip(specs, rels)}
         for fut in dask_completed(list(futures), loop=client.loop):
@@ -136,12 +137,13 @@ def _run_dask(specs, rels, root, outdir, scheduler: str, on_result) -> list[dict
 def run_batch(folder: str | Path, outdir: str | Path, jobs: int | None = None,
               on_result: Callable[[dict], None] | None = None,
               on_start: Callable[[list[str]], None] | None = None,
-              executor: str = "local", scheduler: str | None = None) -> dict:
+              executor: str = "local", scheduler: str | None = None,
+              settings: Settings = DEFAULTS) -> dict:
     """Run every spec under folder; returns the summary (records sorted by spec path).
 
     ``executor="local"`` runs ``jobs`` worker processes here; ``"dask"`` submits one task
     per spec to the Dask scheduler at ``scheduler`` (its workers must see the same files:
-    the specs and ``outdir``)."""
+    the specs and ``outdir``; it gives up after ``settings.dask_connect_timeout``)."""
     if executor not in EXECUTORS:
         raise BatchError(f"--executor: expected one of {', '.join(EXECUTORS)}, got "
                          f"{executor!r}")
@@ -164,16 +166,16 @@ def run_batch(folder: str | Path, outdir: str | Path, jobs: int | None = None,
     t0 = time.perf_counter()
     records: list[dict] = []
     if executor == "dask":
-        records = _run_dask(specs, rels, root, outdir, scheduler, on_result)
+        records = _run_dask(specs, rels, root, outdir, scheduler, on_result, settings)
     elif jobs == 1:
         for p in specs:
-            rec = run_one(str(p), str(root), str(outdir))
+            rec = run_one(str(p), str(root), str(outdir), settings)
             records.append(rec)
             if on_result:
                 on_result(rec)
     else:
         with ProcessPoolExecutor(max_workers=min(jobs, len(specs))) as pool:
-            futures = {pool.submit(run_one, str(p), str(root), str(outdir)): r
+            futures = {pool.submit(run_one, str(p), str(root), str(outdir), settings): r
                        for p, r in zip(specs, rels)}
             for fut in as_completed(futures):
                 try:

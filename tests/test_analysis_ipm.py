@@ -2,6 +2,8 @@
 factor against dense algebra, its optimum against Clarabel and the lifted norm, its point
 checked by numpy eigenvalues, and the fallback to Clarabel."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -14,6 +16,10 @@ from mrdesign.solvers import analysis as SA
 from mrdesign.plant.lifting import lifted_norm
 
 from .conftest import random_periodic
+from mrdesign.settings import DEFAULTS
+
+#: the structured method for every loop size (N = 3 here)
+ANY_SIZE = replace(DEFAULTS, ipm_min_states=1)
 
 
 def _dense_G(L: AI.AnalysisLMI) -> np.ndarray:
@@ -64,7 +70,7 @@ def test_optimum_matches_clarabel_and_the_lifted_norm(seed):
     g_clarabel, _, _ = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
     assert abs(np.sqrt(g2) - g_clarabel) <= 1e-6 * g_clarabel
     assert abs(np.sqrt(g2) - nu) <= 1e-5 * nu
-    assert 0 < its <= hsd.MAX_ITER
+    assert 0 < its <= DEFAULTS.hsd_max_iter
     # the point itself, by numpy eigenvalues: every block of the LMI and every P_k
     L = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     y = np.concatenate([P[:, L.pairs[0], L.pairs[1]].ravel(), [g2]])
@@ -78,51 +84,49 @@ def test_optimum_matches_clarabel_and_the_lifted_norm(seed):
 
 
 def test_analysis_lmi_uses_it_for_large_problems(monkeypatch):
-    """From MIN_STATES on (here forced by MIN_STATES = 1; with N = 3 the method runs in C
-    when the kernel is built, below C_MAX_STATES), with or without the compiled kernel."""
+    """From ipm_min_states on (here forced by ipm_min_states = 1; with N = 3 the method runs in C
+    when the kernel is built), with or without the compiled kernel."""
     Acl, Bcl, E1k, E2k = _problem(20, M=6)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     g0, _, info0 = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
-    assert info0.method == "clarabel"            # small: below MIN_STATES
-    monkeypatch.setattr(AI, "MIN_STATES", 1)
+    assert info0.method == "clarabel"            # small: below ipm_min_states
     monkeypatch.setenv(ckernel.ENV, "numpy")
-    gn, _, infon = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    gn, _, infon = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=ANY_SIZE)
     assert infon.method == "structured" and abs(gn - g0) <= 1e-6 * g0
     monkeypatch.delenv(ckernel.ENV)
-    g1, P1, info1 = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    g1, P1, info1 = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=ANY_SIZE)
     assert info1.method == "structured" and info1.status == "optimal"
     assert abs(g1 - g0) <= 1e-6 * g0
     # not for the full problem (an unstable or unknown loop), nor with explicit settings
-    _, _, info2 = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=False)
+    _, _, info2 = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=False, settings=ANY_SIZE)
     assert info2.method == "clarabel"
 
 
 def test_failure_falls_back_to_clarabel(monkeypatch):
     Acl, Bcl, E1k, E2k = _problem(21, M=6)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
-    monkeypatch.setattr(AI, "MIN_STATES", 1)
 
     def broken(*args, **kwargs):
         raise AI.StructuredError("no convergence in 30 iterations")
 
     monkeypatch.setattr(AI, "analysis", broken)
-    g, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    g, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=ANY_SIZE)
     assert info.method == "clarabel after structured" and abs(g - nu) <= 1e-5 * nu
-    _, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, structured=False)
+    _, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, structured=False,
+                                     settings=ANY_SIZE)
     assert info.method == "clarabel"
 
 
 def test_a_point_short_of_the_margin_is_not_used(monkeypatch):
     Acl, Bcl, E1k, E2k = _problem(22, M=6)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
-    monkeypatch.setattr(AI, "MIN_STATES", 1)
     real = AI.analysis
 
     def short(*args, **kwargs):
         g2, P, its, t, _ = real(*args, **kwargs)
         return g2, P, its, t, -1.0                # an LMI block violated by 1
     monkeypatch.setattr(AI, "analysis", short)
-    _, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    _, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=ANY_SIZE)
     assert info.method == "clarabel after structured"
 
 
@@ -130,18 +134,17 @@ def test_a_point_short_of_the_margin_is_not_used(monkeypatch):
                                              (3.0, "clarabel after structured")])
 def test_a_point_above_the_optimum_is_used_within_its_tolerance(monkeypatch, excess, method):
     """A structured point whose γ exceeds the exact norm by less than
-    STRUCTURED_GAMMA_RTOL (1e-4) is used; by more, Clarabel solves the problem."""
+    structured_gamma_rtol (1e-4) is used; by more, Clarabel solves the problem."""
     Acl, Bcl, E1k, E2k = _problem(23, M=6)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
-    monkeypatch.setattr(AI, "MIN_STATES", 1)
     real = AI.analysis
-    assert SA.STRUCTURED_GAMMA_RTOL == 1e-4
+    assert DEFAULTS.structured_gamma_rtol == 1e-4
 
     def high(*args, **kwargs):
         g2, P, its, t, zmin = real(*args, **kwargs)
-        return (nu * (1 + excess * SA.STRUCTURED_GAMMA_RTOL)) ** 2, P, its, t, zmin
+        return (nu * (1 + excess * DEFAULTS.structured_gamma_rtol)) ** 2, P, its, t, zmin
     monkeypatch.setattr(AI, "analysis", high)
-    g, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    g, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=ANY_SIZE)
     assert info.method == method
     if method == "structured":
         assert g == pytest.approx(nu * (1 + excess * 1e-4), rel=1e-12)
@@ -170,15 +173,14 @@ def test_algorithm1_with_the_structured_analysis(monkeypatch):
     h = np.array(a.gamma_history)
     assert np.all(np.diff(h) <= 1e-7 * h[:-1])
     np.testing.assert_allclose(a.gamma_lmi_history, a.gamma_history, rtol=1e-5)
-    from mrdesign.design import run
-    monkeypatch.setattr(run, "STRUCTURED_GIVE_UP", 0)      # Clarabel's analyses only
-    b = synthesize(spec, iterations=4)
+    b = synthesize(spec, iterations=4,                        # Clarabel's analyses only
+                   settings=replace(DEFAULTS, structured_give_up=0))
     assert dict(b.methods["analysis"]) == {"clarabel": 5}
     assert abs(a.gamma - b.gamma) <= 1e-3 * b.gamma
 
 
 @pytest.mark.parametrize("fails, expect", [
-    # every call fails: given up after STRUCTURED_GIVE_UP (2), Clarabel alone after that
+    # every call fails: given up after structured_give_up (2), Clarabel alone after that
     (lambda i: True, {"clarabel after structured": 2, "clarabel": 3}),
     # every second call fails: a success resets the count, it is never given up
     (lambda i: i % 2 == 0, {"clarabel after structured": 3, "structured": 2}),
@@ -189,11 +191,10 @@ def test_algorithm1_gives_up_a_failing_structured_method(monkeypatch, fails, exp
     import sys
     from pathlib import Path
 
-    from mrdesign.design.run import STRUCTURED_GIVE_UP
     from mrdesign.design.algorithm import synthesize
     from mrdesign.spec import spec_from_dict
 
-    assert STRUCTURED_GIVE_UP == 2
+    assert DEFAULTS.structured_give_up == 2
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
     from run import random_spec
 

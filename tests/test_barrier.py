@@ -2,6 +2,8 @@
 
 import dataclasses
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -18,6 +20,7 @@ from mrdesign.solvers.analysis import analysis_lmi
 from mrdesign.lmi.blocks import margin_for
 from mrdesign.plant.periodic import closed_loop
 from mrdesign.spec import load_spec, spec_from_text
+from mrdesign.settings import DEFAULTS
 
 from .conftest import SPECS
 
@@ -185,7 +188,7 @@ def test_infeasible_start_raises_and_problem1_reports_it(step):
 def test_fast_design_records_the_method_and_verifies(paper_spec):
     r = synthesize(paper_spec, iterations=3)
     assert r.methods["problem1"] == {"barrier": 3}
-    # N = 6: the compiled structured analysis (C_MIN_STATES), Clarabel without the kernel
+    # N = 6: the compiled structured analysis (ipm_c_min_states), Clarabel without the kernel
     from mrdesign.solvers import ckernel
     assert r.methods["analysis"] == ({"structured": 4} if ckernel.available()
                                      else {"clarabel": 4})
@@ -216,8 +219,8 @@ def test_blocks_out_of_steps_are_feasible_and_reported_inaccurate(step, monkeypa
 
     plant, E1k, E2k, F, L, P, gn = step
     *_, full, _ = problem1(plant, E1k, E2k, P, gn, F_old=F, L_old=L, use_barrier=True)
-    monkeypatch.setattr(barrier, "MAX_STEPS", 3)
-    Fn, Ln, bound, info = problem1(plant, E1k, E2k, P, gn, F_old=F, L_old=L, use_barrier=True)
+    Fn, Ln, bound, info = problem1(plant, E1k, E2k, P, gn, F_old=F, L_old=L, use_barrier=True,
+                                   settings=replace(DEFAULTS, barrier_max_steps=3))
     assert info.status == OPTIMAL_INACCURATE and info.method == "barrier"
     assert bound >= full * (1 - 1e-9)
     mu = margin_for(gn)

@@ -4,6 +4,9 @@ driver it replaces, which stays the reference and the fallback."""
 import json
 import shutil
 
+from dataclasses import replace
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -13,6 +16,10 @@ from mrdesign.lmi.analysis import analysis_block
 from mrdesign.lmi.blocks import margin_for
 from mrdesign.solvers.problem1 import problem1
 from mrdesign.plant.periodic import closed_loop
+from mrdesign.settings import DEFAULTS
+
+#: the structured method for every loop size
+ANY_SIZE = replace(DEFAULTS, ipm_min_states=1)
 
 from .test_barrier import _first_step, step  # noqa: F401 - the fixture
 
@@ -72,11 +79,11 @@ def test_kernel_out_of_steps_matches_numpy(monkeypatch):
     """With too few steps both return the same unfinished blocks, at the same points up to
     rounding (the same algorithm step for step)."""
     S0, a, b, gsl, theta0, active = _random_batch(5)
-    monkeypatch.setattr(barrier, "MAX_STEPS", 4)
+    few = replace(DEFAULTS, barrier_max_steps=4)
     monkeypatch.delenv(ckernel.ENV, raising=False)
-    g2c, thc, stc, donec = barrier.problem1_blocks(S0, a, b, gsl, theta0, active, 1.0)
+    g2c, thc, stc, donec = barrier.problem1_blocks(S0, a, b, gsl, theta0, active, 1.0, few)
     _numpy(monkeypatch)
-    g2n, thn, stn, donen = barrier.problem1_blocks(S0, a, b, gsl, theta0, active, 1.0)
+    g2n, thn, stn, donen = barrier.problem1_blocks(S0, a, b, gsl, theta0, active, 1.0, few)
     assert stc == stn == 4 and not donec.any() and not donen.any()
     np.testing.assert_allclose(g2c, g2n, rtol=1e-8)
     np.testing.assert_allclose(thc, thn, rtol=1e-6, atol=1e-9)
@@ -90,13 +97,13 @@ def test_kernel_trouble_falls_back_to_numpy(monkeypatch):
     x = np.zeros((S0.shape[0], a.shape[1] + 1))
     x[:, 0] = -1e3                                  # γ² far below the least feasible one
     monkeypatch.delenv(ckernel.ENV, raising=False)
-    assert ckernel.newton_blocks(S0, a, b, gsl, active, x, 1e-8, barrier.CENTRED,
-                                 barrier.T_GROWTH, barrier.MAX_STEPS) is None
+    assert ckernel.newton_blocks(S0, a, b, gsl, active, x, 1e-8, DEFAULTS.barrier_centred,
+                                 DEFAULTS.barrier_t_growth, DEFAULTS.barrier_max_steps) is None
     calls = []
     real = barrier._newton
     monkeypatch.setattr(barrier, "_newton", lambda *a: calls.append(1) or real(*a))
     with pytest.raises(barrier.BarrierError, match="not strictly feasible"):
-        barrier._run(prob, x, 1e-8)
+        barrier._run(prob, x, DEFAULTS)
     assert calls == [1]
 
 
@@ -121,16 +128,16 @@ def test_kernel_problem1_on_real_blocks(step, monkeypatch):  # noqa: F811
 
 def test_paper_history_with_either_kernel(paper_spec, monkeypatch):
     """Twelve iterations of the paper (Clarabel's analyses in both: the compiled structured
-    analysis held back to MIN_STATES): the γ histories agree to 1e-6 (measured 2.4e-7) and
+    analysis held back to ipm_min_states): the γ histories agree to 1e-6 (measured 2.4e-7) and
     the JSON's solver section names the kernel."""
     from mrdesign.solvers import ipm as AI
     from mrdesign.io.results import result_dict
 
     monkeypatch.delenv(ckernel.ENV, raising=False)
-    monkeypatch.setattr(AI, "C_MIN_STATES", AI.MIN_STATES)
-    rc = synthesize(paper_spec, iterations=12)
+    held = replace(DEFAULTS, ipm_c_min_states=DEFAULTS.ipm_min_states)
+    rc = synthesize(paper_spec, iterations=12, settings=held)
     _numpy(monkeypatch)
-    rn = synthesize(paper_spec, iterations=12)
+    rn = synthesize(paper_spec, iterations=12, settings=held)
     assert rc.ok and rn.ok
     np.testing.assert_allclose(rc.gamma_history, rn.gamma_history, rtol=1e-6)
     assert rc.barrier_kernel == "c" and rn.barrier_kernel == "numpy"
@@ -147,7 +154,7 @@ def _small_loop(seed, M=6, N=3):
 
 @pytest.mark.parametrize("seed", [10, 11, 12, 30])
 def test_c_structured_analysis_takes_the_numpy_methods_steps(seed, monkeypatch):
-    """mrdesign/_hsd.c with hsd.py's tolerances and one refinement step is the numpy method
+    """_native/_hsd.c with hsd.py's tolerances and one refinement step is the numpy method
     step for step: the same iterations, γ² to 1e-7 (measured 1e-8)."""
     from mrdesign.solvers import ipm as AI
     from mrdesign.solvers import hsd
@@ -156,9 +163,9 @@ def test_c_structured_analysis_takes_the_numpy_methods_steps(seed, monkeypatch):
     mu = margin_for(nu)
     lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     monkeypatch.delenv(ckernel.ENV, raising=False)
-    y, its = ckernel.analysis_hsd(lmi.W, lmi.C, hsd.RELTOL, hsd.RELTOL, hsd.PTOL, hsd.DTOL, 1)
-    monkeypatch.setattr(AI, "MIN_STATES", 1)            # the numpy method for N = 3
-    g2, P, its_np, _, _ = AI.analysis(Acl, Bcl, E1k, E2k, mu)
+    y, its = ckernel.analysis_hsd(lmi.W, lmi.C, 1)
+    _numpy(monkeypatch)                                 # the numpy method for N = 3
+    g2, P, its_np, _, _ = AI.analysis(Acl, Bcl, E1k, E2k, mu, ANY_SIZE)
     assert its == its_np
     yr = AI.restore_margin(lmi, y)                      # as AI.analysis does with its point
     Pc, g2c = lmi.unpack(yr)
@@ -172,14 +179,13 @@ def test_c_structured_analysis_takes_the_numpy_methods_steps(seed, monkeypatch):
 
 @pytest.mark.parametrize("seed", [10, 11, 12])
 def test_c_structured_analysis_gives_the_norm_and_a_certified_point(seed, monkeypatch):
-    """Through analysis_lmi (the structured path forced for N = 3 by MIN_STATES = 1): the
+    """Through analysis_lmi (the structured path forced for N = 3 by ipm_min_states = 1): the
     exact norm to 1e-6, every Z_k ≽ 0 (the margin μ included) and every block of (A)
     negative definite by numpy eigenvalues, P ≻ 0."""
     from mrdesign.solvers import ipm as AI
 
     Acl, Bcl, E1k, E2k, nu = _small_loop(seed)
     monkeypatch.delenv(ckernel.ENV, raising=False)
-    monkeypatch.setattr(AI, "MIN_STATES", 1)
     calls = []
     real = ckernel.analysis_hsd
     monkeypatch.setattr(ckernel, "analysis_hsd", lambda *a: calls.append(1) or real(*a))
@@ -198,7 +204,7 @@ def test_c_structured_analysis_gives_the_norm_and_a_certified_point(seed, monkey
 def lmi_analysis(Acl, Bcl, E1k, E2k, nu):
     from mrdesign.solvers.analysis import analysis_lmi
 
-    return analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    return analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=ANY_SIZE)
 
 
 def test_c_structured_analysis_falls_back_to_its_last_acceptable_point(monkeypatch):
@@ -206,16 +212,17 @@ def test_c_structured_analysis_falls_back_to_its_last_acceptable_point(monkeypat
     (1e-6) is returned; when that one is unreachable too, None and the status says why
     (8: out of iterations, 6: stalled); the loop is refused with any status for a bad size."""
     from mrdesign.solvers import ipm as AI
-    from mrdesign.solvers import hsd
 
     Acl, Bcl, E1k, E2k, nu = _small_loop(11)
     lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, margin_for(nu))
     monkeypatch.delenv(ckernel.ENV, raising=False)
-    y, its = ckernel.analysis_hsd(lmi.W, lmi.C, 1e-30, 1e-6, hsd.PTOL, hsd.DTOL, 3)
-    assert np.sqrt(y[-1]) == pytest.approx(nu, rel=1e-5) and 0 < its < hsd.MAX_ITER
-    assert ckernel.analysis_hsd(lmi.W, lmi.C, 1e-30, 1e-30, hsd.PTOL, hsd.DTOL, 3) is None
+    unreachable = replace(DEFAULTS, hsd_reltol=1e-30, hsd_reltol_ok=1e-6)
+    y, its = ckernel.analysis_hsd(lmi.W, lmi.C, 3, settings=unreachable)
+    assert np.sqrt(y[-1]) == pytest.approx(nu, rel=1e-5) and 0 < its < DEFAULTS.hsd_max_iter
+    never = replace(unreachable, hsd_reltol_ok=1e-30)
+    assert ckernel.analysis_hsd(lmi.W, lmi.C, 3, settings=never) is None
     assert ckernel.last_status in (6, 8)
-    assert ckernel.analysis_hsd(lmi.W[:2], lmi.C[:2], 1e-7, 1e-6, hsd.PTOL, hsd.DTOL, 3) is None
+    assert ckernel.analysis_hsd(lmi.W[:2], lmi.C[:2], 3) is None
     assert ckernel.last_status == 1                     # M < 3
 
 
@@ -253,7 +260,7 @@ def test_c_structured_analysis_on_blas_blocks(seed, monkeypatch):
     monkeypatch.delenv(ckernel.ENV, raising=False)
     if ckernel._load() is None:
         pytest.skip("the C extension is not built")
-    args = (lmi.W, lmi.C, hsd.RELTOL, hsd.RELTOL, hsd.PTOL, hsd.DTOL, 1)
+    args = (lmi.W, lmi.C, 1)
     try:
         assert ckernel.use_blas(False) is False
         y_own, its_own = ckernel.analysis_hsd(*args)
@@ -289,7 +296,7 @@ def test_c_analysis_without_scipys_blas_uses_its_own_loops(monkeypatch):
         assert ckernel.use_blas(True) is False
         Acl, Bcl, E1k, E2k, nu = _small_loop(40, M=6, N=8)
         lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, margin_for(nu))
-        y, _ = ckernel.analysis_hsd(lmi.W, lmi.C, hsd.RELTOL, hsd.RELTOL, hsd.PTOL, hsd.DTOL, 1)
+        y, _ = ckernel.analysis_hsd(lmi.W, lmi.C, 1)
         assert np.sqrt(AI.restore_margin(lmi, y)[-1]) == pytest.approx(nu, rel=1e-6)
     finally:
         monkeypatch.undo()
@@ -299,7 +306,7 @@ def test_c_analysis_without_scipys_blas_uses_its_own_loops(monkeypatch):
 def test_c_structured_analysis_of_a_loop_whose_endgame_failed(monkeypatch):
     """The loop of bench/run.py's n = 8 sweep case after one Algorithm 1 iteration (N = 16,
     M = 12; tests/data/loop_n8_sweep.npz): the compiled method with the ridge 1e-12 ran out of
-    iterations on it (numpy: 14) and Clarabel took over; with analysis_ipm.C_RIDGES it
+    iterations on it (numpy: 14) and Clarabel took over; with the ridge ipm_c_ridge it
     solves, at the lifted norm, its point inside the LMI by numpy eigenvalues."""
     from mrdesign.solvers import ipm as AI
     from mrdesign.plant.lifting import lifted_norm
@@ -313,9 +320,9 @@ def test_c_structured_analysis_of_a_loop_whose_endgame_failed(monkeypatch):
     Acl, Bcl, E1k, E2k, mu = d["Acl"], d["Bcl"], d["E1k"], d["E2k"], float(d["mu"])
     calls = []
     real = ckernel.analysis_hsd
-    monkeypatch.setattr(ckernel, "analysis_hsd", lambda *a: calls.append(a[7:]) or real(*a))
+    monkeypatch.setattr(ckernel, "analysis_hsd", lambda *a: calls.append(a[3:5]) or real(*a))
     g2, P, its, _, zmin = AI.analysis(Acl, Bcl, E1k, E2k, mu)
-    assert calls == [(AI.C_RIDGE, 0)] and its < 30          # (ridge, centring steps)
+    assert calls == [(DEFAULTS.ipm_c_ridge, 0)] and its < 30     # (ridge, centring steps)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     assert nu * (1 - 1e-9) <= np.sqrt(g2) <= nu * (1 + 1e-6)
     lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
@@ -328,7 +335,7 @@ def _paper_loops(paper_spec, monkeypatch, iterations=2):
     from mrdesign.solvers import ipm as AI
 
     loops, real = [], AI.analysis
-    monkeypatch.setattr(AI, "analysis", lambda *a: loops.append(a) or real(*a))
+    monkeypatch.setattr(AI, "analysis", lambda *a: loops.append(a[:5]) or real(*a))
     synthesize(paper_spec, iterations=iterations)
     monkeypatch.setattr(AI, "analysis", real)
     return loops
@@ -336,22 +343,21 @@ def _paper_loops(paper_spec, monkeypatch, iterations=2):
 
 def test_paper_size_loops_take_the_compiled_method_with_centring_steps(paper_spec,
                                                                          monkeypatch):
-    """N = 6 (C_MIN_STATES <= N < MIN_STATES): the compiled method with C_SMALL's ridge,
+    """N = 6 (ipm_c_min_states <= N < ipm_min_states): the compiled method with ipm_c_small's ridge,
     refinement and two centring steps after convergence; its point is at the lifted norm
     (to 1e-6) and inside the LMI by numpy eigenvalues, and the centring steps are taken (two
     more iterations than without, the same γ² to 1e-6). Without the kernel, Clarabel."""
     from mrdesign.solvers import ipm as AI
-    from mrdesign.solvers import hsd
     from mrdesign.plant.lifting import lifted_norm
 
     if ckernel._load() is None:
         pytest.skip("the C extension is not built")
     monkeypatch.delenv(ckernel.ENV, raising=False)
-    assert AI.min_states() == AI.C_MIN_STATES == 6 < AI.MIN_STATES
+    assert AI.min_states() == DEFAULTS.ipm_c_min_states == 6 < DEFAULTS.ipm_min_states
     loops = _paper_loops(paper_spec, monkeypatch)
     assert len(loops) == 3 and loops[0][0].shape[1] == 6
     calls, real = [], ckernel.analysis_hsd
-    monkeypatch.setattr(ckernel, "analysis_hsd", lambda *a: calls.append(a[6:]) or real(*a))
+    monkeypatch.setattr(ckernel, "analysis_hsd", lambda *a: calls.append(a[2:5]) or real(*a))
     for Acl, Bcl, E1k, E2k, mu in loops:
         g2, P, its, _, zmin = AI.analysis(Acl, Bcl, E1k, E2k, mu)
         nu = lifted_norm(Acl, Bcl, E1k, E2k)
@@ -359,22 +365,21 @@ def test_paper_size_loops_take_the_compiled_method_with_centring_steps(paper_spe
         lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
         Z = lmi.C + lmi.adj(lmi.pack(P, g2))
         assert np.linalg.eigvalsh(Z)[:, 0].min() >= 0 and zmin >= 0
-        y0, its0 = real(lmi.W, lmi.C, hsd.RELTOL, hsd.RELTOL, hsd.PTOL, hsd.DTOL,
-                        AI.C_SMALL["refine"], AI.C_SMALL["ridge"], 0)
-        assert its == its0 + AI.C_SMALL["centre"] == its0 + 2
-        y2, _ = real(lmi.W, lmi.C, hsd.RELTOL, hsd.RELTOL, hsd.PTOL, hsd.DTOL,
-                     AI.C_SMALL["refine"], AI.C_SMALL["ridge"], 2)
+        c = DEFAULTS.ipm_c_small
+        y0, its0 = real(lmi.W, lmi.C, c["refine"], c["ridge"], 0)
+        assert its == its0 + c["centre"] == its0 + 2
+        y2, _ = real(lmi.W, lmi.C, c["refine"], c["ridge"], 2)
         assert abs(y2[-1] - y0[-1]) <= 1e-6 * y0[-1] and not np.array_equal(y2, y0)
-    c = AI.C_SMALL
+    c = DEFAULTS.ipm_c_small
     assert calls == [(c["refine"], c["ridge"], c["centre"])] * len(loops)
     _numpy(monkeypatch)
-    assert AI.min_states() == AI.MIN_STATES
+    assert AI.min_states() == DEFAULTS.ipm_min_states
 
 
 def test_paper_design_with_the_compiled_analysis_keeps_clarabels_gamma(paper_spec,
                                                                        monkeypatch):
     """60 iterations of the paper with its analyses compiled against the same design with
-    Clarabel's (C_MIN_STATES held back to MIN_STATES): the same final γ to 1e-4 relative,
+    Clarabel's (ipm_c_min_states held back to ipm_min_states): the same final γ to 1e-4 relative,
     issue 5's criterion against the straightforward formulation (measured 1.6e-7 with
     OpenBLAS's Haswell kernels; 30.599271 against 30.599276), each design verified, its γ
     history decreasing."""
@@ -384,8 +389,8 @@ def test_paper_design_with_the_compiled_analysis_keeps_clarabels_gamma(paper_spe
         pytest.skip("the C extension is not built")
     monkeypatch.delenv(ckernel.ENV, raising=False)
     rc = synthesize(paper_spec)
-    monkeypatch.setattr(AI, "C_MIN_STATES", AI.MIN_STATES)
-    rk = synthesize(paper_spec)
+    rk = synthesize(paper_spec,
+                    settings=replace(DEFAULTS, ipm_c_min_states=DEFAULTS.ipm_min_states))
     assert rc.ok and rk.ok and rc.iterations == rk.iterations == 60
     assert rc.methods["analysis"].get("structured", 0) >= 55
     assert rk.methods["analysis"] == {"clarabel": 61}
@@ -393,18 +398,57 @@ def test_paper_design_with_the_compiled_analysis_keeps_clarabels_gamma(paper_spe
     assert np.all(np.diff(rc.gamma_history) < 0)
 
 
-def test_a_build_with_another_interface_version_is_not_used(monkeypatch):
-    """A stale extension (an older checkout's build, whose mrd_analysis_hsd takes other
-    arguments) is refused by its mrd_abi(): the numpy methods run, and the structured
-    analysis is tried only from MIN_STATES on (paper-size loops go to Clarabel)."""
+def test_a_build_with_another_interface_version_is_not_used(monkeypatch, tmp_path):
+    """The interface is read from _native/abi.h; a build whose mrd_abi() returns another
+    version (an older checkout's, whose mrd_analysis_hsd takes other arguments) is refused,
+    and without the kernel the numpy methods run and the structured analysis is tried only
+    from ipm_min_states on (paper-size loops go to Clarabel)."""
+    from mrdesign.solvers import ipm as AI
+
+    path = ckernel.origin()
+    if ckernel._load() is None or path is None:
+        pytest.skip("the C extension is not built")
+    monkeypatch.delenv(ckernel.ENV, raising=False)
+    assert ckernel._load().mrd_abi() == ckernel.ABI
+    header = tmp_path / "abi.h"
+    text = (Path(ckernel.__file__).parent / "_native" / "abi.h").read_text()
+    header.write_text(text.replace(f"#define MRD_ABI {ckernel.ABI}",
+                                   f"#define MRD_ABI {ckernel.ABI + 1}"))
+    abi, block, names = ckernel._interface(str(header))
+    assert abi == ckernel.ABI + 1 and block == ckernel.MAX_BLOCK and names == ckernel.HSD_OPTIONS
+    assert ckernel._open(path, abi) is None and ckernel._open(path, ckernel.ABI) is not None
+    assert ckernel._interface(str(tmp_path / "missing.h")) == (None, 0, ())
+    # the loader's state after a refused build
+    monkeypatch.setattr(ckernel, "_tried", True)
+    monkeypatch.setattr(ckernel, "_lib", None)
+    assert not ckernel.available() and ckernel.name() == "numpy"
+    assert AI.min_states() == DEFAULTS.ipm_min_states
+
+
+def test_every_option_of_the_interface_has_a_value():
+    """abi.h's option names are exactly those analysis_hsd fills, each once (a name added on
+    one side only would shift every later option), and each value comes from the settings
+    passed: a changed tolerance reaches the kernel."""
+    names = ckernel.HSD_OPTIONS
+    assert len(names) == len(set(names)) and set(ckernel.hsd_options(1, 1e-10, 0)) == set(names)
+    custom = replace(DEFAULTS, hsd_inftol=3e-9, hsd_max_iter=17, blas_from=40,
+                     ipm_c_ridges=(1e-11, 1e-9, 1e-7))
+    v = ckernel.hsd_options(3, 1e-8, 2, custom)
+    assert (v["inftol"], v["max_iter"], v["blas_from"], v["ridge_3"]) == (3e-9, 17, 40, 1e-7)
+    assert (v["refine"], v["ridge"], v["centre"]) == (3, 1e-8, 2)
+
+
+def test_the_kernels_iteration_limit_is_the_settings(monkeypatch):
+    """hsd_max_iter reaches the compiled method: with 3 iterations it cannot converge (status
+    8, out of iterations), with the default it does."""
     from mrdesign.solvers import ipm as AI
 
     if ckernel._load() is None:
         pytest.skip("the C extension is not built")
     monkeypatch.delenv(ckernel.ENV, raising=False)
-    assert ckernel._load().mrd_abi() == ckernel.ABI
-    monkeypatch.setattr(ckernel, "_tried", False)
-    monkeypatch.setattr(ckernel, "_lib", None)
-    monkeypatch.setattr(ckernel, "ABI", ckernel.ABI + 1)
-    assert not ckernel.available() and ckernel.name() == "numpy"
-    assert AI.min_states() == AI.MIN_STATES
+    Acl, Bcl, E1k, E2k, nu = _small_loop(11)
+    lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, margin_for(nu))
+    assert ckernel.analysis_hsd(lmi.W, lmi.C, 1) is not None
+    few = replace(DEFAULTS, hsd_max_iter=3, hsd_reltol_ok=1e-30)
+    assert ckernel.analysis_hsd(lmi.W, lmi.C, 1, settings=few) is None
+    assert ckernel.last_status == 8

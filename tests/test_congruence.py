@@ -15,14 +15,14 @@ from mrdesign.solvers.initial import initial_feedback, initial_observer
 from mrdesign.solvers.problem1 import problem1_barrier
 from mrdesign.solvers.conic import OPTIMAL
 from mrdesign.plant.lifting import lifted_norm
-from mrdesign.solvers.analysis import (FAST_ANALYSIS_SETTINGS, ANALYSIS_SETTINGS,
-    congruence_analysis, reduced_analysis, analysis_lmi)
+from mrdesign.solvers.analysis import analysis_lmi, congruence_analysis, reduced_analysis
 from mrdesign.lmi.analysis import analysis_conic, congruence
 from mrdesign.lmi.blocks import margin_for
+from mrdesign.settings import DEFAULTS
 
 from .conftest import random_periodic
 
-SETTINGS = {**ANALYSIS_SETTINGS["clarabel"], **FAST_ANALYSIS_SETTINGS}
+SETTINGS = {**DEFAULTS.analysis_options, **DEFAULTS.fast_analysis_options}
 SPECS = Path(__file__).resolve().parents[1] / "specs"
 
 
@@ -110,7 +110,7 @@ def test_congruence_analysis_from_a_poor_reference_still_certifies():
 @pytest.mark.parametrize("better", [False, True])
 def test_congruence_passes_stop_after_one_that_did_not_improve(monkeypatch, better):
     """Passes that improve the best point but stay above the norm's tolerance go on to
-    CONGRUENCE_PASSES; a pass that solved and did not improve an optimal point ends them (the
+    congruence_passes; a pass that solved and did not improve an optimal point ends them (the
     n = 12 sweep row: two more passes of 30 s each, both worse). The point kept is the best."""
     Acl, Bcl, E1k, E2k = _ill_loop(0)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
@@ -122,10 +122,10 @@ def test_congruence_passes_stop_after_one_that_did_not_improve(monkeypatch, bett
     first = analysis_ipm.restore_margin(analysis_ipm.AnalysisLMI(Acl, Bcl, E1k, E2k, mu), x)
     g_first = float(np.sqrt(first[-1]))
     ref = g_first / 1.01
-    monkeypatch.setattr(SA, "margin_for", lambda g: mu)       # the same μ as `first`
+    monkeypatch.setattr(SA, "margin_for", lambda g, rel=None: mu)       # the same μ as `first`
     calls = []
 
-    def fake(Acl, Bcl, E1k, E2k, mu, P_ref, settings, gamma_ref=1.0):
+    def fake(Acl, Bcl, E1k, E2k, mu, P_ref, options, gamma_ref=1.0, settings=None):
         calls.append(1)
         y = first.copy()
         y[-1] *= (1 - 1e-3 * len(calls)) ** 2 if better else (1 + 1e-3 * len(calls)) ** 2
@@ -134,8 +134,8 @@ def test_congruence_passes_stop_after_one_that_did_not_improve(monkeypatch, bett
     monkeypatch.setattr(SA, "congruence_analysis", fake)
     g, P, info = analysis_lmi(Acl, Bcl, E1k, E2k, ref, stable=True, structured=False)
     if better:
-        assert len(calls) == SA.CONGRUENCE_PASSES
-        assert g == pytest.approx(g_first * (1 - 1e-3 * SA.CONGRUENCE_PASSES), rel=1e-12)
+        assert len(calls) == DEFAULTS.congruence_passes
+        assert g == pytest.approx(g_first * (1 - 1e-3 * DEFAULTS.congruence_passes), rel=1e-12)
         assert info.method == "clarabel (congruence-scaled)"
     else:
         assert len(calls) == 1

@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
+
+import pytest
 
 from typer.testing import CliRunner
 
 from mrdesign.cli import app
+from mrdesign.settings import DEFAULTS
 
 from .test_batch import DATA
 
@@ -43,17 +47,18 @@ def test_dask_summary_equals_local(tmp_path):
     assert (tmp_path / "dask.xml").exists()
 
 
-def test_dask_option_errors(tmp_path, monkeypatch):
-    from mrdesign import batch
-
-    monkeypatch.setattr(batch, "DASK_CONNECT_TIMEOUT", "1s")    # a closed port: no waiting 10 s
+def test_dask_option_errors(tmp_path):
     r = run("batch", DATA, "--executor", "dask")
     assert r.exit_code == 2 and "--scheduler" in r.stderr
     r = run("batch", DATA, "--executor", "ray")
     assert r.exit_code == 2 and "--executor: expected one of local, dask" in r.stderr
     r = run("batch", DATA, "--scheduler", "tcp://127.0.0.1:1")
     assert r.exit_code == 2 and "goes with --executor dask" in r.stderr
-    r = run("batch", DATA, "--executor", "dask", "--scheduler", "tcp://127.0.0.1:1",
-            "--out", tmp_path / "o")
-    assert r.exit_code == 2 and "cannot connect" in r.stderr and "Traceback" not in r.output
+    # a closed port, given up after dask_connect_timeout (1 s here, not 10)
+    from mrdesign.batch import BatchError, run_batch
+
+    with pytest.raises(BatchError, match="cannot connect") as exc:
+        run_batch(DATA, tmp_path / "o", executor="dask", scheduler="tcp://127.0.0.1:1",
+                  settings=replace(DEFAULTS, dask_connect_timeout="1s"))
+    assert exc.value.exit_code == 2
     assert not (tmp_path / "o").exists()

@@ -2,10 +2,13 @@
 against cvxpy, its certificates of infeasibility, and (when CVXOPT is installed) its
 iterations against CVXOPT's conelp, whose algorithm it ports."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from mrdesign.solvers import hsd
+from mrdesign.settings import DEFAULTS
 
 
 def _program(seed: int, M: int = 3, s: int = 4, n: int = 5):
@@ -52,7 +55,7 @@ def test_optimum_matches_cvxpy(seed):
     cons = [sum(xv[i] * A[i, k] for i in range(len(c))) << B[k] for k in range(B.shape[0])]
     ref = cp.Problem(cp.Minimize(c @ xv), cons).solve(solver="CLARABEL")
     assert abs(c @ x - ref) <= 1e-6 * max(1.0, abs(ref))
-    assert 0 < its <= hsd.MAX_ITER
+    assert 0 < its <= DEFAULTS.hsd_max_iter
 
 
 def test_primal_infeasibility_is_reported():
@@ -84,14 +87,12 @@ def test_iterates_follow_cvxopt_conelp(seed, monkeypatch):
     A, B, c = _program(10 + seed)
     M, s = B.shape[0], B.shape[1]
     G, Gt, kkt = _dense(A)
-    monkeypatch.setattr(hsd, "REFINEMENT", 1)
-    monkeypatch.setattr(hsd, "DTOL", 1e-7)
-    monkeypatch.setattr(hsd, "PTOL", 1e-7)
-    x, its = hsd.solve(c, G, Gt, B, kkt)
+    conelp_like = replace(DEFAULTS, hsd_refinement=1, hsd_dtol=1e-7, hsd_ptol=1e-7)
+    x, its = hsd.solve(c, G, Gt, B, kkt, conelp_like)
     Gd = np.stack([np.swapaxes(A[i], 1, 2).reshape(-1) for i in range(len(c))], axis=1)
     sol = solvers.conelp(matrix(c), matrix(Gd), matrix(np.swapaxes(B, 1, 2).reshape(-1)),
                          {"l": 0, "q": [], "s": [s] * M},
-                         options={"show_progress": False, "reltol": hsd.RELTOL,
+                         options={"show_progress": False, "reltol": DEFAULTS.hsd_reltol,
                                   "feastol": 1e-7, "abstol": 1e-30})
     assert sol["status"] == "optimal"
     assert abs(its - sol["iterations"]) <= 1
@@ -101,7 +102,7 @@ def test_iterates_follow_cvxopt_conelp(seed, monkeypatch):
 
 def test_a_stalled_solve_is_abandoned_early(monkeypatch):
     """A KKT solver too inaccurate to converge (10 % noise on ux): the method gives up once
-    the gap stops shrinking far above the tolerance, before MAX_ITER."""
+    the gap stops shrinking far above the tolerance, before hsd_max_iter."""
     A, B, c = _program(3)
     G, Gt, kkt = _dense(A)
     rng = np.random.default_rng(0)
@@ -118,8 +119,7 @@ def test_a_stalled_solve_is_abandoned_early(monkeypatch):
     monkeypatch.setattr(hsd, "_scaling", lambda s, z: calls.append(1) or real(s, z))
     with pytest.raises(hsd.HSDError, match="stalled"):
         hsd.solve(c, G, Gt, B, noisy)
-    # without the stall test it runs to MAX_ITER
-    monkeypatch.setattr(hsd, "STALL", 10**6)
+    # without the stall test it runs to hsd_max_iter
     with pytest.raises(hsd.HSDError, match="no convergence"):
-        hsd.solve(c, G, Gt, B, noisy)
+        hsd.solve(c, G, Gt, B, noisy, replace(DEFAULTS, hsd_stall=10**6))
     assert calls            # the scaling was computed (the solve did iterate)

@@ -6,11 +6,12 @@ import pytest
 
 from mrdesign.solvers.conic import SolverCache, ruiz_scaling, solve_psd_conic
 from mrdesign.plant.lifting import lifted_norm
-from mrdesign.solvers.analysis import REUSE_SETTINGS, reduced_analysis, analysis_lmi
+from mrdesign.solvers.analysis import reduced_analysis, analysis_lmi
 from mrdesign.lmi.analysis import analysis_conic, drop_decoupled
 from mrdesign.lmi.blocks import margin_for
 from mrdesign.plant.periodic import closed_loop, plant_from_spec
 from mrdesign.solvers.sparse import CSC
+from mrdesign.settings import DEFAULTS
 
 from .conftest import random_periodic
 
@@ -55,7 +56,7 @@ def test_ruiz_scaling_equilibrates_columns_and_cones():
     st0, x0, _ = solve_psd_conic(q, A, b, sizes, BASE)
     cols = np.repeat(np.arange(A.shape[1]), np.diff(A.indptr))
     As = CSC(A.shape, A.indptr, A.indices, A.data * d[cols] * e[A.indices])
-    st1, x1, _ = solve_psd_conic(q * d, As, b * e, sizes, {**BASE, **REUSE_SETTINGS})
+    st1, x1, _ = solve_psd_conic(q * d, As, b * e, sizes, {**BASE, **DEFAULTS.reuse_options})
     assert st0 == st1 == "optimal"
     assert abs((x1 * d)[-1] - x0[-1]) <= 1e-6 * x0[-1]
 
@@ -124,7 +125,7 @@ def test_the_cache_keeps_only_updatable_solvers():
         solve_psd_conic(*data, BASE, reuse=cache)            # Clarabel's defaults: chordal on
     assert cache.reused == 0
     for _ in range(2):
-        solve_psd_conic(*data, {**BASE, **REUSE_SETTINGS}, reuse=cache)
+        solve_psd_conic(*data, {**BASE, **DEFAULTS.reuse_options}, reuse=cache)
     assert cache.reused == 1
 
 
@@ -151,14 +152,13 @@ def test_the_reduced_analysis_point_is_moved_inside_A(seed):
     the returned (P, γ), assembled independently (lmi.analysis_block), is negative definite,
     and γ is still the norm to 2e-7."""
     from mrdesign.solvers import ipm as analysis_ipm
-    from mrdesign.solvers.analysis import FAST_ANALYSIS_SETTINGS
     from mrdesign.lmi.analysis import analysis_block
 
     Acl, Bcl, E1k, E2k = _loop(10 + seed, M=3 + seed, dead=[(0, 1)])
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     mu = margin_for(nu)
     status, x, _ = reduced_analysis(Acl, Bcl, E1k, E2k, mu,
-                                     {**BASE, **FAST_ANALYSIS_SETTINGS}, None)
+                                     {**BASE, **DEFAULTS.fast_analysis_options}, None)
     lmi_ = analysis_ipm.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     assert status == "optimal"
     assert np.linalg.eigvalsh(lmi_.C + lmi_.adj(x))[:, 0].min() < -mu

@@ -18,6 +18,7 @@ from mrdesign.plant.lifting import lifted_norm
 from mrdesign.plant.periodic import closed_loop
 
 from mrdesign.spec import load_spec
+from mrdesign.settings import DEFAULTS
 
 from .conftest import SPECS
 
@@ -46,12 +47,12 @@ def test_problem1_falls_back_to_scs(spec, monkeypatch):
     tries = [t for t in r.retries if t["iteration"] == 1]
     # the barrier method with the analysis P and the centred one, each Clarabel setting, 2
     # with a centred P
-    n_clarabel = 2 + len(design._PROBLEM1_SETTINGS["clarabel"]) + 2
+    n_clarabel = 2 + len(DEFAULTS.problem1_options["clarabel"]) + 2
     assert [t["outcome"] for t in tries] == ["failed"] * n_clarabel + ["accepted"]
     assert [t["backend"] for t in tries[:2]] == ["barrier", "barrier"]
     assert [t["P"] for t in tries[:2]] == ["analysis", "centred"]
     assert [t["P"] for t in tries].count("centred") == 4
-    assert tries[-1]["backend"] == design.FALLBACK_BACKEND
+    assert tries[-1]["backend"] == DEFAULTS.fallback_backend
     assert r.solver_statuses["problem1"]["numerical_error"] == n_clarabel
     assert np.all(np.diff(r.gamma_history) <= 1e-7 * r.gamma_history[0])
 

@@ -14,15 +14,11 @@ import numpy as np
 from mrdesign.plant.lifting import hinf_peak_dt, lift, sigma_max_at
 from mrdesign.plant.lyapunov import periodic_lyapunov
 from mrdesign.errors import SolverError
-from mrdesign.solvers.analysis import CERTIFICATE_RTOLS, analysis_lmi, certificate_lmi
+from mrdesign.settings import DEFAULTS, Settings
+from mrdesign.solvers.analysis import analysis_lmi, certificate_lmi
 from mrdesign.lmi.analysis import analysis_block
 from mrdesign.plant.periodic import DesignPlant, closed_loop, monodromy, spectral_radius
 from mrdesign.plant.scaling import loop_scaling, scale_loop, unscale_lyapunov
-
-#: a design is verified when its certified γ is within this of the lifted H∞ norm (usually
-#: it is within 1e-5; degenerate LMIs, whose P is nearly singular, need up to 1e-3)
-LIFTED_RTOL = 1e-3
-
 
 @dataclass(frozen=True)
 class StabilityReport:
@@ -84,24 +80,21 @@ def check_certificate(P: np.ndarray, gamma: float, Acl: np.ndarray, Bcl: np.ndar
                        status=status, P=P)
 
 
-#: once the design's own P (:func:`moved_inside`) certifies some γ_c, certificate LMIs are
-#: still tried for the smaller rtols, but only for this long (s): on large loops each takes
-#: tens of seconds (n = 12 at M = 12: 45 s), which used to exhaust the whole verification
-#: budget and leave the design unverified
-POLISH_S = 10.0
-
-
 def certify(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, gamma: float,
-            backend: str = "clarabel", rtols=CERTIFICATE_RTOLS,
-            P_hint: np.ndarray | None = None, deadline: float | None = None) -> Certificate:
-    """A certificate at the smallest γ_c = γ (1 + rtol), rtol in ``rtols``, that the numpy
-    check accepts. Never raises: an uncertifiable γ gives an invalid Certificate.
+            backend: str = "clarabel", rtols=None,
+            P_hint: np.ndarray | None = None, deadline: float | None = None,
+            settings: Settings = DEFAULTS) -> Certificate:
+    """A certificate at the smallest γ_c = γ (1 + rtol), rtol in ``rtols`` (default
+    ``settings.certificate_rtols``), that the numpy check accepts. Never raises: an
+    uncertifiable γ gives an invalid Certificate.
 
     ``P_hint`` (e.g. the P_k of the design's last analysis) comes first, in numpy: at each
     γ_c, as it is and moved inside the LMI along an interior direction (:func:`moved_inside`).
     When that verifies at the smallest rtol, no LMI is solved (the certificate LMI of a large
     loop costs minutes: n = 12 at M = 12, cones of 38x38); when it verifies at a larger one,
-    the centred certificate LMI is tried for the smaller rtols within :data:`POLISH_S`.
+    the centred certificate LMI is tried for the smaller rtols within ``settings.polish_s``
+    seconds (on large loops each takes tens of seconds, which would otherwise exhaust the
+    whole verification budget).
     ``deadline`` (a time.perf_counter() value) bounds the LMI solves: none is started after
     it, and each is stopped there (the certificate is then invalid, status ``time_limit``).
 
@@ -111,6 +104,7 @@ def certify(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, 
     T_k'T_k = Q_k the solution of Q_k = A_k'Q_{k+1}A_k + I (:func:`periodic_lyapunov`), which
     is a congruence of the same LMI. Every certificate is checked in the original coordinates.
     """
+    rtols = settings.certificate_rtols if rtols is None else rtols
     best = None                         # the numpy certificate from P_hint, smallest rtol
     if P_hint is not None:
         Q = None
@@ -120,7 +114,7 @@ def certify(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, 
             if not hint.valid:
                 if Q is None:
                     try:
-                        Q = periodic_lyapunov(Acl)
+                        Q = periodic_lyapunov(Acl, settings)
                     except (np.linalg.LinAlgError, ValueError):
                         Q = False
                 if Q is not False:
@@ -131,7 +125,7 @@ def certify(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, 
         if best is not None:
             if best.gamma <= float(gamma) * (1 + rtols[0]):
                 return best
-            polish = time.perf_counter() + POLISH_S
+            polish = time.perf_counter() + settings.polish_s
             deadline = polish if deadline is None else min(deadline, polish)
     cert = None
     T = None
@@ -141,7 +135,7 @@ def certify(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, 
             return best
         for balanced in (False, True):
             if balanced and T is None:
-                T = balancing(Acl)
+                T = balancing(Acl, settings)
                 if T is None:
                     continue
             data = transform(T, Acl, Bcl, E1k) if balanced else (Acl, Bcl, E1k)
@@ -151,7 +145,8 @@ def certify(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, 
                     gamma=gamma_c, lmi_max_eigenvalue=float("inf"),
                     P_min_eigenvalue=float("-inf"), status="time_limit")
             try:
-                P, _, info = certificate_lmi(*data, E2k, gamma_c, backend, time_limit=left)
+                P, _, info = certificate_lmi(*data, E2k, gamma_c, backend, time_limit=left,
+                                             settings=settings)
             except SolverError as exc:
                 if cert is None:
                     cert = Certificate(gamma=gamma_c, lmi_max_eigenvalue=float("inf"),
@@ -208,10 +203,10 @@ def moved_inside(P: np.ndarray, Q: np.ndarray, gamma: float, Acl, Bcl, E1k, E2k,
                              "analysis P, moved inside")
 
 
-def balancing(Acl: np.ndarray) -> np.ndarray | None:
+def balancing(Acl: np.ndarray, settings: Settings = DEFAULTS) -> np.ndarray | None:
     """T_k with T_k'T_k = Q_k (:func:`periodic_lyapunov`), or None if that fails."""
     try:
-        Q = periodic_lyapunov(Acl)
+        Q = periodic_lyapunov(Acl, settings)
         return np.stack([np.linalg.cholesky(Qk).T for Qk in Q])
     except (np.linalg.LinAlgError, ValueError):
         return None
@@ -240,7 +235,7 @@ class Verification:
     certificate: Certificate
     stability: StabilityReport
     gamma_lmi: float | None = None
-    rtol: float = LIFTED_RTOL
+    rtol: float = DEFAULTS.lifted_rtol
 
     @property
     def relative_difference(self) -> float:
@@ -283,33 +278,36 @@ def relative_difference(a: float, b: float) -> float:
 
 
 def verify(plant: DesignPlant, F: np.ndarray, L: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
-           gamma_lmi: float | None = None, rtol: float = LIFTED_RTOL,
+           gamma_lmi: float | None = None, rtol: float | None = None,
            backend: str = "clarabel", P_hint: np.ndarray | None = None,
-           deadline: float | None = None) -> Verification:
+           deadline: float | None = None, settings: Settings = DEFAULTS) -> Verification:
     """Stability, the lifted norm with its peak check, and a certificate (see Verification;
-    ``P_hint``, ``deadline``: see :func:`certify`)."""
+    ``P_hint``, ``deadline``: see :func:`certify`). A design verifies when its certified γ is
+    within ``rtol`` (default ``settings.lifted_rtol``) of the lifted norm: usually it is within
+    1e-5; degenerate LMIs, whose P is nearly singular, need up to 1e-3."""
+    rtol = settings.lifted_rtol if rtol is None else rtol
     Acl, Bcl = closed_loop(plant, F, L)
     stab = stability_report(plant, F, L)
     if not stab.stable:
         bad = Certificate(gamma=float("inf"), lmi_max_eigenvalue=float("inf"),
                           P_min_eigenvalue=float("-inf"), status="unstable")
         return Verification(float("inf"), float("nan"), bad, stab, gamma_lmi, rtol)
-    Acl, Bcl, E1k, d = balanced_loop(Acl, Bcl, E1k)
+    Acl, Bcl, E1k, d = balanced_loop(Acl, Bcl, E1k, settings)
     lifted = lift(Acl, Bcl, E1k, E2k)
     nu, omega = hinf_peak_dt(*lifted)
     if P_hint is not None:
         P_hint = P_hint * np.multiply.outer(d, d)      # into the balanced coordinates
     cert = _unscale_certificate(certify(Acl, Bcl, E1k, E2k, nu, backend, P_hint=P_hint,
-                                        deadline=deadline), d)
+                                        deadline=deadline, settings=settings), d)
     return Verification(lifted_hinf_norm=nu, peak_sigma=sigma_max_at(*lifted, omega),
                         certificate=cert, stability=stab, gamma_lmi=gamma_lmi, rtol=rtol)
 
 
-def balanced_loop(Acl, Bcl, Ccl):
+def balanced_loop(Acl, Bcl, Ccl, settings: Settings = DEFAULTS):
     """The loop in balanced state coordinates ξ = D ξ_b (:func:`mrdesign.plant.scaling.loop_scaling`,
     D a diagonal of powers of 2, I for well-scaled loops), and d. It is an exact similarity:
     norms, LMIs and certificates in these coordinates are those of the original loop."""
-    d = loop_scaling(Acl, Bcl, Ccl)
+    d = loop_scaling(Acl, Bcl, Ccl, settings)
     return (*scale_loop(Acl, Bcl, Ccl, d), d)
 
 
@@ -398,7 +396,8 @@ def _schedule_rows(plant: DesignPlant, sensor_names, actuator_names) -> list[dic
 
 
 def analyze_loop(Acl, Bcl, Ccl, Dcl, stab: StabilityReport, schedule: list[dict],
-                 rtol: float = 1e-4, backend: str = "clarabel") -> AnalysisReport:
+                 rtol: float = 1e-4, backend: str = "clarabel",
+                 settings: Settings = DEFAULTS) -> AnalysisReport:
     """Every check of a periodic closed loop (Acl_k, Bcl_k, Ccl_k, Dcl_k) from d to z."""
     nan = float("nan")
     if not stab.stable:
@@ -406,30 +405,31 @@ def analyze_loop(Acl, Bcl, Ccl, Dcl, stab: StabilityReport, schedule: list[dict]
                           P_min_eigenvalue=float("-inf"), status="unstable")
         return AnalysisReport(stab, float("inf"), nan, None, "not solved (unstable)", bad,
                               rtol, schedule)
-    Acl, Bcl, Ccl, d = balanced_loop(Acl, Bcl, Ccl)
+    Acl, Bcl, Ccl, d = balanced_loop(Acl, Bcl, Ccl, settings)
     lifted = lift(Acl, Bcl, Ccl, Dcl)
     nu, omega = hinf_peak_dt(*lifted)
     try:
         g, P, info = analysis_lmi(Acl, Bcl, Ccl, Dcl, nu, backend=backend,
-                                  allow_inaccurate=True)
+                                  allow_inaccurate=True, settings=settings)
         status = info.status
     except SolverError as exc:
         g, P, status = None, None, exc.status
     # this analysis's own P first (numpy-checked, as synth's verification does with the
     # design's), then the certificate LMIs
-    cert = _unscale_certificate(certify(Acl, Bcl, Ccl, Dcl, nu, backend, P_hint=P), d)
+    cert = _unscale_certificate(certify(Acl, Bcl, Ccl, Dcl, nu, backend, P_hint=P,
+                                        settings=settings), d)
     if not (cert.valid and cert.gamma <= nu * (1 + rtol)) and np.isfinite(nu):
-        # an ill-conditioned P (specs/paper-output.yaml, session 12): the reduced analysis
-        # of the stable loop, with its congruence-scaled remedy (lmi.analysis_lmi), whose P
+        # an ill-conditioned P (specs/paper-output.yaml): the reduced analysis of the stable
+        # loop, with its congruence-scaled remedy (solvers.analysis.analysis_lmi), whose P
         # may certify where the full problem's does not; the better certificate is kept
         try:
             g2, P2, info2 = analysis_lmi(Acl, Bcl, Ccl, Dcl, nu, backend=backend,
-                                         allow_inaccurate=True, stable=True)
+                                         allow_inaccurate=True, stable=True, settings=settings)
         except SolverError:
             P2 = None
         if P2 is not None:
-            cert2 = _unscale_certificate(certify(Acl, Bcl, Ccl, Dcl, nu, backend, P_hint=P2),
-                                         d)
+            cert2 = _unscale_certificate(certify(Acl, Bcl, Ccl, Dcl, nu, backend, P_hint=P2,
+                                                 settings=settings), d)
             if cert2.valid and (not cert.valid or cert2.gamma < cert.gamma):
                 cert, g, status = cert2, g2, info2.status
     return AnalysisReport(stab, nu, sigma_max_at(*lifted, omega), g, status, cert, rtol,
@@ -438,18 +438,20 @@ def analyze_loop(Acl, Bcl, Ccl, Dcl, stab: StabilityReport, schedule: list[dict]
 
 def analyze_design(plant: DesignPlant, F: np.ndarray, L: np.ndarray, E1k: np.ndarray,
                    E2k: np.ndarray, sensor_names=None, actuator_names=None,
-                   rtol: float = 1e-4, backend: str = "clarabel") -> AnalysisReport:
+                   rtol: float = 1e-4, backend: str = "clarabel",
+                   settings: Settings = DEFAULTS) -> AnalysisReport:
     """Check observer-based gains on a design plant by every route: monodromy radii, the
     periodic analysis LMI, the lifted H∞ norm (with its peak check) and a numpy-checked
     certificate."""
     Acl, Bcl = closed_loop(plant, F, L)
     return analyze_loop(Acl, Bcl, E1k, E2k, stability_report(plant, F, L),
-                        _schedule_rows(plant, sensor_names, actuator_names), rtol, backend)
+                        _schedule_rows(plant, sensor_names, actuator_names), rtol, backend,
+                        settings)
 
 
 def analyze_controller(plant: DesignPlant, controller, E1k: np.ndarray, E2k: np.ndarray,
                        sensor_names=None, actuator_names=None, rtol: float = 1e-4,
-                       backend: str = "clarabel") -> AnalysisReport:
+                       backend: str = "clarabel", settings: Settings = DEFAULTS) -> AnalysisReport:
     """The same checks for a general periodic controller (Ac, Bc, Cc, Dc), e.g. the one of
     ``mrdesign bound``."""
     from mrdesign.lmi.bound import controller_closed_loop
@@ -457,4 +459,5 @@ def analyze_controller(plant: DesignPlant, controller, E1k: np.ndarray, E2k: np.
     Acl, Bcl, Ccl, Dcl = controller_closed_loop(plant, E1k, E2k, controller)
     stab = StabilityReport(None, None, spectral_radius(monodromy(Acl)))
     return analyze_loop(Acl, Bcl, Ccl, Dcl, stab,
-                        _schedule_rows(plant, sensor_names, actuator_names), rtol, backend)
+                        _schedule_rows(plant, sensor_names, actuator_names), rtol, backend,
+                        settings)

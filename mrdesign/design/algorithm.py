@@ -48,21 +48,12 @@ from mrdesign.errors import SolverError
 from mrdesign.plant.periodic import plant_from_spec
 from mrdesign.plant.scaling import plant_scaling, scale_plant, unscale_gains, unscale_lyapunov
 from mrdesign.plant.wellposed import check_well_posed
+from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.solvers import ckernel
 from mrdesign.solvers.backends import backend_for_solver
 from mrdesign.solvers.blas import one_blas_thread
 from mrdesign.solvers.initial import initial_feedback, initial_observer
 from mrdesign.spec import Spec
-
-
-#: earlier iterates tried (1, 2, 4 iterations back) when the last one has no certificate
-FALLBACK_TRIES = 3
-
-
-#: seconds allowed for the certificate LMI solves of the final verification, fallbacks
-#: included (the design's own analysis P is tried first, in numpy, at no cost): a large loop
-#: whose γ has no certificate at any rung otherwise takes many minutes (n = 12, M = 12: > 15)
-VERIFY_BUDGET_S = 120.0
 
 
 #: progress(i, i_max, γ_i) is called after each analysis step
@@ -73,24 +64,21 @@ Progress = Callable[[int, int, float], None]
 Phase = Callable[[str], None]
 
 
-#: Problem 1 is solved in worker processes when M·N_d is at least this (below, starting the
-#: workers costs more than it saves: about 1 s against 0.035 s per iteration on the paper)
-PARALLEL_MIN_SIZE = 100
-
-
-def default_workers(M: int, N_d: int, fast: bool = False) -> int:
+def default_workers(M: int, N_d: int, fast: bool = False, settings: Settings = DEFAULTS) -> int:
     """Worker processes for Problem 1's blocks: the CPUs for large problems, else 1; always
     1 with the barrier method (``fast``), which solves all blocks in one batched computation
     here faster than a pool can start (m60-n6: 0.1 s per iteration)."""
     if fast:
         return 1
-    return max(1, min(os.cpu_count() or 1, M)) if M * N_d >= PARALLEL_MIN_SIZE else 1
+    if M * N_d < settings.parallel_min_size:
+        return 1
+    return max(1, min(os.cpu_count() or 1, M))
 
 
 def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | None = None,
                backend: str | None = None, workers: int | str = 1,
-               phase: Phase | None = None) -> DesignResult:
-    """Run Algorithm 1 on a validated spec.
+               phase: Phase | None = None, settings: Settings = DEFAULTS) -> DesignResult:
+    """Run Algorithm 1 on a validated spec, every tolerance and heuristic from ``settings``.
 
     Raises SolverError when the initial gains or the first analysis cannot be computed.
     ``backend`` overrides the one of ``design.solver`` (see :data:`mrdesign.solvers.backends.BACKENDS`).
@@ -105,40 +93,41 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
     plant = plant_from_spec(spec)[0]
     fast = (spec.design.fast and (backend or backend_for_solver(spec.design.solver)) == "clarabel"
             and spec.design.formulation == "periodic")
-    n = (default_workers(plant.M, plant.N_d, fast) if workers == "auto"
+    n = (default_workers(plant.M, plant.N_d, fast, settings) if workers == "auto"
          else max(1, int(workers)))
     with one_blas_thread():
         if n == 1 or spec.design.formulation == "cyclic":
-            return _synthesize(spec, progress, iterations, backend, None, 1, phase)
-        return _synthesize_pool(spec, progress, iterations, backend, n, phase)
+            return _synthesize(spec, progress, iterations, backend, None, 1, phase, settings)
+        return _synthesize_pool(spec, progress, iterations, backend, n, phase, settings)
 
 
-def _synthesize_pool(spec, progress, iterations, backend, n: int, phase=None) -> DesignResult:
+def _synthesize_pool(spec, progress, iterations, backend, n: int, phase=None,
+                     settings: Settings = DEFAULTS) -> DesignResult:
     import multiprocessing
 
     # spawn, not fork: the parent may hold solver or BLAS threads
     with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn"),
                              initializer=one_blas_thread) as pool:
-        return _synthesize(spec, progress, iterations, backend, pool, n, phase)
+        return _synthesize(spec, progress, iterations, backend, pool, n, phase, settings)
 
 
 def _synthesize(spec, progress, iterations, backend, pool, n_workers,
-                phase=None) -> DesignResult:
+                phase=None, settings: Settings = DEFAULTS) -> DesignResult:
     t0 = time.perf_counter()
     opts = spec.design
     i_max = opts.iterations if iterations is None else iterations
     be = backend or backend_for_solver(opts.solver)
     plant, schedule, E1k, E2k = plant_from_spec(spec)
-    check_well_posed(spec, plant)
+    check_well_posed(spec, plant, settings)
     # solve in balanced state coordinates x = D x_b (mrdesign.plant.scaling)
     d = plant_scaling(plant, E1k)
     plant_b, E1k_b = scale_plant(plant, E1k, d)
-    run = Run(plant_b, E1k_b, E2k, be, opts.formulation, opts.fast)
+    run = Run(plant_b, E1k_b, E2k, be, opts.formulation, opts.fast, settings)
     run.pool = pool
 
-    L, gamma_L, info = initial_observer(plant_b, be)
+    L, gamma_L, info = initial_observer(plant_b, be, settings)
     run.note("initial", info)
-    F, gamma_F, info = initial_feedback(plant_b, E1k_b, E2k, be)
+    F, gamma_F, info = initial_feedback(plant_b, E1k_b, E2k, be, settings)
     run.note("initial", info)
     t_init = time.perf_counter()
 
@@ -187,14 +176,15 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers,
                       f"iteration {i + 1} is below design.rtol = {opts.rtol:g}")
             break
     t_iter = time.perf_counter()
-    deadline = t_iter + VERIFY_BUDGET_S
+    deadline = t_iter + settings.verify_budget_s
 
     def final(j):
         Fj, Lj = unscale_gains(iterates[j][0], iterates[j][1], d)
         Pj = iterates[j][2]
         Pj = unscale_lyapunov(Pj, np.tile(d, 2 if Pj.ndim == 3 else 2 * plant.M))
         return Fj, Lj, Pj, verify(plant, Fj, Lj, E1k, E2k, gamma_lmi=lmi_history[j], backend=be,
-                                  P_hint=Pj if Pj.ndim == 3 else None, deadline=deadline)
+                                  P_hint=Pj if Pj.ndim == 3 else None, deadline=deadline,
+                                  settings=settings)
 
     last = len(iterates) - 1
     if phase:
@@ -206,7 +196,7 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers,
         why = (f"no certificate verifies within {ver.rtol:g} of the exact norm "
                f"{ver.lifted_hinf_norm:.6g} (certificate: {ver.certificate.status})")
         back, tries = 1, 0
-        while last - back >= 0 and tries < FALLBACK_TRIES:
+        while last - back >= 0 and tries < settings.fallback_tries:
             tries += 1
             j = last - back
             if phase:

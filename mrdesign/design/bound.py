@@ -20,8 +20,8 @@ from mrdesign.lmi.bound import (BoundNotApplicable, Controller, plant_data, boun
     bound_lmi, controller_closed_loop)
 from mrdesign.plant.lifting import lifted_norm
 from mrdesign.plant.periodic import DesignPlant, monodromy, spectral_radius
+from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.solvers.backends import SolveInfo
-from mrdesign.solvers.initial import INIT_MARGIN
 from mrdesign.solvers.ladder import scalar, solve_with_remedies
 
 
@@ -47,7 +47,7 @@ class BoundResult:
 
 
 def bound(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, direct: bool = False,
-          backend: str = "clarabel") -> BoundResult:
+          backend: str = "clarabel", settings: Settings = DEFAULTS) -> BoundResult:
     """Solve the METHOD §10 SDP, recover the controller and check it by the lifted norm.
 
     The SDP is solved in balanced plant coordinates (:mod:`mrdesign.plant.scaling`); the
@@ -57,8 +57,8 @@ def bound(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, direct: bool = F
     plant, E1k = scale_plant(plant, E1k, plant_scaling(plant, E1k))
     plant_data(plant, E1k, E2k)            # BoundNotApplicable before any solve
     be, handles, info = solve_with_remedies(
-        lambda be: bound_lmi(be, plant, E1k, E2k, direct, INIT_MARGIN), backend, {},
-        "optimality bound SDP (METHOD §10)", allow_inaccurate=True)
+        lambda be: bound_lmi(be, plant, E1k, E2k, direct, settings.init_margin), backend, {},
+        "optimality bound SDP (METHOD §10)", allow_inaccurate=True, settings=settings)
     ctrl = bound_controller(be, plant, E1k, E2k, handles, direct)
     Acl, Bcl, Ccl, Dcl = controller_closed_loop(plant, E1k, E2k, ctrl)
     rho = spectral_radius(monodromy(Acl))
@@ -67,27 +67,27 @@ def bound(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, direct: bool = F
                        lifted_hinf_norm=nu, rho_closed_loop=rho, info=info)
 
 
-#: the reconstructed controller must reach the SDP's γ* within this (relative)
-BOUND_RTOL = 1e-3
-
-
 def bound_summary(plant: DesignPlant, E1k, E2k, gamma: float | None = None,
-                  direct: bool = False, backend: str = "clarabel") -> tuple[dict, BoundResult | None]:
+                  direct: bool = False, backend: str = "clarabel",
+                  settings: Settings = DEFAULTS) -> tuple[dict, BoundResult | None]:
     """The bound as plain data for reports: γ*, its check, and the gap γ/γ* when γ is given.
+    γ* is reliable when the SDP solved to optimality and its recovered controller reaches it
+    within ``settings.bound_rtol``.
 
     Never raises for a bound that does not apply or cannot be trusted; says so instead.
     """
     from mrdesign.errors import SolverError
 
     try:
-        r = bound(plant, E1k, E2k, direct=direct, backend=backend)
+        r = bound(plant, E1k, E2k, direct=direct, backend=backend, settings=settings)
     except BoundNotApplicable as exc:
         return {"applicable": False, "reason": str(exc), "gamma_bound": None, "gap": None}, None
     except SolverError as exc:
         return {"applicable": True, "reliable": False, "reason": str(exc),
                 "gamma_bound": None, "gap": None}, None
-    reliable = r.info.status == "optimal" and r.relative_difference <= BOUND_RTOL
-    doc = {"applicable": True, **r.to_dict(), "reliable": reliable, "rtol": BOUND_RTOL}
+    rtol = settings.bound_rtol
+    reliable = r.info.status == "optimal" and r.relative_difference <= rtol
+    doc = {"applicable": True, **r.to_dict(), "reliable": reliable, "rtol": rtol}
     if not reliable:
         doc["reason"] = (f"SDP status {r.info.status}; the recovered controller reaches "
                          f"{r.lifted_hinf_norm:.6g} against γ* = {r.gamma:.6g}")

@@ -1,6 +1,18 @@
 """One Algorithm 1 run's steps: the analysis of an iterate and Problem 1's proposal, each with
-its retry ladder (other Clarabel settings, a centred P, SCS last), and the counters that record
-how every solve went."""
+its retry ladder (other Clarabel options, a centred P, SCS last), and the counters that record
+how every solve went.
+
+Problem 1's optimum is degenerate (a face of optimal gains, the old gains on its boundary):
+with Clarabel's default regularisation (1e-8) about two thirds of its solves on the paper's
+example end "AlmostSolved"; with 1e-7 none do, and asking for feasibility to 1e-7 (its gains
+are only a proposal, verified by the exact norm) saves 30 % of the solve
+(``Settings.problem1_options``). The solver tried last, when every attempt with the spec's own
+solver failed, is a first-order method (``Settings.fallback_backend``, SCS), robust where an
+interior-point method stalls; its less accurate answers are safe here, since Problem 1's gains
+are verified by the exact norm and the analysis P only feeds Problem 1. A Problem 1 solved to
+optimality whose proposal is refused but within ``settled_rtol`` of γ has converged for that P,
+and the other solvers of the same problem are not tried.
+"""
 
 from __future__ import annotations
 
@@ -12,66 +24,20 @@ from mrdesign.errors import SolverError
 from mrdesign.plant.cyclic import cyclic_closed_loop
 from mrdesign.plant.lifting import lifted_norm
 from mrdesign.plant.periodic import closed_loop
+from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.solvers.analysis import analysis_lmi, certificate_lmi, cyclic_analysis_lmi
 from mrdesign.solvers.backends import SolveInfo
 from mrdesign.solvers.conic import OPTIMAL, SolverCache
 from mrdesign.solvers.problem1 import cyclic_problem1, problem1
 
 
-#: a proposal whose exact γ exceeds the previous γ by more than this (relative) is refused
-ACCEPT_RTOL = 1e-7
-
-
-#: a Problem 1 solved to optimality whose proposal is refused but within this of the previous
-#: γ (relative) has found no decrease for that P: Algorithm 1 has converged there, and the
-#: other solvers of the same problem are not tried (`paper-output`, session 12: seven
-#: Clarabel settings and SCS, 60 s, all within 1e-4 or far worse)
-SETTLED_RTOL = 1e-5
-
-
-#: solver settings for Problem 1, first try and retry. Problem 1's optimum is degenerate (a face
-#: of optimal gains, the old gains on its boundary): with Clarabel's default regularisation
-#: (1e-8) about two thirds of its solves on the paper's example end "AlmostSolved"; with 1e-7,
-#: none do. Its primal residual then creeps along near 1e-8 for half the iterations; asking
-#: for 1e-7 (its gains are only a proposal, verified by the exact norm) saves 30 % of the
-#: solve. The default settings and then more regularisation are the retries (the hold model
-#: with irregular patterns, specs/patterns.yaml, needs 1e-5 now and then).
-_PROBLEM1_SETTINGS = {"clarabel": ({"static_regularization_constant": 1e-7, "tol_feas": 1e-7},
-                                   {}, {"equilibrate_enable": False},
-                                   {"static_regularization_constant": 1e-6, "max_iter": 500},
-                                   {"static_regularization_constant": 1e-5, "max_iter": 500}),
-                      "cvxpy-clarabel": ({"static_regularization_constant": 1e-7}, {}),
-                      "clarabel-expr": ({"static_regularization_constant": 1e-7, "tol_feas": 1e-7},
-                                        {}),
-                      "cvxpy-scs": ({}, {"eps": 1e-7})}
-
-
-#: the solver tried last, when every attempt with the spec's own solver failed: a first-order
-#: method, robust where an interior-point method stalls (its less accurate answers are safe
-#: here: Problem 1's gains are verified by the exact norm, and the analysis P only feeds
-#: Problem 1)
-FALLBACK_BACKEND = "cvxpy-scs"
-
-
-_FALLBACK_SETTINGS = {"eps": 1e-8, "max_iters": 50_000}
-
-
-#: after this many consecutive analyses in which the structured method failed (Clarabel
-#: solved them), it is not tried again in the run: on the n = 12, M = 12 sweep case of
-#: `make bench` it stalls every time, 2.1-2.4 s before Clarabel's 5.4 s
-STRUCTURED_GIVE_UP = 2
-
-
-#: the centred P of a retry is computed at γ (1 + CENTRED_RTOL): an interior point of (A)
-CENTRED_RTOL = 1e-5
-
-
 class Run:
     """The state of one Algorithm 1 run: counters and the solves that record into them."""
 
     def __init__(self, plant, E1k, E2k, backend, formulation: str = "periodic",
-                 fast: bool = True):
+                 fast: bool = True, settings: Settings = DEFAULTS):
         self.plant, self.E1k, self.E2k, self.be = plant, E1k, E2k, backend
+        self.settings = settings
         self.cyclic = formulation == "cyclic"
         #: design.fast: Problem 1 by mrdesign.solvers.barrier first (from the analysis P, then a
         #: centred one; Clarabel if both fail), the
@@ -82,7 +48,7 @@ class Run:
         self.methods: dict[str, Counter] = {"analysis": Counter(), "problem1": Counter()}
         self.pool = None            # a process pool for Problem 1's blocks, or None
         #: consecutive analyses the structured method failed (Clarabel solved them); at
-        #: STRUCTURED_GIVE_UP it is no longer tried in this run
+        #: settings.structured_give_up it is no longer tried in this run
         self.structured_failures = 0
         #: one Clarabel solver for the run's analyses (lmi.analysis_lmi, ``reuse``)
         self.analysis_solver = SolverCache()
@@ -102,40 +68,42 @@ class Run:
         Acl, Bcl = closed_loop(self.plant, F, L)
         return lifted_norm(Acl, Bcl, self.E1k, self.E2k)
 
-    def _analysis(self, F, L, gamma_ref: float, i: int, backend: str, settings=None):
+    def _analysis(self, F, L, gamma_ref: float, i: int, backend: str, options=None):
         if self.cyclic:
             return cyclic_analysis_lmi(
                 *cyclic_closed_loop(self.plant, F, L, self.E1k, self.E2k), gamma_ref,
                 backend=backend, what=f"cyclic analysis LMI, iteration {i}",
-                allow_inaccurate=True, settings=settings)
+                allow_inaccurate=True, options=options, settings=self.settings)
         Acl, Bcl = closed_loop(self.plant, F, L)
         return analysis_lmi(Acl, Bcl, self.E1k, self.E2k, gamma_ref, backend=backend,
                             what=f"analysis LMI (A), iteration {i}", allow_inaccurate=True,
-                            settings=settings, P_prev=self.last_P,
+                            options=options, P_prev=self.last_P,
                             stable=self.fast and bool(np.isfinite(gamma_ref)),
-                            structured=self.structured_failures < STRUCTURED_GIVE_UP,
-                            reuse=self.analysis_solver)
+                            structured=(self.structured_failures
+                                        < self.settings.structured_give_up),
+                            reuse=self.analysis_solver, settings=self.settings)
 
     def analysis(self, F, L, gamma_ref: float, i: int):
         """(γ_LMI, P) of the analysis LMI; an inaccurate solve is kept. A failed one is
-        retried with :data:`FALLBACK_BACKEND`; if that fails too, SolverError."""
+        retried with ``settings.fallback_backend``; if that fails too, SolverError."""
+        fallback = self.settings.fallback_backend
         try:
             g, P, info = self._analysis(F, L, gamma_ref, i, self.be)
         except SolverError as exc:
             self.counts["analysis"][exc.status] += 1
-            if self.be == FALLBACK_BACKEND:
+            if self.be == fallback:
                 raise
             record = {"iteration": i, "step": "analysis", "backend": self.be,
                       "status": exc.status}
             try:
-                g, P, info = self._analysis(F, L, gamma_ref, i, FALLBACK_BACKEND,
-                                            _FALLBACK_SETTINGS)
+                g, P, info = self._analysis(F, L, gamma_ref, i, fallback,
+                                            self.settings.fallback_options)
             except SolverError as exc2:
                 self.counts["analysis"][exc2.status] += 1
                 self.retries.append({**record, "outcome": f"failed, and with "
-                                     f"{FALLBACK_BACKEND}: {exc2.status}"})
+                                     f"{fallback}: {exc2.status}"})
                 raise
-            self.retries.append({**record, "outcome": f"solved with {FALLBACK_BACKEND} "
+            self.retries.append({**record, "outcome": f"solved with {fallback} "
                                  f"({info.status})"})
         self.note("analysis", info)
         if not self.cyclic:
@@ -148,14 +116,15 @@ class Run:
         return g, P
 
     def centred_P(self, F, L, gamma: float):
-        """A well-centred P for the current gains at γ (1 + :data:`CENTRED_RTOL`): the
+        """A well-centred P for the current gains at γ (1 + ``settings.centred_rtol``): the
         maximiser of the eigenvalue margin of (A) (:func:`certificate_lmi`), or None."""
         if self.cyclic:
             return None
         Acl, Bcl = closed_loop(self.plant, F, L)
         try:
             P, t, _ = certificate_lmi(Acl, Bcl, self.E1k, self.E2k,
-                                      gamma * (1 + CENTRED_RTOL), self.be)
+                                      gamma * (1 + self.settings.centred_rtol), self.be,
+                                      settings=self.settings)
         except SolverError:
             return None
         return P if t > 0 else None
@@ -164,21 +133,23 @@ class Run:
         """Problem 1 with P^i: by the barrier method when enabled (``design.fast``), first
         from P^i, then from a centred P (:meth:`centred_P`); then, if those fail or are
         refused, by Clarabel with each of its settings, then with a centred P, last with
-        :data:`FALLBACK_BACKEND`, which is for solves that fail: it is skipped when an
+        ``settings.fallback_backend``, which is for solves that fail: it is skipped when an
         interior-point solve of the same P was refused only for not lowering γ (its less
-        accurate answer would not do better; `paper-output`, session 12: 60 s for γ 7170).
+        accurate answer would not do better).
         (F, L, γ, status) of an accepted proposal, or None."""
-        settings = _PROBLEM1_SETTINGS[self.be]
-        attempts = [(self.be, s, "analysis", False) for s in settings]
-        attempts += [(self.be, s, "centred", False) for s in settings[:2]]
-        if self.be != FALLBACK_BACKEND:
-            attempts.append((FALLBACK_BACKEND, _FALLBACK_SETTINGS, "centred", False))
+        s = self.settings
+        fallback = s.fallback_backend
+        ladder = s.problem1_options[self.be]
+        attempts = [(self.be, o, "analysis", False) for o in ladder]
+        attempts += [(self.be, o, "centred", False) for o in ladder[:2]]
+        if self.be != fallback:
+            attempts.append((fallback, s.fallback_options, "centred", False))
         if self.barrier:
             # the barrier method first; when the analysis P does not certify the old gains
             # strictly (Clarabel's feasibility tolerance), it cannot start, and the centred P
             # (which does, with a margin) is tried with it before Clarabel's Problem 1
-            attempts[:0] = [(self.be, settings[0], "analysis", True),
-                            (self.be, settings[0], "centred", True)]
+            attempts[:0] = [(self.be, ladder[0], "analysis", True),
+                            (self.be, ladder[0], "centred", True)]
         Ps = {"analysis": P}
         settled = set()                 # the Ps whose Problem 1 is solved and gives no decrease
         refused = set()                 # the Ps with a refused interior-point proposal
@@ -187,7 +158,7 @@ class Run:
                 Ps[which] = self.centred_P(F, L, gamma)
             if Ps[which] is None:
                 which = "analysis"
-            if which in settled or (backend == FALLBACK_BACKEND and which in refused):
+            if which in settled or (backend == fallback and which in refused):
                 continue
             record = {"iteration": i, "step": "problem1", "attempt": attempt + 1,
                       "backend": "barrier" if use_barrier else backend, "P": which,
@@ -198,7 +169,7 @@ class Run:
                                                 "cache": self.problem1_cache}
                 solve = cyclic_problem1 if self.cyclic else problem1
                 Fn, Ln, _bound, info = solve(self.plant, self.E1k, self.E2k, Ps[which], gamma,
-                                             backend=backend, settings=opts,
+                                             backend=backend, options=opts, settings=s,
                                              what=f"Problem 1, iteration {i}", **extra)
             except SolverError as exc:
                 self.counts["problem1"][exc.status] += 1
@@ -209,12 +180,12 @@ class Run:
             gn = self.norm(Fn, Ln)
             record.update(problem1_status=info.status,
                           gamma_proposed=gn if np.isfinite(gn) else None)
-            if gn <= gamma * (1 + ACCEPT_RTOL):
+            if gn <= gamma * (1 + s.accept_rtol):
                 if attempt:
                     self.retries.append({**record, "outcome": "accepted"})
                 self.methods["problem1"][info.method if backend == "clarabel" else backend] += 1
                 return Fn, Ln, gn, info.status
-            if info.status == OPTIMAL and gn <= gamma * (1 + SETTLED_RTOL):
+            if info.status == OPTIMAL and gn <= gamma * (1 + s.settled_rtol):
                 settled.add(which)
                 self.retries.append({**record, "outcome": "refused, converged"})
                 continue

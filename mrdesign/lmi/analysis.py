@@ -8,9 +8,8 @@ import functools
 import numpy as np
 
 from mrdesign.lmi.blocks import block_unreduced, svec_order, sym
+from mrdesign.settings import DEFAULTS
 from mrdesign.solvers.sparse import CSC, CooPlan
-#: :func:`congruence` raises P_ref's eigenvalues to this fraction of its largest
-CONGRUENCE_FLOOR = 1e-9
 
 
 @functools.lru_cache(maxsize=16)
@@ -115,7 +114,7 @@ def drop_decoupled(data, Acl, Bcl, E1k, E2k):
             [int(n) for n in acts.sum(axis=1)])
 
 
-def congruence(P: np.ndarray, floor: float = CONGRUENCE_FLOOR):
+def congruence(P: np.ndarray, floor: float = DEFAULTS.congruence_floor):
     """(T, T⁻¹) per step with T_k'P_kT_k = I, P_k's eigenvalues first raised to ``floor``
     times its largest (P may be a solver's point, slightly indefinite): T_k = V_k Λ_k^{-1/2}."""
     ev, V = np.linalg.eigh((P + np.swapaxes(P, 1, 2)) / 2)

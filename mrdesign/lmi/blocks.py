@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 
-#: margin of the strict LMIs relative to γ (see the module docstring)
-MARGIN_REL = 1e-9
+from mrdesign.settings import DEFAULTS
 
 
-def margin_for(gamma_ref: float) -> float:
-    """The margin μ of the strict LMIs for a γ estimate (module docstring)."""
-    return MARGIN_REL * max(1.0, float(gamma_ref))
+def margin_for(gamma_ref: float, margin_rel: float = DEFAULTS.margin_rel) -> float:
+    """The margin μ = ``margin_rel`` · max(1, γ_ref) of the strict LMIs for a γ estimate
+    (:mod:`mrdesign.lmi`)."""
+    return margin_rel * max(1.0, float(gamma_ref))
 
 
 def selector(active: np.ndarray) -> np.ndarray:

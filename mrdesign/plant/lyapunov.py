@@ -7,26 +7,24 @@ from __future__ import annotations
 
 import numpy as np
 
+from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.solvers.blas import scipy_linalg
 
-#: below this size :func:`discrete_lyapunov` solves the Kronecker system in numpy (what
-#: scipy.linalg.solve_discrete_lyapunov does below 10), above it calls scipy
-LYAPUNOV_DIRECT_MAX = 10
 
-
-def discrete_lyapunov(a: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """X = a X a' + q. Small ones (N < :data:`LYAPUNOV_DIRECT_MAX`) as (I - a⊗a) vec X =
+def discrete_lyapunov(a: np.ndarray, q: np.ndarray, settings: Settings = DEFAULTS) -> np.ndarray:
+    """X = a X a' + q. Small ones (N < ``settings.lyapunov_direct_max``, the size below which
+    scipy.linalg.solve_discrete_lyapunov does the same) as (I - a⊗a) vec X =
     vec q in numpy, as scipy's ``solve_discrete_lyapunov`` does there: a small design then
     never imports scipy.linalg (0.12-0.16 s here, most of it the package's import, for a
     6x6 solve); larger ones by scipy's bilinear method."""
     n = a.shape[0]
-    if n >= LYAPUNOV_DIRECT_MAX:
+    if n >= settings.lyapunov_direct_max:
         return scipy_linalg().solve_discrete_lyapunov(a, q)
     x = np.linalg.solve(np.eye(n * n) - np.kron(a, a), q.reshape(-1))
     return x.reshape(n, n)
 
 
-def periodic_lyapunov(Acl: np.ndarray) -> np.ndarray:
+def periodic_lyapunov(Acl: np.ndarray, settings: Settings = DEFAULTS) -> np.ndarray:
     """Q_k with Q_k = A_k' Q_{k+1} A_k + I, Q_M = Q_0, for a stable periodic A_k: Q_0 from
     Q_0 = Φ'Q_0Φ + W (Φ = A_{M-1}...A_0, W = Σ_k T_k'T_k, T_k = A_{k-1}...A_0), then the
     recursion from Q_M = Q_0 down to Q_0 again, each symmetrised."""
@@ -36,7 +34,7 @@ def periodic_lyapunov(Acl: np.ndarray) -> np.ndarray:
     for k in range(M - 1, -1, -1):
         W = Acl[k].T @ W @ Acl[k] + np.eye(N)
         Phi = Phi @ Acl[k]
-    X = discrete_lyapunov(Phi.T, W)
+    X = discrete_lyapunov(Phi.T, W, settings)
     Q = np.empty((M, N, N))
     for k in range(M - 1, -1, -1):
         X = Acl[k].T @ X @ Acl[k] + np.eye(N)

@@ -20,7 +20,7 @@ plant up to solver tolerance.
 
 The checks (``verify``, ``analyze``) use :func:`loop_scaling` instead: powers of 2, so the
 scaled loop is an *exact* similarity of the given one and a certificate found there is a proof
-for it; a loop whose scales agree within :data:`THRESHOLD` is left as it is.
+for it; a loop whose scales agree within ``settings.scaling_threshold`` is left as it is.
 """
 
 from __future__ import annotations
@@ -30,10 +30,7 @@ import dataclasses
 import numpy as np
 
 from mrdesign.plant.periodic import DesignPlant
-
-#: loop scale ratios max(D)/min(D) up to this are not worth a change of coordinates
-THRESHOLD = 8.0
-
+from mrdesign.settings import DEFAULTS, Settings
 
 def strongly_connected(adj: np.ndarray) -> bool:
     """Whether the directed graph with adjacency ``adj`` (n x n, bool) is strongly connected:
@@ -123,16 +120,17 @@ def unscale_lyapunov(P_b: np.ndarray, d: np.ndarray) -> np.ndarray:
     return P_b * np.multiply.outer(di, di)
 
 
-def loop_scaling(Acl: np.ndarray, Bcl: np.ndarray, Ccl: np.ndarray) -> np.ndarray:
+def loop_scaling(Acl: np.ndarray, Bcl: np.ndarray, Ccl: np.ndarray,
+                 settings: Settings = DEFAULTS) -> np.ndarray:
     """Powers of 2 d for the state of a periodic loop (Acl_k, Bcl_k, Ccl_k); all ones when
-    the balanced scales agree within :data:`THRESHOLD`."""
+    the balanced scales agree within ``settings.scaling_threshold``."""
     N = Acl.shape[1]
     G = np.zeros((N + 1, N + 1))
     G[:N, :N] = np.abs(Acl).sum(axis=0)
     G[:N, N] = np.abs(Bcl).sum(axis=(0, 2))
     G[N, :N] = np.abs(Ccl).sum(axis=(0, 1))
     d = 2.0 ** np.round(np.log2(balance(G)[:N]))
-    if d.max() / d.min() <= THRESHOLD:
+    if d.max() / d.min() <= settings.scaling_threshold:
         return np.ones(N)
     return d / 2.0 ** np.round(np.log2(np.sqrt(d.max() * d.min())))
 

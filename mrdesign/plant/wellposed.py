@@ -14,9 +14,8 @@ import numpy as np
 
 from mrdesign.errors import SpecError
 from mrdesign.plant.periodic import DesignPlant, monodromy
+from mrdesign.settings import DEFAULTS, Settings
 
-#: eigenvalues with |λ| >= 1 - STABILITY_TOL count as not stable
-STABILITY_TOL = 1e-9
 
 
 def _lifted_observability(plant: DesignPlant) -> np.ndarray:
@@ -49,7 +48,7 @@ def _fmt(lam: complex, M: int) -> str:
     return f"λ = {txt} (|λ|^(1/M) = {abs(lam) ** (1.0 / M):.4g} per step)"
 
 
-def unstable_hidden_modes(plant: DesignPlant):
+def unstable_hidden_modes(plant: DesignPlant, settings: Settings = DEFAULTS):
     """(undetectable, unstabilisable): eigenvalues of Φ with |λ| >= 1 that fail PBH."""
     Phi = monodromy(plant.Ak)
     N = plant.N_d
@@ -57,7 +56,7 @@ def unstable_hidden_modes(plant: DesignPlant):
     undet, unstab = [], []
     seen: list[complex] = []
     for lam in np.linalg.eigvals(Phi):
-        if abs(lam) < 1 - STABILITY_TOL:
+        if abs(lam) < 1 - settings.stability_tol:
             continue
         if any(abs(lam - mu) <= 1e-9 * max(1.0, abs(mu)) for mu in seen):
             continue  # a repeated eigenvalue is tested (and reported) once
@@ -69,11 +68,11 @@ def unstable_hidden_modes(plant: DesignPlant):
     return undet, unstab
 
 
-def check_well_posed(spec, plant: DesignPlant) -> None:
+def check_well_posed(spec, plant: DesignPlant, settings: Settings = DEFAULTS) -> None:
     """Raise SpecError (exit 2) naming the mode and the channels when the periodic design
     plant is not detectable through the scheduled sensors or not stabilisable through the
     scheduled actuators."""
-    undet, unstab = unstable_hidden_modes(plant)
+    undet, unstab = unstable_hidden_modes(plant, settings)
     problems = []
     M = plant.M
     if undet:

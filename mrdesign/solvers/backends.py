@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.solvers.conic import ClarabelBackend, CvxpyBackend
 
 #: backends by name: Clarabel with the analysis and Problem 1 LMIs assembled in numpy
@@ -12,21 +13,25 @@ from mrdesign.solvers.conic import ClarabelBackend, CvxpyBackend
 BACKENDS = ("clarabel", "clarabel-expr", "cvxpy-clarabel", "cvxpy-scs")
 
 
-_SCS_SETTINGS = {"eps": 1e-9, "max_iters": 200_000}
-
-
 def backend_for_solver(solver: str) -> str:
     """The backend of a spec's ``design.solver``: CLARABEL → direct Clarabel, SCS → cvxpy."""
     return {"CLARABEL": "clarabel", "SCS": "cvxpy-scs"}[solver.upper()]
 
 
-def make_backend(backend: str = "clarabel", settings: dict | None = None):
+#: the backends given ``Settings.analysis_options`` (Clarabel's own options)
+CLARABEL_BACKENDS = ("clarabel", "clarabel-expr", "cvxpy-clarabel")
+
+
+def make_backend(backend: str = "clarabel", options: dict | None = None,
+                 settings: Settings = DEFAULTS):
+    """A fresh backend by name with these solver ``options`` (Clarabel's or SCS's) on top of
+    its defaults from ``settings``."""
     if backend in ("clarabel", "clarabel-expr"):
-        return ClarabelBackend(settings)
+        return ClarabelBackend(options, settings.clarabel_defaults)
     if backend == "cvxpy-clarabel":
-        return CvxpyBackend("CLARABEL", settings)
+        return CvxpyBackend("CLARABEL", options)
     if backend == "cvxpy-scs":
-        return CvxpyBackend("SCS", {**_SCS_SETTINGS, **(settings or {})})
+        return CvxpyBackend("SCS", {**settings.scs_options, **(options or {})})
     raise ValueError(f"unknown backend {backend!r}; expected one of {', '.join(BACKENDS)}")
 
 

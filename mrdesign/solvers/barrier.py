@@ -10,7 +10,7 @@ So the classical feasible-start barrier method (Boyd & Vandenberghe, Convex Opti
 
 by Newton steps, each ended by an exact line search (the eigenvalues of the slack's change give
 the barrier in closed form along the whole step). On the central path the duality gap is m/t
-(m the cone size); a block is done when that is at most :data:`TOL` times max(1, γ_k²). The end
+(m the cone size); a block is done when that is at most ``settings.barrier_tol`` times max(1, γ_k²). The end
 point is strictly feasible, margin μ included.
 
 What makes it fast: every gain entry enters block k as A_i = -(a_i b_i' + b_i a_i') (the
@@ -32,16 +32,9 @@ from __future__ import annotations
 import numpy as np
 
 from mrdesign.solvers import ckernel
+from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.solvers.blas import flapack
 
-#: the duality gap m/t is driven below TOL · max(1, objective)
-TOL = 1e-8
-#: growth of t between centerings
-T_GROWTH = 50.0
-#: a point is centred when half the squared Newton decrement is below this
-CENTRED = 1e-3
-#: Newton steps allowed in one solve
-MAX_STEPS = 100
 
 
 class BarrierError(RuntimeError):
@@ -115,7 +108,7 @@ def _step_length(lam: np.ndarray, slope: np.ndarray, alpha0: np.ndarray) -> np.n
     return np.where(alpha >= amax, 0.5 * (lo_b + amax), alpha)
 
 
-def _run(prob, x: np.ndarray, tol: float):
+def _run(prob, x: np.ndarray, settings: Settings = DEFAULTS):
     """Barrier method on the batch of problems ``prob`` (interface: :class:`_Problem1`) from
     the strictly feasible x (nb, nv); returns (x, Newton steps, which problems reached the
     tolerance). Numerical trouble of any kind (overflow, a failed eigensolver) is a
@@ -123,18 +116,20 @@ def _run(prob, x: np.ndarray, tol: float):
 
     The compiled kernel (:mod:`mrdesign.solvers.ckernel`), when built, runs the same algorithm block
     by block; when it reports trouble on any block, the batch is run here in numpy."""
-    res = ckernel.newton_blocks(prob.S0, prob.a, prob.b, prob.gsl, ~prob.fixed, x, tol,
-                                CENTRED, T_GROWTH, MAX_STEPS)
+    res = ckernel.newton_blocks(prob.S0, prob.a, prob.b, prob.gsl, ~prob.fixed, x,
+                                settings.barrier_tol, settings.barrier_centred,
+                                settings.barrier_t_growth, settings.barrier_max_steps)
     if res is not None:
         return res
     with np.errstate(over="raise", invalid="raise", divide="raise"):
         try:
-            return _newton(prob, x, tol)
+            return _newton(prob, x, settings)
         except (np.linalg.LinAlgError, FloatingPointError) as exc:
             raise BarrierError(f"numerical trouble: {exc}") from None
 
 
-def _newton(prob, x: np.ndarray, tol: float):
+def _newton(prob, x: np.ndarray, settings: Settings = DEFAULTS):
+    tol, max_steps = settings.barrier_tol, settings.barrier_max_steps
     nb = x.shape[0]
     t = None
     done = np.zeros(nb, dtype=bool)
@@ -145,7 +140,7 @@ def _newton(prob, x: np.ndarray, tol: float):
     # the problems still running: the batch shrinks as they finish (most finish well before
     # the last, and every step's factorisations and eigenvalues cost per problem)
     out, act = x.copy(), np.arange(nb)
-    for step in range(1, MAX_STEPS + 1):
+    for step in range(1, max_steps + 1):
         if done.any():
             out[act] = x
             keep = ~done
@@ -165,7 +160,7 @@ def _newton(prob, x: np.ndarray, tol: float):
         cHc, cHg, gHg = Hc[:, 0], Hg[:, 0], np.einsum("bi,bi->b", g, Hg)
         while True:
             lam2 = np.maximum((t * t) * cHc + 2.0 * t * cHg + gHg, 0.0)
-            centred = (lam2 / 2 <= CENTRED) & ~done
+            centred = (lam2 / 2 <= settings.barrier_centred) & ~done
             if not centred.any():
                 break
             # centred problems are done when their gap is small enough, else t grows
@@ -175,7 +170,7 @@ def _newton(prob, x: np.ndarray, tol: float):
             if done.all():
                 out[act] = x
                 return out, step, np.ones(nb, dtype=bool)
-            t = np.where(centred & ~finished, t * T_GROWTH, t)
+            t = np.where(centred & ~finished, t * settings.barrier_t_growth, t)
         dx = -(t[:, None] * Hc + Hg)
         dx[done] = 0.0
         lam2 = np.where(done, 0.0, lam2)
@@ -204,7 +199,7 @@ def _newton(prob, x: np.ndarray, tol: float):
     out[act] = x
     finished = np.ones(nb, dtype=bool)
     finished[act] = done
-    return out, MAX_STEPS, finished
+    return out, max_steps, finished
 
 
 # --------------------------------------------------------------------------------------------
@@ -295,12 +290,12 @@ class _Problem1:
 
 def problem1_blocks(S0: np.ndarray, a: np.ndarray, b: np.ndarray, gsl: slice,
                     theta0: np.ndarray, active: np.ndarray, gamma2_scale: float,
-                    tol: float = TOL):
+                    settings: Settings = DEFAULTS):
     """Problem 1's blocks, batched: for each block, min γ² s.t. S0 + γ²Jγ - Σ θ_i(a_i b_i' +
     b_i a_i') ≻ 0 (Jγ the identity on rows ``gsl``), starting from the gains θ0, which must
     keep the part of the slack outside rows ``gsl`` positive definite. ``active`` marks real
     variables (False: padding). Returns (γ² (nb,), θ (nb, n), Newton steps, which blocks
-    reached the tolerance within :data:`MAX_STEPS`; the others are feasible, not optimal)."""
+    reached the tolerance within ``settings.barrier_max_steps``; the others are feasible, not optimal)."""
     nb, n, s = a.shape
     eff = active & (np.abs(a).max(axis=2) > 0) & (np.abs(b).max(axis=2) > 0)
     prob = _Problem1(S0, a, b, gsl, eff)
@@ -317,5 +312,5 @@ def problem1_blocks(S0: np.ndarray, a: np.ndarray, b: np.ndarray, gsl: slice,
     Sch = np.swapaxes(X, 1, 2) @ X - S[:, gsl, gsl]
     g2min = np.linalg.eigvalsh(Sch)[:, -1]
     x[:, 0] = g2min + 0.1 * np.maximum(np.abs(g2min), gamma2_scale) + 1e-12
-    x, steps, done = _run(prob, x, tol)
+    x, steps, done = _run(prob, x, settings)
     return x[:, 0], x[:, 1:], steps, done

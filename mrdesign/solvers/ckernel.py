@@ -1,5 +1,5 @@
-"""The optional compiled kernels: Problem 1's barrier method (``mrdesign/_barrier.c``) and the
-structured analysis (``mrdesign/_hsd.c``), one shared library (``mrdesign._barrier``).
+"""The optional compiled kernels: Problem 1's barrier method (``_native/_barrier.c``) and the
+structured analysis (``_native/_hsd.c``), one shared library (``mrdesign.solvers._native._lib``).
 
 pip builds it with the package when a C compiler is there (an optional extension: without one
 the install goes on, and the numpy code runs). The barrier kernel runs
@@ -11,6 +11,11 @@ from scipy's Cython capsule modules (:func:`_register_blas`; the library links n
 itself). A batch the barrier kernel reports
 trouble on runs again in numpy; a failed analysis goes to Clarabel, as a failed numpy one
 does. ``MRDESIGN_KERNEL=numpy`` in the environment turns both kernels off.
+
+The interface is described once, in ``_native/abi.h``, which the C sources include and this
+module reads: its version (a build with another is not used), the largest block, and the
+order of the analysis kernel's options array. Every option's value comes from
+:class:`mrdesign.settings.Settings` (or the call), so no tolerance is written in C.
 """
 
 from __future__ import annotations
@@ -18,10 +23,13 @@ from __future__ import annotations
 import ctypes
 import importlib.util
 import os
+import re
 import sys
 import threading
 
 import numpy as np
+
+from mrdesign.settings import DEFAULTS, Settings
 
 #: the environment variable that selects the kernels: ``numpy`` turns the C ones off
 ENV = "MRDESIGN_KERNEL"
@@ -33,17 +41,65 @@ _tried = False
 #: 3 singular Schur complement, 6 stalled, 8 out of iterations, ...), for error messages
 last_status = None
 
-#: the interface version this module calls (mrdesign/_hsd.c's mrd_abi); another build is
-#: not used (the numpy methods run instead)
-ABI = 2
 
-#: blocks of the analysis kernel's Schur complement from this size on are factored with
-#: scipy's BLAS when it is registered (mrdesign/_hsd.c's BLAS_FROM)
-BLAS_FROM = 28
+
+def _interface(path: str = os.path.join(os.path.dirname(__file__), "_native", "abi.h")):
+    """(interface version, largest block, the analysis options' names in order) from abi.h;
+    (None, 0, ()) when the header is missing (then no kernel is used)."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            text = fh.read()
+        abi = int(re.search(r"#define MRD_ABI (\d+)", text).group(1))
+        block = int(re.search(r"#define MRD_MAX_BLOCK (\d+)", text).group(1))
+        body = re.search(r"#define MRD_HSD_OPTIONS\(X\)((?:[^\n]*\\\n)*[^\n]*)", text).group(1)
+        return abi, block, tuple(re.findall(r"X\((\w+)\)", body))
+    except (OSError, AttributeError, ValueError):
+        return None, 0, ()
+
+
+#: the interface version this module calls, the largest block Z_k the kernels take, and the
+#: order of mrd_analysis_hsd's options (all from _native/abi.h)
+ABI, MAX_BLOCK, HSD_OPTIONS = _interface()
 
 _dp = ctypes.POINTER(ctypes.c_double)
 _ip = ctypes.POINTER(ctypes.c_int)
 _bp = ctypes.POINTER(ctypes.c_ubyte)
+
+
+def _open(origin: str, abi: int | None):
+    """The library at ``origin`` with its functions typed, or None when it cannot be loaded
+    or its interface version is not ``abi`` (a stale build from an older checkout)."""
+    try:
+        lib = ctypes.CDLL(origin)
+        fn = lib.mrd_newton_blocks
+        fn.restype = ctypes.c_int
+        fn.argtypes = [ctypes.c_int] * 5 + [_dp, _dp, _dp, _bp, _dp] + \
+            [ctypes.c_double] * 3 + [ctypes.c_int, _ip, _ip, _ip]
+        lib.mrd_abi.restype = ctypes.c_int
+        lib.mrd_abi.argtypes = []
+        if abi is None or lib.mrd_abi() != abi:
+            return None
+        fa = lib.mrd_analysis_hsd
+        fa.restype = ctypes.c_int
+        fa.argtypes = [ctypes.c_int] * 3 + [_dp, _dp, _dp, ctypes.c_int, _dp, _ip]
+        lib.mrd_set_blas.restype = None
+        lib.mrd_set_blas.argtypes = [ctypes.c_void_p] * 6
+        lib.mrd_blas_set.restype = ctypes.c_int
+        lib.mrd_blas_set.argtypes = []
+        return lib
+    except (OSError, AttributeError):
+        return None
+
+
+def origin() -> str | None:
+    """The path of the built extension, or None."""
+    try:
+        spec = importlib.util.find_spec("mrdesign.solvers._native._lib")
+    except (ImportError, ValueError):
+        return None
+    if spec is not None and spec.origin and os.path.isfile(spec.origin):
+        return spec.origin
+    return None
 
 
 def _load():
@@ -51,29 +107,8 @@ def _load():
     with _lock:
         if not _tried:
             _tried = True
-            try:
-                spec = importlib.util.find_spec("mrdesign.solvers._native._lib")
-                if spec is not None and spec.origin and os.path.isfile(spec.origin):
-                    lib = ctypes.CDLL(spec.origin)
-                    fn = lib.mrd_newton_blocks
-                    fn.restype = ctypes.c_int
-                    fn.argtypes = [ctypes.c_int] * 5 + [_dp, _dp, _dp, _bp, _dp] + \
-                        [ctypes.c_double] * 3 + [ctypes.c_int, _ip, _ip, _ip]
-                    lib.mrd_abi.restype = ctypes.c_int
-                    lib.mrd_abi.argtypes = []
-                    if lib.mrd_abi() != ABI:
-                        raise ValueError("a stale build of the kernel")
-                    fa = lib.mrd_analysis_hsd
-                    fa.restype = ctypes.c_int
-                    fa.argtypes = [ctypes.c_int] * 3 + [_dp, _dp] + [ctypes.c_double] * 4 + \
-                        [ctypes.c_int, ctypes.c_double, ctypes.c_int, _dp, _ip]
-                    lib.mrd_set_blas.restype = None
-                    lib.mrd_set_blas.argtypes = [ctypes.c_void_p] * 6
-                    lib.mrd_blas_set.restype = ctypes.c_int
-                    lib.mrd_blas_set.argtypes = []
-                    _lib = lib
-            except (OSError, AttributeError, ImportError, ValueError):
-                _lib = None
+            path = origin()
+            _lib = None if path is None else _open(path, ABI)
     return _lib
 
 
@@ -98,8 +133,8 @@ def _register_blas(lib) -> bool:
     """Give the analysis kernel scipy's BLAS and LAPACK (dgemm, dsyrk, dtrsm, dgemv, dtrsv,
     dpotrf from ``scipy.linalg.cython_blas`` / ``cython_lapack``, loaded by
     :func:`mrdesign.solvers.blas.scipy_lapack` without the scipy.linalg package), for the block
-    Cholesky and the block solves of large Schur complements (mrdesign/_hsd.c: blocks of
-    28 unknowns or more, N >= 7). Once per process; False (the kernel's own loops) if
+    Cholesky and the block solves of large Schur complements (_native/_hsd.c: blocks of
+    ``settings.blas_from`` unknowns or more). Once per process; False (the kernel's own loops) if
     anything is missing."""
     global _blas_tried
     with _lock:
@@ -175,31 +210,45 @@ def newton_blocks(S0, a, b, gsl: slice, eff, x, tol: float, centred: float, grow
     return out, int(steps.max()) if done.all() else int(max_steps), done
 
 
-def analysis_hsd(W: np.ndarray, C: np.ndarray, reltol: float, reltol_ok: float, ptol: float,
-                 dtol: float, refine: int, ridge: float = 1e-12, centre: int = 0):
+def hsd_options(refine: int, ridge: float, centre: int, settings: Settings = DEFAULTS) -> dict:
+    """The values of mrd_analysis_hsd's options by name (their order is abi.h's)."""
+    r1, r2, r3 = settings.ipm_c_ridges
+    return {"reltol": settings.hsd_reltol, "reltol_ok": settings.hsd_reltol_ok,
+            "ptol": settings.hsd_ptol, "dtol": settings.hsd_dtol, "refine": refine,
+            "ridge": ridge, "centre": centre, "inftol": settings.hsd_inftol,
+            "max_iter": settings.hsd_max_iter, "stall": settings.hsd_stall,
+            "stall_from": settings.hsd_stall_from, "step": settings.hsd_step,
+            "expon": settings.hsd_expon, "blas_from": settings.blas_from,
+            "ridge_1": r1, "ridge_2": r2, "ridge_3": r3}
+
+
+def analysis_hsd(W: np.ndarray, C: np.ndarray, refine: int, ridge: float = 1e-12,
+                 centre: int = 0, settings: Settings = DEFAULTS):
     """The structured analysis' HSD solve (:func:`mrdesign.solvers.ipm.analysis`) in C:
     (y, iterations) for W = [Acl_k Bcl_k] (M, N, s) and the constant blocks C (M, s, s).
-    Stopping as :func:`mrdesign.solvers.hsd.solve` at the relative gap ``reltol`` with the primal and
-    dual residuals ``ptol``, ``dtol``; when the method fails or stops before, its last point
-    within ``reltol_ok`` if there was one. ``refine``: steps of iterative refinement of each
-    Schur-complement solve against H applied exactly; ``ridge``: the first Tikhonov term on
-    the Jacobi-scaled Schur complement's diagonal (larger ones follow if its factorisation
-    fails); ``centre``: pure centring steps after the stopping rule is met, the point
-    returned after them (mrdesign/_hsd.c). None when the kernel is not available
-    or there is no such point (``last_status`` then says why: mrdesign/_hsd.c's codes)."""
+    Stopping as :func:`mrdesign.solvers.hsd.solve` (the ``hsd_*`` fields of ``settings``);
+    when the method fails or stops before, its last point within ``hsd_reltol_ok`` if there
+    was one.
+    ``refine``: steps of iterative refinement of each Schur-complement solve against H
+    applied exactly; ``ridge``: the first Tikhonov term on the Jacobi-scaled Schur
+    complement's diagonal (``settings.ipm_c_ridges`` follow if its factorisation fails);
+    ``centre``: pure centring steps after the stopping rule is met, the point returned after
+    them (_native/_hsd.c). None when the kernel is not available or there is no such point
+    (``last_status`` then says why: _native/_hsd.c's codes)."""
     lib = _load() if available() else None
     if lib is None:
         return None
     M, N, s = W.shape
-    if N * (N + 1) // 2 >= BLAS_FROM:
+    if N * (N + 1) // 2 >= settings.blas_from:
         _register_blas(lib)
+    values = hsd_options(refine, ridge, centre, settings)
+    opt = np.array([float(values[name]) for name in HSD_OPTIONS])
     W = np.ascontiguousarray(W, dtype=float)
     C = np.ascontiguousarray(C, dtype=float)
     y = np.zeros(M * (N * (N + 1) // 2) + 1)
     its = ctypes.c_int(0)
     status = lib.mrd_analysis_hsd(M, N, s, W.ctypes.data_as(_dp), C.ctypes.data_as(_dp),
-                                  reltol, reltol_ok, ptol, dtol, int(refine), float(ridge),
-                                  int(centre), y.ctypes.data_as(_dp),
+                                  opt.ctypes.data_as(_dp), len(opt), y.ctypes.data_as(_dp),
                                   ctypes.byref(its))
     global last_status
     last_status = status

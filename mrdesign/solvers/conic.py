@@ -18,9 +18,11 @@ from __future__ import annotations
 
 import numbers
 import time
+from typing import Mapping
 
 import numpy as np
 
+from mrdesign.settings import DEFAULTS
 from mrdesign.solvers.blas import scipy_lapack
 from mrdesign.solvers.sparse import CSC, Coo
 
@@ -170,9 +172,11 @@ def _floats(v) -> list:
 
 
 def solve_psd_conic(q: np.ndarray, A: CSC, b: np.ndarray, sizes, settings: dict,
-                    reuse: "SolverCache | None" = None):
+                    reuse: "SolverCache | None" = None,
+                    defaults: Mapping = DEFAULTS.clarabel_defaults):
     """Clarabel on min q'x s.t. b - A x ∈ PSD(sizes[0]) × PSD(sizes[1]) × ... (svec form);
-    returns (status, x or None, solve time). ``settings`` extend :attr:`ClarabelBackend.DEFAULTS`.
+    returns (status, x or None, solve time). ``settings`` (Clarabel's) extend ``defaults``
+    (:attr:`mrdesign.settings.Settings.clarabel_defaults`).
 
     ``A`` is a canonical :class:`mrdesign.solvers.sparse.CSC` (no stored zeros, sorted indices, as
     every builder here makes it): Clarabel's path depends on the pattern, so equal data
@@ -190,7 +194,7 @@ def solve_psd_conic(q: np.ndarray, A: CSC, b: np.ndarray, sizes, settings: dict,
     if not isinstance(A, CSC):
         c = A.tocoo()
         A = CSC.from_coo(c.row, c.col, c.data, c.shape)
-    merged = {**ClarabelBackend.DEFAULTS, **settings}
+    merged = {**defaults, **settings}
     t0 = time.perf_counter()
     solver = reuse.updated(q, A, b, sizes, merged) if reuse is not None else None
     if solver is None:
@@ -293,15 +297,9 @@ class ClarabelBackend:
 
     name = "clarabel"
 
-    #: Clarabel settings applied to every solve: one thread is 2.5x faster than Clarabel's
-    #: default thread pool on these small problems (measured on the paper's example); no
-    #: presolve, which only drops constraints with an infinite bound (these problems have
-    #: none; the solutions are bit-identical) and took 0.8 ms of each paper analysis, 110 ms
-    #: of each m60-n6 one
-    DEFAULTS = {"max_threads": 1, "presolve_enable": False}
-
-    def __init__(self, settings: dict | None = None):
-        self.settings = {**self.DEFAULTS, **(settings or {})}
+    def __init__(self, settings: dict | None = None,
+                 defaults: Mapping = DEFAULTS.clarabel_defaults):
+        self.settings = {**defaults, **(settings or {})}
         self._vars: list[tuple[str, object]] = []
         self.nv = 0
         self._psd: list[Aff] = []
@@ -353,7 +351,8 @@ class ClarabelBackend:
 
     def solve(self) -> str:
         q, A, b, sizes = self.conic_data()
-        status, self._x, self.solve_time = solve_psd_conic(q, A, b, sizes, self.settings)
+        status, self._x, self.solve_time = solve_psd_conic(q, A, b, sizes, self.settings,
+                                                           defaults={})
         return status
 
     def conic_data(self):

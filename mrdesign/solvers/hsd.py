@@ -12,10 +12,12 @@ every per-cone operation batched (``conelp`` loops over cones and their columns 
 17-21 ms of each of its iterations on `bench/specs/m60-n6.yaml`). The differences: the start
 is always the default one (the two least-squares problems of the KKT system with W = I); the
 stopping rule separates the residuals, the primal one (the point's feasibility) asked for to
-:data:`PTOL`, the dual one (the multipliers', which stall near 1e-5 with normal-equation KKT
-solvers) to :data:`DTOL`; a solve that stalls far from the tolerance is abandoned
-(:data:`STALL`); and conelp's iterative refinement of each Newton solve is optional
-(:data:`REFINEMENT`, off: the caller's KKT solver refines itself).
+``hsd_ptol``, the dual one (the multipliers', which stall near 1e-5 with normal-equation KKT
+solvers) to ``hsd_dtol``; a solve that stalls far from the tolerance is abandoned
+(``hsd_stall``); and conelp's iterative refinement of each Newton solve is optional
+(``hsd_refinement``, off: the caller's KKT solver refines itself).
+
+Its stopping rule and steps are the ``hsd_*`` fields of :class:`mrdesign.settings.Settings`.
 
 The caller's ``kkt(r, rti)`` returns ``f(bx, bz) -> (ux, W uz)`` solving
 [[0, G'], [G, -W'W]] [ux; uz] = [bx; bz] for the scaling given by the stacked r and r⁻ᵀ.
@@ -25,27 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-#: stopping: relative gap, primal and dual residuals (relative to max(1, ‖h‖), max(1, ‖c‖)).
-#: The dual residual (of the multipliers) of normal-equation steps stalls near 1e-5-1e-4 once
-#: the gap is at 1e-7, so it is asked only to DTOL; the primal point is what the caller uses
-#: (and checks)
-RELTOL = 1e-6
-PTOL = 1e-7
-DTOL = 1e-3
-#: infeasibility certificates are accepted at this residual
-INFTOL = 1e-8
-MAX_ITER = 30
-#: a solve still 100 times above RELTOL whose gap has not halved in this many iterations is
-#: abandoned (a badly scaled n = 12, M = 12 loop, γ ≈ 560: stuck at 1e-4 from iteration 20)
-STALL = 5
-#: ... from this iteration on (before, the embedding's gap can grow while τ and κ settle)
-STALL_FROM = 15
-STEP = 0.99
-EXPON = 3
-#: steps of iterative refinement of each Newton solve of the embedding (conelp: 1). With the
-#: KKT solver refined itself (:data:`mrdesign.solvers.ipm.REFINE`) none is needed: the same
-#: 31 `m60-n6` analyses converge in 17.5 iterations, 0.89 s each against 0.95 s with it
-REFINEMENT = 0
+from mrdesign.settings import DEFAULTS, Settings
 
 
 class HSDError(RuntimeError):
@@ -80,12 +62,15 @@ def _scaling(s, z):
     return r, rti, lam
 
 
-def solve(c: np.ndarray, G, Gt, h: np.ndarray, kkt):
+def solve(c: np.ndarray, G, Gt, h: np.ndarray, kkt, settings: Settings = DEFAULTS):
     """The primal x (and iterations) of the cone program above. ``G(x)`` returns the stacked
     symmetric blocks of G x, ``Gt(Z)`` the vector G'Z, h is (M, s, s); ``kkt`` as in the
-    module docstring. Raises :class:`HSDError`."""
+    module docstring; the ``hsd_*`` fields of ``settings`` stop it. Raises
+    :class:`HSDError`."""
     M, s, _ = h.shape
-    reltol, ptol, dtol, max_iter = RELTOL, PTOL, DTOL, MAX_ITER
+    reltol, ptol, dtol, max_iter = (settings.hsd_reltol, settings.hsd_ptol, settings.hsd_dtol,
+                                    settings.hsd_max_iter)
+    inftol, stall, stall_from = settings.hsd_inftol, settings.hsd_stall, settings.hsd_stall_from
     eye = np.eye(s)
     resx0 = max(1.0, float(np.linalg.norm(c)))
     resz0 = max(1.0, float(np.sqrt(_dot(h, h))))
@@ -120,18 +105,18 @@ def solve(c: np.ndarray, G, Gt, h: np.ndarray, kkt):
         pres, dres = resz / resz0, resx / resx0
         if pres <= ptol and dres <= dtol and relgap is not None and relgap <= reltol:
             return x / tau, it
-        if hz < 0 and float(np.linalg.norm(hrx)) / resx0 / -hz <= INFTOL:
+        if hz < 0 and float(np.linalg.norm(hrx)) / resx0 / -hz <= inftol:
             raise HSDError("primal infeasible")
-        if cx < 0 and float(np.sqrt(_dot(hrz, hrz))) / resz0 / -cx <= INFTOL:
+        if cx < 0 and float(np.sqrt(_dot(hrz, hrz))) / resz0 / -cx <= inftol:
             raise HSDError("dual infeasible")
         if it == max_iter:
             break
-        # far from the tolerance and no longer converging (the gap not halved in STALL
+        # far from the tolerance and no longer converging (the gap not halved in hsd_stall
         # iterations): give up early, the caller has another solver
         if relgap is not None:
             history.append(relgap)
-            if (it >= STALL_FROM and relgap > 100 * reltol
-                    and relgap > 0.5 * history[-1 - STALL]):
+            if (it >= stall_from and relgap > 100 * reltol
+                    and relgap > 0.5 * history[-1 - stall]):
                 raise HSDError(f"stalled at a relative gap of {relgap:.1e}")
         try:
             if it == 0:
@@ -172,7 +157,7 @@ def solve(c: np.ndarray, G, Gt, h: np.ndarray, kkt):
 
         def f6(bx, bz, btau, bs, bkappa):
             u = f6_no_ir(bx, bz, btau, bs, bkappa)
-            for _ in range(REFINEMENT):
+            for _ in range(settings.hsd_refinement):
                 d = f6_no_ir(*residual(*u, bx, bz, btau, bs, bkappa))
                 u = tuple(a + b for a, b in zip(u, d))
             return u
@@ -208,9 +193,9 @@ def solve(c: np.ndarray, G, Gt, h: np.ndarray, kkt):
             if tmax == 0.0:
                 step = 1.0
             else:
-                step = min(1.0, (1.0 if i == 0 else STEP) / tmax)
+                step = min(1.0, (1.0 if i == 0 else settings.hsd_step) / tmax)
             if i == 0:
-                sigma = (1.0 - step) ** EXPON
+                sigma = (1.0 - step) ** settings.hsd_expon
         x = x + step * dx
         # the new scaled s̃, z̃ = λ^{1/2} Q (I + step σ) Q' λ^{1/2}: their factors, then the
         # scaling update (conelp's update_scaling)

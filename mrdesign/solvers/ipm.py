@@ -25,12 +25,13 @@ The embedding is what keeps P bounded: these optima have an unbounded face (dire
 loop almost unreachable from the noise), along which an infeasible-start method's P drifts;
 the P found here is of Clarabel's size (`m60-n6`: ‖P‖ 1.29e4 against 1.21e4).
 
-Only worth it for large blocks (:data:`MIN_STATES`; compiled, from :data:`C_MIN_STATES`
-on, the paper's size, with centring steps before it returns); any failure raises
-:class:`StructuredError` and the caller solves the problem with Clarabel. For blocks Z_k
-of up to :data:`C_MAX_BLOCK` rows the same method runs compiled (mrdesign/_hsd.c through
-:mod:`mrdesign.solvers.ckernel`) when the C extension is built: the same steps, with its own dense
-algebra for small blocks and scipy's BLAS for the Schur complement's large ones.
+Only worth it for large blocks: in numpy from ``Settings.ipm_min_states`` loop states, where
+its per-iteration overhead in Python stops mattering; compiled from ``ipm_c_min_states`` (the
+paper's size), with centring steps before it returns (:func:`min_states`). Any failure raises
+:class:`StructuredError` and the caller solves the problem with Clarabel. For blocks Z_k of
+up to ``ckernel.MAX_BLOCK`` rows the same method runs compiled (_native/_hsd.c through
+:mod:`mrdesign.solvers.ckernel`) when the C extension is built: the same steps, with its own
+dense algebra for small blocks and scipy's BLAS for the Schur complement's large ones.
 """
 
 from __future__ import annotations
@@ -39,63 +40,18 @@ import time
 
 import numpy as np
 
+from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.solvers import ckernel, hsd
 from mrdesign.solvers.blas import scipy_linalg
 from mrdesign.plant.lyapunov import periodic_lyapunov
 
-#: the structured method is used for loops with at least this many states N (and M >= 3
-#: steps); with fewer, its per-iteration overhead in Python makes it no faster than Clarabel.
-#: Median time per analysis against Clarabel's (session 7, random plants, numpy HSD driver):
-#: N = 6: 27 / 19 ms (M = 6), 32 / 25 (M = 12, as the paper), 54 / 52 (M = 24), a tie at
-#: M = 60; N = 8: 28 / 36 ms (M = 6), 43-47 / 64-70 (M = 12), 76 / 131 (M = 24), 284 / 493
-#: (M = 60), 508 / 970 (M = 120); N = 12, M = 60 (`m60-n6`): 0.73 s against 1.65 s.
-#: This is the numpy method's threshold; the compiled one starts at :data:`C_MIN_STATES`
-#: (session 13 had not lowered it: without centring steps the paper's γ path moved by up to
-#: 2.5e-4 with the BLAS kernel family, Clarabel's by < 4e-5; bench/README.md)
-MIN_STATES = 8
-#: with the compiled method, from this N on (session 15): the paper's analyses (N = 6) in
-#: ~40 % less time than Clarabel's, and with the settings of :data:`C_SMALL` its γ path
-#: nearly as steady over OpenBLAS's kernel families as Clarabel's (the paper: 30.599271 to
-#: 30.600178 on five families against Clarabel's 30.59927-30.59928; the straightforward
-#: formulation 30.60026). :func:`min_states` says which applies
-C_MIN_STATES = 6
-#: the compiled method's settings for the loops only it takes (C_MIN_STATES <= N <
-#: MIN_STATES): the ridge, refinement steps and pure centring steps after convergence
-#: (mrdesign/_hsd.c). Chosen on the paper and ten random plants (n = 2-3, M = 6-24, 60
-#: iterations) against Clarabel: γ a median 1.1e-5 above (default kernels; Sandybridge's
-#: 2.7e-5), from -1.7e-3 to +3e-4, 20 % less time. The ridge steadies the path over the
-#: kernel families (session 13: the paper 30.6014-30.6016 with it, 30.5988-30.6045 with
-#: 1e-12), the centring steps bring γ back (30.6015 → 30.5993); with (1e-10, 1, 2) the
-#: paper was as good but two families' paths on the random plants parted by up to 6e-4
-C_SMALL = {"ridge": 1e-8, "refine": 3, "centre": 2}
-#: the method runs compiled (mrdesign/_hsd.c, when built) for blocks Z_k of up to this size
-#: s = N + n_d (the kernel's MAXS), with :mod:`mrdesign.solvers.hsd`'s own settings: at N = 10,
-#: M = 12 (`paper-hold`) the numpy method's iterations, 186-237 ms against 340-384 ms per
-#: analysis (session 13). Its Schur complement's blocks of 28 or more unknowns (N >= 7) are
-#: factored and solved with scipy's BLAS (:func:`mrdesign.solvers.ckernel._register_blas`, session
-#: 14): at N = 12, M = 60 (`m60-n6`) 65-112 ms per iteration against numpy's 130-182 ms
-#: (before, with the kernel's own loops, a tie)
-C_MAX_BLOCK = 64
-#: Tikhonov term of the Jacobi-scaled Schur complement (unit diagonal): near the optimum H
-#: is singular to working precision; the refinement against the exact H corrects the solve
-RIDGE = 1e-12
-#: the compiled method's ridge (its first; mrdesign/_hsd.c escalates when a factorisation
-#: fails). With RIDGE, its endgame was slower than numpy's on some loops and failed on one
-#: (session 14: the n = 8 sweep loop, N = 16: 30 iterations without reaching the gap, numpy
-#: 14; with 1e-10, 14; `m60-n6`'s initial loop 27 → 17 iterations, γ to 4e-9). Not retried
-#: with a larger one: on the n = 12 sweep's loops (N = 24), where numpy's method stalls too,
-#: 1e-8 runs out of iterations as well, 8 s more per analysis before Clarabel's turn
-C_RIDGE = 1e-10
-#: steps of iterative refinement of each Newton solve against H applied exactly
-#: (without: 8 of `m60-n6`'s first 31 analyses do not converge)
-REFINE = 1
-
-
-def min_states() -> int:
-    """The least N for which the structured method is tried: :data:`C_MIN_STATES` with the
-    compiled kernel (or :data:`MIN_STATES` if that is lower, as tests set it), else
-    :data:`MIN_STATES`."""
-    return min(C_MIN_STATES, MIN_STATES) if ckernel.available() else MIN_STATES
+def min_states(settings: Settings = DEFAULTS) -> int:
+    """The least N for which the structured method is tried: ``settings.ipm_c_min_states``
+    with the compiled kernel (or ``ipm_min_states`` if that is lower), else
+    ``ipm_min_states``."""
+    if ckernel.available():
+        return min(settings.ipm_c_min_states, settings.ipm_min_states)
+    return settings.ipm_min_states
 
 
 class StructuredError(RuntimeError):
@@ -178,7 +134,7 @@ class AnalysisLMI:
         vP = -_tr_sym(WXW, pairs)[self.prv] + _tr_sym(X[:, :N, :N], pairs)
         return np.concatenate([vP.ravel(), [np.einsum("kii->", X[:, N:, N:])]])
 
-    def schur(self, U):
+    def schur(self, U, ridge: float = DEFAULTS.ipm_ridge):
         """r -> H⁻¹r for H_ij = Σ_k tr(A_i U_k A_j U_k), U_k symmetric positive definite."""
         N, pairs = self.N, self.pairs
         WU = self.W @ U
@@ -193,7 +149,7 @@ class AnalysisLMI:
         hg = (-_tr_sym(Zg @ np.swapaxes(Zg, 1, 2), pairs)[self.prv]
               + _tr_sym(Ug1 @ np.swapaxes(Ug1, 1, 2), pairs))
         hgg = float(np.einsum("kij,kij->", Ugg, Ugg))
-        return BlockCyclic(D, OT, hg.reshape(-1), hgg).solve
+        return BlockCyclic(D, OT, hg.reshape(-1), hgg, ridge).solve
 
 
 class BlockCyclic:
@@ -201,9 +157,11 @@ class BlockCyclic:
     (k+1, k) (cyclically: O_{M-1} at (0, M-1)), given transposed (``OT[k]`` = O_k'), and a
     last variable (γ²) coupled to all by h, with h_γγ. D and OT are overwritten. Block elimination in order 0..M-1 fills only the last block row (the cyclic
     coupling), so the factor costs O(M n³) for blocks of size n; γ² is eliminated by its
-    Schur complement. Jacobi-scaled first, with :data:`RIDGE` on the scaled diagonal."""
+    Schur complement. Jacobi-scaled first, with ``ridge`` on the scaled diagonal (near the
+    optimum H is singular to working precision; the refinement against the exact H corrects
+    the solve)."""
 
-    def __init__(self, D, OT, h, hgg: float):
+    def __init__(self, D, OT, h, hgg: float, ridge: float = DEFAULTS.ipm_ridge):
         M, n, _ = D.shape
         if M < 3:
             raise StructuredError("fewer than three blocks")
@@ -227,7 +185,7 @@ class BlockCyclic:
 
         def scaled(k):
             D[k] *= d[k][:, None] * d[k][None, :]
-            D[k, diag, diag] += RIDGE
+            D[k, diag, diag] += ridge
             return D[k].T
 
         # O_k is given transposed (OT[k] = O_k', C order), so OT[k].T is O_k in Fortran order
@@ -271,7 +229,7 @@ class BlockCyclic:
         self.Llast = np.swapaxes(LlastT, 1, 2)
         self.h = h.reshape(-1)
         self.v = self._solve_T(self.h)
-        self.sg = 1.0 + RIDGE - self.h @ self.v     # Schur complement of γ² (h_γγ = 1)
+        self.sg = 1.0 + ridge - self.h @ self.v     # Schur complement of γ² (h_γγ = 1)
         if not self.sg > 0:
             raise StructuredError("singular Schur complement")
 
@@ -303,20 +261,21 @@ class BlockCyclic:
         return np.concatenate([x1 * self.d.reshape(-1), [x2 * self.dg]])
 
 
-def _lyapunov_direction(lmi: AnalysisLMI) -> np.ndarray | None:
+def _lyapunov_direction(lmi: AnalysisLMI, settings: Settings = DEFAULTS) -> np.ndarray | None:
     """P0_k = Acl_k'P0_{k+1}Acl_k + I (:func:`mrdesign.plant.lyapunov.periodic_lyapunov`), or None
     when the loop is not stable enough for it to exist in floating point."""
     try:
-        P0 = periodic_lyapunov(lmi.W[:, :, :lmi.N])
+        P0 = periodic_lyapunov(lmi.W[:, :, :lmi.N], settings)
     except (np.linalg.LinAlgError, ValueError):
         return None
     return P0 if np.all(np.isfinite(P0)) else None
 
 
-def restore_margin(lmi: AnalysisLMI, y: np.ndarray) -> np.ndarray | None:
+def restore_margin(lmi: AnalysisLMI, y: np.ndarray,
+                   settings: Settings = DEFAULTS) -> np.ndarray | None:
     """y moved into the LMI's set if a solver's point is outside it, as its feasibility
     tolerance allows by more than the margin μ (Clarabel's at 1e-8 by a median 35 μ on the
-    paper's analyses; this method's primal residual, :data:`mrdesign.solvers.hsd.PTOL`): y + t y0
+    paper's analyses; this method's primal residual, ``settings.hsd_ptol``): y + t y0
     with y0 an interior direction (𝒜*(y0) ≻ 0: P0_k = Acl_k'P0_{k+1}Acl_k + I,
     :func:`mrdesign.plant.lyapunov.periodic_lyapunov`, the loop being stable, and γ0² large enough)
     and the least t that makes every Z_k ≽ 0. On `m60-n6` t ~ 1e-6, so P and γ² move by about
@@ -325,7 +284,7 @@ def restore_margin(lmi: AnalysisLMI, y: np.ndarray) -> np.ndarray | None:
     if zmin >= 0:
         return y
     N = lmi.N
-    P = _lyapunov_direction(lmi)
+    P = _lyapunov_direction(lmi, settings)
     if P is None:
         return None
     a, b, _ = lmi.pairs
@@ -352,19 +311,15 @@ def restore_margin(lmi: AnalysisLMI, y: np.ndarray) -> np.ndarray | None:
     return y
 
 
-#: :func:`restore_state_blocks`: the log grid of t - t0 (in units of the state blocks'
-#: violation) and the golden-section steps after it
-_STATE_GRID = np.logspace(-4, 3, 29)
-_GOLDEN_STEPS = 25
-
-
-def restore_state_blocks(lmi: AnalysisLMI, y: np.ndarray) -> np.ndarray | None:
+def restore_state_blocks(lmi: AnalysisLMI, y: np.ndarray,
+                         settings: Settings = DEFAULTS) -> np.ndarray | None:
     """y moved into the LMI's set by the least γ² over P + t·P0 (P0 the periodic Lyapunov
     direction of :func:`restore_margin`, whose 𝒜* has the identity as its state blocks), for
     t from t0, the least t that makes every state block of Z positive definite. For a fixed P
     the least γ² is exact (:func:`_least_gamma2`), and it is convex in t (the least γ² of a
-    convex LMI along a line), so t is found on a log grid above t0 and refined by golden
-    section. :func:`restore_margin` moves by the violation of the whole of Z and lowers γ²
+    convex LMI along a line), so t is found on a log grid above t0 (in units of the state
+    blocks' violation, ``settings.ipm_state_grid``) and refined by golden section
+    (``ipm_golden_steps``). :func:`restore_margin` moves by the violation of the whole of Z and lowers γ²
     after: where P is ill-conditioned that violation is in the coupling, which γ² alone can
     absorb, and its move of P costs γ far more (`paper-output`, congruence-scaled: median
     1.5e-5 above the norm against 3.7e-5, session 12). None if no t gives a point that
@@ -373,7 +328,7 @@ def restore_state_blocks(lmi: AnalysisLMI, y: np.ndarray) -> np.ndarray | None:
     N = lmi.N
     P, _ = lmi.unpack(y)
     ms = float(np.linalg.eigvalsh((lmi.C + lmi.adj(y))[:, :N, :N])[:, 0].min())
-    P0 = _lyapunov_direction(lmi)
+    P0 = _lyapunov_direction(lmi, settings)
     if P0 is None:
         return None
 
@@ -382,12 +337,12 @@ def restore_state_blocks(lmi: AnalysisLMI, y: np.ndarray) -> np.ndarray | None:
         return np.inf if g2 is None else g2
 
     t0 = max(-ms, 0.0)
-    ts = t0 + max(abs(ms), 1e-12) * _STATE_GRID
+    ts = t0 + max(abs(ms), 1e-12) * np.logspace(*settings.ipm_state_grid)
     vals = np.array([f(t) for t in ts])
     j = int(np.argmin(vals))
     best_g2, best_t = float(vals[j]), float(ts[j])
     lo, hi = ts[max(j - 1, 0)], ts[min(j + 1, len(ts) - 1)]
-    for _ in range(_GOLDEN_STEPS):
+    for _ in range(settings.ipm_golden_steps):
         a, b = lo + 0.382 * (hi - lo), lo + 0.618 * (hi - lo)
         if f(a) < f(b):
             hi = b
@@ -432,7 +387,8 @@ def _least_gamma2(lmi: AnalysisLMI, y: np.ndarray) -> float | None:
     return g2 + 1e-12 * abs(g2)
 
 
-def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, mu: float):
+def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, mu: float,
+             settings: Settings = DEFAULTS):
     """min γ² s.t. the reduced analysis LMI with margin μ: (γ², P (M, N, N), iterations,
     seconds, the minimum eigenvalue of the blocks Z_k at the returned point, ≥ 0). Raises
     :class:`StructuredError` when the method fails. It starts from its default point
@@ -442,13 +398,13 @@ def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
 
     def kkt(r, rti):
         U = rti @ np.swapaxes(rti, 1, 2)
-        solve = lmi.schur(U)
+        solve = lmi.schur(U, settings.ipm_ridge)
         rtiT = np.swapaxes(rti, 1, 2)
 
         def f(bx, bz):
             rhs = bx - lmi.op(U @ bz @ U)
             ux = solve(rhs)
-            for _ in range(REFINE):
+            for _ in range(settings.ipm_refine):
                 ux = ux + solve(rhs - lmi.op(U @ lmi.adj(ux) @ U))
             v = -(lmi.adj(ux) + bz)                     # G ux - bz
             return ux, rtiT @ v @ rti
@@ -457,23 +413,26 @@ def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
     c = np.zeros(lmi.nv)
     c[-1] = 1.0
     t0 = time.perf_counter()
-    if lmi.s <= C_MAX_BLOCK and ckernel.available():
-        # the same method compiled (mrdesign/_hsd.c)
-        opts = (C_SMALL if lmi.N < MIN_STATES
-                else {"ridge": C_RIDGE, "refine": REFINE, "centre": 0})
-        res = ckernel.analysis_hsd(lmi.W, lmi.C, hsd.RELTOL, hsd.RELTOL, hsd.PTOL, hsd.DTOL,
-                                   opts["refine"], opts["ridge"], opts["centre"])
+    if lmi.s <= ckernel.MAX_BLOCK and ckernel.available():
+        # the same method compiled (_native/_hsd.c); below ipm_min_states it takes the loops
+        # only it is fast enough for, with its own ridge, refinement and centring steps
+        opts = (settings.ipm_c_small if lmi.N < settings.ipm_min_states
+                else {"ridge": settings.ipm_c_ridge, "refine": settings.ipm_refine,
+                      "centre": 0})
+        res = ckernel.analysis_hsd(lmi.W, lmi.C, opts["refine"], opts["ridge"],
+                                   opts["centre"], settings)
         if res is None:
             raise StructuredError("the structured method (C kernel) failed: status "
                                   f"{ckernel.last_status}")
         x, its = res
     else:
         try:
-            x, its = hsd.solve(c, lambda x: -lmi.adj(x), lambda Z: -lmi.op(Z), lmi.C, kkt)
+            x, its = hsd.solve(c, lambda x: -lmi.adj(x), lambda Z: -lmi.op(Z), lmi.C, kkt,
+                               settings)
         except (hsd.HSDError, StructuredError, np.linalg.LinAlgError) as exc:
             raise StructuredError(f"the structured method failed: {exc}") from None
     elapsed = time.perf_counter() - t0
-    y = restore_margin(lmi, x)
+    y = restore_margin(lmi, x, settings)
     if y is None:
         raise StructuredError("no interior direction to restore the margin along")
     P, g2 = lmi.unpack(y)

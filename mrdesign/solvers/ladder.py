@@ -1,22 +1,18 @@
-"""The retry ladders: one SDP solved with Clarabel settings tried in turn until one succeeds."""
+"""The retry ladders: one SDP solved with Clarabel options tried in turn until one succeeds.
+
+``Settings.remedies`` is the ladder: the dense cyclic LMI fails with Clarabel's defaults on
+about one random problem in five (numerical error), badly scaled periodic ones (γ in the
+hundreds) now and then; with equilibration off, or more regularisation and iterations, most
+of those solve. SCS takes no remedies (its options are not Clarabel's)."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from mrdesign.errors import SolverError
+from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.solvers.backends import SolveInfo, make_backend
 from mrdesign.solvers.conic import OPTIMAL, OPTIMAL_INACCURATE, solve_psd_conic
-
-#: Clarabel settings tried in turn when an analysis LMI does not solve to optimality: the
-#: dense cyclic LMI fails with the defaults on about 1 random problem in 5 (numerical error),
-#: and badly scaled periodic ones (γ in the hundreds) now and then; with equilibration off,
-#: or more regularisation and iterations, most of those solve
-REMEDIES = ({}, {"equilibrate_enable": False},
-            {"static_regularization_constant": 1e-6, "max_iter": 500},
-            {"static_regularization_constant": 1e-6, "max_iter": 500,
-             "equilibrate_enable": False})
-
 
 def solve_once(be, what: str, allow_inaccurate: bool = False) -> SolveInfo:
     status = be.solve()
@@ -26,16 +22,17 @@ def solve_once(be, what: str, allow_inaccurate: bool = False) -> SolveInfo:
     return SolveInfo(what, status, be.solve_time)
 
 
-def solve_explained(build, backend: str, what: str, why_infeasible: str):
+def solve_explained(build, backend: str, what: str, why_infeasible: str,
+                    settings: Settings = DEFAULTS):
     """Build and solve an initial-gain LMI, with what an infeasible status means added to
     the error. An inaccurate solve is accepted (and its status returned): initial gains are
     only Algorithm 1's starting point, and their exact norm is checked before anything
     else. A failed solve (insufficient_progress, numerical_error, ...) is retried with each
-    of :data:`REMEDIES`; an infeasible one is not. ``build(be)`` adds the problem to a fresh
+    of ``settings.remedies``; an infeasible one is not. ``build(be)`` adds the problem to a fresh
     backend and returns what to read back. Returns (backend, handles, info)."""
     first_error = None
-    for extra in ({},) if backend == "cvxpy-scs" else REMEDIES:   # REMEDIES are Clarabel's
-        be = make_backend(backend, extra or None)
+    for extra in ({},) if backend == "cvxpy-scs" else settings.remedies:
+        be = make_backend(backend, extra or None, settings)
         handles = build(be)
         try:
             return be, handles, solve_once(be, what, allow_inaccurate=True)
@@ -47,15 +44,15 @@ def solve_explained(build, backend: str, what: str, why_infeasible: str):
 
 
 def solve_with_remedies(build, backend: str, base: dict, what: str, allow_inaccurate: bool,
-                         remedies=None):
+                        remedies=None, settings: Settings = DEFAULTS):
     """Build and solve with each settings in ``remedies`` (after ``base``) until one is
     optimal; then the first inaccurate result if allowed; otherwise raise the first error.
     ``build(be)`` adds the problem to a fresh backend and returns what to read back."""
     first_error, inaccurate = None, None
     if remedies is None:
-        remedies = ({},) if backend == "cvxpy-scs" else REMEDIES   # REMEDIES are Clarabel's
+        remedies = ({},) if backend == "cvxpy-scs" else settings.remedies
     for extra in remedies:
-        be = make_backend(backend, {**base, **extra})
+        be = make_backend(backend, {**base, **extra}, settings)
         handles = build(be)
         try:
             info = solve_once(be, what, allow_inaccurate=True)
@@ -72,12 +69,14 @@ def solve_with_remedies(build, backend: str, base: dict, what: str, allow_inaccu
     raise first_error
 
 
-def conic_with_remedies(data, base: dict, what: str, allow_inaccurate: bool, remedies=None):
+def conic_with_remedies(data, base: dict, what: str, allow_inaccurate: bool, remedies=None,
+                        settings: Settings = DEFAULTS):
     """:func:`solve_with_remedies` for data already in Clarabel's form: (x, SolveInfo)."""
     q, A, b, sizes = data
     first_error, inaccurate = None, None
-    for extra in (remedies or REMEDIES):
-        status, x, t = solve_psd_conic(q, A, b, sizes, {**base, **extra})
+    for extra in (remedies or settings.remedies):
+        status, x, t = solve_psd_conic(q, A, b, sizes, {**base, **extra},
+                                       defaults=settings.clarabel_defaults)
         if status == OPTIMAL:
             return x, SolveInfo(what, status, t)
         if status == OPTIMAL_INACCURATE:

@@ -14,13 +14,16 @@ from mrdesign.lmi.blocks import margin_for, scatter
 from mrdesign.lmi.cyclic import cyclic_problem1_expr
 from mrdesign.lmi.problem1 import Problem1Structure, problem1_block, problem1_conic, problem1_x0
 from mrdesign.plant.periodic import DesignPlant
+from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.solvers import barrier
 from mrdesign.solvers.backends import SolveInfo, make_backend
 from mrdesign.solvers.conic import OPTIMAL, OPTIMAL_INACCURATE, solve_psd_conic
 from mrdesign.solvers.ladder import scalar, solve_once
 
+
 def problem1_barrier(plant: DesignPlant, E1k, E2k, P, ks, mu: float, F_old, L_old,
-                      gamma_ref: float, structure: Problem1Structure | None = None):
+                      gamma_ref: float, structure: Problem1Structure | None = None,
+                     settings: Settings = DEFAULTS):
     """Problem 1's blocks ``ks`` by the batched barrier method (:mod:`mrdesign.solvers.barrier`),
     started from the old gains: {k: (F_k, L_k, γ_k², whether it reached the tolerance)}.
     ``structure`` (:class:`Problem1Structure` of these ``ks``) saves building it. Raises
@@ -36,7 +39,8 @@ def problem1_barrier(plant: DesignPlant, E1k, E2k, P, ks, mu: float, F_old, L_ol
     theta0 = st.gather(F_old, L_old)
     try:
         g2, theta, _, done = barrier.problem1_blocks(S0, a, b, slice(n2, o), theta0,
-                                                     st.active, float(gamma_ref) ** 2)
+                                                     st.active, float(gamma_ref) ** 2,
+                                                     settings)
     except barrier.BarrierError as exc:
         if "not strictly feasible" not in str(exc):
             raise
@@ -54,20 +58,16 @@ def problem1_barrier(plant: DesignPlant, E1k, E2k, P, ks, mu: float, F_old, L_ol
         S0 = S0.copy()
         S0[:, :o, :o] += 0.5 * mu * np.eye(o)
         S0[:, o:, o:] += mu * np.eye(n2)
-        T, _ = congruence(P)
+        T, _ = congruence(P, settings.congruence_floor)
         D = np.zeros_like(S0)
         D[:, :n2, :n2] = T[st.ks]
         D[:, n2:o, n2:o] = np.eye(nd)
         D[:, o:, o:] = T[(st.ks + 1) % plant.M]
         g2, theta, _, done = barrier.problem1_blocks(np.swapaxes(D, 1, 2) @ S0 @ D, a @ D,
                                                      b @ D, slice(n2, o), theta0, st.active,
-                                                     float(gamma_ref) ** 2)
+                                                     float(gamma_ref) ** 2, settings)
     F, L = st.scatter(theta, F_old.shape, L_old.shape)
     return {k: (F[k], L[k], float(g2[r]), bool(done[r])) for r, k in enumerate(st.ks.tolist())}
-
-
-#: a Problem 1 block that fails is solved once more with these Clarabel settings added
-_BLOCK_RETRY = {"static_regularization_constant": 1e-6, "max_iter": 500}
 
 
 #: status order, best first: the status of a per-block Problem 1 is its worst block's
@@ -76,9 +76,10 @@ _STATUS_RANK = {OPTIMAL: 0, OPTIMAL_INACCURATE: 1}
 
 def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray,
              gamma_ref: float, backend: str = "clarabel", per_block: bool = True,
-             what: str = "Problem 1", settings: dict | None = None,
+             what: str = "Problem 1", options: dict | None = None,
              F_old: np.ndarray | None = None, L_old: np.ndarray | None = None,
-             executor=None, use_barrier: bool = False, cache: dict | None = None):
+             executor=None, use_barrier: bool = False, cache: dict | None = None,
+             settings: Settings = DEFAULTS):
     """Problem 1: new gains F_k, L_k (structural zeros fixed) for fixed P_k.
 
     Returns (F (M, m, N_d), L (M, N_d, q), the bound γ, info).
@@ -94,7 +95,7 @@ def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray
     costs about half of what the M blocks cost in one problem (an interior-point iteration
     factors a dense scaling block per cone either way, but converges in fewer iterations on a
     small problem). A block whose solve fails, also when retried with more regularisation
-    (:data:`_BLOCK_RETRY`), keeps its old gains (``F_old``, ``L_old``, when
+    (``settings.block_retry``), keeps its old gains (``F_old``, ``L_old``, when
     given): a valid choice, since the old gains satisfy every block at the old γ. The status is
     the worst block's (``optimal_inaccurate`` when a block kept its old gains). With an
     ``executor`` (a process pool) the blocks are solved in its workers, in as many chunks as
@@ -114,12 +115,12 @@ def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray
     feasible. Problem 1 only *proposes* gains (Algorithm 1 re-verifies them), so an inaccurate
     solve is returned with its status; any other failure raises SolverError.
     """
-    mu = margin_for(gamma_ref)
+    mu = margin_for(gamma_ref, settings.margin_rel)
     M, N_d, m, q = plant.M, plant.N_d, plant.m, plant.q
     F = np.zeros((M, m, N_d))
     L = np.zeros((M, N_d, q))
     if not per_block:
-        be = make_backend(backend, settings)
+        be = make_backend(backend, options, settings)
         g = be.scalar_var()
         handles = [problem1_block(be, plant, E1k, E2k, P, k, mu, g) for k in range(M)]
         be.minimize(g)
@@ -139,7 +140,7 @@ def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray
                 if cache is not None:
                     cache[("problem1", tuple(active))] = st
             out = problem1_barrier(plant, E1k, E2k, P, active, mu, F_old, L_old, gamma_ref,
-                                    structure=st)
+                                   structure=st, settings=settings)
         except barrier.BarrierError as exc:
             raise SolverError(what, "numerical_error", f"barrier method: {exc}") from None
         for k, (Fk, Lk, _g2, _done) in out.items():
@@ -151,14 +152,14 @@ def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray
     if executor is not None and len(active) > 1:
         n = min(executor._max_workers, len(active))
         chunks = [active[i::n] for i in range(n)]
-        args = [(plant, E1k, E2k, P, c, mu, backend, settings, what) for c in chunks]
+        args = [(plant, E1k, E2k, P, c, mu, backend, options, what, settings) for c in chunks]
         try:
             solved = {k: out for part in executor.map(_problem1_chunk, args) for k, out in part}
         except (BrokenProcessPool, RuntimeError, OSError):
             solved = None           # a pool that cannot run: solve here instead
     if solved is None:
-        solved = dict(_problem1_chunk((plant, E1k, E2k, P, active, mu, backend, settings,
-                                       what)))
+        solved = dict(_problem1_chunk((plant, E1k, E2k, P, active, mu, backend, options,
+                                       what, settings)))
     for k in active:
         try:
             out = solved[k]
@@ -184,34 +185,36 @@ def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray
 
 def _problem1_chunk(args):
     """Problem 1 blocks ``ks`` (one task of a process pool): [(k, result or SolverError)]."""
-    plant, E1k, E2k, P, ks, mu, backend, settings, what = args
+    plant, E1k, E2k, P, ks, mu, backend, options, what, settings = args
     out = []
     for k in ks:
         try:
-            out.append((k, _problem1_solve_block(plant, E1k, E2k, P, k, mu, backend, settings,
-                                                 what)))
+            out.append((k, _problem1_solve_block(plant, E1k, E2k, P, k, mu, backend, options,
+                                                 what, settings)))
         except SolverError as exc:
             out.append((k, exc))
     return out
 
 
-def _problem1_solve_block(plant, E1k, E2k, P, k, mu, backend, settings, what):
+def _problem1_solve_block(plant, E1k, E2k, P, k, mu, backend, options, what,
+                          settings: Settings = DEFAULTS):
     """(F_k, L_k, γ_k², info) of block k alone; with Clarabel from the numpy assembly
-    (:func:`problem1_conic`, retried with :data:`_BLOCK_RETRY`), else via the backend."""
+    (:func:`problem1_conic`, retried with ``settings.block_retry``), else via the backend."""
     N, m, q = plant.N_d, plant.m, plant.q
     Fk, Lk = np.zeros((m, N)), np.zeros((N, q))
     ta, sa = np.flatnonzero(plant.T[k]), np.flatnonzero(plant.S[k])
     if backend == "clarabel":
         data = problem1_conic(plant, E1k, E2k, P, k, mu)
-        for extra in ({}, _BLOCK_RETRY):
-            status, x, t = solve_psd_conic(*data, {**(settings or {}), **extra})
+        for extra in ({}, settings.block_retry):
+            status, x, t = solve_psd_conic(*data, {**(options or {}), **extra},
+                                           defaults=settings.clarabel_defaults)
             if status in (OPTIMAL, OPTIMAL_INACCURATE):
                 Fk[ta, :] = x[1:1 + len(ta) * N].reshape(len(ta), N)
                 Lk[:, sa] = x[1 + len(ta) * N:].reshape(N, len(sa))
                 return Fk, Lk, float(x[0]), SolveInfo(what, status, t)
         raise SolverError(what, status)
-    for extra in ({}, _BLOCK_RETRY) if backend == "clarabel-expr" else ({},):
-        be = make_backend(backend, {**(settings or {}), **extra})
+    for extra in ({}, settings.block_retry) if backend == "clarabel-expr" else ({},):
+        be = make_backend(backend, {**(options or {}), **extra}, settings)
         g = be.scalar_var()
         Fv, Lv = problem1_block(be, plant, E1k, E2k, P, k, mu, g)
         be.minimize(g)
@@ -239,14 +242,14 @@ def _put(be, F, L, plant, k, Fv, Lv) -> None:
 
 def cyclic_problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray,
                     gamma_ref: float, backend: str = "clarabel", what: str = "cyclic Problem 1",
-                    settings: dict | None = None):
+                    options: dict | None = None, settings: Settings = DEFAULTS):
     """The paper's Problem 1 (eq. 51) in cyclic form: for the fixed full P̃ of
     :func:`mrdesign.solvers.analysis.cyclic_analysis_lmi` (on the paper's [x̃; ẽ] state),
     minimise γ² over the structured F_k, L_k (:func:`mrdesign.lmi.cyclic.cyclic_problem1_expr`).
     Returns (F, L, γ bound, info)."""
-    mu = margin_for(gamma_ref)
+    mu = margin_for(gamma_ref, settings.margin_rel)
     M, N_d, m, q = plant.M, plant.N_d, plant.m, plant.q
-    be = make_backend(backend, settings)
+    be = make_backend(backend, options, settings)
     Fv, Lv, g = cyclic_problem1_expr(be, plant, E1k, E2k, P, mu)
     info = solve_once(be, what, allow_inaccurate=True)
     F = scatter(be, Fv, plant.T, True, (M, m, N_d))

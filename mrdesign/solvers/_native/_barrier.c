@@ -1,4 +1,4 @@
-/* Problem 1's barrier method (mrdesign/barrier.py, _newton) for one block at a time, in C.
+/* Problem 1's barrier method (mrdesign/solvers/barrier.py, _newton) for one block at a time, in C.
  *
  * The same algorithm step for step as the numpy driver, which runs every block in lockstep
  * with masks; the blocks are independent, so here each runs to its end in turn. The numpy
@@ -6,7 +6,7 @@
  * Newton system, an eigenvalue iteration that does not converge, the interior left) returns
  * a non-zero status and the caller reruns the whole batch in numpy, which then behaves as it
  * always has. Built by setuptools as an optional extension and called through ctypes
- * (mrdesign/ckernel.py); it is a module only so that pip can build and place it.
+ * (mrdesign/solvers/ckernel.py); it is a module only so that pip can build and place it.
  *
  * Row-major arrays: S0 (nb, s, s), a and b (nb, n, s), eff (nb, n) bytes, x (nb, n + 1). */
 
@@ -339,11 +339,11 @@ int mrd_newton_blocks(int nb, int n, int s, int g0, int g1, const double *S0,
 
 /* a module only so that pip builds and installs this file: the function above is reached
  * through ctypes */
-static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_barrier",
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_lib",
                                     "mrdesign's C kernels (called through ctypes)", -1, NULL,
                                     NULL, NULL, NULL, NULL};
 
-PyMODINIT_FUNC PyInit__barrier(void)
+PyMODINIT_FUNC PyInit__lib(void)
 {
     return PyModule_Create(&module);
 }

@@ -7,7 +7,9 @@
 #include <math.h>
 #include <string.h>
 
-#define MAXS 64
+#include "abi.h"
+
+#define MAXS MRD_MAX_BLOCK
 
 /* sqrt(a² + b²) without libm's hypot (a fifth of the QL iterations' time); scaled so that
  * it neither overflows nor underflows */

@@ -1,16 +1,16 @@
-/* The structured analysis LMI solver (mrdesign/analysis_ipm.py's analysis() with
- * mrdesign/hsd.py's solve()) in C, for blocks Z_k of up to MAXS rows.
+/* The structured analysis LMI solver (mrdesign/solvers/ipm.py's analysis() with
+ * mrdesign/solvers/hsd.py's solve()) in C, for blocks Z_k of up to MAXS rows.
  *
  *   minimise γ²  s.t.  Z_k(y) = C_k - W_k'P_{k+1}W_k + [P_k 0; 0 0] + γ²Jγ ≽ 0
  *
  * by the homogeneous self-dual method of hsd.py (CVXOPT's conelp: Nesterov-Todd scaling,
  * Mehrotra's correction, the default start), its KKT systems solved by the Schur complement
  * in P-space, block-cyclic, factored by block Cholesky, each solve refined once against H
- * applied exactly (analysis_ipm.REFINE). The same algorithm line by line as the numpy code,
+ * applied exactly (the settings' ipm_refine). The same algorithm line by line as the numpy code,
  * which stays the reference (tests compare the two) and the fallback: any failure here
  * returns a non-zero status and the caller uses another solver. Eigen- and singular value
  * decompositions of the s×s blocks by the QL method and one-sided Jacobi. The Schur
- * complement's blocks of BLAS_FROM or more unknowns are factored and solved with the BLAS
+ * complement's blocks of blas_from or more unknowns are factored and solved with the BLAS
  * and LAPACK the caller registers (mrd_set_blas: scipy's, from its Cython capsules), the
  * smaller ones (and all, when none is registered) by the loops here.
  *
@@ -26,19 +26,9 @@ enum { H_OK = 0, H_SIZE = 1, H_MEMORY = 2, H_SINGULAR = 3, H_CONE = 4, H_EIG = 5
        H_STALL = 6, H_INFEASIBLE = 7, H_MAXITER = 8, H_NUMERIC = 9, H_SCALING = 10,
        H_SVD = 11 };
 
-/* Tikhonov terms on the Jacobi-scaled Schur complement's diagonal, tried in turn after the
- * caller's first (the larger ones) when its Cholesky factorisation fails (near the optimum it
- * is singular to working precision; the refinement against the exact H corrects the solves) */
-static const double RIDGES[] = {1e-12, 1e-10, 1e-8};
-#define INFTOL 1e-8
-#define MAX_ITER 30
-#define STALL 5
-#define STALL_FROM 15
-#define STEP 0.99
-
 /* BLAS and LAPACK from the caller (scipy's Cython capsules, Fortran interface, 32-bit
- * integers: mrdesign.ckernel registers them); when set, the Schur complement's block
- * Cholesky runs on them for blocks of at least BLAS_FROM unknowns, where the naive loops
+ * integers: mrdesign.solvers.ckernel registers them); when set, the Schur complement's block
+ * Cholesky runs on them for blocks of at least blas_from unknowns, where the naive loops
  * below fall behind a tuned BLAS (N = 12: 78x78 blocks) */
 typedef void (*gemm_t)(const char *, const char *, const int *, const int *, const int *,
                        const double *, const double *, const int *, const double *,
@@ -60,7 +50,6 @@ static gemm_t x_gemm;
 static syrk_t x_syrk;
 static trsm_t x_trsm;
 static potrf_t x_potrf;
-#define BLAS_FROM 28
 
 /* register (all four) or clear (any NULL) the external BLAS */
 void mrd_set_blas(void *gemm, void *syrk, void *trsm, void *potrf, void *gemv, void *trsv)
@@ -228,11 +217,13 @@ static double dotv(size_t n, const double *a, const double *b)
 }
 
 /* ---------------------------------------------------------------------------------------- */
-/* the LMI's operators and the Schur complement (analysis_ipm.AnalysisLMI, BlockCyclic) */
+/* the LMI's operators and the Schur complement (ipm.AnalysisLMI, BlockCyclic) */
 
 typedef struct {
     int M, N, s, np, nv, refine;
-    double ridge0;      /* the first Tikhonov term tried (the larger RIDGES after it) */
+    double ridge0;      /* the first Tikhonov term tried (the larger ridges after it) */
+    double ridges[3];   /* Tikhonov terms tried in turn after it when a factorisation fails */
+    int blas_from;      /* Schur-complement blocks from this many unknowns on use the BLAS */
     const double *W, *C;
     int pa[MAXS * (MAXS + 1) / 2], pb[MAXS * (MAXS + 1) / 2];
     double pw[MAXS * (MAXS + 1) / 2];
@@ -300,7 +291,7 @@ static void op(Ctx *c, const double *X, double *out)
     out[c->nv - 1] = tr;
 }
 
-/* K[p, q] = tr(E_p X E_q X') (analysis_ipm._kron_sym), X n×n with leading dimension ld;
+/* K[p, q] = tr(E_p X E_q X') (ipm._kron_sym), X n×n with leading dimension ld;
  * added (scaled by f) into K (np×np) */
 static void kron_sym_add(Ctx *c, const double *X, int ld, double f, double *K)
 {
@@ -419,7 +410,7 @@ static int factor(Ctx *c)
     memcpy(E, BLK(OT, M - 1, np), sizeof(double) * np * np);     /* the running H[M-1][k] */
     double *last = BLK(Hd, M - 1, np);
     int ok = 1;
-    if (x_gemm && np >= BLAS_FROM) {
+    if (x_gemm && np >= c->blas_from) {
         /* the same steps on BLAS: a row-major array is the column-major transpose, so the
          * row-major lower factor L is LAPACK's upper U = L' ('U' below), X = B L^{-T} is
          * X' = L^{-1} B' (trsm 'L', 'U', 'T'), S -= A A' on row-major lower triangles is
@@ -582,7 +573,7 @@ static void solve_T_blas(Ctx *c, const double *r, double *x)
 static void solve_T(Ctx *c, const double *r, double *x)
 {
     int M = c->M, np = c->np;
-    if (x_gemv && c->np >= BLAS_FROM) {
+    if (x_gemv && c->np >= c->blas_from) {
         solve_T_blas(c, r, x);
         return;
     }
@@ -644,12 +635,12 @@ static void solve_T(Ctx *c, const double *r, double *x)
 
 static int factor_all(Ctx *c)
 {
-    size_t nr = sizeof(RIDGES) / sizeof(RIDGES[0]);
+    size_t nr = sizeof(c->ridges) / sizeof(c->ridges[0]);
     for (size_t i = 0; i <= nr; i++) {
         if (i == 0)
             c->ridge = c->ridge0;
-        else if (RIDGES[i - 1] > c->ridge0)
-            c->ridge = RIDGES[i - 1];
+        else if (c->ridges[i - 1] > c->ridge0)
+            c->ridge = c->ridges[i - 1];
         else
             continue;
         if (!factor(c))
@@ -688,7 +679,7 @@ static void uxu(Ctx *c, const double *X, double *Y)
     }
 }
 
-/* the KKT solve f(bx, bz) -> (ux, W uz) of analysis_ipm.analysis (rti: the scaling) */
+/* the KKT solve f(bx, bz) -> (ux, W uz) of ipm.analysis (rti: the scaling) */
 static void kkt_solve(Ctx *c, const double *rti, const double *bx, const double *bz,
                       double *ux, double *wuz)
 {
@@ -811,25 +802,33 @@ static int all_finite(size_t n, const double *v)
     return 1;
 }
 
-/* The interface's version: mrdesign/ckernel.py refuses a build with another (a stale
- * extension from an older checkout would be called with the wrong arguments). */
-int mrd_abi(void) { return 2; }
+/* The interface's version (abi.h): mrdesign/solvers/ckernel.py refuses a build with another
+ * (a stale extension from an older checkout would be called with the wrong arguments). */
+int mrd_abi(void) { return MRD_ABI; }
 
 /* The analysis LMI's primal point (y, its iterations), or a non-zero status.
  *
  * centre_steps: pure centring steps (σ = 1, no second-order term, the residuals kept) taken
  * after the stopping rule is first met, the point returned after them: the last
  * predictor-corrector steps leave the iterate near the boundary of the optimal face, and
- * Problem 1 does better from a more central P (the lesson of sessions 3-4, where Clarabel's
- * more central P gave the better paths).
- * Session 15, the paper with the ridge 1e-8 and three refinement steps: γ 30.5993 with two
- * steps against 30.6015 without (Clarabel's analyses: 30.5993). They do not make one P less
- * sensitive to the data's rounding (1e-13 relative moves P by 3e-6 to 3e-4 either way). */
-int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, double RELTOL,
-                     double RELTOL_OK, double PTOL, double DTOL, int refine, double ridge,
-                     int centre_steps, double *y_out, int *iterations)
+ * Problem 1 does better from a more central P (Clarabel's more central P gives Algorithm 1
+ * better paths; on the paper, γ 30.5993 with two such steps against 30.6015 without). They do
+ * not make one P less sensitive to the data's rounding. */
+int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, const double *opt,
+                     int nopt, double *y_out, int *iterations)
 {
+    if (nopt != MRD_O_COUNT)
+        return H_SIZE;
     if (M < 3 || N < 1 || s <= N || s > MAXS)
+        return H_SIZE;
+    const double RELTOL = opt[MRD_O_reltol], RELTOL_OK = opt[MRD_O_reltol_ok];
+    const double PTOL = opt[MRD_O_ptol], DTOL = opt[MRD_O_dtol], INFTOL = opt[MRD_O_inftol];
+    const double STEP = opt[MRD_O_step], ridge = opt[MRD_O_ridge];
+    const int refine = (int)opt[MRD_O_refine], MAX_ITER = (int)opt[MRD_O_max_iter];
+    const int STALL = (int)opt[MRD_O_stall], STALL_FROM = (int)opt[MRD_O_stall_from];
+    const int EXPON = (int)opt[MRD_O_expon];
+    int centre_steps = (int)opt[MRD_O_centre];
+    if (MAX_ITER < 0 || STALL < 1 || EXPON < 1)
         return H_SIZE;
     Ctx cx, *c = &cx;
     memset(c, 0, sizeof(Ctx));
@@ -840,7 +839,11 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, doub
     c->np = np;
     c->nv = nv;
     c->refine = refine;
-    c->ridge0 = ridge > 0 ? ridge : RIDGES[0];
+    c->ridges[0] = opt[MRD_O_ridge_1];
+    c->ridges[1] = opt[MRD_O_ridge_2];
+    c->ridges[2] = opt[MRD_O_ridge_3];
+    c->ridge0 = ridge > 0 ? ridge : c->ridges[0];
+    c->blas_from = (int)opt[MRD_O_blas_from];
     c->W = W;
     c->C = C;
     for (int a = 0, p = 0; a < N; a++)
@@ -852,7 +855,9 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, doub
     size_t nz = (size_t)M * s * s, nb = (size_t)M * np * np;
     int status = H_MEMORY, saved = 0;
     double *mem = calloc(3 * nb + (size_t)np * np + 3 * (size_t)M * np + 3 * (size_t)nv
-                         + 22 * nz + 3 * (size_t)M * s + 10 * (size_t)nv, sizeof(double));
+                         + 22 * nz + 3 * (size_t)M * s + 10 * (size_t)nv
+                         + (size_t)MAX_ITER + (size_t)(centre_steps > 0 ? centre_steps : 0) + 2,
+                         sizeof(double));
     if (!mem)
         return H_MEMORY;
     double *q = mem;
@@ -880,6 +885,7 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, doub
     double *lam = TAKE((size_t)M * s), *sigs = TAKE((size_t)M * s), *sigz = TAKE((size_t)M * s);
     double *x = TAKE(nv), *cvec = TAKE(nv), *rx = TAKE(nv), *hrx = TAKE(nv), *x1 = TAKE(nv);
     double *dx = TAKE(nv), *tmpv = TAKE(nv), *zv = TAKE(nv);
+    double *hist = TAKE((size_t)MAX_ITER + (size_t)(centre_steps > 0 ? centre_steps : 0) + 2);
 #undef TAKE
     cvec[nv - 1] = 1.0;
     const double *h = C;
@@ -919,7 +925,6 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, doub
             for (int i = 0; i < s; i++)
                 BLK(z, k, s)[i * s + i] += 1.0 + tz;
     double tau = 1.0, kappa = 1.0, gap = dotv(nz, sv, z);
-    double hist[MAX_ITER + 2];
     int nh = 0;
     double dg = 0, dgi = 0, lt = 0;
     status = H_MAXITER;
@@ -1096,8 +1101,11 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, doub
             double tt = -dtau / lt, tk = -dkappa / lt;
             double tmax = fmax(fmax(fmax(0.0, ts), fmax(tz, tt)), tk);
             step = tmax == 0.0 ? 1.0 : fmin(1.0, (pass == 0 ? 1.0 : STEP) / tmax);
-            if (pass == 0)
-                sigma = (1.0 - step) * (1.0 - step) * (1.0 - step);
+            if (pass == 0) {
+                sigma = 1.0;
+                for (int e = 0; e < EXPON; e++)
+                    sigma *= 1.0 - step;
+            }
             if (pass == 1) {
                 /* the scaling update (conelp's update_scaling) */
                 for (int i = 0; i < nv; i++)

@@ -1,0 +1,203 @@
+"""Every tolerance and heuristic of mrdesign, in one frozen object.
+
+:data:`DEFAULTS` is what every function uses unless it is given another :class:`Settings`
+(``synthesize(spec, settings=...)``, ``verify(..., settings=...)``): a change is made with
+:func:`dataclasses.replace`, never by patching a module::
+
+    from dataclasses import replace
+    from mrdesign.settings import DEFAULTS
+    quick = replace(DEFAULTS, verify_budget_s=30.0, structured_give_up=0)
+
+Each field has its default and a one-line description (``Settings.doc(name)``; the table in
+docs/settings.md is generated from them). Solver options are read-only dicts (:class:`Options`), merged
+into the options of a solve (``{**base, **extra}``). The compiled kernels are given the
+fields they use as arguments (:mod:`mrdesign.solvers.ckernel`): no constant is defined twice.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from typing import Any, Mapping
+
+
+class Options(dict):
+    """A read-only dict of solver options (picklable, so worker processes can take it)."""
+
+    def _readonly(self, *args, **kwargs):
+        raise TypeError("solver options in Settings are read-only; use dataclasses.replace")
+
+    __setitem__ = __delitem__ = update = pop = popitem = clear = setdefault = _readonly
+
+    def __reduce__(self):
+        return (Options, (dict(self),))
+
+    def __hash__(self):
+        return hash(tuple(sorted(self.items(), key=repr)))
+
+
+def _opts(**kw) -> Options:
+    return Options(kw)
+
+
+def _s(default, doc: str, factory=None):
+    """A field with its default and its one-line doc."""
+    if factory is not None:
+        return field(default_factory=factory, metadata={"doc": doc})
+    return field(default=default, metadata={"doc": doc})
+
+
+@dataclass(frozen=True)
+class Settings:
+    """The numerical settings of a run (see the module docstring)."""
+
+    # -- the LMIs -------------------------------------------------------------------------
+    margin_rel: float = _s(1e-9, "margin μ of the strict LMIs, relative to max(1, γ_ref): ≺ 0 "
+                                 "is imposed as ≼ -μI")
+    init_margin: float = _s(1e-6, "margin of the initial-gain LMIs (Theorems 5.2, 5.3) and "
+                                  "of the bound SDP, which need only be well posed")
+
+    # -- Clarabel and SCS options -------------------------------------------------------------
+    clarabel_defaults: Mapping[str, Any] = _s(
+        None, "Clarabel options of every solve: one thread, no presolve",
+        lambda: _opts(max_threads=1, presolve_enable=False))
+    analysis_options: Mapping[str, Any] = _s(
+        None, "Clarabel options of the analysis LMI: γ² to 1e-7 relative (H∞ optima often "
+              "stall between 1e-8 and 1e-7)", lambda: _opts(tol_gap_rel=1e-7))
+    fast_analysis_options: Mapping[str, Any] = _s(
+        None, "added for the reduced analysis of a stable loop: no iterative refinement",
+        lambda: _opts(iterative_refinement_enable=False))
+    reuse_options: Mapping[str, Any] = _s(
+        None, "added where one Clarabel solver serves a whole run: no chordal decomposition, "
+              "our equilibration, feasibility to 1e-8",
+        lambda: _opts(chordal_decomposition_enable=False, equilibrate_enable=False,
+                      tol_feas=1e-8))
+    remedies: tuple = _s(
+        None, "Clarabel options tried in turn when an LMI does not solve to optimality",
+        lambda: (_opts(), _opts(equilibrate_enable=False),
+                 _opts(static_regularization_constant=1e-6, max_iter=500),
+                 _opts(static_regularization_constant=1e-6, max_iter=500,
+                       equilibrate_enable=False)))
+    block_retry: Mapping[str, Any] = _s(
+        None, "Clarabel options added for the second try of a failed Problem 1 block",
+        lambda: _opts(static_regularization_constant=1e-6, max_iter=500))
+    problem1_options: Mapping[str, tuple] = _s(
+        None, "Problem 1's options by backend, first try then retries (regularisation 1e-7: "
+              "its optimum is a degenerate face)",
+        lambda: Options({
+            "clarabel": (_opts(static_regularization_constant=1e-7, tol_feas=1e-7), _opts(),
+                         _opts(equilibrate_enable=False),
+                         _opts(static_regularization_constant=1e-6, max_iter=500),
+                         _opts(static_regularization_constant=1e-5, max_iter=500)),
+            "cvxpy-clarabel": (_opts(static_regularization_constant=1e-7), _opts()),
+            "clarabel-expr": (_opts(static_regularization_constant=1e-7, tol_feas=1e-7),
+                              _opts()),
+            "cvxpy-scs": (_opts(), _opts(eps=1e-7))}))
+    scs_options: Mapping[str, Any] = _s(
+        None, "SCS options of the cvxpy-scs backend", lambda: _opts(eps=1e-9, max_iters=200_000))
+    fallback_backend: str = _s("cvxpy-scs", "the backend tried last when every solve with the "
+                                            "spec's own solver failed")
+    fallback_options: Mapping[str, Any] = _s(
+        None, "options of the fallback backend's solves", lambda: _opts(eps=1e-8, max_iters=50_000))
+
+    # -- the analysis LMI ----------------------------------------------------------------------
+    structured_gamma_rtol: float = _s(1e-4, "a structured-method point is used when its γ is "
+                                            "within this of the exact lifted norm")
+    congruence_gamma_rtol: float = _s(1e-4, "the reduced analysis is solved again in congruence-"
+                                            "scaled coordinates when its γ is this far above "
+                                            "the norm")
+    congruence_passes: int = _s(3, "congruence-scaled solves per analysis at most")
+    congruence_trace: float = _s(1e-7, "weight of Σ tr X_k in the congruence-scaled analysis, "
+                                       "relative to γ_ref² per state")
+    congruence_floor: float = _s(1e-9, "the congruence raises P's eigenvalues to this fraction "
+                                       "of its largest")
+    certificate_rtols: tuple = _s((1e-6, 1e-5, 1e-4, 1e-3),
+                                  "the certificate is sought at γ (1 + rtol), these in turn")
+
+    # -- Algorithm 1 ---------------------------------------------------------------------------
+    accept_rtol: float = _s(1e-7, "a proposal whose exact γ exceeds the previous γ by more "
+                                  "than this (relative) is refused")
+    settled_rtol: float = _s(1e-5, "an optimal Problem 1 refused but within this of γ has "
+                                   "converged for that P: its other solvers are skipped")
+    centred_rtol: float = _s(1e-5, "the centred P of a retry is computed at γ (1 + this)")
+    structured_give_up: int = _s(2, "after this many consecutive structured-method failures "
+                                    "in a run it is not tried again")
+    fallback_tries: int = _s(3, "earlier iterates tried (1, 2, 4 back) when the last one has "
+                                "no certificate")
+    verify_budget_s: float = _s(120.0, "seconds for the certificate LMIs of the final "
+                                       "verification, fallbacks included")
+    parallel_min_size: int = _s(100, "Problem 1 runs in worker processes when M·N_d is at "
+                                     "least this (without the barrier method)")
+
+    # -- verification and the bound ------------------------------------------------------------
+    lifted_rtol: float = _s(1e-3, "a design verifies when its certified γ is within this of "
+                                  "the lifted H∞ norm")
+    polish_s: float = _s(10.0, "seconds for tighter certificates once one certifies")
+    bound_rtol: float = _s(1e-3, "the bound's recovered controller must reach γ* within this")
+    stability_tol: float = _s(1e-9, "eigenvalues with |λ| >= 1 - this count as not stable "
+                                    "(well-posedness)")
+
+    # -- the structured analysis method (mrdesign.solvers.ipm) ---------------------------------
+    ipm_min_states: int = _s(8, "the numpy structured method is tried from this many loop "
+                                "states N (and M >= 3)")
+    ipm_c_min_states: int = _s(6, "the compiled structured method is tried from this N")
+    ipm_c_small: Mapping[str, Any] = _s(
+        None, "compiled method below ipm_min_states: ridge, refinement steps, centring steps",
+        lambda: _opts(ridge=1e-8, refine=3, centre=2))
+    ipm_ridge: float = _s(1e-12, "Tikhonov term of the Jacobi-scaled Schur complement (numpy)")
+    ipm_c_ridge: float = _s(1e-10, "the compiled method's first ridge from ipm_min_states on")
+    ipm_c_ridges: tuple = _s((1e-12, 1e-10, 1e-8), "the compiled method's ridges tried in turn "
+                                                    "when a factorisation fails (the larger "
+                                                    "than the first)")
+    ipm_refine: int = _s(1, "iterative-refinement steps of each Newton solve against H")
+    ipm_state_grid: tuple = _s((-4.0, 3.0, 29), "restore_state_blocks' log grid of t - t0: "
+                                                "(log10 first, log10 last, points)")
+    ipm_golden_steps: int = _s(25, "golden-section steps after that grid")
+
+    # -- the homogeneous self-dual method (mrdesign.solvers.hsd, and the C kernel) -------------
+    hsd_reltol: float = _s(1e-6, "stopping: relative duality gap")
+    hsd_reltol_ok: float = _s(1e-6, "compiled method: its last point within this gap is "
+                                    "returned when it fails or stops before hsd_reltol")
+    hsd_ptol: float = _s(1e-7, "stopping: primal residual, relative to max(1, ‖h‖)")
+    hsd_dtol: float = _s(1e-3, "stopping: dual residual (normal-equation steps stall near "
+                               "1e-5)")
+    hsd_inftol: float = _s(1e-8, "infeasibility certificates are accepted at this residual")
+    hsd_max_iter: int = _s(30, "iterations at most")
+    hsd_stall: int = _s(5, "a solve still 100x above hsd_reltol whose gap has not halved in "
+                           "this many iterations is abandoned")
+    hsd_stall_from: int = _s(15, "... from this iteration on")
+    hsd_step: float = _s(0.99, "fraction of the way to the cone boundary of each step")
+    hsd_expon: int = _s(3, "Mehrotra's exponent: σ = (1 - α_aff)^expon")
+    hsd_refinement: int = _s(0, "iterative-refinement steps of each embedding solve")
+    blas_from: int = _s(28, "Schur-complement blocks of this many unknowns or more are "
+                            "factored with scipy's BLAS in the C kernel")
+
+    # -- Problem 1's barrier method (mrdesign.solvers.barrier) ---------------------------------
+    barrier_tol: float = _s(1e-8, "the duality gap m/t is driven below this · max(1, "
+                                  "objective)")
+    barrier_t_growth: float = _s(50.0, "growth of t between centerings")
+    barrier_centred: float = _s(1e-3, "a point is centred when half the squared Newton "
+                                      "decrement is below this")
+    barrier_max_steps: int = _s(100, "Newton steps allowed in one solve")
+
+    # -- small dense algebra, scaling, batch ----------------------------------------------------
+    lyapunov_direct_max: int = _s(10, "below this size the Lyapunov equation is solved by its "
+                                      "Kronecker system in numpy")
+    scaling_threshold: float = _s(8.0, "state scale ratios max(D)/min(D) up to this are not "
+                                       "worth a change of coordinates")
+    dask_connect_timeout: str = _s("10s", "how long `--executor dask` tries to reach its "
+                                          "scheduler")
+
+    @classmethod
+    def doc(cls, name: str) -> str:
+        """The one-line description of a field."""
+        return next(f.metadata["doc"] for f in fields(cls) if f.name == name)
+
+    @classmethod
+    def table(cls) -> list[tuple[str, Any, str]]:
+        """(name, default, description) of every field, in order."""
+        d = cls()
+        return [(f.name, getattr(d, f.name), f.metadata["doc"]) for f in fields(cls)]
+
+
+#: the settings every function uses unless given others
+DEFAULTS = Settings()
