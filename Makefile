@@ -1,10 +1,10 @@
-# make demo | make test | make test-all | make test-kernels | make bench   (each creates .venv and installs first)
+# make demo | make test | make test-all | make test-kernels | make bench | make docs   (each creates .venv and installs first)
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-all test-kernels bench batch clean
+.PHONY: demo test test-all test-kernels bench batch docs clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -38,6 +38,11 @@ batch: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python -m compileall -q mrdesign
 	$(BIN)/python bench/run.py
+	$(BIN)/python docs/generate.py
+
+# the parts of README.md and docs/ made from the code and from bench/results/
+docs: $(STAMP)
+	$(BIN)/python docs/generate.py
 
 clean:
 	rm -rf out .pytest_cache build *.egg-info

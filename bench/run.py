@@ -5,17 +5,17 @@
 
 Each case runs `python -m mrdesign.cli synth SPEC --quiet --no-bound` in a fresh process
 (the median wall time of --repeats runs for the paper's cases, one run for the others; every
-run's time is in the JSON; peak RSS of the child from wait4); the first row is the
-issue's own command, `synth specs/paper.yaml --quiet`, which also computes the optimality
-bound (METHOD §10, about 0.25 s). The table goes to
-stdout and, as JSON, to bench/results.json; with matplotlib, bench/scaling.png plots s/iteration
-against M and against n.
+run's time is in the results file; peak RSS of the child from wait4); the first row is
+`synth specs/paper.yaml --quiet`, which also computes the optimality bound. The table goes to
+stdout and, with the machine's description and the date, to bench/results/MACHINE.json (one
+file per machine, replaced by each run; docs/generate.py puts the newest into README.md);
+with matplotlib, bench/scaling.png plots s/iteration against M and against n.
 
 ``--instructions N`` adds the instructions the paper's synthesis executes (valgrind's
 callgrind, without a BLAS thread pool and with a fixed hash seed: repeatable to about 5e-5
-whatever else the machine does, and the same on any
-x86-64 machine whose kernels OpenBLAS picks alike), at N iterations and at 0, so that changes
-can be compared across sessions whose machines differ in speed (about 2 minutes for N = 20).
+whatever else the machine does, and the same on any x86-64 machine whose kernels OpenBLAS
+picks alike), at N iterations and at 0, so that changes can be compared between machines of
+different speed (about 2 minutes for N = 20).
 """
 
 from __future__ import annotations
@@ -136,7 +136,7 @@ def instruction_line(r: dict) -> str:
             f"iterations; {r['per_iteration'] / 1e6:.1f} M per iteration")
 
 
-#: issue 5's targets: (case, wall s, peak RSS MiB or None, iterations it is stated for)
+#: the speed targets: (case, wall s, peak RSS MiB or None, iterations it is stated for)
 TARGETS = [("paper, with bound", 3.0, None, 60), ("m60-n6", 60.0, 1536.0, 60)]
 
 
@@ -157,6 +157,38 @@ def target_lines(rows) -> list[str]:
     return out
 
 
+def machine() -> dict:
+    """What the results were measured on: CPU model, cores, Python, the barrier kernel."""
+    import platform
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    cores = os.cpu_count() or 1
+    return {"cpu": cpu, "cores": cores, "python": platform.python_version(),
+            "description": f"{cpu}, {cores} cores"}
+
+
+def machine_id(m: dict) -> str:
+    """A file name for a machine: its CPU model and cores, lower case, dashes."""
+    slug = re.sub(r"[^a-z0-9]+", "-", m["cpu"].lower()).strip("-")
+    return f"{slug}-{m['cores']}cores"
+
+
+def commit() -> str | None:
+    try:
+        p = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                           text=True, cwd=ROOT, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return p.stdout.strip() or None
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -173,6 +205,7 @@ def main() -> None:
                     help="seconds after which a run is killed and its case reported as timed "
                     "out [900]")
     ap.add_argument("--only", default="", help="run only the cases whose name contains this")
+    ap.add_argument("--out", default="", help="results file [bench/results/MACHINE.json]")
     ap.add_argument("--instructions", type=int, default=0, metavar="N",
                     help="also count the paper's instructions at N iterations and at 0 with "
                     "valgrind's callgrind (repeatable whatever the host does; ~2 minutes for "
@@ -233,10 +266,20 @@ def main() -> None:
         else:
             rows.append({"case": "paper, instructions", "status": "instructions", **ins})
             print(instruction_line(ins), flush=True)
-    (BENCH / "results.json").write_text(json.dumps(rows, indent=2) + "\n")
+    m = machine()
     kernels = sorted({r["kernel"] for r in rows if "kernel" in r})
+    m["kernel"] = ", ".join(kernels) or "-"
+    doc = {"date": time.strftime("%Y-%m-%d"), "commit": commit(), "machine": m,
+           "repeats": args.repeats, "full": args.full, "rows": rows}
+    # a partial run (--only) is not the machine's table: written only where --out says
+    out = (Path(args.out) if args.out else None if args.only
+           else BENCH / "results" / f"{machine_id(m)}.json")
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(doc, indent=2) + "\n")
+    shown = "no results file (--only)" if out is None else f"wrote {out}"
     print(f"(median of {args.repeats} runs for the paper cases; barrier kernel: "
-          f"{', '.join(kernels) or '-'}; wrote bench/results.json)")
+          f"{m['kernel']}; {shown})")
     for line in target_lines(rows):
         print(line)
     try:

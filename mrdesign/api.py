@@ -223,7 +223,7 @@ def analyze_file(gains: str | Path, spec: str | Path | None = None,
 @single_blas_thread
 def bound_file(spec_path: str | Path, direct: bool = False, out: str | Path | None = None,
                settings: Settings = DEFAULTS):
-    """The optimality bound of a spec (METHOD §10): (summary dict, BoundResult or None, files).
+    """The optimality bound of a spec (docs/method.md §10): (summary dict, BoundResult or None, files).
     With ``out``, the recovered controller is written as OUT.npz / OUT.json."""
     from mrdesign.design.bound import bound_summary
     from mrdesign.plant.periodic import plant_from_spec

@@ -1,10 +1,10 @@
-"""Time-domain simulation of the multi-rate loop (METHOD §11, the paper's section VI).
+"""Time-domain simulation of the multi-rate loop (docs/method.md §11, the paper's section VI).
 
 The loop is run as it would run on hardware, one step at a time: a sensor's sample exists only
 when the sensor is scheduled (NaN otherwise), the observer uses only the samples that exist,
 and an actuator's applied value changes only when it is updated (to zero in between with the
 ``zero`` input model, held with ``hold``). Nothing here uses the closed-loop matrices of
-METHOD §3, so the simulation is an independent check of them.
+docs/method.md §3, so the simulation is an independent check of them.
 """
 
 from __future__ import annotations

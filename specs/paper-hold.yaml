@@ -1,5 +1,5 @@
 # yaml-language-server: $schema=../schema/spec.schema.json
-# The paper's example with the hold input model (METHOD §2): an actuator keeps its last value
+# The paper's example with the hold input model (docs/method.md §2): an actuator keeps its last value
 # between updates instead of returning to zero. The design plant has N_d = n + m = 5 states.
 name: paper-hold
 plant:

@@ -1,5 +1,5 @@
 # yaml-language-server: $schema=../schema/spec.schema.json
-# The paper's example evaluated on the measured output: z = y = C_k x + D_k dw (METHOD §3).
+# The paper's example evaluated on the measured output: z = y = C_k x + D_k dw (docs/method.md §3).
 # Same plant and schedule as paper.yaml; only the evaluation preset differs.
 name: paper-output
 plant:

@@ -1,18 +1,14 @@
-"""Shared fixtures: the paper's example (the canonical problem) and small helpers."""
+"""Shared fixtures: the paper's example (the canonical problem), its designs, and the first step
+of Algorithm 1 on four specs (helpers that are not fixtures are in tests/support.py)."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
-import numpy as np
 import pytest
 
 from mrdesign.design.algorithm import synthesize
-from mrdesign.spec import load_spec
+from mrdesign.spec import load_spec, spec_from_text
 
-ROOT = Path(__file__).resolve().parents[1]
-SPECS = ROOT / "specs"
-DATA = ROOT / "tests" / "data"
+from tests.support import SISO_M2, SPECS, first_step
 
 
 @pytest.fixture(scope="session")
@@ -36,10 +32,8 @@ def output_result():
     return synthesize(load_spec(SPECS / "paper-output.yaml"), iterations=5)
 
 
-def random_periodic(rng, M, N, nd, p, rho=0.8):
-    """A random stable periodic system (A_k, B_k, C_k, D_k) with ρ(Φ) <= rho**M."""
-    Ak = rng.normal(size=(M, N, N))
-    for k in range(M):
-        Ak[k] *= rho / max(np.abs(np.linalg.eigvals(Ak[k])).max(), np.linalg.norm(Ak[k], 2))
-    return (Ak, rng.normal(size=(M, N, nd)), rng.normal(size=(M, p, N)),
-            rng.normal(size=(M, p, nd)) * 0.3)
+@pytest.fixture(params=["paper", "patterns", "single-rate", "siso-M2"])
+def step(request):
+    name = request.param
+    spec = spec_from_text(SISO_M2) if name == "siso-M2" else load_spec(SPECS / f"{name}.yaml")
+    return first_step(spec)

@@ -10,7 +10,7 @@ import pytest
 import mrdesign
 from mrdesign import analyze, load_spec, simulate, synthesize
 
-from .conftest import ROOT, SPECS
+from tests.support import ROOT, SPECS
 
 
 def readme_example() -> str:

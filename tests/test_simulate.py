@@ -114,7 +114,7 @@ def test_simulate_csv_and_overrides(paper_npz, tmp_path):
 
 
 def test_synth_plot(tmp_path):
-    from .conftest import SPECS
+    from tests.support import SPECS
     r = runner.invoke(app, ["synth", str(SPECS / "paper.yaml"), "-n", "2", "-q", "--out",
                             str(tmp_path / "p"), "--plot", str(tmp_path / "f")], env=ENV)
     assert r.exit_code == 0

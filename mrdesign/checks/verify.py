@@ -1,4 +1,4 @@
-"""Checks of a design that do not depend on how it was made (METHOD §4, §5, §9).
+"""Checks of a design that do not depend on how it was made (docs/method.md §4, §5, §9).
 
 Stability from the eigenvalues of monodromy matrices; γ from the analysis LMI (A); the same γ
 by the lifted H∞ norm; and the LMI certificate re-assembled in numpy.
@@ -71,7 +71,7 @@ class Certificate:
 
 def check_certificate(P: np.ndarray, gamma: float, Acl: np.ndarray, Bcl: np.ndarray,
                       E1k: np.ndarray, E2k: np.ndarray, status: str = "optimal") -> Certificate:
-    """Eigenvalues in numpy of (A) (METHOD §5) for the given P_k and γ."""
+    """Eigenvalues in numpy of (A) (docs/method.md §5) for the given P_k and γ."""
     M = P.shape[0]
     top = max(float(np.linalg.eigvalsh(analysis_block(P, k, Acl, Bcl, E1k, E2k, gamma))[-1])
               for k in range(M))

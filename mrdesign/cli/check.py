@@ -101,7 +101,7 @@ def bound(
                             "the plant; `mrdesign analyze` reads it) and PREFIX.json.")] = None,
 ) -> None:
     """The best γ* any periodic controller of the design plant's order can reach with the same
-    sensing and actuation schedule (one convex SDP, METHOD §10).
+    sensing and actuation schedule (one convex SDP, docs/method.md §10).
 
     Every observer-based design is such a controller, so γ(Algorithm 1) >= γ* and γ/γ* is the
     design's optimality gap. The optimal controller is recovered from the SDP and its closed

@@ -59,7 +59,7 @@ def _render_synth(doc: dict) -> None:
 
 
 def synth(
-    spec: Annotated[Path, typer.Argument(help="The YAML spec (see SPEC.md / README).",
+    spec: Annotated[Path, typer.Argument(help="The YAML spec (docs/spec.md).",
                                          show_default=False)],
     out_prefix: Annotated[Optional[str], typer.Option(
         "--out", "-o", help="Prefix of the result files PREFIX.npz and PREFIX.json "
@@ -76,7 +76,7 @@ def synth(
     plot: Annotated[Optional[Path], typer.Option("--plot", help="Write gamma_history.png into "
                                                  "this folder (needs matplotlib).")] = None,
     no_bound: Annotated[bool, typer.Option("--no-bound", help="Skip the optimality bound "
-                                           "(METHOD §10) and the gap γ/γ*.")] = False,
+                                           "(docs/method.md §10) and the gap γ/γ*.")] = False,
     workers: Annotated[Optional[int], typer.Option(
         "--workers", "-w", min=1, help="Processes for Problem 1's independent blocks "
                                        "[default: the CPUs when M·N_d >= 100, else 1]; the "

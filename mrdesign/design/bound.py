@@ -1,7 +1,7 @@
-"""The best γ any periodic controller of the same order and schedule can reach (METHOD §10).
+"""The best γ any periodic controller of the same order and schedule can reach (docs/method.md §10).
 
 Every observer-based controller is a periodic controller of order N_d, so the convex SDP of
-METHOD §10 (the linearising change of variables of Scherer, Gahinet & Chilali, in periodic
+docs/method.md §10 (the linearising change of variables of Scherer, Gahinet & Chilali, in periodic
 form) bounds Algorithm 1 from below: γ(Algorithm 1) >= γ*, and their ratio is the design's
 optimality gap. The optimal controller is recovered from the SDP solution and its closed loop
 is checked with the lifted H∞ norm.
@@ -48,7 +48,7 @@ class BoundResult:
 
 def bound(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, direct: bool = False,
           backend: str = "clarabel", settings: Settings = DEFAULTS) -> BoundResult:
-    """Solve the METHOD §10 SDP, recover the controller and check it by the lifted norm.
+    """Solve the docs/method.md §10 SDP, recover the controller and check it by the lifted norm.
 
     The SDP is solved in balanced plant coordinates (:mod:`mrdesign.plant.scaling`); the
     controller maps y to u, so it is the same for the original plant."""
@@ -58,7 +58,7 @@ def bound(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, direct: bool = F
     plant_data(plant, E1k, E2k)            # BoundNotApplicable before any solve
     be, handles, info = solve_with_remedies(
         lambda be: bound_lmi(be, plant, E1k, E2k, direct, settings.init_margin), backend, {},
-        "optimality bound SDP (METHOD §10)", allow_inaccurate=True, settings=settings)
+        "optimality bound SDP (docs/method.md §10)", allow_inaccurate=True, settings=settings)
     ctrl = bound_controller(be, plant, E1k, E2k, handles, direct)
     Acl, Bcl, Ccl, Dcl = controller_closed_loop(plant, E1k, E2k, ctrl)
     rho = spectral_radius(monodromy(Acl))

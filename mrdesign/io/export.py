@@ -4,7 +4,7 @@
   MATLAB's page convention, ``F(:,:,k+1)`` is F_k: F (m, N_d, M), L (N_d, q, M), the design
   plant Ak Bk B2k Ck Dk, E1k E2k, the schedules S (M, q) and T (M, m), gamma and
   gamma_history, the dimensions and the spec text.
-* ``control``: the cyclic (LTI, METHOD §4) closed loop from d = [dv; dw] to z and the cyclic
+* ``control``: the cyclic (LTI, docs/method.md §4) closed loop from d = [dv; dw] to z and the cyclic
   controller from y to u, as discrete-time state-space matrices in an NPZ
   (``closed_loop_A`` ... ``controller_D``, no pickles); :func:`load_control` turns them into
   ``control.StateSpace`` objects with ``dt=True``. Their H∞ norm is the design's γ.

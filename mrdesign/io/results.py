@@ -1,4 +1,4 @@
-"""Result files (SPEC.md): PREFIX.npz with exactly the contract's keys, PREFIX.json with the
+"""Result files (docs/spec.md): PREFIX.npz with exactly the contract's keys, PREFIX.json with the
 scalars, histories, stability report, verification, solver statuses and timings.
 
 Both are written atomically: each goes to a temporary file in the target directory and is
@@ -25,7 +25,7 @@ from mrdesign.design.result import DesignResult
 from mrdesign.errors import ResultFileError
 from mrdesign.plant.periodic import DesignPlant
 
-#: the NPZ keys of SPEC.md, in order
+#: the NPZ keys of docs/spec.md, in order
 NPZ_KEYS = ("F", "L", "Ak", "Bk", "B2k", "Ck", "Dk", "E1k", "E2k", "S", "T", "gamma",
             "gamma_history", "spec_yaml")
 
@@ -204,7 +204,7 @@ def _read_npz(path: Path) -> dict[str, np.ndarray]:
 
 
 def load_design(path: str | Path) -> LoadedDesign:
-    """Read and check a design NPZ (SPEC.md keys; ``allow_pickle=False``).
+    """Read and check a design NPZ (docs/spec.md keys; ``allow_pickle=False``).
 
     Raises ResultFileError with a one-line reason for an unreadable, truncated or inconsistent
     file: a missing key, an object or non-numeric array, a wrong shape, NaN/Inf, a 0/1

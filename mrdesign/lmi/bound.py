@@ -1,4 +1,4 @@
-"""The optimality bound's SDP as problem data (METHOD §10): the linearising change of variables of
+"""The optimality bound's SDP as problem data (docs/method.md §10): the linearising change of variables of
 Scherer, Gahinet & Chilali in periodic form, for a general periodic controller of order N_d on
 the same schedule, and the controller recovered from its solution."""
 

@@ -1,5 +1,5 @@
 """The paper's dense cyclic forms as problem data: Theorem 5.1 (iii) with one full P̃, and
-Problem 1 (eq. 51) with that P̃ fixed (METHOD §4, §5, §7)."""
+Problem 1 (eq. 51) with that P̃ fixed (docs/method.md §4, §5, §7)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Cyclic reformulation (METHOD §4, the paper's eqs. 24-45).
+"""Cyclic reformulation (docs/method.md §4, the paper's eqs. 24-45).
 
 The cycled signal of v(k) holds v(k) in block ``k mod M`` of a column of M blocks and zeros
 elsewhere. A periodic system (A_k, B_k, C_k, D_k) becomes the LTI system

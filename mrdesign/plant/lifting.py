@@ -1,4 +1,4 @@
-"""Lifting over one period (METHOD §9) and the H∞ norm of the lifted LTI system.
+"""Lifting over one period (docs/method.md §9) and the H∞ norm of the lifted LTI system.
 
 The lifted system maps x(0) and the stacked disturbance [d(0); …; d(M-1)] to x(M) and the
 stacked output [z(0); …; z(M-1)]. It is LTI with the same l2-induced norm as the periodic

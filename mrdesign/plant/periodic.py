@@ -1,4 +1,4 @@
-"""The M-periodic design plant (METHOD §2), evaluation matrices and closed loop (§3).
+"""The M-periodic design plant (docs/method.md §2), evaluation matrices and closed loop (§3).
 
 All periodic quantities are stacks of shape (M, ·, ·): ``Ak[k]`` is A_k.
 """
@@ -56,7 +56,7 @@ class DesignPlant:
 
 
 def design_plant(A, B, B2, C, D, schedule: Schedule, input_model: str = "zero") -> DesignPlant:
-    """Build the periodic design plant of METHOD §2 for the ``zero`` or ``hold`` input model."""
+    """Build the periodic design plant of docs/method.md §2 for the ``zero`` or ``hold`` input model."""
     A, B, B2, C, D = (np.asarray(X, dtype=float) for X in (A, B, B2, C, D))
     M = schedule.M
     n, m = B.shape
@@ -118,7 +118,7 @@ def evaluation_matrices(plant: DesignPlant, preset: str | None = None, E1=None, 
 
 
 def closed_loop(plant: DesignPlant, F: np.ndarray, L: np.ndarray):
-    """Acl_k (M, 2N_d, 2N_d) and Bcl_k (M, 2N_d, m2+q2) of METHOD §3 on [x; e]."""
+    """Acl_k (M, 2N_d, 2N_d) and Bcl_k (M, 2N_d, m2+q2) of docs/method.md §3 on [x; e]."""
     Ak, Bk, B2k, Ck, Dk = plant.Ak, plant.Bk, plant.B2k, plant.Ck, plant.Dk
     M, N_d = plant.M, plant.N_d
     BF = Bk @ F

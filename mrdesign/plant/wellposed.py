@@ -1,4 +1,4 @@
-"""Is the multi-rate design problem well posed? Checked before any LMI (METHOD §1).
+"""Is the multi-rate design problem well posed? Checked before any LMI (docs/method.md §1).
 
 The periodic pair (A_k, C_k) is detectable iff its lifted pair over one period is: for every
 eigenvalue λ of the monodromy matrix Φ with |λ| >= 1, [Φ - λI; O] has full column rank, O the

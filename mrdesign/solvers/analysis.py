@@ -122,7 +122,7 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
     """min γ² s.t. (A), k = 0..M-1, for the closed loop (Acl, Bcl): (γ, P (M, N, N), info).
 
     ``gamma_ref`` sets the margin μ (module docstring); without it, γ_ref is the lifted H∞
-    norm of the loop (METHOD §9), or 1 when the loop is unstable (then (A) is infeasible).
+    norm of the loop (docs/method.md §9), or 1 when the loop is unstable (then (A) is infeasible).
 
     ``stable=True`` (the caller knows the loop is stable, e.g. from its finite lifted norm)
     leaves out the implied P_k ≽ μI cones (:func:`analysis_conic`), on every backend; the P

@@ -1,6 +1,6 @@
 """A log-barrier interior-point method for Problem 1's blocks, using their structure.
 
-With P fixed, Problem 1 (METHOD §7) is M independent small SDPs, one per k: minimise γ_k² over
+With P fixed, Problem 1 (docs/method.md §7) is M independent small SDPs, one per k: minimise γ_k² over
 the free entries θ of F_k, L_k subject to the block's LMI (A). Each starts from a known
 strictly feasible point: the old gains, with γ_k² a little above the least their LMI allows.
 So the classical feasible-start barrier method (Boyd & Vandenberghe, Convex Optimization,
@@ -19,9 +19,9 @@ H_ij = tr(S⁻¹A_i S⁻¹A_j) is a few Gram matrices of S⁻¹a_i and S⁻¹b_i
 of a general conic solver's dense s(s+1)/2-square scaling block), and all M blocks are one
 batched numpy computation per Newton step, with one factorisation of H for every t tried at
 that point (the step is affine in t), L⁻¹ by LAPACK's triangular inverse and the slack updated
-along the steps rather than rebuilt. (Tried for the analysis LMI too, with the Hessian
-in symmetric-Kronecker form: correct, but 40-180 Newton steps from a warm start against
-Clarabel's 14 primal-dual iterations, so slower on the paper; not kept, bench/README.md.)
+along the steps rather than rebuilt. (A barrier method does not suit the analysis LMI: from a
+warm start it takes 40-180 Newton steps where an interior-point method takes about 14
+iterations; the analysis uses mrdesign.solvers.ipm instead.)
 
 Any trouble (no strictly feasible start, a singular Newton system, too many steps) raises
 :class:`BarrierError`; the caller then solves the blocks with Clarabel.

@@ -222,7 +222,7 @@ class SolverCache:
     KKT system's pattern, its ordering and symbolic factorisation): 1.4 ms of the paper's
     ~22 ms analysis. Only for settings with chordal decomposition, presolve and
     equilibration off: with equilibration on, ``update`` would keep the first problem's
-    scaling (session 7: +1.7 iterations); the caller equilibrates (:func:`ruiz_scaling`)."""
+    scaling; the caller equilibrates (:func:`ruiz_scaling`)."""
 
     def __init__(self):
         self._solver, self._key, self._pattern = None, None, None

@@ -1,4 +1,4 @@
-"""The initial gains of Theorems 5.2 and 5.3 solved (METHOD §6)."""
+"""The initial gains of Theorems 5.2 and 5.3 solved (docs/method.md §6)."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """The analysis LMI of a large stable loop by a homogeneous self-dual interior-point method with
 a structured Newton system.
 
-The reduced analysis LMI (:func:`mrdesign.solvers.analysis.analysis_lmi` with ``stable=True``; METHOD §5,
+The reduced analysis LMI (:func:`mrdesign.solvers.analysis.analysis_lmi` with ``stable=True``; docs/method.md §5,
 no P_k ≽ μI cones) is, with y = (P_0, ..., P_{M-1}, γ²) and W_k = [Acl_k Bcl_k],
 
     minimise γ²  s.t.  Z_k(y) = -E_k'E_k - μI - W_k'P_{k+1}W_k + [P_k 0; 0 0] + γ²Jγ ≽ 0
@@ -322,7 +322,7 @@ def restore_state_blocks(lmi: AnalysisLMI, y: np.ndarray,
     (``ipm_golden_steps``). :func:`restore_margin` moves by the violation of the whole of Z and lowers γ²
     after: where P is ill-conditioned that violation is in the coupling, which γ² alone can
     absorb, and its move of P costs γ far more (`paper-output`, congruence-scaled: median
-    1.5e-5 above the norm against 3.7e-5, session 12). None if no t gives a point that
+    1.5e-5 above the norm against 3.7e-5). None if no t gives a point that
     passes Z ≽ 0 (with γ² raised by up to 1e-8 relative for rounding) or y has no
     interior direction."""
     N = lmi.N
@@ -391,9 +391,8 @@ def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
              settings: Settings = DEFAULTS):
     """min γ² s.t. the reduced analysis LMI with margin μ: (γ², P (M, N, N), iterations,
     seconds, the minimum eigenvalue of the blocks Z_k at the returned point, ≥ 0). Raises
-    :class:`StructuredError` when the method fails. It starts from its default point
-    (bench/README.md: a warm start from the previous analysis was faster but gave Algorithm 1
-    a worse P)."""
+    :class:`StructuredError` when the method fails. It starts from its default point: a warm
+    start from the previous analysis is faster but gives Algorithm 1 a worse P."""
     lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
 
     def kkt(r, rti):

@@ -1,4 +1,4 @@
-"""YAML spec → validated, frozen :class:`Spec` (SPEC.md).
+"""YAML spec → validated, frozen :class:`Spec` (docs/spec.md).
 
 Every problem is collected with its path (``plant.B``, ``sensors[1].offset``) and what was
 expected, and all of them are raised together as one :class:`~mrdesign.errors.SpecError`

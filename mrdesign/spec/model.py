@@ -40,7 +40,7 @@ class DesignOptions:
 
 @dataclass(frozen=True)
 class SimulationOptions:
-    """The ``simulation`` block; defaults are the paper's run (METHOD §11)."""
+    """The ``simulation`` block; defaults are the paper's run (docs/method.md §11)."""
 
     steps: int = 600
     noise_off_after: int = 500

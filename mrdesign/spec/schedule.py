@@ -1,4 +1,4 @@
-"""Multi-rate schedule (METHOD §2): channel periods/offsets/patterns → S_k, T_k, M.
+"""Multi-rate schedule (docs/method.md §2): channel periods/offsets/patterns → S_k, T_k, M.
 
 A channel is active at k iff its pattern (over its own period) is 1 at ``k mod len(pattern)``;
 ``period`` with ``offset`` o is the pattern with a single 1 at o. M is the lcm of the channels'

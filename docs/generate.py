@@ -1,0 +1,150 @@
+"""Regenerate the parts of the docs that are made from the code and from data:
+
+* docs/spec.md, between ``<!-- generated: spec-fields -->`` and ``<!-- end: spec-fields -->``:
+  the spec's fields, from the tables of mrdesign/spec/model.py (the loader and the JSON Schema
+  read the same tables);
+* docs/settings.md: every field of mrdesign.settings.Settings with its default and doc line;
+* README.md, between ``<!-- generated: bench -->`` and ``<!-- end: bench -->``: the latest
+  benchmark table, from bench/results/*.json (the newest file).
+
+    python docs/generate.py            # rewrite them
+    python docs/generate.py --check    # exit 1 if any is out of date (a test runs this)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _row(*cells) -> str:
+    return "| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |"
+
+
+def _range(o) -> str:
+    parts = []
+    if o.minimum is not None:
+        parts.append(f">= {o.minimum:g}")
+    if o.exclusive_minimum is not None:
+        parts.append(f"> {o.exclusive_minimum:g}")
+    if o.maximum is not None:
+        parts.append(f"<= {o.maximum:g}")
+    if o.exclusive_maximum is not None:
+        parts.append(f"< {o.exclusive_maximum:g}")
+    if o.choices:
+        parts.append(" \\| ".join(o.choices))
+    return ", ".join(parts)
+
+
+def spec_fields() -> str:
+    from mrdesign.spec import model as S
+
+    out = []
+    for title, table in (("top level", S.TOP_FIELDS), ("plant", S.PLANT_FIELDS),
+                         ("sensors[i], actuators[j]", S.CHANNEL_FIELDS),
+                         ("evaluation (matrices)", S.EVALUATION_FIELDS)):
+        out += [f"#### {title}", "", "| key | meaning |", "|---|---|"]
+        out += [_row(f"`{k}`", v) for k, v in table.items()]
+        out.append("")
+    defaults = {"design": S.DesignOptions(), "simulation": S.SimulationOptions()}
+    for title, table in (("design", S.DESIGN_OPTIONS), ("simulation", S.SIMULATION_OPTIONS),
+                         ("expect", S.EXPECT_OPTIONS)):
+        out += [f"#### {title}", "", "| key | type | range | default | meaning |",
+                "|---|---|---|---|---|"]
+        for k, o in table.items():
+            d = getattr(defaults.get(title), k, None) if title in defaults else None
+            shown = "—" if d is None else f"`{d}`"
+            out.append(_row(f"`{k}`", o.kind, _range(o) or "—", shown, o.description))
+        out.append("")
+    return "\n".join(out).rstrip() + "\n"
+
+
+def settings_page() -> str:
+    from mrdesign.settings import Settings
+
+    lines = ["# Settings", "",
+             "Every tolerance and heuristic of mrdesign is a field of "
+             "`mrdesign.settings.Settings`,",
+             "a frozen dataclass; `mrdesign.settings.DEFAULTS` is what every function uses "
+             "unless given",
+             "another (`synthesize(spec, settings=replace(DEFAULTS, verify_budget_s=30.0))`). "
+             "This page is",
+             "generated from the class (`python docs/generate.py`).", "",
+             "| field | default | meaning |", "|---|---|---|"]
+    for name, default, doc in Settings.table():
+        value = dict(default) if isinstance(default, dict) else default
+        if isinstance(value, dict) and value and all(isinstance(v, tuple) for v in
+                                                      value.values()):
+            value = {k: [dict(o) for o in v] for k, v in value.items()}
+        elif isinstance(value, tuple) and value and isinstance(value[0], dict):
+            value = [dict(o) for o in value]
+        lines.append(_row(f"`{name}`", f"`{value!r}`", doc))
+    return "\n".join(lines) + "\n"
+
+
+def bench_table() -> str | None:
+    """The newest results file as a Markdown table, or None when there is none."""
+    files = sorted((ROOT / "bench" / "results").glob("*.json"))
+    if not files:
+        return None
+    docs = [(json.loads(f.read_text()), f) for f in files]
+    doc, path = max(docs, key=lambda d: d[0].get("date", ""))
+    lines = [f"`make bench` on {doc['machine']['cpu']} ({doc['date']}, "
+             f"{doc['machine']['cores']} cores; `{path.relative_to(ROOT)}`):", "",
+             "| case | M | n | N_d | iterations | wall s | s/iter | γ | RSS MiB |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in doc["rows"]:
+        def f(key, fmt):
+            v = r.get(key)
+            return "—" if v is None or v != v else format(v, fmt)
+        lines.append(_row(r["case"], f("M", "d"), f("n", "d"), f("N_d", "d"),
+                          f("iterations", "d"), f("wall_s", ".2f"),
+                          f("s_per_iteration", ".3f"), f("gamma", ".4f"),
+                          f("peak_rss_mib", ".0f")))
+    return "\n".join(lines) + "\n"
+
+
+def _replace_block(text: str, name: str, body: str) -> str:
+    pattern = re.compile(rf"(<!-- generated: {name}[^>]*-->\n)(.*?)(<!-- end: {name} -->)",
+                         re.S)
+    if not pattern.search(text):
+        raise SystemExit(f"no '{name}' block")
+    return pattern.sub(lambda m: m.group(1) + body + m.group(3), text)
+
+
+def outputs() -> dict[Path, str]:
+    spec = ROOT / "docs" / "spec.md"
+    out = {spec: _replace_block(spec.read_text(), "spec-fields", spec_fields()),
+           ROOT / "docs" / "settings.md": settings_page()}
+    table = bench_table()
+    if table is not None:
+        readme = ROOT / "README.md"
+        out[readme] = _replace_block(readme.read_text(), "bench", table)
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--check", action="store_true", help="exit 1 if a file is out of date")
+    args = ap.parse_args()
+    stale = []
+    for path, text in outputs().items():
+        if not path.exists() or path.read_text() != text:
+            stale.append(path)
+            if not args.check:
+                path.write_text(text)
+    if args.check and stale:
+        print("out of date: " + ", ".join(str(p.relative_to(ROOT)) for p in stale),
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,91 @@
+"""`mrdesign batch`: statuses, JUnit XML, summary JSON, determinism across --jobs."""
+
+from __future__ import annotations
+
+import json
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from mrdesign.cli import app
+from tests.support import BATCH
+
+runner = CliRunner()
+ENV = {"COLUMNS": "120", "NO_COLOR": "1"}
+DATA = BATCH
+
+
+def run(*args):
+    return runner.invoke(app, [str(a) for a in args], env=ENV)
+
+
+@pytest.fixture(scope="module")
+def batch_runs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("batch")
+    out = {}
+    for jobs in (1, 2):
+        r = run("batch", DATA, "--out", d / f"out{jobs}", "--jobs", jobs, "--junit",
+                d / f"j{jobs}.xml", "--json", d / f"s{jobs}.json")
+        out[jobs] = (r, json.loads((d / f"s{jobs}.json").read_text()), d / f"j{jobs}.xml",
+                     d / f"out{jobs}")
+    return out
+
+
+def test_exit_code_and_statuses(batch_runs):
+    r, summary, _, outdir = batch_runs[2]
+    assert r.exit_code == 1
+    status = {s["spec"]: s["status"] for s in summary["specs"]}
+    assert status == {"invalid.yaml": "error", "nested/too-low.yaml": "failed",
+                      "passing.yaml": "passed"}
+    assert (summary["passed"], summary["failed"], summary["error"]) == (1, 1, 1)
+    assert (outdir / "passing.npz").exists() and (outdir / "nested" / "too-low.json").exists()
+    assert "1 passed, 1 failed, 1 error" in r.stdout
+
+
+def test_junit_xml(batch_runs):
+    _, _, junit, _ = batch_runs[2]
+    suite = ET.parse(junit).getroot()
+    assert suite.tag == "testsuite"
+    assert (suite.get("tests"), suite.get("failures"), suite.get("errors")) == ("3", "1", "1")
+    cases = {c.get("name"): c for c in suite.iter("testcase")}
+    assert set(cases) == {"invalid.yaml", "nested/too-low.yaml", "passing.yaml"}
+    assert cases["passing.yaml"].find("failure") is None
+    assert cases["passing.yaml"].find("error") is None
+    fail = cases["nested/too-low.yaml"].find("failure")
+    assert "expect.gamma_max" in fail.get("message")
+    err = cases["invalid.yaml"].find("error")
+    assert "sensors[0].period" in err.text and "desing" in err.text
+
+
+def test_jobs_1_and_2_give_the_same_summary(batch_runs):
+    def strip(summary):
+        keep = ("spec", "status", "M", "gamma", "gamma_bound", "gap", "failed", "stable")
+        return [{k: s.get(k) for k in keep} for s in summary["specs"]]
+    assert strip(batch_runs[1][1]) == strip(batch_runs[2][1])
+
+
+def test_jobs_1_and_2_write_the_same_gains(batch_runs):
+    import numpy as np
+    out1, out2 = batch_runs[1][3], batch_runs[2][3]
+    files = sorted(p.relative_to(out1) for p in out1.rglob("*.npz"))
+    assert files and files == sorted(p.relative_to(out2) for p in out2.rglob("*.npz"))
+    for f in files:
+        with np.load(out1 / f, allow_pickle=False) as a, np.load(out2 / f, allow_pickle=False) as b:
+            for key in ("F", "L", "gamma", "gamma_history"):
+                np.testing.assert_allclose(a[key], b[key], rtol=1e-9, atol=1e-12)
+
+
+def test_spec_without_expect_passes_when_stable(tmp_path):
+    (tmp_path / "a.yaml").write_text((DATA / "passing.yaml").read_text()
+                                     .replace("expect: {stable: true, gamma_max: 100}\n", ""))
+    r = run("batch", tmp_path, "--out", tmp_path / "o", "-j", "1", "-q")
+    assert r.exit_code == 0 and "1 passed, 0 failed, 0 errors" in r.stdout
+
+
+def test_bad_options_and_empty_folder(tmp_path):
+    assert run("batch", tmp_path).exit_code == 2                    # no spec inside
+    r = run("batch", tmp_path / "missing")
+    assert r.exit_code == 2 and "folder not found" in r.stderr
+    assert run("batch", DATA, "--jobs", "0").exit_code == 2

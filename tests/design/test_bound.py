@@ -1,0 +1,174 @@
+"""The optimality bound (docs/method.md §10): below every observer-based design, attained by its
+recovered controller, and equal to an independent LTI H∞ synthesis when single-rate."""
+
+from __future__ import annotations
+
+import json
+
+import cvxpy as cp
+import numpy as np
+import pytest
+import scipy.linalg
+from typer.testing import CliRunner
+
+from mrdesign.lmi.bound import BoundNotApplicable
+from mrdesign.design.bound import bound
+from mrdesign.cli import app
+from mrdesign.design.algorithm import synthesize
+from mrdesign.plant.periodic import plant_from_spec
+from mrdesign.spec import spec_from_dict
+
+from tests.support import SPECS
+from tests.support import random_spec
+
+runner = CliRunner()
+ENV = {"COLUMNS": "120", "NO_COLOR": "1"}
+
+
+def test_paper_bound_and_gap(paper_result):
+    r = bound(paper_result.plant, paper_result.E1k, paper_result.E2k)
+    assert r.info.status == "optimal"
+    assert r.gamma == pytest.approx(30.5945, abs=2e-3)           # docs/method.md §10: 30.59456
+    assert abs(r.lifted_hinf_norm - r.gamma) <= 1e-3 * r.gamma    # the controller attains it
+    assert r.rho_closed_loop < 1
+    assert paper_result.gamma >= r.gamma * (1 - 1e-5)
+    assert paper_result.gamma / r.gamma < 1.001                  # Algorithm 1 is near optimal
+    d = bound(paper_result.plant, paper_result.E1k, paper_result.E2k, direct=True)
+    assert d.gamma <= r.gamma * (1 + 1e-6)                        # a larger class does better
+    assert abs(d.lifted_hinf_norm - d.gamma) <= 1e-3 * d.gamma
+
+
+def test_bound_below_algorithm1_on_random_problems():
+    """On 12 seeded random problems (both input models) every bound the SDP solves reliably
+    is below the Algorithm 1 design and attained by its controller; at least 10 are."""
+    from mrdesign.design.bound import bound_summary
+    reliable = 0
+    models = set()
+    for seed in range(12):
+        rng = np.random.default_rng(500 + seed)
+        spec = random_spec(rng, max_size=40)
+        res = synthesize(spec, iterations=2)
+        doc, b = bound_summary(res.plant, res.E1k, res.E2k, res.gamma)
+        if not doc["reliable"]:
+            assert doc["gamma_bound"] is None and doc["gap"] is None and doc["reason"]
+            continue
+        reliable += 1
+        models.add(spec.input_model)
+        assert res.gamma >= b.gamma * (1 - 1e-5), (seed, res.gamma, b.gamma)
+        assert abs(b.lifted_hinf_norm - b.gamma) <= 1e-3 * b.gamma
+        assert doc["gap"] == pytest.approx(res.gamma / b.gamma)
+    assert reliable >= 10 and models == {"zero", "hold"}
+
+
+def _lti_hinf_projection(A, B1, B2, C1, C2, D11, D21):
+    """Discrete-time H∞ synthesis by the projection lemma (Gahinet & Apkarian 1994), with no
+    controller variables: an LMI formulation independent of docs/method.md §10 (D12 = 0, D22 = 0)."""
+    n, nd, p = A.shape[0], B1.shape[1], C1.shape[0]
+    NR = scipy.linalg.null_space(B2.T)                    # [B2' D12'] with D12 = 0
+    NS = scipy.linalg.null_space(np.hstack([C2, D21]))
+    R, S = cp.Variable((n, n), symmetric=True), cp.Variable((n, n), symmetric=True)
+    g = cp.Variable()
+    WR = scipy.linalg.block_diag(NR, np.eye(p))
+    MR = cp.bmat([[A @ R @ A.T - R, A @ R @ C1.T], [C1 @ R @ A.T, -g * np.eye(p) + C1 @ R @ C1.T]])
+    # the B1/D11 terms enter as + [B1; D11] (1/γ) [B1; D11]' — by a Schur complement:
+    BD = np.vstack([B1, D11])
+    LR = cp.bmat([[WR.T @ MR @ WR, WR.T @ BD], [BD.T @ WR, -g * np.eye(nd)]])
+    WS = NS
+    MS = cp.bmat([[A.T @ S @ A - S, A.T @ S @ B1], [B1.T @ S @ A, -g * np.eye(nd) + B1.T @ S @ B1]])
+    CD = np.hstack([C1, D11])
+    LS = cp.bmat([[WS.T @ MS @ WS, WS.T @ CD.T], [CD @ WS, -g * np.eye(p)]])
+    eps = 1e-7
+    cons = [(LR + LR.T) / 2 << -eps * np.eye(LR.shape[0]),
+            (LS + LS.T) / 2 << -eps * np.eye(LS.shape[0]),
+            cp.bmat([[R, np.eye(n)], [np.eye(n), S]]) >> eps * np.eye(2 * n)]
+    cp.Problem(cp.Minimize(g), cons).solve(solver="CLARABEL")
+    return float(g.value)
+
+
+def test_single_rate_bound_equals_lti_hinf_synthesis():
+    rng = np.random.default_rng(3)
+    n, m, q = 3, 1, 2
+    A = rng.normal(size=(n, n))
+    A *= 1.1 / np.abs(np.linalg.eigvals(A)).max()
+    B, C = rng.normal(size=(n, m)), rng.normal(size=(q, n))
+    spec = spec_from_dict({"plant": {"A": A.tolist(), "B": B.tolist(), "C": C.tolist()},
+                           "sensors": [{"period": 1}] * q, "actuators": [{"period": 1}] * m})
+    pl, _, E1k, E2k = plant_from_spec(spec)
+    assert pl.M == 1
+    # the projection lemma characterises controllers with a direct term, so compare --direct
+    b = bound(pl, E1k, E2k, direct=True)
+    assert abs(b.lifted_hinf_norm - b.gamma) <= 1e-3 * b.gamma
+    # the same LTI problem: d = [dv; dw], z = x, u = control, y = C x + dw
+    B1 = np.hstack([B, np.zeros((n, q))])
+    D21 = np.hstack([np.zeros((q, m)), np.eye(q)])
+    ref = _lti_hinf_projection(A, B1, B, np.eye(n), C, np.zeros((n, m + q)), D21)
+    assert abs(b.gamma - ref) <= 1e-3 * ref, (b.gamma, ref)
+
+
+def test_bound_not_applicable_when_z_uses_e(paper_spec):
+    import copy
+    import yaml
+    data = yaml.safe_load(paper_spec.source_text)
+    data["evaluation"] = {"E1": [[0, 0, 0, 1, 0, 0]]}     # z = e1
+    s = spec_from_dict(copy.deepcopy(data))
+    pl, _, E1k, E2k = plant_from_spec(s)
+    with pytest.raises(BoundNotApplicable, match="E12 = 0"):
+        bound(pl, E1k, E2k)
+
+
+def test_bound_cli_and_controller_file(tmp_path):
+    r = runner.invoke(app, ["bound", str(SPECS / "paper.yaml"), "--out", str(tmp_path / "b"),
+                            "--json"], env=ENV)
+    assert r.exit_code == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["reliable"] and doc["gamma_bound"] == pytest.approx(30.5947, abs=2e-3)
+    with np.load(tmp_path / "b.npz", allow_pickle=False) as z:
+        assert z["Ac"].shape == (12, 3, 3) and z["Bc"].shape == (12, 3, 2)
+        assert z["Cc"].shape == (12, 2, 3) and z["Dc"].shape == (12, 2, 2)
+    a = runner.invoke(app, ["analyze", "--gains", str(tmp_path / "b.npz"), "--json",
+                            "--rtol", "1e-3"], env=ENV)
+    assert a.exit_code == 0, a.stderr
+    rep = json.loads(a.stdout)
+    assert rep["lifted_hinf_norm"] == pytest.approx(doc["gamma_bound"], rel=1e-3)
+    assert rep["stability"]["rho_feedback"] is None and rep["stability"]["stable"]
+
+
+def test_synth_reports_gap(tmp_path):
+    r = runner.invoke(app, ["synth", str(SPECS / "paper.yaml"), "-n", "2", "--json",
+                            "--out", str(tmp_path / "p")], env=ENV)
+    doc = json.loads(r.stdout)
+    assert doc["gamma_bound"] == pytest.approx(30.5947, abs=2e-3)
+    assert doc["gap"] == pytest.approx(doc["gamma"] / doc["gamma_bound"])
+    assert doc["gap"] > 1
+    r = runner.invoke(app, ["synth", str(SPECS / "paper.yaml"), "-n", "1", "--json",
+                            "--no-bound", "--out", str(tmp_path / "q")], env=ENV)
+    assert "gap" not in json.loads(r.stdout)
+
+
+def test_synth_file_bound_from_its_thread_is_the_serial_one(tmp_path):
+    """synth_file computes the bound in a second thread while Algorithm 1 runs: the same
+    numbers as bound_summary called afterwards, bit for bit."""
+    from mrdesign.api import synth_file
+    from mrdesign.design.bound import bound_summary
+
+    _, res, doc = synth_file(SPECS / "paper.yaml", tmp_path / "p", iterations=1)
+    serial, _ = bound_summary(res.plant, res.E1k, res.E2k, res.gamma)
+    assert serial["reliable"] and doc["bound"]["reliable"]
+    assert doc["gamma_bound"] == serial["gamma_bound"]
+    assert doc["gap"] == serial["gap"] == res.gamma / serial["gamma_bound"]
+    assert doc["bound"]["controller_lifted_hinf_norm"] == serial["controller_lifted_hinf_norm"]
+
+
+def test_synth_file_failure_with_the_bound_running_writes_nothing(tmp_path, monkeypatch):
+    """Algorithm 1 failing while the bound's thread runs: its error comes out, no file."""
+    import mrdesign.design.algorithm
+    from mrdesign.api import synth_file
+    from mrdesign.errors import SolverError
+
+    def fail(*args, **kwargs):
+        raise SolverError("initial gains (Theorems 5.2, 5.3)", "infeasible")
+
+    monkeypatch.setattr(mrdesign.design.algorithm, "synthesize", fail)
+    with pytest.raises(SolverError, match="infeasible"):
+        synth_file(SPECS / "paper.yaml", tmp_path / "p", iterations=1)
+    assert list(tmp_path.iterdir()) == []

@@ -1,0 +1,100 @@
+"""The docs describe the code as it is: generated parts are current, the README's example output
+is what the command prints, links resolve, and no tracked file points outside the repository or
+keeps a development diary."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import sys
+
+import pytest
+from typer.testing import CliRunner
+
+from mrdesign.cli import app
+from tests.support import ROOT, SPECS
+
+
+def test_generated_docs_are_current():
+    """docs/spec.md's field tables, docs/settings.md and the README's bench table are what
+    docs/generate.py makes from the code and bench/results/."""
+    p = subprocess.run([sys.executable, str(ROOT / "docs" / "generate.py"), "--check"],
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+
+
+def _rows(block: str) -> dict[str, list[str]]:
+    """Table rows of a rich summary: label -> the row's text (continuation lines joined)."""
+    rows, last = {}, None
+    for line in block.splitlines():
+        cells = [c.strip() for c in line.strip("│").split("│")] if line.startswith("│") else []
+        if len(cells) != 2:
+            continue
+        label, value = cells
+        if label:
+            last = label
+            rows[label] = [value]
+        elif last is not None:
+            rows[last].append(value)
+    return {k: " ".join(v) for k, v in rows.items()}
+
+
+def _numbers(text: str) -> list[float]:
+    return [float(x) for x in re.findall(r"-?\d+\.\d+(?:e[-+]\d+)?|\d+(?=\s|$|\))", text)]
+
+
+def test_the_readme_example_is_what_synth_prints(tmp_path, monkeypatch):
+    """The README's first example, run: the same rows, the same numbers to 1e-3 (other CPUs'
+    rounding moves γ in the sixth digit), except the time."""
+    text = (ROOT / "README.md").read_text()
+    m = re.search(r"<!-- example: mrdesign (synth [^>]*) -->\n```\n\$ [^\n]*\n(.*?)```", text,
+                  re.S)
+    assert m, "README.md lost its <!-- example: ... --> block"
+    args = m.group(1).split()
+    (tmp_path / "specs").symlink_to(SPECS)
+    monkeypatch.chdir(tmp_path)
+    r = CliRunner().invoke(app, args, env={"COLUMNS": "80", "NO_COLOR": "1"})
+    assert r.exit_code == 0, r.output
+    want, got = _rows(m.group(2)), _rows(r.stdout)
+    assert list(want) == list(got)
+    for label in want:
+        if label == "time":
+            continue
+        a, b = _numbers(want[label]), _numbers(got[label])
+        assert len(a) == len(b), label
+        for x, y in zip(a, b):
+            assert y == pytest.approx(x, rel=1e-3, abs=1e-9), (label, want[label], got[label])
+    assert m.group(2).strip().splitlines()[-1] in r.stdout
+
+
+def test_links_in_the_docs_resolve():
+    for page in [ROOT / "README.md", *(ROOT / "docs").glob("*.md"), ROOT / "bench" / "README.md"]:
+        for target in re.findall(r"\]\(([\w./-]+\.(?:md|png|yaml|json|py))\)", page.read_text()):
+            assert (page.parent / target).exists(), f"{page.name}: {target}"
+
+
+def _tracked() -> list:
+    if shutil.which("git") is None or not (ROOT / ".git").exists():
+        pytest.skip("not a git checkout")
+    out = subprocess.run(["git", "ls-files"], capture_output=True, text=True, cwd=ROOT)
+    return [ROOT / f for f in out.stdout.split()]
+
+
+def test_no_file_points_outside_the_repository_or_keeps_a_diary():
+    """A clone has only its own files; history belongs in git and CHANGELOG.md, not in the code or
+    the docs (pytest's fixture scope is no diary)."""
+    # assembled, so that this file does not contain the words it looks for
+    outside, diary, scope = "../" + "shared", r"\bsess" + r"ions?\b", 'scope="sess' + 'ion"'
+    bad = []
+    for path in _tracked():
+        if path.name == "CHANGELOG.md" or path.suffix in (".npz", ".png") or not path.is_file():
+            continue
+        try:
+            text = path.read_text()
+        except UnicodeDecodeError:
+            continue
+        for i, line in enumerate(text.splitlines(), 1):
+            if outside in line or re.search(diary, line.replace(scope, ""), re.I):
+                bad.append(f"{path.relative_to(ROOT)}:{i}: {line.strip()[:80]}")
+    assert bad == []

@@ -1,0 +1,215 @@
+"""The structured analysis method (mrdesign.solvers.ipm): its Schur complement and block
+factor against dense algebra, its optimum against Clarabel and the lifted norm, its point
+checked by numpy eigenvalues, and the fallback to Clarabel."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from mrdesign.solvers import ipm as AI
+from mrdesign.solvers import ckernel
+from mrdesign.solvers import hsd
+from mrdesign.lmi.analysis import analysis_block
+from mrdesign.lmi.blocks import margin_for
+from mrdesign.solvers import analysis as SA
+from mrdesign.plant.lifting import lifted_norm
+
+from tests.support import random_periodic
+from mrdesign.settings import DEFAULTS
+from tests.support import ROOT
+
+#: the structured method for every loop size (N = 3 here)
+ANY_SIZE = replace(DEFAULTS, ipm_min_states=1)
+
+
+def _dense_G(L: AI.AnalysisLMI) -> np.ndarray:
+    """The columns A_i of 𝒜*, each (M, s, s) flattened."""
+    cols = []
+    for i in range(L.nv):
+        e = np.zeros(L.nv)
+        e[i] = 1.0
+        cols.append(L.adj(e).ravel())
+    return np.stack(cols, axis=1)
+
+
+def _problem(seed: int, M: int = 5, N: int = 3, nd: int = 2, p: int = 2):
+    rng = np.random.default_rng(seed)
+    return random_periodic(rng, M, N, nd, p, rho=0.85)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_adjoint_and_schur_complement_match_dense_algebra(seed):
+    Acl, Bcl, E1k, E2k = _problem(seed)
+    L = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, 1e-6)
+    G = _dense_G(L)
+    rng = np.random.default_rng(seed)
+    X = rng.standard_normal((L.M, L.s, L.s))
+    X = X + np.swapaxes(X, 1, 2)
+    # 𝒜 is the adjoint of 𝒜*
+    assert np.allclose(L.op(X), G.T @ X.ravel(), atol=1e-12)
+    R = rng.standard_normal((L.M, L.s, L.s))
+    U = R @ np.swapaxes(R, 1, 2) + np.eye(L.s)
+    H = np.stack([G.T @ (U @ G[:, i].reshape(L.M, L.s, L.s) @ U).ravel()
+                  for i in range(L.nv)], axis=1)
+    r = rng.standard_normal(L.nv)
+    x = L.schur(U)(r)
+    assert np.linalg.norm(H @ x - r) <= 1e-9 * np.linalg.norm(r)
+
+
+def test_block_factor_refuses_too_few_blocks():
+    with pytest.raises(AI.StructuredError):
+        AI.BlockCyclic(np.ones((2, 1, 1)), np.zeros((2, 1, 1)), np.zeros(2), 1.0)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_optimum_matches_clarabel_and_the_lifted_norm(seed):
+    Acl, Bcl, E1k, E2k = _problem(10 + seed, M=6)
+    nu = lifted_norm(Acl, Bcl, E1k, E2k)
+    mu = margin_for(nu)
+    g2, P, its, _, zmin = AI.analysis(Acl, Bcl, E1k, E2k, mu)
+    g_clarabel, _, _ = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    assert abs(np.sqrt(g2) - g_clarabel) <= 1e-6 * g_clarabel
+    assert abs(np.sqrt(g2) - nu) <= 1e-5 * nu
+    assert 0 < its <= DEFAULTS.hsd_max_iter
+    # the point itself, by numpy eigenvalues: every block of the LMI and every P_k
+    L = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    y = np.concatenate([P[:, L.pairs[0], L.pairs[1]].ravel(), [g2]])
+    Z = L.C + L.adj(y)
+    assert np.isclose(np.linalg.eigvalsh(Z)[:, 0].min(), zmin)
+    assert zmin >= -0.5 * mu
+    for k in range(L.M):
+        blk = analysis_block(P, k, Acl, Bcl, E1k, E2k, np.sqrt(g2))
+        assert np.linalg.eigvalsh(blk)[-1] < 0
+    assert np.linalg.eigvalsh(P)[:, 0].min() > 0
+
+
+def test_analysis_lmi_uses_it_for_large_problems(monkeypatch):
+    """From ipm_min_states on (here forced by ipm_min_states = 1; with N = 3 the method runs in C
+    when the kernel is built), with or without the compiled kernel."""
+    Acl, Bcl, E1k, E2k = _problem(20, M=6)
+    nu = lifted_norm(Acl, Bcl, E1k, E2k)
+    g0, _, info0 = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    assert info0.method == "clarabel"            # small: below ipm_min_states
+    monkeypatch.setenv(ckernel.ENV, "numpy")
+    gn, _, infon = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=ANY_SIZE)
+    assert infon.method == "structured" and abs(gn - g0) <= 1e-6 * g0
+    monkeypatch.delenv(ckernel.ENV)
+    g1, P1, info1 = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=ANY_SIZE)
+    assert info1.method == "structured" and info1.status == "optimal"
+    assert abs(g1 - g0) <= 1e-6 * g0
+    # not for the full problem (an unstable or unknown loop), nor with explicit settings
+    _, _, info2 = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=False, settings=ANY_SIZE)
+    assert info2.method == "clarabel"
+
+
+def test_failure_falls_back_to_clarabel(monkeypatch):
+    Acl, Bcl, E1k, E2k = _problem(21, M=6)
+    nu = lifted_norm(Acl, Bcl, E1k, E2k)
+
+    def broken(*args, **kwargs):
+        raise AI.StructuredError("no convergence in 30 iterations")
+
+    monkeypatch.setattr(AI, "analysis", broken)
+    g, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=ANY_SIZE)
+    assert info.method == "clarabel after structured" and abs(g - nu) <= 1e-5 * nu
+    _, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, structured=False,
+                                     settings=ANY_SIZE)
+    assert info.method == "clarabel"
+
+
+def test_a_point_short_of_the_margin_is_not_used(monkeypatch):
+    Acl, Bcl, E1k, E2k = _problem(22, M=6)
+    nu = lifted_norm(Acl, Bcl, E1k, E2k)
+    real = AI.analysis
+
+    def short(*args, **kwargs):
+        g2, P, its, t, _ = real(*args, **kwargs)
+        return g2, P, its, t, -1.0                # an LMI block violated by 1
+    monkeypatch.setattr(AI, "analysis", short)
+    _, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=ANY_SIZE)
+    assert info.method == "clarabel after structured"
+
+
+@pytest.mark.parametrize("excess, method", [(0.5, "structured"),
+                                             (3.0, "clarabel after structured")])
+def test_a_point_above_the_optimum_is_used_within_its_tolerance(monkeypatch, excess, method):
+    """A structured point whose γ exceeds the exact norm by less than
+    structured_gamma_rtol (1e-4) is used; by more, Clarabel solves the problem."""
+    Acl, Bcl, E1k, E2k = _problem(23, M=6)
+    nu = lifted_norm(Acl, Bcl, E1k, E2k)
+    real = AI.analysis
+    assert DEFAULTS.structured_gamma_rtol == 1e-4
+
+    def high(*args, **kwargs):
+        g2, P, its, t, zmin = real(*args, **kwargs)
+        return (nu * (1 + excess * DEFAULTS.structured_gamma_rtol)) ** 2, P, its, t, zmin
+    monkeypatch.setattr(AI, "analysis", high)
+    g, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=ANY_SIZE)
+    assert info.method == method
+    if method == "structured":
+        assert g == pytest.approx(nu * (1 + excess * 1e-4), rel=1e-12)
+    else:
+        assert abs(g - nu) <= 1e-5 * nu
+
+
+def test_algorithm1_with_the_structured_analysis(monkeypatch):
+    """A loop with N = 10 states (n = 5, M = 6) runs Algorithm 1 with every analysis by the
+    structured method: its γ history is non-increasing, the design verifies, and it ends
+    within 1e-3 of the same run with Clarabel's analysis (a different point of each optimal
+    face, so not closer); its analysis γ equal the exact norms of the iterates."""
+    import sys
+    from pathlib import Path
+
+    from mrdesign.design.algorithm import synthesize
+    from mrdesign.spec import spec_from_dict
+
+    sys.path.insert(0, str(ROOT / "bench"))
+    from run import random_spec
+
+    spec = spec_from_dict(random_spec(5, 6, 501))
+    a = synthesize(spec, iterations=4)
+    assert dict(a.methods["analysis"]) == {"structured": 5}
+    assert a.ok
+    h = np.array(a.gamma_history)
+    assert np.all(np.diff(h) <= 1e-7 * h[:-1])
+    np.testing.assert_allclose(a.gamma_lmi_history, a.gamma_history, rtol=1e-5)
+    b = synthesize(spec, iterations=4,                        # Clarabel's analyses only
+                   settings=replace(DEFAULTS, structured_give_up=0))
+    assert dict(b.methods["analysis"]) == {"clarabel": 5}
+    assert abs(a.gamma - b.gamma) <= 1e-3 * b.gamma
+
+
+@pytest.mark.parametrize("fails, expect", [
+    # every call fails: given up after structured_give_up (2), Clarabel alone after that
+    (lambda i: True, {"clarabel after structured": 2, "clarabel": 3}),
+    # every second call fails: a success resets the count, it is never given up
+    (lambda i: i % 2 == 0, {"clarabel after structured": 3, "structured": 2}),
+])
+def test_algorithm1_gives_up_a_failing_structured_method(monkeypatch, fails, expect):
+    """The structured method stalling on every analysis of a run (the n = 12 sweep case) is
+    not tried again after two consecutive failures; the design is the same as Clarabel's."""
+    import sys
+    from pathlib import Path
+
+    from mrdesign.design.algorithm import synthesize
+    from mrdesign.spec import spec_from_dict
+
+    assert DEFAULTS.structured_give_up == 2
+    sys.path.insert(0, str(ROOT / "bench"))
+    from run import random_spec
+
+    real, calls = AI.analysis, []
+
+    def flaky(*args, **kwargs):
+        calls.append(1)
+        if fails(len(calls) - 1):
+            raise AI.StructuredError("stalled at a relative gap of 1.2e-04")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(AI, "analysis", flaky)
+    spec = spec_from_dict(random_spec(5, 6, 501))
+    a = synthesize(spec, iterations=4)
+    assert dict(a.methods["analysis"]) == expect
+    assert len(calls) == sum(v for k, v in expect.items() if "structured" in k)
+    assert a.ok
