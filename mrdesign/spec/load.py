@@ -70,7 +70,25 @@ def parse_yaml(text: str, source: str | None = None) -> Any:
 
 
 def load_spec(path: str | Path) -> Spec:
-    """Read and validate a spec file; raises :class:`SpecError` listing every problem."""
+    """Read and validate a spec file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A YAML spec (docs/spec.md).
+
+    Returns
+    -------
+    Spec
+        The validated, frozen spec: the plant matrices ``A B B2 C D``, ``sensors``,
+        ``actuators``, the schedule period ``M``, the design-plant order ``N_d``, and the
+        ``design``, ``simulation`` and ``expect`` blocks.
+
+    Raises
+    ------
+    SpecError
+        Every problem found, each naming its path (``plant.B: 3x2 expected ...``).
+    """
     p = Path(path)
     try:
         raw = p.read_bytes()
