@@ -99,6 +99,9 @@ def run_case(spec: Path, iterations: int | None, repeats: int, timeout: float,
             "wall_s": wall, "s_per_iteration": doc["timings"]["iterations_s"] / it,
             "gamma": doc["gamma"], "peak_rss_mib": max(rss), "status": doc["status"],
             "kernel": doc["solver"].get("barrier_kernel", "numpy"),
+            "m": doc["dimensions"]["m"], "q": doc["dimensions"]["q"],
+            "gamma_bound": doc.get("gamma_bound"), "gap": doc.get("gap"),
+            "verified": doc["verification"]["verified"],
             "runs_wall_s": [round(t, 3) for t in times]}
 
 
@@ -189,6 +192,31 @@ def commit() -> str | None:
     return p.stdout.strip() or None
 
 
+def corpus(iterations: int | None, timeout: float, only: str = "") -> list[dict]:
+    """Every plant of bench/plants/ (bench/plants/build.py makes them from bench/models/),
+    designed with the optimality bound, once each: the corpus table."""
+    head = (f"{'plant':8} {'n':>3} {'m':>2} {'q':>2} {'M':>3} {'iter':>5} {'wall s':>8} "
+            f"{'gamma':>11} {'gamma*':>11} {'gap':>8} {'status':>13} {'verified':>8}")
+    print(head, flush=True)
+    rows = []
+    for spec in sorted((BENCH / "plants").glob("*.yaml")):
+        if only not in spec.stem:
+            continue
+        r = {"case": spec.stem, **run_case(spec, iterations, 1, timeout, bound=True)}
+        rows.append(r)
+        if r["status"] in ("timeout", "failed"):
+            print(f"{spec.stem:8} {r['status']} after {r['wall_s']:.1f} s "
+                  f"{r.get('error', '')}", flush=True)
+            continue
+        def f(v, fmt):
+            return "—" if v is None else format(v, fmt)
+        print(f"{spec.stem:8} {r['n']:>3} {r['m']:>2} {r['q']:>2} {r['M']:>3} "
+              f"{r['iterations']:>5} {r['wall_s']:>8.1f} {r['gamma']:>11.5g} "
+              f"{f(r['gamma_bound'], '>11.5g')} {f(r['gap'], '>8.4f')} {r['status']:>13} "
+              f"{'yes' if r['verified'] else 'NO':>8}", flush=True)
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -206,11 +234,27 @@ def main() -> None:
                     "out [900]")
     ap.add_argument("--only", default="", help="run only the cases whose name contains this")
     ap.add_argument("--out", default="", help="results file [bench/results/MACHINE.json]")
+    ap.add_argument("--corpus", action="store_true", help="the real-plant corpus "
+                    "(bench/plants/) instead of the table: each plant designed with its bound")
+    ap.add_argument("--corpus-iterations", type=int, default=None,
+                    help="iterations of each corpus design [the specs' 60]")
     ap.add_argument("--instructions", type=int, default=0, metavar="N",
                     help="also count the paper's instructions at N iterations and at 0 with "
                     "valgrind's callgrind (repeatable whatever the host does; ~2 minutes for "
                     "N = 20) [0: off]")
     args = ap.parse_args()
+    if args.corpus:
+        rows = corpus(args.corpus_iterations, args.case_timeout, args.only)
+        m = machine()
+        doc = {"date": time.strftime("%Y-%m-%d"), "commit": commit(), "machine": m,
+               "iterations": args.corpus_iterations, "rows": rows}
+        out = (Path(args.out) if args.out else None if args.only
+               else BENCH / "results" / f"corpus-{machine_id(m)}.json")
+        if out is not None:
+            out.parent.mkdir(parents=True, exist_ok=True)
+            out.write_text(json.dumps(doc, indent=2) + "\n")
+            print(f"(wrote {out})")
+        return
     sweep_it = None if args.full else args.sweep_iterations
     cases = [("paper, with bound", ROOT / "specs/paper.yaml", None, args.repeats),
              ("paper", ROOT / "specs/paper.yaml", None, args.repeats),
