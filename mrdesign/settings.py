@@ -155,8 +155,10 @@ class Settings:
 
     # -- the homogeneous self-dual method (mrdesign.solvers.hsd, and the C kernel) -------------
     hsd_reltol: float = _s(1e-6, "stopping: relative duality gap")
-    hsd_reltol_ok: float = _s(1e-6, "compiled method: its last point within this gap is "
-                                    "returned when it fails or stops before hsd_reltol")
+    hsd_reltol_ok: float = _s(1e-4, "the last point within this gap (and hsd_dtol_ok) is "
+                                    "returned when the method stalls or runs out of iterations")
+    hsd_dtol_ok: float = _s(1e-1, "... and within this dual residual (the caller checks the "
+                                  "point's γ against the exact norm)")
     hsd_ptol: float = _s(1e-7, "stopping: primal residual, relative to max(1, ‖h‖)")
     hsd_dtol: float = _s(1e-3, "stopping: dual residual (normal-equation steps stall near "
                                "1e-5)")

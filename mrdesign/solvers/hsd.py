@@ -18,6 +18,11 @@ solvers) to ``hsd_dtol``; a solve that stalls far from the tolerance is abandone
 (``hsd_refinement``, off: the caller's KKT solver refines itself).
 
 Its stopping rule and steps are the ``hsd_*`` fields of :class:`mrdesign.settings.Settings`.
+When the rule is not met (out of iterations, or a stall), the last point whose primal residual
+met ``hsd_ptol``, whose relative gap was within ``hsd_reltol_ok`` and whose dual residual within
+``hsd_dtol_ok`` is returned, if there was one: the dual residual of these normal-equation steps
+can grow while the primal point converges, and the caller checks that point's γ against the
+exact norm.
 
 The caller's ``kkt(r, rti)`` returns ``f(bx, bz) -> (ux, W uz)`` solving
 [[0, G'], [G, -W'W]] [ux; uz] = [bx; bz] for the scaling given by the stacked r and r⁻ᵀ.
@@ -71,6 +76,8 @@ def solve(c: np.ndarray, G, Gt, h: np.ndarray, kkt, settings: Settings = DEFAULT
     reltol, ptol, dtol, max_iter = (settings.hsd_reltol, settings.hsd_ptol, settings.hsd_dtol,
                                     settings.hsd_max_iter)
     inftol, stall, stall_from = settings.hsd_inftol, settings.hsd_stall, settings.hsd_stall_from
+    reltol_ok, dtol_ok = settings.hsd_reltol_ok, settings.hsd_dtol_ok
+    saved = None            # the last point within reltol_ok and dtol_ok: returned on a stall
     eye = np.eye(s)
     resx0 = max(1.0, float(np.linalg.norm(c)))
     resz0 = max(1.0, float(np.sqrt(_dot(h, h))))
@@ -105,11 +112,15 @@ def solve(c: np.ndarray, G, Gt, h: np.ndarray, kkt, settings: Settings = DEFAULT
         pres, dres = resz / resz0, resx / resx0
         if pres <= ptol and dres <= dtol and relgap is not None and relgap <= reltol:
             return x / tau, it
+        if pres <= ptol and dres <= dtol_ok and relgap is not None and relgap <= reltol_ok:
+            saved = (x / tau, it)
         if hz < 0 and float(np.linalg.norm(hrx)) / resx0 / -hz <= inftol:
             raise HSDError("primal infeasible")
         if cx < 0 and float(np.sqrt(_dot(hrz, hrz))) / resz0 / -cx <= inftol:
             raise HSDError("dual infeasible")
         if it == max_iter:
+            if saved is not None:
+                return saved
             break
         # far from the tolerance and no longer converging (the gap not halved in hsd_stall
         # iterations): give up early, the caller has another solver
@@ -117,6 +128,8 @@ def solve(c: np.ndarray, G, Gt, h: np.ndarray, kkt, settings: Settings = DEFAULT
             history.append(relgap)
             if (it >= stall_from and relgap > 100 * reltol
                     and relgap > 0.5 * history[-1 - stall]):
+                if saved is not None:
+                    return saved
                 raise HSDError(f"stalled at a relative gap of {relgap:.1e}")
         try:
             if it == 0:
@@ -218,4 +231,6 @@ def solve(c: np.ndarray, G, Gt, h: np.ndarray, kkt, settings: Settings = DEFAULT
         z = rti @ L @ _tr(rti)                              # W⁻¹ diag(λ)
         kappa, tau = lt / dgi, lt * dgi
         gap = (float(np.sqrt((lam * lam).sum())) / tau) ** 2
+    if saved is not None:
+        return saved
     raise HSDError(f"no convergence in {max_iter} iterations")

@@ -213,3 +213,30 @@ def test_algorithm1_gives_up_a_failing_structured_method(monkeypatch, fails, exp
     assert dict(a.methods["analysis"]) == expect
     assert len(calls) == sum(v for k, v in expect.items() if "structured" in k)
     assert a.ok
+
+
+@pytest.mark.parametrize("kernel", ["c", "numpy"])
+def test_a_stalled_dual_still_gives_the_primal_optimum(kernel, monkeypatch):
+    """The first analysis of the corpus' L-1011 model (bench/plants/ac6.yaml, N = 14): the
+    dual residual of the normal-equation steps grows while the primal point converges, so the
+    gap stops near 2e-6 and the stopping rule (1e-6) is never met. The last point within
+    hsd_reltol_ok and hsd_dtol_ok is returned, at the exact norm to 1e-5 and inside the LMI
+    (numpy eigenvalues); with those tolerances as tight as the rule's, the method fails."""
+    from mrdesign.plant.periodic import closed_loop
+    from mrdesign.spec import load_spec
+    from tests.support import first_step
+
+    if kernel == "c" and not ckernel.available():
+        pytest.skip("the C extension is not built")
+    if kernel == "numpy":
+        monkeypatch.setenv(ckernel.ENV, "numpy")
+    plant, E1k, E2k, F, L, _, nu = first_step(load_spec(ROOT / "bench/plants/ac6.yaml"))
+    Acl, Bcl = closed_loop(plant, F, L)
+    mu = margin_for(nu)
+    g2, P, its, _, zmin = AI.analysis(Acl, Bcl, E1k, E2k, mu)
+    assert nu * (1 - 1e-9) <= np.sqrt(g2) <= nu * (1 + 1e-5) and zmin >= 0
+    lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    assert np.linalg.eigvalsh(lmi.C + lmi.adj(lmi.pack(P, g2)))[:, 0].min() >= 0
+    strict = replace(DEFAULTS, hsd_reltol_ok=DEFAULTS.hsd_reltol, hsd_dtol_ok=DEFAULTS.hsd_dtol)
+    with pytest.raises(AI.StructuredError):
+        AI.analysis(Acl, Bcl, E1k, E2k, mu, strict)

@@ -823,6 +823,7 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, cons
         return H_SIZE;
     const double RELTOL = opt[MRD_O_reltol], RELTOL_OK = opt[MRD_O_reltol_ok];
     const double PTOL = opt[MRD_O_ptol], DTOL = opt[MRD_O_dtol], INFTOL = opt[MRD_O_inftol];
+    const double DTOL_OK = opt[MRD_O_dtol_ok];
     const double STEP = opt[MRD_O_step], ridge = opt[MRD_O_ridge];
     const int refine = (int)opt[MRD_O_refine], MAX_ITER = (int)opt[MRD_O_max_iter];
     const int STALL = (int)opt[MRD_O_stall], STALL_FROM = (int)opt[MRD_O_stall_from];
@@ -970,7 +971,7 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, cons
             status = H_OK;
             goto done;
         }
-        if (pres <= PTOL && dres <= DTOL && has_gap && relgap <= RELTOL_OK) {
+        if (pres <= PTOL && dres <= DTOL_OK && has_gap && relgap <= RELTOL_OK) {
             /* good enough, kept in case the method fails before RELTOL */
             for (int i = 0; i < nv; i++)
                 y_out[i] = x[i] / tau;
