@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-all test-kernels bench batch docs clean
+.PHONY: demo test test-all test-kernels bench bench-corpus batch docs clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -38,6 +38,11 @@ batch: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python -m compileall -q mrdesign
 	$(BIN)/python bench/run.py
+	$(BIN)/python docs/generate.py
+
+# the real-plant corpus (bench/plants/), each plant designed with its bound: about half an hour
+bench-corpus: $(STAMP)
+	$(BIN)/python bench/run.py --corpus
 	$(BIN)/python docs/generate.py
 
 # the parts of README.md and docs/ made from the code and from bench/results/

@@ -5,7 +5,8 @@
   read the same tables);
 * docs/settings.md: every field of mrdesign.settings.Settings with its default and doc line;
 * README.md, between ``<!-- generated: bench -->`` and ``<!-- end: bench -->``: the latest
-  benchmark table, from bench/results/*.json (the newest file).
+  benchmark table, from bench/results/*.json (the newest file); and between the ``corpus``
+  markers the latest real-plant corpus table (bench/results/corpus-*.json).
 
     python docs/generate.py            # rewrite them
     python docs/generate.py --check    # exit 1 if any is out of date (a test runs this)
@@ -89,7 +90,8 @@ def settings_page() -> str:
 
 def bench_table() -> str | None:
     """The newest results file as a Markdown table, or None when there is none."""
-    files = sorted((ROOT / "bench" / "results").glob("*.json"))
+    files = sorted(f for f in (ROOT / "bench" / "results").glob("*.json")
+                   if not f.name.startswith("corpus-"))
     if not files:
         return None
     docs = [(json.loads(f.read_text()), f) for f in files]
@@ -109,6 +111,33 @@ def bench_table() -> str | None:
     return "\n".join(lines) + "\n"
 
 
+def corpus_table() -> str | None:
+    """The newest corpus results (bench/run.py --corpus) as a Markdown table, or None."""
+    files = sorted((ROOT / "bench" / "results").glob("corpus-*.json"))
+    if not files:
+        return None
+    docs = [(json.loads(f.read_text()), f) for f in files]
+    doc, path = max(docs, key=lambda d: d[0].get("date", ""))
+    its = doc.get("iterations") or "the specs' 60"
+    lines = [f"`bench/run.py --corpus` on {doc['machine']['cpu']} ({doc['date']}, "
+             f"{doc['machine']['cores']} cores, {its} iterations; "
+             f"`{path.relative_to(ROOT)}`):", "",
+             "| plant | n | m | q | M | iterations | wall s | γ | γ* | γ/γ* | status | verified |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in doc["rows"]:
+        if r.get("status") in ("timeout", "failed"):
+            lines.append(_row(r["case"], *["—"] * 5, f"{r['wall_s']:.0f}", "—", "—", "—",
+                              r["status"], "—"))
+            continue
+        def f(key, fmt):
+            v = r.get(key)
+            return "—" if v is None or v != v else format(v, fmt)
+        lines.append(_row(r["case"], r["n"], r["m"], r["q"], r["M"], r["iterations"],
+                          f("wall_s", ".1f"), f("gamma", ".5g"), f("gamma_bound", ".5g"),
+                          f("gap", ".4f"), r["status"], "yes" if r["verified"] else "**no**"))
+    return "\n".join(lines) + "\n"
+
+
 def _replace_block(text: str, name: str, body: str) -> str:
     pattern = re.compile(rf"(<!-- generated: {name}[^>]*-->\n)(.*?)(<!-- end: {name} -->)",
                          re.S)
@@ -121,10 +150,12 @@ def outputs() -> dict[Path, str]:
     spec = ROOT / "docs" / "spec.md"
     out = {spec: _replace_block(spec.read_text(), "spec-fields", spec_fields()),
            ROOT / "docs" / "settings.md": settings_page()}
-    table = bench_table()
-    if table is not None:
-        readme = ROOT / "README.md"
-        out[readme] = _replace_block(readme.read_text(), "bench", table)
+    readme = ROOT / "README.md"
+    text = readme.read_text()
+    for name, table in (("bench", bench_table()), ("corpus", corpus_table())):
+        if table is not None:
+            text = _replace_block(text, name, table)
+    out[readme] = text
     return out
 
 
