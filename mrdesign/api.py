@@ -20,6 +20,7 @@ from mrdesign.errors import SpecError
 from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.io.results import LoadedDesign, load_design
 from mrdesign.spec import Spec, load_spec
+from mrdesign.spec.frommodel import spec_from_statespace  # noqa: F401 - part of the API
 
 if TYPE_CHECKING:                       # imported lazily: `import mrdesign` stays light
     from mrdesign.design.result import DesignResult
@@ -274,8 +275,8 @@ def plot_design(d: LoadedDesign, spec, trace, directory: str | Path) -> list[Pat
     files = [plots.plot_gamma_history(d.gamma_history, out / "gamma_history.png",
                                       f"{spec.name}: γ by iteration")]
     if trace is not None:
-        files.append(plots.plot_states(trace, spec.n, out / "states.png"))
-        files.append(plots.plot_errors(trace, spec.n, out / "errors.png"))
+        files.append(plots.plot_states(trace, spec.n, out / "states.png", spec.sample_time))
+        files.append(plots.plot_errors(trace, spec.n, out / "errors.png", spec.sample_time))
     files.append(plots.plot_schedule(d.plant.S, d.plant.T, [c.name for c in spec.sensors],
                                      [c.name for c in spec.actuators], out / "schedule.png"))
     return files

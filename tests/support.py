@@ -20,6 +20,14 @@ DATA = ROOT / "tests" / "data"
 #: the folder of specs the batch tests run
 BATCH = DATA / "batch"
 
+#: a continuous-time cart (rates in Hz and periods in seconds, 10 ms steps)
+CART = {"name": "cart", "sample_time": 0.01,
+        "plant": {"domain": "continuous", "A": [[0, 1], [2, -1]], "B": [[0], [1]],
+                  "B2": [[0.5], [0.2]], "C": [[1, 0], [0, 1]]},
+        "sensors": [{"name": "cam", "rate_hz": 25}, {"name": "imu", "rate_hz": 100}],
+        "actuators": [{"name": "motor", "period_s": 0.02}],
+        "design": {"iterations": 4}}
+
 #: a scalar plant sensed every second step
 SISO_M2 = """
 plant: {A: [[1.2]], B: 1, C: 1}

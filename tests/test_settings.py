@@ -21,7 +21,9 @@ NOT_TUNING = {"EXECUTORS", "FORMATS", "SUFFIX", "NPZ_KEYS", "CONTROLLER_KEYS", "
               "DEFAULT_CYCLIC_LIMIT", "DEFAULT_MAX_PERIOD", "MAX_DIMENSION",
               "MAX_CHANNEL_PERIOD", "MAX_TEMPLATE_DIMENSION", "DEFAULTS", "ABI", "MAX_BLOCK",
               "HSD_OPTIONS", "STATUS_RANK", "SENSOR_PERIODS", "ACTUATOR_PERIODS",
-              "DESIGN_OPTIONS", "SIMULATION_OPTIONS", "EXPECT_OPTIONS"}
+              "DESIGN_OPTIONS", "SIMULATION_OPTIONS", "EXPECT_OPTIONS", "DOMAINS", "PLANT_MATRICES",
+              "CONTINUOUS_KEYS", "OPTIONAL_KEYS",
+              "WHOLE_STEPS_RTOL"}          # the spec format: a rate is whole steps to 1e-9
 
 
 def test_every_field_has_a_doc_line_and_a_default():

@@ -46,17 +46,25 @@ def new(
     outputs: Annotated[int, typer.Option("--outputs", "-q", min=1, help="Outputs q (sensors)."
                                          )] = 2,
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing file.")] = False,
+    from_mat: Annotated[Optional[Path], typer.Option(
+        "--from-mat", help="Make the spec from a MATLAB file's A, B, C (D, Ts optional; Ts = 0 "
+                           "or a continuous model needs --sample-time).")] = None,
+    sample_time: Annotated[Optional[float], typer.Option(
+        "--sample-time", min=0.0, help="Seconds per step of the schedule (with --from-mat).")
+    ] = None,
 ) -> None:
-    """Write a commented template spec to start from.
+    """Write a commented template spec to start from, or the spec of a MATLAB model.
 
     The template validates and designs as written (a placeholder plant with one unstable
     mode, sensors at periods 1, 2, 4, actuators at 1, 3); replace the plant and the
-    schedule with yours. Refuses to overwrite a file unless --force.
+    schedule with yours. With --from-mat FILE.mat the plant is the file's A, B, C (a
+    continuous model, Ts = 0, is discretised by zero-order hold at --sample-time) and every
+    channel runs every step: set their periods. Refuses to overwrite a file unless --force.
     """
     def run():
         from mrdesign.spec.template import write_template
 
-        p = write_template(path, states, inputs, outputs, force)
+        p = write_template(path, states, inputs, outputs, force, from_mat, sample_time)
         out.print(f"wrote {escape(str(p))}; next: mrdesign synth {escape(str(p))}")
 
     guard(run)

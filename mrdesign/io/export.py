@@ -4,14 +4,16 @@
   MATLAB's page convention, ``F(:,:,k+1)`` is F_k: F (m, N_d, M), L (N_d, q, M), the design
   plant Ak Bk B2k Ck Dk, E1k E2k, the schedules S (M, q) and T (M, m), gamma and
   gamma_history, the dimensions and the spec text.
-* ``control``: the cyclic (LTI, docs/method.md §4) closed loop from d = [dv; dw] to z and the cyclic
-  controller from y to u, as discrete-time state-space matrices in an NPZ
-  (``closed_loop_A`` ... ``controller_D``, no pickles); :func:`load_control` turns them into
-  ``control.StateSpace`` objects with ``dt=True``. Their H∞ norm is the design's γ.
+* ``control``: the cyclic (LTI, docs/method.md §4) plant (u → y), controller (y → u, with
+  python-control's sign: u = -K y), closed loop (d = [dv; dw] → z) and generalized plant
+  ([dv; dw; u] → [z; y]), as state-space matrices with their signal names and the sample time
+  in an NPZ (``plant_A`` ... ``controller_D``, no pickles); :func:`load_control` turns them into
+  named ``control.StateSpace`` objects (:mod:`mrdesign.io.statespace`).
 * ``json``: the gains, schedules, plant and γ as plain nested lists, for other tools.
 
 The observer-based controller is x̂(k+1) = (A_k - B_k F_k - L_k C_k) x̂ + L_k y(k),
-u(k) = -F_k x̂(k), i.e. (Ac_k, Bc_k, Cc_k, Dc_k) = (A_k - B_k F_k - L_k C_k, L_k, -F_k, 0).
+u(k) = -F_k x̂(k), i.e. (Ac_k, Bc_k, Cc_k, Dc_k) = (A_k - B_k F_k - L_k C_k, L_k, -F_k, 0) with
+u = Cc x̂ + Dc y (the MATLAB and JSON exports); the python-control export negates Cc, Dc.
 """
 
 from __future__ import annotations
@@ -71,7 +73,8 @@ def mat_bytes(d: LoadedDesign) -> bytes:
     out.update(E1k=_pages(d.E1k), E2k=_pages(d.E2k), S=p.S.astype(float), T=p.T.astype(float),
                gamma=float(d.gamma), gamma_history=np.atleast_2d(d.gamma_history),
                M=float(p.M), N_d=float(p.N_d), n=float(p.n), m=float(p.m), q=float(p.q),
-               spec_yaml=d.spec_yaml, mrdesign_version=__version__)
+               spec_yaml=d.spec_yaml, mrdesign_version=__version__,
+               Ts=np.nan if d.sample_time is None else float(d.sample_time))
     if d.controller is None:
         out.update(F=_pages(d.F), L=_pages(d.L))
     else:
@@ -92,25 +95,45 @@ def cyclic_systems(d: LoadedDesign) -> dict[str, tuple[np.ndarray, ...]]:
 
 
 def control_bytes(d: LoadedDesign) -> bytes:
+    from mrdesign.io.statespace import systems
+
     arrays = {}
-    for name, mats in cyclic_systems(d).items():
-        for letter, X in zip("ABCD", mats):
-            arrays[f"{name}_{letter}"] = X
+    for name, sysd in systems(d).items():
+        for letter in "ABCD":
+            arrays[f"{name}_{letter}"] = sysd[letter]
+        for kind in ("inputs", "outputs", "states"):
+            if sysd.get(kind) is not None:
+                arrays[f"{name}_{kind}"] = np.array(sysd[kind], dtype=str)
     arrays["gamma"] = np.array(float(d.gamma))
     arrays["M"] = np.array(d.plant.M)
+    arrays["sample_time"] = np.array(np.nan if d.sample_time is None else d.sample_time)
     buf = io.BytesIO()
     np.savez(buf, **arrays)
     return buf.getvalue()
 
 
 def load_control(path: str | Path) -> dict:
-    """``{"closed_loop": StateSpace, "controller": StateSpace}`` (dt=True) from an export."""
-    import control
+    """The named ``control.StateSpace`` systems of an export: ``plant``, ``controller``
+    (u = -K y: ``control.feedback(plant, controller)`` is the closed loop), ``closed_loop``
+    and, when z does not depend on the estimation error, ``generalized_plant``; dt is the
+    sample time (True when the spec gives none)."""
+    from mrdesign.io.statespace import to_statespace
 
     with np.load(path, allow_pickle=False) as z:
-        return {name: control.ss(z[f"{name}_A"], z[f"{name}_B"], z[f"{name}_C"],
-                                 z[f"{name}_D"], True)
-                for name in ("closed_loop", "controller")}
+        h = float(z["sample_time"]) if "sample_time" in z.files else float("nan")
+        dt = True if np.isnan(h) else h
+        names = sorted({f[:-2] for f in z.files if f.endswith("_A")})
+        out = {}
+        for name in names:
+            data = {letter: z[f"{name}_{letter}"] for letter in "ABCD"}
+            for kind in ("inputs", "outputs", "states"):
+                key = f"{name}_{kind}"
+                data[kind] = [str(s) for s in z[key]] if key in z.files else None
+            if data["inputs"] is None:      # an export without names
+                data["inputs"] = [f"u[{i}]" for i in range(data["B"].shape[1])]
+                data["outputs"] = [f"y[{i}]" for i in range(data["C"].shape[0])]
+            out[name] = to_statespace(data, dt)
+        return out
 
 
 def json_bytes(d: LoadedDesign) -> bytes:

@@ -60,29 +60,38 @@ def plot_gamma_history(history, path: Path, title: str = "") -> Path:
     return _save(fig, path)
 
 
-def plot_states(trace, n: int, path: Path) -> Path:
+def _time_axis(trace, sample_time: float | None):
+    """(the time axis, its label): seconds when the sample time is known, else steps k."""
+    if sample_time is None:
+        return trace.k, "k"
+    return trace.k * sample_time, "t [s]"
+
+
+def plot_states(trace, n: int, path: Path, sample_time: float | None = None) -> Path:
     """Plant states (solid) with their estimates (dashed) (the paper's Fig. 4)."""
     plt = require_matplotlib()
+    t, label = _time_axis(trace, sample_time)
     fig, axes = plt.subplots(n, 1, figsize=(7, 1.9 * n + 0.6), sharex=True, squeeze=False)
     for i, ax in enumerate(axes[:, 0]):
-        ax.plot(trace.k, trace.x[:, i], color=f"C{i}", lw=1.3, label=f"x{i + 1}")
-        ax.plot(trace.k, trace.xhat[:, i], color=f"C{i}", lw=1.3, ls="--",
+        ax.plot(t, trace.x[:, i], color=f"C{i}", lw=1.3, label=f"x{i + 1}")
+        ax.plot(t, trace.xhat[:, i], color=f"C{i}", lw=1.3, ls="--",
                 label=f"x̂{i + 1} (estimate)")
         ax.set_ylabel(f"x{i + 1}")
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper right", fontsize=8)
-    axes[-1, 0].set_xlabel("k")
+    axes[-1, 0].set_xlabel(label)
     axes[0, 0].set_title("Plant states and their estimates")
     return _save(fig, path)
 
 
-def plot_errors(trace, n: int, path: Path) -> Path:
+def plot_errors(trace, n: int, path: Path, sample_time: float | None = None) -> Path:
     """Estimation errors e = x - x̂ (the paper's Fig. 5)."""
     plt = require_matplotlib()
+    t, label = _time_axis(trace, sample_time)
     fig, ax = plt.subplots(figsize=(7, 3.6))
     for i in range(n):
-        ax.plot(trace.k, trace.e[:, i], lw=1.2, label=f"e{i + 1} = x{i + 1} - x̂{i + 1}")
-    ax.set_xlabel("k")
+        ax.plot(t, trace.e[:, i], lw=1.2, label=f"e{i + 1} = x{i + 1} - x̂{i + 1}")
+    ax.set_xlabel(label)
     ax.set_ylabel("estimation error")
     ax.set_title("Estimation error")
     ax.grid(True, alpha=0.3)

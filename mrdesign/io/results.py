@@ -27,7 +27,12 @@ from mrdesign.plant.periodic import DesignPlant
 
 #: the NPZ keys of docs/spec.md, in order
 NPZ_KEYS = ("F", "L", "Ak", "Bk", "B2k", "Ck", "Dk", "E1k", "E2k", "S", "T", "gamma",
-            "gamma_history", "spec_yaml")
+            "gamma_history", "spec_yaml", "sample_time")
+#: written for a continuous-time plant: its A, B, B2 as given (Ak, Bk, B2k hold their
+#: zero-order-hold discretisation)
+CONTINUOUS_KEYS = ("A_cont", "B_cont", "B2_cont")
+#: keys a reader does not require (files written before they existed)
+OPTIONAL_KEYS = ("sample_time",)
 
 
 def npz_arrays(result: DesignResult) -> dict[str, np.ndarray]:
@@ -37,6 +42,10 @@ def npz_arrays(result: DesignResult) -> dict[str, np.ndarray]:
         "Dk": pl.Dk, "E1k": result.E1k, "E2k": result.E2k, "S": pl.S, "T": pl.T,
         "gamma": np.array(result.gamma), "gamma_history": np.asarray(result.gamma_history),
         "spec_yaml": np.array(result.spec.source_text),
+        "sample_time": np.array(np.nan if result.spec.sample_time is None
+                                else float(result.spec.sample_time)),
+        **({} if result.spec.continuous is None else
+           dict(zip(CONTINUOUS_KEYS, (np.asarray(X) for X in result.spec.continuous)))),
     }
 
 
@@ -65,6 +74,10 @@ def result_dict(result: DesignResult, files: dict[str, str] | None = None) -> di
                        "N_d": pl.N_d, "p": int(result.E1k.shape[1]), "M": pl.M},
         "M": pl.M,
         "input_model": spec.input_model,
+        "sample_time": spec.sample_time,
+        "plant": {"domain": spec.domain,
+                  "continuous": None if spec.continuous is None else
+                  dict(zip(("A", "B", "B2"), (np.asarray(X).tolist() for X in spec.continuous)))},
         "evaluation": spec.evaluation.preset or "matrices",
         "formulation": spec.design.formulation,
         "status": result.status,
@@ -168,6 +181,7 @@ class LoadedDesign:
     gamma_history: np.ndarray
     spec_yaml: str
     controller: object | None = None   # mrdesign.lmi.bound.Controller for a controller file
+    sample_time: float | None = None   # seconds per step, when the spec gives it
 
 
 _CONTROLLER_NPZ_KEYS = ("Ac", "Bc", "Cc", "Dc", "Ak", "Bk", "B2k", "Ck", "Dk", "E1k", "E2k",
@@ -213,7 +227,8 @@ def load_design(path: str | Path) -> LoadedDesign:
     p = Path(path)
     z = _read_npz(p)
     is_controller = "Ac" in z and "F" not in z
-    required = _CONTROLLER_NPZ_KEYS if is_controller else NPZ_KEYS
+    required = _CONTROLLER_NPZ_KEYS if is_controller else tuple(
+        k for k in NPZ_KEYS if k not in OPTIONAL_KEYS)
     missing = [k for k in required if k not in z]
     if missing:
         kind = "a controller NPZ" if is_controller else "a design NPZ"
@@ -270,7 +285,24 @@ def load_design(path: str | Path) -> LoadedDesign:
         E1k=z["E1k"].astype(float), E2k=z["E2k"].astype(float), gamma=float(z["gamma"]),
         gamma_history=(np.array([float(z["gamma"])]) if is_controller
                        else z["gamma_history"].astype(float)),
-        spec_yaml=str(z["spec_yaml"]), controller=controller)
+        spec_yaml=str(z["spec_yaml"]), controller=controller,
+        sample_time=_sample_time(z, p))
+
+
+def _sample_time(z: dict, p: Path) -> float | None:
+    """The NPZ's sample_time (NaN for none), or None when it has none."""
+    if "sample_time" not in z:
+        return None
+    a = z["sample_time"]
+    if a.shape != () or a.dtype.kind not in "fiu":
+        raise ResultFileError(f"{p}: sample_time must be a number, got dtype {a.dtype} "
+                              f"shape {a.shape}")
+    h = float(a)
+    if np.isnan(h):
+        return None
+    if not (np.isfinite(h) and h > 0):
+        raise ResultFileError(f"{p}: sample_time must be positive seconds or NaN, got {h}")
+    return h
 
 
 def write_trace(trace, prefix: str | Path, spec, as_csv: bool = False,
@@ -282,16 +314,20 @@ def write_trace(trace, prefix: str | Path, spec, as_csv: bool = False,
     data_path = p.with_name(p.name + (".csv" if as_csv else ".npz"))
     json_path = p.with_name(p.name + ".json")
     arrays = trace.arrays()
+    h = spec.sample_time
+    if h is not None:
+        arrays = {"t": arrays["k"] * h, **arrays}      # seconds, when the spec gives them
     if as_csv:
         n_d = arrays["x"].shape[1]
-        cols = (["k"] + [f"x{i + 1}" for i in range(n_d)] + [f"xhat{i + 1}" for i in range(n_d)]
+        cols = (["t"] * (h is not None) + ["k"] + [f"x{i + 1}" for i in range(n_d)] + [f"xhat{i + 1}" for i in range(n_d)]
                 + [f"e{i + 1}" for i in range(n_d)]
                 + [f"u_{c.name}" for c in spec.actuators] + [f"y_{c.name}" for c in spec.sensors]
                 + [f"dv{i + 1}" for i in range(arrays["dv"].shape[1])]
                 + [f"dw{i + 1}" for i in range(arrays["dw"].shape[1])]
                 + [f"z{i + 1}" for i in range(arrays["z"].shape[1])])
-        table = np.column_stack([arrays["k"]] + [arrays[k] for k in
-                                                 ("x", "xhat", "e", "u", "y", "dv", "dw", "z")])
+        table = np.column_stack([arrays[k] for k in ("t", "k") if k in arrays]
+                                + [arrays[k] for k in ("x", "xhat", "e", "u", "y", "dv", "dw",
+                                                       "z")])
         buf = io.StringIO()
         np.savetxt(buf, table, delimiter=",", header=",".join(cols), comments="", fmt="%.12g")
         payload = buf.getvalue().encode("utf-8")
@@ -300,7 +336,7 @@ def write_trace(trace, prefix: str | Path, spec, as_csv: bool = False,
         np.savez(b, **arrays)
         payload = b.getvalue()
     doc = {"mrdesign_version": __version__, "spec": spec.name, "steps": int(len(trace.k)),
-           "seed": trace.seed, "gsim": trace.gsim,
+           "seed": trace.seed, "gsim": trace.gsim, "sample_time": h,
            "simulation": {"noise_off_after": spec.simulation.noise_off_after,
                           "process_noise_std": spec.simulation.process_noise_std,
                           "measurement_noise_std": spec.simulation.measurement_noise_std},

@@ -13,6 +13,8 @@ import numpy as np
 from mrdesign.spec.schedule import Channel, schedule_period
 
 INPUT_MODELS = ("zero", "hold")
+DOMAINS = ("discrete", "continuous")
+PLANT_MATRICES = ("A", "B", "B2", "C", "D")
 EVALUATION_PRESETS = ("state", "output")
 FORMULATIONS = ("periodic", "cyclic")
 DEFAULT_CYCLIC_LIMIT = 120
@@ -83,6 +85,13 @@ class Spec:
     expect: dict[str, Any] = field(default_factory=dict)
     source_text: str = ""
     path: str | None = None
+    #: seconds per step (the base period of the schedule), or None: time in steps only
+    sample_time: float | None = None
+    #: the plant as given: ``discrete``, or ``continuous`` (A, B, B2 above are then its
+    #: zero-order-hold discretisation at sample_time)
+    domain: str = "discrete"
+    #: the continuous-time (A, B, B2) as given, for ``domain: continuous``; else None
+    continuous: tuple | None = None
 
     @property
     def n(self) -> int:
@@ -113,6 +122,8 @@ class Spec:
 #: Schema (mrdesign.schema) are both made from these tables
 TOP_FIELDS = {
     "name": "Name of the design (default: the file name without .yaml).",
+    "sample_time": "Seconds per step, the base period of the schedule (optional; needed by "
+                   "plant.domain: continuous and by channels given in period_s or rate_hz).",
     "plant": "The plant x(k+1) = A x + B u + B2 dv, y = C x + D dw.",
     "sensors": "One entry per row of C, in order: when each output is read.",
     "actuators": "One entry per column of B, in order: when each input is updated.",
@@ -124,6 +135,8 @@ TOP_FIELDS = {
     "expect": "Expectations checked by synth --check and by batch.",
 }
 PLANT_FIELDS = {
+    "domain": "discrete (default: A, B, B2 per step) or continuous (dx/dt = A x + B u + B2 dv, "
+              "discretised by zero-order hold at sample_time).",
     "A": "n x n state matrix.",
     "B": "n x m input matrix.",
     "B2": "n x m2 process-noise input matrix (default: B).",
@@ -135,6 +148,9 @@ CHANNEL_FIELDS = {
     "period": "Active at k with (k - offset) mod period = 0.",
     "offset": "First active step, in [0, period) (default 0).",
     "pattern": "Explicit 0/1 activity over the channel's own period (instead of period).",
+    "period_s": "The period in seconds (instead of period): a whole number of sample_time steps.",
+    "rate_hz": "The rate in Hz (instead of period): 1/rate_hz a whole number of sample_time "
+               "steps.",
 }
 EVALUATION_FIELDS = {
     "E1": "p x 2N_d matrix acting on [x; e], or a list of M such matrices (one per k).",

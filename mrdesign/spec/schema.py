@@ -75,7 +75,13 @@ def _channel() -> dict:
                      "pattern": {"type": "array", "items": {"enum": [0, 1]}, "minItems": 1,
                                  "maxItems": S.MAX_CHANNEL_PERIOD, "contains": {"const": 1},
                                  "description": f["pattern"]}}}
-    return {"oneOf": [periodic, patterned]}
+    timed = [{"type": "object", "additionalProperties": False, "required": [key],
+              "properties": {"name": name,
+                             key: {"type": "number", "exclusiveMinimum": 0,
+                                   "description": f[key]},
+                             "offset": periodic["properties"]["offset"]}}
+             for key in ("period_s", "rate_hz")]
+    return {"oneOf": [periodic, patterned, *timed]}
 
 
 def _evaluation() -> dict:
@@ -107,9 +113,15 @@ def spec_schema() -> dict:
         "$defs": {"channel": _channel()},
         "properties": {
             "name": {"type": "string", "minLength": 1, "description": t["name"]},
+            "sample_time": {"type": "number", "exclusiveMinimum": 0,
+                            "description": t["sample_time"]},
             "plant": {"description": t["plant"], "type": "object",
                       "additionalProperties": False, "required": ["A", "B", "C"],
-                      "properties": {k: _matrix(v) for k, v in S.PLANT_FIELDS.items()}},
+                      "properties": {
+                          "domain": {"enum": list(S.DOMAINS), "default": "discrete",
+                                     "description": S.PLANT_FIELDS["domain"]},
+                          **{k: _matrix(v) for k, v in S.PLANT_FIELDS.items()
+                             if k in S.PLANT_MATRICES}}},
             "sensors": {**channels, "description": t["sensors"]},
             "actuators": {**channels, "description": t["actuators"]},
             "input_model": {"enum": list(S.INPUT_MODELS), "default": "zero",

@@ -79,7 +79,8 @@ def test_schema_and_loader_agree_on_choices_and_defaults():
     assert props["input_model"]["enum"] == ["zero", "hold"]
     assert props["design"]["properties"]["iterations"]["default"] == 60
     assert props["design"]["properties"]["rtol"]["exclusiveMaximum"] == 1
-    assert set(props) == {"name", "plant", "sensors", "actuators", "input_model", "evaluation",
+    assert set(props) == {"name", "sample_time", "plant", "sensors", "actuators", "input_model",
+                          "evaluation",
                           "design", "simulation", "expect"}
 
 

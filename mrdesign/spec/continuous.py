@@ -1,0 +1,38 @@
+"""Continuous-time plants: the zero-order-hold discretisation at the spec's sample time, and the
+conversion of channel periods in seconds or rates in Hz into whole steps."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+#: a period or rate is a whole number of steps when it is within this (relative) of one
+WHOLE_STEPS_RTOL = 1e-9
+
+
+def zero_order_hold(A: np.ndarray, B: np.ndarray, B2: np.ndarray, h: float):
+    """(A_d, B_d, B2_d) of dx/dt = A x + B u + B2 dv with u and dv held over each step of h
+    seconds: A_d = e^{A h}, [B_d B2_d] = ∫_0^h e^{A s} ds [B B2] (scipy.signal.cont2discrete,
+    method ``zoh``)."""
+    from scipy.signal import cont2discrete
+
+    n, m = A.shape[0], B.shape[1]
+    BB = np.hstack([B, B2])
+    Ad, Bd, *_ = cont2discrete((A, BB, np.eye(n), np.zeros((n, BB.shape[1]))), h,
+                               method="zoh")
+    return Ad, Bd[:, :m], Bd[:, m:]
+
+
+def steps_of(value: float, unit: str, h: float) -> tuple[int | None, str]:
+    """A channel's ``period_s`` (unit ``s``) or ``rate_hz`` (unit ``Hz``) in steps of h
+    seconds: (steps, "") when whole, else (None, why, with the nearest valid values)."""
+    steps = value / h if unit == "s" else 1.0 / (value * h)
+    k = round(steps)
+    if k >= 1 and abs(steps - k) <= WHOLE_STEPS_RTOL * steps:
+        return int(k), ""
+    cands = sorted({max(1, math.floor(steps)), max(1, math.ceil(steps))})
+    shown = [f"{k * h:.6g} s ({k} step{'s' if k > 1 else ''})" if unit == "s" else
+             f"{1.0 / (k * h):.6g} Hz ({k} step{'s' if k > 1 else ''})" for k in cands]
+    return None, (f"{value:g} {unit} is {steps:.6g} steps of sample_time {h:g} s, not a whole "
+                  f"number; nearest valid: {', '.join(shown)}")

@@ -1,0 +1,85 @@
+"""python-control out: the exported cyclic plant and controller close with control.feedback's
+default negative sign into the design's loop (its poles), the generalized plant closed by
+names gives the design's exact norm, and the per-k systems are the periodic design."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from mrdesign.cli import app
+from mrdesign.io.export import load_control
+from mrdesign.io.results import load_design
+from mrdesign.io.statespace import noise_loop, periodic_statespace
+from mrdesign.plant.lifting import lifted_norm
+from mrdesign.plant.periodic import closed_loop, monodromy
+from tests.support import CART
+
+control = pytest.importorskip("control")
+
+
+@pytest.fixture(scope="module")
+def cart(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cart")
+    (d / "cart.yaml").write_text(yaml.safe_dump(CART))
+    r = CliRunner().invoke(app, ["synth", str(d / "cart.yaml"), "--out", str(d / "cart"),
+                                 "--no-bound", "--quiet"])
+    assert r.exit_code == 0, r.output
+    r = CliRunner().invoke(app, ["export", str(d / "cart.npz"), "--to", "control"])
+    assert r.exit_code == 0, r.output
+    return d / "cart.npz", load_control(d / "cart.control.npz")
+
+
+def test_feedback_with_the_default_sign_is_the_designs_loop(cart):
+    npz, s = cart
+    P, K = s["plant"], s["controller"]
+    assert P.dt == K.dt == 0.01 and list(P.input_labels)[:1] == ["motor[k=0]"]
+    loop = control.feedback(P, K)                   # u = -K y
+    d = load_design(npz)
+    Acl, _ = closed_loop(d.plant, d.F, d.L)
+    M = d.plant.M
+    # the cyclic system's M-th power has each monodromy eigenvalue M times
+    got = np.sort(np.abs(np.linalg.eigvals(np.linalg.matrix_power(loop.A, M))))
+    want = np.sort(np.repeat(np.abs(np.linalg.eigvals(monodromy(Acl))), M))
+    np.testing.assert_allclose(got, want, rtol=1e-7, atol=1e-12)
+    wrong = control.feedback(P, K, sign=1)          # the other sign is not the design
+    assert not np.allclose(np.sort(np.abs(np.linalg.eigvals(
+        np.linalg.matrix_power(wrong.A, M)))), want, rtol=1e-3)
+
+
+def test_the_generalized_plant_closed_by_names_has_the_designs_norm(cart):
+    npz, s = cart
+    d = load_design(npz)
+    Acl, Bcl = closed_loop(d.plant, d.F, d.L)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        loop = noise_loop(s["generalized_plant"], s["controller"])
+        norm = control.linfnorm(loop)[0]
+    assert norm == pytest.approx(lifted_norm(Acl, Bcl, d.E1k, d.E2k), rel=1e-8)
+    assert control.linfnorm(s["closed_loop"])[0] == pytest.approx(norm, rel=1e-8)
+
+
+def test_per_k_systems_are_the_periodic_design(cart):
+    npz, _ = cart
+    d = load_design(npz)
+    parts = periodic_statespace(d)
+    assert len(parts["plant"]) == d.plant.M and parts["plant"][0].dt == 0.01
+    for k, (P, K) in enumerate(zip(parts["plant"], parts["controller"])):
+        np.testing.assert_array_equal(P.A, d.plant.Ak[k])
+        np.testing.assert_allclose(K.C, d.F[k])     # u = -K y: the controller's C is +F_k
+        np.testing.assert_allclose(K.A, d.plant.Ak[k] - d.plant.Bk[k] @ d.F[k]
+                                   - d.L[k] @ d.plant.Ck[k])
+
+
+def test_mat_export_carries_ts(cart, tmp_path):
+    import scipy.io
+
+    npz, _ = cart
+    r = CliRunner().invoke(app, ["export", str(npz), "--to", "mat", "--out",
+                                 str(tmp_path / "c.mat")])
+    assert r.exit_code == 0, r.output
+    assert scipy.io.loadmat(tmp_path / "c.mat")["Ts"].item() == 0.01
