@@ -44,19 +44,20 @@ def _numbers(text: str) -> list[float]:
     return [float(x) for x in re.findall(r"-?\d+\.\d+(?:e[-+]\d+)?|\d+(?=\s|$|\))", text)]
 
 
-def test_the_readme_example_is_what_synth_prints(tmp_path, monkeypatch):
-    """The README's first example, run: the same rows, the same numbers to 1e-3 (other CPUs'
-    rounding moves γ in the sixth digit), except the time."""
+@pytest.mark.parametrize("index", [0, 1])
+def test_the_readme_examples_are_what_synth_prints(tmp_path, monkeypatch, index):
+    """Each of the README's synth examples, run: the same rows, the same numbers to 1e-3
+    (other CPUs' rounding moves γ in the sixth digit), except the time."""
     text = (ROOT / "README.md").read_text()
-    m = re.search(r"<!-- example: mrdesign (synth [^>]*) -->\n```\n\$ [^\n]*\n(.*?)```", text,
-                  re.S)
-    assert m, "README.md lost its <!-- example: ... --> block"
-    args = m.group(1).split()
+    blocks = re.findall(r"<!-- example: mrdesign (synth [^>]*) -->\n```\n\$ [^\n]*\n(.*?)```",
+                        text, re.S)
+    assert len(blocks) == 2, "README.md lost an <!-- example: ... --> block"
+    command, block = blocks[index]
     (tmp_path / "specs").symlink_to(SPECS)
     monkeypatch.chdir(tmp_path)
-    r = CliRunner().invoke(app, args, env={"COLUMNS": "80", "NO_COLOR": "1"})
+    r = CliRunner().invoke(app, command.split(), env={"COLUMNS": "80", "NO_COLOR": "1"})
     assert r.exit_code == 0, r.output
-    want, got = _rows(m.group(2)), _rows(r.stdout)
+    want, got = _rows(block), _rows(r.stdout)
     assert list(want) == list(got)
     for label in want:
         if label == "time":
@@ -65,7 +66,7 @@ def test_the_readme_example_is_what_synth_prints(tmp_path, monkeypatch):
         assert len(a) == len(b), label
         for x, y in zip(a, b):
             assert y == pytest.approx(x, rel=1e-3, abs=1e-9), (label, want[label], got[label])
-    assert m.group(2).strip().splitlines()[-1] in r.stdout
+    assert block.strip().splitlines()[-1] in r.stdout
 
 
 def test_links_in_the_docs_resolve():
