@@ -83,3 +83,29 @@ def test_mat_export_carries_ts(cart, tmp_path):
                                  str(tmp_path / "c.mat")])
     assert r.exit_code == 0, r.output
     assert scipy.io.loadmat(tmp_path / "c.mat")["Ts"].item() == 0.01
+
+
+def test_round_trip_from_a_statespace(tmp_path):
+    """StateSpace (continuous) → spec → design → export → control.feedback: the loop's poles
+    are the design's, and the exported plant is the zero-order hold of the given system."""
+    from mrdesign import spec_from_statespace, synthesize
+
+    G = control.ss(CART["plant"]["A"], CART["plant"]["B"], CART["plant"]["C"], 0,
+                   inputs=["motor"], outputs=["cam", "imu"])
+    spec = spec_from_statespace(G, sensors=[{"rate_hz": 25}, {"rate_hz": 100}],
+                                actuators=[{"period_s": 0.02}], sample_time=0.01,
+                                design={"iterations": 3})
+    r = synthesize(spec, save=tmp_path / "rt")
+    assert r.ok
+    res = CliRunner().invoke(app, ["export", str(tmp_path / "rt.npz"), "--to", "control"])
+    assert res.exit_code == 0, res.output
+    s = load_control(tmp_path / "rt.control.npz")
+    Gd = control.c2d(G, 0.01)                         # python-control's own zero-order hold
+    P, n = s["plant"], spec.n
+    np.testing.assert_allclose(P.A[n:2 * n, :n], Gd.A, atol=1e-12)   # block (1, 0) of Ã: A_0
+    loop = control.feedback(P, s["controller"])
+    Acl, _ = closed_loop(r.plant, r.F, r.L)
+    M = r.plant.M
+    got = np.sort(np.abs(np.linalg.eigvals(np.linalg.matrix_power(loop.A, M))))
+    want = np.sort(np.repeat(np.abs(np.linalg.eigvals(monodromy(Acl))), M))
+    np.testing.assert_allclose(got, want, rtol=1e-7, atol=1e-12)

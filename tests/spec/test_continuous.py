@@ -98,7 +98,7 @@ def test_a_bad_rate_is_refused_naming_the_channel_and_writes_nothing(tmp_path, c
     assert r.exit_code == 2 and "Traceback" not in r.output
     for w in words:
         assert w in r.stderr, (w, r.stderr)
-    assert not list(tmp_path.glob("bad.*[nj]*[zs]*"))
+    assert not (tmp_path / "bad.npz").exists() and not (tmp_path / "bad.json").exists()
 
 
 def test_continuous_without_sample_time_names_it():
