@@ -29,15 +29,15 @@ class BatchError(MrDesignError):
 
 
 def find_specs(folder: str | Path) -> list[Path]:
-    """``*.yaml`` under folder, recursively, sorted by relative path."""
+    """``*.yaml`` and ``*.yml`` under folder, recursively, sorted by relative path."""
     root = Path(folder)
     if not root.exists():
         raise BatchError(f"{root}: folder not found")
     if not root.is_dir():
         raise BatchError(f"{root}: not a folder")
-    specs = sorted(p for p in root.rglob("*.yaml") if p.is_file())
+    specs = sorted(p for p in root.rglob("*") if p.is_file() and p.suffix in (".yaml", ".yml"))
     if not specs:
-        raise BatchError(f"{root}: no *.yaml spec found (searched recursively)")
+        raise BatchError(f"{root}: no *.yaml or *.yml spec found (searched recursively)")
     return specs
 
 
@@ -63,6 +63,10 @@ def run_one(path: str, root: str, outdir: str, settings: Settings = DEFAULTS) ->
         try:
             # one process per spec already: no pool inside
             spec, result, doc = synth_file(path, prefix, workers=1, settings=settings)
+        except SpecError as exc:
+            # bad input, as for synth (exit 2): an ill-posed schedule is the spec's error
+            rec["messages"] = [f"invalid spec: {p}" for p in exc.problems]
+            return rec
         except MrDesignError as exc:
             rec.update(status="failed", messages=[f"design failed: {exc}"])
             return rec
@@ -96,6 +100,13 @@ def run_one(path: str, root: str, outdir: str, settings: Settings = DEFAULTS) ->
 
 EXECUTORS = ("local", "dask")
 
+
+
+def _worker_init() -> None:
+    """A worker ignores Ctrl-C: the parent stops the batch and reports what finished."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _crashed(rel: str, exc: BaseException) -> dict:
@@ -165,16 +176,21 @@ def run_batch(folder: str | Path, outdir: str | Path, jobs: int | None = None,
         on_start(rels)
     t0 = time.perf_counter()
     records: list[dict] = []
+    interrupted = False
     if executor == "dask":
         records = _run_dask(specs, rels, root, outdir, scheduler, on_result, settings)
     elif jobs == 1:
-        for p in specs:
-            rec = run_one(str(p), str(root), str(outdir), settings)
-            records.append(rec)
-            if on_result:
-                on_result(rec)
+        try:
+            for p in specs:
+                rec = run_one(str(p), str(root), str(outdir), settings)
+                records.append(rec)
+                if on_result:
+                    on_result(rec)
+        except KeyboardInterrupt:
+            interrupted = True
     else:
-        with ProcessPoolExecutor(max_workers=min(jobs, len(specs))) as pool:
+        pool = ProcessPoolExecutor(max_workers=min(jobs, len(specs)), initializer=_worker_init)
+        try:
             futures = {pool.submit(run_one, str(p), str(root), str(outdir), settings): r
                        for p, r in zip(specs, rels)}
             for fut in as_completed(futures):
@@ -185,11 +201,20 @@ def run_batch(folder: str | Path, outdir: str | Path, jobs: int | None = None,
                 records.append(rec)
                 if on_result:
                     on_result(rec)
+        except KeyboardInterrupt:
+            # Ctrl-C: the specs finished so far are the summary; the running ones are stopped
+            interrupted = True
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                proc.terminate()
+            pool.shutdown(wait=False, cancel_futures=True)
+        else:
+            pool.shutdown()
     records.sort(key=lambda r: r["spec"])
     counts = {s: sum(r["status"] == s for r in records) for s in ("passed", "failed", "error")}
     return {"folder": str(folder), "out": str(outdir), "jobs": jobs, "executor": executor,
-            "specs": records,
-            **counts, "total": len(records), "ok": counts["passed"] == len(records),
+            "specs": records, "interrupted": interrupted, "requested": len(specs),
+            **counts, "total": len(records),
+            "ok": counts["passed"] == len(records) and not interrupted,
             "wall_s": round(time.perf_counter() - t0, 3)}
 
 

@@ -101,6 +101,11 @@ def batch(
         ne = summary["error"]
         out.print(f"{summary['passed']} passed, {summary['failed']} failed, "
                   f"{ne} error{'' if ne == 1 else 's'} in {summary['wall_s']:.1f} s")
+        if summary["interrupted"]:
+            wrote = ", ".join(str(p) for p in payloads) or "no summary file asked for"
+            err.print(f"[bold red]interrupted[/] after {summary['total']} of "
+                      f"{summary['requested']} specs ({escape(wrote)})", soft_wrap=True)
+            raise typer.Exit(130)
         if not summary["ok"]:
             raise typer.Exit(1)
 

@@ -89,3 +89,65 @@ def test_bad_options_and_empty_folder(tmp_path):
     r = run("batch", tmp_path / "missing")
     assert r.exit_code == 2 and "folder not found" in r.stderr
     assert run("batch", DATA, "--jobs", "0").exit_code == 2
+
+
+def test_ctrl_c_writes_the_summary_of_the_finished_specs(tmp_path):
+    """Ctrl-C (SIGINT to the whole process group, as a terminal sends it) during batch -j 2:
+    exit 130, no worker traceback, and the JSON and JUnit summaries of the specs that
+    finished are written (the others are not in them)."""
+    import json
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import yaml
+
+    from tests.support import SPECS
+
+    folder = tmp_path / "specs"
+    folder.mkdir()
+    (folder / "fast.yml").write_text((SPECS / "single-rate.yaml").read_text())
+    slow = yaml.safe_load((SPECS / "paper.yaml").read_text())
+    slow["design"]["iterations"] = 100000
+    (folder / "slow.yaml").write_text(yaml.safe_dump(slow))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mrdesign.cli", "batch", str(folder), "-j", "2", "--quiet",
+         "--out", str(tmp_path / "out"), "--json", str(tmp_path / "s.json"),
+         "--junit", str(tmp_path / "s.xml")],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.time() + 60
+    while time.time() < deadline and not (tmp_path / "out" / "fast.json").exists():
+        time.sleep(0.2)
+    time.sleep(1.0)
+    os.killpg(proc.pid, signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert b"Traceback" not in err and b"interrupted" in err
+    summary = json.loads((tmp_path / "s.json").read_text())
+    assert summary["interrupted"] and not summary["ok"]
+    assert [r["spec"] for r in summary["specs"]] == ["fast.yml"]
+    assert summary["specs"][0]["status"] == "passed"
+    assert b"fast.yml" in (tmp_path / "s.xml").read_bytes()
+
+
+def test_yml_specs_are_found_and_an_ill_posed_schedule_is_an_error(tmp_path):
+    """batch finds .yml as well as .yaml specs; a schedule that hides an unstable mode is
+    bad input there too (status error, 'invalid spec'), as synth's exit 2 says."""
+    from tests.support import DATA, SPECS
+
+    folder = tmp_path / "f"
+    folder.mkdir()
+    (folder / "ok.yml").write_text((SPECS / "single-rate.yaml").read_text())
+    (folder / "ill.yaml").write_text((DATA / "bad" / "48-schedule-hides-a-mode.yaml")
+                                     .read_text())
+    r = run("batch", folder, "--out", tmp_path / "o", "--json", tmp_path / "s.json", "-j", "1")
+    assert r.exit_code == 1
+    import json
+
+    recs = {x["spec"]: x for x in json.loads((tmp_path / "s.json").read_text())["specs"]}
+    assert recs["ok.yml"]["status"] == "passed"
+    assert recs["ill.yaml"]["status"] == "error"
+    assert any("invalid spec" in m for m in recs["ill.yaml"]["messages"])
