@@ -121,9 +121,11 @@ def bound(
             sys.stdout.write(json.dumps(doc, indent=2, sort_keys=True) + "\n")
         elif doc["gamma_bound"] is not None:
             kind = "with a direct term" if direct else "strictly proper"
-            out.print(f"γ* = [bold]{doc['gamma_bound']:.6f}[/] (best periodic controller of "
-                      f"order N_d, {kind}); its recovered controller reaches "
-                      f"{doc['controller_lifted_hinf_norm']:.6f} (lifted H∞ norm)")
+            gb, sdp = doc["gamma_bound"], doc["gamma_sdp"]
+            out.print(f"γ* = [bold]{gb:.6f}[/] (best periodic controller of order N_d, {kind}): "
+                      f"attained by its recovered controller (lifted H∞ norm); the SDP's value "
+                      f"{sdp:.6f} bounds it from below up to the SDP's tolerance (relative "
+                      f"difference {abs(sdp - gb) / gb:.1e})")
             for f in files:
                 out.print(f"wrote {escape(str(f))}")
         if doc["gamma_bound"] is None:

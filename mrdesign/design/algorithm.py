@@ -144,6 +144,12 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers,
     status, reason = "completed", f"ran all {i_max} iterations"
     for i in range(i_max):
         proposal = run.propose(P, gamma, i, F, L)
+        if proposal is None and run.converged:
+            status = "converged"
+            reason = (f"iteration {i}: Problem 1 finds no gains with γ below {gamma:.6g} "
+                      f"(relative {settings.settled_rtol:g}) for the analysis P: Algorithm 1 "
+                      f"has converged")
+            break
         if proposal is None:
             status = "stopped_early"
             reason = (f"iteration {i}: Problem 1 proposed no gains with γ below "
@@ -221,4 +227,4 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers,
         problem1_status=p1_statuses, solver_statuses={k: dict(v) for k, v in run.counts.items()},
         retries=run.retries, methods={k: dict(v) for k, v in run.methods.items()},
         verification=ver,
-        timings=timings, barrier_kernel=ckernel.name())
+        timings=timings, barrier_kernel=ckernel.name(), iterations_requested=i_max)

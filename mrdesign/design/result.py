@@ -43,6 +43,8 @@ class DesignResult:
     #: what Problem 1's barrier method ran on: "c" (:mod:`mrdesign.solvers.ckernel`; a batch it
     #: reports trouble on still runs in numpy) or "numpy"
     barrier_kernel: str = "numpy"
+    #: the iterations asked for (design.iterations, or the caller's override)
+    iterations_requested: int | None = None
 
     @property
     def gamma(self) -> float:

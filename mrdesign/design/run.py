@@ -60,6 +60,8 @@ class Run:
         #: the last analysis P: the reference of the next analysis' congruence-scaled remedy
         #: when Clarabel gives no point to start from (lmi.analysis_lmi, ``P_prev``)
         self.last_P: np.ndarray | None = None
+        #: after a proposal of None: Problem 1 converged (solved, no decrease) at the analysis P
+        self.converged = False
 
     def note(self, kind: str, info: SolveInfo) -> None:
         self.counts[kind][info.status] += 1
@@ -136,7 +138,9 @@ class Run:
         ``settings.fallback_backend``, which is for solves that fail: it is skipped when an
         interior-point solve of the same P was refused only for not lowering γ (its less
         accurate answer would not do better).
-        (F, L, γ, status) of an accepted proposal, or None."""
+        (F, L, γ, status) of an accepted proposal, or None; then :attr:`converged` says
+        whether Problem 1 solved from the analysis P and found no decrease (Algorithm 1 has
+        converged) rather than every solve failing or being refused."""
         s = self.settings
         fallback = s.fallback_backend
         ladder = s.problem1_options[self.be]
@@ -191,4 +195,5 @@ class Run:
                 continue
             refused.add(which)
             self.retries.append({**record, "outcome": "refused"})
+        self.converged = "analysis" in settled
         return None

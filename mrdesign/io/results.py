@@ -86,7 +86,8 @@ def result_dict(result: DesignResult, files: dict[str, str] | None = None) -> di
         "gamma": _finite_or_none(result.gamma),
         "gamma_history": [float(g) for g in result.gamma_history],
         "iterations": result.iterations,
-        "iterations_requested": spec.design.iterations,
+        "iterations_requested": (spec.design.iterations if result.iterations_requested is None
+                                 else result.iterations_requested),
         "initial_gains": {"observer_gamma": result.gamma_observer0,
                           "feedback_gamma": result.gamma_feedback0},
         "gamma_lmi_history": [_finite_or_none(g) for g in result.gamma_lmi_history],

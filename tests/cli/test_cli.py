@@ -317,3 +317,20 @@ def test_synth_reports_its_phases_in_order(tmp_path, monkeypatch):
                phase=lambda text: seen.append(("phase", text)))
     assert seen == [("progress", 0, 2), ("progress", 1, 2), ("progress", 2, 2),
                     ("phase", "verifying"), ("phase", "optimality bound")]
+
+
+def test_a_converged_run_is_reported_as_convergence(tmp_path):
+    """A 2-state plant (its sensor every 3rd step, its actuator every 2nd) with -n 2000:
+    Algorithm 1 converges (Problem 1 finds no decrease) long before; that is status
+    converged, with no warning, and the requested count is the 2000 asked for."""
+    import json
+
+    spec = tmp_path / "c.yaml"
+    spec.write_text("plant: {A: [[1.1, 0.2], [0, 0.9]], B: [[0], [1]], C: [[1, 0]]}\n"
+                    "sensors: [{period: 3}]\nactuators: [{period: 2}]\n")
+    r = run("synth", spec, "-n", "2000", "--out", tmp_path / "c", "--no-bound")
+    assert r.exit_code == 0, r.output
+    doc = json.loads((tmp_path / "c.json").read_text())
+    assert doc["status"] == "converged" and doc["iterations_requested"] == 2000
+    assert doc["iterations"] < 2000 and "has converged" in doc["stop_reason"]
+    assert "warning" not in r.stderr and "of 2000 (converged" in r.stdout

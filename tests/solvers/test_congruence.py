@@ -247,7 +247,7 @@ def test_a_solved_problem1_without_decrease_ends_the_run_at_once(monkeypatch):
     assert tried and all(o == "refused, converged" for _, _, o in tried)
     assert len({p for _, p, _ in tried}) == len(tried)
     assert "cvxpy-scs" not in {b for b, _, _ in tried}
-    assert r.status == "stopped_early"
+    assert r.status == "converged" and "has converged" in r.stop_reason   # not trouble
 
 
 def test_refused_proposals_do_not_go_to_scs(monkeypatch):
