@@ -74,6 +74,11 @@ def bound_summary(plant: DesignPlant, E1k, E2k, gamma: float | None = None,
     γ* is reliable when the SDP solved to optimality and its recovered controller reaches it
     within ``settings.bound_rtol``.
 
+    The best γ over periodic controllers of order N_d is at most the recovered controller's
+    exact lifted norm (attained: an upper bound) and, up to the SDP's margin and tolerance, at
+    least the SDP's value; ``interval`` holds the two, sorted. ``gamma_bound`` is the attained
+    value, the right end, and the gap γ/γ* is taken against it.
+
     Never raises for a bound that does not apply or cannot be trusted; says so instead.
     """
     from mrdesign.errors import SolverError
@@ -87,7 +92,11 @@ def bound_summary(plant: DesignPlant, E1k, E2k, gamma: float | None = None,
                 "gamma_bound": None, "gap": None}, None
     rtol = settings.bound_rtol
     reliable = r.info.status == "optimal" and r.relative_difference <= rtol
-    doc = {"applicable": True, **r.to_dict(), "reliable": reliable, "rtol": rtol}
+    doc = {"applicable": True, **r.to_dict(), "reliable": reliable, "rtol": rtol,
+           "gamma_sdp": r.gamma}
+    if reliable and np.isfinite(r.lifted_hinf_norm):
+        doc["gamma_bound"] = float(r.lifted_hinf_norm)
+        doc["interval"] = sorted([float(r.gamma), float(r.lifted_hinf_norm)])
     if not reliable:
         doc["reason"] = (f"SDP status {r.info.status}; the recovered controller reaches "
                          f"{r.lifted_hinf_norm:.6g} against γ* = {r.gamma:.6g}")

@@ -56,7 +56,7 @@ def test_bound_below_algorithm1_on_random_problems():
         models.add(spec.input_model)
         assert res.gamma >= b.gamma * (1 - 1e-5), (seed, res.gamma, b.gamma)
         assert abs(b.lifted_hinf_norm - b.gamma) <= 1e-3 * b.gamma
-        assert doc["gap"] == pytest.approx(res.gamma / b.gamma)
+        assert doc["gap"] == pytest.approx(res.gamma / b.lifted_hinf_norm)
     assert reliable >= 10 and models == {"zero", "hold"}
 
 
@@ -172,3 +172,22 @@ def test_synth_file_failure_with_the_bound_running_writes_nothing(tmp_path, monk
     with pytest.raises(SolverError, match="infeasible"):
         synth_file(SPECS / "paper.yaml", tmp_path / "p", iterations=1)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_reported_bound_is_attained_and_the_sdp_value_kept_beside_it():
+    """γ* is the right end of what is known, the recovered controller's exact norm (attained:
+    no printed 'best' beaten by its own controller); the SDP's value, a lower bound only up to
+    its margin and tolerance, is kept beside it, and the gap is taken against γ*."""
+    from mrdesign.design.bound import bound_summary
+    from mrdesign.plant.periodic import plant_from_spec
+    from mrdesign.spec import load_spec
+
+    plant, _, E1k, E2k = plant_from_spec(load_spec(SPECS / "paper.yaml"))
+    doc, r = bound_summary(plant, E1k, E2k, gamma=30.6)
+    assert doc["gamma_bound"] == doc["controller_lifted_hinf_norm"] == r.lifted_hinf_norm
+    assert doc["gamma_sdp"] == r.gamma and doc["interval"] == sorted([r.gamma,
+                                                                       r.lifted_hinf_norm])
+    assert doc["gap"] == 30.6 / r.lifted_hinf_norm
+    out = CliRunner().invoke(app, ["bound", str(SPECS / "paper.yaml")],
+                             env={"COLUMNS": "200"}).stdout
+    assert f"γ* = {r.lifted_hinf_norm:.6f}" in out and "attained" in out

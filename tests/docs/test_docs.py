@@ -44,29 +44,30 @@ def _numbers(text: str) -> list[float]:
     return [float(x) for x in re.findall(r"-?\d+\.\d+(?:e[-+]\d+)?|\d+(?=\s|$|\))", text)]
 
 
-@pytest.mark.parametrize("index", [0, 1])
-def test_the_readme_examples_are_what_synth_prints(tmp_path, monkeypatch, index):
-    """Each of the README's synth examples, run: the same rows, the same numbers to 1e-3
-    (other CPUs' rounding moves γ in the sixth digit), except the time."""
+def test_the_readme_examples_are_what_the_commands_print(tmp_path, monkeypatch):
+    """Every <!-- example: ... --> block of the README, run in order in one folder: a table
+    has the same rows and each row the same numbers to 1e-3 (other CPUs' rounding moves γ in
+    the sixth digit), the time excepted; plain output has the same numbers in order."""
     text = (ROOT / "README.md").read_text()
-    blocks = re.findall(r"<!-- example: mrdesign (synth [^>]*) -->\n```\n\$ [^\n]*\n(.*?)```",
+    blocks = re.findall(r"<!-- example: mrdesign ([^>]*) -->\n```\n\$ [^\n]*\n(.*?)```",
                         text, re.S)
-    assert len(blocks) == 2, "README.md lost an <!-- example: ... --> block"
-    command, block = blocks[index]
+    assert len(blocks) >= 4, "README.md lost its <!-- example: ... --> blocks"
     (tmp_path / "specs").symlink_to(SPECS)
     monkeypatch.chdir(tmp_path)
-    r = CliRunner().invoke(app, command.split(), env={"COLUMNS": "80", "NO_COLOR": "1"})
-    assert r.exit_code == 0, r.output
-    want, got = _rows(block), _rows(r.stdout)
-    assert list(want) == list(got)
-    for label in want:
-        if label == "time":
-            continue
-        a, b = _numbers(want[label]), _numbers(got[label])
-        assert len(a) == len(b), label
-        for x, y in zip(a, b):
-            assert y == pytest.approx(x, rel=1e-3, abs=1e-9), (label, want[label], got[label])
-    assert block.strip().splitlines()[-1] in r.stdout
+    for command, block in blocks:
+        r = CliRunner().invoke(app, command.split(), env={"COLUMNS": "80", "NO_COLOR": "1"})
+        assert r.exit_code == 0, (command, r.output)
+        want, got = _rows(block), _rows(r.stdout)
+        if not want:                                  # plain output: all its numbers
+            want, got = {"": " ".join(block.split())}, {"": " ".join(r.stdout.split())}
+        assert list(want) == list(got), command
+        for label in want:
+            if label == "time":
+                continue
+            a, b = _numbers(want[label]), _numbers(got[label])
+            assert len(a) == len(b), (command, label)
+            for x, y in zip(a, b):
+                assert y == pytest.approx(x, rel=1e-3, abs=1e-9), (command, label, want[label])
 
 
 def test_links_in_the_docs_resolve():
