@@ -150,29 +150,28 @@ def simulate(design: "DesignResult | LoadedDesign | PathLike", *, steps: int | N
     Parameters
     ----------
     design : DesignResult, LoadedDesign or path
-        An observer-based design; the spec stored with it gives the plant and the
-        ``simulation`` defaults.
+        An observer-based design, or a controller file from ``mrdesign bound``; the spec
+        stored with it gives the plant and the ``simulation`` defaults.
     steps, seed : int, optional
         Horizon and noise seed; default: the spec's ``simulation`` block.
     x0, xhat0 : array_like, optional
-        Initial plant state (n) and observer state (n or N_d); default: the spec's.
+        Initial plant state (n) and observer state (n or N_d); default: the spec's. A
+        general controller starts at x_c = 0.
 
     Returns
     -------
     Trace
-        Arrays ``k, x, xhat, e, u, y, dv, dw, z`` (row k is time k; ``y`` is NaN where a
-        sensor is not read) and ``gsim`` = ‖z‖₂/‖d‖₂.
+        Arrays ``k, x, xhat, e, xc, u, y, dv, dw, z`` (row k is time k; ``y`` is NaN where a
+        sensor is not read; ``xhat``/``e`` belong to an observer, ``xc`` to a general
+        controller, the others have no columns) and ``gsim`` = ‖z‖₂/‖d‖₂.
     """
-    from mrdesign.errors import SpecError
     from mrdesign.simulation import simulate as _simulate
     from mrdesign.spec import spec_from_text
 
     d = _loaded(design)
-    if d.F is None:
-        raise SpecError(["simulate needs an observer-based design (F, L), not a controller"])
     s = design.spec if hasattr(design, "spec") else spec_from_text(d.spec_yaml)
     return _simulate(s, d.plant, d.F, d.L, d.E1k, d.E2k, steps=steps, seed=seed, x0=x0,
-                     xhat0=xhat0)
+                     xhat0=xhat0, controller=d.controller)
 
 
 def _names(spec_yaml: str):
@@ -263,7 +262,7 @@ def simulate_file(gains: str | Path, steps: int | None = None, seed: int | None 
                         str(gains))
     zeros = (np.zeros(spec.n), np.zeros(d.plant.N_d)) if zero_initial else (None, None)
     trace = simulate(spec, d.plant, d.F, d.L, d.E1k, d.E2k, steps=steps, seed=seed,
-                     x0=zeros[0], xhat0=zeros[1])
+                     x0=zeros[0], xhat0=zeros[1], controller=d.controller)
     return d, spec, trace
 
 
@@ -276,7 +275,9 @@ def plot_design(d: LoadedDesign, spec, trace, directory: str | Path) -> list[Pat
                                       f"{spec.name}: γ by iteration")]
     if trace is not None:
         files.append(plots.plot_states(trace, spec.n, out / "states.png", spec.sample_time))
-        files.append(plots.plot_errors(trace, spec.n, out / "errors.png", spec.sample_time))
+        if trace.e.shape[1]:       # a general controller has no estimate
+            files.append(plots.plot_errors(trace, spec.n, out / "errors.png",
+                                           spec.sample_time))
     files.append(plots.plot_schedule(d.plant.S, d.plant.T, [c.name for c in spec.sensors],
                                      [c.name for c in spec.actuators], out / "schedule.png"))
     return files
@@ -315,8 +316,8 @@ def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
 
     s = load_spec(spec_path)
     if plot_dir is not None:
-        from mrdesign.io.plots import require_matplotlib
-        require_matplotlib()
+        from mrdesign.io.plots import plot_folder
+        plot_folder(plot_dir)
     pending = _start_bound(s, settings) if with_bound else None
     try:
         result = synthesize(s, progress=progress, iterations=iterations,

@@ -16,17 +16,22 @@ import numpy as np
 from mrdesign.plant.periodic import DesignPlant
 from mrdesign.spec import SimulationOptions, Spec
 
-TRACE_KEYS = ("k", "x", "xhat", "e", "u", "y", "dv", "dw", "z")
+TRACE_KEYS = ("k", "x", "xhat", "e", "xc", "u", "y", "dv", "dw", "z")
 
 
 @dataclass(frozen=True)
 class Trace:
-    """One simulated run. Row k of each array is time k (k = 0 .. steps-1)."""
+    """One simulated run. Row k of each array is time k (k = 0 .. steps-1).
+
+    An observer-based design fills ``xhat`` and ``e``; a general periodic controller (from
+    ``mrdesign bound``) fills ``xc`` instead. The arrays that do not apply have no columns.
+    """
 
     k: np.ndarray      # (steps,)
     x: np.ndarray      # (steps, N_d) design-plant state (x, and the held inputs for hold)
-    xhat: np.ndarray   # (steps, N_d) observer state
-    e: np.ndarray      # (steps, N_d) x - xhat
+    xhat: np.ndarray   # (steps, N_d) observer state; (steps, 0) for a general controller
+    e: np.ndarray      # (steps, N_d) x - xhat; (steps, 0) for a general controller
+    xc: np.ndarray     # (steps, N_c) state of a general controller; (steps, 0) for an observer
     u: np.ndarray      # (steps, m) input applied to the plant
     y: np.ndarray      # (steps, q) sampled outputs, NaN where the sensor is not read
     dv: np.ndarray     # (steps, m2)
@@ -57,14 +62,18 @@ def noise(opts: SimulationOptions, steps: int, m2: int, q2: int, seed: int):
     return dv, dw
 
 
-def simulate(spec: Spec, plant: DesignPlant, F: np.ndarray, L: np.ndarray, E1k: np.ndarray,
-             E2k: np.ndarray, steps: int | None = None, seed: int | None = None,
+def simulate(spec: Spec, plant: DesignPlant, F: np.ndarray | None, L: np.ndarray | None,
+             E1k: np.ndarray, E2k: np.ndarray, steps: int | None = None, seed: int | None = None,
              x0=None, xhat0=None, dv: np.ndarray | None = None,
-             dw: np.ndarray | None = None) -> Trace:
+             dw: np.ndarray | None = None, controller=None) -> Trace:
     """Run the loop for ``steps`` steps; defaults from the spec's ``simulation`` block.
 
-    The physical plant is the spec's (A, B, B2, C, D); the observer runs on the design plant
-    (A_k, B_k, C_k) with the gains F_k, L_k. ``dv``/``dw`` override the random noise.
+    The physical plant is the spec's (A, B, B2, C, D). With gains, the observer runs on the
+    design plant (A_k, B_k, C_k) with F_k, L_k and starts at ``xhat0``. With ``controller``
+    (an object with Ac, Bc, Cc, Dc of shape (M, ·, ·)), the law is
+    x_c(k+1) = Ac_k x_c + Bc_k y_s(k), u(k) = Cc_k x_c + Dc_k y_s(k) with x_c(0) = 0, where
+    y_s is the sampled output with zeros where a sensor is not read (the design plant's
+    C_k x + D_k w). ``dv``/``dw`` override the random noise.
     """
     opts = spec.simulation
     steps = opts.steps if steps is None else int(steps)
@@ -79,11 +88,14 @@ def simulate(spec: Spec, plant: DesignPlant, F: np.ndarray, L: np.ndarray, E1k: 
         dw = dw_r if dw is None else dw
     x = np.zeros(n) if x0 is None and opts.x0 is None else \
         np.asarray(opts.x0 if x0 is None else x0, dtype=float).copy()
-    xh = np.zeros(N_d)
+    observer = controller is None
+    xh = np.zeros(N_d if observer else 0)
+    xc = np.zeros(0 if observer else controller.Ac.shape[1])
     xh0 = opts.xhat0 if xhat0 is None else xhat0
-    if xh0 is not None:
+    if observer and xh0 is not None:
         xh0 = np.asarray(xh0, dtype=float)
         xh[:len(xh0)] = xh0
+    C_phys = C if not hold else np.hstack([C, np.zeros((q, m))])
     held = np.zeros(m)                      # the last applied input (what the actuator holds)
     out = {key: [] for key in TRACE_KEYS if key not in ("k",)}
     for k in range(steps):
@@ -92,20 +104,29 @@ def simulate(spec: Spec, plant: DesignPlant, F: np.ndarray, L: np.ndarray, E1k: 
         # what the sensors deliver: only scheduled samples exist
         y_full = C @ x + D @ dw[k]
         y = np.where(s, y_full, np.nan)
+        y_s = np.where(s, y_full, 0.0)
         # the controller's command and what the actuators do with it
-        u_cmd = -F[kk] @ xh
+        if observer:
+            u_cmd = -F[kk] @ xh
+        else:
+            u_cmd = controller.Cc[kk] @ xc + controller.Dc[kk] @ y_s
         applied = np.where(t, u_cmd, held if hold else 0.0)
         # design-plant state (for the hold model it carries the held inputs)
         xd = np.concatenate([x, held]) if hold else x.copy()
-        e = xd - xh
-        z = E1k[kk] @ np.concatenate([xd, e]) + E2k[kk] @ np.concatenate([dv[k], dw[k]])
-        for key, val in (("x", xd), ("xhat", xh.copy()), ("e", e), ("u", applied), ("y", y),
-                         ("dv", dv[k]), ("dw", dw[k]), ("z", z)):
+        e = xd - xh if observer else np.zeros(0)
+        # a general controller has no estimate: its evaluation does not use e (E12 = 0)
+        z = E1k[kk][:, :N_d] @ xd + E2k[kk] @ np.concatenate([dv[k], dw[k]])
+        if observer:
+            z = z + E1k[kk][:, N_d:] @ e
+        for key, val in (("x", xd), ("xhat", xh.copy()), ("e", e), ("xc", xc.copy()),
+                         ("u", applied), ("y", y), ("dv", dv[k]), ("dw", dw[k]), ("z", z)):
             out[key].append(val)
-        # observer: the innovation of the samples that exist, nothing for the others
-        C_phys = C if not hold else np.hstack([C, np.zeros((q, m))])
-        innovation = np.where(s, y_full - C_phys @ xh, 0.0)
-        xh = plant.Ak[kk] @ xh + plant.Bk[kk] @ u_cmd + L[kk] @ innovation
+        if observer:
+            # the innovation of the samples that exist, nothing for the others
+            innovation = np.where(s, y_full - C_phys @ xh, 0.0)
+            xh = plant.Ak[kk] @ xh + plant.Bk[kk] @ u_cmd + L[kk] @ innovation
+        else:
+            xc = controller.Ac[kk] @ xc + controller.Bc[kk] @ y_s
         # plant
         x = A @ x + B @ applied + B2 @ dv[k]
         held = applied

@@ -77,6 +77,71 @@ def test_same_seed_same_trace(paper_result):
     assert a.dv[:500].std() == pytest.approx(0.1, rel=0.1)
 
 
+def _as_controller(r):
+    """The observer-based law in controller form: (A_k - B_k F_k - L_k C_k, L_k, -F_k, 0)."""
+    from mrdesign.lmi.bound import Controller
+    p = r.plant
+    return Controller(p.Ak - p.Bk @ r.F - r.L @ p.Ck, r.L.copy(), -r.F,
+                      np.zeros((p.M, p.m, p.q)))
+
+
+@pytest.mark.parametrize("which", ["paper_result", "hold_result"])
+def test_observer_in_controller_form_simulates_the_same_loop(which, request):
+    r = request.getfixturevalue(which)
+    obs = simulate(r.spec, r.plant, r.F, r.L, r.E1k, r.E2k, steps=150, xhat0=np.zeros(3))
+    ctl = simulate(r.spec, r.plant, None, None, r.E1k, r.E2k, steps=150,
+                   controller=_as_controller(r))
+    assert ctl.xhat.shape == (150, 0) and ctl.e.shape == (150, 0)
+    scale = max(1.0, np.abs(obs.x).max())
+    for key in ("x", "u", "z"):
+        np.testing.assert_allclose(getattr(ctl, key), getattr(obs, key), rtol=0,
+                                   atol=1e-10 * scale)
+    np.testing.assert_allclose(ctl.xc, obs.xhat, rtol=0, atol=1e-10 * scale)
+
+
+@pytest.fixture(scope="module")
+def bound_npz(tmp_path_factory):
+    from tests.support import SPECS
+    out = tmp_path_factory.mktemp("bound") / "b"
+    r = runner.invoke(app, ["bound", str(SPECS / "paper.yaml"), "--out", str(out)],
+                      env=ENV)
+    assert r.exit_code == 0, r.stderr
+    return out.with_suffix(".npz")
+
+
+def test_a_bound_controller_simulates_its_closed_loop(bound_npz):
+    from mrdesign.io.results import load_design
+    from mrdesign.lmi.bound import controller_closed_loop
+    from mrdesign.spec import spec_from_text
+    d = load_design(bound_npz)
+    spec = spec_from_text(d.spec_yaml)
+    tr = simulate(spec, d.plant, None, None, d.E1k, d.E2k, steps=120,
+                  controller=d.controller)
+    Acl, Bcl, Ccl, Dcl = controller_closed_loop(d.plant, d.E1k, d.E2k, d.controller)
+    s = np.concatenate([tr.x[0], tr.xc[0]])
+    worst = 0.0
+    for k in range(119):
+        kk = k % d.plant.M
+        w = np.concatenate([tr.dv[k], tr.dw[k]])
+        worst = max(worst, np.abs(Ccl[kk] @ s + Dcl[kk] @ w - tr.z[k]).max())
+        s = Acl[kk] @ s + Bcl[kk] @ w
+        worst = max(worst, np.abs(s - np.concatenate([tr.x[k + 1], tr.xc[k + 1]])).max())
+    assert worst <= 1e-9 * max(1.0, np.abs(tr.x).max())
+
+
+def test_simulate_cli_runs_a_bound_controller(bound_npz, tmp_path):
+    r = runner.invoke(app, ["simulate", "--gains", str(bound_npz), "--zero-initial", "--out",
+                            str(tmp_path / "t"), "--plot", str(tmp_path / "f"), "--json"],
+                      env=ENV)
+    assert r.exit_code == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert 0 < doc["gsim"] < doc["gamma"]      # from rest, below the controller's norm
+    with np.load(tmp_path / "t.npz", allow_pickle=False) as z:
+        assert z["xc"].shape == (600, 3) and z["xhat"].shape == (600, 0)
+    assert (tmp_path / "f" / "states.png").exists()
+    assert not (tmp_path / "f" / "errors.png").exists()     # no estimate, no error figure
+
+
 @pytest.fixture(scope="module")
 def paper_npz(paper_result, tmp_path_factory):
     npz, _, _ = write_design(paper_result, tmp_path_factory.mktemp("sim") / "paper")
@@ -91,7 +156,8 @@ def test_simulate_cli_files_and_plots(paper_npz, tmp_path):
     doc = json.loads(r.stdout)
     assert doc["steps"] == 600 and doc["seed"] == 0 and 0 < doc["gsim"]
     with np.load(tmp_path / "tr.npz", allow_pickle=False) as z:
-        assert set(z.files) == {"k", "x", "xhat", "e", "u", "y", "dv", "dw", "z"}
+        assert set(z.files) == {"k", "x", "xhat", "e", "xc", "u", "y", "dv", "dw", "z"}
+        assert z["xhat"].shape == (600, 3) and z["xc"].shape == (600, 0)
         assert z["x"].shape == (600, 3) and z["y"].shape == (600, 2)
         assert np.isnan(z["y"][0, 0]) and np.isfinite(z["y"][0, 1])  # k = 0 reads y2 only
     for name in ("gamma_history", "states", "errors", "schedule"):
@@ -134,3 +200,27 @@ def test_missing_matplotlib_is_a_clear_error(paper_npz, tmp_path, monkeypatch):
                             str(tmp_path / "t"), "--plot", str(tmp_path / "f")], env=ENV)
     assert r.exit_code == 2 and "pip install 'mrdesign[plot]'" in r.stderr
     assert not (tmp_path / "t.npz").exists()
+
+
+@pytest.mark.parametrize("blocker", ["file", "parent"])
+def test_a_plot_path_that_cannot_be_a_folder_is_refused_before_writing(paper_npz, tmp_path,
+                                                                       blocker):
+    spec_file = tmp_path / "my.yaml"
+    spec_file.write_text("not a folder\n")
+    plot = spec_file if blocker == "file" else spec_file / "figs"
+    r = runner.invoke(app, ["simulate", "--gains", str(paper_npz), "--plot", str(plot),
+                            "-o", str(tmp_path / "pf")], env=ENV)
+    assert r.exit_code == 2, r.output
+    assert "--plot" in r.stderr and "internal error" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["my.yaml"]
+    assert spec_file.read_text() == "not a folder\n"
+
+
+def test_synth_refuses_a_plot_file_before_designing(tmp_path):
+    from tests.support import SPECS
+    (tmp_path / "f").write_text("x")
+    r = runner.invoke(app, ["synth", str(SPECS / "paper.yaml"), "-n", "1", "--out",
+                            str(tmp_path / "p"), "--plot", str(tmp_path / "f")], env=ENV)
+    assert r.exit_code == 2 and "not a folder" in r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f"]

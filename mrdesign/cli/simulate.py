@@ -13,7 +13,7 @@ from mrdesign.cli.common import escape, guard, out
 
 
 def simulate(
-    gains: Annotated[Path, typer.Option("--gains", "-g", help="A design NPZ (from synth).",
+    gains: Annotated[Path, typer.Option("--gains", "-g", help="A design NPZ (from synth) or a controller NPZ (from bound).",
                                         show_default=False)],
     steps: Annotated[Optional[int], typer.Option(min=1, max=10_000_000,
                                                  help="Horizon [default: the spec's "
@@ -37,17 +37,18 @@ def simulate(
     Uses the spec stored in the NPZ: its simulation block (the paper's run by default:
     x(0) = [3, 3, 3], x̂(0) = 0, dv ~ N(0, 0.1²), dw ~ N(0, 0.05²), noise off after k = 500,
     600 steps). A sensor's sample exists only when it is read (NaN in the trace otherwise), an
-    actuator changes only when it is updated. --plot DIR writes gamma_history.png, states.png
-    (estimates dashed), errors.png and schedule.png.
+    actuator changes only when it is updated. A controller file from `mrdesign bound` runs
+    its own law from x_c = 0. --plot DIR writes gamma_history.png, states.png (estimates
+    dashed), errors.png (observer designs) and schedule.png.
     """
     def run():
         from mrdesign.api import plot_design, simulate_file
         from mrdesign.io.results import json_safe, write_trace
 
-        d, spec, trace = simulate_file(gains, steps, seed, zero_initial)
         if plot is not None:
-            from mrdesign.io.plots import require_matplotlib
-            require_matplotlib()  # fail before writing anything
+            from mrdesign.io.plots import plot_folder
+            plot_folder(plot)  # fail before writing anything
+        d, spec, trace = simulate_file(gains, steps, seed, zero_initial)
         prefix = out_prefix if out_prefix is not None else \
             str(Path(gains).with_suffix("")) + "-trace"
         extra = {"gains": str(gains), "gamma": d.gamma, "zero_initial": zero_initial}

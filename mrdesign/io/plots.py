@@ -29,6 +29,25 @@ def require_matplotlib():
     return plt
 
 
+def plot_folder(directory: str | Path) -> Path:
+    """Check, before anything is written, that figures can go into ``directory``: matplotlib
+    is installed and the path is a folder or can become one. Returns the path."""
+    import os
+
+    require_matplotlib()
+    p = Path(directory)
+    if p.exists() and not p.is_dir():
+        raise PlotError(f"--plot {p}: exists and is not a folder (figures go into a folder)")
+    ancestor = p
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise PlotError(f"--plot {p}: {ancestor} is a file, so the folder cannot be created")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise PlotError(f"--plot {p}: {ancestor} is not writable")
+    return p
+
+
 def _save(fig, path: Path) -> Path:
     """Lay out, write the PNG atomically, close the figure."""
     import io
@@ -74,13 +93,15 @@ def plot_states(trace, n: int, path: Path, sample_time: float | None = None) -> 
     fig, axes = plt.subplots(n, 1, figsize=(7, 1.9 * n + 0.6), sharex=True, squeeze=False)
     for i, ax in enumerate(axes[:, 0]):
         ax.plot(t, trace.x[:, i], color=f"C{i}", lw=1.3, label=f"x{i + 1}")
-        ax.plot(t, trace.xhat[:, i], color=f"C{i}", lw=1.3, ls="--",
-                label=f"x̂{i + 1} (estimate)")
+        if trace.xhat.shape[1]:
+            ax.plot(t, trace.xhat[:, i], color=f"C{i}", lw=1.3, ls="--",
+                    label=f"x̂{i + 1} (estimate)")
         ax.set_ylabel(f"x{i + 1}")
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper right", fontsize=8)
     axes[-1, 0].set_xlabel(label)
-    axes[0, 0].set_title("Plant states and their estimates")
+    axes[0, 0].set_title("Plant states and their estimates" if trace.xhat.shape[1]
+                         else "Plant states")
     return _save(fig, path)
 
 

@@ -319,16 +319,16 @@ def write_trace(trace, prefix: str | Path, spec, as_csv: bool = False,
     if h is not None:
         arrays = {"t": arrays["k"] * h, **arrays}      # seconds, when the spec gives them
     if as_csv:
-        n_d = arrays["x"].shape[1]
-        cols = (["t"] * (h is not None) + ["k"] + [f"x{i + 1}" for i in range(n_d)] + [f"xhat{i + 1}" for i in range(n_d)]
-                + [f"e{i + 1}" for i in range(n_d)]
+        def named(key, stem):
+            return [f"{stem}{i + 1}" for i in range(arrays[key].shape[1])]
+
+        cols = (["t"] * (h is not None) + ["k"] + named("x", "x") + named("xhat", "xhat")
+                + named("e", "e") + named("xc", "xc")
                 + [f"u_{c.name}" for c in spec.actuators] + [f"y_{c.name}" for c in spec.sensors]
-                + [f"dv{i + 1}" for i in range(arrays["dv"].shape[1])]
-                + [f"dw{i + 1}" for i in range(arrays["dw"].shape[1])]
-                + [f"z{i + 1}" for i in range(arrays["z"].shape[1])])
+                + named("dv", "dv") + named("dw", "dw") + named("z", "z"))
         table = np.column_stack([arrays[k] for k in ("t", "k") if k in arrays]
-                                + [arrays[k] for k in ("x", "xhat", "e", "u", "y", "dv", "dw",
-                                                       "z")])
+                                + [arrays[k] for k in ("x", "xhat", "e", "xc", "u", "y", "dv",
+                                                       "dw", "z")])
         buf = io.StringIO()
         np.savetxt(buf, table, delimiter=",", header=",".join(cols), comments="", fmt="%.12g")
         payload = buf.getvalue().encode("utf-8")
