@@ -302,7 +302,8 @@ def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
                phase=None, settings: Settings = DEFAULTS):
     """Validate a spec, run Algorithm 1, compute the bound, write PREFIX.npz / PREFIX.json
     (and the γ history figure into ``plot_dir``). Returns (spec, result, JSON document).
-    Nothing is written when anything before the write fails. ``progress`` and ``phase`` as
+    Nothing is written when anything before the write fails. A run ended by Ctrl-C (status
+    ``interrupted``) is written as PREFIX.interrupted.npz / .json, without the bound. ``progress`` and ``phase`` as
     in :func:`mrdesign.design.algorithm.synthesize`; ``phase("optimality bound")`` too when the design
     is done before the bound.
 
@@ -328,6 +329,16 @@ def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
             pending[0].shutdown(wait=False, cancel_futures=True)
         raise
     bound_doc = None
+    prefix = out_prefix if out_prefix is not None else Path(spec_path).stem
+    if result.status == "interrupted":
+        # the run was cut short: its best iterate goes beside, never over, a complete design
+        from mrdesign.io.results import output_paths
+
+        stem = output_paths(prefix)[0].with_suffix("")
+        prefix = stem.with_name(stem.name + ".interrupted")
+        if pending is not None:
+            pending[0].shutdown(wait=False, cancel_futures=True)
+            pending = None
     if pending is not None:
         from mrdesign.design.bound import with_gap
 
@@ -338,7 +349,6 @@ def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
             bound_doc = with_gap(future.result(), result.gamma)
         finally:
             pool.shutdown(wait=False)
-    prefix = out_prefix if out_prefix is not None else Path(spec_path).stem
     _, _, doc = write_design(result, prefix, bound_doc)
     if plot_dir is not None:
         from mrdesign.io.plots import plot_gamma_history

@@ -136,6 +136,7 @@ def test_simulate_cli_runs_a_bound_controller(bound_npz, tmp_path):
     assert r.exit_code == 0, r.stderr
     doc = json.loads(r.stdout)
     assert 0 < doc["gsim"] < doc["gamma"]      # from rest, below the controller's norm
+    assert doc["x0"] == [0, 0, 0] and doc["xhat0"] is None
     with np.load(tmp_path / "t.npz", allow_pickle=False) as z:
         assert z["xc"].shape == (600, 3) and z["xhat"].shape == (600, 0)
     assert (tmp_path / "f" / "states.png").exists()
@@ -155,6 +156,7 @@ def test_simulate_cli_files_and_plots(paper_npz, tmp_path):
     assert r.exit_code == 0, r.stderr
     doc = json.loads(r.stdout)
     assert doc["steps"] == 600 and doc["seed"] == 0 and 0 < doc["gsim"]
+    assert doc["x0"] == [3, 3, 3] and doc["xhat0"] == [0, 0, 0]     # the paper's run
     with np.load(tmp_path / "tr.npz", allow_pickle=False) as z:
         assert set(z.files) == {"k", "x", "xhat", "e", "xc", "u", "y", "dv", "dw", "z"}
         assert z["xhat"].shape == (600, 3) and z["xc"].shape == (600, 0)
@@ -176,6 +178,7 @@ def test_simulate_csv_and_overrides(paper_npz, tmp_path):
     assert len(lines) == 51
     doc = json.loads((tmp_path / "c.json").read_text())
     assert doc["steps"] == 50 and doc["seed"] == 3 and doc["gsim"] < doc["gamma"]
+    assert doc["x0"] == [0, 0, 0] and doc["xhat0"] == [0, 0, 0]
     assert "Gsim" in r.stdout
 
 

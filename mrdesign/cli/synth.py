@@ -111,11 +111,20 @@ def synth(
                     if seen else "before the first iteration")
             err.print(f"[bold red]interrupted[/] {best}; no file written", soft_wrap=True)
             raise typer.Exit(130) from None
+        if check:
+            failures, notes = check_expectations(s.expect, doc)
+            doc["check"] = {"passed": not failures, "failed": failures, "notes": notes,
+                            "checked": len(s.expect)}
         if as_json:
             sys.stdout.write(json.dumps(doc, indent=2, sort_keys=True) + "\n")
         elif not quiet:
             _render_synth(doc)
         code = 0
+        if result.status == "interrupted":
+            err.print(f"[bold red]interrupted:[/] {escape(result.stop_reason)}; "
+                      f"{'verified' if result.ok else 'NOT verified'}, written to "
+                      f"{escape(doc['files']['npz'])}", soft_wrap=True)
+            raise typer.Exit(130)
         if result.status == "stopped_early":
             err.print("[yellow]warning:[/] stopped early: " + escape(result.stop_reason),
                       soft_wrap=True)
@@ -124,7 +133,7 @@ def synth(
                       + escape(_verification_problem(doc)), soft_wrap=True)
             code = 1
         if check:
-            failures, notes = check_expectations(s.expect, doc)
+            failures, notes = doc["check"]["failed"], doc["check"]["notes"]
             for line in notes:
                 err.print(f"[yellow]note:[/] {escape(line)}", soft_wrap=True)
             for line in failures:

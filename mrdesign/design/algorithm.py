@@ -13,10 +13,10 @@ How each step is made trustworthy:
   status are kept alongside (``gamma_lmi_history``, ``solver_statuses``).
 * The analysis LMI is still solved every iteration: its P^i is what Problem 1 needs. A P from
   an inaccurate solve may be used, because Problem 1 only *proposes* gains: a proposal is
-  accepted only if its exact norm is not above γ_i by more than :data:`ACCEPT_RTOL`, which keeps
+  accepted only if its exact norm is not above γ_i by more than ``settings.accept_rtol``, which keeps
   the history monotone. A failed or refused Problem 1 is retried with other Clarabel settings,
   then with a well-centred P (the margin-maximising solution of (A) at γ_i (1 + 1e-5)), last
-  with SCS (:data:`FALLBACK_BACKEND`); a failed analysis is retried with SCS. If nothing
+  with SCS (``settings.fallback_backend``); a failed analysis is retried with SCS. If nothing
   helps, the run stops early with the best gains (status ``stopped_early``).
   ``design.rtol`` stops it when γ decreases by less than that (status ``converged``). Every
   retry and refusal is recorded in ``retries``.
@@ -30,6 +30,8 @@ How each step is made trustworthy:
 * The final γ is a *certificate*: an LMI (A) solution at γ_c slightly above the exact norm,
   checked by numpy eigenvalues (:func:`mrdesign.checks.verify.verify`). When the last iterate has
   none, the run falls back to the last iterate that verifies (status ``stopped_early``).
+* Ctrl-C during the iterations ends them: the iterates done so far are verified as usual and
+  returned with status ``interrupted`` (a second Ctrl-C aborts).
 """
 
 from __future__ import annotations
@@ -101,13 +103,22 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
         return _synthesize_pool(spec, progress, iterations, backend, n, phase, settings)
 
 
+def _worker_init() -> None:
+    """A Problem 1 worker: one BLAS thread, and Ctrl-C left to the parent (which keeps the
+    iterations done so far)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    one_blas_thread()
+
+
 def _synthesize_pool(spec, progress, iterations, backend, n: int, phase=None,
                      settings: Settings = DEFAULTS) -> DesignResult:
     import multiprocessing
 
     # spawn, not fork: the parent may hold solver or BLAS threads
     with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn"),
-                             initializer=one_blas_thread) as pool:
+                             initializer=_worker_init) as pool:
         return _synthesize(spec, progress, iterations, backend, pool, n, phase, settings)
 
 
@@ -141,46 +152,18 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers,
     p1_statuses: list[str] = []
     if progress:
         progress(0, i_max, gamma)
-    status, reason = "completed", f"ran all {i_max} iterations"
-    for i in range(i_max):
-        proposal = run.propose(P, gamma, i, F, L)
-        if proposal is None and run.converged:
-            status = "converged"
-            reason = (f"iteration {i}: Problem 1 finds no gains with γ below {gamma:.6g} "
-                      f"(relative {settings.settled_rtol:g}) for the analysis P: Algorithm 1 "
-                      f"has converged")
-            break
-        if proposal is None:
-            status = "stopped_early"
-            reason = (f"iteration {i}: Problem 1 proposed no gains with γ below "
-                      f"{gamma:.6g} (see solver.retries); kept the best gains")
-            break
-        Fn, Ln, gn, p1_status = proposal
-        try:
-            gn_lmi, Pn = run.analysis(Fn, Ln, gn, i + 1)
-        except SolverError as exc:
-            # the new gains are good (their norm is known) but give no P to continue with
-            F, L = Fn, Ln
-            history.append(gn)
-            lmi_history.append(float("nan"))
-            iterates.append((F, L, P))
-            p1_statuses.append(p1_status)
-            status = "stopped_early"
-            reason = f"iteration {i + 1}: {exc}; kept the best gains"
-            break
-        previous = gamma
-        F, L, gamma, gamma_lmi, P = Fn, Ln, gn, gn_lmi, Pn
-        history.append(gamma)
-        lmi_history.append(gamma_lmi)
-        iterates.append((F, L, P))
-        p1_statuses.append(p1_status)
-        if progress:
-            progress(i + 1, i_max, gamma)
-        if opts.rtol > 0 and previous - gamma <= opts.rtol * previous:
-            status = "converged"
-            reason = (f"relative decrease of γ {((previous - gamma) / previous):.2e} at "
-                      f"iteration {i + 1} is below design.rtol = {opts.rtol:g}")
-            break
+    try:
+        status, reason, F, L, gamma, P = _iterate(
+            run, progress, i_max, opts.rtol, settings, F, L, gamma, P,
+            history, lmi_history, iterates, p1_statuses)
+    except KeyboardInterrupt:
+        # Ctrl-C between or inside iterations: every completed iterate is kept, and the best
+        # one is verified below like any other result
+        done = min(len(history), len(lmi_history), len(iterates), len(p1_statuses) + 1)
+        del history[done:], lmi_history[done:], iterates[done:], p1_statuses[done - 1:]
+        status = "interrupted"
+        reason = (f"interrupted during iteration {done} of {i_max}; kept the gains of "
+                  f"iteration {done - 1}")
     t_iter = time.perf_counter()
     deadline = t_iter + settings.verify_budget_s
 
@@ -228,3 +211,50 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers,
         retries=run.retries, methods={k: dict(v) for k, v in run.methods.items()},
         verification=ver,
         timings=timings, barrier_kernel=ckernel.name(), iterations_requested=i_max)
+
+
+def _iterate(run, progress, i_max, rtol, settings, F, L, gamma, P, history, lmi_history,
+             iterates, p1_statuses):
+    """Steps (a) and (b) of Algorithm 1 until i_max, convergence or trouble; appends to the
+    histories in place. Returns (status, reason, F, L, γ, P) of the last iterate."""
+    status, reason = "completed", f"ran all {i_max} iterations"
+    for i in range(i_max):
+        proposal = run.propose(P, gamma, i, F, L)
+        if proposal is None and run.converged:
+            status = "converged"
+            reason = (f"iteration {i}: Problem 1 finds no gains with γ below {gamma:.6g} "
+                      f"(relative {settings.settled_rtol:g}) for the analysis P: Algorithm 1 "
+                      f"has converged")
+            return status, reason, F, L, gamma, P
+        if proposal is None:
+            status = "stopped_early"
+            reason = (f"iteration {i}: Problem 1 proposed no gains with γ below "
+                      f"{gamma:.6g} (see solver.retries); kept the best gains")
+            return status, reason, F, L, gamma, P
+        Fn, Ln, gn, p1_status = proposal
+        try:
+            gn_lmi, Pn = run.analysis(Fn, Ln, gn, i + 1)
+        except SolverError as exc:
+            # the new gains are good (their norm is known) but give no P to continue with
+            F, L = Fn, Ln
+            history.append(gn)
+            lmi_history.append(float("nan"))
+            iterates.append((F, L, P))
+            p1_statuses.append(p1_status)
+            status = "stopped_early"
+            reason = f"iteration {i + 1}: {exc}; kept the best gains"
+            return status, reason, F, L, gamma, P
+        previous = gamma
+        F, L, gamma, gamma_lmi, P = Fn, Ln, gn, gn_lmi, Pn
+        history.append(gamma)
+        lmi_history.append(gamma_lmi)
+        iterates.append((F, L, P))
+        p1_statuses.append(p1_status)
+        if progress:
+            progress(i + 1, i_max, gamma)
+        if rtol > 0 and previous - gamma <= rtol * previous:
+            status = "converged"
+            reason = (f"relative decrease of γ {((previous - gamma) / previous):.2e} at "
+                      f"iteration {i + 1} is below design.rtol = {rtol:g}")
+            return status, reason, F, L, gamma, P
+    return status, reason, F, L, gamma, P

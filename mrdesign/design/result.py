@@ -29,7 +29,7 @@ class DesignResult:
     gamma_lmi_history: list[float]  # the analysis LMI's own optimum for the same iterates
     gamma_observer0: float
     gamma_feedback0: float
-    status: str                     # completed | converged | stopped_early
+    status: str                     # completed | converged | stopped_early | interrupted
     stop_reason: str
     problem1_status: list[str]      # the Problem 1 status behind each accepted step
     solver_statuses: dict[str, dict[str, int]]

@@ -338,6 +338,8 @@ def write_trace(trace, prefix: str | Path, spec, as_csv: bool = False,
         payload = b.getvalue()
     doc = {"mrdesign_version": __version__, "spec": spec.name, "steps": int(len(trace.k)),
            "seed": trace.seed, "gsim": trace.gsim, "sample_time": h,
+           "x0": trace.x[0, :spec.n].tolist(),
+           "xhat0": trace.xhat[0].tolist() if trace.xhat.shape[1] else None,
            "simulation": {"noise_off_after": spec.simulation.noise_off_after,
                           "process_noise_std": spec.simulation.process_noise_std,
                           "measurement_noise_std": spec.simulation.measurement_noise_std},

@@ -159,6 +159,17 @@ def test_check_expectations(tmp_path):
     assert r.exit_code == 0 and "expectations met" in r.stdout
 
 
+def test_synth_json_carries_the_check(tmp_path):
+    spec = write_spec(tmp_path, lambda d: d.update(expect={"gamma_max": 1.0, "stable": True}))
+    r = run("synth", spec, "--out", tmp_path / "o", "-n", "1", "--check", "--json")
+    assert r.exit_code == 1
+    check = json.loads(r.stdout)["check"]
+    assert check["passed"] is False and check["checked"] == 2
+    assert len(check["failed"]) == 1 and "expect.gamma_max" in check["failed"][0]
+    r = run("synth", spec, "--out", tmp_path / "o", "-n", "1", "--json")
+    assert "check" not in json.loads(r.stdout)
+
+
 def test_help_and_version():
     r = run("--help")
     assert r.exit_code == 0 and "synth" in r.stdout
@@ -192,7 +203,8 @@ def test_json_never_holds_inf_or_nan(paper_result, tmp_path):
 
 
 def test_ctrl_c_stops_cleanly(tmp_path):
-    """SIGINT during Algorithm 1: exit 130, the best γ so far, previous results intact."""
+    """SIGINT during Algorithm 1: exit 130, the iterates so far verified and written beside
+    (never over) the previous results."""
     import signal
     import subprocess
     import sys
@@ -215,7 +227,37 @@ def test_ctrl_c_stops_cleanly(tmp_path):
     assert b"interrupted" in stderr and b"Traceback" not in stderr
     assert (tmp_path / "r.npz").read_bytes() == b"old npz"
     assert (tmp_path / "r.json").read_text() == "old json"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.json", "r.npz"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "r.interrupted.json", "r.interrupted.npz", "r.json", "r.npz"]
+    assert b"r.interrupted.npz" in stderr
+    doc = json.loads((tmp_path / "r.interrupted.json").read_text())
+    assert doc["status"] == "interrupted" and doc["ok"]
+    history = doc["gamma_history"]
+    assert 1 <= len(history) < 5001
+    assert all(b <= a * (1 + 1e-7) for a, b in zip(history, history[1:]))
+    assert doc["gamma"] == pytest.approx(history[-1], rel=1e-5)
+
+
+def test_an_interrupt_inside_an_iteration_keeps_the_iterations_before_it(tmp_path,
+                                                                          monkeypatch):
+    """Ctrl-C inside Problem 1 of iteration 3: iterations 0-2 are verified and written."""
+    from mrdesign.design.run import Run
+    real, calls = Run.propose, []
+
+    def propose(self, *args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(self, *args, **kwargs)
+    monkeypatch.setattr(Run, "propose", propose)
+    r = run("synth", SPECS / "paper.yaml", "--out", tmp_path / "p", "--json")
+    assert r.exit_code == 130, r.stderr
+    assert "interrupted during iteration 3 of 60" in r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["status"] == "interrupted" and len(doc["gamma_history"]) == 3
+    assert doc["ok"] and "gamma_bound" not in doc
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.interrupted.json",
+                                                          "p.interrupted.npz"]
 
 
 def test_version_and_shell_completion():
