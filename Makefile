@@ -33,7 +33,7 @@ test-kernels: $(STAMP)
 	OPENBLAS_CORETYPE=Sandybridge $(BIN)/python -m pytest -q -p no:cacheprovider
 
 batch: $(STAMP)
-	$(BIN)/mrdesign batch specs --out out/batch --junit out/batch.xml --json out/batch.json
+	$(BIN)/mrdesign batch specs --out out/batch --junit out/batch.xml --summary out/batch.json
 
 bench: $(STAMP)
 	$(BIN)/python -m compileall -q mrdesign

@@ -13,6 +13,7 @@ import sys
 from typing import Annotated, Optional
 
 import typer
+import typer.core
 
 from mrdesign import __version__
 from mrdesign.cli import batch, check, export, simulate, spec, synth
@@ -43,14 +44,18 @@ def main(version: Annotated[Optional[bool], typer.Option(
     """mrdesign: multi-rate observer-based controller design."""
 
 
-app.command()(synth.synth)
-app.command()(check.analyze)
-app.command()(batch.batch)
-app.command()(check.bound)
-app.command()(simulate.simulate)
-app.command()(spec.schema)
-app.command()(spec.new)
-app.command()(export.export)
+class Command(typer.core.TyperCommand):
+    """A command whose usage line names its inputs as the README does (``SPEC``, ``DESIGN``),
+    without the braces typer puts around a required argument."""
+
+    def collect_usage_pieces(self, ctx):
+        return [p[1:-1] if p.startswith("{") and p.endswith("}") else p
+                for p in super().collect_usage_pieces(ctx)]
+
+
+for fn in (synth.synth, check.analyze, batch.batch, check.bound, simulate.simulate,
+           spec.schema, spec.new, export.export):
+    app.command(cls=Command)(fn)
 
 
 def run() -> None:

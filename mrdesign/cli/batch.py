@@ -3,27 +3,32 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
 
-from mrdesign.cli.common import err, escape, guard, num, out, Table
+from mrdesign.cli.common import Json, Quiet, Table, err, escape, guard, num, out
 
 
 def batch(
-    folder: Annotated[Path, typer.Argument(help="Folder searched recursively for *.yaml specs.",
+    folder: Annotated[Path, typer.Argument(metavar="FOLDER", help="Folder searched "
+                                           "recursively for *.yaml and *.yml specs.",
                                            show_default=False)],
-    out_dir: Annotated[Path, typer.Option("--out", "-o", help="Where each spec's results go "
-                                          "(same relative path).")] = Path("batch-out"),
+    out_dir: Annotated[Path, typer.Option("--out", "-o", metavar="DIR", help="Where each "
+                                          "spec's results go (same relative path).")
+                       ] = Path("batch-out"),
     jobs: Annotated[Optional[int], typer.Option("--jobs", "-j", min=1, help="Worker processes "
                                                 "[default: the number of CPUs]")] = None,
-    junit: Annotated[Optional[Path], typer.Option("--junit", help="Write a JUnit XML report "
-                                                  "(one testcase per spec).")] = None,
-    json_file: Annotated[Optional[Path], typer.Option("--json", help="Write the summary JSON "
-                                                      "(one record per spec).")] = None,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No live table; only the final "
-                                        "line.")] = False,
+    junit: Annotated[Optional[Path], typer.Option("--junit", metavar="PATH", help="Write a "
+                                                  "JUnit XML report (one testcase per spec)."
+                                                  )] = None,
+    json_file: Annotated[Optional[Path], typer.Option("--summary", metavar="PATH", help="Write "
+                                                      "the summary JSON (one record per spec)."
+                                                      )] = None,
+    as_json: Json = False,
+    quiet: Quiet = False,
     executor: Annotated[str, typer.Option("--executor", help="local (worker processes on "
                                           "this machine) or dask (an existing Dask cluster, "
                                           "see --scheduler).",
@@ -82,13 +87,14 @@ def batch(
         finally:
             if live:
                 live.stop()
-        if not show and not quiet:
+        if not show and not quiet and not as_json:
             out.print(table())
+        from mrdesign.io.results import json_safe
+
+        text = json.dumps(json_safe(summary), indent=2, sort_keys=True) + "\n"
         payloads = {}
         if json_file is not None:
-            from mrdesign.io.results import json_safe
-            payloads[Path(json_file)] = (json.dumps(json_safe(summary), indent=2, sort_keys=True)
-                                         + "\n").encode("utf-8")
+            payloads[Path(json_file)] = text.encode("utf-8")
         if junit is not None:
             payloads[Path(junit)] = junit_xml(summary)
         if payloads:
@@ -99,8 +105,11 @@ def batch(
                     err.print(f"[bold red]{rec['status']}:[/] {escape(rec['spec'])}: "
                               f"{escape(msg)}", soft_wrap=True)
         ne = summary["error"]
-        out.print(f"{summary['passed']} passed, {summary['failed']} failed, "
-                  f"{ne} error{'' if ne == 1 else 's'} in {summary['wall_s']:.1f} s")
+        if as_json:
+            sys.stdout.write(text)
+        elif not quiet:
+            out.print(f"{summary['passed']} passed, {summary['failed']} failed, "
+                      f"{ne} error{'' if ne == 1 else 's'} in {summary['wall_s']:.1f} s")
         if summary["interrupted"]:
             wrote = ", ".join(str(p) for p in payloads) or "no summary file asked for"
             err.print(f"[bold red]interrupted[/] after {summary['total']} of "

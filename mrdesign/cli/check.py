@@ -10,21 +10,24 @@ from typing import Annotated, Optional
 import typer
 
 from mrdesign import __version__
-from mrdesign.cli.common import err, escape, guard, kv_table, num, out, Table
+from mrdesign.cli.common import (Design, Gains, Json, Quiet, Table, design_path, err, escape,
+                                 guard, kv_table, num, out, write_or_print)
 
 
 def analyze(
-    gains: Annotated[Path, typer.Option("--gains", "-g", help="A design NPZ (from synth).",
-                                        show_default=False)],
+    design: Design = None,
+    gains: Gains = None,
     spec: Annotated[Optional[Path], typer.Option(
-        "--spec", help="Evaluate the gains on the plant and schedule of this spec instead "
-                       "(same M and dimensions), e.g. a perturbed plant.")] = None,
-    as_json: Annotated[bool, typer.Option("--json", help="Print the report as JSON on stdout "
-                                          "instead of the table.")] = False,
-    out_file: Annotated[Optional[Path], typer.Option("--out", "-o", help="Also write the JSON "
-                                                     "report to this file.")] = None,
+        "--spec", metavar="SPEC", help="Evaluate the gains on the plant and schedule of this "
+                                       "spec instead (same M and dimensions), e.g. a "
+                                       "perturbed plant.")] = None,
+    as_json: Json = False,
+    out_file: Annotated[Optional[str], typer.Option(
+        "--out", "-o", metavar="PATH", help="Also write the JSON report to this file ('-': "
+                                            "stdout).")] = None,
     rtol: Annotated[float, typer.Option(help="Largest accepted relative difference between "
                                         "the LMI γ and the lifted H∞ norm.", min=0.0)] = 1e-4,
+    quiet: Quiet = False,
 ) -> None:
     """Verify a design from its NPZ alone, independently of how it was made.
 
@@ -36,21 +39,22 @@ def analyze(
     LMI is infeasible or the two γ differ by more than --rtol; 2 for an unreadable, truncated
     or inconsistent NPZ.
     """
+    path = design_path(design, gains)
+
     def run():
         from mrdesign.api import analyze_file
-        from mrdesign.io.results import write_atomic
-
-        d, report, used = analyze_file(gains, spec, rtol)
         from mrdesign.io.results import json_safe
-        doc = json_safe({"gains": str(gains), "evaluated_on": used,
+
+        d, report, used = analyze_file(path, spec, rtol)
+        doc = json_safe({"gains": str(path), "evaluated_on": used,
                          "mrdesign_version": __version__, "gamma_stored": d.gamma,
                          **report.to_dict()})
         text = json.dumps(doc, indent=2, sort_keys=True) + "\n"
         if out_file is not None:
-            write_atomic({Path(out_file): text.encode("utf-8")})
-        if as_json:
+            write_or_print(out_file, text.encode("utf-8"))
+        if as_json and out_file != "-":
             sys.stdout.write(text)
-        else:
+        elif not quiet and out_file != "-":
             _render_analyze(doc)
         for line in report.problems:
             err.print(f"[bold red]check failed:[/] {escape(line)}", soft_wrap=True)
@@ -91,14 +95,16 @@ def _render_analyze(doc: dict) -> None:
 
 
 def bound(
-    spec: Annotated[Path, typer.Argument(help="The YAML spec.", show_default=False)],
+    spec: Annotated[Path, typer.Argument(metavar="SPEC", help="The YAML spec (docs/spec.md).",
+                                         show_default=False)],
     direct: Annotated[bool, typer.Option("--direct", help="Allow controllers with a direct "
                                          "term u = ... + D_k y (a lower bound still).")] = False,
-    as_json: Annotated[bool, typer.Option("--json", help="Print the result JSON on stdout.")
-                       ] = False,
+    as_json: Json = False,
     out_prefix: Annotated[Optional[str], typer.Option(
-        "--out", "-o", help="Write the optimal controller as PREFIX.npz (Ac, Bc, Cc, Dc and "
-                            "the plant; `mrdesign analyze` reads it) and PREFIX.json.")] = None,
+        "--out", "-o", metavar="PREFIX",
+        help="Write the optimal controller as PREFIX.npz (Ac, Bc, Cc, Dc and the plant; "
+             "analyze, simulate and export read it) and PREFIX.json.")] = None,
+    quiet: Quiet = False,
 ) -> None:
     """The best γ* any periodic controller of the design plant's order can reach with the same
     sensing and actuation schedule (one convex SDP, docs/method.md §10).
@@ -119,7 +125,7 @@ def bound(
             raise BoundNotApplicable(doc["reason"])
         if as_json:
             sys.stdout.write(json.dumps(doc, indent=2, sort_keys=True) + "\n")
-        elif doc["gamma_bound"] is not None:
+        elif doc["gamma_bound"] is not None and not quiet:
             kind = "with a direct term" if direct else "strictly proper"
             gb, sdp = doc["gamma_bound"], doc["gamma_sdp"]
             out.print(f"γ* = [bold]{gb:.6f}[/] (best periodic controller of order N_d, {kind}): "

@@ -5,10 +5,59 @@ bar, and small table helpers. rich is imported on first use."""
 from __future__ import annotations
 
 import os
+import sys
+from pathlib import Path
+from typing import Annotated, Optional
 
 import typer
 
 from mrdesign.errors import MrDesignError
+
+# The options every command shares, defined once so that they mean the same everywhere
+# (README "Command-line conventions"): the input file is positional; --json prints JSON on
+# stdout; --out/-o names what is written (a prefix where several files are written, a path
+# where one is, and there '-' means stdout); --quiet/-q prints nothing but errors.
+
+#: ``--quiet, -q`` of every command
+Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors; the "
+                                     "exit code tells the outcome.")]
+
+#: ``--json`` of every command that reports a result
+Json = Annotated[bool, typer.Option("--json", help="Print the result as JSON on stdout "
+                                    "instead of the summary.")]
+
+#: the positional DESIGN of analyze, simulate and export
+Design = Annotated[Optional[Path], typer.Argument(
+    metavar="DESIGN", show_default=False,
+    help="A design NPZ (from synth) or a controller NPZ (from bound --out).")]
+
+#: ``--gains, -g``: an alias of DESIGN
+Gains = Annotated[Optional[Path], typer.Option("--gains", "-g", metavar="DESIGN",
+                                               show_default=False,
+                                               help="The same as the positional DESIGN.")]
+
+
+def design_path(design: Path | None, gains: Path | None) -> Path:
+    """The design file from the positional DESIGN or its alias --gains (exactly one)."""
+    if design is not None and gains is not None and design != gains:
+        raise typer.BadParameter("give the design once: DESIGN or --gains, not both")
+    path = design if design is not None else gains
+    if path is None:
+        raise typer.BadParameter("missing the design NPZ: mrdesign COMMAND DESIGN "
+                                 "(or --gains DESIGN)")
+    return path
+
+
+def write_or_print(path: Path | str, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically, or to stdout when ``path`` is '-'."""
+    if str(path) == "-":
+        sys.stdout.flush()
+        sys.stdout.buffer.write(data)
+        sys.stdout.buffer.flush()
+        return
+    from mrdesign.io.results import write_atomic
+
+    write_atomic({Path(path): data})
 
 
 class Console:

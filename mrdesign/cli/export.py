@@ -7,19 +7,20 @@ from typing import Annotated, Optional
 
 import typer
 
-from mrdesign.cli.common import escape, guard, out
+from mrdesign.cli.common import Design, Gains, Quiet, design_path, escape, guard, out, write_or_print
 
 
 def export(
-    gains: Annotated[Path, typer.Argument(help="A design NPZ (synth) or controller NPZ "
-                                          "(bound --out).", show_default=False)],
+    design: Design = None,
     to: Annotated[str, typer.Option("--to", "-t", help="mat (MATLAB), control "
                                     "(python-control state-space matrices) or json.",
                                     show_default=False,
-                                    autocompletion=lambda: ["mat", "control", "json"])],
-    out_file: Annotated[Optional[Path], typer.Option(
-        "--out", "-o", help="Output file [default: GAINS with .mat, .control.npz or "
-                            ".gains.json]")] = None,
+                                    autocompletion=lambda: ["mat", "control", "json"])] = "",
+    out_file: Annotated[Optional[str], typer.Option(
+        "--out", "-o", metavar="PATH", help="Output file ('-': stdout) [default: DESIGN with "
+                                            ".mat, .control.npz or .gains.json]")] = None,
+    gains: Gains = None,
+    quiet: Quiet = False,
 ) -> None:
     """Export a design for MATLAB, python-control or other tools.
 
@@ -28,10 +29,16 @@ def export(
     **control**: the cyclic (LTI) closed loop and controller as state-space matrices
     (load them with `mrdesign.io.export.load_control`). **json**: the same as plain lists.
     """
-    def run():
-        from mrdesign.io.export import export_file
+    path = design_path(design, gains)
+    if not to:
+        raise typer.BadParameter("missing --to: mat, control or json", param_hint="--to")
 
-        path = export_file(gains, to, out_file)
-        out.print(f"wrote {escape(str(path))}")
+    def run():
+        from mrdesign.io.export import export_bytes
+
+        data, target = export_bytes(path, to, out_file)
+        write_or_print(target, data)
+        if not quiet and str(target) != "-":
+            out.print(f"wrote {escape(str(target))}")
 
     guard(run)

@@ -9,28 +9,28 @@ from typing import Annotated, Optional
 
 import typer
 
-from mrdesign.cli.common import escape, guard, out
+from mrdesign.cli.common import Design, Gains, Json, Quiet, design_path, escape, guard, out
 
 
 def simulate(
-    gains: Annotated[Path, typer.Option("--gains", "-g", help="A design NPZ (from synth) or a controller NPZ (from bound).",
-                                        show_default=False)],
+    design: Design = None,
+    gains: Gains = None,
     steps: Annotated[Optional[int], typer.Option(min=1, max=10_000_000,
                                                  help="Horizon [default: the spec's "
                                                  "simulation.steps, 600]")] = None,
     seed: Annotated[Optional[int], typer.Option(min=0, help="Noise seed [default: the "
                                                 "spec's simulation.seed]")] = None,
     out_prefix: Annotated[Optional[str], typer.Option(
-        "--out", "-o", help="Prefix of the trace files TRACE.npz (or .csv) and TRACE.json "
+        "--out", "-o", metavar="PREFIX", help="Prefix of the trace files TRACE.npz (or .csv) and TRACE.json "
                             "[default: the NPZ's stem + '-trace']")] = None,
     csv: Annotated[bool, typer.Option("--csv", help="Write the trace as CSV instead of NPZ.")
                    ] = False,
-    plot: Annotated[Optional[Path], typer.Option("--plot", help="Write PNG figures into this "
+    plot: Annotated[Optional[Path], typer.Option("--plot", metavar="DIR", help="Write PNG figures into this "
                                                  "folder (needs matplotlib).")] = None,
     zero_initial: Annotated[bool, typer.Option("--zero-initial", help="Start from x(0) = "
                                                "x̂(0) = 0 (then Gsim < γ must hold).")] = False,
-    as_json: Annotated[bool, typer.Option("--json", help="Print the summary JSON on stdout.")
-                       ] = False,
+    as_json: Json = False,
+    quiet: Quiet = False,
 ) -> None:
     """Simulate the multi-rate loop step by step and report Gsim = ‖z‖₂ / ‖d‖₂.
 
@@ -41,6 +41,8 @@ def simulate(
     its own law from x_c = 0. --plot DIR writes gamma_history.png, states.png (estimates
     dashed), errors.png (observer designs) and schedule.png.
     """
+    gains = design_path(design, gains)
+
     def run():
         from mrdesign.api import plot_design, simulate_file
         from mrdesign.io.results import json_safe, write_trace
@@ -57,6 +59,8 @@ def simulate(
         if as_json:
             sys.stdout.write(json.dumps(json_safe({**doc, "figures": figures}), indent=2,
                                         sort_keys=True) + "\n")
+            return
+        if quiet:
             return
         out.print(f"Gsim = ‖z‖₂/‖d‖₂ = [bold]{doc['gsim']:.4f}[/] over {doc['steps']} steps "
                   f"(seed {doc['seed']}); γ = {d.gamma:.4f}")

@@ -8,12 +8,14 @@ from typing import Annotated, Optional
 
 import typer
 
-from mrdesign.cli.common import err, escape, guard, out
+from mrdesign.cli.common import Quiet, err, escape, guard, out, write_or_print
 
 
 def schema(
-    out_file: Annotated[Optional[Path], typer.Option("--out", "-o", help="Write the schema to "
-                                                     "this file instead of stdout.")] = None,
+    out_file: Annotated[Optional[str], typer.Option(
+        "--out", "-o", metavar="PATH", help="Write the schema to this file ('-', the default: "
+                                            "stdout).")] = None,
+    quiet: Quiet = False,
 ) -> None:
     """Print the JSON Schema of the spec format (for editors and other tools).
 
@@ -24,27 +26,22 @@ def schema(
     `# yaml-language-server: $schema=PATH` makes VS Code and other editors use it.
     """
     def run():
-        from mrdesign.io.results import write_atomic
         from mrdesign.spec.schema import schema_text
 
         text = schema_text()
-        if out_file is None:
-            sys.stdout.write(text)
-        else:
-            write_atomic({out_file: text.encode("utf-8")})
+        write_or_print("-" if out_file is None else out_file, text.encode("utf-8"))
+        if out_file not in (None, "-") and not quiet:
             err.print(f"wrote {escape(str(out_file))}")
 
     guard(run)
 
 
 def new(
-    path: Annotated[Path, typer.Argument(help="The spec file to write (.yaml).",
-                                         show_default=False)],
-    states: Annotated[int, typer.Option("--states", "-n", min=1, help="States n.")] = 3,
-    inputs: Annotated[int, typer.Option("--inputs", "-m", min=1, help="Inputs m (actuators)."
-                                        )] = 2,
-    outputs: Annotated[int, typer.Option("--outputs", "-q", min=1, help="Outputs q (sensors)."
-                                         )] = 2,
+    path: Annotated[Path, typer.Argument(metavar="PATH", help="The spec file to write (.yaml "
+                                         "or .yml).", show_default=False)],
+    states: Annotated[int, typer.Option("--states", min=1, help="States n.")] = 3,
+    inputs: Annotated[int, typer.Option("--inputs", min=1, help="Inputs m (actuators).")] = 2,
+    outputs: Annotated[int, typer.Option("--outputs", min=1, help="Outputs q (sensors).")] = 2,
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing file.")] = False,
     from_mat: Annotated[Optional[Path], typer.Option(
         "--from-mat", help="Make the spec from a MATLAB file's A, B, C (D, Ts optional; Ts = 0 "
@@ -52,6 +49,7 @@ def new(
     sample_time: Annotated[Optional[float], typer.Option(
         "--sample-time", min=0.0, help="Seconds per step of the schedule (with --from-mat).")
     ] = None,
+    quiet: Quiet = False,
 ) -> None:
     """Write a commented template spec to start from, or the spec of a MATLAB model.
 
@@ -65,6 +63,7 @@ def new(
         from mrdesign.spec.template import write_template
 
         p = write_template(path, states, inputs, outputs, force, from_mat, sample_time)
-        out.print(f"wrote {escape(str(p))}; next: mrdesign synth {escape(str(p))}")
+        if not quiet:
+            out.print(f"wrote {escape(str(p))}; next: mrdesign synth {escape(str(p))}")
 
     guard(run)

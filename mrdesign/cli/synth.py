@@ -9,7 +9,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from mrdesign.cli.common import err, escape, guard, kv_table, num, out, ProgressBar
+from mrdesign.cli.common import Json, ProgressBar, Quiet, err, escape, guard, kv_table, num, out
 
 
 def _render_synth(doc: dict) -> None:
@@ -59,22 +59,21 @@ def _render_synth(doc: dict) -> None:
 
 
 def synth(
-    spec: Annotated[Path, typer.Argument(help="The YAML spec (docs/spec.md).",
+    spec: Annotated[Path, typer.Argument(metavar="SPEC", help="The YAML spec (docs/spec.md).",
                                          show_default=False)],
     out_prefix: Annotated[Optional[str], typer.Option(
-        "--out", "-o", help="Prefix of the result files PREFIX.npz and PREFIX.json "
+        "--out", "-o", metavar="PREFIX", help="Prefix of the result files PREFIX.npz and PREFIX.json "
                             "[default: the spec's file stem, in the current directory]")] = None,
     iterations: Annotated[Optional[int], typer.Option(
         "--iterations", "-n", min=0, help="Override design.iterations (i_max of Algorithm 1).")
     ] = None,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar, no summary; "
-                                        "only errors.")] = False,
-    as_json: Annotated[bool, typer.Option("--json", help="Print the result JSON to stdout "
-                                          "instead of the summary.")] = False,
+    quiet: Quiet = False,
+    as_json: Json = False,
     check: Annotated[bool, typer.Option("--check", help="Check the spec's expect block; exit 1 "
                                         "when an expectation is not met.")] = False,
-    plot: Annotated[Optional[Path], typer.Option("--plot", help="Write gamma_history.png into "
-                                                 "this folder (needs matplotlib).")] = None,
+    plot: Annotated[Optional[Path], typer.Option("--plot", metavar="DIR", help="Write "
+                                                 "gamma_history.png into this folder (needs "
+                                                 "matplotlib).")] = None,
     no_bound: Annotated[bool, typer.Option("--no-bound", help="Skip the optimality bound "
                                            "(docs/method.md §10) and the gap γ/γ*.")] = False,
     workers: Annotated[Optional[int], typer.Option(

@@ -159,12 +159,18 @@ def default_path(npz: str | Path, fmt: str) -> Path:
     return p.with_name(stem + SUFFIX[fmt])
 
 
-def export_file(npz: str | Path, fmt: str, out: str | Path | None = None) -> Path:
-    """Read a design or controller NPZ and write it in ``fmt`` (one of :data:`FORMATS`)."""
+def export_bytes(npz: str | Path, fmt: str, out: str | Path | None = None) -> tuple[bytes, Path]:
+    """A design or controller NPZ in ``fmt`` (one of :data:`FORMATS`): (the file's bytes,
+    where it goes: ``out`` or the default next to the NPZ)."""
     if fmt not in FORMATS:
         raise SpecError([f"--to: expected one of {', '.join(FORMATS)}, got {fmt!r}"])
     d = load_design(npz)
     data = {"mat": mat_bytes, "json": json_bytes, "control": control_bytes}[fmt](d)
-    path = Path(out) if out is not None else default_path(npz, fmt)
+    return data, Path(out) if out is not None else default_path(npz, fmt)
+
+
+def export_file(npz: str | Path, fmt: str, out: str | Path | None = None) -> Path:
+    """Read a design or controller NPZ and write it in ``fmt`` (one of :data:`FORMATS`)."""
+    data, path = export_bytes(npz, fmt, out)
     write_atomic({path: data})
     return path

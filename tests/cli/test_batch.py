@@ -27,7 +27,7 @@ def batch_runs(tmp_path_factory):
     out = {}
     for jobs in (1, 2):
         r = run("batch", DATA, "--out", d / f"out{jobs}", "--jobs", jobs, "--junit",
-                d / f"j{jobs}.xml", "--json", d / f"s{jobs}.json")
+                d / f"j{jobs}.xml", "--summary", d / f"s{jobs}.json")
         out[jobs] = (r, json.loads((d / f"s{jobs}.json").read_text()), d / f"j{jobs}.xml",
                      d / f"out{jobs}")
     return out
@@ -80,8 +80,13 @@ def test_jobs_1_and_2_write_the_same_gains(batch_runs):
 def test_spec_without_expect_passes_when_stable(tmp_path):
     (tmp_path / "a.yaml").write_text((DATA / "passing.yaml").read_text()
                                      .replace("expect: {stable: true, gamma_max: 100}\n", ""))
-    r = run("batch", tmp_path, "--out", tmp_path / "o", "-j", "1", "-q")
+    r = run("batch", tmp_path, "--out", tmp_path / "o", "-j", "1")
     assert r.exit_code == 0 and "1 passed, 0 failed, 0 errors" in r.stdout
+    q = run("batch", tmp_path, "--out", tmp_path / "q", "-j", "1", "-q")
+    assert q.exit_code == 0 and q.stdout == "" and q.stderr == ""
+    j = run("batch", tmp_path, "--out", tmp_path / "j", "-j", "1", "--json")
+    summary = json.loads(j.stdout)
+    assert j.exit_code == 0 and summary["passed"] == 1 and summary["ok"]
 
 
 def test_bad_options_and_empty_folder(tmp_path):
@@ -114,7 +119,7 @@ def test_ctrl_c_writes_the_summary_of_the_finished_specs(tmp_path):
     (folder / "slow.yaml").write_text(yaml.safe_dump(slow))
     proc = subprocess.Popen(
         [sys.executable, "-m", "mrdesign.cli", "batch", str(folder), "-j", "2", "--quiet",
-         "--out", str(tmp_path / "out"), "--json", str(tmp_path / "s.json"),
+         "--out", str(tmp_path / "out"), "--summary", str(tmp_path / "s.json"),
          "--junit", str(tmp_path / "s.xml")],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
@@ -143,7 +148,7 @@ def test_yml_specs_are_found_and_an_ill_posed_schedule_is_an_error(tmp_path):
     (folder / "ok.yml").write_text((SPECS / "single-rate.yaml").read_text())
     (folder / "ill.yaml").write_text((DATA / "bad" / "48-schedule-hides-a-mode.yaml")
                                      .read_text())
-    r = run("batch", folder, "--out", tmp_path / "o", "--json", tmp_path / "s.json", "-j", "1")
+    r = run("batch", folder, "--out", tmp_path / "o", "--summary", tmp_path / "s.json", "-j", "1")
     assert r.exit_code == 1
     import json
 

@@ -30,13 +30,13 @@ def strip(summary):
 def test_dask_summary_equals_local(tmp_path):
     from distributed import LocalCluster
 
-    r = run("batch", DATA, "--out", tmp_path / "local", "--jobs", 1, "--json",
+    r = run("batch", DATA, "--out", tmp_path / "local", "--jobs", 1, "--summary",
             tmp_path / "local.json", "-q")
     assert r.exit_code == 1                     # the folder holds a failing and an invalid spec
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                       dashboard_address=None) as cluster:
         r = run("batch", DATA, "--out", tmp_path / "dask", "--executor", "dask",
-                "--scheduler", cluster.scheduler_address, "--json", tmp_path / "dask.json",
+                "--scheduler", cluster.scheduler_address, "--summary", tmp_path / "dask.json",
                 "--junit", tmp_path / "dask.xml", "-q")
     assert r.exit_code == 1, r.output
     local = json.loads((tmp_path / "local.json").read_text())

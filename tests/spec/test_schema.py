@@ -110,7 +110,7 @@ def test_new_refuses_to_overwrite_and_bad_sizes(tmp_path):
     path.write_text("mine\n")
     r = run("new", path)
     assert r.exit_code == 2 and "already exists" in r.stderr and path.read_text() == "mine\n"
-    assert run("new", path, "--force", "-n", "4", "-m", "1", "-q", "3").exit_code == 0
+    assert run("new", path, "--force", "--states", "4", "--inputs", "1", "--outputs", "3").exit_code == 0
     assert load_spec(path).n == 4
     assert run("new", tmp_path / "x.yaml", "--states", "0").exit_code == 2
     assert run("new", tmp_path / "x.yaml", "--states", "51").exit_code == 2

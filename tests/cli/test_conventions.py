@@ -1,0 +1,109 @@
+"""The command-line conventions of the README hold for every command: positional inputs, one
+meaning per flag, --quiet everywhere, --json on stdout, help texts that name real files."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+import typer
+from typer.testing import CliRunner
+
+from mrdesign.cli import app
+from tests.support import ROOT, SPECS
+
+runner = CliRunner()
+ENV = {"COLUMNS": "200", "NO_COLOR": "1"}
+GROUP = typer.main.get_command(app)
+COMMANDS = sorted(GROUP.commands)
+REPORTING = {"synth", "analyze", "bound", "batch", "simulate"}   # commands with a result
+POSITIONAL = {"synth": "SPEC", "bound": "SPEC", "analyze": "DESIGN", "simulate": "DESIGN",
+              "export": "DESIGN", "batch": "FOLDER", "new": "PATH"}
+
+
+def _options(name):
+    return {opt: p for p in GROUP.commands[name].params if p.param_type_name == "option"
+            for opt in p.opts}
+
+
+def test_every_command_is_walked():
+    assert set(COMMANDS) == {"synth", "analyze", "batch", "bound", "simulate", "schema", "new",
+                             "export"}
+
+
+@pytest.mark.parametrize("name", COMMANDS)
+def test_help_usage_and_files_named(name):
+    r = runner.invoke(app, [name, "--help"], env=ENV)
+    assert r.exit_code == 0
+    usage = next(line for line in r.stdout.splitlines() if "Usage:" in line)
+    assert "{" not in usage                                 # SPEC, DESIGN, not {spec}
+    if name in POSITIONAL:
+        assert POSITIONAL[name] in usage
+    for ref in re.findall(r"\b((?:docs|specs|schema|bench)/[\w./-]+\.(?:md|yaml|json))", r.stdout):
+        assert (ROOT / ref).exists(), f"{name} --help names {ref}, which does not exist"
+
+
+@pytest.mark.parametrize("name", COMMANDS)
+def test_shared_flags_mean_one_thing(name):
+    opts = _options(name)
+    quiet = opts["--quiet"]
+    assert "-q" in quiet.opts and quiet.is_flag
+    assert quiet.help == _options("synth")["--quiet"].help
+    if name in REPORTING:
+        assert opts["--json"].is_flag and opts["--json"].help == _options("synth")["--json"].help
+    else:
+        assert "--json" not in opts
+    meaning = {"-n": "--iterations", "-q": "--quiet", "-o": "--out", "-g": "--gains",
+               "-j": "--jobs", "-w": "--workers", "-t": "--to"}
+    for short, long in meaning.items():
+        if short in opts:
+            assert long in opts[short].opts, f"{name}: {short} is not {long}"
+    if POSITIONAL.get(name) == "DESIGN":
+        assert "--gains" in opts
+
+
+@pytest.fixture(scope="module")
+def paper_npz(tmp_path_factory):
+    out = tmp_path_factory.mktemp("conv") / "p"
+    r = runner.invoke(app, ["synth", str(SPECS / "paper.yaml"), "-n", "2", "-q", "--no-bound",
+                            "-o", str(out)], env=ENV)
+    assert r.exit_code == 0, r.stderr
+    return out.with_suffix(".npz")
+
+
+@pytest.mark.parametrize("name", ["analyze", "simulate", "export"])
+def test_design_is_positional_and_gains_its_alias(name, paper_npz, tmp_path):
+    extra = {"analyze": ["--json"], "simulate": ["--steps", "20", "--json", "-o",
+                                                 str(tmp_path / "t")],
+             "export": ["--to", "json", "-o", str(tmp_path / "g.json")]}[name]
+    a = runner.invoke(app, [name, str(paper_npz), *extra], env=ENV)
+    b = runner.invoke(app, [name, "--gains", str(paper_npz), *extra], env=ENV)
+    assert a.exit_code == 0 and b.exit_code == 0, a.stderr + b.stderr
+    assert a.stdout == b.stdout
+    none = runner.invoke(app, [name, *extra], env=ENV)
+    assert none.exit_code == 2 and "DESIGN" in none.stderr
+    both = runner.invoke(app, [name, str(paper_npz), "--gains", str(tmp_path / "x.npz"),
+                               *extra], env=ENV)
+    assert both.exit_code == 2 and "not both" in both.stderr
+
+
+def test_out_dash_is_stdout_where_one_file_is_written(paper_npz, tmp_path):
+    a = runner.invoke(app, ["analyze", str(paper_npz), "-o", "-"], env=ENV)
+    assert a.exit_code == 0 and json.loads(a.stdout)["ok"]
+    e = runner.invoke(app, ["export", str(paper_npz), "--to", "json", "-o", "-"], env=ENV)
+    assert e.exit_code == 0 and json.loads(e.stdout)["F"]
+    s = runner.invoke(app, ["schema", "-o", "-"], env=ENV)
+    assert s.exit_code == 0 and json.loads(s.stdout)["type"] == "object"
+    assert not (tmp_path / "-").exists() and not (ROOT / "-").exists()
+
+
+@pytest.mark.parametrize("args", [["analyze", "{npz}"], ["simulate", "{npz}", "--steps", "20",
+                                                          "-o", "{tmp}/t"],
+                                  ["export", "{npz}", "--to", "mat", "-o", "{tmp}/g.mat"],
+                                  ["new", "{tmp}/n.yaml"], ["schema", "-o", "{tmp}/s.json"]])
+def test_quiet_prints_nothing_on_success(args, paper_npz, tmp_path):
+    argv = [a.format(npz=paper_npz, tmp=tmp_path) for a in args] + ["-q"]
+    r = runner.invoke(app, argv, env=ENV)
+    assert r.exit_code == 0, r.stderr
+    assert r.stdout == "" and r.stderr == ""
