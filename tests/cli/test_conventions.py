@@ -107,3 +107,29 @@ def test_quiet_prints_nothing_on_success(args, paper_npz, tmp_path):
     r = runner.invoke(app, argv, env=ENV)
     assert r.exit_code == 0, r.stderr
     assert r.stdout == "" and r.stderr == ""
+
+
+BAD_INPUTS = [
+    ["synth", "{tmp}/missing.yaml"], ["synth", "{npz}"], ["synth", "{tmp}"],
+    ["bound", "{tmp}/missing.yaml"], ["bound", "{npz}"],
+    ["analyze", "{tmp}/missing.npz"], ["analyze", "{spec}"], ["analyze", "{tmp}"],
+    ["analyze", "{npz}", "--spec", "{npz}"], ["analyze", "{npz}", "--rtol", "-1"],
+    ["simulate", "{spec}"], ["simulate", "{tmp}/missing.npz"], ["simulate", "{npz}",
+                                                                   "--steps", "0"],
+    ["export", "{npz}", "--to", "xls"], ["export", "{spec}", "--to", "mat"], ["export", "{npz}"],
+    ["batch", "{tmp}/nowhere"], ["batch", "{spec}"], ["batch", "{tmp}", "--jobs", "0"],
+    ["new", "{spec}"], ["new", "{tmp}/x.yaml", "--states", "0"],
+    ["new", "{tmp}/x.yaml", "--from-mat", "{spec}"],
+]
+
+
+@pytest.mark.parametrize("args", BAD_INPUTS, ids=[" ".join(a) for a in BAD_INPUTS])
+def test_bad_input_is_exit_2_without_internal_error(args, paper_npz, tmp_path):
+    spec = tmp_path / "s.yaml"
+    spec.write_text((SPECS / "paper.yaml").read_text())
+    argv = [a.format(npz=paper_npz, tmp=tmp_path, spec=spec) for a in args]
+    before = sorted(p.name for p in tmp_path.iterdir())
+    r = runner.invoke(app, argv, env=ENV)
+    assert r.exit_code == 2, (r.exit_code, r.output)
+    assert "internal error" not in r.output and "Traceback" not in r.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == before       # nothing written
