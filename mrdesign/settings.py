@@ -118,6 +118,10 @@ class Settings:
                                   "than this (relative) is refused")
     settled_rtol: float = _s(1e-5, "an optimal Problem 1 refused but within this of γ has "
                                    "converged for that P: its other solvers are skipped")
+    flat_rtol: float = _s(1e-6, "when Problem 1 finds nothing below γ after γ fell by less "
+                                "than this (relative) over the last flat_window iterations, "
+                                "Algorithm 1 has converged")
+    flat_window: int = _s(3, "iterations over which flat_rtol is measured")
     centred_rtol: float = _s(1e-5, "the centred P of a retry is computed at γ (1 + this)")
     structured_give_up: int = _s(2, "after this many consecutive structured-method failures "
                                     "in a run it is not tried again")

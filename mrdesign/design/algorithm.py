@@ -17,7 +17,9 @@ How each step is made trustworthy:
   the history monotone. A failed or refused Problem 1 is retried with other Clarabel settings,
   then with a well-centred P (the margin-maximising solution of (A) at γ_i (1 + 1e-5)), last
   with SCS (``settings.fallback_backend``); a failed analysis is retried with SCS. If nothing
-  helps, the run stops early with the best gains (status ``stopped_early``).
+  helps, the run ends with the best gains: ``converged`` when Problem 1 was solved and found
+  nothing below γ for the analysis P, or when γ had stopped falling (by less than
+  ``settings.flat_rtol`` over ``settings.flat_window`` iterations); ``stopped_early`` otherwise.
   ``design.rtol`` stops it when γ decreases by less than that (status ``converged``). Every
   retry and refusal is recorded in ``retries``.
 * Problem 1's M blocks share no variable once P is fixed and are solved as M small SDPs
@@ -225,6 +227,14 @@ def _iterate(run, progress, i_max, rtol, settings, F, L, gamma, P, history, lmi_
             reason = (f"iteration {i}: Problem 1 finds no gains with γ below {gamma:.6g} "
                       f"(relative {settings.settled_rtol:g}) for the analysis P: Algorithm 1 "
                       f"has converged")
+            return status, reason, F, L, gamma, P
+        w = settings.flat_window
+        if proposal is None and len(history) > w and \
+                history[-1 - w] - gamma <= settings.flat_rtol * history[-1 - w]:
+            status = "converged"
+            reason = (f"iteration {i}: Problem 1 finds no gains with γ below {gamma:.6g}, and γ "
+                      f"fell by {(history[-1 - w] - gamma) / history[-1 - w]:.1e} (relative) "
+                      f"over the last {w} iterations: Algorithm 1 has converged")
             return status, reason, F, L, gamma, P
         if proposal is None:
             status = "stopped_early"

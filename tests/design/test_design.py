@@ -236,3 +236,27 @@ def test_early_stop_rtol(paper_spec):
     assert r.status == "converged" and r.iterations < 10
     h = r.gamma_history
     assert (h[-2] - h[-1]) <= 0.05 * h[-2]
+
+
+@pytest.mark.parametrize("flat_rtol, status", [(0.5, "converged"), (1e-9, "stopped_early")])
+def test_nothing_below_a_flat_gamma_is_convergence(paper_spec, monkeypatch, flat_rtol, status):
+    """Problem 1 finds nothing at iteration 5: convergence when γ fell by less than flat_rtol
+    over the last flat_window iterations, a stop otherwise (the paper's γ falls ~1e-2 there)."""
+    import dataclasses
+
+    from mrdesign.design.run import Run
+    from mrdesign.settings import DEFAULTS
+    real = Run.propose
+
+    def propose(self, P, gamma, i, F, L):
+        if i == 5:
+            self.converged = False
+            return None
+        return real(self, P, gamma, i, F, L)
+    monkeypatch.setattr(Run, "propose", propose)
+    settings = dataclasses.replace(DEFAULTS, flat_rtol=flat_rtol, flat_window=3)
+    r = synthesize(paper_spec, iterations=20, settings=settings)
+    assert r.status == status and len(r.gamma_history) == 6
+    fell = (r.gamma_history[2] - r.gamma_history[5]) / r.gamma_history[2]
+    assert 1e-9 < fell < 0.5
+    assert ("has converged" in r.stop_reason) == (status == "converged")
