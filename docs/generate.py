@@ -5,8 +5,8 @@
   read the same tables);
 * docs/settings.md: every field of mrdesign.settings.Settings with its default and doc line;
 * README.md, between ``<!-- generated: bench -->`` and ``<!-- end: bench -->``: the latest
-  benchmark table, from bench/results/*.json (the newest file); and between the ``corpus``
-  markers the latest real-plant corpus table (bench/results/corpus-*.json).
+  benchmark table, from bench/results/*.json (the newest file); bench/README.md, between the
+  ``corpus`` markers: the latest real-plant corpus table (bench/results/corpus-*.json).
 
     python docs/generate.py            # rewrite them
     python docs/generate.py --check    # exit 1 if any is out of date (a test runs this)
@@ -150,12 +150,10 @@ def outputs() -> dict[Path, str]:
     spec = ROOT / "docs" / "spec.md"
     out = {spec: _replace_block(spec.read_text(), "spec-fields", spec_fields()),
            ROOT / "docs" / "settings.md": settings_page()}
-    readme = ROOT / "README.md"
-    text = readme.read_text()
-    for name, table in (("bench", bench_table()), ("corpus", corpus_table())):
+    for path, name, table in ((ROOT / "README.md", "bench", bench_table()),
+                              (ROOT / "bench" / "README.md", "corpus", corpus_table())):
         if table is not None:
-            text = _replace_block(text, name, table)
-    out[readme] = text
+            out[path] = _replace_block(path.read_text(), name, table)
     return out
 
 

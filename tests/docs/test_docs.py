@@ -100,3 +100,8 @@ def test_no_file_points_outside_the_repository_or_keeps_a_diary():
             if outside in line or re.search(diary, line.replace(scope, ""), re.I):
                 bad.append(f"{path.relative_to(ROOT)}:{i}: {line.strip()[:80]}")
     assert bad == []
+
+
+def test_readme_stays_short():
+    """README.md is for users and stays within 300 lines; the depth is in docs/."""
+    assert len((ROOT / "README.md").read_text().splitlines()) <= 300
