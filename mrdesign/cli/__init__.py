@@ -62,8 +62,8 @@ def run() -> None:
     """The ``mrdesign`` command: :data:`app`, then an immediate exit once stdout and stderr are
     flushed. Every file has been written (atomically) and closed, and every worker pool shut
     down, by the time ``app`` returns; what the immediate exit skips is the interpreter's
-    teardown of numpy, scipy, Clarabel and their BLAS thread pools, 60-80 ms of every command.
-    Tests and library use call :data:`app` itself."""
+    teardown of numpy, scipy, Clarabel and their BLAS thread pools, a noticeable part of a
+    short command. Tests and library use call :data:`app` itself."""
     try:
         app()
         code = 0

@@ -61,8 +61,8 @@ def write_or_print(path: Path | str, data: bytes) -> None:
 
 
 class Console:
-    """A rich Console made on first use: a quiet run that succeeds prints nothing, and
-    importing rich costs ~20 ms of the paper's ~2.8 s process."""
+    """A rich Console made on first use: a quiet run that succeeds prints nothing and need
+    not import rich at all."""
 
     def __init__(self, **options):
         self._options, self._console = options, None

@@ -71,7 +71,7 @@ Phase = Callable[[str], None]
 def default_workers(M: int, N_d: int, fast: bool = False, settings: Settings = DEFAULTS) -> int:
     """Worker processes for Problem 1's blocks: the CPUs for large problems, else 1; always
     1 with the barrier method (``fast``), which solves all blocks in one batched computation
-    here faster than a pool can start (m60-n6: 0.1 s per iteration)."""
+    in less time than a pool takes to start."""
     if fast:
         return 1
     if M * N_d < settings.parallel_min_size:

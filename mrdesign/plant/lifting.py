@@ -75,8 +75,8 @@ def compress(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray):
     Then, with more outputs than N + inputs, [C D] = Q R (Q with orthonormal columns) and R
     replaces it: G(z)'G(z) is unchanged, so is every singular value. The same on the inputs,
     transposed. A lifted loop has many of both (M·n_d inputs, most of them noise channels
-    not read at their step; M·p outputs): `m60-n6` goes from 240 x 360 to 147 x 159, and
-    AB13DD from 183 to 38 ms."""
+    not read at their step; M·p outputs): `m60-n6`'s lifted system goes from 240 x 360 to
+    147 x 159, and AB13DD's cost falls with it."""
     n = A.shape[0]
     cols = np.any(B, axis=0) | np.any(D, axis=0)
     rows = np.any(C, axis=1) | np.any(D, axis=1)

@@ -35,7 +35,7 @@ from mrdesign.settings import DEFAULTS, Settings
 def strongly_connected(adj: np.ndarray) -> bool:
     """Whether the directed graph with adjacency ``adj`` (n x n, bool) is strongly connected:
     every node reaches every other (transitive closure by repeated squaring; these graphs
-    have a few dozen nodes, and scipy.sparse.csgraph costs 40 ms to import)."""
+    have a few dozen nodes, too few to be worth importing scipy.sparse.csgraph)."""
     n = adj.shape[0]
     R = (np.asarray(adj, dtype=bool) | np.eye(n, dtype=bool)).astype(float)
     for _ in range(max(1, int(np.ceil(np.log2(max(n, 2)))))):

@@ -66,8 +66,8 @@ class CSC:
     def as_lists(self) -> "CSC":
         """The same matrix with Python lists for arrays, for Clarabel's constructor and
         ``update``: its bindings read each array element by element through the sequence
-        protocol, which for a numpy array makes a numpy scalar per entry (an analysis
-        update of the paper: 1.5 ms with arrays, 1.0 ms with ``tolist`` included)."""
+        protocol, which for a numpy array makes a numpy scalar per entry (slower than
+        converting to lists first, the conversion included)."""
         return CSC(self.shape, self.indptr.tolist(), self.indices.tolist(), self.data.tolist())
 
     @classmethod
