@@ -79,3 +79,17 @@ def first_step(spec):
     gn = lifted_norm(Acl, Bcl, E1k, E2k)
     _, P, _ = analysis_lmi(Acl, Bcl, E1k, E2k, gn)
     return plant, E1k, E2k, F, L, P, gn
+
+
+def assert_feasible_at(plant, F, L, P, E1k, E2k, gamma):
+    """Every active block of the analysis LMI at (F, L, P, γ) is negative definite by at least
+    the margin of γ (numpy eigenvalues): the gains really are feasible at that γ."""
+    from mrdesign.lmi.analysis import analysis_block
+    from mrdesign.lmi.blocks import margin_for
+
+    mu = margin_for(gamma)
+    Acl, Bcl = closed_loop(plant, F, L)
+    for k in range(plant.M):
+        if plant.T[k].any() or plant.S[k].any():
+            X = analysis_block(P, k, Acl, Bcl, E1k, E2k, gamma)
+            assert np.linalg.eigvalsh(X).max() < -mu * (1 - 1e-6)

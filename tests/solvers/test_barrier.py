@@ -1,28 +1,21 @@
 """The barrier method for Problem 1 (mrdesign.solvers.barrier) against Clarabel on the same data."""
 
 import dataclasses
-
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from mrdesign.solvers import barrier
-from mrdesign.solvers.initial import initial_feedback, initial_observer
-from mrdesign.plant.periodic import plant_from_spec
-from mrdesign.plant.scaling import plant_scaling, scale_plant
 from mrdesign.design.algorithm import synthesize
-from mrdesign.plant.lifting import lifted_norm
-from mrdesign.lmi.problem1 import Problem1Structure, problem1_parts, problem1_x0
-from mrdesign.solvers.problem1 import problem1_barrier, _problem1_solve_block, problem1
 from mrdesign.lmi.analysis import analysis_block
-from mrdesign.solvers.analysis import analysis_lmi
 from mrdesign.lmi.blocks import margin_for
+from mrdesign.lmi.problem1 import Problem1Structure, problem1_parts, problem1_x0
 from mrdesign.plant.periodic import closed_loop
-from mrdesign.spec import load_spec, spec_from_text
 from mrdesign.settings import DEFAULTS
+from mrdesign.solvers import barrier
+from mrdesign.solvers.problem1 import problem1_barrier, _problem1_solve_block, problem1
 
-from tests.support import SPECS
+from tests.support import SPECS, assert_feasible_at
 from tests.support import first_step
 
 #: Clarabel settings of the reference solves: tight tolerances, so that its points are feasible
@@ -198,12 +191,7 @@ def test_blocks_out_of_steps_are_feasible_and_reported_inaccurate(step, monkeypa
                                    settings=replace(DEFAULTS, barrier_max_steps=3))
     assert info.status == OPTIMAL_INACCURATE and info.method == "barrier"
     assert bound >= full * (1 - 1e-9)
-    mu = margin_for(gn)
-    Acl, Bcl = closed_loop(plant, Fn, Ln)
-    for k in range(plant.M):
-        if plant.T[k].any() or plant.S[k].any():
-            X = analysis_block(P, k, Acl, Bcl, E1k, E2k, bound)
-            assert np.linalg.eigvalsh(X).max() < -mu * (1 - 1e-6)
+    assert_feasible_at(plant, Fn, Ln, P, E1k, E2k, bound)
 
 
 def test_synthesis_runs_with_one_blas_thread(paper_spec):

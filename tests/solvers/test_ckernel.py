@@ -15,7 +15,7 @@ from mrdesign.design.algorithm import synthesize
 from mrdesign.lmi.analysis import analysis_block
 from mrdesign.lmi.blocks import margin_for
 from mrdesign.solvers.problem1 import problem1
-from mrdesign.plant.periodic import closed_loop
+from tests.support import assert_feasible_at
 from mrdesign.settings import DEFAULTS
 
 #: the structured method for every loop size
@@ -117,12 +117,7 @@ def test_kernel_problem1_on_real_blocks(step, monkeypatch):  # noqa: F811
     Fn, Ln, bn, inf = problem1(plant, E1k, E2k, P, gn, F_old=F, L_old=L, use_barrier=True)
     assert ic.method == inf.method == "barrier" and ic.status == inf.status
     assert bc == pytest.approx(bn, rel=1e-8)
-    mu = margin_for(gn)
-    Acl, Bcl = closed_loop(plant, Fc, Lc)
-    for k in range(plant.M):
-        if plant.T[k].any() or plant.S[k].any():
-            X = analysis_block(P, k, Acl, Bcl, E1k, E2k, bc)
-            assert np.linalg.eigvalsh(X).max() < -mu * (1 - 1e-6)
+    assert_feasible_at(plant, Fc, Lc, P, E1k, E2k, bc)
 
 
 def test_paper_history_with_either_kernel(paper_spec, monkeypatch):
