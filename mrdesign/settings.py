@@ -142,11 +142,14 @@ class Settings:
 
     # -- the structured analysis method (mrdesign.solvers.ipm) ---------------------------------
     ipm_min_states: int = _s(8, "the numpy structured method is tried from this many loop "
-                                "states N (and M >= 3)")
+                                "states N")
     ipm_c_min_states: int = _s(6, "the compiled structured method is tried from this N")
     ipm_c_small: Mapping[str, Any] = _s(
         None, "compiled method below ipm_min_states: ridge, refinement steps, centring steps",
         lambda: _opts(ridge=1e-8, refine=3, centre=2))
+    ipm_noise_scaling: bool = _s(True, "when the structured method fails, it is tried again "
+                                       "with the noise inputs scaled by a power of 2 near "
+                                       "1/γ_ref (γ ≈ 1 in the scaled LMI)")
     ipm_ridge: float = _s(1e-12, "Tikhonov term of the Jacobi-scaled Schur complement (numpy)")
     ipm_c_ridge: float = _s(1e-10, "the compiled method's first ridge from ipm_min_states on")
     ipm_c_ridges: tuple = _s((1e-12, 1e-10, 1e-8), "the compiled method's ridges tried in turn "

@@ -118,7 +118,8 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
                  what: str = "analysis LMI (A)", options: dict | None = None,
                  allow_inaccurate: bool = False, stable: bool = False,
                  structured: bool = True, reuse: SolverCache | None = None,
-                 P_prev: np.ndarray | None = None, settings: Settings = DEFAULTS):
+                 P_prev: np.ndarray | None = None, noise_scaled_first: bool = False,
+                 settings: Settings = DEFAULTS):
     """min γ² s.t. (A), k = 0..M-1, for the closed loop (Acl, Bcl): (γ, P (M, N, N), info).
 
     ``gamma_ref`` sets the margin μ (module docstring); without it, γ_ref is the lifted H∞
@@ -128,8 +129,11 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
     leaves out the implied P_k ≽ μI cones (:func:`analysis_conic`), on every backend; the P
     found is checked against μ, and the full problem solved if it falls short. Loops with
     N >= :func:`mrdesign.solvers.ipm.min_states` states are then solved by the structured
-    method of :mod:`mrdesign.solvers.ipm` first, unless ``structured=False``; when it fails
-    and Clarabel solves the problem, ``info.method`` is "clarabel after structured".
+    method of :mod:`mrdesign.solvers.ipm` first, unless ``structured=False``: as it is, then
+    (``settings.ipm_noise_scaling``, γ_ref > 1) with the noise inputs scaled by a power of 2
+    near 1/γ_ref (:func:`mrdesign.solvers.ipm.analysis`; ``info.method`` "structured
+    (noise-scaled)"), in the other order when ``noise_scaled_first``; when both fail and
+    Clarabel solves the problem, ``info.method`` is "clarabel after structured".
 
     Clarabel solves the reduced problem first in the form of :func:`reduced_analysis`
     (decoupled rows dropped, equilibrated here, one solver for a whole run when ``reuse``, a
@@ -174,22 +178,32 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
             return Pv
 
         method = "clarabel"
-        if (structured and stable and options is None and N >= ipm.min_states(settings)
-                and M >= 3):
+        if structured and stable and options is None and N >= ipm.min_states(settings):
             method = "clarabel after structured"
             # large problems: the structured method (its module docstring); Clarabel when it
             # fails or its point does not keep the margins
-            try:
-                g2, Pv, _, elapsed, zmin = ipm.analysis(Acl, Bcl, E1k, E2k, mu, settings)
+            scales = [1.0]
+            if settings.ipm_noise_scaling and ipm.noise_scale(gamma_ref) != 1.0:
+                # a loop with a large γ can fail where its noise-scaled form is solved
+                scales.append(ipm.noise_scale(gamma_ref))
+                if noise_scaled_first:
+                    scales.reverse()
+            spent = 0.0
+            for scale in scales:
+                try:
+                    g2, Pv, _, elapsed, zmin = ipm.analysis(Acl, Bcl, E1k, E2k, mu, settings,
+                                                            scale=scale)
+                except ipm.StructuredError:
+                    continue
+                spent += elapsed
                 # kept if feasible (margins, in numpy) and optimal: its γ at the exact norm
                 if (zmin >= -0.5 * mu
                         and np.sqrt(max(g2, 0.0))
                         <= gamma_ref * (1 + settings.structured_gamma_rtol)
                         and np.linalg.eigvalsh(Pv)[:, 0].min() >= mu * (1 - 1e-6)):
                     return (float(np.sqrt(max(g2, 0.0))), Pv,
-                            SolveInfo(what, OPTIMAL, elapsed, "structured"))
-            except ipm.StructuredError:
-                pass
+                            SolveInfo(what, OPTIMAL, spent, "structured" if scale == 1.0
+                                      else "structured (noise-scaled)"))
         if stable and options is None:
             fast = {**base, **settings.fast_analysis_options}
             status, x, t = reduced_analysis(Acl, Bcl, E1k, E2k, mu, fast, reuse,

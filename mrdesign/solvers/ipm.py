@@ -387,25 +387,65 @@ def _least_gamma2(lmi: AnalysisLMI, y: np.ndarray) -> float | None:
     return g2 + 1e-12 * abs(g2)
 
 
+def noise_scale(gamma_ref: float) -> float:
+    """The power of 2 nearest 1/γ_ref (1 for γ_ref ≤ 1): the noise scaling of
+    :func:`analysis` for a loop whose lifted norm is γ_ref."""
+    if not gamma_ref > 1.0:
+        return 1.0
+    return float(2.0 ** -np.round(np.log2(gamma_ref)))
+
+
 def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, mu: float,
-             settings: Settings = DEFAULTS):
+             settings: Settings = DEFAULTS, scale: float = 1.0):
     """min γ² s.t. the reduced analysis LMI with margin μ: (γ², P (M, N, N), iterations,
     seconds, the minimum eigenvalue of the blocks Z_k at the returned point, ≥ 0). Raises
     :class:`StructuredError` when the method fails. It starts from its default point: a warm
-    start from the previous analysis is faster but gives Algorithm 1 a worse P."""
+    start from the previous analysis is faster but gives Algorithm 1 a worse P.
+
+    ``scale`` s (a power of 2, :func:`noise_scale`) solves the LMI with the noise inputs
+    scaled by s: the congruence diag(I, sI) of every block, the same set of P with γ_s = sγ
+    (the margin becomes μ diag(I, s²I): the same constraint), so that a loop with γ ~ 100
+    is solved with γ_s² ≈ 1 beside P's entries instead of 1e4; the map back γ² = γ_s²/s²
+    is exact.
+
+    A loop of period M < 3 (whose Schur complement has no block-cyclic structure) is solved
+    as the same loop of period rM ≥ 3, repeated: that problem has the same optimum (its
+    solutions shifted by M are solutions, and so is their average, a solution of period M),
+    and the average of its P over the r repeats is returned."""
+    M = Acl.shape[0]
+    if M < 3:
+        r = -(-3 // M)
+        g2, P, its, elapsed, _ = analysis(*(np.concatenate([X] * r)
+                                            for X in (Acl, Bcl, E1k, E2k)),
+                                          mu, settings, scale)
+        lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+        y = restore_margin(lmi, lmi.pack(P.reshape(r, M, *P.shape[1:]).mean(axis=0), g2),
+                           settings)
+        if y is None:
+            raise StructuredError("no interior direction to restore the margin along")
+        P, g2 = lmi.unpack(y)
+        zmin = float(np.linalg.eigvalsh(lmi.C + lmi.adj(y))[:, 0].min())
+        return g2, P, its, elapsed, zmin
     lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    sc = float(scale)
+    solved = lmi
+    if sc != 1.0:
+        margin = np.eye(lmi.s)
+        margin[lmi.N:, lmi.N:] *= sc * sc
+        solved = AnalysisLMI(Acl, Bcl * sc, E1k, E2k * sc, mu,
+                             np.broadcast_to(margin, (lmi.M, lmi.s, lmi.s)))
 
     def kkt(r, rti):
         U = rti @ np.swapaxes(rti, 1, 2)
-        solve = lmi.schur(U, settings.ipm_ridge)
+        solve = solved.schur(U, settings.ipm_ridge)
         rtiT = np.swapaxes(rti, 1, 2)
 
         def f(bx, bz):
-            rhs = bx - lmi.op(U @ bz @ U)
+            rhs = bx - solved.op(U @ bz @ U)
             ux = solve(rhs)
             for _ in range(settings.ipm_refine):
-                ux = ux + solve(rhs - lmi.op(U @ lmi.adj(ux) @ U))
-            v = -(lmi.adj(ux) + bz)                     # G ux - bz
+                ux = ux + solve(rhs - solved.op(U @ solved.adj(ux) @ U))
+            v = -(solved.adj(ux) + bz)                     # G ux - bz
             return ux, rtiT @ v @ rti
         return f
 
@@ -418,7 +458,7 @@ def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
         opts = (settings.ipm_c_small if lmi.N < settings.ipm_min_states
                 else {"ridge": settings.ipm_c_ridge, "refine": settings.ipm_refine,
                       "centre": 0})
-        res = ckernel.analysis_hsd(lmi.W, lmi.C, opts["refine"], opts["ridge"],
+        res = ckernel.analysis_hsd(solved.W, solved.C, opts["refine"], opts["ridge"],
                                    opts["centre"], settings)
         if res is None:
             raise StructuredError("the structured method (C kernel) failed: status "
@@ -426,11 +466,14 @@ def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
         x, its = res
     else:
         try:
-            x, its = hsd.solve(c, lambda x: -lmi.adj(x), lambda Z: -lmi.op(Z), lmi.C, kkt,
-                               settings)
+            x, its = hsd.solve(c, lambda x: -solved.adj(x), lambda Z: -solved.op(Z), solved.C,
+                               kkt, settings)
         except (hsd.HSDError, StructuredError, np.linalg.LinAlgError) as exc:
             raise StructuredError(f"the structured method failed: {exc}") from None
     elapsed = time.perf_counter() - t0
+    if sc != 1.0:
+        x = np.array(x, dtype=float)
+        x[-1] /= sc * sc                                # γ² = γ_s² / s², exact (s = 2^j)
     y = restore_margin(lmi, x, settings)
     if y is None:
         raise StructuredError("no interior direction to restore the margin along")

@@ -329,7 +329,7 @@ def _paper_loops(paper_spec, monkeypatch, iterations=2):
     from mrdesign.solvers import ipm as AI
 
     loops, real = [], AI.analysis
-    monkeypatch.setattr(AI, "analysis", lambda *a: loops.append(a[:5]) or real(*a))
+    monkeypatch.setattr(AI, "analysis", lambda *a, **k: loops.append(a[:5]) or real(*a, **k))
     synthesize(paper_spec, iterations=iterations)
     monkeypatch.setattr(AI, "analysis", real)
     return loops

@@ -84,6 +84,71 @@ def test_optimum_matches_clarabel_and_the_lifted_norm(seed):
     assert np.linalg.eigvalsh(P)[:, 0].min() > 0
 
 
+@pytest.mark.parametrize("M", [1, 2])
+def test_a_short_period_is_solved_repeated(M):
+    """M < 3 has no block-cyclic Schur complement: the loop is solved repeated to period
+    r·M ≥ 3, and the averaged P (of period M) is a point of the period-M LMI at the same
+    optimum: γ at Clarabel's and the exact norm, every block negative by numpy."""
+    Acl, Bcl, E1k, E2k = _problem(30 + M, M=M)
+    nu = lifted_norm(Acl, Bcl, E1k, E2k)
+    mu = margin_for(nu)
+    g2, P, _, _, zmin = AI.analysis(Acl, Bcl, E1k, E2k, mu)
+    assert P.shape == (M, 3, 3)
+    g_clarabel, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    assert info.method == "clarabel"
+    assert abs(np.sqrt(g2) - g_clarabel) <= 1e-6 * g_clarabel
+    assert abs(np.sqrt(g2) - nu) <= 1e-5 * nu
+    assert zmin >= -0.5 * mu
+    for k in range(M):
+        assert np.linalg.eigvalsh(analysis_block(P, k, Acl, Bcl, E1k, E2k, np.sqrt(g2)))[-1] < 0
+    _, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=ANY_SIZE)
+    assert info.method == "structured"
+
+
+def test_the_noise_scaled_form_has_the_same_optimum():
+    """With the noise inputs scaled by s = 2^-j (γ ≈ 100 here, s = 1/128) the method solves
+    the same set of P: the same γ, and its P satisfies the unscaled LMI by numpy."""
+    Acl, Bcl, E1k, E2k = _problem(40, M=6)
+    Bcl, E2k = 40.0 * Bcl, 40.0 * E2k
+    nu = lifted_norm(Acl, Bcl, E1k, E2k)
+    s = AI.noise_scale(nu)
+    assert s == 2.0 ** -np.round(np.log2(nu)) and s < 1 / 50
+    assert AI.noise_scale(0.5) == 1.0
+    mu = margin_for(nu)
+    for scale in (1.0, s):
+        g2, P, _, _, zmin = AI.analysis(Acl, Bcl, E1k, E2k, mu, scale=scale)
+        assert abs(np.sqrt(g2) - nu) <= 1e-5 * nu
+        assert zmin >= -0.5 * mu
+        for k in range(6):
+            blk = analysis_block(P, k, Acl, Bcl, E1k, E2k, np.sqrt(g2))
+            assert np.linalg.eigvalsh(blk)[-1] < 0
+
+
+@pytest.mark.parametrize("scaling, method", [(True, "structured (noise-scaled)"),
+                                             (False, "clarabel after structured")])
+def test_a_failed_structured_solve_is_tried_noise_scaled(monkeypatch, scaling, method):
+    Acl, Bcl, E1k, E2k = _problem(41, M=6)
+    Bcl, E2k = 40.0 * Bcl, 40.0 * E2k
+    nu = lifted_norm(Acl, Bcl, E1k, E2k)
+    real, scales = AI.analysis, []
+
+    def plain_fails(*args, scale=1.0, **kwargs):
+        scales.append(scale)
+        if scale == 1.0:
+            raise AI.StructuredError("stalled")
+        return real(*args, scale=scale, **kwargs)
+    monkeypatch.setattr(AI, "analysis", plain_fails)
+    st = replace(ANY_SIZE, ipm_noise_scaling=scaling)
+    g, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=st)
+    assert info.method == method and abs(g - nu) <= 1e-5 * nu
+    assert scales == ([1.0, AI.noise_scale(nu)] if scaling else [1.0])
+    if scaling:                       # the scaled form first once it was the one that worked
+        scales.clear()
+        SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, noise_scaled_first=True,
+                        settings=st)
+        assert scales == [AI.noise_scale(nu)]
+
+
 def test_analysis_lmi_uses_it_for_large_problems(monkeypatch):
     """From ipm_min_states on (here forced by ipm_min_states = 1; with N = 3 the method runs in C
     when the kernel is built), with or without the compiled kernel."""
@@ -209,7 +274,8 @@ def test_algorithm1_gives_up_a_failing_structured_method(monkeypatch, fails, exp
 
     monkeypatch.setattr(AI, "analysis", flaky)
     spec = spec_from_dict(random_spec(5, 6, 501))
-    a = synthesize(spec, iterations=4)
+    # one structured solve per analysis (no noise-scaled second try): the counts are calls
+    a = synthesize(spec, iterations=4, settings=replace(DEFAULTS, ipm_noise_scaling=False))
     assert dict(a.methods["analysis"]) == expect
     assert len(calls) == sum(v for k, v in expect.items() if "structured" in k)
     assert a.ok
