@@ -113,6 +113,21 @@ def congruence_analysis(Acl, Bcl, E1k, E2k, mu: float, P_ref: np.ndarray, option
     return status, best, t, P_raw
 
 
+def _moved_inside(Acl, Bcl, E1k, E2k, mu: float, P: np.ndarray, g2: float,
+                  settings: Settings) -> tuple[float, np.ndarray]:
+    """(γ, P) of a solver's point moved inside (A) with its margin
+    (:func:`mrdesign.solvers.ipm.restore_margin`): a point outside by the solver's tolerance
+    can have a γ below the exact norm (an ill-conditioned loop, P up to 1e5 beside
+    A_k'P A_k - P of 1e-3 of it). The point as it is when it cannot be moved (an unstable
+    loop)."""
+    lmi = ipm.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    y = ipm.restore_margin(lmi, lmi.pack(P, max(float(g2), 0.0)), settings)
+    if y is None:
+        return float(np.sqrt(max(float(g2), 0.0))), P
+    P, g2 = lmi.unpack(y)
+    return float(np.sqrt(max(g2, 0.0))), P
+
+
 def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
                  gamma_ref: float | None = None, backend: str = "clarabel",
                  what: str = "analysis LMI (A)", options: dict | None = None,
@@ -256,14 +271,14 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
                                               what, allow_inaccurate, remedies, settings)
                 Pv = unpack(x)
                 if np.linalg.eigvalsh(Pv)[:, 0].min() >= mu * (1 - 1e-6):
-                    return (float(np.sqrt(max(x[M * npar], 0.0))), Pv,
-                            _replace(info, method=method))
+                    g, Pv = _moved_inside(Acl, Bcl, E1k, E2k, mu, Pv, x[M * npar], settings)
+                    return g, Pv, _replace(info, method=method)
             except SolverError:
                 pass                      # the full problem below
         x, info = conic_with_remedies(analysis_conic(Acl, Bcl, E1k, E2k, mu), base, what,
                                       allow_inaccurate, remedies, settings)
-        return (float(np.sqrt(max(x[M * npar], 0.0))), unpack(x),
-                _replace(info, method=method))
+        g, Pv = _moved_inside(Acl, Bcl, E1k, E2k, mu, unpack(x), x[M * npar], settings)
+        return g, Pv, _replace(info, method=method)
 
     for p_cones in ((False, True) if stable else (True,)):
         try:

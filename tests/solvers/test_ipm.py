@@ -306,3 +306,29 @@ def test_a_stalled_dual_still_gives_the_primal_optimum(kernel, monkeypatch):
     strict = replace(DEFAULTS, hsd_reltol_ok=DEFAULTS.hsd_reltol, hsd_dtol_ok=DEFAULTS.hsd_dtol)
     with pytest.raises(AI.StructuredError):
         AI.analysis(Acl, Bcl, E1k, E2k, mu, strict)
+
+
+def test_a_solver_point_outside_the_lmi_is_moved_inside_before_it_is_returned(monkeypatch):
+    """A Clarabel point outside (A) by its tolerance can claim a γ below the exact norm (the
+    corpus' tg1 at h = 0.5 ms: 16.2 against 24.3). Every point analysis_lmi returns from the
+    full problems is moved inside: here Clarabel's point is spoiled (P shrunk by 1 %, γ² by
+    10 %: outside, below the norm), and the returned one is feasible by numpy at a γ at or
+    above the norm."""
+    from mrdesign.solvers import ladder
+
+    Acl, Bcl, E1k, E2k = _problem(42, M=6)
+    nu = lifted_norm(Acl, Bcl, E1k, E2k)
+    real = ladder.conic_with_remedies
+
+    def spoiled(data, *args, **kwargs):
+        x, info = real(data, *args, **kwargs)
+        M, N, _ = Acl.shape
+        x = x.copy()
+        x[:M * N * (N + 1) // 2] *= 0.99
+        x[M * N * (N + 1) // 2] *= 0.9
+        return x, info
+    monkeypatch.setattr(SA, "conic_with_remedies", spoiled)
+    g, P, _ = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=False)
+    assert g >= nu * (1 - 1e-9)
+    for k in range(6):
+        assert np.linalg.eigvalsh(analysis_block(P, k, Acl, Bcl, E1k, E2k, g))[-1] < 0
