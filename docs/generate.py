@@ -10,6 +10,7 @@
 
     python docs/generate.py            # rewrite them
     python docs/generate.py --check    # exit 1 if any is out of date (a test runs this)
+    python docs/generate.py --examples # also rerun the README's example commands
 """
 
 from __future__ import annotations
@@ -157,11 +158,38 @@ def outputs() -> dict[Path, str]:
     return out
 
 
+def readme_examples(text: str) -> str:
+    """The README with every <!-- example: mrdesign ... --> block replaced by what the
+    command prints now (run in order in one scratch folder with the specs, 80 columns, no
+    colour): the examples' outputs come from the code."""
+    import os
+    import subprocess
+    import tempfile
+
+    pattern = re.compile(r"(<!-- example: mrdesign ([^>]*) -->\n```\n\$ [^\n]*\n)(.*?)(```)",
+                         re.S)
+    with tempfile.TemporaryDirectory() as d:
+        os.symlink(ROOT / "specs", Path(d) / "specs")
+        env = {**os.environ, "COLUMNS": "80", "NO_COLOR": "1"}
+
+        def run(m):
+            r = subprocess.run([sys.executable, "-m", "mrdesign.cli", *m.group(2).split()],
+                               cwd=d, env=env, capture_output=True, text=True, check=True)
+            body = "\n".join(line.rstrip() for line in r.stdout.splitlines()) + "\n"
+            return m.group(1) + body + m.group(4)
+        return pattern.sub(run, text)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--check", action="store_true", help="exit 1 if a file is out of date")
+    ap.add_argument("--examples", action="store_true",
+                    help="also rerun the README's example commands and write their output")
     args = ap.parse_args()
+    if args.examples and not args.check:
+        readme = ROOT / "README.md"
+        readme.write_text(readme_examples(readme.read_text()))
     stale = []
     for path, text in outputs().items():
         if not path.exists() or path.read_text() != text:
