@@ -122,6 +122,8 @@ class Settings:
                                 "than this (relative) over the last flat_window iterations, "
                                 "Algorithm 1 has converged")
     flat_window: int = _s(3, "iterations over which flat_rtol is measured")
+    extrapolation_steps: int = _s(4, "doublings of the step beyond an accepted proposal "
+                                     "tried while the exact norm falls (0: none)")
     centred_rtol: float = _s(1e-5, "the centred P of a retry is computed at γ (1 + this)")
     structured_give_up: int = _s(2, "after this many consecutive structured-method failures "
                                     "in a run it is not tried again")

@@ -44,8 +44,10 @@ class Run:
         #: analysis without its implied P_k ≽ μI cones
         self.fast = fast
         self.barrier = fast and backend == "clarabel" and not self.cyclic
-        #: which method solved each analysis and each accepted Problem 1
-        self.methods: dict[str, Counter] = {"analysis": Counter(), "problem1": Counter()}
+        #: which method solved each analysis and each accepted Problem 1, and whether the
+        #: line search beyond a proposal (:meth:`extrapolate`) extended it
+        self.methods: dict[str, Counter] = {"analysis": Counter(), "problem1": Counter(),
+                                            "line search": Counter()}
         self.pool = None            # a process pool for Problem 1's blocks, or None
         #: consecutive analyses the structured method failed (Clarabel solved them); at
         #: settings.structured_give_up it is no longer tried in this run
@@ -134,6 +136,25 @@ class Run:
             return None
         return P if t > 0 else None
 
+    def extrapolate(self, F, L, Fn, Ln, gn: float):
+        """The line search beyond an accepted proposal: the gains F + t(Fn - F), L + t(Ln - L)
+        for t = 2, 4, ... (``settings.extrapolation_steps`` doublings at most) while their
+        exact norm keeps falling. Problem 1's step stops where the analysis P stops
+        certifying, which is often well short of where the norm stops falling; the structural
+        zeros stay exact zeros (both gains have them). (F, L, γ) of the best."""
+        best = (Fn, Ln, gn)
+        t = 1.0
+        for _ in range(self.settings.extrapolation_steps):
+            t *= 2.0
+            Ft, Lt = F + t * (Fn - F), L + t * (Ln - L)
+            gt = self.norm(Ft, Lt)
+            if not gt < best[2]:
+                break
+            best = (Ft, Lt, gt)
+        if self.settings.extrapolation_steps:
+            self.methods["line search"]["extended" if best[2] < gn else "proposal"] += 1
+        return best
+
     def propose(self, P, gamma: float, i: int, F, L):
         """Problem 1 with P^i: by the barrier method when enabled (``design.fast``), first
         from P^i, then from a centred P (:meth:`centred_P`); then, if those fail or are
@@ -191,6 +212,7 @@ class Run:
                 if attempt:
                     self.retries.append({**record, "outcome": "accepted"})
                 self.methods["problem1"][info.method if backend == "clarabel" else backend] += 1
+                Fn, Ln, gn = self.extrapolate(F, L, Fn, Ln, gn)
                 return Fn, Ln, gn, info.status
             if info.status == OPTIMAL and gn <= gamma * (1 + s.settled_rtol):
                 settled.add(which)

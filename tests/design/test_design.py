@@ -6,6 +6,7 @@ import pytest
 from mrdesign.design.algorithm import synthesize
 from mrdesign.plant.lifting import lifted_norm
 from mrdesign.plant.periodic import closed_loop
+from mrdesign.settings import DEFAULTS
 
 PAPER_GAMMA = 31.8283      # the paper's γ after 60 iterations
 BOUND_GAMMA = 30.5945      # docs/method.md §10: no controller of this order and schedule does better
@@ -199,8 +200,10 @@ def test_fast_path_gives_the_reference_history(case, rtol):
     spec = (load_spec(SPECS / "single-rate.yaml") if case == "single-rate"
             else spec_from_text(SISO_M2 if case == "siso-M2" else SISO_M3))
     spec = dataclasses.replace(spec, design=dataclasses.replace(spec.design, fast=False))
-    a = synthesize(spec, iterations=10, backend="clarabel")
-    b = synthesize(spec, iterations=10, backend="cvxpy-clarabel")
+    # without the line search, which amplifies the paths' rounding differences
+    plain = dataclasses.replace(DEFAULTS, extrapolation_steps=0)
+    a = synthesize(spec, iterations=10, backend="clarabel", settings=plain)
+    b = synthesize(spec, iterations=10, backend="cvxpy-clarabel", settings=plain)
     assert len(a.gamma_history) == len(b.gamma_history) == 11
     np.testing.assert_allclose(a.gamma_history, b.gamma_history, rtol=rtol)
     assert a.ok and b.ok
@@ -260,3 +263,49 @@ def test_nothing_below_a_flat_gamma_is_convergence(paper_spec, monkeypatch, flat
     fell = (r.gamma_history[2] - r.gamma_history[5]) / r.gamma_history[2]
     assert 1e-9 < fell < 0.5
     assert ("has converged" in r.stop_reason) == (status == "converged")
+
+
+def test_the_line_search_doubles_the_step_while_the_norm_falls():
+    """Run.extrapolate on a norm that falls until t = 4 and rises after: t = 2, 4 taken,
+    8 tried and refused; none with extrapolation_steps = 0; a proposal it cannot improve is
+    returned as it is."""
+    from dataclasses import replace
+
+    from mrdesign.design.run import Run
+
+    tried = []
+    run = object.__new__(Run)
+    run.methods = {"line search": __import__("collections").Counter()}
+
+    def norm(F, L):
+        tried.append(float(F[0, 0, 0]))
+        return (float(F[0, 0, 0]) - 4.0) ** 2 + 1.0
+    run.norm = norm
+    F, L = np.zeros((1, 1, 1)), np.zeros((1, 1, 1))
+    Fn, Ln = np.ones((1, 1, 1)), np.ones((1, 1, 1))
+    run.settings = DEFAULTS
+    Fb, Lb, g = run.extrapolate(F, L, Fn, Ln, 10.0)
+    assert tried == [2.0, 4.0, 8.0] and Fb[0, 0, 0] == 4.0 and Lb[0, 0, 0] == 4.0 and g == 1.0
+    assert run.methods["line search"] == {"extended": 1}
+    tried.clear()
+    run.settings = replace(DEFAULTS, extrapolation_steps=0)
+    assert run.extrapolate(F, L, Fn, Ln, 10.0)[2] == 10.0 and tried == []
+    run.settings = DEFAULTS
+    assert run.extrapolate(F, L, 5 * Fn, 5 * Ln, 2.0)[2] == 2.0 and tried == [10.0]
+
+
+def test_the_line_search_keeps_the_history_exact_and_improves_the_hold_model(hold_result):
+    """paper-hold, 5 iterations, with and without the line search: each γ is the exact
+    norm of its gains (the last one checked here), the history falls, and the line search
+    ends lower."""
+    from dataclasses import replace
+
+    r = hold_result
+    Acl, Bcl = closed_loop(r.plant, r.F, r.L)
+    assert lifted_norm(Acl, Bcl, r.E1k, r.E2k) == pytest.approx(r.gamma_history[-1], rel=1e-9)
+    assert r.methods["line search"]["extended"] >= 1
+    h = np.asarray(r.gamma_history)
+    assert np.all(h[1:] <= h[:-1] * (1 + 1e-7))
+    plain = synthesize(r.spec, iterations=5, settings=replace(DEFAULTS, extrapolation_steps=0))
+    assert "line search" not in plain.methods or not plain.methods["line search"]
+    assert r.gamma_history[-1] < plain.gamma_history[-1]

@@ -309,7 +309,10 @@ def test_barrier_falls_back_to_the_centred_P(monkeypatch):
 
     monkeypatch.setattr(design.Run, "centred_P", centred_P)
     monkeypatch.setattr(design, "problem1", problem1)
-    r = synthesize(load_spec(SPECS / "paper-output.yaml"), iterations=4)
+    # without the line search: its longer steps make an iteration's P not certify the old
+    # gains strictly even with the centred P, a different ladder than the one tested here
+    r = synthesize(load_spec(SPECS / "paper-output.yaml"), iterations=4,
+                   settings=replace(DEFAULTS, extrapolation_steps=0))
     tried = [(x["backend"], x["P"], x["outcome"]) for x in r.retries if x["step"] == "problem1"]
     assert tried.count(("barrier", "analysis", "failed")) == 4
     assert tried.count(("barrier", "centred", "accepted")) == 4

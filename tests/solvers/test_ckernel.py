@@ -389,7 +389,8 @@ def test_paper_design_with_the_compiled_analysis_keeps_clarabels_gamma(paper_spe
     assert rc.methods["analysis"].get("structured", 0) >= 55
     assert rk.methods["analysis"] == {"clarabel": 61}
     assert rc.gamma == pytest.approx(rk.gamma, rel=1e-4)
-    assert np.all(np.diff(rc.gamma_history) < 0)
+    h = np.asarray(rc.gamma_history)        # a proposal may exceed γ by accept_rtol
+    assert np.all(np.diff(h) <= DEFAULTS.accept_rtol * h[:-1]) and h[-1] < h[0] / 1.1
 
 
 def test_a_build_with_another_interface_version_is_not_used(monkeypatch, tmp_path):
