@@ -40,6 +40,8 @@ def _range(o) -> str:
         parts.append(f"< {o.exclusive_maximum:g}")
     if o.choices:
         parts.append(" \\| ".join(o.choices))
+    if o.auto:
+        parts.append("or auto")
     return ", ".join(parts)
 
 

@@ -124,6 +124,12 @@ class Settings:
     flat_window: int = _s(3, "iterations over which flat_rtol is measured")
     extrapolation_steps: int = _s(4, "doublings of the step beyond an accepted proposal "
                                      "tried while the exact norm falls (0: none)")
+    start_spread: float = _s(1.0, "σ of the log-normal state weights of the initial gains "
+                                  "of starts after the first (design.starts)")
+    auto_rtol: float = _s(1e-5, "design.iterations: auto stops when γ fell by less than this "
+                                "(relative) over the last auto_window iterations")
+    auto_window: int = _s(10, "iterations over which auto_rtol is measured")
+    auto_max_iterations: int = _s(500, "design.iterations: auto runs at most this many")
     centred_rtol: float = _s(1e-5, "the centred P of a retry is computed at γ (1 + this)")
     structured_give_up: int = _s(2, "after this many consecutive structured-method failures "
                                     "in a run it is not tried again")

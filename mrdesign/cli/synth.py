@@ -39,6 +39,11 @@ def _render_synth(doc: dict) -> None:
                             f"({doc['status']}; γ₀ = {doc['gamma_history'][0]:.6f})")
     if doc["status"] != "completed":
         t.add_row("stopped", escape(doc["stop_reason"]))
+    if doc.get("starts"):
+        st = doc["starts"]
+        t.add_row("starts", f"{len(st['runs'])}: kept start {st['kept']}; γ " + ", ".join(
+            "—" if r["gamma"] is None else f"{r['gamma']:.6g}" + ("" if r["verified"] else "?")
+            for r in st["runs"]))
     t.add_row("ρ(Φ) feedback / observer / loop",
               f"{stab['rho_feedback']:.4g} / {stab['rho_observer']:.4g} / "
               f"{stab['rho_closed_loop']:.4g}  "
@@ -94,6 +99,10 @@ def synth(
         from mrdesign.spec import load_spec
 
         total = load_spec(spec).design.iterations if iterations is None else iterations
+        if total == "auto":
+            from mrdesign.settings import DEFAULTS
+
+            total = DEFAULTS.auto_max_iterations
         show = not quiet and not as_json and err.is_terminal
         seen: dict = {}
 

@@ -92,7 +92,8 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
     entry point with ``if __name__ == "__main__":``. ``progress(i, i_max, γ_i)`` is called
     after each iteration, ``phase(text)`` when the verification of the final gains starts
     ("verifying"; "verifying iteration j" when it steps back): on large loops it can take
-    longer than the iterations.
+    longer than the iterations. ``design.starts`` > 1 runs that many starts in parallel
+    (:mod:`mrdesign.design.starts`; Problem 1 then in each start's own process).
     """
     plant = plant_from_spec(spec)[0]
     fast = (spec.design.fast and (backend or backend_for_solver(spec.design.solver)) == "clarabel"
@@ -100,9 +101,25 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
     n = (default_workers(plant.M, plant.N_d, fast, settings) if workers == "auto"
          else max(1, int(workers)))
     with one_blas_thread():
+        if spec.design.starts > 1:
+            from mrdesign.design.starts import synthesize_starts
+
+            return synthesize_starts(spec, spec.design.starts, progress, iterations, backend,
+                                     phase, settings)
         if n == 1 or spec.design.formulation == "cyclic":
             return _synthesize(spec, progress, iterations, backend, None, 1, phase, settings)
         return _synthesize_pool(spec, progress, iterations, backend, n, phase, settings)
+
+
+def start_weights(N_d: int, start: int, settings: Settings = DEFAULTS) -> np.ndarray:
+    """The state weights of start j: ones for j = 0 (the initial gains of Theorems 5.2 and
+    5.3 as the paper has them), else exp(σ z), z standard normal drawn from seed j, σ =
+    ``settings.start_spread``: the theorems weight every state with I, so other weights give
+    other initial gains, and Algorithm 1 another path to another local optimum."""
+    if start == 0:
+        return np.ones(N_d)
+    z = np.random.default_rng(start).standard_normal(N_d)
+    return np.exp(settings.start_spread * z)
 
 
 def _worker_init() -> None:
@@ -125,10 +142,13 @@ def _synthesize_pool(spec, progress, iterations, backend, n: int, phase=None,
 
 
 def _synthesize(spec, progress, iterations, backend, pool, n_workers,
-                phase=None, settings: Settings = DEFAULTS) -> DesignResult:
+                phase=None, settings: Settings = DEFAULTS, start: int = 0) -> DesignResult:
     t0 = time.perf_counter()
     opts = spec.design
     i_max = opts.iterations if iterations is None else iterations
+    auto = i_max == "auto"
+    if auto:
+        i_max = settings.auto_max_iterations
     be = backend or backend_for_solver(opts.solver)
     plant, schedule, E1k, E2k = plant_from_spec(spec)
     check_well_posed(spec, plant, settings)
@@ -138,10 +158,14 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers,
     run = Run(plant_b, E1k_b, E2k, be, opts.formulation, opts.fast, settings)
     run.pool = pool
 
-    L, gamma_L, info = initial_observer(plant_b, be, settings)
+    # start j > 0 (design.starts): Theorems 5.2 and 5.3 in other state weights
+    w = start_weights(plant.N_d, start, settings)
+    plant_w, E1k_w = scale_plant(plant_b, E1k_b, w)
+    L, gamma_L, info = initial_observer(plant_w, be, settings)
     run.note("initial", info)
-    F, gamma_F, info = initial_feedback(plant_b, E1k_b, E2k, be, settings)
+    F, gamma_F, info = initial_feedback(plant_w, E1k_w, E2k, be, settings)
     run.note("initial", info)
+    F, L = unscale_gains(F, L, w)
     t_init = time.perf_counter()
 
     gamma = run.norm(F, L)
@@ -157,7 +181,7 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers,
     try:
         status, reason, F, L, gamma, P = _iterate(
             run, progress, i_max, opts.rtol, settings, F, L, gamma, P,
-            history, lmi_history, iterates, p1_statuses)
+            history, lmi_history, iterates, p1_statuses, auto)
     except KeyboardInterrupt:
         # Ctrl-C between or inside iterations: every completed iterate is kept, and the best
         # one is verified below like any other result
@@ -212,14 +236,20 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers,
         problem1_status=p1_statuses, solver_statuses={k: dict(v) for k, v in run.counts.items()},
         retries=run.retries, methods={k: dict(v) for k, v in run.methods.items()},
         verification=ver,
-        timings=timings, barrier_kernel=ckernel.name(), iterations_requested=i_max)
+        timings=timings, barrier_kernel=ckernel.name(),
+        iterations_requested="auto" if auto else i_max)
 
 
 def _iterate(run, progress, i_max, rtol, settings, F, L, gamma, P, history, lmi_history,
-             iterates, p1_statuses):
+             iterates, p1_statuses, auto: bool = False):
     """Steps (a) and (b) of Algorithm 1 until i_max, convergence or trouble; appends to the
-    histories in place. Returns (status, reason, F, L, γ, P) of the last iterate."""
+    histories in place. ``auto`` (design.iterations: auto): also until γ fell by less than
+    ``settings.auto_rtol`` over ``settings.auto_window`` iterations. Returns (status, reason,
+    F, L, γ, P) of the last iterate."""
     status, reason = "completed", f"ran all {i_max} iterations"
+    if auto:
+        reason = (f"ran {i_max} iterations, the most design.iterations: auto runs, and γ was "
+                  f"still falling")
     for i in range(i_max):
         proposal = run.propose(P, gamma, i, F, L)
         if proposal is None and run.converged:
@@ -262,6 +292,14 @@ def _iterate(run, progress, i_max, rtol, settings, F, L, gamma, P, history, lmi_
         p1_statuses.append(p1_status)
         if progress:
             progress(i + 1, i_max, gamma)
+        w = settings.auto_window
+        if auto and len(history) > w and \
+                history[-1 - w] - gamma <= settings.auto_rtol * history[-1 - w]:
+            status = "converged"
+            reason = (f"γ fell by {(history[-1 - w] - gamma) / history[-1 - w]:.1e} (relative) "
+                      f"over the last {w} iterations, below {settings.auto_rtol:g} "
+                      f"(design.iterations: auto)")
+            return status, reason, F, L, gamma, P
         if rtol > 0 and previous - gamma <= rtol * previous:
             status = "converged"
             reason = (f"relative decrease of γ {((previous - gamma) / previous):.2e} at "

@@ -43,8 +43,12 @@ class DesignResult:
     #: what Problem 1's barrier method ran on: "c" (:mod:`mrdesign.solvers.ckernel`; a batch it
     #: reports trouble on still runs in numpy) or "numpy"
     barrier_kernel: str = "numpy"
-    #: the iterations asked for (design.iterations, or the caller's override)
-    iterations_requested: int | None = None
+    #: the iterations asked for (design.iterations, or the caller's override; "auto")
+    iterations_requested: int | str | None = None
+    #: design.starts > 1: every start's outcome (mrdesign.design.starts.summary), and the
+    #: index of the start this design is
+    starts: list[dict] = field(default_factory=list)
+    start: int = 0
 
     @property
     def gamma(self) -> float:

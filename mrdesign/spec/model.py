@@ -31,8 +31,9 @@ MAX_CHANNEL_PERIOD = 1_000_000
 class DesignOptions:
     """The ``design`` block: how Algorithm 1 is run."""
 
-    iterations: int = 60
+    iterations: int | str = 60      # or "auto"
     rtol: float = 0.0
+    starts: int = 1
     formulation: str = "periodic"
     solver: str = "CLARABEL"
     fast: bool = True
@@ -171,13 +172,18 @@ class Option:
     exclusive_maximum: float | None = None
     choices: tuple[str, ...] = ()
     case_insensitive: bool = False
+    auto: bool = False              # the word "auto" is accepted too
 
 
 DESIGN_OPTIONS = {
-    "iterations": Option("integer", "Iterations of Algorithm 1 (i_max).", minimum=0,
-                         maximum=100_000),
+    "iterations": Option("integer", "Iterations of Algorithm 1 (i_max), or auto: until γ "
+                         "falls by less than a relative 1e-5 over 10 iterations (at most 500; "
+                         "Settings.auto_*).", minimum=0, maximum=100_000, auto=True),
     "rtol": Option("number", "Stop early when γ decreases by less than this fraction in one "
                    "iteration (0: run all iterations).", minimum=0, exclusive_maximum=1),
+    "starts": Option("integer", "Starts of Algorithm 1 from different initial gains, run in "
+                     "parallel; the best verified design is kept (1: one start).", minimum=1,
+                     maximum=64),
     "formulation": Option("choice", "periodic (M small LMIs) or cyclic (the paper's dense "
                           "cyclic LMI; small problems only).", choices=FORMULATIONS),
     "solver": Option("choice", "SDP solver.", choices=SOLVERS, case_insensitive=True),

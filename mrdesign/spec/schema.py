@@ -46,6 +46,9 @@ def _option(o: S.Option, default) -> dict:
         value = getattr(o, key)
         if value is not None:
             out[name] = value
+    if o.auto:
+        out = {"description": out.pop("description"),
+               "anyOf": [out, {"const": "auto"}]}
     if default is not None:
         out["default"] = default
     return out

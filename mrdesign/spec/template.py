@@ -77,8 +77,8 @@ input_model: zero
 evaluation: state
 
 design:
-  iterations: 60        # Algorithm 1 iterations
-  rtol: 0               # stop early when γ improves by less than this fraction (0: never)
+  iterations: auto      # Algorithm 1 until γ stops falling (at most 500), or a number
+  starts: 2             # starts from other initial gains, in parallel; the best is kept
   # solver: CLARABEL    # or SCS
 
 simulation:             # used by `mrdesign simulate`

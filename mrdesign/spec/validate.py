@@ -158,7 +158,12 @@ def number_words(o: Option) -> str:
 
 def option(v: Any, path: str, o: Option, problems: Problems) -> Any:
     """The value of a scalar option checked against its :class:`Option`, or None."""
+    if o.auto and v == "auto":
+        return v
     if o.kind == "integer":
+        if o.auto and isinstance(v, str):
+            problems.add(path, f"expected {integer_words(o.minimum)} or auto, got {describe(v)}")
+            return None
         val = integer(v, path, problems, o.minimum, integer_words(o.minimum))
         if val is not None and o.maximum is not None and val > o.maximum:
             problems.add(path, f"at most {o.maximum}, got {val}")

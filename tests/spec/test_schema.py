@@ -102,7 +102,10 @@ def test_new_writes_a_spec_that_designs_as_written(tmp_path):
     assert r.exit_code == 0, r.output
     doc = json.loads((tmp_path / "plant.json").read_text())
     assert doc["verification"]["verified"] and doc["stability"]["stable"]
-    assert doc["iterations"] == 60
+    # the template's design block: iterations: auto (until γ stops falling), two starts
+    assert doc["iterations_requested"] == "auto" and doc["iterations"] <= 500
+    assert doc["status"] in ("converged", "completed") and doc["starts"]["requested"] == 2
+    assert len(doc["starts"]["runs"]) == 2
 
 
 def test_new_refuses_to_overwrite_and_bad_sizes(tmp_path):

@@ -1,0 +1,107 @@
+"""Several starts of Algorithm 1 (``design.starts``), run in parallel; the best verified
+design is kept.
+
+Algorithm 1 is a descent method on a non-convex problem: from other initial gains it ends at
+another local optimum, and on some plants (the corpus' aircraft models) the best of a few
+starts is much closer to γ* than the first. Start j > 0 takes its initial gains from
+Theorems 5.2 and 5.3 in other state weights
+(:func:`mrdesign.design.algorithm.start_weights`); everything after is the same algorithm.
+
+Start 0 runs in this process (with the progress callbacks and Ctrl-C handling of a single
+start); the others run in spawned worker processes beside it, so on a machine with as many
+cores as starts a multi-start design costs about the time of its slowest start. The result is
+start j's design with the lowest certified γ among those that verify (the lowest γ when none
+does), with ``starts`` listing every start's outcome.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+from mrdesign.design.result import DesignResult
+from mrdesign.settings import DEFAULTS, Settings
+
+
+def _one(spec, iterations, backend, settings, start) -> DesignResult:
+    from mrdesign.design.algorithm import _synthesize
+    from mrdesign.solvers.blas import one_blas_thread
+
+    with one_blas_thread():
+        return _synthesize(spec, None, iterations, backend, None, 1, None, settings, start)
+
+
+def _worker_init() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)     # Ctrl-C is the parent's
+
+
+def summary(j: int, r: DesignResult | None, seconds: float, error: str | None = None) -> dict:
+    """One start's line in ``DesignResult.starts``."""
+    if r is None:
+        return {"start": j, "gamma": None, "status": "error", "verified": False,
+                "iterations": None, "time_s": seconds, "error": error}
+    return {"start": j, "gamma": float(r.gamma), "status": r.status, "verified": bool(r.ok),
+            "iterations": r.iterations, "time_s": seconds}
+
+
+def best(results: list[tuple[int, DesignResult | None]]) -> int:
+    """The index (into ``results``) of the verified design with the lowest γ; of the lowest γ
+    when none verifies."""
+    done = [(i, r) for i, (_, r) in enumerate(results) if r is not None]
+    verified = [(i, r) for i, r in done if r.ok]
+    pool = verified or done
+    return min(pool, key=lambda ir: ir[1].gamma)[0]
+
+
+def synthesize_starts(spec, starts: int, progress=None, iterations=None, backend=None,
+                      phase=None, settings: Settings = DEFAULTS) -> DesignResult:
+    """``starts`` starts of Algorithm 1 (module docstring); the kept design carries
+    ``starts`` (each start's γ, status, verification, iterations and time) and
+    ``start``, its own index."""
+    from mrdesign.design.algorithm import _synthesize
+    from mrdesign.errors import MrDesignError
+
+    workers = max(1, min(starts - 1, (os.cpu_count() or 1) - 1))
+    ctx = multiprocessing.get_context("spawn")
+    pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init)
+    t0 = time.perf_counter()
+    futures = {j: pool.submit(_one, spec, iterations, backend, settings, j)
+               for j in range(1, starts)}
+    try:
+        first = _synthesize(spec, progress, iterations, backend, None, 1, phase, settings, 0)
+        t_first = time.perf_counter() - t0
+        if first.status == "interrupted":
+            for f in futures.values():
+                f.cancel()
+            first.starts = [summary(0, first, t_first)]
+            return first
+        results, lines = [(0, first)], [summary(0, first, t_first)]
+        if phase and futures:
+            phase(f"waiting for {len(futures)} other start(s)")
+        for j, f in futures.items():
+            try:
+                r = f.result()
+                results.append((j, r))
+                lines.append(summary(j, r, time.perf_counter() - t0))
+            except MrDesignError as exc:          # a start whose initial gains fail
+                results.append((j, None))
+                lines.append(summary(j, None, time.perf_counter() - t0, str(exc)))
+    finally:
+        # the workers ignore Ctrl-C: stopped here, done or not (an interrupted design does
+        # not wait for the other starts)
+        procs = list((getattr(pool, "_processes", None) or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            if p.is_alive():
+                p.terminate()
+    k = best(results)
+    chosen = results[k][1]
+    chosen.starts = lines
+    chosen.start = results[k][0]
+    chosen.timings = {**chosen.timings, "total_s": time.perf_counter() - t0,
+                      "starts_workers": workers}
+    return chosen

@@ -1,0 +1,106 @@
+"""design.starts (several starts in parallel, the best verified kept) and design.iterations: auto."""
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from mrdesign.design.algorithm import _synthesize, start_weights, synthesize
+from mrdesign.design.starts import best
+from mrdesign.settings import DEFAULTS
+from mrdesign.spec import load_spec
+
+from tests.support import SPECS
+
+
+def test_start_weights_are_ones_for_the_first_start_and_seeded_for_the_others():
+    assert np.array_equal(start_weights(4, 0), np.ones(4))
+    w1, w2 = start_weights(4, 1), start_weights(4, 2)
+    assert np.all(w1 > 0) and not np.allclose(w1, 1) and not np.allclose(w1, w2)
+    assert np.array_equal(w1, start_weights(4, 1))
+    wide = start_weights(4, 1, dataclasses.replace(DEFAULTS, start_spread=2.0))
+    assert np.allclose(np.log(wide), 2 * np.log(w1))
+
+
+class _R:
+    def __init__(self, gamma, ok):
+        self.gamma, self.ok = gamma, ok
+
+
+def test_the_lowest_verified_gamma_is_kept():
+    assert best([(0, _R(3.0, True)), (1, _R(2.0, False)), (2, _R(2.5, True))]) == 2
+    assert best([(0, _R(3.0, False)), (1, None), (2, _R(2.5, False))]) == 2
+    assert best([(0, _R(3.0, True)), (1, None)]) == 0
+
+
+def test_two_starts_keep_the_better_and_report_both(tmp_path):
+    """specs/lateral.yaml (an L-1011 model), 20 iterations, 2 starts: each start's γ is the
+    γ of that start run alone (start 1's initial gains from other state weights), the kept
+    design is the lower, and the JSON and the synth table carry both."""
+    from typer.testing import CliRunner
+
+    from mrdesign.cli import app
+
+    spec = load_spec(SPECS / "lateral.yaml")
+    two = dataclasses.replace(spec, design=dataclasses.replace(spec.design, starts=2))
+    r = synthesize(two, iterations=20)
+    alone = [_synthesize(spec, None, 20, None, None, 1, None, DEFAULTS, j) for j in (0, 1)]
+    assert [s["start"] for s in r.starts] == [0, 1]
+    for s, a in zip(r.starts, alone):
+        assert s["gamma"] == pytest.approx(a.gamma, rel=1e-9) and s["verified"] == a.ok
+    assert alone[0].gamma != pytest.approx(alone[1].gamma, rel=1e-6)   # other paths
+    k = int(np.argmin([a.gamma for a in alone]))
+    assert r.start == k and r.gamma == pytest.approx(alone[k].gamma, rel=1e-9) and r.ok
+    assert np.allclose(r.F, alone[k].F, rtol=0, atol=1e-12)
+
+    text = (SPECS / "lateral.yaml").read_text().replace("iterations: 60",
+                                                        "iterations: 20\n  starts: 2")
+    path = tmp_path / "two.yaml"
+    path.write_text(text)
+    res = CliRunner().invoke(app, ["synth", str(path), "--no-bound", "--out",
+                                   str(tmp_path / "two")], env={"COLUMNS": "100"})
+    assert res.exit_code == 0, res.output
+    assert "starts" in res.output and f"kept start {k}" in res.output
+    doc = json.loads((tmp_path / "two.json").read_text())
+    assert doc["starts"]["requested"] == 2 and doc["starts"]["kept"] == k
+    assert [x["gamma"] for x in doc["starts"]["runs"]] == pytest.approx(
+        [a.gamma for a in alone], rel=1e-9)
+
+
+def test_one_start_is_the_single_design():
+    spec = load_spec(SPECS / "lateral.yaml")
+    assert spec.design.starts == 1
+    r = synthesize(spec, iterations=5)
+    assert r.starts == [] and r.start == 0
+
+
+def test_iterations_auto_stops_at_the_first_flat_window(paper_spec):
+    """design.iterations: auto on the paper: it stops at the first iteration i where γ fell
+    by less than auto_rtol over the last auto_window iterations (checked on the history),
+    status converged; with a cap of 5 it runs 5 and says γ was still falling."""
+    spec = dataclasses.replace(paper_spec,
+                               design=dataclasses.replace(paper_spec.design, iterations="auto"))
+    r = synthesize(spec)
+    h, w, tol = np.asarray(r.gamma_history), DEFAULTS.auto_window, DEFAULTS.auto_rtol
+    flat = [i for i in range(w, len(h)) if h[i - w] - h[i] <= tol * h[i - w]]
+    assert r.status == "converged" and "auto" in r.stop_reason
+    assert flat and flat[0] == len(h) - 1 and r.iterations_requested == "auto" and r.ok
+    capped = synthesize(spec, settings=dataclasses.replace(DEFAULTS, auto_max_iterations=5))
+    assert capped.iterations == 5 and capped.status == "completed"
+    assert "still falling" in capped.stop_reason
+
+
+@pytest.mark.parametrize("value, ok", [("auto", True), (12, True), ("often", False),
+                                       (-1, False), (True, False)])
+def test_iterations_accepts_a_count_or_auto(value, ok):
+    from mrdesign.errors import SpecError
+    from mrdesign.spec import spec_from_text
+
+    text = (SPECS / "paper.yaml").read_text().replace("iterations: 60",
+                                                      f"iterations: {json.dumps(value)}")
+    if ok:
+        assert spec_from_text(text).design.iterations == value
+    else:
+        with pytest.raises(SpecError, match="design.iterations"):
+            spec_from_text(text)
