@@ -38,6 +38,7 @@ batch: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python -m compileall -q mrdesign
 	$(BIN)/python bench/run.py
+	$(BIN)/python bench/convergence.py
 	$(BIN)/python docs/generate.py
 
 # the real-plant corpus (bench/plants/), each plant designed with its bound: about half an hour

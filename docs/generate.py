@@ -6,7 +6,8 @@
 * docs/settings.md: every field of mrdesign.settings.Settings with its default and doc line;
 * README.md, between ``<!-- generated: bench -->`` and ``<!-- end: bench -->``: the latest
   benchmark table, from bench/results/*.json (the newest file); bench/README.md, between the
-  ``corpus`` markers: the latest real-plant corpus table (bench/results/corpus-*.json).
+  ``corpus`` markers: the latest real-plant corpus table (bench/results/corpus-*.json), and
+  between the ``convergence`` markers the latest bench/convergence.py table.
 
     python docs/generate.py            # rewrite them
     python docs/generate.py --check    # exit 1 if any is out of date (a test runs this)
@@ -94,7 +95,7 @@ def settings_page() -> str:
 def bench_table() -> str | None:
     """The newest results file as a Markdown table, or None when there is none."""
     files = sorted(f for f in (ROOT / "bench" / "results").glob("*.json")
-                   if not f.name.startswith("corpus-"))
+                   if not f.name.startswith(("corpus-", "convergence-")))
     if not files:
         return None
     docs = [(json.loads(f.read_text()), f) for f in files]
@@ -141,6 +142,31 @@ def corpus_table() -> str | None:
     return "\n".join(lines) + "\n"
 
 
+def convergence_table() -> str | None:
+    """The newest convergence results (bench/convergence.py) as a Markdown table with its
+    summary, or None."""
+    files = sorted((ROOT / "bench" / "results").glob("convergence-*.json"))
+    if not files:
+        return None
+    docs = [(json.loads(f.read_text()), f) for f in files]
+    doc, path = max(docs, key=lambda d: d[0].get("date", ""))
+    lines = [f"`bench/convergence.py` on {doc['machine']['cpu']} ({doc['date']}, "
+             f"{doc['machine']['cores']} cores; `{path.relative_to(ROOT)}`):", "",
+             "| problem | γ after 10 | 30 | 60 | γ* | γ/γ* | s | 2 starts: γ | γ/γ* | s |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+
+    def f(v, fmt):
+        return "—" if v is None or v != v else format(v, fmt)
+    for r in doc["rows"]:
+        one, two, g = r["starts1"], r["starts2"], r["gamma_at"]
+        lines.append(_row(r["problem"], f(g["10"], ".5g"), f(g["30"], ".5g"),
+                          f(g["60"], ".5g"), f(r["gamma_bound"], ".5g"), f(one["gap"], ".4f"),
+                          f(one["time_s"], ".1f"), f(two["gamma"], ".5g"),
+                          f(two["gap"], ".4f"), f(two["time_s"], ".1f")))
+    lines += ["", *(f"- {k}: {v:.4f}" for k, v in doc["summary"].items())]
+    return "\n".join(lines) + "\n"
+
+
 def _replace_block(text: str, name: str, body: str) -> str:
     pattern = re.compile(rf"(<!-- generated: {name}[^>]*-->\n)(.*?)(<!-- end: {name} -->)",
                          re.S)
@@ -154,9 +180,11 @@ def outputs() -> dict[Path, str]:
     out = {spec: _replace_block(spec.read_text(), "spec-fields", spec_fields()),
            ROOT / "docs" / "settings.md": settings_page()}
     for path, name, table in ((ROOT / "README.md", "bench", bench_table()),
-                              (ROOT / "bench" / "README.md", "corpus", corpus_table())):
+                              (ROOT / "bench" / "README.md", "corpus", corpus_table()),
+                              (ROOT / "bench" / "README.md", "convergence",
+                               convergence_table())):
         if table is not None:
-            out[path] = _replace_block(path.read_text(), name, table)
+            out[path] = _replace_block(out.get(path, path.read_text()), name, table)
     return out
 
 
