@@ -121,10 +121,18 @@ def _moved_inside(Acl, Bcl, E1k, E2k, mu: float, P: np.ndarray, g2: float,
     A_k'P A_k - P of 1e-3 of it). The point as it is when it cannot be moved (an unstable
     loop)."""
     lmi = ipm.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
-    y = ipm.restore_margin(lmi, lmi.pack(P, max(float(g2), 0.0)), settings)
-    if y is None:
+    y0 = lmi.pack(P, max(float(g2), 0.0))
+    best = ipm.inside(lmi, y0)
+    if best is None:
+        # the cheaper in γ of the two moves (restore_state_blocks: the least γ² over P + tP0;
+        # restore_margin: along P0 by the whole violation)
+        for restore in (ipm.restore_state_blocks, ipm.restore_margin):
+            y = restore(lmi, y0, settings)
+            if y is not None and (best is None or y[-1] < best[-1]):
+                best = y
+    if best is None:
         return float(np.sqrt(max(float(g2), 0.0))), P
-    P, g2 = lmi.unpack(y)
+    P, g2 = lmi.unpack(best)
     return float(np.sqrt(max(g2, 0.0))), P
 
 
