@@ -158,6 +158,9 @@ class Settings:
     ipm_noise_scaling: bool = _s(True, "when the structured method fails, it is tried again "
                                        "with the noise inputs scaled by a power of 2 near "
                                        "1/γ_ref (γ ≈ 1 in the scaled LMI)")
+    ipm_congruence: bool = _s(True, "when the structured method fails in the original and the "
+                                    "noise-scaled form, it is tried in the congruence "
+                                    "coordinates of the previous analysis' P")
     ipm_ridge: float = _s(1e-12, "Tikhonov term of the Jacobi-scaled Schur complement (numpy)")
     ipm_c_ridge: float = _s(1e-10, "the compiled method's first ridge from ipm_min_states on")
     ipm_c_ridges: tuple = _s((1e-12, 1e-10, 1e-8), "the compiled method's ridges tried in turn "

@@ -52,8 +52,8 @@ class Run:
         #: consecutive analyses the structured method failed (Clarabel solved them); at
         #: settings.structured_give_up it is no longer tried in this run
         self.structured_failures = 0
-        #: the last structured analysis solved the noise-scaled LMI: the next tries it first
-        self.noise_scaled = False
+        #: the form of the last structured analysis (analysis_lmi): the next tries it first
+        self.structured_form: str | None = None
         #: one Clarabel solver for the run's analyses (lmi.analysis_lmi, ``reuse``)
         self.analysis_solver = SolverCache()
         #: what Problem 1's barrier needs that does not depend on P (lmi.problem1, ``cache``)
@@ -87,7 +87,7 @@ class Run:
                             stable=self.fast and bool(np.isfinite(gamma_ref)),
                             structured=(self.structured_failures
                                         < self.settings.structured_give_up),
-                            noise_scaled_first=self.noise_scaled, reuse=self.analysis_solver, settings=self.settings)
+                            structured_first=self.structured_form, reuse=self.analysis_solver, settings=self.settings)
 
     def analysis(self, F, L, gamma_ref: float, i: int):
         """(γ_LMI, P) of the analysis LMI; an inaccurate solve is kept. A failed one is
@@ -117,7 +117,7 @@ class Run:
         self.methods["analysis"][info.method if self.be == "clarabel" else self.be] += 1
         if info.method.startswith("structured"):
             self.structured_failures = 0
-            self.noise_scaled = info.method == "structured (noise-scaled)"
+            self.structured_form = info.method
         elif info.method.startswith("clarabel after structured"):
             self.structured_failures += 1
         return g, P

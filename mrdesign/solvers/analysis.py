@@ -113,6 +113,34 @@ def congruence_analysis(Acl, Bcl, E1k, E2k, mu: float, P_ref: np.ndarray, option
     return status, best, t, P_raw
 
 
+def _structured_congruence(Acl, Bcl, E1k, E2k, mu: float, P_ref: np.ndarray, scale: float,
+                           settings: Settings):
+    """The structured method on the analysis in the coordinates ξ_k = T_k⁻¹x_k of
+    :func:`congruence` (P_ref) (as :func:`congruence_analysis` does for Clarabel: the same
+    set, margin μ diag(T_k'T_k, I)), its P mapped back, P_k = T_k⁻ᵀX_kT_k⁻¹, and moved inside
+    in the original coordinates. (γ², P, seconds, min eigenvalue of the blocks there);
+    :class:`mrdesign.solvers.ipm.StructuredError` when it fails."""
+    M, N, _ = Acl.shape
+    s = N + Bcl.shape[2]
+    T, Ti = congruence(P_ref, settings.congruence_floor)
+    nxt = (np.arange(M) + 1) % M
+    margin = np.zeros((M, s, s))
+    margin[:, :N, :N] = np.swapaxes(T, 1, 2) @ T
+    margin[:, N:, N:] = np.eye(s - N)
+    g2, X, _, elapsed, _ = ipm.analysis(Ti[nxt] @ Acl @ T, Ti[nxt] @ Bcl, E1k @ T, E2k, mu,
+                                        settings, scale=scale, margin=margin)
+    lmi = ipm.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    y0 = lmi.pack(np.swapaxes(Ti, 1, 2) @ X @ Ti, g2)
+    y = ipm.inside(lmi, y0)
+    if y is None:
+        y = ipm.restore_state_blocks(lmi, y0, settings)
+    if y is None:
+        raise ipm.StructuredError("its point could not be moved inside the LMI")
+    P, g2 = lmi.unpack(y)
+    zmin = float(np.linalg.eigvalsh(lmi.C + lmi.adj(y))[:, 0].min())
+    return g2, P, elapsed, zmin
+
+
 def _moved_inside(Acl, Bcl, E1k, E2k, mu: float, P: np.ndarray, g2: float,
                   settings: Settings) -> tuple[float, np.ndarray]:
     """(γ, P) of a solver's point moved inside (A) with its margin
@@ -141,7 +169,7 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
                  what: str = "analysis LMI (A)", options: dict | None = None,
                  allow_inaccurate: bool = False, stable: bool = False,
                  structured: bool = True, reuse: SolverCache | None = None,
-                 P_prev: np.ndarray | None = None, noise_scaled_first: bool = False,
+                 P_prev: np.ndarray | None = None, structured_first: str | None = None,
                  settings: Settings = DEFAULTS):
     """min γ² s.t. (A), k = 0..M-1, for the closed loop (Acl, Bcl): (γ, P (M, N, N), info).
 
@@ -152,11 +180,14 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
     leaves out the implied P_k ≽ μI cones (:func:`analysis_conic`), on every backend; the P
     found is checked against μ, and the full problem solved if it falls short. Loops with
     N >= :func:`mrdesign.solvers.ipm.min_states` states are then solved by the structured
-    method of :mod:`mrdesign.solvers.ipm` first, unless ``structured=False``: as it is, then
-    (``settings.ipm_noise_scaling``, γ_ref > 1) with the noise inputs scaled by a power of 2
-    near 1/γ_ref (:func:`mrdesign.solvers.ipm.analysis`; ``info.method`` "structured
-    (noise-scaled)"), in the other order when ``noise_scaled_first``; when both fail and
-    Clarabel solves the problem, ``info.method`` is "clarabel after structured".
+    method of :mod:`mrdesign.solvers.ipm` first, unless ``structured=False``, in up to three
+    forms (``info.method`` names the one used): "structured", as it is; "structured
+    (noise-scaled)" (``settings.ipm_noise_scaling``, γ_ref > 1), with the noise inputs scaled
+    by a power of 2 near 1/γ_ref (:func:`mrdesign.solvers.ipm.analysis`); "structured
+    (congruence-scaled)" (``settings.ipm_congruence``, with ``P_prev``), in the coordinates
+    where P_prev is I (:func:`_structured_congruence`). ``structured_first`` (the form that
+    worked last) is tried first. When all fail and Clarabel solves the problem,
+    ``info.method`` is "clarabel after structured".
 
     Clarabel solves the reduced problem first in the form of :func:`reduced_analysis`
     (decoupled rows dropped, equilibrated here, one solver for a whole run when ``reuse``, a
@@ -205,17 +236,28 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
             method = "clarabel after structured"
             # large problems: the structured method (its module docstring); Clarabel when it
             # fails or its point does not keep the margins
-            scales = [1.0]
-            if settings.ipm_noise_scaling and ipm.noise_scale(gamma_ref) != 1.0:
-                # a loop with a large γ can fail where its noise-scaled form is solved
-                scales.append(ipm.noise_scale(gamma_ref))
-                if noise_scaled_first:
-                    scales.reverse()
+            sc = ipm.noise_scale(gamma_ref) if settings.ipm_noise_scaling else 1.0
+            # the forms tried: as it is; with the noise scaled (a loop with a large γ can
+            # fail where that form is solved); in the congruence coordinates of the previous
+            # analysis' P (an ill-conditioned P: X_k near I there)
+            forms = ["structured"]
+            if sc != 1.0:
+                forms.append("structured (noise-scaled)")
+            if P_prev is not None and P_prev.shape == (M, N, N) and settings.ipm_congruence:
+                forms.append("structured (congruence-scaled)")
+            if structured_first in forms:
+                forms.remove(structured_first)
+                forms.insert(0, structured_first)
             spent = 0.0
-            for scale in scales:
+            for form in forms:
                 try:
-                    g2, Pv, _, elapsed, zmin = ipm.analysis(Acl, Bcl, E1k, E2k, mu, settings,
-                                                            scale=scale)
+                    if form == "structured (congruence-scaled)":
+                        g2, Pv, elapsed, zmin = _structured_congruence(
+                            Acl, Bcl, E1k, E2k, mu, P_prev, sc, settings)
+                    else:
+                        g2, Pv, _, elapsed, zmin = ipm.analysis(
+                            Acl, Bcl, E1k, E2k, mu, settings,
+                            scale=sc if form == "structured (noise-scaled)" else 1.0)
                 except ipm.StructuredError:
                     continue
                 spent += elapsed
@@ -225,8 +267,7 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
                         <= gamma_ref * (1 + settings.structured_gamma_rtol)
                         and np.linalg.eigvalsh(Pv)[:, 0].min() >= mu * (1 - 1e-6)):
                     return (float(np.sqrt(max(g2, 0.0))), Pv,
-                            SolveInfo(what, OPTIMAL, spent, "structured" if scale == 1.0
-                                      else "structured (noise-scaled)"))
+                            SolveInfo(what, OPTIMAL, spent, form))
         if stable and options is None:
             fast = {**base, **settings.fast_analysis_options}
             status, x, t = reduced_analysis(Acl, Bcl, E1k, E2k, mu, fast, reuse,

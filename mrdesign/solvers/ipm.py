@@ -396,7 +396,8 @@ def noise_scale(gamma_ref: float) -> float:
 
 
 def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, mu: float,
-             settings: Settings = DEFAULTS, scale: float = 1.0):
+             settings: Settings = DEFAULTS, scale: float = 1.0,
+             margin: np.ndarray | None = None):
     """min γ² s.t. the reduced analysis LMI with margin μ: (γ², P (M, N, N), iterations,
     seconds, the minimum eigenvalue of the blocks Z_k at the returned point, ≥ 0). Raises
     :class:`StructuredError` when the method fails. It starts from its default point: a warm
@@ -406,7 +407,8 @@ def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
     scaled by s: the congruence diag(I, sI) of every block, the same set of P with γ_s = sγ
     (the margin becomes μ diag(I, s²I): the same constraint), so that a loop with γ ~ 100
     is solved with γ_s² ≈ 1 beside P's entries instead of 1e4; the map back γ² = γ_s²/s²
-    is exact.
+    is exact. ``margin`` (M, s, s): the blocks' margin μ·margin_k instead of μI
+    (:class:`AnalysisLMI`; the congruence-scaled form of the LMI).
 
     A loop of period M < 3 (whose Schur complement has no block-cyclic structure) is solved
     as the same loop of period rM ≥ 3, repeated: that problem has the same optimum (its
@@ -417,8 +419,10 @@ def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
         r = -(-3 // M)
         g2, P, its, elapsed, _ = analysis(*(np.concatenate([X] * r)
                                             for X in (Acl, Bcl, E1k, E2k)),
-                                          mu, settings, scale)
-        lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+                                          mu, settings, scale,
+                                          None if margin is None
+                                          else np.concatenate([margin] * r))
+        lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, mu, margin)
         y = restore_margin(lmi, lmi.pack(P.reshape(r, M, *P.shape[1:]).mean(axis=0), g2),
                            settings)
         if y is None:
@@ -426,14 +430,14 @@ def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
         P, g2 = lmi.unpack(y)
         zmin = float(np.linalg.eigvalsh(lmi.C + lmi.adj(y))[:, 0].min())
         return g2, P, its, elapsed, zmin
-    lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, mu, margin)
     sc = float(scale)
     solved = lmi
     if sc != 1.0:
-        margin = np.eye(lmi.s)
-        margin[lmi.N:, lmi.N:] *= sc * sc
-        solved = AnalysisLMI(Acl, Bcl * sc, E1k, E2k * sc, mu,
-                             np.broadcast_to(margin, (lmi.M, lmi.s, lmi.s)))
+        ms = np.array(np.broadcast_to(np.eye(lmi.s) if margin is None else margin,
+                                      (lmi.M, lmi.s, lmi.s)))
+        ms[:, lmi.N:, lmi.N:] *= sc * sc
+        solved = AnalysisLMI(Acl, Bcl * sc, E1k, E2k * sc, mu, ms)
 
     def kkt(r, rti):
         U = rti @ np.swapaxes(rti, 1, 2)

@@ -144,7 +144,8 @@ def test_a_failed_structured_solve_is_tried_noise_scaled(monkeypatch, scaling, m
     assert scales == ([1.0, AI.noise_scale(nu)] if scaling else [1.0])
     if scaling:                       # the scaled form first once it was the one that worked
         scales.clear()
-        SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, noise_scaled_first=True,
+        SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True,
+                        structured_first="structured (noise-scaled)",
                         settings=st)
         assert scales == [AI.noise_scale(nu)]
 
@@ -274,8 +275,9 @@ def test_algorithm1_gives_up_a_failing_structured_method(monkeypatch, fails, exp
 
     monkeypatch.setattr(AI, "analysis", flaky)
     spec = spec_from_dict(random_spec(5, 6, 501))
-    # one structured solve per analysis (no noise-scaled second try): the counts are calls
-    a = synthesize(spec, iterations=4, settings=replace(DEFAULTS, ipm_noise_scaling=False))
+    # one structured solve per analysis (no noise- or congruence-scaled try): counts are calls
+    a = synthesize(spec, iterations=4, settings=replace(DEFAULTS, ipm_noise_scaling=False,
+                                                        ipm_congruence=False))
     assert dict(a.methods["analysis"]) == expect
     assert len(calls) == sum(v for k, v in expect.items() if "structured" in k)
     assert a.ok
@@ -332,3 +334,34 @@ def test_a_solver_point_outside_the_lmi_is_moved_inside_before_it_is_returned(mo
     assert g >= nu * (1 - 1e-9)
     for k in range(6):
         assert np.linalg.eigvalsh(analysis_block(P, k, Acl, Bcl, E1k, E2k, g))[-1] < 0
+
+
+def test_the_congruence_scaled_form_solves_where_the_others_fail(monkeypatch):
+    """With the plain and noise-scaled structured forms failing (forced), the structured
+    method in the coordinates of the previous analysis' P (here Clarabel's P of the same loop,
+    perturbed by 10 %) is used: γ at the exact norm, its P feasible by numpy in the original
+    coordinates. Without a previous P, or with ipm_congruence off, Clarabel solves it."""
+    Acl, Bcl, E1k, E2k = _problem(43, M=6)
+    Bcl, E2k = 40.0 * Bcl, 40.0 * E2k
+    nu = lifted_norm(Acl, Bcl, E1k, E2k)
+    _, P_ref, _ = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    P_ref = P_ref * 1.1
+    real, forms = AI.analysis, []
+
+    def only_with_margin(*args, margin=None, **kwargs):
+        forms.append(margin is not None)
+        if margin is None:
+            raise AI.StructuredError("stalled")
+        return real(*args, margin=margin, **kwargs)
+    monkeypatch.setattr(AI, "analysis", only_with_margin)
+    g, P, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, P_prev=P_ref,
+                                 settings=ANY_SIZE)
+    assert info.method == "structured (congruence-scaled)" and forms == [False, False, True]
+    assert abs(g - nu) <= 1e-5 * nu
+    for k in range(6):
+        assert np.linalg.eigvalsh(analysis_block(P, k, Acl, Bcl, E1k, E2k, g))[-1] < 0
+    for kwargs in ({}, {"settings": replace(ANY_SIZE, ipm_congruence=False),
+                        "P_prev": P_ref}):
+        _, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True,
+                                     **{"settings": ANY_SIZE, **kwargs})
+        assert info.method == "clarabel after structured"
