@@ -97,7 +97,9 @@ class Settings:
     fallback_backend: str = _s("cvxpy-scs", "the backend tried last when every solve with the "
                                             "spec's own solver failed")
     fallback_options: Mapping[str, Any] = _s(
-        None, "options of the fallback backend's solves", lambda: _opts(eps=1e-8, max_iters=50_000))
+        None, "options of the fallback backend's solves (SCS stops at time_limit_secs: a "
+              "first-order method on a large loop can take many minutes)",
+        lambda: _opts(eps=1e-8, max_iters=50_000, time_limit_secs=60.0))
 
     # -- the analysis LMI ----------------------------------------------------------------------
     structured_gamma_rtol: float = _s(1e-4, "a structured-method point is used when its γ is "
