@@ -92,16 +92,25 @@ def settings_page() -> str:
     return "\n".join(lines) + "\n"
 
 
+def _newest(files) -> tuple[dict, Path] | None:
+    """The results document with the latest date among ``files`` (and its path), or None."""
+    docs = [(json.loads(f.read_text()), f) for f in sorted(files)]
+    return max(docs, key=lambda d: d[0].get("date", "")) if docs else None
+
+
+def _heading(script: str, doc: dict, path: Path, extra: str = "") -> str:
+    return (f"`{script}` on {doc['machine']['cpu']} ({doc['date']}, "
+            f"{doc['machine']['cores']} cores{extra}; `{path.relative_to(ROOT)}`):")
+
+
 def bench_table() -> str | None:
     """The newest results file as a Markdown table, or None when there is none."""
-    files = sorted(f for f in (ROOT / "bench" / "results").glob("*.json")
-                   if not f.name.startswith(("corpus-", "convergence-")))
-    if not files:
+    newest = _newest(f for f in (ROOT / "bench" / "results").glob("*.json")
+                     if not f.name.startswith(("corpus-", "convergence-")))
+    if newest is None:
         return None
-    docs = [(json.loads(f.read_text()), f) for f in files]
-    doc, path = max(docs, key=lambda d: d[0].get("date", ""))
-    lines = [f"`make bench` on {doc['machine']['cpu']} ({doc['date']}, "
-             f"{doc['machine']['cores']} cores; `{path.relative_to(ROOT)}`):", "",
+    doc, path = newest
+    lines = [_heading("make bench", doc, path), "",
              "| case | M | n | N_d | iterations | wall s | s/iter | γ | RSS MiB |",
              "|---|---|---|---|---|---|---|---|---|"]
     for r in doc["rows"]:
@@ -117,15 +126,12 @@ def bench_table() -> str | None:
 
 def corpus_table() -> str | None:
     """The newest corpus results (bench/run.py --corpus) as a Markdown table, or None."""
-    files = sorted((ROOT / "bench" / "results").glob("corpus-*.json"))
-    if not files:
+    newest = _newest((ROOT / "bench" / "results").glob("corpus-*.json"))
+    if newest is None:
         return None
-    docs = [(json.loads(f.read_text()), f) for f in files]
-    doc, path = max(docs, key=lambda d: d[0].get("date", ""))
+    doc, path = newest
     its = doc.get("iterations") or "the specs' 60"
-    lines = [f"`bench/run.py --corpus` on {doc['machine']['cpu']} ({doc['date']}, "
-             f"{doc['machine']['cores']} cores, {its} iterations; "
-             f"`{path.relative_to(ROOT)}`):", "",
+    lines = [_heading("bench/run.py --corpus", doc, path, f", {its} iterations"), "",
              "| plant | n | m | q | M | iterations | wall s | γ | γ* | γ/γ* | status | verified |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in doc["rows"]:
@@ -145,13 +151,11 @@ def corpus_table() -> str | None:
 def convergence_table() -> str | None:
     """The newest convergence results (bench/convergence.py) as a Markdown table with its
     summary, or None."""
-    files = sorted((ROOT / "bench" / "results").glob("convergence-*.json"))
-    if not files:
+    newest = _newest((ROOT / "bench" / "results").glob("convergence-*.json"))
+    if newest is None:
         return None
-    docs = [(json.loads(f.read_text()), f) for f in files]
-    doc, path = max(docs, key=lambda d: d[0].get("date", ""))
-    lines = [f"`bench/convergence.py` on {doc['machine']['cpu']} ({doc['date']}, "
-             f"{doc['machine']['cores']} cores; `{path.relative_to(ROOT)}`):", "",
+    doc, path = newest
+    lines = [_heading("bench/convergence.py", doc, path), "",
              "| problem | γ after 10 | 30 | 60 | γ* | γ/γ* | s | 2 starts: γ | γ/γ* | s |",
              "|---|---|---|---|---|---|---|---|---|---|"]
 

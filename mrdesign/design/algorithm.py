@@ -20,8 +20,13 @@ How each step is made trustworthy:
   helps, the run ends with the best gains: ``converged`` when Problem 1 was solved and found
   nothing below γ for the analysis P, or when γ had stopped falling (by less than
   ``settings.flat_rtol`` over ``settings.flat_window`` iterations); ``stopped_early`` otherwise.
-  ``design.rtol`` stops it when γ decreases by less than that (status ``converged``). Every
-  retry and refusal is recorded in ``retries``.
+  ``design.rtol`` stops it when γ decreases by less than that (status ``converged``);
+  ``design.iterations: auto`` when γ fell by less than ``settings.auto_rtol`` over
+  ``settings.auto_window`` iterations. Every retry and refusal is recorded in ``retries``.
+* An accepted proposal is extended by a line search along its step while the exact norm
+  falls (:meth:`mrdesign.design.run.Run.extrapolate`); the extended gains are the iterate.
+* ``design.starts`` > 1 runs Algorithm 1 from several initial gains in parallel
+  (:mod:`mrdesign.design.starts`, :func:`start_weights`) and keeps the best verified design.
 * Problem 1's M blocks share no variable once P is fixed and are solved as M small SDPs
   (:func:`mrdesign.solvers.problem1.problem1`), in worker processes for large problems
   (:func:`default_workers`).
@@ -123,8 +128,8 @@ def start_weights(N_d: int, start: int, settings: Settings = DEFAULTS) -> np.nda
 
 
 def _worker_init() -> None:
-    """A Problem 1 worker: one BLAS thread, and Ctrl-C left to the parent (which keeps the
-    iterations done so far)."""
+    """A worker process (Problem 1's blocks, or a start of ``design.starts``): one BLAS
+    thread, and Ctrl-C left to the parent (which keeps the iterations done so far)."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -240,6 +245,14 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers,
         iterations_requested="auto" if auto else i_max)
 
 
+def _fall(history: list[float], w: int) -> float | None:
+    """The relative fall of γ over the last ``w`` iterations, (γ_{i-w} - γ_i) / γ_{i-w}; None
+    before ``w`` iterations."""
+    if len(history) <= w:
+        return None
+    return (history[-1 - w] - history[-1]) / history[-1 - w]
+
+
 def _iterate(run, progress, i_max, rtol, settings, F, L, gamma, P, history, lmi_history,
              iterates, p1_statuses, auto: bool = False):
     """Steps (a) and (b) of Algorithm 1 until i_max, convergence or trouble; appends to the
@@ -259,12 +272,12 @@ def _iterate(run, progress, i_max, rtol, settings, F, L, gamma, P, history, lmi_
                       f"has converged")
             return status, reason, F, L, gamma, P
         w = settings.flat_window
-        if proposal is None and len(history) > w and \
-                history[-1 - w] - gamma <= settings.flat_rtol * history[-1 - w]:
+        fall = _fall(history, w)
+        if proposal is None and fall is not None and fall <= settings.flat_rtol:
             status = "converged"
             reason = (f"iteration {i}: Problem 1 finds no gains with γ below {gamma:.6g}, and γ "
-                      f"fell by {(history[-1 - w] - gamma) / history[-1 - w]:.1e} (relative) "
-                      f"over the last {w} iterations: Algorithm 1 has converged")
+                      f"fell by {fall:.1e} (relative) over the last {w} iterations: "
+                      f"Algorithm 1 has converged")
             return status, reason, F, L, gamma, P
         if proposal is None:
             status = "stopped_early"
@@ -293,12 +306,11 @@ def _iterate(run, progress, i_max, rtol, settings, F, L, gamma, P, history, lmi_
         if progress:
             progress(i + 1, i_max, gamma)
         w = settings.auto_window
-        if auto and len(history) > w and \
-                history[-1 - w] - gamma <= settings.auto_rtol * history[-1 - w]:
+        fall = _fall(history, w)
+        if auto and fall is not None and fall <= settings.auto_rtol:
             status = "converged"
-            reason = (f"γ fell by {(history[-1 - w] - gamma) / history[-1 - w]:.1e} (relative) "
-                      f"over the last {w} iterations, below {settings.auto_rtol:g} "
-                      f"(design.iterations: auto)")
+            reason = (f"γ fell by {fall:.1e} (relative) over the last {w} iterations, below "
+                      f"{settings.auto_rtol:g} (design.iterations: auto)")
             return status, reason, F, L, gamma, P
         if rtol > 0 and previous - gamma <= rtol * previous:
             status = "converged"

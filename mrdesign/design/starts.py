@@ -27,16 +27,8 @@ from mrdesign.settings import DEFAULTS, Settings
 
 def _one(spec, iterations, backend, settings, start) -> DesignResult:
     from mrdesign.design.algorithm import _synthesize
-    from mrdesign.solvers.blas import one_blas_thread
 
-    with one_blas_thread():
-        return _synthesize(spec, None, iterations, backend, None, 1, None, settings, start)
-
-
-def _worker_init() -> None:
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)     # Ctrl-C is the parent's
+    return _synthesize(spec, None, iterations, backend, None, 1, None, settings, start)
 
 
 def summary(j: int, r: DesignResult | None, seconds: float, error: str | None = None) -> dict:
@@ -62,7 +54,7 @@ def synthesize_starts(spec, starts: int, progress=None, iterations=None, backend
     """``starts`` starts of Algorithm 1 (module docstring); the kept design carries
     ``starts`` (each start's γ, status, verification, iterations and time) and
     ``start``, its own index."""
-    from mrdesign.design.algorithm import _synthesize
+    from mrdesign.design.algorithm import _synthesize, _worker_init
     from mrdesign.errors import MrDesignError
 
     workers = max(1, min(starts - 1, (os.cpu_count() or 1) - 1))
