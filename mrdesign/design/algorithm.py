@@ -286,7 +286,21 @@ def _iterate(run, progress, i_max, rtol, settings, F, L, gamma, P, history, lmi_
             return status, reason, F, L, gamma, P
         Fn, Ln, gn, p1_status = proposal
         try:
-            gn_lmi, Pn = run.analysis(Fn, Ln, gn, i + 1)
+            Pn = None
+            if run.unextended is not None:
+                try:
+                    gn_lmi, Pn = run.analysis(Fn, Ln, gn, i + 1, quick=True)
+                except SolverError as exc:
+                    # the line search's gains: a loop the structured method cannot analyse
+                    # (ill-conditioned where Problem 1's own proposal is not); the iterate is
+                    # that proposal
+                    run.retries.append({"iteration": i + 1, "step": "analysis",
+                                        "status": exc.status, "outcome": "the line search's "
+                                        "gains not analysed; Problem 1's proposal kept"})
+                    Fn, Ln, gn = run.unextended
+                    run.methods["line search"]["retreated"] += 1
+            if Pn is None:
+                gn_lmi, Pn = run.analysis(Fn, Ln, gn, i + 1)
         except SolverError as exc:
             # the new gains are good (their norm is known) but give no P to continue with
             F, L = Fn, Ln

@@ -66,6 +66,9 @@ class Run:
         self.last_P: np.ndarray | None = None
         #: after a proposal of None: Problem 1 converged (solved, no decrease) at the analysis P
         self.converged = False
+        #: Problem 1's own proposal (F, L, γ) when the line search extended it, else None: the
+        #: iterate to fall back to when the extended one's analysis fails
+        self.unextended = None
 
     def note(self, kind: str, info: SolveInfo) -> None:
         self.counts[kind][info.status] += 1
@@ -74,7 +77,8 @@ class Run:
         Acl, Bcl = closed_loop(self.plant, F, L)
         return lifted_norm(Acl, Bcl, self.E1k, self.E2k)
 
-    def _analysis(self, F, L, gamma_ref: float, i: int, backend: str, options=None):
+    def _analysis(self, F, L, gamma_ref: float, i: int, backend: str, options=None,
+                  quick: bool = False):
         if self.cyclic:
             return cyclic_analysis_lmi(
                 *cyclic_closed_loop(self.plant, F, L, self.E1k, self.E2k), gamma_ref,
@@ -87,17 +91,21 @@ class Run:
                             stable=self.fast and bool(np.isfinite(gamma_ref)),
                             structured=(self.structured_failures
                                         < self.settings.structured_give_up),
-                            structured_first=self.structured_form, reuse=self.analysis_solver, settings=self.settings)
+                            structured_first=self.structured_form,
+                            structured_only=quick, reuse=self.analysis_solver,
+                            settings=self.settings)
 
-    def analysis(self, F, L, gamma_ref: float, i: int):
+    def analysis(self, F, L, gamma_ref: float, i: int, quick: bool = False):
         """(γ_LMI, P) of the analysis LMI; an inaccurate solve is kept. A failed one is
-        retried with ``settings.fallback_backend``; if that fails too, SolverError."""
+        retried with ``settings.fallback_backend``; if that fails too, SolverError.
+        ``quick``: when the structured method applies and fails, SolverError at once (no
+        Clarabel, no fallback): the caller has another iterate to analyse."""
         fallback = self.settings.fallback_backend
         try:
-            g, P, info = self._analysis(F, L, gamma_ref, i, self.be)
+            g, P, info = self._analysis(F, L, gamma_ref, i, self.be, quick=quick)
         except SolverError as exc:
             self.counts["analysis"][exc.status] += 1
-            if self.be == fallback:
+            if self.be == fallback or quick:
                 raise
             record = {"iteration": i, "step": "analysis", "backend": self.be,
                       "status": exc.status}
@@ -143,6 +151,7 @@ class Run:
         certifying, which is often well short of where the norm stops falling; the structural
         zeros stay exact zeros (both gains have them). (F, L, γ) of the best."""
         best = (Fn, Ln, gn)
+        self.unextended = None
         t = 1.0
         for _ in range(self.settings.extrapolation_steps):
             t *= 2.0
@@ -153,6 +162,8 @@ class Run:
             best = (Ft, Lt, gt)
         if self.settings.extrapolation_steps:
             self.methods["line search"]["extended" if best[2] < gn else "proposal"] += 1
+        if best[2] < gn:
+            self.unextended = (Fn, Ln, gn)
         return best
 
     def propose(self, P, gamma: float, i: int, F, L):

@@ -170,7 +170,7 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
                  allow_inaccurate: bool = False, stable: bool = False,
                  structured: bool = True, reuse: SolverCache | None = None,
                  P_prev: np.ndarray | None = None, structured_first: str | None = None,
-                 settings: Settings = DEFAULTS):
+                 structured_only: bool = False, settings: Settings = DEFAULTS):
     """min γ² s.t. (A), k = 0..M-1, for the closed loop (Acl, Bcl): (γ, P (M, N, N), info).
 
     ``gamma_ref`` sets the margin μ (module docstring); without it, γ_ref is the lifted H∞
@@ -187,7 +187,9 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
     (congruence-scaled)" (``settings.ipm_congruence``, with ``P_prev``), in the coordinates
     where P_prev is I (:func:`_structured_congruence`). ``structured_first`` (the form that
     worked last) is tried first. When all fail and Clarabel solves the problem,
-    ``info.method`` is "clarabel after structured".
+    ``info.method`` is "clarabel after structured". ``structured_only`` tries the first
+    form alone and raises SolverError (status "structured failed") when it fails, for a
+    caller with a cheaper alternative.
 
     Clarabel solves the reduced problem first in the form of :func:`reduced_analysis`
     (decoupled rows dropped, equilibrated here, one solver for a whole run when ``reuse``, a
@@ -248,6 +250,8 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
             if structured_first in forms:
                 forms.remove(structured_first)
                 forms.insert(0, structured_first)
+            if structured_only:
+                forms = forms[:1]
             spent = 0.0
             for form in forms:
                 try:
@@ -268,6 +272,9 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
                         and np.linalg.eigvalsh(Pv)[:, 0].min() >= mu * (1 - 1e-6)):
                     return (float(np.sqrt(max(g2, 0.0))), Pv,
                             SolveInfo(what, OPTIMAL, spent, form))
+            if structured_only:
+                raise SolverError(what, "structured failed",
+                                  "no form of the structured method solved it")
         if stable and options is None:
             fast = {**base, **settings.fast_analysis_options}
             status, x, t = reduced_analysis(Acl, Bcl, E1k, E2k, mu, fast, reuse,

@@ -309,3 +309,29 @@ def test_the_line_search_keeps_the_history_exact_and_improves_the_hold_model(hol
     plain = synthesize(r.spec, iterations=5, settings=replace(DEFAULTS, extrapolation_steps=0))
     assert "line search" not in plain.methods or not plain.methods["line search"]
     assert r.gamma_history[-1] < plain.gamma_history[-1]
+
+
+def test_gains_the_structured_method_cannot_analyse_are_replaced_by_the_proposal(
+        paper_spec, monkeypatch):
+    """When the analysis of the line search's gains fails (``quick``: the structured method
+    alone), the iterate is Problem 1's own proposal: with every such analysis failing, the
+    run is the run without the line search, iterate for iterate, and says so."""
+    from dataclasses import replace
+
+    from mrdesign.design.run import Run
+    from mrdesign.errors import SolverError
+
+    real = Run.analysis
+
+    def analysis(self, F, L, gamma_ref, i, quick=False):
+        if quick:
+            raise SolverError("analysis", "structured failed")
+        return real(self, F, L, gamma_ref, i)
+    monkeypatch.setattr(Run, "analysis", analysis)
+    r = synthesize(paper_spec, iterations=4)
+    plain = synthesize(paper_spec, iterations=4,
+                       settings=replace(DEFAULTS, extrapolation_steps=0))
+    assert r.methods["line search"]["retreated"] == r.methods["line search"]["extended"] >= 1
+    assert r.gamma_history == plain.gamma_history
+    assert np.array_equal(r.F, plain.F) and np.array_equal(r.L, plain.L)
+    assert sum(x["outcome"].startswith("the line search's gains") for x in r.retries) >= 1

@@ -75,8 +75,12 @@ def test_analysis_falls_back_to_scs(spec, monkeypatch):
         design.analysis_lmi, lambda what, be: what.endswith("iteration 1") and be == "clarabel"))
     r = synthesize(spec, iterations=2)
     assert r.status == "completed" and r.ok
-    [t] = [t for t in r.retries if t.get("step") == "analysis"]
-    assert t["iteration"] == 1 and t["outcome"].startswith("solved with cvxpy-scs")
+    # the line search's gains first (not retried: Problem 1's own proposal is), then that
+    # proposal, solved by the fallback
+    tries = [t for t in r.retries if t.get("step") == "analysis"]
+    assert [t["iteration"] for t in tries] == [1] * len(tries)
+    assert tries[-1]["outcome"].startswith("solved with cvxpy-scs")
+    assert all(t["outcome"].startswith("the line search's gains") for t in tries[:-1])
 
 
 def test_analysis_failing_everywhere_keeps_the_new_gains(spec, monkeypatch):

@@ -275,9 +275,11 @@ def test_algorithm1_gives_up_a_failing_structured_method(monkeypatch, fails, exp
 
     monkeypatch.setattr(AI, "analysis", flaky)
     spec = spec_from_dict(random_spec(5, 6, 501))
-    # one structured solve per analysis (no noise- or congruence-scaled try): counts are calls
+    # one structured solve per analysis (no noise- or congruence-scaled try, no line search
+    # whose gains are analysed first): counts are calls
     a = synthesize(spec, iterations=4, settings=replace(DEFAULTS, ipm_noise_scaling=False,
-                                                        ipm_congruence=False))
+                                                        ipm_congruence=False,
+                                                        extrapolation_steps=0))
     assert dict(a.methods["analysis"]) == expect
     assert len(calls) == sum(v for k, v in expect.items() if "structured" in k)
     assert a.ok
