@@ -20,6 +20,7 @@ from typing import Callable
 
 from mrdesign.errors import MrDesignError, SpecError
 from mrdesign.settings import DEFAULTS, Settings
+from mrdesign.solvers.blas import shared_threads
 
 
 class BatchError(MrDesignError):
@@ -190,6 +191,7 @@ def run_batch(folder: str | Path, outdir: str | Path, jobs: int | None = None,
             interrupted = True
     else:
         pool = ProcessPoolExecutor(max_workers=min(jobs, len(specs)), initializer=_worker_init)
+        settings = shared_threads(settings, min(jobs, len(specs)))
         try:
             futures = {pool.submit(run_one, str(p), str(root), str(outdir), settings): r
                        for p, r in zip(specs, rels)}

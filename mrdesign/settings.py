@@ -169,6 +169,11 @@ class Settings:
                                                     "when a factorisation fails (the larger "
                                                     "than the first)")
     ipm_refine: int = _s(1, "iterative-refinement steps of each Newton solve against H")
+    ipm_threads: int = _s(0, "BLAS threads of the compiled method's Schur complement from "
+                             "ipm_threads_from unknowns per block (0: the machine's cores, "
+                             "shared by the processes of several starts or a batch)")
+    ipm_threads_from: int = _s(300, "... from this many unknowns N(N+1)/2 per block (smaller "
+                                    "blocks are faster on one thread)")
     ipm_state_grid: tuple = _s((-4.0, 3.0, 29), "restore_state_blocks' log grid of t - t0: "
                                                 "(log10 first, log10 last, points)")
     ipm_golden_steps: int = _s(25, "golden-section steps after that grid")

@@ -22,6 +22,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 
 from mrdesign.design.result import DesignResult
+from mrdesign.solvers.blas import shared_threads
 from mrdesign.settings import DEFAULTS, Settings
 
 
@@ -58,6 +59,7 @@ def synthesize_starts(spec, starts: int, progress=None, iterations=None, backend
     from mrdesign.errors import MrDesignError
 
     workers = max(1, min(starts - 1, (os.cpu_count() or 1) - 1))
+    settings = shared_threads(settings, workers + 1)
     ctx = multiprocessing.get_context("spawn")
     pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init)
     t0 = time.perf_counter()

@@ -107,6 +107,25 @@ def one_blas_thread() -> threadpool_limits:
     return threadpool_limits(limits=1, user_api="blas")
 
 
+def blas_threads(settings, blocks: int):
+    """The BLAS threads of the structured analysis' Schur complement with ``blocks``
+    unknowns per block: ``settings.ipm_threads`` (0: the machine's cores) from
+    ``settings.ipm_threads_from`` unknowns on, else 1 (small blocks are faster on one)."""
+    if blocks < settings.ipm_threads_from:
+        return 1
+    return max(1, settings.ipm_threads or os.cpu_count() or 1)
+
+
+def shared_threads(settings, processes: int):
+    """``settings`` for one of ``processes`` designs running side by side: ``ipm_threads``
+    the machine's cores shared among them, unless it is set."""
+    from dataclasses import replace
+
+    if settings.ipm_threads or processes <= 1:
+        return settings
+    return replace(settings, ipm_threads=max(1, (os.cpu_count() or 1) // processes))
+
+
 def single_blas_thread(fn):
     """Decorator: ``fn`` runs under :func:`one_blas_thread` (the file-level entry points of
     :mod:`mrdesign.api`: the bound, the analysis and the simulation outside synthesis)."""

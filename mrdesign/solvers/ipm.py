@@ -37,12 +37,14 @@ dense algebra for small blocks and scipy's BLAS for the Schur complement's large
 from __future__ import annotations
 
 import time
+from contextlib import nullcontext
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.solvers import ckernel, hsd
-from mrdesign.solvers.blas import scipy_linalg
+from mrdesign.solvers.blas import blas_threads, scipy_linalg
 from mrdesign.plant.lyapunov import periodic_lyapunov
 
 def min_states(settings: Settings = DEFAULTS) -> int:
@@ -462,8 +464,13 @@ def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
         opts = (settings.ipm_c_small if lmi.N < settings.ipm_min_states
                 else {"ridge": settings.ipm_c_ridge, "refine": settings.ipm_refine,
                       "centre": 0})
-        res = ckernel.analysis_hsd(solved.W, solved.C, opts["refine"], opts["ridge"],
-                                   opts["centre"], settings)
+        threads = blas_threads(settings, lmi.npar)
+        # large blocks: the Schur complement's factorisation (BLAS-3 on blocks of hundreds of
+        # unknowns, which scales with cores) is most of the time; the rest of the design
+        # stays on one thread
+        with threadpool_limits(limits=threads, user_api="blas") if threads > 1 else nullcontext():
+            res = ckernel.analysis_hsd(solved.W, solved.C, opts["refine"], opts["ridge"],
+                                       opts["centre"], settings)
         if res is None:
             raise StructuredError("the structured method (C kernel) failed: status "
                                   f"{ckernel.last_status}")

@@ -367,3 +367,34 @@ def test_the_congruence_scaled_form_solves_where_the_others_fail(monkeypatch):
         _, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True,
                                      **{"settings": ANY_SIZE, **kwargs})
         assert info.method == "clarabel after structured"
+
+
+def test_blas_threads_for_large_blocks_and_shared_by_processes():
+    """Large blocks take ipm_threads (0: the cores), small ones one; several processes side
+    by side share the cores, a set ipm_threads is kept."""
+    import os
+
+    from mrdesign.solvers.blas import blas_threads, shared_threads
+
+    cores = os.cpu_count() or 1
+    assert blas_threads(DEFAULTS, DEFAULTS.ipm_threads_from - 1) == 1
+    assert blas_threads(DEFAULTS, DEFAULTS.ipm_threads_from) == cores
+    assert blas_threads(replace(DEFAULTS, ipm_threads=3), 10 ** 6) == 3
+    assert shared_threads(DEFAULTS, 2).ipm_threads == max(1, cores // 2)
+    assert shared_threads(DEFAULTS, 1) is DEFAULTS
+    two = replace(DEFAULTS, ipm_threads=2)
+    assert shared_threads(two, 8) is two
+
+
+@pytest.mark.skipif(not ckernel.available(), reason="the C kernel is not built")
+def test_the_threaded_schur_complement_gives_the_same_optimum():
+    """The compiled method with its BLAS on two threads (every block counted large): the
+    same γ as on one, at the exact norm."""
+    Acl, Bcl, E1, E2 = _problem(11, M=6, N=8, nd=2, p=3)
+    g = lifted_norm(Acl, Bcl, E1, E2)
+    mu = margin_for(g, DEFAULTS.margin_rel)
+    one = replace(DEFAULTS, ipm_threads=1)
+    two = replace(DEFAULTS, ipm_threads=2, ipm_threads_from=1)
+    g1 = np.sqrt(AI.analysis(Acl, Bcl, E1, E2, mu, one)[0])
+    g2 = np.sqrt(AI.analysis(Acl, Bcl, E1, E2, mu, two)[0])
+    assert g1 == pytest.approx(g, rel=1e-6) and g2 == pytest.approx(g1, rel=1e-7)
