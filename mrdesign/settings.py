@@ -133,6 +133,8 @@ class Settings:
     auto_window: int = _s(10, "iterations over which auto_rtol is measured")
     auto_max_iterations: int = _s(500, "design.iterations: auto runs at most this many")
     centred_rtol: float = _s(1e-5, "the centred P of a retry is computed at γ (1 + this)")
+    centred_time_limit_s: float = _s(10.0, "its LMI's solve (Clarabel) stops after this many "
+                                           "seconds, and no centred P is used")
     structured_give_up: int = _s(2, "after this many consecutive structured-method failures "
                                     "in a run it is not tried again")
     fallback_tries: int = _s(3, "earlier iterates tried (1, 2, 4 back) when the last one has "

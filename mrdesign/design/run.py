@@ -132,13 +132,16 @@ class Run:
 
     def centred_P(self, F, L, gamma: float):
         """A well-centred P for the current gains at γ (1 + ``settings.centred_rtol``): the
-        maximiser of the eigenvalue margin of (A) (:func:`certificate_lmi`), or None."""
+        maximiser of the eigenvalue margin of (A) (:func:`certificate_lmi`), or None, also
+        when its solve takes more than ``settings.centred_time_limit_s`` (the dense LMI of a
+        loop with 20 or more states can take minutes, and then often fails)."""
         if self.cyclic:
             return None
         Acl, Bcl = closed_loop(self.plant, F, L)
         try:
             P, t, _ = certificate_lmi(Acl, Bcl, self.E1k, self.E2k,
                                       gamma * (1 + self.settings.centred_rtol), self.be,
+                                      time_limit=self.settings.centred_time_limit_s,
                                       settings=self.settings)
         except SolverError:
             return None

@@ -185,3 +185,29 @@ def test_worker_processes_give_the_same_design(paper_spec, tmp_path):
     assert r.exit_code == 0, r.output
     assert json.loads((tmp_path / "p.json").read_text())["timings"]["workers"] == 2
     assert algorithm.default_workers(12, 3) == 1 and algorithm.default_workers(60, 6) >= 1
+
+
+def test_a_centred_P_that_takes_too_long_is_not_used(paper_spec):
+    """Run.centred_P on the paper's initial gains: a P that certifies them (numpy
+    eigenvalues of (A) at its γ) within the default time limit; None when its solve is
+    stopped by a limit it cannot meet."""
+    from dataclasses import replace
+
+    from mrdesign.plant.periodic import plant_from_spec
+    from mrdesign.solvers.initial import initial_feedback, initial_observer
+
+    plant, _, E1k, E2k = plant_from_spec(paper_spec)
+    L, _, _ = initial_observer(plant, "clarabel")
+    F, _, _ = initial_feedback(plant, E1k, E2k, "clarabel")
+    run = design.Run(plant, E1k, E2k, "clarabel")
+    gamma = run.norm(F, L)
+    P = run.centred_P(F, L, gamma)
+    assert P is not None and np.linalg.eigvalsh(P)[:, 0].min() > 0
+    from mrdesign.solvers.ipm import AnalysisLMI
+
+    Acl, Bcl = closed_loop(plant, F, L)
+    lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, 0.0)
+    g2 = (gamma * (1 + DEFAULTS.centred_rtol)) ** 2
+    assert np.linalg.eigvalsh(lmi.C + lmi.adj(lmi.pack(P, g2)))[:, 0].min() > 0
+    run.settings = replace(DEFAULTS, centred_time_limit_s=1e-9)
+    assert run.centred_P(F, L, gamma) is None
