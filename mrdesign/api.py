@@ -295,6 +295,14 @@ def _start_bound(spec, settings: Settings = DEFAULTS):
     return pool, pool.submit(lambda: bound_summary(plant, E1k, E2k, settings=settings)[0])
 
 
+def _known(future) -> float | None:
+    """γ* of a bound computation once it is done and reliable, else None."""
+    if not future.done() or future.cancelled() or future.exception() is not None:
+        return None
+    g = future.result().get("gamma_bound")
+    return float(g) if g is not None and g > 0 else None
+
+
 @single_blas_thread
 def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
                iterations: int | None = None, with_bound: bool = True,
@@ -323,6 +331,7 @@ def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
     try:
         result = synthesize(s, progress=progress, iterations=iterations,
                             workers="auto" if workers is None else workers, phase=phase,
+                            bound=None if pending is None else lambda: _known(pending[1]),
                             settings=settings)
     except BaseException:
         if pending is not None:

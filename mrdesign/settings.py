@@ -132,6 +132,8 @@ class Settings:
                                 "(relative) over the last auto_window iterations")
     auto_window: int = _s(10, "iterations over which auto_rtol is measured")
     auto_max_iterations: int = _s(500, "design.iterations: auto runs at most this many")
+    auto_gap: float = _s(1e-4, "design.iterations: auto also stops when γ is within this "
+                               "(relative) of the optimality bound γ*, once it is known")
     centred_rtol: float = _s(1e-5, "the centred P of a retry is computed at γ (1 + this)")
     centred_time_limit_s: float = _s(10.0, "its LMI's solve (Clarabel) stops after this many "
                                            "seconds, and no centred P is used")

@@ -73,6 +73,10 @@ Progress = Callable[[int, int, float], None]
 Phase = Callable[[str], None]
 
 
+#: bound() is the optimality bound γ* once it is known, else None
+Bound = Callable[[], "float | None"]
+
+
 def default_workers(M: int, N_d: int, fast: bool = False, settings: Settings = DEFAULTS) -> int:
     """Worker processes for Problem 1's blocks: the CPUs for large problems, else 1; always
     1 with the barrier method (``fast``), which solves all blocks in one batched computation
@@ -86,7 +90,8 @@ def default_workers(M: int, N_d: int, fast: bool = False, settings: Settings = D
 
 def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | None = None,
                backend: str | None = None, workers: int | str = 1,
-               phase: Phase | None = None, settings: Settings = DEFAULTS) -> DesignResult:
+               phase: Phase | None = None, bound: Bound | None = None,
+               settings: Settings = DEFAULTS) -> DesignResult:
     """Run Algorithm 1 on a validated spec, every tolerance and heuristic from ``settings``.
 
     Raises SolverError when the initial gains or the first analysis cannot be computed.
@@ -99,6 +104,9 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
     ("verifying"; "verifying iteration j" when it steps back): on large loops it can take
     longer than the iterations. ``design.starts`` > 1 runs that many starts in parallel
     (:mod:`mrdesign.design.starts`; Problem 1 then in each start's own process).
+    ``bound()`` returns the optimality bound γ* once it is known (None before; computed
+    beside the design by :func:`mrdesign.api.synth_file`): ``design.iterations: auto`` then
+    also stops when γ is within ``settings.auto_gap`` of it (start 0 only).
     """
     plant = plant_from_spec(spec)[0]
     fast = (spec.design.fast and (backend or backend_for_solver(spec.design.solver)) == "clarabel"
@@ -110,10 +118,11 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
             from mrdesign.design.starts import synthesize_starts
 
             return synthesize_starts(spec, spec.design.starts, progress, iterations, backend,
-                                     phase, settings)
+                                     phase, settings, bound)
         if n == 1 or spec.design.formulation == "cyclic":
-            return _synthesize(spec, progress, iterations, backend, None, 1, phase, settings)
-        return _synthesize_pool(spec, progress, iterations, backend, n, phase, settings)
+            return _synthesize(spec, progress, iterations, backend, None, 1, phase, settings,
+                               bound=bound)
+        return _synthesize_pool(spec, progress, iterations, backend, n, phase, settings, bound)
 
 
 def start_weights(N_d: int, start: int, settings: Settings = DEFAULTS) -> np.ndarray:
@@ -137,17 +146,19 @@ def _worker_init() -> None:
 
 
 def _synthesize_pool(spec, progress, iterations, backend, n: int, phase=None,
-                     settings: Settings = DEFAULTS) -> DesignResult:
+                     settings: Settings = DEFAULTS, bound=None) -> DesignResult:
     import multiprocessing
 
     # spawn, not fork: the parent may hold solver or BLAS threads
     with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn"),
                              initializer=_worker_init) as pool:
-        return _synthesize(spec, progress, iterations, backend, pool, n, phase, settings)
+        return _synthesize(spec, progress, iterations, backend, pool, n, phase, settings,
+                           bound=bound)
 
 
 def _synthesize(spec, progress, iterations, backend, pool, n_workers,
-                phase=None, settings: Settings = DEFAULTS, start: int = 0) -> DesignResult:
+                phase=None, settings: Settings = DEFAULTS, start: int = 0,
+                bound=None) -> DesignResult:
     t0 = time.perf_counter()
     opts = spec.design
     i_max = opts.iterations if iterations is None else iterations
@@ -186,7 +197,7 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers,
     try:
         status, reason, F, L, gamma, P = _iterate(
             run, progress, i_max, opts.rtol, settings, F, L, gamma, P,
-            history, lmi_history, iterates, p1_statuses, auto)
+            history, lmi_history, iterates, p1_statuses, auto, bound)
     except KeyboardInterrupt:
         # Ctrl-C between or inside iterations: every completed iterate is kept, and the best
         # one is verified below like any other result
@@ -254,11 +265,12 @@ def _fall(history: list[float], w: int) -> float | None:
 
 
 def _iterate(run, progress, i_max, rtol, settings, F, L, gamma, P, history, lmi_history,
-             iterates, p1_statuses, auto: bool = False):
+             iterates, p1_statuses, auto: bool = False, bound=None):
     """Steps (a) and (b) of Algorithm 1 until i_max, convergence or trouble; appends to the
     histories in place. ``auto`` (design.iterations: auto): also until γ fell by less than
-    ``settings.auto_rtol`` over ``settings.auto_window`` iterations. Returns (status, reason,
-    F, L, γ, P) of the last iterate."""
+    ``settings.auto_rtol`` over ``settings.auto_window`` iterations, or is within
+    ``settings.auto_gap`` of ``bound()`` (γ*, when known). Returns (status, reason, F, L, γ,
+    P) of the last iterate."""
     status, reason = "completed", f"ran all {i_max} iterations"
     if auto:
         reason = (f"ran {i_max} iterations, the most design.iterations: auto runs, and γ was "
@@ -325,6 +337,12 @@ def _iterate(run, progress, i_max, rtol, settings, F, L, gamma, P, history, lmi_
             status = "converged"
             reason = (f"γ fell by {fall:.1e} (relative) over the last {w} iterations, below "
                       f"{settings.auto_rtol:g} (design.iterations: auto)")
+            return status, reason, F, L, gamma, P
+        gamma_star = bound() if auto and bound is not None else None
+        if gamma_star is not None and gamma <= gamma_star * (1 + settings.auto_gap):
+            status = "converged"
+            reason = (f"γ = {gamma:.6g} is within {settings.auto_gap:g} (relative) of the "
+                      f"optimality bound γ* = {gamma_star:.6g} (design.iterations: auto)")
             return status, reason, F, L, gamma, P
         if rtol > 0 and previous - gamma <= rtol * previous:
             status = "converged"

@@ -51,7 +51,7 @@ def best(results: list[tuple[int, DesignResult | None]]) -> int:
 
 
 def synthesize_starts(spec, starts: int, progress=None, iterations=None, backend=None,
-                      phase=None, settings: Settings = DEFAULTS) -> DesignResult:
+                      phase=None, settings: Settings = DEFAULTS, bound=None) -> DesignResult:
     """``starts`` starts of Algorithm 1 (module docstring); the kept design carries
     ``starts`` (each start's γ, status, verification, iterations and time) and
     ``start``, its own index."""
@@ -66,7 +66,8 @@ def synthesize_starts(spec, starts: int, progress=None, iterations=None, backend
     futures = {j: pool.submit(_one, spec, iterations, backend, settings, j)
                for j in range(1, starts)}
     try:
-        first = _synthesize(spec, progress, iterations, backend, None, 1, phase, settings, 0)
+        first = _synthesize(spec, progress, iterations, backend, None, 1, phase, settings, 0,
+                            bound)
         t_first = time.perf_counter() - t0
         if first.status == "interrupted":
             for f in futures.values():

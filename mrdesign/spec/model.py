@@ -177,8 +177,9 @@ class Option:
 
 DESIGN_OPTIONS = {
     "iterations": Option("integer", "Iterations of Algorithm 1 (i_max), or auto: until γ "
-                         "falls by less than a relative 1e-5 over 10 iterations (at most 500; "
-                         "Settings.auto_*).", minimum=0, maximum=100_000, auto=True),
+                         "falls by less than a relative 1e-5 over 10 iterations, or is within "
+                         "1e-4 of the optimality bound γ* computed beside the design (at most "
+                         "500; Settings.auto_*).", minimum=0, maximum=100_000, auto=True),
     "rtol": Option("number", "Stop early when γ decreases by less than this fraction in one "
                    "iteration (0: run all iterations).", minimum=0, exclusive_maximum=1),
     "starts": Option("integer", "Starts of Algorithm 1 from different initial gains, run in "

@@ -91,6 +91,40 @@ def test_iterations_auto_stops_at_the_first_flat_window(paper_spec):
     assert "still falling" in capped.stop_reason
 
 
+def test_iterations_auto_stops_within_auto_gap_of_the_bound(paper_spec):
+    """design.iterations: auto with γ* known: it stops at the first iterate within auto_gap
+    of it (status converged, the reason names γ*), the same iterates as a fixed run; with
+    γ* not known yet (None) it goes on."""
+    plain = synthesize(paper_spec, iterations=5)
+    h = plain.gamma_history
+    star = h[3] / (1 + DEFAULTS.auto_gap)        # iterate 3 is the first within the gap
+    assert h[2] > star * (1 + DEFAULTS.auto_gap)
+    spec = dataclasses.replace(paper_spec,
+                               design=dataclasses.replace(paper_spec.design, iterations="auto"))
+    r = synthesize(spec, bound=lambda: star)
+    assert r.status == "converged" and "optimality bound" in r.stop_reason
+    assert r.gamma_history == h[:4] and r.ok
+    later = synthesize(spec, bound=lambda: None,
+                       settings=dataclasses.replace(DEFAULTS, auto_max_iterations=5))
+    assert later.iterations == 5 and later.status == "completed"
+
+
+def test_the_bound_is_used_once_it_is_known_and_reliable():
+    from concurrent.futures import Future
+
+    from mrdesign.api import _known
+
+    def future(value=None, exc=None, done=True):
+        f = Future()
+        if done:
+            f.set_exception(exc) if exc else f.set_result(value)
+        return f
+    assert _known(future({"gamma_bound": 2.5})) == 2.5
+    assert _known(future(done=False)) is None
+    assert _known(future({"gamma_bound": None, "reliable": False})) is None
+    assert _known(future(exc=RuntimeError("solver"))) is None
+
+
 @pytest.mark.parametrize("value, ok", [("auto", True), (12, True), ("often", False),
                                        (-1, False), (True, False)])
 def test_iterations_accepts_a_count_or_auto(value, ok):
