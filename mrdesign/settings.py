@@ -104,6 +104,9 @@ class Settings:
     # -- the analysis LMI ----------------------------------------------------------------------
     structured_gamma_rtol: float = _s(1e-4, "a structured-method point is used when its γ is "
                                             "within this of the exact lifted norm")
+    structured_keep_rtol: float = _s(1e-3, "when no form of the structured method is within "
+                                           "structured_gamma_rtol, the best feasible point "
+                                           "within this is used (not Clarabel's)")
     congruence_gamma_rtol: float = _s(1e-4, "the reduced analysis is solved again in congruence-"
                                             "scaled coordinates when its γ is this far above "
                                             "the norm")
@@ -167,6 +170,10 @@ class Settings:
     ipm_congruence: bool = _s(True, "when the structured method fails in the original and the "
                                     "noise-scaled form, it is tried in the congruence "
                                     "coordinates of the previous analysis' P")
+    ipm_riccati: bool = _s(True, "the last form tried: in the congruence coordinates of the "
+                                 "periodic bounded-real Riccati solution at γ_ref (1 + "
+                                 "ipm_riccati_margin)")
+    ipm_riccati_margin: float = _s(1e-2, "... at this relative level above the exact norm")
     ipm_ridge: float = _s(1e-12, "Tikhonov term of the Jacobi-scaled Schur complement (numpy)")
     ipm_c_ridge: float = _s(1e-10, "the compiled method's first ridge from ipm_min_states on")
     ipm_c_ridges: tuple = _s((1e-12, 1e-10, 1e-8), "the compiled method's ridges tried in turn "

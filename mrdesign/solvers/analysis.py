@@ -23,6 +23,7 @@ from mrdesign.lmi.analysis import (analysis_conic, analysis_expr, certificate_co
     certificate_expr, congruence, drop_decoupled)
 from mrdesign.lmi.blocks import margin_for, sym
 from mrdesign.lmi.cyclic import cyclic_analysis_expr
+from mrdesign.plant.riccati import periodic_riccati
 from mrdesign.solvers import ipm
 from mrdesign.solvers.backends import CLARABEL_BACKENDS, SolveInfo, make_backend
 from mrdesign.solvers.conic import (OPTIMAL, OPTIMAL_INACCURATE, SolverCache, ruiz_scaling,
@@ -180,14 +181,21 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
     leaves out the implied P_k ≽ μI cones (:func:`analysis_conic`), on every backend; the P
     found is checked against μ, and the full problem solved if it falls short. Loops with
     N >= :func:`mrdesign.solvers.ipm.min_states` states are then solved by the structured
-    method of :mod:`mrdesign.solvers.ipm` first, unless ``structured=False``, in up to three
+    method of :mod:`mrdesign.solvers.ipm` first, unless ``structured=False``, in up to four
     forms (``info.method`` names the one used): "structured", as it is; "structured
     (noise-scaled)" (``settings.ipm_noise_scaling``, γ_ref > 1), with the noise inputs scaled
     by a power of 2 near 1/γ_ref (:func:`mrdesign.solvers.ipm.analysis`); "structured
     (congruence-scaled)" (``settings.ipm_congruence``, with ``P_prev``), in the coordinates
-    where P_prev is I (:func:`_structured_congruence`). ``structured_first`` (the form that
-    worked last) is tried first. When all fail and Clarabel solves the problem,
-    ``info.method`` is "clarabel after structured". ``structured_only`` tries the first
+    where P_prev is I (:func:`_structured_congruence`); "structured (Riccati-scaled)"
+    (``settings.ipm_riccati``), in those of the periodic bounded-real Riccati solution at
+    γ_ref (1 + ``ipm_riccati_margin``) (:func:`mrdesign.plant.riccati.periodic_riccati`: a P
+    of the right shape when there is no previous one, or it is far from the loop's).
+    ``structured_first`` (the form that worked last) is tried first. A form's point is used
+    when it is feasible (in numpy) and its γ within ``settings.structured_gamma_rtol`` of
+    γ_ref; when no form's is, the best feasible one within ``structured_keep_rtol``
+    (where the margin μ itself lifts the optimum: a loop with slow modes, whose states the
+    noise drives far, adds μ|x|² to the norm). When all fail and Clarabel solves the
+    problem, ``info.method`` is "clarabel after structured". ``structured_only`` tries the first
     form alone and raises SolverError (status "structured failed") when it fails, for a
     caller with a cheaper alternative.
 
@@ -247,31 +255,45 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
                 forms.append("structured (noise-scaled)")
             if P_prev is not None and P_prev.shape == (M, N, N) and settings.ipm_congruence:
                 forms.append("structured (congruence-scaled)")
+            if settings.ipm_riccati:
+                forms.append("structured (Riccati-scaled)")
             if structured_first in forms:
                 forms.remove(structured_first)
                 forms.insert(0, structured_first)
             if structured_only:
                 forms = forms[:1]
             spent = 0.0
+            kept = None             # the best feasible point within structured_keep_rtol
             for form in forms:
                 try:
                     if form == "structured (congruence-scaled)":
                         g2, Pv, elapsed, zmin = _structured_congruence(
                             Acl, Bcl, E1k, E2k, mu, P_prev, sc, settings)
+                    elif form == "structured (Riccati-scaled)":
+                        P_ref = periodic_riccati(Acl, Bcl, E1k, E2k,
+                                                 gamma_ref * (1 + settings.ipm_riccati_margin))
+                        g2, Pv, elapsed, zmin = _structured_congruence(
+                            Acl, Bcl, E1k, E2k, mu, P_ref, sc, settings)
                     else:
                         g2, Pv, _, elapsed, zmin = ipm.analysis(
                             Acl, Bcl, E1k, E2k, mu, settings,
                             scale=sc if form == "structured (noise-scaled)" else 1.0)
-                except ipm.StructuredError:
+                except (ipm.StructuredError, np.linalg.LinAlgError):
                     continue
                 spent += elapsed
-                # kept if feasible (margins, in numpy) and optimal: its γ at the exact norm
-                if (zmin >= -0.5 * mu
-                        and np.sqrt(max(g2, 0.0))
-                        <= gamma_ref * (1 + settings.structured_gamma_rtol)
-                        and np.linalg.eigvalsh(Pv)[:, 0].min() >= mu * (1 - 1e-6)):
-                    return (float(np.sqrt(max(g2, 0.0))), Pv,
-                            SolveInfo(what, OPTIMAL, spent, form))
+                # used if feasible (margins, in numpy) and optimal: its γ at the exact norm
+                g = float(np.sqrt(max(g2, 0.0)))
+                if zmin < -0.5 * mu or np.linalg.eigvalsh(Pv)[:, 0].min() < mu * (1 - 1e-6):
+                    continue
+                if g <= gamma_ref * (1 + settings.structured_gamma_rtol):
+                    return g, Pv, SolveInfo(what, OPTIMAL, spent, form)
+                if (g <= gamma_ref * (1 + settings.structured_keep_rtol)
+                        and (kept is None or g < kept[0])):
+                    kept = (g, Pv, form)
+            if kept is not None:
+                # near the optimum, where the exact one is out of every form's reach (a loop
+                # whose P spans many decades, on which Clarabel does far worse)
+                return kept[0], kept[1], SolveInfo(what, OPTIMAL, spent, kept[2])
             if structured_only:
                 raise SolverError(what, "structured failed",
                                   "no form of the structured method solved it")

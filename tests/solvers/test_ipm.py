@@ -21,6 +21,8 @@ from tests.support import ROOT
 
 #: the structured method for every loop size (N = 3 here)
 ANY_SIZE = replace(DEFAULTS, ipm_min_states=1)
+#: ... without its last form (the Riccati-scaled one), for tests of the forms before it
+NO_RICCATI = replace(ANY_SIZE, ipm_riccati=False)
 
 
 def _dense_G(L: AI.AnalysisLMI) -> np.ndarray:
@@ -138,7 +140,7 @@ def test_a_failed_structured_solve_is_tried_noise_scaled(monkeypatch, scaling, m
             raise AI.StructuredError("stalled")
         return real(*args, scale=scale, **kwargs)
     monkeypatch.setattr(AI, "analysis", plain_fails)
-    st = replace(ANY_SIZE, ipm_noise_scaling=scaling)
+    st = replace(NO_RICCATI, ipm_noise_scaling=scaling)
     g, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=st)
     assert info.method == method and abs(g - nu) <= 1e-5 * nu
     assert scales == ([1.0, AI.noise_scale(nu)] if scaling else [1.0])
@@ -193,25 +195,27 @@ def test_a_point_short_of_the_margin_is_not_used(monkeypatch):
         g2, P, its, t, _ = real(*args, **kwargs)
         return g2, P, its, t, -1.0                # an LMI block violated by 1
     monkeypatch.setattr(AI, "analysis", short)
-    _, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=ANY_SIZE)
+    _, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=NO_RICCATI)
     assert info.method == "clarabel after structured"
 
 
-@pytest.mark.parametrize("excess, method", [(0.5, "structured"),
-                                             (3.0, "clarabel after structured")])
+@pytest.mark.parametrize("excess, method", [(0.5, "structured"), (3.0, "structured"),
+                                             (30.0, "clarabel after structured")])
 def test_a_point_above_the_optimum_is_used_within_its_tolerance(monkeypatch, excess, method):
     """A structured point whose γ exceeds the exact norm by less than
-    structured_gamma_rtol (1e-4) is used; by more, Clarabel solves the problem."""
+    structured_gamma_rtol (1e-4) is used; by more, the other forms are tried, and when none
+    does better the best point within structured_keep_rtol (1e-3) is used; beyond that
+    Clarabel solves the problem."""
     Acl, Bcl, E1k, E2k = _problem(23, M=6)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     real = AI.analysis
-    assert DEFAULTS.structured_gamma_rtol == 1e-4
+    assert DEFAULTS.structured_gamma_rtol == 1e-4 and DEFAULTS.structured_keep_rtol == 1e-3
 
     def high(*args, **kwargs):
         g2, P, its, t, zmin = real(*args, **kwargs)
         return (nu * (1 + excess * DEFAULTS.structured_gamma_rtol)) ** 2, P, its, t, zmin
     monkeypatch.setattr(AI, "analysis", high)
-    g, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=ANY_SIZE)
+    g, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=NO_RICCATI)
     assert info.method == method
     if method == "structured":
         assert g == pytest.approx(nu * (1 + excess * 1e-4), rel=1e-12)
@@ -275,10 +279,11 @@ def test_algorithm1_gives_up_a_failing_structured_method(monkeypatch, fails, exp
 
     monkeypatch.setattr(AI, "analysis", flaky)
     spec = spec_from_dict(random_spec(5, 6, 501))
-    # one structured solve per analysis (no noise- or congruence-scaled try, no line search
-    # whose gains are analysed first): counts are calls
+    # one structured solve per analysis (no noise-, congruence- or Riccati-scaled try, no line
+    # search whose gains are analysed first): counts are calls
     a = synthesize(spec, iterations=4, settings=replace(DEFAULTS, ipm_noise_scaling=False,
                                                         ipm_congruence=False,
+                                                        ipm_riccati=False,
                                                         extrapolation_steps=0))
     assert dict(a.methods["analysis"]) == expect
     assert len(calls) == sum(v for k, v in expect.items() if "structured" in k)
@@ -342,7 +347,8 @@ def test_the_congruence_scaled_form_solves_where_the_others_fail(monkeypatch):
     """With the plain and noise-scaled structured forms failing (forced), the structured
     method in the coordinates of the previous analysis' P (here Clarabel's P of the same loop,
     perturbed by 10 %) is used: γ at the exact norm, its P feasible by numpy in the original
-    coordinates. Without a previous P, or with ipm_congruence off, Clarabel solves it."""
+    coordinates. Without a previous P, or with ipm_congruence off, the Riccati-scaled form
+    would be next: with that off too, Clarabel solves it."""
     Acl, Bcl, E1k, E2k = _problem(43, M=6)
     Bcl, E2k = 40.0 * Bcl, 40.0 * E2k
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
@@ -362,11 +368,40 @@ def test_the_congruence_scaled_form_solves_where_the_others_fail(monkeypatch):
     assert abs(g - nu) <= 1e-5 * nu
     for k in range(6):
         assert np.linalg.eigvalsh(analysis_block(P, k, Acl, Bcl, E1k, E2k, g))[-1] < 0
-    for kwargs in ({}, {"settings": replace(ANY_SIZE, ipm_congruence=False),
-                        "P_prev": P_ref}):
-        _, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True,
-                                     **{"settings": ANY_SIZE, **kwargs})
+    no_riccati = replace(ANY_SIZE, ipm_riccati=False)
+    for kwargs in ({"settings": no_riccati},
+                   {"settings": replace(no_riccati, ipm_congruence=False), "P_prev": P_ref}):
+        _, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, **kwargs)
         assert info.method == "clarabel after structured"
+
+
+def test_the_riccati_scaled_form_and_the_best_point_short_of_the_optimum(monkeypatch):
+    """With the plain and noise-scaled forms failing and no previous P, the structured method
+    in the coordinates of the periodic Riccati solution is used: γ at the exact norm, its P
+    feasible by numpy. When no point counts as optimal (structured_gamma_rtol 0) the best
+    one within structured_keep_rtol is used, with its form; with that 0 too, Clarabel's."""
+    Acl, Bcl, E1k, E2k = _problem(43, M=6)
+    Bcl, E2k = 40.0 * Bcl, 40.0 * E2k
+    nu = lifted_norm(Acl, Bcl, E1k, E2k)
+    real, forms = AI.analysis, []
+
+    def only_with_margin(*args, margin=None, **kwargs):
+        forms.append(margin is not None)
+        if margin is None:
+            raise AI.StructuredError("stalled")
+        return real(*args, margin=margin, **kwargs)
+    monkeypatch.setattr(AI, "analysis", only_with_margin)
+    g, P, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=ANY_SIZE)
+    assert info.method == "structured (Riccati-scaled)" and forms == [False, False, True]
+    assert abs(g - nu) <= 1e-5 * nu
+    for k in range(6):
+        assert np.linalg.eigvalsh(analysis_block(P, k, Acl, Bcl, E1k, E2k, g))[-1] < 0
+    strict = replace(ANY_SIZE, structured_gamma_rtol=0.0)
+    g2, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=strict)
+    assert info.method == "structured (Riccati-scaled)" and nu < g2 <= nu * (1 + 1e-3)
+    _, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True,
+                                 settings=replace(strict, structured_keep_rtol=0.0))
+    assert info.method == "clarabel after structured"
 
 
 def test_blas_threads_for_large_blocks_and_shared_by_processes():
