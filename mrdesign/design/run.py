@@ -22,7 +22,7 @@ import numpy as np
 
 from mrdesign.errors import SolverError
 from mrdesign.plant.cyclic import cyclic_closed_loop
-from mrdesign.plant.lifting import lifted_norm
+from mrdesign.plant.lifting import lifted_gain_at, lifted_norm, lifted_peak
 from mrdesign.plant.periodic import closed_loop
 from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.solvers.analysis import analysis_lmi, certificate_lmi, cyclic_analysis_lmi
@@ -76,6 +76,16 @@ class Run:
     def norm(self, F, L) -> float:
         Acl, Bcl = closed_loop(self.plant, F, L)
         return lifted_norm(Acl, Bcl, self.E1k, self.E2k)
+
+    def peak(self, F, L) -> tuple[float, float]:
+        """(exact norm, peak frequency) of the gains' loop (:func:`lifted_peak`)."""
+        Acl, Bcl = closed_loop(self.plant, F, L)
+        return lifted_peak(Acl, Bcl, self.E1k, self.E2k)
+
+    def gain_at(self, F, L, omega: float) -> float:
+        """A lower bound of the gains' exact norm: the gain at ω (:func:`lifted_gain_at`)."""
+        Acl, Bcl = closed_loop(self.plant, F, L)
+        return lifted_gain_at(Acl, Bcl, self.E1k, self.E2k, omega)
 
     def _analysis(self, F, L, gamma_ref: float, i: int, backend: str, options=None,
                   quick: bool = False):
@@ -147,22 +157,30 @@ class Run:
             return None
         return P if t > 0 else None
 
-    def extrapolate(self, F, L, Fn, Ln, gn: float):
+    def extrapolate(self, F, L, Fn, Ln, gn: float, omega: float | None = None):
         """The line search beyond an accepted proposal: the gains F + t(Fn - F), L + t(Ln - L)
         for t = 2, 4, ... (``settings.extrapolation_steps`` doublings at most) while their
         exact norm keeps falling. Problem 1's step stops where the analysis P stops
         certifying, which is often well short of where the norm stops falling; the structural
-        zeros stay exact zeros (both gains have them). (F, L, γ) of the best."""
+        zeros stay exact zeros (both gains have them). (F, L, γ) of the best.
+
+        A step whose gain at the best gains' peak frequency (``omega`` for the proposal) is
+        already not below their γ is refused without its exact norm: that gain is a lower
+        bound of the norm, so the decision is the one the norm would give, at the cost of
+        one complex solve instead of AB13DD's search."""
         best = (Fn, Ln, gn)
         self.unextended = None
         t = 1.0
         for _ in range(self.settings.extrapolation_steps):
             t *= 2.0
             Ft, Lt = F + t * (Fn - F), L + t * (Ln - L)
-            gt = self.norm(Ft, Lt)
+            if (omega is not None and np.isfinite(omega)
+                    and not self.gain_at(Ft, Lt, omega) < best[2]):
+                break
+            gt, omega_t = self.peak(Ft, Lt)
             if not gt < best[2]:
                 break
-            best = (Ft, Lt, gt)
+            best, omega = (Ft, Lt, gt), omega_t
         if self.settings.extrapolation_steps:
             self.methods["line search"]["extended" if best[2] < gn else "proposal"] += 1
         if best[2] < gn:
@@ -219,14 +237,14 @@ class Run:
                                      "outcome": "failed"})
                 continue
             self.note("problem1", info)
-            gn = self.norm(Fn, Ln)
+            gn, omega = self.peak(Fn, Ln)
             record.update(problem1_status=info.status,
                           gamma_proposed=gn if np.isfinite(gn) else None)
             if gn <= gamma * (1 + s.accept_rtol):
                 if attempt:
                     self.retries.append({**record, "outcome": "accepted"})
                 self.methods["problem1"][info.method if backend == "clarabel" else backend] += 1
-                Fn, Ln, gn = self.extrapolate(F, L, Fn, Ln, gn)
+                Fn, Ln, gn = self.extrapolate(F, L, Fn, Ln, gn, omega)
                 return Fn, Ln, gn, info.status
             if info.status == OPTIMAL and gn <= gamma * (1 + s.settled_rtol):
                 settled.add(which)

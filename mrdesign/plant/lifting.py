@@ -96,3 +96,21 @@ def lifted_norm(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarr
     """l2-induced norm of the periodic closed loop via its lifted system (compressed to
     fewer inputs and outputs with the same norm, :func:`compress`)."""
     return hinf_norm_dt(*compress(*lift(Acl, Bcl, E1k, E2k)))
+
+
+def lifted_peak(Acl, Bcl, E1k, E2k) -> tuple[float, float]:
+    """(l2-induced norm, the lifted system's peak frequency in rad/period) of the periodic
+    closed loop, as :func:`lifted_norm`."""
+    return hinf_peak_dt(*compress(*lift(Acl, Bcl, E1k, E2k)))
+
+
+def lifted_gain_at(Acl, Bcl, E1k, E2k, omega: float) -> float:
+    """The lifted system's largest singular value at frequency ω (rad/period): a lower bound
+    of the l2-induced norm, one complex solve instead of AB13DD's search (inf when the loop
+    is not stable)."""
+    A, B, C, D = compress(*lift(Acl, Bcl, E1k, E2k))
+    if A.size and np.max(np.abs(np.linalg.eigvals(A))) >= 1.0:
+        return float("inf")
+    if A.size == 0 or B.shape[1] == 0 or C.shape[0] == 0:
+        return hinf_norm_dt(A, B, C, D)
+    return sigma_max_at(A, B, C, D, omega)

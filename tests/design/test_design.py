@@ -278,13 +278,17 @@ def test_the_line_search_doubles_the_step_while_the_norm_falls():
     run.methods = {"line search": __import__("collections").Counter()}
 
     def norm(F, L):
-        tried.append(float(F[0, 0, 0]))
         return (float(F[0, 0, 0]) - 4.0) ** 2 + 1.0
-    run.norm = norm
+
+    def peak(F, L):
+        tried.append(float(F[0, 0, 0]))
+        return norm(F, L), 0.5
+    run.peak = peak
+    run.gain_at = lambda F, L, omega: -np.inf         # a lower bound that never decides
     F, L = np.zeros((1, 1, 1)), np.zeros((1, 1, 1))
     Fn, Ln = np.ones((1, 1, 1)), np.ones((1, 1, 1))
     run.settings = DEFAULTS
-    Fb, Lb, g = run.extrapolate(F, L, Fn, Ln, 10.0)
+    Fb, Lb, g = run.extrapolate(F, L, Fn, Ln, 10.0, 0.5)
     assert tried == [2.0, 4.0, 8.0] and Fb[0, 0, 0] == 4.0 and Lb[0, 0, 0] == 4.0 and g == 1.0
     assert run.methods["line search"] == {"extended": 1}
     tried.clear()
@@ -292,6 +296,12 @@ def test_the_line_search_doubles_the_step_while_the_norm_falls():
     assert run.extrapolate(F, L, Fn, Ln, 10.0)[2] == 10.0 and tried == []
     run.settings = DEFAULTS
     assert run.extrapolate(F, L, 5 * Fn, 5 * Ln, 2.0)[2] == 2.0 and tried == [10.0]
+    # a lower bound at the peak frequency that is not below the best γ refuses the step
+    # without its exact norm: the same result, t = 8 never evaluated
+    tried.clear()
+    run.gain_at = lambda F, L, omega: norm(F, L) - 1e-9
+    Fb, _, g = run.extrapolate(F, L, Fn, Ln, 10.0, 0.5)
+    assert tried == [2.0, 4.0] and Fb[0, 0, 0] == 4.0 and g == 1.0
 
 
 def test_the_line_search_keeps_the_history_exact_and_improves_the_hold_model(hold_result):

@@ -1,6 +1,7 @@
 """Lifting against simulation; the H∞ norm against an independent frequency sweep."""
 
 import numpy as np
+import pytest
 
 from mrdesign.plant.lifting import (compress, hinf_norm_dt, hinf_peak_dt, lift, lifted_norm,
     sigma_max_at)
@@ -85,3 +86,19 @@ def test_norm_without_inputs_or_outputs_is_zero():
     assert compress(A, np.zeros((1, 2)), np.eye(1), np.zeros((1, 2)))[1].shape == (1, 0)
     assert lifted_norm(np.full((2, 1, 1), 0.5), np.zeros((2, 1, 1)), np.ones((2, 1, 1)),
                        np.zeros((2, 1, 1))) == 0.0
+
+
+def test_the_gain_at_a_frequency_is_a_lower_bound_met_at_the_peak():
+    """lifted_gain_at ≤ the exact norm at any frequency, equal (to rounding) at lifted_peak's
+    frequency; inf for an unstable loop."""
+    from mrdesign.plant.lifting import lifted_gain_at, lifted_peak
+
+    from tests.support import random_periodic
+
+    Acl, Bcl, E1, E2 = random_periodic(np.random.default_rng(7), 5, 4, 2, 3)
+    g, w = lifted_peak(Acl, Bcl, E1, E2)
+    assert g == lifted_norm(Acl, Bcl, E1, E2)
+    assert lifted_gain_at(Acl, Bcl, E1, E2, w) == pytest.approx(g, rel=1e-9)
+    for omega in np.linspace(0.0, np.pi, 17):
+        assert lifted_gain_at(Acl, Bcl, E1, E2, omega) <= g * (1 + 1e-12)
+    assert lifted_gain_at(3.0 * Acl, Bcl, E1, E2, w) == np.inf

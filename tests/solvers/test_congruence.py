@@ -235,7 +235,13 @@ def _converged_run(monkeypatch, excess):
             return g
         return state["gamma"] * (1 + excess)
 
+    real_peak = run.Run.peak
+
+    def peak(self, F, L):
+        return norm(self, F, L), real_peak(self, F, L)[1]
+
     monkeypatch.setattr(run.Run, "norm", norm)
+    monkeypatch.setattr(run.Run, "peak", peak)
     return algorithm.synthesize(load_spec(SPECS / "paper.yaml"), iterations=1)
 
 
