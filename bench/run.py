@@ -1,6 +1,6 @@
 """Benchmarks (not tests): wall time and peak memory of whole `mrdesign synth` processes.
 
-    make bench                          # the table (about 3 minutes)
+    make bench                          # the table (about 5 minutes)
     .venv/bin/python bench/run.py --full --repeats 3
 
 Each case runs `python -m mrdesign.cli synth SPEC --quiet --no-bound` in a fresh process
@@ -140,7 +140,8 @@ def instruction_line(r: dict) -> str:
 
 
 #: the speed targets: (case, wall s, peak RSS MiB or None, iterations it is stated for)
-TARGETS = [("paper, with bound", 3.0, None, 60), ("m60-n6", 60.0, 1536.0, 60)]
+TARGETS = [("paper, with bound", 3.0, None, 60), ("m60-n6", 60.0, 1536.0, 60),
+           ("n=12 M=12, 60 it", 120.0, None, 60), ("n=20 M=12, 60 it", 600.0, 4096.0, 60)]
 
 
 def target_lines(rows) -> list[str]:
@@ -272,6 +273,11 @@ def main() -> None:
         for n in (2, 4, 8, 12):
             (tmp / f"n{n}.yaml").write_text(yaml.safe_dump(random_spec(n, 12, 100 + n)))
             cases.append((f"sweep M=12 n={n}", tmp / f"n{n}.yaml", sweep_it, 1))
+        # whole designs of the larger random plants (the sweep's n = 12 and 20 at M = 12): 60
+        # iterations, the targets above; n = 20 (about a quarter of an hour) with --full
+        for n in ((12, 20) if args.full else (12,)):
+            (tmp / f"big{n}.yaml").write_text(yaml.safe_dump(random_spec(n, 12, 100 + n)))
+            cases.append((f"n={n} M=12, 60 it", tmp / f"big{n}.yaml", 60, 1))
         # the paper's cyclic formulation against the periodic one on a case small enough for
         # every run (n = 2, M = 6: P̃ is 24x24); the paper's example in cyclic form is --full
         for form in ("periodic", "cyclic"):
