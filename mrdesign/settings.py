@@ -180,9 +180,10 @@ class Settings:
                                                     "when a factorisation fails (the larger "
                                                     "than the first)")
     ipm_refine: int = _s(1, "iterative-refinement steps of each Newton solve against H")
-    ipm_threads: int = _s(0, "BLAS threads of the compiled method's Schur complement from "
+    ipm_threads: int = _s(1, "BLAS threads of the compiled method's Schur complement from "
                              "ipm_threads_from unknowns per block (0: the machine's cores, "
-                             "shared by the processes of several starts or a batch)")
+                             "shared by the processes of several starts or a batch; the "
+                             "optimal face's P, hence the design, then depends on the count)")
     ipm_threads_from: int = _s(300, "... from this many unknowns N(N+1)/2 per block (smaller "
                                     "blocks are faster on one thread)")
     ipm_state_grid: tuple = _s((-4.0, 3.0, 29), "restore_state_blocks' log grid of t - t0: "

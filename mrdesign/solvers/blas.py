@@ -110,7 +110,10 @@ def one_blas_thread() -> threadpool_limits:
 def blas_threads(settings, blocks: int):
     """The BLAS threads of the structured analysis' Schur complement with ``blocks``
     unknowns per block: ``settings.ipm_threads`` (0: the machine's cores) from
-    ``settings.ipm_threads_from`` unknowns on, else 1 (small blocks are faster on one)."""
+    ``settings.ipm_threads_from`` unknowns on, else 1 (small blocks are faster on one).
+    One by default: with more, the rounding of the factorisation changes with the count,
+    and with it the analysis' point on its optimal face and Algorithm 1's path, so a design
+    would depend on the machine's cores and on what runs beside it."""
     if blocks < settings.ipm_threads_from:
         return 1
     return max(1, settings.ipm_threads or os.cpu_count() or 1)
@@ -118,7 +121,7 @@ def blas_threads(settings, blocks: int):
 
 def shared_threads(settings, processes: int):
     """``settings`` for one of ``processes`` designs running side by side: ``ipm_threads``
-    the machine's cores shared among them, unless it is set."""
+    0 (the machine's cores) becomes the cores shared among them."""
     from dataclasses import replace
 
     if settings.ipm_threads or processes <= 1:

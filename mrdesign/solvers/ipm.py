@@ -465,9 +465,9 @@ def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
                 else {"ridge": settings.ipm_c_ridge, "refine": settings.ipm_refine,
                       "centre": 0})
         threads = blas_threads(settings, lmi.npar)
-        # large blocks: the Schur complement's factorisation (BLAS-3 on blocks of hundreds of
-        # unknowns, which scales with cores) is most of the time; the rest of the design
-        # stays on one thread
+        # large blocks, when settings.ipm_threads asks for it: the Schur complement's
+        # factorisation (BLAS-3 on blocks of hundreds of unknowns, which scales with cores) is
+        # most of the time; the rest of the design stays on one thread
         with threadpool_limits(limits=threads, user_api="blas") if threads > 1 else nullcontext():
             res = ckernel.analysis_hsd(solved.W, solved.C, opts["refine"], opts["ridge"],
                                        opts["centre"], settings)

@@ -405,18 +405,20 @@ def test_the_riccati_scaled_form_and_the_best_point_short_of_the_optimum(monkeyp
 
 
 def test_blas_threads_for_large_blocks_and_shared_by_processes():
-    """Large blocks take ipm_threads (0: the cores), small ones one; several processes side
-    by side share the cores, a set ipm_threads is kept."""
+    """One thread by default; large blocks take ipm_threads (0: the cores), small ones one;
+    several processes side by side share the cores, a set ipm_threads is kept."""
     import os
 
     from mrdesign.solvers.blas import blas_threads, shared_threads
 
     cores = os.cpu_count() or 1
-    assert blas_threads(DEFAULTS, DEFAULTS.ipm_threads_from - 1) == 1
-    assert blas_threads(DEFAULTS, DEFAULTS.ipm_threads_from) == cores
+    assert blas_threads(DEFAULTS, 10 ** 6) == 1 and shared_threads(DEFAULTS, 4) is DEFAULTS
+    auto = replace(DEFAULTS, ipm_threads=0)
+    assert blas_threads(auto, DEFAULTS.ipm_threads_from - 1) == 1
+    assert blas_threads(auto, DEFAULTS.ipm_threads_from) == cores
     assert blas_threads(replace(DEFAULTS, ipm_threads=3), 10 ** 6) == 3
-    assert shared_threads(DEFAULTS, 2).ipm_threads == max(1, cores // 2)
-    assert shared_threads(DEFAULTS, 1) is DEFAULTS
+    assert shared_threads(auto, 2).ipm_threads == max(1, cores // 2)
+    assert shared_threads(auto, 1) is auto
     two = replace(DEFAULTS, ipm_threads=2)
     assert shared_threads(two, 8) is two
 
