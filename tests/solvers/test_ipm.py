@@ -343,17 +343,12 @@ def test_a_solver_point_outside_the_lmi_is_moved_inside_before_it_is_returned(mo
         assert np.linalg.eigvalsh(analysis_block(P, k, Acl, Bcl, E1k, E2k, g))[-1] < 0
 
 
-def test_the_congruence_scaled_form_solves_where_the_others_fail(monkeypatch):
-    """With the plain and noise-scaled structured forms failing (forced), the structured
-    method in the coordinates of the previous analysis' P (here Clarabel's P of the same loop,
-    perturbed by 10 %) is used: γ at the exact norm, its P feasible by numpy in the original
-    coordinates. Without a previous P, or with ipm_congruence off, the Riccati-scaled form
-    would be next: with that off too, Clarabel solves it."""
+def _large_gamma_loop_where_only_congruence_forms_solve(monkeypatch):
+    """A loop with γ ≈ 100 (seed 43, noise inputs x 40), its exact norm, and the list that
+    records, per structured solve, whether it ran in congruence coordinates (with a margin):
+    the plain and noise-scaled forms are forced to fail."""
     Acl, Bcl, E1k, E2k = _problem(43, M=6)
     Bcl, E2k = 40.0 * Bcl, 40.0 * E2k
-    nu = lifted_norm(Acl, Bcl, E1k, E2k)
-    _, P_ref, _ = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
-    P_ref = P_ref * 1.1
     real, forms = AI.analysis, []
 
     def only_with_margin(*args, margin=None, **kwargs):
@@ -362,6 +357,19 @@ def test_the_congruence_scaled_form_solves_where_the_others_fail(monkeypatch):
             raise AI.StructuredError("stalled")
         return real(*args, margin=margin, **kwargs)
     monkeypatch.setattr(AI, "analysis", only_with_margin)
+    return (Acl, Bcl, E1k, E2k), lifted_norm(Acl, Bcl, E1k, E2k), forms
+
+
+def test_the_congruence_scaled_form_solves_where_the_others_fail(monkeypatch):
+    """With the plain and noise-scaled structured forms failing (forced), the structured
+    method in the coordinates of the previous analysis' P (here Clarabel's P of the same loop,
+    perturbed by 10 %) is used: γ at the exact norm, its P feasible by numpy in the original
+    coordinates. Without a previous P, or with ipm_congruence off, the Riccati-scaled form
+    would be next: with that off too, Clarabel solves it."""
+    (Acl, Bcl, E1k, E2k), nu, forms = _large_gamma_loop_where_only_congruence_forms_solve(
+        monkeypatch)
+    _, P_ref, _ = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, structured=False)
+    P_ref = P_ref * 1.1
     g, P, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, P_prev=P_ref,
                                  settings=ANY_SIZE)
     assert info.method == "structured (congruence-scaled)" and forms == [False, False, True]
@@ -380,17 +388,8 @@ def test_the_riccati_scaled_form_and_the_best_point_short_of_the_optimum(monkeyp
     in the coordinates of the periodic Riccati solution is used: γ at the exact norm, its P
     feasible by numpy. When no point counts as optimal (structured_gamma_rtol 0) the best
     one within structured_keep_rtol is used, with its form; with that 0 too, Clarabel's."""
-    Acl, Bcl, E1k, E2k = _problem(43, M=6)
-    Bcl, E2k = 40.0 * Bcl, 40.0 * E2k
-    nu = lifted_norm(Acl, Bcl, E1k, E2k)
-    real, forms = AI.analysis, []
-
-    def only_with_margin(*args, margin=None, **kwargs):
-        forms.append(margin is not None)
-        if margin is None:
-            raise AI.StructuredError("stalled")
-        return real(*args, margin=margin, **kwargs)
-    monkeypatch.setattr(AI, "analysis", only_with_margin)
+    (Acl, Bcl, E1k, E2k), nu, forms = _large_gamma_loop_where_only_congruence_forms_solve(
+        monkeypatch)
     g, P, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=ANY_SIZE)
     assert info.method == "structured (Riccati-scaled)" and forms == [False, False, True]
     assert abs(g - nu) <= 1e-5 * nu
