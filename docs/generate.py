@@ -92,6 +92,11 @@ def settings_page() -> str:
     return "\n".join(lines) + "\n"
 
 
+def _cell(v, fmt: str) -> str:
+    """A table cell: v formatted, or a dash when it is missing (None or NaN)."""
+    return "—" if v is None or v != v else format(v, fmt)
+
+
 def _newest(files) -> tuple[dict, Path] | None:
     """The results document with the latest date among ``files`` (and its path), or None."""
     docs = [(json.loads(f.read_text()), f) for f in sorted(files)]
@@ -115,8 +120,7 @@ def bench_table() -> str | None:
              "|---|---|---|---|---|---|---|---|---|"]
     for r in doc["rows"]:
         def f(key, fmt):
-            v = r.get(key)
-            return "—" if v is None or v != v else format(v, fmt)
+            return _cell(r.get(key), fmt)
         lines.append(_row(r["case"], f("M", "d"), f("n", "d"), f("N_d", "d"),
                           f("iterations", "d"), f("wall_s", ".2f"),
                           f("s_per_iteration", ".3f"), f("gamma", ".4f"),
@@ -140,8 +144,7 @@ def corpus_table() -> str | None:
                               r["status"], "—"))
             continue
         def f(key, fmt):
-            v = r.get(key)
-            return "—" if v is None or v != v else format(v, fmt)
+            return _cell(r.get(key), fmt)
         lines.append(_row(r["case"], r["n"], r["m"], r["q"], r["M"], r["iterations"],
                           f("wall_s", ".1f"), f("gamma", ".5g"), f("gamma_bound", ".5g"),
                           f("gap", ".4f"), r["status"], "yes" if r["verified"] else "**no**"))
@@ -159,8 +162,7 @@ def convergence_table() -> str | None:
              "| problem | γ after 10 | 30 | 60 | γ* | γ/γ* | s | 2 starts: γ | γ/γ* | s |",
              "|---|---|---|---|---|---|---|---|---|---|"]
 
-    def f(v, fmt):
-        return "—" if v is None or v != v else format(v, fmt)
+    f = _cell
     for r in doc["rows"]:
         one, two, g = r["starts1"], r["starts2"], r["gamma_at"]
         lines.append(_row(r["problem"], f(g["10"], ".5g"), f(g["30"], ".5g"),

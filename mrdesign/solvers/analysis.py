@@ -195,9 +195,9 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
     γ_ref; when no form's is, the best feasible one within ``structured_keep_rtol``
     (where the margin μ itself lifts the optimum: a loop with slow modes, whose states the
     noise drives far, adds μ|x|² to the norm). When all fail and Clarabel solves the
-    problem, ``info.method`` is "clarabel after structured". ``structured_only`` tries the first
-    form alone and raises SolverError (status "structured failed") when it fails, for a
-    caller with a cheaper alternative.
+    problem, ``info.method`` is "clarabel after structured". ``structured_only`` tries the
+    first form alone and raises SolverError (status "structured failed") when it fails, for
+    a caller with a cheaper alternative.
 
     Clarabel solves the reduced problem first in the form of :func:`reduced_analysis`
     (decoupled rows dropped, equilibrated here, one solver for a whole run when ``reuse``, a
