@@ -88,12 +88,34 @@ def outputs() -> dict[Path, str]:
     return out
 
 
+def _same(stored: str, built: str, rtol: float = 1e-9) -> bool:
+    """Whether a stored spec is the one built now: the same comment header and data, the
+    numbers within ``rtol`` of each other. A matrix exponential's last printed digit differs
+    between CPUs (OpenBLAS picks other kernels), so the text alone does not decide."""
+    if stored == built:
+        return True
+    head = [ln for ln in stored.splitlines() if ln.startswith("#")]
+    if head != [ln for ln in built.splitlines() if ln.startswith("#")]:
+        return False
+
+    def close(a, b) -> bool:
+        if isinstance(a, dict) and isinstance(b, dict):
+            return a.keys() == b.keys() and all(close(a[k], b[k]) for k in a)
+        if isinstance(a, list) and isinstance(b, list):
+            return len(a) == len(b) and all(close(x, y) for x, y in zip(a, b))
+        if isinstance(a, float) or isinstance(b, float):
+            return abs(a - b) <= rtol * max(abs(a), abs(b))
+        return a == b
+
+    return close(yaml.safe_load(stored), yaml.safe_load(built))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--check", action="store_true", help="exit 1 if a spec is out of date")
     args = ap.parse_args()
-    stale = [p for p, t in outputs().items() if not p.exists() or p.read_text() != t]
+    stale = [p for p, t in outputs().items() if not p.exists() or not _same(p.read_text(), t)]
     if args.check:
         if stale:
             print("out of date: " + ", ".join(p.name for p in stale), file=sys.stderr)

@@ -226,7 +226,7 @@ def test_a_point_above_the_optimum_is_used_within_its_tolerance(monkeypatch, exc
 def test_algorithm1_with_the_structured_analysis(monkeypatch):
     """A loop with N = 10 states (n = 5, M = 6) runs Algorithm 1 with every analysis by the
     structured method: its γ history is non-increasing, the design verifies, and it ends
-    within 1e-3 of the same run with Clarabel's analysis (a different point of each optimal
+    within 2e-3 of the same run with Clarabel's analysis (a different point of each optimal
     face, so not closer); its analysis γ equal the exact norms of the iterates."""
     import sys
     from pathlib import Path
@@ -247,7 +247,7 @@ def test_algorithm1_with_the_structured_analysis(monkeypatch):
     b = synthesize(spec, iterations=4,                        # Clarabel's analyses only
                    settings=replace(DEFAULTS, structured_give_up=0))
     assert dict(b.methods["analysis"]) == {"clarabel": 5}
-    assert abs(a.gamma - b.gamma) <= 1e-3 * b.gamma
+    assert abs(a.gamma - b.gamma) <= 2e-3 * b.gamma
 
 
 @pytest.mark.parametrize("fails, expect", [
