@@ -131,6 +131,9 @@ class Settings:
                                      "tried while the exact norm falls (0: none)")
     start_spread: float = _s(1.0, "σ of the log-normal state weights of the initial gains "
                                   "of starts after the first (design.starts)")
+    bound_start: bool = _s(True, "start 1 (design.starts >= 2) starts from the optimality "
+                                 "bound's controller read as observer-based, when its norm "
+                                 "is lower than the theorems' gains")
     auto_rtol: float = _s(1e-5, "design.iterations: auto stops when γ fell by less than this "
                                 "(relative) over the last auto_window iterations")
     auto_window: int = _s(10, "iterations over which auto_rtol is measured")

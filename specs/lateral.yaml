@@ -18,6 +18,7 @@ actuators:
   - {name: aileron, rate_hz: 10}
 design:
   iterations: 60
+  starts: 2                        # start 1 from the optimality bound's controller
 expect:
   stable: true
-  gap_max: 1.1
+  gap_max: 1.01

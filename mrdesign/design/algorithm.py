@@ -182,9 +182,17 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers,
     F, gamma_F, info = initial_feedback(plant_w, E1k_w, E2k, be, settings)
     run.note("initial", info)
     F, L = unscale_gains(F, L, w)
+    gamma = run.norm(F, L)
+    initial = "theorems"
+    if start == 1 and settings.bound_start:
+        # start 1: the optimality bound's controller read as observer-based, when its norm is
+        # the lower one (else the weighted theorems, as for the starts after it)
+        gains = _bound_gains(plant_b, E1k_b, E2k, be, settings)
+        gamma_b = run.norm(*gains) if gains is not None else np.inf
+        if gamma_b < gamma:
+            (F, L), gamma, initial = gains, gamma_b, "bound"
     t_init = time.perf_counter()
 
-    gamma = run.norm(F, L)
     if not np.isfinite(gamma):
         raise SolverError("initial gains (Theorems 5.2, 5.3)", "unstable",
                           "the initial closed loop is not stable")
@@ -253,7 +261,21 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers,
         retries=run.retries, methods={k: dict(v) for k, v in run.methods.items()},
         verification=ver,
         timings=timings, barrier_kernel=ckernel.name(),
-        iterations_requested="auto" if auto else i_max)
+        iterations_requested="auto" if auto else i_max, initial=initial)
+
+
+def _bound_gains(plant, E1k, E2k, backend: str, settings: Settings = DEFAULTS):
+    """(F, L) of the optimality bound's controller read as observer-based
+    (:func:`mrdesign.design.bound.observer_gains`) on ``plant``; None when the bound does not
+    apply (E12 ≠ 0), its SDP fails or there is no reading."""
+    from mrdesign.design.bound import bound, observer_gains
+    from mrdesign.errors import MrDesignError
+
+    try:
+        r = bound(plant, E1k, E2k, backend=backend, settings=settings)
+    except MrDesignError:
+        return None
+    return observer_gains(plant, r)
 
 
 def _fall(history: list[float], w: int) -> float | None:

@@ -8,6 +8,10 @@ is checked with the lifted H∞ norm.
 
 Valid when z does not depend on the estimation error (E12 = 0: the ``state`` and ``output``
 presets); otherwise :class:`BoundNotApplicable` is raised.
+
+The optimal controller read as an observer-based one (:func:`observer_gains`) is a start for
+Algorithm 1 (``design.starts`` ≥ 2): its γ is near γ*, and from it Algorithm 1 reaches optima
+that the initial gains of Theorems 5.2 and 5.3 do not lead to.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mrdesign.lmi.blocks import sym
 from mrdesign.lmi.bound import (BoundNotApplicable, Controller, plant_data, bound_controller,
     bound_lmi, controller_closed_loop)
 from mrdesign.plant.lifting import lifted_norm
@@ -33,6 +38,11 @@ class BoundResult:
     lifted_hinf_norm: float      # of the reconstructed controller's closed loop
     rho_closed_loop: float
     info: SolveInfo
+    #: the SDP's X_k, Y_k (M, N_d, N_d) and the controller, in the balanced coordinates in
+    #: which it is solved: x = D x_b for the plant given to :func:`bound`, D = diag(scaling)
+    X: np.ndarray | None = None
+    Y: np.ndarray | None = None
+    scaling: np.ndarray | None = None
 
     @property
     def relative_difference(self) -> float:
@@ -54,7 +64,8 @@ def bound(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, direct: bool = F
     controller maps y to u, so it is the same for the original plant."""
     from mrdesign.plant.scaling import plant_scaling, scale_plant
 
-    plant, E1k = scale_plant(plant, E1k, plant_scaling(plant, E1k))
+    d = plant_scaling(plant, E1k)
+    plant, E1k = scale_plant(plant, E1k, d)
     plant_data(plant, E1k, E2k)            # BoundNotApplicable before any solve
     be, handles, info = solve_with_remedies(
         lambda be: bound_lmi(be, plant, E1k, E2k, direct, settings.init_margin), backend, {},
@@ -63,8 +74,43 @@ def bound(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, direct: bool = F
     Acl, Bcl, Ccl, Dcl = controller_closed_loop(plant, E1k, E2k, ctrl)
     rho = spectral_radius(monodromy(Acl))
     nu = lifted_norm(Acl, Bcl, Ccl, Dcl)
+    X = np.array([sym(be.value(x)) for x in handles[0]])
+    Y = np.array([sym(be.value(y)) for y in handles[1]])
     return BoundResult(gamma=scalar(be, handles[-1]), direct=direct, controller=ctrl,
-                       lifted_hinf_norm=nu, rho_closed_loop=rho, info=info)
+                       lifted_hinf_norm=nu, rho_closed_loop=rho, info=info, X=X, Y=Y,
+                       scaling=d)
+
+
+def observer_gains(plant: DesignPlant, r: BoundResult) -> tuple[np.ndarray, np.ndarray] | None:
+    """The bound's controller read as an observer-based one on ``plant`` (the plant given to
+    :func:`bound`): (F, L) with u = -F_k x̂, x̂(k+1) = A_k x̂ + B_k u + L_k (y - C_k x̂), or
+    None when there is no such reading (no direct term, X - Y⁻¹ invertible).
+
+    The estimate is x̂_k = D S_k x_c with S_k = X_k - Y_k⁻¹ (in the SDP's coordinates
+    x = D x_b): for a given controller state, the plant state that minimises the closed
+    loop's storage [x_b; x_c]' [Y N; N' ⋆] [x_b; x_c] (N = I - Y X, the SDP's change of
+    variables). Then u = C_c x_c gives F_k = -C_c,k S_k⁻¹ D⁻¹, and the term of y in
+    x̂(k+1) = D S_{k+1} x_c(k+1) gives L_k = D S_{k+1} B_c,k. The controller's
+    A_c is not observer-based in general, so these gains are a start, not the bound's loop.
+    Entries the schedule holds at zero (actuators not updated at k, sensors not read) are
+    zero."""
+    if r.X is None or r.direct:
+        return None
+    M = plant.M
+    try:
+        S = r.X - np.linalg.inv(r.Y)
+        ctrl = r.controller
+        F = -np.linalg.solve(np.swapaxes(S, 1, 2), np.swapaxes(ctrl.Cc, 1, 2))
+        d = r.scaling
+        F = np.swapaxes(F, 1, 2) / d[None, None, :]      # -C_c S⁻¹ D⁻¹, batched
+        L = d[None, :, None] * (S[(np.arange(M) + 1) % M] @ ctrl.Bc)
+    except np.linalg.LinAlgError:
+        return None
+    if not (np.all(np.isfinite(F)) and np.all(np.isfinite(L))):
+        return None
+    F = np.where(plant.T[:, :, None] > 0, F, 0.0)
+    L = np.where(plant.S[:, None, :] > 0, L, 0.0)
+    return F, L
 
 
 def bound_summary(plant: DesignPlant, E1k, E2k, gamma: float | None = None,

@@ -49,6 +49,9 @@ class DesignResult:
     #: index of the start this design is
     starts: list[dict] = field(default_factory=list)
     start: int = 0
+    #: where the initial gains came from: "theorems" (5.2 and 5.3) or "bound" (the optimality
+    #: bound's controller read as observer-based; start 1 of design.starts)
+    initial: str = "theorems"
 
     @property
     def gamma(self) -> float:

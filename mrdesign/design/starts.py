@@ -3,8 +3,10 @@ design is kept.
 
 Algorithm 1 is a descent method on a non-convex problem: from other initial gains it ends at
 another local optimum, and on some plants (the corpus' aircraft models) the best of a few
-starts is much closer to γ* than the first. Start j > 0 takes its initial gains from
-Theorems 5.2 and 5.3 in other state weights
+starts is much closer to γ* than the first. Start 1 starts from the optimality bound's
+controller read as observer-based (:func:`mrdesign.design.bound.observer_gains`) when the
+bound applies and those gains have the lower norm; the others (and start 1 otherwise) take
+their initial gains from Theorems 5.2 and 5.3 in other state weights
 (:func:`mrdesign.design.algorithm.start_weights`); everything after is the same algorithm.
 
 Start 0 runs in this process (with the progress callbacks and Ctrl-C handling of a single
@@ -38,7 +40,7 @@ def summary(j: int, r: DesignResult | None, seconds: float, error: str | None = 
         return {"start": j, "gamma": None, "status": "error", "verified": False,
                 "iterations": None, "time_s": seconds, "error": error}
     return {"start": j, "gamma": float(r.gamma), "status": r.status, "verified": bool(r.ok),
-            "iterations": r.iterations, "time_s": seconds}
+            "iterations": r.iterations, "time_s": seconds, "initial": r.initial}
 
 
 def best(results: list[tuple[int, DesignResult | None]]) -> int:

@@ -90,7 +90,7 @@ def result_dict(result: DesignResult, files: dict[str, str] | None = None) -> di
                                  else result.iterations_requested),
         "starts": {"requested": spec.design.starts, "kept": result.start,
                    "runs": result.starts} if result.starts else None,
-        "initial_gains": {"observer_gamma": result.gamma_observer0,
+        "initial_gains": {"from": result.initial, "observer_gamma": result.gamma_observer0,
                           "feedback_gamma": result.gamma_feedback0},
         "gamma_lmi_history": [_finite_or_none(g) for g in result.gamma_lmi_history],
         "lifted_hinf_norm": _finite_or_none(ver.lifted_hinf_norm),

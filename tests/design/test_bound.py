@@ -191,3 +191,53 @@ def test_the_reported_bound_is_attained_and_the_sdp_value_kept_beside_it():
     out = CliRunner().invoke(app, ["bound", str(SPECS / "paper.yaml")],
                              env={"COLUMNS": "200"}).stdout
     assert f"γ* = {r.lifted_hinf_norm:.6f}" in out and "attained" in out
+
+
+def test_observer_gains_read_an_observer_based_controller_back(paper_result):
+    """A bound result made from a known observer-based controller, x_c = S⁻¹ D⁻¹ x̂ with a
+    periodic symmetric S_k = X_k - Y_k⁻¹ and a scaling D: observer_gains returns its F and L,
+    with the schedule's zeros exactly zero."""
+    import dataclasses
+
+    from mrdesign.design.bound import BoundResult, observer_gains
+    from mrdesign.lmi.bound import Controller
+    from mrdesign.solvers.backends import SolveInfo
+
+    pl = paper_result.plant
+    F, L = paper_result.F, paper_result.L
+    M, N = pl.M, pl.N_d
+    rng = np.random.default_rng(3)
+    d = np.exp(rng.standard_normal(N))
+    Y = np.array([np.eye(N) + 0.1 * (G @ G.T) for G in rng.standard_normal((M, N, N))])
+    S = np.array([np.eye(N) * 2 + 0.1 * (G + G.T) for G in rng.standard_normal((M, N, N))])
+    X = S + np.linalg.inv(Y)
+    Si = np.linalg.inv(S)
+    nxt = (np.arange(M) + 1) % M
+    Cc = -F @ (d[:, None] * S)                                 # u = -F x̂ = -F D S x_c
+    Bc = Si[nxt] @ (L / d[None, :, None])                      # x_c(k+1) ∋ S⁻¹ D⁻¹ L y
+    ctrl = Controller(Ac=np.zeros((M, N, N)), Bc=Bc, Cc=Cc, Dc=np.zeros((M, pl.m, pl.q)))
+    r = BoundResult(gamma=1.0, direct=False, controller=ctrl, lifted_hinf_norm=1.0,
+                    rho_closed_loop=0.5, info=SolveInfo("bound", "optimal", None), X=X, Y=Y, scaling=d)
+    Fr, Lr = observer_gains(pl, r)
+    np.testing.assert_allclose(Fr, F, rtol=1e-9, atol=1e-9 * np.abs(F).max())
+    np.testing.assert_allclose(Lr, L, rtol=1e-9, atol=1e-9 * np.abs(L).max())
+    assert np.all(Fr[pl.T == 0] == 0.0) and np.all(np.swapaxes(Lr, 1, 2)[pl.S == 0] == 0.0)
+    assert observer_gains(pl, dataclasses.replace(r, direct=True)) is None
+    assert observer_gains(pl, dataclasses.replace(r, X=None)) is None
+
+
+def test_the_bound_controller_read_as_observer_based_is_a_start(paper_result):
+    """On the paper the reading of the bound's controller is a stabilising observer-based
+    design whose exact norm is above γ* (it cannot beat the bound) and below the initial gains
+    of Theorems 5.2 and 5.3."""
+    from mrdesign.design.bound import observer_gains
+    from mrdesign.plant.lifting import lifted_norm
+    from mrdesign.plant.periodic import closed_loop, monodromy, spectral_radius
+
+    pl, E1k, E2k = paper_result.plant, paper_result.E1k, paper_result.E2k
+    r = bound(pl, E1k, E2k)
+    F, L = observer_gains(pl, r)
+    Acl, Bcl = closed_loop(pl, F, L)
+    assert spectral_radius(monodromy(Acl)) < 1
+    nu = lifted_norm(Acl, Bcl, E1k, E2k)
+    assert r.gamma * (1 - 1e-6) <= nu < paper_result.gamma_history[0]

@@ -35,18 +35,19 @@ def test_the_lowest_verified_gamma_is_kept():
 
 
 def test_two_starts_keep_the_better_and_report_both(tmp_path):
-    """specs/lateral.yaml (an L-1011 model), 20 iterations, 2 starts: each start's γ is the
-    γ of that start run alone (start 1's initial gains from other state weights), the kept
-    design is the lower, and the JSON and the synth table carry both."""
+    """specs/lateral.yaml (an L-1011 model, 2 starts), 20 iterations: each start's γ is the
+    γ of that start run alone (start 1's initial gains from the optimality bound's
+    controller), the kept design is the lower, and the JSON and the synth table carry both."""
     from typer.testing import CliRunner
 
     from mrdesign.cli import app
 
-    spec = load_spec(SPECS / "lateral.yaml")
-    two = dataclasses.replace(spec, design=dataclasses.replace(spec.design, starts=2))
+    two = load_spec(SPECS / "lateral.yaml")
+    assert two.design.starts == 2
     r = synthesize(two, iterations=20)
-    alone = [_synthesize(spec, None, 20, None, None, 1, None, DEFAULTS, j) for j in (0, 1)]
+    alone = [_synthesize(two, None, 20, None, None, 1, None, DEFAULTS, j) for j in (0, 1)]
     assert [s["start"] for s in r.starts] == [0, 1]
+    assert [s["initial"] for s in r.starts] == ["theorems", "bound"]
     for s, a in zip(r.starts, alone):
         assert s["gamma"] == pytest.approx(a.gamma, rel=1e-9) and s["verified"] == a.ok
     assert alone[0].gamma != pytest.approx(alone[1].gamma, rel=1e-6)   # other paths
@@ -54,8 +55,7 @@ def test_two_starts_keep_the_better_and_report_both(tmp_path):
     assert r.start == k and r.gamma == pytest.approx(alone[k].gamma, rel=1e-9) and r.ok
     assert np.allclose(r.F, alone[k].F, rtol=0, atol=1e-12)
 
-    text = (SPECS / "lateral.yaml").read_text().replace("iterations: 60",
-                                                        "iterations: 20\n  starts: 2")
+    text = (SPECS / "lateral.yaml").read_text().replace("iterations: 60", "iterations: 20")
     path = tmp_path / "two.yaml"
     path.write_text(text)
     res = CliRunner().invoke(app, ["synth", str(path), "--no-bound", "--out",
@@ -66,11 +66,49 @@ def test_two_starts_keep_the_better_and_report_both(tmp_path):
     assert doc["starts"]["requested"] == 2 and doc["starts"]["kept"] == k
     assert [x["gamma"] for x in doc["starts"]["runs"]] == pytest.approx(
         [a.gamma for a in alone], rel=1e-9)
+    assert doc["initial_gains"]["from"] == alone[k].initial
+
+
+def test_start_1_from_the_bound_reaches_near_it():
+    """specs/lateral.yaml, 60 iterations: start 1, from the bound's controller read as
+    observer-based, ends within 1e-2 of γ* (measured: 1.0009; start 0 from the theorems
+    1.02-1.03, by the CPU's rounding), never below it."""
+    from mrdesign.design.bound import bound_summary
+
+    spec = load_spec(SPECS / "lateral.yaml")
+    r = _synthesize(spec, None, None, None, None, 1, None, DEFAULTS, 1)
+    assert r.initial == "bound" and r.ok
+    doc, _ = bound_summary(r.plant, r.E1k, r.E2k)
+    assert doc["reliable"]
+    assert doc["gamma_sdp"] * (1 - 1e-6) <= r.gamma <= 1.01 * doc["gamma_bound"]
+
+
+@pytest.mark.parametrize("case", ["z uses e", "bound_start off"])
+def test_start_1_without_the_bound_is_the_weighted_theorems(paper_spec, case):
+    """Where the bound does not apply (z depends on e) or settings.bound_start is off, start 1
+    is the theorems in start 1's weights."""
+    import yaml
+
+    from mrdesign.spec import spec_from_dict
+
+    settings = DEFAULTS
+    spec = paper_spec
+    if case == "z uses e":
+        data = yaml.safe_load(paper_spec.source_text)
+        data["evaluation"] = {"E1": [[0, 0, 0, 1, 0, 0]]}
+        spec = spec_from_dict(data)
+    else:
+        settings = dataclasses.replace(DEFAULTS, bound_start=False)
+    r = _synthesize(spec, None, 0, None, None, 1, None, settings, 1)
+    assert r.initial == "theorems"
+    w = _synthesize(spec, None, 0, None, None, 1, None,
+                    dataclasses.replace(settings, bound_start=False), 1)
+    assert r.gamma_history[0] == w.gamma_history[0]
 
 
 def test_one_start_is_the_single_design():
     spec = load_spec(SPECS / "lateral.yaml")
-    assert spec.design.starts == 1
+    spec = dataclasses.replace(spec, design=dataclasses.replace(spec.design, starts=1))
     r = synthesize(spec, iterations=5)
     assert r.starts == [] and r.start == 0
 
