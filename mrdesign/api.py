@@ -284,15 +284,34 @@ def plot_design(d: LoadedDesign, spec, trace, directory: str | Path) -> list[Pat
 
 
 def _start_bound(spec, settings: Settings = DEFAULTS):
-    """(executor, future of the bound document without its gap) for this spec's plant."""
+    """(executor, future of the bound document without its gap, gains) for this spec's
+    plant; ``gains()`` waits for the bound and returns its controller read as observer-based
+    (:func:`mrdesign.design.bound.observer_gains`), or None: start 1's initial gains when
+    ``design.starts`` > 1."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from mrdesign.design.bound import bound_summary
+    from mrdesign.design.bound import bound_summary, observer_gains
     from mrdesign.plant.periodic import plant_from_spec
 
     plant, _, E1k, E2k = plant_from_spec(spec)
+    box: dict = {}
+
+    def solve():
+        doc, r = bound_summary(plant, E1k, E2k, settings=settings)
+        box["gains"] = None if r is None else observer_gains(plant, r)
+        return doc
+
     pool = ThreadPoolExecutor(1, thread_name_prefix="mrdesign-bound")
-    return pool, pool.submit(lambda: bound_summary(plant, E1k, E2k, settings=settings)[0])
+    future = pool.submit(solve)
+
+    def gains():
+        try:
+            future.result()
+        except Exception:               # noqa: BLE001 - no bound, no start from it
+            return None
+        return box.get("gains")
+
+    return pool, future, gains
 
 
 def _known(future) -> float | None:
@@ -318,7 +337,8 @@ def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
     The bound depends on the plant only, so it is computed in a second thread while
     Algorithm 1 runs: its SDP solve (Clarabel releases the GIL) overlaps the design; its
     assembly in Python does not (on the paper the command takes about the same time with and
-    without the bound)."""
+    without the bound). With ``design.starts`` > 1, start 1 starts from its controller once
+    it is there (instead of solving the same SDP again)."""
     from mrdesign.design.algorithm import synthesize
     from mrdesign.io.results import write_design
     from mrdesign.spec import load_spec
@@ -332,6 +352,7 @@ def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
         result = synthesize(s, progress=progress, iterations=iterations,
                             workers="auto" if workers is None else workers, phase=phase,
                             bound=None if pending is None else lambda: _known(pending[1]),
+                            bound_gains=None if pending is None else pending[2],
                             settings=settings)
     except BaseException:
         if pending is not None:
@@ -351,7 +372,7 @@ def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
     if pending is not None:
         from mrdesign.design.bound import with_gap
 
-        pool, future = pending
+        pool, future, _ = pending
         try:
             if phase and not future.done():
                 phase("optimality bound")

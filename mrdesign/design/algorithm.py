@@ -77,6 +77,14 @@ Phase = Callable[[str], None]
 Bound = Callable[[], "float | None"]
 
 
+#: bound_gains() waits for the optimality bound and returns its controller read as
+#: observer-based, (F, L) in the spec's plant coordinates, or None
+BoundGains = Callable[[], "tuple[np.ndarray, np.ndarray] | None"]
+
+#: _synthesize's ``gains`` when start 1 solves the bound's SDP itself
+OWN = "own"
+
+
 def default_workers(M: int, N_d: int, fast: bool = False, settings: Settings = DEFAULTS) -> int:
     """Worker processes for Problem 1's blocks: the CPUs for large problems, else 1; always
     1 with the barrier method (``fast``), which solves all blocks in one batched computation
@@ -91,6 +99,7 @@ def default_workers(M: int, N_d: int, fast: bool = False, settings: Settings = D
 def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | None = None,
                backend: str | None = None, workers: int | str = 1,
                phase: Phase | None = None, bound: Bound | None = None,
+               bound_gains: BoundGains | None = None,
                settings: Settings = DEFAULTS) -> DesignResult:
     """Run Algorithm 1 on a validated spec, every tolerance and heuristic from ``settings``.
 
@@ -107,6 +116,8 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
     ``bound()`` returns the optimality bound γ* once it is known (None before; computed
     beside the design by :func:`mrdesign.api.synth_file`): ``design.iterations: auto`` then
     also stops when γ is within ``settings.auto_gap`` of it (start 0 only).
+    ``bound_gains()`` gives start 1 the bound's controller read as observer-based once the
+    bound is done (without it, start 1 solves the bound's SDP itself).
     """
     plant = plant_from_spec(spec)[0]
     fast = (spec.design.fast and (backend or backend_for_solver(spec.design.solver)) == "clarabel"
@@ -118,7 +129,7 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
             from mrdesign.design.starts import synthesize_starts
 
             return synthesize_starts(spec, spec.design.starts, progress, iterations, backend,
-                                     phase, settings, bound)
+                                     phase, settings, bound, bound_gains)
         if n == 1 or spec.design.formulation == "cyclic":
             return _synthesize(spec, progress, iterations, backend, None, 1, phase, settings,
                                bound=bound)
@@ -158,7 +169,10 @@ def _synthesize_pool(spec, progress, iterations, backend, n: int, phase=None,
 
 def _synthesize(spec, progress, iterations, backend, pool, n_workers,
                 phase=None, settings: Settings = DEFAULTS, start: int = 0,
-                bound=None) -> DesignResult:
+                bound=None, gains=OWN) -> DesignResult:
+    """One start of Algorithm 1. ``gains``: start 1's gains from the bound, (F, L) in the
+    spec's plant coordinates or None (none to be had); :data:`OWN` solves the bound's SDP
+    here."""
     t0 = time.perf_counter()
     opts = spec.design
     i_max = opts.iterations if iterations is None else iterations
@@ -187,7 +201,10 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers,
     if start == 1 and settings.bound_start:
         # start 1: the optimality bound's controller read as observer-based, when its norm is
         # the lower one (else the weighted theorems, as for the starts after it)
-        gains = _bound_gains(plant_b, E1k_b, E2k, be, settings)
+        if isinstance(gains, str):              # OWN
+            gains = _bound_gains(plant_b, E1k_b, E2k, be, settings)
+        elif gains is not None:                 # x = D x_b: F_b = F D, L_b = D⁻¹ L
+            gains = gains[0] * d[None, None, :], gains[1] / d[None, :, None]
         gamma_b = run.norm(*gains) if gains is not None else np.inf
         if gamma_b < gamma:
             (F, L), gamma, initial = gains, gamma_b, "bound"

@@ -21,17 +21,23 @@ from __future__ import annotations
 import multiprocessing
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 from mrdesign.design.result import DesignResult
 from mrdesign.solvers.blas import shared_threads
 from mrdesign.settings import DEFAULTS, Settings
 
 
-def _one(spec, iterations, backend, settings, start) -> DesignResult:
+def _one(spec, iterations, backend, settings, start, gains="own") -> DesignResult:
     from mrdesign.design.algorithm import _synthesize
 
-    return _synthesize(spec, None, iterations, backend, None, 1, None, settings, start)
+    return _synthesize(spec, None, iterations, backend, None, 1, None, settings, start,
+                       gains=gains)
+
+
+def _warm() -> None:
+    """A worker's imports, done before its start arrives."""
+    import mrdesign.design.algorithm  # noqa: F401
 
 
 def summary(j: int, r: DesignResult | None, seconds: float, error: str | None = None) -> dict:
@@ -53,10 +59,13 @@ def best(results: list[tuple[int, DesignResult | None]]) -> int:
 
 
 def synthesize_starts(spec, starts: int, progress=None, iterations=None, backend=None,
-                      phase=None, settings: Settings = DEFAULTS, bound=None) -> DesignResult:
+                      phase=None, settings: Settings = DEFAULTS, bound=None,
+                      bound_gains=None) -> DesignResult:
     """``starts`` starts of Algorithm 1 (module docstring); the kept design carries
     ``starts`` (each start's γ, status, verification, iterations and time) and
-    ``start``, its own index."""
+    ``start``, its own index. ``bound_gains()`` (blocking: the bound's controller read as
+    observer-based, or None) is start 1's, which is submitted once it returns; without it
+    start 1 solves the bound's SDP itself."""
     from mrdesign.design.algorithm import _synthesize, _worker_init
     from mrdesign.errors import MrDesignError
 
@@ -66,7 +75,16 @@ def synthesize_starts(spec, starts: int, progress=None, iterations=None, backend
     pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init)
     t0 = time.perf_counter()
     futures = {j: pool.submit(_one, spec, iterations, backend, settings, j)
-               for j in range(1, starts)}
+               for j in range(2 if bound_gains is not None else 1, starts)}
+    waiter = None
+    if bound_gains is not None:
+        # start 1 waits for the bound computed beside the design, in a thread of this process;
+        # its worker starts now (spawned from this thread, its imports done while it waits)
+        pool.submit(_warm)
+        waiter = ThreadPoolExecutor(1, thread_name_prefix="mrdesign-start-1")
+        futures = {1: waiter.submit(lambda: pool.submit(_one, spec, iterations, backend,
+                                                        settings, 1, bound_gains()).result()),
+                   **futures}
     try:
         first = _synthesize(spec, progress, iterations, backend, None, 1, phase, settings, 0,
                             bound)
@@ -92,6 +110,8 @@ def synthesize_starts(spec, starts: int, progress=None, iterations=None, backend
         # not wait for the other starts)
         procs = list((getattr(pool, "_processes", None) or {}).values())
         pool.shutdown(wait=False, cancel_futures=True)
+        if waiter is not None:
+            waiter.shutdown(wait=False, cancel_futures=True)
         for p in procs:
             if p.is_alive():
                 p.terminate()

@@ -176,3 +176,25 @@ def test_iterations_accepts_a_count_or_auto(value, ok):
     else:
         with pytest.raises(SpecError, match="design.iterations"):
             spec_from_text(text)
+
+
+def test_start_1_takes_the_bound_computed_beside_the_design(tmp_path):
+    """mrdesign synth with the bound: start 1 starts from the bound solved in synth's own
+    thread (not a second solve): the same design as start 1 given those gains, and the
+    JSON's γ* is that bound's; given no gains, start 1 is the weighted theorems."""
+    from mrdesign.api import synth_file
+    from mrdesign.design.bound import bound, observer_gains
+    from mrdesign.plant.periodic import plant_from_spec
+
+    spec = load_spec(SPECS / "lateral.yaml")
+    _, _, doc = synth_file(SPECS / "lateral.yaml", tmp_path / "lat", iterations=20)
+    pl, _, E1k, E2k = plant_from_spec(spec)
+    b = bound(pl, E1k, E2k)
+    alone = _synthesize(spec, None, 20, None, None, 1, None, DEFAULTS, 1,
+                        gains=observer_gains(pl, b))
+    run1 = doc["starts"]["runs"][1]
+    assert run1["initial"] == "bound" and alone.initial == "bound"
+    assert run1["gamma"] == pytest.approx(alone.gamma, rel=1e-9)
+    assert doc["gamma_bound"] == pytest.approx(b.lifted_hinf_norm, rel=1e-9)
+    none = _synthesize(spec, None, 0, None, None, 1, None, DEFAULTS, 1, gains=None)
+    assert none.initial == "theorems"
