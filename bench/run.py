@@ -193,17 +193,32 @@ def commit() -> str | None:
     return p.stdout.strip() or None
 
 
-def corpus(iterations: int | None, timeout: float, only: str = "") -> list[dict]:
+def _with_starts(spec: Path, starts: int, folder: Path) -> Path:
+    """A copy of ``spec`` in ``folder`` with design.starts = ``starts``."""
+    import yaml
+
+    data = yaml.safe_load(spec.read_text())
+    data.setdefault("design", {})["starts"] = starts
+    out = folder / spec.name
+    out.write_text(yaml.safe_dump(data, sort_keys=False))
+    return out
+
+
+def corpus(iterations: int | None, timeout: float, only: str = "",
+           starts: int | None = None) -> list[dict]:
     """Every plant of bench/plants/ (bench/plants/build.py makes them from bench/models/),
-    designed with the optimality bound, once each: the corpus table."""
+    designed with the optimality bound, once each: the corpus table. ``starts`` overrides
+    the specs' design.starts."""
     head = (f"{'plant':8} {'n':>3} {'m':>2} {'q':>2} {'M':>3} {'iter':>5} {'wall s':>8} "
             f"{'gamma':>11} {'gamma*':>11} {'gap':>8} {'status':>13} {'verified':>8}")
     print(head, flush=True)
     rows = []
+    tmp = tempfile.TemporaryDirectory()
     for spec in sorted((BENCH / "plants").glob("*.yaml")):
         if only not in spec.stem:
             continue
-        r = {"case": spec.stem, **run_case(spec, iterations, 1, timeout, bound=True)}
+        path = spec if starts is None else _with_starts(spec, starts, Path(tmp.name))
+        r = {"case": spec.stem, **run_case(path, iterations, 1, timeout, bound=True)}
         rows.append(r)
         if r["status"] in ("timeout", "failed"):
             print(f"{spec.stem:8} {r['status']} after {r['wall_s']:.1f} s "
@@ -215,6 +230,7 @@ def corpus(iterations: int | None, timeout: float, only: str = "") -> list[dict]
               f"{r['iterations']:>5} {r['wall_s']:>8.1f} {r['gamma']:>11.5g} "
               f"{f(r['gamma_bound'], '>11.5g')} {f(r['gap'], '>8.4f')} {r['status']:>13} "
               f"{'yes' if r['verified'] else 'NO':>8}", flush=True)
+    tmp.cleanup()
     return rows
 
 
@@ -239,18 +255,23 @@ def main() -> None:
                     "(bench/plants/) instead of the table: each plant designed with its bound")
     ap.add_argument("--corpus-iterations", type=int, default=None,
                     help="iterations of each corpus design [the specs' 60]")
+    ap.add_argument("--corpus-starts", type=int, default=None,
+                    help="design.starts of each corpus design, written to "
+                    "bench/results/corpus-startsK-MACHINE.json [the specs' 1]")
     ap.add_argument("--instructions", type=int, default=0, metavar="N",
                     help="also count the paper's instructions at N iterations and at 0 with "
                     "valgrind's callgrind (repeatable whatever the host does; ~2 minutes for "
                     "N = 20) [0: off]")
     args = ap.parse_args()
     if args.corpus:
-        rows = corpus(args.corpus_iterations, args.case_timeout, args.only)
+        k = args.corpus_starts
+        rows = corpus(args.corpus_iterations, args.case_timeout, args.only, k)
         m = machine()
         doc = {"date": time.strftime("%Y-%m-%d"), "commit": commit(), "machine": m,
-               "iterations": args.corpus_iterations, "rows": rows}
+               "iterations": args.corpus_iterations, "starts": k, "rows": rows}
+        name = f"corpus-{machine_id(m)}" if k is None else f"corpus-starts{k}-{machine_id(m)}"
         out = (Path(args.out) if args.out else None if args.only
-               else BENCH / "results" / f"corpus-{machine_id(m)}.json")
+               else BENCH / "results" / f"{name}.json")
         if out is not None:
             out.parent.mkdir(parents=True, exist_ok=True)
             out.write_text(json.dumps(doc, indent=2) + "\n")

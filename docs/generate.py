@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import re
+import statistics
 import sys
 from pathlib import Path
 
@@ -130,7 +131,8 @@ def bench_table() -> str | None:
 
 def corpus_table() -> str | None:
     """The newest corpus results (bench/run.py --corpus) as a Markdown table, or None."""
-    newest = _newest((ROOT / "bench" / "results").glob("corpus-*.json"))
+    newest = _newest(f for f in (ROOT / "bench" / "results").glob("corpus-*.json")
+                     if not f.name.startswith("corpus-starts"))
     if newest is None:
         return None
     doc, path = newest
@@ -148,6 +150,45 @@ def corpus_table() -> str | None:
         lines.append(_row(r["case"], r["n"], r["m"], r["q"], r["M"], r["iterations"],
                           f("wall_s", ".1f"), f("gamma", ".5g"), f("gamma_bound", ".5g"),
                           f("gap", ".4f"), r["status"], "yes" if r["verified"] else "**no**"))
+    return "\n".join(lines) + "\n"
+
+
+def corpus_starts_table() -> str | None:
+    """The newest multi-start corpus run (bench/run.py --corpus --corpus-starts K) beside
+    the one-start corpus run of the same machine, with the median and worst gaps and the
+    median time ratio; None when either is missing."""
+    results = ROOT / "bench" / "results"
+    newest = _newest(results.glob("corpus-starts*.json"))
+    if newest is None:
+        return None
+    doc, path = newest
+    one = results / f"corpus-{path.name.split('-', 2)[2]}"
+    if not one.exists():
+        return None
+    base = {r["case"]: r for r in json.loads(one.read_text())["rows"]}
+    k = doc["starts"]
+    lines = [_heading(f"bench/run.py --corpus --corpus-starts {k}", doc, path,
+                      f"; 1 start: `{one.relative_to(ROOT)}`"), "",
+             f"| plant | n | γ* | 1 start: γ/γ* | s | {k} starts: γ/γ* | s | status | verified |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    gaps1, gaps, ratios = [], [], []
+    for r in doc["rows"]:
+        b = base.get(r["case"], {})
+        if r.get("gap") is not None and b.get("gap") is not None:
+            gaps1.append(b["gap"])
+            gaps.append(r["gap"])
+        if r.get("status") not in ("timeout", "failed") and b.get("wall_s"):
+            ratios.append(r["wall_s"] / b["wall_s"])
+        lines.append(_row(r["case"], _cell(r.get("n"), "d"), _cell(r.get("gamma_bound"), ".5g"),
+                          _cell(b.get("gap"), ".4f"), _cell(b.get("wall_s"), ".1f"),
+                          _cell(r.get("gap"), ".4f"), _cell(r.get("wall_s"), ".1f"),
+                          r.get("status", "—"),
+                          "yes" if r.get("verified") else "**no**"))
+    if gaps:
+        lines += ["", f"- median gap: 1 start {statistics.median(gaps1):.4f}, {k} starts "
+                      f"{statistics.median(gaps):.4f}; worst: {max(gaps1):.4f}, {max(gaps):.4f} "
+                      f"({len(gaps)} plants with γ*)",
+                  f"- time of {k} starts / 1 start, median: {statistics.median(ratios):.2f}"]
     return "\n".join(lines) + "\n"
 
 
@@ -187,6 +228,8 @@ def outputs() -> dict[Path, str]:
            ROOT / "docs" / "settings.md": settings_page()}
     for path, name, table in ((ROOT / "README.md", "bench", bench_table()),
                               (ROOT / "bench" / "README.md", "corpus", corpus_table()),
+                              (ROOT / "bench" / "README.md", "corpus-starts",
+                               corpus_starts_table()),
                               (ROOT / "bench" / "README.md", "convergence",
                                convergence_table())):
         if table is not None:
