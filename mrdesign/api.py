@@ -285,12 +285,12 @@ def plot_design(d: LoadedDesign, spec, trace, directory: str | Path) -> list[Pat
 
 def _start_bound(spec, settings: Settings = DEFAULTS):
     """(executor, future of the bound document without its gap, gains) for this spec's
-    plant; ``gains()`` waits for the bound and returns its controller read as observer-based
-    (:func:`mrdesign.design.bound.observer_gains`), or None: start 1's initial gains when
-    ``design.starts`` > 1."""
+    plant; ``gains()`` waits for the bound and returns the observer-based readings of its
+    controller (:func:`mrdesign.design.bound.observer_starts`, perhaps none): start 1's
+    candidate initial gains when ``design.starts`` > 1."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from mrdesign.design.bound import bound_summary, observer_gains
+    from mrdesign.design.bound import bound_summary, observer_starts
     from mrdesign.plant.periodic import plant_from_spec
 
     plant, _, E1k, E2k = plant_from_spec(spec)
@@ -298,7 +298,7 @@ def _start_bound(spec, settings: Settings = DEFAULTS):
 
     def solve():
         doc, r = bound_summary(plant, E1k, E2k, settings=settings)
-        box["gains"] = None if r is None else observer_gains(plant, r)
+        box["gains"] = [] if r is None else observer_starts(plant, r, settings)
         return doc
 
     pool = ThreadPoolExecutor(1, thread_name_prefix="mrdesign-bound")
@@ -308,8 +308,8 @@ def _start_bound(spec, settings: Settings = DEFAULTS):
         try:
             future.result()
         except Exception:               # noqa: BLE001 - no bound, no start from it
-            return None
-        return box.get("gains")
+            return []
+        return box.get("gains", [])
 
     return pool, future, gains
 

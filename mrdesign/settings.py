@@ -134,6 +134,12 @@ class Settings:
     bound_start: bool = _s(True, "start 1 (design.starts >= 2) starts from the optimality "
                                  "bound's controller read as observer-based, when its norm "
                                  "is lower than the theorems' gains")
+    observer_form_newton: int = _s(10, "Newton steps on the periodic Riccati equation that "
+                                       "writes the bound's controller as observer-based")
+    observer_form_rtol: float = _s(1e-9, "... whose relative residual must end below this "
+                                         "(else the storage-minimising estimate is used)")
+    observer_form_max_unknowns: int = _s(5000, "... Newton only up to this many unknowns "
+                                               "M N_d² (a dense Jacobian)")
     auto_rtol: float = _s(1e-5, "design.iterations: auto stops when γ fell by less than this "
                                 "(relative) over the last auto_window iterations")
     auto_window: int = _s(10, "iterations over which auto_rtol is measured")

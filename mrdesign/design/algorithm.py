@@ -77,9 +77,9 @@ Phase = Callable[[str], None]
 Bound = Callable[[], "float | None"]
 
 
-#: bound_gains() waits for the optimality bound and returns its controller read as
-#: observer-based, (F, L) in the spec's plant coordinates, or None
-BoundGains = Callable[[], "tuple[np.ndarray, np.ndarray] | None"]
+#: bound_gains() waits for the optimality bound and returns the observer-based readings of
+#: its controller, a list of (F, L) in the spec's plant coordinates (perhaps empty)
+BoundGains = Callable[[], "list[tuple[np.ndarray, np.ndarray]]"]
 
 #: _synthesize's ``gains`` when start 1 solves the bound's SDP itself
 OWN = "own"
@@ -170,9 +170,8 @@ def _synthesize_pool(spec, progress, iterations, backend, n: int, phase=None,
 def _synthesize(spec, progress, iterations, backend, pool, n_workers,
                 phase=None, settings: Settings = DEFAULTS, start: int = 0,
                 bound=None, gains=OWN) -> DesignResult:
-    """One start of Algorithm 1. ``gains``: start 1's gains from the bound, (F, L) in the
-    spec's plant coordinates or None (none to be had); :data:`OWN` solves the bound's SDP
-    here."""
+    """One start of Algorithm 1. ``gains``: start 1's candidate gains from the bound, a list
+    of (F, L) in the spec's plant coordinates; :data:`OWN` solves the bound's SDP here."""
     t0 = time.perf_counter()
     opts = spec.design
     i_max = opts.iterations if iterations is None else iterations
@@ -197,23 +196,36 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers,
     run.note("initial", info)
     F, L = unscale_gains(F, L, w)
     gamma = run.norm(F, L)
-    initial = "theorems"
+    initial, P = "theorems", None
     if start == 1 and settings.bound_start:
-        # start 1: the optimality bound's controller read as observer-based, when its norm is
-        # the lower one (else the weighted theorems, as for the starts after it)
+        # start 1: the optimality bound's controller read as observer-based (exactly, else
+        # approximately), the first reading whose norm is below the theorems' gains' and
+        # whose loop the analysis solves at once (near γ* the exact one can have gains of
+        # 1e3-1e4); else the weighted theorems, as for the starts after it
         if isinstance(gains, str):              # OWN
             gains = _bound_gains(plant_b, E1k_b, E2k, be, settings)
-        elif gains is not None:                 # x = D x_b: F_b = F D, L_b = D⁻¹ L
-            gains = gains[0] * d[None, None, :], gains[1] / d[None, :, None]
-        gamma_b = run.norm(*gains) if gains is not None else np.inf
-        if gamma_b < gamma:
-            (F, L), gamma, initial = gains, gamma_b, "bound"
+        else:                                   # x = D x_b: F_b = F D, L_b = D⁻¹ L
+            gains = [(Fg * d[None, None, :], Lg / d[None, :, None]) for Fg, Lg in gains or []]
+        for Fg, Lg in gains:
+            gamma_g = run.norm(Fg, Lg)
+            if not gamma_g < gamma:
+                continue
+            try:
+                gamma_lmi, P = run.analysis(Fg, Lg, gamma_g, 0, quick=True)
+            except SolverError as exc:
+                run.retries.append({"iteration": 0, "step": "analysis", "status": exc.status,
+                                    "outcome": "a reading of the bound's controller not "
+                                    "analysed; not used as the start"})
+                continue
+            F, L, gamma, initial = Fg, Lg, gamma_g, "bound"
+            break
     t_init = time.perf_counter()
 
     if not np.isfinite(gamma):
         raise SolverError("initial gains (Theorems 5.2, 5.3)", "unstable",
                           "the initial closed loop is not stable")
-    gamma_lmi, P = run.analysis(F, L, gamma, 0)
+    if P is None:
+        gamma_lmi, P = run.analysis(F, L, gamma, 0)
     history, lmi_history = [gamma], [gamma_lmi]
     iterates = [(F, L, P)]          # iterate i's gains and P, for falling back at the end
     p1_statuses: list[str] = []
@@ -282,17 +294,17 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers,
 
 
 def _bound_gains(plant, E1k, E2k, backend: str, settings: Settings = DEFAULTS):
-    """(F, L) of the optimality bound's controller read as observer-based
-    (:func:`mrdesign.design.bound.observer_gains`) on ``plant``; None when the bound does not
-    apply (E12 ≠ 0), its SDP fails or there is no reading."""
-    from mrdesign.design.bound import bound, observer_gains
+    """The observer-based readings of the optimality bound's controller on ``plant``
+    (:func:`mrdesign.design.bound.observer_starts`); none when the bound does not apply
+    (E12 ≠ 0) or its SDP fails."""
+    from mrdesign.design.bound import bound, observer_starts
     from mrdesign.errors import MrDesignError
 
     try:
         r = bound(plant, E1k, E2k, backend=backend, settings=settings)
     except MrDesignError:
-        return None
-    return observer_gains(plant, r)
+        return []
+    return observer_starts(plant, r, settings)
 
 
 def _fall(history: list[float], w: int) -> float | None:

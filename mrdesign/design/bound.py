@@ -9,9 +9,10 @@ is checked with the lifted H∞ norm.
 Valid when z does not depend on the estimation error (E12 = 0: the ``state`` and ``output``
 presets); otherwise :class:`BoundNotApplicable` is raised.
 
-The optimal controller read as an observer-based one (:func:`observer_gains`) is a start for
-Algorithm 1 (``design.starts`` ≥ 2): its γ is near γ*, and from it Algorithm 1 reaches optima
-that the initial gains of Theorems 5.2 and 5.3 do not lead to.
+The optimal controller written as an observer-based one (:func:`observer_gains`, exactly
+when :mod:`mrdesign.design.observer_form` finds the form) is a start for Algorithm 1
+(``design.starts`` ≥ 2): it starts at γ*, where the initial gains of Theorems 5.2 and 5.3
+can lead to local optima several percent above it.
 """
 
 from __future__ import annotations
@@ -81,27 +82,47 @@ def bound(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, direct: bool = F
                        scaling=d)
 
 
-def observer_gains(plant: DesignPlant, r: BoundResult) -> tuple[np.ndarray, np.ndarray] | None:
-    """The bound's controller read as an observer-based one on ``plant`` (the plant given to
-    :func:`bound`): (F, L) with u = -F_k x̂, x̂(k+1) = A_k x̂ + B_k u + L_k (y - C_k x̂), or
-    None when there is no such reading (no direct term, X - Y⁻¹ invertible).
+def observer_starts(plant: DesignPlant, r: BoundResult,
+                    settings: Settings = DEFAULTS) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Start 1's candidates from the bound: its controller written exactly as observer-based
+    (when :func:`observer_gains` finds that form), then the storage-minimising reading."""
+    out = [g for g in (observer_gains(plant, r, settings),
+                       observer_gains(plant, r, settings, exact=False)) if g is not None]
+    if len(out) == 2 and all(np.array_equal(a, b) for a, b in zip(*out)):
+        out = out[:1]
+    return out
 
-    The estimate is x̂_k = D S_k x_c with S_k = X_k - Y_k⁻¹ (in the SDP's coordinates
-    x = D x_b): for a given controller state, the plant state that minimises the closed
-    loop's storage [x_b; x_c]' [Y N; N' ⋆] [x_b; x_c] (N = I - Y X, the SDP's change of
-    variables). Then u = C_c x_c gives F_k = -C_c,k S_k⁻¹ D⁻¹, and the term of y in
-    x̂(k+1) = D S_{k+1} x_c(k+1) gives L_k = D S_{k+1} B_c,k. The controller's
-    A_c is not observer-based in general, so these gains are a start, not the bound's loop.
-    Entries the schedule holds at zero (actuators not updated at k, sensors not read) are
-    zero."""
+
+def observer_gains(plant: DesignPlant, r: BoundResult, settings: Settings = DEFAULTS,
+                   exact: bool = True) -> tuple[np.ndarray, np.ndarray] | None:
+    """The bound's controller written as an observer-based one on ``plant`` (the plant given
+    to :func:`bound`): (F, L) with u = -F_k x̂, x̂(k+1) = A_k x̂ + B_k u + L_k (y - C_k x̂), or
+    None when there is none (a direct term, no invertible estimate).
+
+    In the SDP's coordinates x = D x_b the estimate is x̂_b = S_k x_c with S from
+    :func:`mrdesign.design.observer_form.observer_form`: an exact solution of its periodic
+    Riccati equation when one is found near the reference S_k = X_k - Y_k⁻¹ (for a given
+    controller state, the plant state that minimises the closed loop's storage
+    [x_b; x_c]' [Y N; N' ⋆] [x_b; x_c], N = I - Y X); then the observer-based loop *is*
+    the bound's loop. Else (or with ``exact`` False) that reference itself, an approximate
+    reading. Then
+    F_k = -C_c,k S_k⁻¹ D⁻¹ and L_k = D S_{k+1} B_c,k. Entries the schedule holds at zero
+    (actuators not updated at k, sensors not read, whose columns of B_k and rows of C_k are
+    zero) are zero."""
+    from mrdesign.design.observer_form import observer_form
+
     if r.X is None or r.direct:
         return None
     M = plant.M
+    d = r.scaling
+    ctrl = r.controller
+    A = plant.Ak / d[None, :, None] * d[None, None, :]          # D⁻¹ A D, D⁻¹ B, C D
+    B, C = plant.Bk / d[None, :, None], plant.Ck * d[None, None, :]
     try:
         S = r.X - np.linalg.inv(r.Y)
-        ctrl = r.controller
+        if exact:
+            S, _ = observer_form(A, B, C, ctrl.Ac, ctrl.Bc, ctrl.Cc, S, settings)
         F = -np.linalg.solve(np.swapaxes(S, 1, 2), np.swapaxes(ctrl.Cc, 1, 2))
-        d = r.scaling
         F = np.swapaxes(F, 1, 2) / d[None, None, :]      # -C_c S⁻¹ D⁻¹, batched
         L = d[None, :, None] * (S[(np.arange(M) + 1) % M] @ ctrl.Bc)
     except np.linalg.LinAlgError:

@@ -195,8 +195,8 @@ def test_the_reported_bound_is_attained_and_the_sdp_value_kept_beside_it():
 
 def test_observer_gains_read_an_observer_based_controller_back(paper_result):
     """A bound result made from a known observer-based controller, x_c = S⁻¹ D⁻¹ x̂ with a
-    periodic symmetric S_k = X_k - Y_k⁻¹ and a scaling D: observer_gains returns its F and L,
-    with the schedule's zeros exactly zero."""
+    periodic symmetric S_k = X_k - Y_k⁻¹ and a scaling D: the storage reading returns its F
+    and L, with the schedule's zeros exactly zero."""
     import dataclasses
 
     from mrdesign.design.bound import BoundResult, observer_gains
@@ -218,7 +218,7 @@ def test_observer_gains_read_an_observer_based_controller_back(paper_result):
     ctrl = Controller(Ac=np.zeros((M, N, N)), Bc=Bc, Cc=Cc, Dc=np.zeros((M, pl.m, pl.q)))
     r = BoundResult(gamma=1.0, direct=False, controller=ctrl, lifted_hinf_norm=1.0,
                     rho_closed_loop=0.5, info=SolveInfo("bound", "optimal", None), X=X, Y=Y, scaling=d)
-    Fr, Lr = observer_gains(pl, r)
+    Fr, Lr = observer_gains(pl, r, exact=False)
     np.testing.assert_allclose(Fr, F, rtol=1e-9, atol=1e-9 * np.abs(F).max())
     np.testing.assert_allclose(Lr, L, rtol=1e-9, atol=1e-9 * np.abs(L).max())
     assert np.all(Fr[pl.T == 0] == 0.0) and np.all(np.swapaxes(Lr, 1, 2)[pl.S == 0] == 0.0)
@@ -241,3 +241,49 @@ def test_the_bound_controller_read_as_observer_based_is_a_start(paper_result):
     assert spectral_radius(monodromy(Acl)) < 1
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     assert r.gamma * (1 - 1e-6) <= nu < paper_result.gamma_history[0]
+
+
+def test_observer_form_finds_the_estimate_of_a_disguised_observer(paper_result):
+    """An observer-based design in random periodic controller coordinates x_c = T_k x̂:
+    observer_form solves the periodic Riccati equation (from a reference 10 % off), and the
+    gains it reads give a loop with the design's exact norm (whichever modes it gave A - LC)."""
+    from mrdesign.design.observer_form import observer_form, riccati_residual
+    from mrdesign.plant.lifting import lifted_norm
+    from mrdesign.plant.periodic import closed_loop
+
+    pl, F, L = paper_result.plant, paper_result.F, paper_result.L
+    A, B, C = pl.Ak, pl.Bk, pl.Ck
+    M, N = pl.M, pl.N_d
+    rng = np.random.default_rng(5)
+    T = np.eye(N) + 0.3 * rng.standard_normal((M, N, N))
+    Ti = np.linalg.inv(T)
+    nxt = (np.arange(M) + 1) % M
+    Ac = T[nxt] @ (A - B @ F - L @ C) @ Ti
+    Bc, Cc = T[nxt] @ L, -F @ Ti
+    assert np.abs(riccati_residual(A, B, C, Ac, Bc, Cc, Ti)).max() < 1e-12
+    S, exact = observer_form(A, B, C, Ac, Bc, Cc, Ti * (1 + 0.1 * rng.standard_normal(Ti.shape)))
+    assert exact
+    R = riccati_residual(A, B, C, Ac, Bc, Cc, S)
+    assert np.linalg.norm(R) <= 1e-9 * max(1.0, np.linalg.norm(S))
+    Fr = -Cc @ np.linalg.inv(S)
+    Lr = S[nxt] @ Bc
+    want = lifted_norm(*closed_loop(pl, F, L), paper_result.E1k, paper_result.E2k)
+    got = lifted_norm(*closed_loop(pl, Fr, Lr), paper_result.E1k, paper_result.E2k)
+    assert got == pytest.approx(want, rel=1e-7)
+
+
+def test_the_exact_reading_of_the_bound_is_the_bound_loop():
+    """specs/lateral.yaml: the bound's controller written exactly as observer-based gives a
+    loop whose exact norm is the recovered controller's (the bound's loop), below the
+    storage reading's."""
+    from mrdesign.design.bound import observer_gains
+    from mrdesign.plant.lifting import lifted_norm
+    from mrdesign.plant.periodic import closed_loop
+    from mrdesign.spec import load_spec
+
+    pl, _, E1k, E2k = plant_from_spec(load_spec(SPECS / "lateral.yaml"))
+    r = bound(pl, E1k, E2k)
+    exact = lifted_norm(*closed_loop(pl, *observer_gains(pl, r)), E1k, E2k)
+    approx = lifted_norm(*closed_loop(pl, *observer_gains(pl, r, exact=False)), E1k, E2k)
+    assert exact == pytest.approx(r.lifted_hinf_norm, rel=1e-6)
+    assert exact < approx

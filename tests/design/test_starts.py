@@ -70,9 +70,9 @@ def test_two_starts_keep_the_better_and_report_both(tmp_path):
 
 
 def test_start_1_from_the_bound_reaches_near_it():
-    """specs/lateral.yaml, 60 iterations: start 1, from the bound's controller read as
-    observer-based, ends within 1e-2 of γ* (measured: 1.0009; start 0 from the theorems
-    1.02-1.03, by the CPU's rounding), never below it."""
+    """specs/lateral.yaml, 60 iterations: start 1, from the bound's controller written as
+    observer-based, ends within 1e-3 of γ* (start 0, from the theorems, 1.5-3 % above it,
+    by the CPU's rounding), and not below the SDP's value beyond its tolerance."""
     from mrdesign.design.bound import bound_summary
 
     spec = load_spec(SPECS / "lateral.yaml")
@@ -80,7 +80,9 @@ def test_start_1_from_the_bound_reaches_near_it():
     assert r.initial == "bound" and r.ok
     doc, _ = bound_summary(r.plant, r.E1k, r.E2k)
     assert doc["reliable"]
-    assert doc["gamma_sdp"] * (1 - 1e-6) <= r.gamma <= 1.01 * doc["gamma_bound"]
+    # γ* is the recovered controller's norm, and Algorithm 1 may end a little below it; the
+    # SDP's value bounds every controller from below up to its margin (bound_rtol)
+    assert doc["gamma_sdp"] * (1 - DEFAULTS.bound_rtol) <= r.gamma <= 1.001 * doc["gamma_bound"]
 
 
 @pytest.mark.parametrize("case", ["z uses e", "bound_start off"])
@@ -183,7 +185,7 @@ def test_start_1_takes_the_bound_computed_beside_the_design(tmp_path):
     thread (not a second solve): the same design as start 1 given those gains, and the
     JSON's γ* is that bound's; given no gains, start 1 is the weighted theorems."""
     from mrdesign.api import synth_file
-    from mrdesign.design.bound import bound, observer_gains
+    from mrdesign.design.bound import bound, observer_starts
     from mrdesign.plant.periodic import plant_from_spec
 
     spec = load_spec(SPECS / "lateral.yaml")
@@ -191,7 +193,7 @@ def test_start_1_takes_the_bound_computed_beside_the_design(tmp_path):
     pl, _, E1k, E2k = plant_from_spec(spec)
     b = bound(pl, E1k, E2k)
     alone = _synthesize(spec, None, 20, None, None, 1, None, DEFAULTS, 1,
-                        gains=observer_gains(pl, b))
+                        gains=observer_starts(pl, b))
     run1 = doc["starts"]["runs"][1]
     assert run1["initial"] == "bound" and alone.initial == "bound"
     assert run1["gamma"] == pytest.approx(alone.gamma, rel=1e-9)
