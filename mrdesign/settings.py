@@ -121,7 +121,7 @@ class Settings:
     # -- Algorithm 1 ---------------------------------------------------------------------------
     accept_rtol: float = _s(1e-7, "a proposal whose exact γ exceeds the previous γ by more "
                                   "than this (relative) is refused")
-    settled_rtol: float = _s(1e-5, "an optimal Problem 1 refused but within this of γ has "
+    settled_rtol: float = _s(1e-4, "an optimal Problem 1 refused but within this of γ has "
                                    "converged for that P: its other solvers are skipped")
     flat_rtol: float = _s(1e-6, "when Problem 1 finds nothing below γ after γ fell by less "
                                 "than this (relative) over the last flat_window iterations, "
