@@ -116,8 +116,8 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
     ``bound()`` returns the optimality bound γ* once it is known (None before; computed
     beside the design by :func:`mrdesign.api.synth_file`): ``design.iterations: auto`` then
     also stops when γ is within ``settings.auto_gap`` of it (start 0 only).
-    ``bound_gains()`` gives start 1 the bound's controller read as observer-based once the
-    bound is done (without it, start 1 solves the bound's SDP itself).
+    ``bound_gains()`` gives start 1 the observer-based readings of the bound's controller
+    once the bound is done (without it, start 1 solves the bound's SDP itself).
     """
     plant = plant_from_spec(spec)[0]
     fast = (spec.design.fast and (backend or backend_for_solver(spec.design.solver)) == "clarabel"

@@ -4,8 +4,9 @@ design is kept.
 Algorithm 1 is a descent method on a non-convex problem: from other initial gains it ends at
 another local optimum, and on some plants (the corpus' aircraft models) the best of a few
 starts is much closer to γ* than the first. Start 1 starts from the optimality bound's
-controller read as observer-based (:func:`mrdesign.design.bound.observer_gains`) when the
-bound applies and those gains have the lower norm; the others (and start 1 otherwise) take
+controller written as observer-based (:func:`mrdesign.design.bound.observer_starts`: exactly,
+so at γ*, else approximately) when the bound applies, those gains have the lower norm and the
+analysis solves their loop at once; the others (and start 1 otherwise) take
 their initial gains from Theorems 5.2 and 5.3 in other state weights
 (:func:`mrdesign.design.algorithm.start_weights`); everything after is the same algorithm.
 
@@ -63,9 +64,9 @@ def synthesize_starts(spec, starts: int, progress=None, iterations=None, backend
                       bound_gains=None) -> DesignResult:
     """``starts`` starts of Algorithm 1 (module docstring); the kept design carries
     ``starts`` (each start's γ, status, verification, iterations and time) and
-    ``start``, its own index. ``bound_gains()`` (blocking: the bound's controller read as
-    observer-based, or None) is start 1's, which is submitted once it returns; without it
-    start 1 solves the bound's SDP itself."""
+    ``start``, its own index. ``bound_gains()`` (blocking: the observer-based readings of
+    the bound's controller, perhaps none) gives start 1's candidates; start 1 is submitted
+    once it returns. Without it start 1 solves the bound's SDP itself."""
     from mrdesign.design.algorithm import _synthesize, _worker_init
     from mrdesign.errors import MrDesignError
 
@@ -74,6 +75,8 @@ def synthesize_starts(spec, starts: int, progress=None, iterations=None, backend
     ctx = multiprocessing.get_context("spawn")
     pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init)
     t0 = time.perf_counter()
+    if not settings.bound_start:
+        bound_gains = None
     futures = {j: pool.submit(_one, spec, iterations, backend, settings, j)
                for j in range(2 if bound_gains is not None else 1, starts)}
     waiter = None
