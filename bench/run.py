@@ -213,24 +213,23 @@ def corpus(iterations: int | None, timeout: float, only: str = "",
             f"{'gamma':>11} {'gamma*':>11} {'gap':>8} {'status':>13} {'verified':>8}")
     print(head, flush=True)
     rows = []
-    tmp = tempfile.TemporaryDirectory()
-    for spec in sorted((BENCH / "plants").glob("*.yaml")):
-        if only not in spec.stem:
-            continue
-        path = spec if starts is None else _with_starts(spec, starts, Path(tmp.name))
-        r = {"case": spec.stem, **run_case(path, iterations, 1, timeout, bound=True)}
-        rows.append(r)
-        if r["status"] in ("timeout", "failed"):
-            print(f"{spec.stem:8} {r['status']} after {r['wall_s']:.1f} s "
-                  f"{r.get('error', '')}", flush=True)
-            continue
-        def f(v, fmt):
-            return "—" if v is None else format(v, fmt)
-        print(f"{spec.stem:8} {r['n']:>3} {r['m']:>2} {r['q']:>2} {r['M']:>3} "
-              f"{r['iterations']:>5} {r['wall_s']:>8.1f} {r['gamma']:>11.5g} "
-              f"{f(r['gamma_bound'], '>11.5g')} {f(r['gap'], '>8.4f')} {r['status']:>13} "
-              f"{'yes' if r['verified'] else 'NO':>8}", flush=True)
-    tmp.cleanup()
+    with tempfile.TemporaryDirectory() as tmp:
+        for spec in sorted((BENCH / "plants").glob("*.yaml")):
+            if only not in spec.stem:
+                continue
+            path = spec if starts is None else _with_starts(spec, starts, Path(tmp))
+            r = {"case": spec.stem, **run_case(path, iterations, 1, timeout, bound=True)}
+            rows.append(r)
+            if r["status"] in ("timeout", "failed"):
+                print(f"{spec.stem:8} {r['status']} after {r['wall_s']:.1f} s "
+                      f"{r.get('error', '')}", flush=True)
+                continue
+            def f(v, fmt):
+                return "—" if v is None else format(v, fmt)
+            print(f"{spec.stem:8} {r['n']:>3} {r['m']:>2} {r['q']:>2} {r['M']:>3} "
+                  f"{r['iterations']:>5} {r['wall_s']:>8.1f} {r['gamma']:>11.5g} "
+                  f"{f(r['gamma_bound'], '>11.5g')} {f(r['gap'], '>8.4f')} {r['status']:>13} "
+                  f"{'yes' if r['verified'] else 'NO':>8}", flush=True)
     return rows
 
 
