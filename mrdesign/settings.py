@@ -133,8 +133,8 @@ class Settings:
                                   "of starts after the first (design.starts)")
     bound_start: bool = _s(True, "start 1 (design.starts >= 2) starts from the optimality "
                                  "bound's controller read as observer-based, when its norm "
-                                 "is lower than the theorems' gains' and the analysis solves "
-                                 "its loop at once")
+                                 "is lower than the theorems' gains' and a form of the "
+                                 "structured analysis solves its loop")
     observer_form_newton: int = _s(10, "Newton steps on the periodic Riccati equation that "
                                        "writes the bound's controller as observer-based")
     observer_form_rtol: float = _s(1e-9, "... whose relative residual must end below this "

@@ -200,9 +200,9 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers,
     if start == 1 and settings.bound_start:
         # start 1: the optimality bound's controller read as observer-based (exactly, else
         # approximately), the first reading whose norm is below the theorems' gains' and
-        # whose loop the analysis solves at once (the bound's own loop can be too
-        # ill-conditioned for the analysis LMI: corpus ac8); else the weighted theorems, as
-        # for the starts after it
+        # whose loop one of the structured method's forms solves, without Clarabel (the
+        # bound's own loop can be too ill-conditioned for the analysis LMI: corpus ac8);
+        # else the weighted theorems, as for the starts after it
         if isinstance(gains, str):              # OWN
             gains = _bound_gains(plant_b, E1k_b, E2k, be, settings)
         else:                                   # x = D x_b: F_b = F D, L_b = D⁻¹ L
@@ -212,7 +212,7 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers,
             if not gamma_g < gamma:
                 continue
             try:
-                gamma_lmi, P = run.analysis(Fg, Lg, gamma_g, 0, quick=True)
+                gamma_lmi, P = run.analysis(Fg, Lg, gamma_g, 0, quick="all")
             except SolverError as exc:
                 run.retries.append({"iteration": 0, "step": "analysis", "status": exc.status,
                                     "outcome": "a reading of the bound's controller not "

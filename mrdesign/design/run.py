@@ -88,7 +88,7 @@ class Run:
         return lifted_gain_at(Acl, Bcl, self.E1k, self.E2k, omega)
 
     def _analysis(self, F, L, gamma_ref: float, i: int, backend: str, options=None,
-                  quick: bool = False):
+                  quick: bool | str = False):
         if self.cyclic:
             return cyclic_analysis_lmi(
                 *cyclic_closed_loop(self.plant, F, L, self.E1k, self.E2k), gamma_ref,
@@ -105,11 +105,12 @@ class Run:
                             structured_only=quick, reuse=self.analysis_solver,
                             settings=self.settings)
 
-    def analysis(self, F, L, gamma_ref: float, i: int, quick: bool = False):
+    def analysis(self, F, L, gamma_ref: float, i: int, quick: bool | str = False):
         """(γ_LMI, P) of the analysis LMI; an inaccurate solve is kept. A failed one is
         retried with ``settings.fallback_backend``; if that fails too, SolverError.
-        ``quick``: when the structured method applies and fails, SolverError at once (no
-        Clarabel, no fallback): the caller has another iterate to analyse."""
+        ``quick``: when the structured method applies and its first form (``"all"``: each
+        of its forms) fails, SolverError at once (no Clarabel, no fallback): the caller has
+        another iterate to analyse."""
         fallback = self.settings.fallback_backend
         try:
             g, P, info = self._analysis(F, L, gamma_ref, i, self.be, quick=quick)

@@ -5,8 +5,8 @@ Algorithm 1 is a descent method on a non-convex problem: from other initial gain
 another local optimum, and on some plants (the corpus' aircraft models) the best of a few
 starts is much closer to γ* than the first. Start 1 starts from the optimality bound's
 controller written as observer-based (:func:`mrdesign.design.bound.observer_starts`: exactly,
-so at γ*, else approximately) when the bound applies, those gains have the lower norm and the
-analysis solves their loop at once; the others (and start 1 otherwise) take
+so at γ*, else approximately) when the bound applies, those gains have the lower norm and one
+of the structured analysis' forms solves their loop; the others (and start 1 otherwise) take
 their initial gains from Theorems 5.2 and 5.3 in other state weights
 (:func:`mrdesign.design.algorithm.start_weights`); everything after is the same algorithm.
 

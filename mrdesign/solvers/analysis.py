@@ -171,7 +171,7 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
                  allow_inaccurate: bool = False, stable: bool = False,
                  structured: bool = True, reuse: SolverCache | None = None,
                  P_prev: np.ndarray | None = None, structured_first: str | None = None,
-                 structured_only: bool = False, settings: Settings = DEFAULTS):
+                 structured_only: bool | str = False, settings: Settings = DEFAULTS):
     """min γ² s.t. (A), k = 0..M-1, for the closed loop (Acl, Bcl): (γ, P (M, N, N), info).
 
     ``gamma_ref`` sets the margin μ (module docstring); without it, γ_ref is the lifted H∞
@@ -196,8 +196,8 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
     (where the margin μ itself lifts the optimum: a loop with slow modes, whose states the
     noise drives far, adds μ|x|² to the norm). When all fail and Clarabel solves the
     problem, ``info.method`` is "clarabel after structured". ``structured_only`` tries the
-    first form alone and raises SolverError (status "structured failed") when it fails, for
-    a caller with a cheaper alternative.
+    first form alone (``"all"``: every form) and raises SolverError (status "structured
+    failed") when it fails, for a caller with a cheaper alternative.
 
     Clarabel solves the reduced problem first in the form of :func:`reduced_analysis`
     (decoupled rows dropped, equilibrated here, one solver for a whole run when ``reuse``, a
@@ -260,7 +260,7 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
             if structured_first in forms:
                 forms.remove(structured_first)
                 forms.insert(0, structured_first)
-            if structured_only:
+            if structured_only and structured_only != "all":
                 forms = forms[:1]
             spent = 0.0
             kept = None             # the best feasible point within structured_keep_rtol

@@ -200,3 +200,23 @@ def test_start_1_takes_the_bound_computed_beside_the_design(tmp_path):
     assert doc["gamma_bound"] == pytest.approx(b.lifted_hinf_norm, rel=1e-9)
     none = _synthesize(spec, None, 0, None, None, 1, None, DEFAULTS, 1, gains=None)
     assert none.initial == "theorems"
+
+
+@pytest.mark.slow
+def test_start_1_of_ac6_starts_at_the_bound_from_its_exact_reading():
+    """Corpus ac6: the exact observer form of the bound's controller has |F| ~ 1e6, and its
+    loop needs another form of the structured analysis than the first. Start 1 still starts
+    there, at γ* (the recovered controller's exact norm), not at the storage reading (7 %
+    above), and the analysis' γ of that start is within the analysis tolerance of γ*."""
+    from mrdesign.design.bound import bound
+    from mrdesign.plant.periodic import plant_from_spec
+    from tests.support import ROOT
+
+    spec = load_spec(ROOT / "bench" / "plants" / "ac6.yaml")
+    pl, _, E1k, E2k = plant_from_spec(spec)
+    b = bound(pl, E1k, E2k)
+    r = _synthesize(spec, None, 0, None, None, 1, None, DEFAULTS, 1)
+    assert r.initial == "bound"
+    assert r.gamma_history[0] == pytest.approx(b.lifted_hinf_norm, rel=1e-6)
+    assert r.gamma_lmi_history[0] == pytest.approx(r.gamma_history[0], rel=1e-3)
+    assert r.ok
