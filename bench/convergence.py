@@ -7,7 +7,8 @@
 Problems: the paper's example with the zero and the hold input models and with z = y
 (specs/paper*.yaml), ten random 3-state plants with the hold input model (M = 6), and five
 corpus plants (bench/plants/). Each is designed in this process with the library's defaults
-(60 iterations); γ* is the optimality bound's attained value (`mrdesign bound`). The table
+(60 iterations); γ* is the optimality bound's attained value (`mrdesign bound`). The summary
+also gives the machine's floor for the two-start time ratio (:func:`side_by_side`). The table
 goes to stdout and, with the machine and the date, to bench/results/convergence-MACHINE.json;
 docs/generate.py puts the newest into bench/README.md.
 """
@@ -17,6 +18,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import multiprocessing
 import statistics
 import sys
 import time
@@ -73,6 +75,35 @@ def measure(spec) -> dict:
     return row
 
 
+def _design(spec) -> float:
+    """Seconds of one single-start design of ``spec`` (in a worker process)."""
+    from mrdesign import synthesize
+
+    t0 = time.perf_counter()
+    synthesize(spec)
+    return time.perf_counter() - t0
+
+
+def side_by_side(repeats: int = 3) -> float:
+    """The machine's floor for the time ratio of two starts: the median over ``repeats`` of
+    the slower of two identical single-start designs of the paper's example run at once in
+    two processes, over the same design run alone in one. Two starts on two cores cannot
+    be faster than this (shared caches, memory bandwidth, a virtual machine's cores)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from mrdesign.spec import load_spec
+
+    spec = load_spec(ROOT / "specs" / "paper.yaml")
+    ratios = []
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
+        list(pool.map(_design, [spec, spec]))          # both workers imported and warm
+        for _ in range(repeats):
+            alone = pool.submit(_design, spec).result()
+            both = max(pool.map(_design, [spec, spec]))
+            ratios.append(both / alone)
+    return statistics.median(ratios)
+
+
 def summary(rows: list[dict]) -> dict:
     """Median gaps per group, the worst corpus gap, the median time ratio of two starts."""
     out = {}
@@ -110,6 +141,9 @@ def main() -> None:
               f"{f(r['gamma_bound'], '>9.5g')} {f(one['gap'], '>7.4f')} {one['time_s']:>6.1f} "
               f"{two['gamma']:>9.5g} {f(two['gap'], '>7.4f')} {two['time_s']:>6.1f}", flush=True)
     summ = summary(rows)
+    if not args.only:
+        summ["two designs side by side / one alone, median (the machine's floor)"] = \
+            side_by_side()
     for k, v in summ.items():
         print(f"{k}: {v:.4f}")
     if args.only:
