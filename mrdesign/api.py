@@ -287,7 +287,7 @@ def _start_bound(spec, settings: Settings = DEFAULTS):
     """(executor, future of the bound document without its gap, gains) for this spec's
     plant; ``gains()`` waits for the bound and returns the observer-based readings of its
     controller (:func:`mrdesign.design.bound.observer_starts`, perhaps none): start 1's
-    candidate initial gains when ``design.starts`` > 1."""
+    candidate initial gains when ``design.starts`` > 1 (none are computed otherwise)."""
     from concurrent.futures import ThreadPoolExecutor
 
     from mrdesign.design.bound import bound_summary, observer_starts
@@ -296,9 +296,11 @@ def _start_bound(spec, settings: Settings = DEFAULTS):
     plant, _, E1k, E2k = plant_from_spec(spec)
     box: dict = {}
 
+    wanted = spec.design.starts > 1 and settings.bound_start
+
     def solve():
         doc, r = bound_summary(plant, E1k, E2k, settings=settings)
-        box["gains"] = [] if r is None else observer_starts(plant, r, settings)
+        box["gains"] = [] if r is None or not wanted else observer_starts(plant, r, settings)
         return doc
 
     pool = ThreadPoolExecutor(1, thread_name_prefix="mrdesign-bound")

@@ -139,6 +139,11 @@ class Settings:
                                        "writes the bound's controller as observer-based")
     observer_form_rtol: float = _s(1e-9, "... whose relative residual must end below this "
                                          "(else the storage-minimising estimate is used)")
+    observer_form_choices: int = _s(5000, "... the mode choices compared by the size of "
+                                          "their gains, when there are at most this many "
+                                          "(else the one nearest the storage reading)")
+    observer_form_tries: int = _s(3, "... the best of them polished in turn until one is "
+                                     "exact")
     observer_form_max_unknowns: int = _s(5000, "... Newton only up to this many unknowns "
                                                "M N_d² (a dense Jacobian)")
     auto_rtol: float = _s(1e-5, "design.iterations: auto stops when γ fell by less than this "

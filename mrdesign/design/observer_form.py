@@ -13,9 +13,11 @@ periodic non-symmetric Riccati equation
 (Alazard & Apkarian, "Exact observer-based structures for arbitrary compensators", 1999, in
 periodic form). Its solutions are the left invariant subspaces [I, -S_k] of the periodic closed
 loop on [x; x_c] of dimension N_d, one per choice of N_d of its 2 N_d modes that is closed under
-conjugation (those modes become A - LC's, the others A - BF's). :func:`observer_form` picks the
-modes whose left eigenvectors of the monodromy lie nearest to a reference S (the bound's
-storage-minimising estimate) and polishes the subspace by Newton's method on R.
+conjugation (those modes become A - LC's, the others A - BF's). Every choice gives the same
+closed loop, but not equally well-conditioned gains: :func:`observer_form` takes the choice
+whose gains are smallest (among all of them, when there are not too many; else the modes whose
+left eigenvectors of the monodromy lie nearest to a reference S, the bound's storage-minimising
+estimate) and polishes the subspace by Newton's method on R.
 """
 
 from __future__ import annotations
@@ -61,35 +63,48 @@ def _newton(A, B, C, Ac, Bc, Cc, S, steps: int, rtol: float):
     return S, False
 
 
-def _invariant(Acl: np.ndarray, S_ref: np.ndarray) -> np.ndarray | None:
-    """S from the left invariant subspace of the loop's monodromy (N_d modes, closed under
-    conjugation, whose left eigenvectors lie nearest the rows of [I, -S_ref,0]), carried to
-    every k by W_k = span(W_{k+1} Acl_k); None when [I, -S] does not exist."""
-    M, n2, _ = Acl.shape
-    N = n2 // 2
-    Phi = np.eye(n2)
-    for A in Acl:
-        Phi = A @ Phi
-    w, V = np.linalg.eig(Phi.T)                  # columns: left eigenvectors of Φ
-    Q, _ = np.linalg.qr(np.hstack([np.eye(N), -S_ref[0]]).T)
-    far = np.linalg.norm(V - Q @ (Q.T @ V), axis=0) / np.linalg.norm(V, axis=0)
-    # groups: a real mode, or a complex pair (LAPACK returns the pair adjacent)
+def _groups(w: np.ndarray) -> list[list[int]]:
+    """The modes as groups: a real eigenvalue, or a complex pair (LAPACK returns the pair
+    adjacent)."""
     groups, i = [], 0
     while i < len(w):
         pair = w[i].imag != 0 and i + 1 < len(w)
         groups.append([i, i + 1] if pair else [i])
         i += 2 if pair else 1
-    chosen: list[int] = []
-    for g in sorted(groups, key=lambda g: far[g[0]]):
-        if len(chosen) + len(g) <= N:
-            chosen += g
-    if len(chosen) != N:
-        return None
+    return groups
+
+
+def _choices(groups: list[list[int]], N: int, limit: int):
+    """Every set of groups with N modes in all, as lists of group indices; None when there
+    are more than ``limit``."""
+    out: list[list[int]] = []
+
+    def walk(i: int, left: int, cur: list[int]) -> bool:
+        if left == 0:
+            out.append(list(cur))
+            return len(out) <= limit
+        if i == len(groups):
+            return True
+        if len(groups[i]) <= left:
+            cur.append(i)
+            if not walk(i + 1, left - len(groups[i]), cur):
+                return False
+            cur.pop()
+        return walk(i + 1, left, cur)
+
+    return out if walk(0, N, []) else None
+
+
+def _carried(Acl: np.ndarray, V: np.ndarray, groups, chosen: list[int]) -> np.ndarray | None:
+    """S_k of the left invariant subspace spanned by the chosen groups' left eigenvectors of
+    the monodromy, carried to every k by W_k = span(W_{k+1} Acl_k); None when [I, -S] does
+    not exist."""
+    M, n2, _ = Acl.shape
+    N = n2 // 2
     basis = []
-    for g in groups:
-        if g[0] in chosen:
-            v = V[:, g[0]]
-            basis += [v.real, v.imag] if len(g) == 2 else [v.real]
+    for i in chosen:
+        v = V[:, groups[i][0]]
+        basis += [v.real, v.imag] if len(groups[i]) == 2 else [v.real]
     W = np.linalg.qr(np.array(basis).T)[0].T     # N x 2N, orthonormal rows
     Ws = [W] * M
     for k in range(M - 1, 0, -1):                # W_M = W_0, then W_k = span(W_{k+1} Acl_k)
@@ -100,26 +115,64 @@ def _invariant(Acl: np.ndarray, S_ref: np.ndarray) -> np.ndarray | None:
             S[k] = -np.linalg.solve(Wk[:, :N], Wk[:, N:])
         except np.linalg.LinAlgError:
             return None
-    return S
+    return S if np.all(np.isfinite(S)) else None
+
+
+def gain_size(S: np.ndarray, Bc: np.ndarray, Cc: np.ndarray) -> float:
+    """The largest entry of the gains F_k = -Cc_k S_k⁻¹ and L_k = S_{k+1} Bc_k that S gives."""
+    try:
+        F = np.linalg.solve(np.swapaxes(S, 1, 2), np.swapaxes(Cc, 1, 2))
+    except np.linalg.LinAlgError:
+        return np.inf
+    L = S[(np.arange(S.shape[0]) + 1) % S.shape[0]] @ Bc
+    return float(max(np.abs(F).max(initial=0.0), np.abs(L).max(initial=0.0)))
+
+
+def _invariants(Acl: np.ndarray, S_ref: np.ndarray, Bc: np.ndarray, Cc: np.ndarray,
+                limit: int) -> list[np.ndarray]:
+    """Solutions S of R = 0 from the left invariant subspaces of the loop's monodromy, best
+    first. With at most ``limit`` mode choices, every one, ordered by the size of the gains
+    it gives (:func:`gain_size`): all of them give the same loop, but an ill-conditioned S
+    (gains of 10⁴-10⁶) gives a loop in coordinates the analysis LMI cannot solve in. With
+    more, the one choice whose left eigenvectors lie nearest the rows of [I, -S_ref,0]."""
+    M, n2, _ = Acl.shape
+    N = n2 // 2
+    Phi = np.eye(n2)
+    for A in Acl:
+        Phi = A @ Phi
+    w, V = np.linalg.eig(Phi.T)                  # columns: left eigenvectors of Φ
+    groups = _groups(w)
+    choices = _choices(groups, N, limit)
+    if choices is None:
+        Q, _ = np.linalg.qr(np.hstack([np.eye(N), -S_ref[0]]).T)
+        far = np.linalg.norm(V - Q @ (Q.T @ V), axis=0) / np.linalg.norm(V, axis=0)
+        near: list[int] = []
+        size = 0
+        for i in sorted(range(len(groups)), key=lambda i: far[groups[i][0]]):
+            if size + len(groups[i]) <= N:
+                near.append(i)
+                size += len(groups[i])
+        choices = [near] if size == N else []
+    found = [S for S in (_carried(Acl, V, groups, c) for c in choices) if S is not None]
+    return sorted(found, key=lambda S: gain_size(S, Bc, Cc))
 
 
 def observer_form(A, B, C, Ac, Bc, Cc, S_ref: np.ndarray, settings: Settings = DEFAULTS):
     """(S, exact): an S of the module docstring and whether it solves R = 0 to
     ``settings.observer_form_rtol``; S_ref itself (exact False) when none is found. A, B, C
     the design plant's A_k, B_k, C_k (stacked), Ac, Bc, Cc the controller's, S_ref the
-    reference estimate. Newton's method runs when the Jacobian has at most
-    ``settings.observer_form_max_unknowns`` unknowns (M N_d²)."""
+    reference estimate. The first ``settings.observer_form_tries`` subspaces of
+    :func:`_invariants` are polished in turn, and the first exact one returned: the one with
+    the smallest gains when the mode choices were enumerated. Newton's method runs when the
+    Jacobian has at most ``settings.observer_form_max_unknowns`` unknowns (M N_d²)."""
     M, N, _ = A.shape
     steps, rtol = settings.observer_form_newton, settings.observer_form_rtol
     polish = M * N * N <= settings.observer_form_max_unknowns
     top = np.concatenate([A, B @ Cc], axis=2)
     bot = np.concatenate([Bc @ C, Ac], axis=2)
     Acl = np.concatenate([top, bot], axis=1)
-    candidates = []
-    S1 = _invariant(Acl, S_ref)
-    if S1 is not None:
-        candidates.append(S1)
-    candidates.append(S_ref)
+    candidates = _invariants(Acl, S_ref, Bc, Cc, settings.observer_form_choices)
+    candidates = candidates[:settings.observer_form_tries] + [S_ref]
     for S in candidates:
         if polish:
             S, ok = _newton(A, B, C, Ac, Bc, Cc, S, steps, rtol)

@@ -227,20 +227,25 @@ def test_observer_gains_read_an_observer_based_controller_back(paper_result):
 
 
 def test_the_bound_controller_read_as_observer_based_is_a_start(paper_result):
-    """On the paper the reading of the bound's controller is a stabilising observer-based
-    design whose exact norm is above γ* (it cannot beat the bound) and below the initial gains
-    of Theorems 5.2 and 5.3."""
+    """On the paper both readings of the bound's controller are stabilising observer-based
+    designs below the initial gains of Theorems 5.2 and 5.3: the exact one has the recovered
+    controller's exact norm (its loop is the bound's loop), the storage reading a norm above
+    the SDP's γ* (an approximate reading cannot beat the bound)."""
     from mrdesign.design.bound import observer_gains
     from mrdesign.plant.lifting import lifted_norm
     from mrdesign.plant.periodic import closed_loop, monodromy, spectral_radius
 
     pl, E1k, E2k = paper_result.plant, paper_result.E1k, paper_result.E2k
     r = bound(pl, E1k, E2k)
-    F, L = observer_gains(pl, r)
-    Acl, Bcl = closed_loop(pl, F, L)
-    assert spectral_radius(monodromy(Acl)) < 1
-    nu = lifted_norm(Acl, Bcl, E1k, E2k)
-    assert r.gamma * (1 - 1e-6) <= nu < paper_result.gamma_history[0]
+    norms = []
+    for exact in (True, False):
+        F, L = observer_gains(pl, r, exact=exact)
+        Acl, Bcl = closed_loop(pl, F, L)
+        assert spectral_radius(monodromy(Acl)) < 1
+        norms.append(lifted_norm(Acl, Bcl, E1k, E2k))
+    assert norms[0] == pytest.approx(r.lifted_hinf_norm, rel=1e-7)
+    assert r.gamma * (1 - 1e-6) <= norms[1] < paper_result.gamma_history[0]
+    assert norms[0] < norms[1]
 
 
 def test_observer_form_finds_the_estimate_of_a_disguised_observer(paper_result):
