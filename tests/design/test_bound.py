@@ -16,6 +16,7 @@ from mrdesign.design.bound import bound
 from mrdesign.cli import app
 from mrdesign.design.algorithm import synthesize
 from mrdesign.plant.periodic import plant_from_spec
+from mrdesign.settings import DEFAULTS
 from mrdesign.spec import spec_from_dict
 
 from tests.support import SPECS
@@ -275,6 +276,36 @@ def test_observer_form_finds_the_estimate_of_a_disguised_observer(paper_result):
     want = lifted_norm(*closed_loop(pl, F, L), paper_result.E1k, paper_result.E2k)
     got = lifted_norm(*closed_loop(pl, Fr, Lr), paper_result.E1k, paper_result.E2k)
     assert got == pytest.approx(want, rel=1e-7)
+
+
+def test_observer_form_takes_the_mode_choice_with_the_smallest_gains(paper_result):
+    """Every mode choice of the disguised observer's loop solves the Riccati equation and
+    gives the same loop; the candidates come ordered by the size of their gains, and
+    observer_form returns the smallest-gain one, polished. With fewer choices allowed than
+    there are, the one choice nearest the reference is the only candidate."""
+    from mrdesign.design.observer_form import (_invariants, gain_size, observer_form,
+                                               riccati_residual)
+
+    pl, F, L = paper_result.plant, paper_result.F, paper_result.L
+    A, B, C = pl.Ak, pl.Bk, pl.Ck
+    M, N = pl.M, pl.N_d
+    rng = np.random.default_rng(7)
+    T = np.eye(N) + 0.3 * rng.standard_normal((M, N, N))
+    Ti = np.linalg.inv(T)
+    nxt = (np.arange(M) + 1) % M
+    Ac = T[nxt] @ (A - B @ F - L @ C) @ Ti
+    Bc, Cc = T[nxt] @ L, -F @ Ti
+    Acl = np.concatenate([np.concatenate([A, B @ Cc], axis=2),
+                          np.concatenate([Bc @ C, Ac], axis=2)], axis=1)
+    cands = _invariants(Acl, Ti, Bc, Cc, DEFAULTS.observer_form_choices)
+    sizes = [gain_size(S, Bc, Cc) for S in cands]
+    assert len(cands) > 2 and sizes == sorted(sizes) and sizes[0] < sizes[-1]
+    for S in cands:
+        R = riccati_residual(A, B, C, Ac, Bc, Cc, S)
+        assert np.linalg.norm(R) <= 1e-6 * max(1.0, np.linalg.norm(S))
+    S, exact = observer_form(A, B, C, Ac, Bc, Cc, Ti)
+    assert exact and gain_size(S, Bc, Cc) == pytest.approx(sizes[0], rel=1e-6)
+    assert len(_invariants(Acl, Ti, Bc, Cc, 1)) == 1
 
 
 def test_the_exact_reading_of_the_bound_is_the_bound_loop():
