@@ -249,6 +249,17 @@ def test_the_bound_controller_read_as_observer_based_is_a_start(paper_result):
     assert norms[0] < norms[1]
 
 
+def _disguised(pl, F, L, rng):
+    """The observer-based controller (F, L) in random periodic coordinates x_c = T_k x̂:
+    (Ac, Bc, Cc, T⁻¹)."""
+    M, N = pl.M, pl.N_d
+    T = np.eye(N) + 0.3 * rng.standard_normal((M, N, N))
+    Ti = np.linalg.inv(T)
+    nxt = (np.arange(M) + 1) % M
+    Ac = T[nxt] @ (pl.Ak - pl.Bk @ F - L @ pl.Ck) @ Ti
+    return Ac, T[nxt] @ L, -F @ Ti, Ti
+
+
 def test_observer_form_finds_the_estimate_of_a_disguised_observer(paper_result):
     """An observer-based design in random periodic controller coordinates x_c = T_k x̂:
     observer_form solves the periodic Riccati equation (from a reference 10 % off), and the
@@ -259,13 +270,9 @@ def test_observer_form_finds_the_estimate_of_a_disguised_observer(paper_result):
 
     pl, F, L = paper_result.plant, paper_result.F, paper_result.L
     A, B, C = pl.Ak, pl.Bk, pl.Ck
-    M, N = pl.M, pl.N_d
     rng = np.random.default_rng(5)
-    T = np.eye(N) + 0.3 * rng.standard_normal((M, N, N))
-    Ti = np.linalg.inv(T)
-    nxt = (np.arange(M) + 1) % M
-    Ac = T[nxt] @ (A - B @ F - L @ C) @ Ti
-    Bc, Cc = T[nxt] @ L, -F @ Ti
+    Ac, Bc, Cc, Ti = _disguised(pl, F, L, rng)
+    nxt = (np.arange(pl.M) + 1) % pl.M
     assert np.abs(riccati_residual(A, B, C, Ac, Bc, Cc, Ti)).max() < 1e-12
     S, exact = observer_form(A, B, C, Ac, Bc, Cc, Ti * (1 + 0.1 * rng.standard_normal(Ti.shape)))
     assert exact
@@ -288,13 +295,7 @@ def test_observer_form_takes_the_mode_choice_with_the_smallest_gains(paper_resul
 
     pl, F, L = paper_result.plant, paper_result.F, paper_result.L
     A, B, C = pl.Ak, pl.Bk, pl.Ck
-    M, N = pl.M, pl.N_d
-    rng = np.random.default_rng(7)
-    T = np.eye(N) + 0.3 * rng.standard_normal((M, N, N))
-    Ti = np.linalg.inv(T)
-    nxt = (np.arange(M) + 1) % M
-    Ac = T[nxt] @ (A - B @ F - L @ C) @ Ti
-    Bc, Cc = T[nxt] @ L, -F @ Ti
+    Ac, Bc, Cc, Ti = _disguised(pl, F, L, np.random.default_rng(7))
     Acl = np.concatenate([np.concatenate([A, B @ Cc], axis=2),
                           np.concatenate([Bc @ C, Ac], axis=2)], axis=1)
     cands = _invariants(Acl, Ti, Bc, Cc, DEFAULTS.observer_form_choices)
