@@ -105,9 +105,9 @@ def observer_gains(plant: DesignPlant, r: BoundResult, settings: Settings = DEFA
     S_k = X_k - Y_k⁻¹ (for a given controller state, the plant state that minimises the
     closed loop's storage [x_b; x_c]' [Y N; N' ⋆] [x_b; x_c], N = I - Y X); then the
     observer-based loop *is* the bound's loop. Else (or with ``exact`` False) that reference
-    itself, an approximate reading. Then F_k = -C_c,k S_k⁻¹ D⁻¹ and L_k = D S_{k+1} B_c,k. Entries the schedule holds at zero
-    (actuators not updated at k, sensors not read, whose columns of B_k and rows of C_k are
-    zero) are zero."""
+    itself, an approximate reading. Then F_k = -C_c,k S_k⁻¹ D⁻¹ and L_k = D S_{k+1} B_c,k.
+    Entries the schedule holds at zero (actuators not updated at k, sensors not read, whose
+    columns of B_k and rows of C_k are zero) are zero."""
     from mrdesign.design.observer_form import observer_form
 
     if r.X is None or r.direct:
