@@ -222,6 +222,9 @@ class Settings:
     hsd_step: float = _s(0.99, "fraction of the way to the cone boundary of each step")
     hsd_expon: int = _s(3, "Mehrotra's exponent: σ = (1 - α_aff)^expon")
     hsd_refinement: int = _s(0, "iterative-refinement steps of each embedding solve")
+    hsd_threads: int = _s(2, "threads of the compiled method's BLAS factorisation: its two "
+                             "chains run at once on 2, in turn on 1, with the same result "
+                             "(1 for designs side by side on a 2-core machine)")
     blas_from: int = _s(28, "Schur-complement blocks of this many unknowns or more are "
                             "factored with scipy's BLAS in the C kernel")
 

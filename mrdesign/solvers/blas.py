@@ -121,12 +121,21 @@ def blas_threads(settings, blocks: int):
 
 def shared_threads(settings, processes: int):
     """``settings`` for one of ``processes`` designs running side by side: ``ipm_threads``
-    0 (the machine's cores) becomes the cores shared among them."""
+    0 (the machine's cores) becomes the cores shared among them, and ``hsd_threads`` at most
+    that share (the compiled analysis' two chains run in turn when the cores are taken)."""
     from dataclasses import replace
 
-    if settings.ipm_threads or processes <= 1:
+    if processes <= 1:
         return settings
-    return replace(settings, ipm_threads=max(1, (os.cpu_count() or 1) // processes))
+    share = max(1, (os.cpu_count() or 1) // processes)
+    return replace(settings, ipm_threads=settings.ipm_threads or share,
+                   hsd_threads=min(settings.hsd_threads, share))
+
+
+def chain_threads(settings) -> int:
+    """The threads of the compiled analysis' two-chain factorisation: ``settings.hsd_threads``,
+    at most the machine's cores and 2. The result is the same for every count."""
+    return max(1, min(settings.hsd_threads, os.cpu_count() or 1, 2))
 
 
 def single_blas_thread(fn):

@@ -1,5 +1,6 @@
 """The optional compiled kernels: Problem 1's barrier method (``_native/_barrier.c``) and the
-structured analysis (``_native/_hsd.c``), one shared library (``mrdesign.solvers._native._lib``).
+structured analysis (``_native/_hsd.c``), one shared library (``mrdesign.solvers._native._lib``),
+built a second time for x86-64 CPUs with AVX2 and FMA (``_lib_avx2``, loaded on those).
 
 pip builds it with the package when a C compiler is there (an optional extension: without one
 the install goes on, and the numpy code runs). The barrier kernel runs
@@ -10,7 +11,9 @@ complement's large blocks with scipy's BLAS and LAPACK, whose function pointers 
 from scipy's Cython capsule modules (:func:`_register_blas`; the library links nothing
 itself). A batch the barrier kernel reports
 trouble on runs again in numpy; a failed analysis goes to Clarabel, as a failed numpy one
-does. ``MRDESIGN_KERNEL=numpy`` in the environment turns both kernels off.
+does. ``MRDESIGN_KERNEL=numpy`` in the environment turns both kernels off,
+``MRDESIGN_KERNEL=baseline`` loads the baseline build on every CPU (the AVX2 one rounds
+differently, and Algorithm 1's path follows the rounding).
 
 The interface is described once, in ``_native/abi.h``, which the C sources include and this
 module reads: its version (a build with another is not used), the largest block, and the
@@ -30,6 +33,7 @@ import threading
 import numpy as np
 
 from mrdesign.settings import DEFAULTS, Settings
+from mrdesign.solvers.blas import chain_threads
 
 #: the environment variable that selects the kernels: ``numpy`` turns the C ones off
 ENV = "MRDESIGN_KERNEL"
@@ -91,14 +95,36 @@ def _open(origin: str, abi: int | None):
         return None
 
 
-def origin() -> str | None:
-    """The path of the built extension, or None."""
+#: the kernels' builds, the first one this CPU runs is loaded: (module, numpy's names of the
+#: CPU features it needs)
+BUILDS = (("mrdesign.solvers._native._lib_avx2", ("AVX2", "FMA3")),
+          ("mrdesign.solvers._native._lib", ()))
+
+
+def _cpu_has(features) -> bool:
     try:
-        spec = importlib.util.find_spec("mrdesign.solvers._native._lib")
-    except (ImportError, ValueError):
-        return None
-    if spec is not None and spec.origin and os.path.isfile(spec.origin):
-        return spec.origin
+        from numpy._core._multiarray_umath import __cpu_features__
+    except ImportError:                                   # numpy < 2
+        try:
+            from numpy.core._multiarray_umath import __cpu_features__
+        except ImportError:
+            return False
+    return all(__cpu_features__.get(f, False) for f in features)
+
+
+def origin() -> str | None:
+    """The path of the build to load (:data:`BUILDS`; the baseline one when
+    ``MRDESIGN_KERNEL=baseline``), or None when none is built."""
+    baseline = os.environ.get(ENV, "").strip().lower() == "baseline"
+    for module, features in BUILDS:
+        if features and (baseline or not _cpu_has(features)):
+            continue
+        try:
+            spec = importlib.util.find_spec(module)
+        except (ImportError, ValueError):
+            continue
+        if spec is not None and spec.origin and os.path.isfile(spec.origin):
+            return spec.origin
     return None
 
 
@@ -219,7 +245,8 @@ def hsd_options(refine: int, ridge: float, centre: int, settings: Settings = DEF
             "max_iter": settings.hsd_max_iter, "stall": settings.hsd_stall,
             "stall_from": settings.hsd_stall_from, "step": settings.hsd_step,
             "expon": settings.hsd_expon, "blas_from": settings.blas_from,
-            "ridge_1": r1, "ridge_2": r2, "ridge_3": r3, "dtol_ok": settings.hsd_dtol_ok}
+            "ridge_1": r1, "ridge_2": r2, "ridge_3": r3, "dtol_ok": settings.hsd_dtol_ok,
+            "threads": chain_threads(settings)}
 
 
 def analysis_hsd(W: np.ndarray, C: np.ndarray, refine: int, ridge: float = 1e-12,

@@ -275,6 +275,34 @@ def test_c_structured_analysis_on_blas_blocks(seed, monkeypatch):
     assert nu * (1 - 1e-9) <= np.sqrt(g2[1]) <= nu * (1 + 1e-6)
 
 
+@pytest.mark.parametrize("M", [3, 4, 5, 7])
+def test_the_blas_factorisations_two_chains(M, monkeypatch):
+    """The BLAS factorisation cuts the cycle into two chains from M = 4 on (one chain for
+    M = 3): the kernel's own single-chain loops and it reach the same γ² to 1e-7, and the
+    chains run at once (hsd_threads 2) or in turn (1) give the same point to the last bit."""
+    from mrdesign.solvers import ipm as AI
+
+    Acl, Bcl, E1k, E2k, nu = _small_loop(50 + M, M=M, N=8)
+    lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, margin_for(nu))
+    monkeypatch.delenv(ckernel.ENV, raising=False)
+    if ckernel._load() is None:
+        pytest.skip("the C extension is not built")
+    try:
+        assert ckernel.use_blas(False) is False
+        y_own, _ = ckernel.analysis_hsd(lmi.W, lmi.C, 1)
+        assert ckernel.use_blas(True) is True
+        points = [ckernel.analysis_hsd(lmi.W, lmi.C, 1, settings=replace(DEFAULTS,
+                                                                          hsd_threads=t))
+                  for t in (1, 2)]
+    finally:
+        ckernel.use_blas(True)
+    (y1, its1), (y2, its2) = points
+    assert its1 == its2 and np.array_equal(y1, y2)
+    g2_own, g2 = (AI.restore_margin(lmi, y)[-1] for y in (y_own, y1))
+    assert g2 == pytest.approx(g2_own, rel=1e-7)
+    assert np.sqrt(g2) == pytest.approx(nu, rel=1e-6)
+
+
 def test_c_analysis_without_scipys_blas_uses_its_own_loops(monkeypatch):
     """A capsule that cannot be found leaves the kernel on its own loops (no error), and the
     analysis of a loop with BLAS-sized blocks still solves."""

@@ -403,23 +403,29 @@ def test_the_riccati_scaled_form_and_the_best_point_short_of_the_optimum(monkeyp
     assert info.method == "clarabel after structured"
 
 
-def test_blas_threads_for_large_blocks_and_shared_by_processes():
+def test_blas_threads_for_large_blocks_and_shared_by_processes(monkeypatch):
     """One thread by default; large blocks take ipm_threads (0: the cores), small ones one;
-    several processes side by side share the cores, a set ipm_threads is kept."""
+    several processes side by side share the cores, a set ipm_threads is kept; the compiled
+    method's two chains take two threads unless the processes side by side use the cores."""
     import os
 
-    from mrdesign.solvers.blas import blas_threads, shared_threads
+    from mrdesign.solvers.blas import blas_threads, chain_threads, shared_threads
 
-    cores = os.cpu_count() or 1
-    assert blas_threads(DEFAULTS, 10 ** 6) == 1 and shared_threads(DEFAULTS, 4) is DEFAULTS
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    assert blas_threads(DEFAULTS, 10 ** 6) == 1
+    assert chain_threads(DEFAULTS) == 2 and chain_threads(shared_threads(DEFAULTS, 2)) == 1
+    assert shared_threads(DEFAULTS, 4).ipm_threads == DEFAULTS.ipm_threads
+    assert chain_threads(replace(DEFAULTS, hsd_threads=8)) == 2
     auto = replace(DEFAULTS, ipm_threads=0)
     assert blas_threads(auto, DEFAULTS.ipm_threads_from - 1) == 1
-    assert blas_threads(auto, DEFAULTS.ipm_threads_from) == cores
+    assert blas_threads(auto, DEFAULTS.ipm_threads_from) == 2
     assert blas_threads(replace(DEFAULTS, ipm_threads=3), 10 ** 6) == 3
-    assert shared_threads(auto, 2).ipm_threads == max(1, cores // 2)
+    assert shared_threads(auto, 2).ipm_threads == 1
     assert shared_threads(auto, 1) is auto
     two = replace(DEFAULTS, ipm_threads=2)
-    assert shared_threads(two, 8) is two
+    assert shared_threads(two, 8).ipm_threads == 2
+    monkeypatch.setattr(os, "cpu_count", lambda: 1)
+    assert chain_threads(DEFAULTS) == 1
 
 
 @pytest.mark.skipif(not ckernel.available(), reason="the C kernel is not built")

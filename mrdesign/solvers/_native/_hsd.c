@@ -12,7 +12,8 @@
  * decompositions of the s×s blocks by the QL method and one-sided Jacobi. The Schur
  * complement's blocks of blas_from or more unknowns are factored and solved with the BLAS
  * and LAPACK the caller registers (mrd_set_blas: scipy's, from its Cython capsules), the
- * smaller ones (and all, when none is registered) by the loops here.
+ * cycle cut into two chains that run on two threads (factor_chains), the smaller ones (and
+ * all, when none is registered) by the loops here, in one chain.
  *
  * Row-major arrays: W (M, N, s) = [Acl_k Bcl_k], C (M, s, s); y (M·N(N+1)/2 + 1), out. */
 
@@ -224,6 +225,7 @@ typedef struct {
     double ridge0;      /* the first Tikhonov term tried (the larger ridges after it) */
     double ridges[3];   /* Tikhonov terms tried in turn after it when a factorisation fails */
     int blas_from;      /* Schur-complement blocks from this many unknowns on use the BLAS */
+    int threads;        /* the BLAS factor's two chains on two threads when > 1 */
     const double *W, *C;
     int pa[MAXS * (MAXS + 1) / 2], pb[MAXS * (MAXS + 1) / 2];
     double pw[MAXS * (MAXS + 1) / 2];
@@ -232,6 +234,7 @@ typedef struct {
     double dg, sg, ridge;
     double *U;                  /* the current U_k = rti rti' */
     double *B;                  /* np×np scratch */
+    double *S;                  /* the BLAS factor's separators, (2np)² */
     double *wk1, *wk2, *wk3;    /* s×s scratch per block (M of them) */
     double *r1, *r2, *r3, *r4, *r5;     /* nv scratch */
 } Ctx;
@@ -336,6 +339,270 @@ static void sub_aat_lower(int n, const double *A, double *S)
         }
 }
 
+/* ---------------------------------------------------------------------------------------- */
+/* the Schur complement's block Cholesky on BLAS, the cycle cut into two chains
+ *
+ * The blocks of H couple P_k only with P_{k±1} (mod M). With M >= 4 the blocks 0 and
+ * h = M/2 are the separators: the chains 1..h-1 and h+1..M-1 are eliminated independently
+ * (on two threads when c->threads > 1: the same operations, the same result), each filling
+ * only the rows of its two separators, and the separators' 2np×2np system is factored last.
+ * With M < 4 there is one chain, 0..M-2, and one separator, M-1. Row-major blocks are the
+ * column-major transposes BLAS sees: the row-major lower factor L is LAPACK's upper U = L'
+ * ('U' below), X = B L^{-T} is X' = L^{-1} B' (trsm 'L', 'U', 'T'), S -= A A' on row-major
+ * lower triangles is syrk 'U', 'T' on the column-major views, and C = -A B' (row-major) is
+ * gemm 'T', 'N' on B and A. */
+
+#ifndef _WIN32
+#include <pthread.h>
+#define MRD_PTHREADS 1
+#endif
+
+typedef struct {
+    Ctx *c;
+    const double *OT;           /* H[k][k+1] (row-major), k = 0..M-1 */
+    double *Ls;                 /* out: L[k+1][k]; a chain's last block: L[G][k] */
+    int b0, len, F, G;          /* blocks b0..b0+len-1, fill separator F, end separator G */
+    double *SF, *SG, *SGF;      /* out: -Σ L[F][k] L[F][k]', -L[G] L[G]', -L[G] L[F]' */
+    double *E, *RHS;            /* scratch: np², 2np² */
+    const double *r;            /* solves: the right-hand side */
+    double *y, *x, *tF, *tG;    /* solves: y = L⁻¹r on the chain; tF, tG its separators' */
+    int ok;
+} Chain;
+
+typedef void (*task_fn)(Chain *);
+
+#ifdef MRD_PTHREADS
+typedef struct {
+    task_fn fn;
+    Chain *ch;
+} Task;
+
+static void *task_main(void *p)
+{
+    Task *t = (Task *)p;
+    t->fn(t->ch);
+    return NULL;
+}
+#endif
+
+/* fn on both chains: the second on its own thread when threads > 1 */
+static void on_chains(int threads, task_fn fn, Chain *a, Chain *b)
+{
+#ifdef MRD_PTHREADS
+    if (threads > 1) {
+        pthread_t th;
+        Task t = {fn, b};
+        if (pthread_create(&th, NULL, task_main, &t) == 0) {
+            fn(a);
+            pthread_join(th, NULL);
+            return;
+        }
+    }
+#endif
+    fn(a);
+    fn(b);
+}
+
+static void zero_upper(int n, double *A)
+{
+    for (int i = 0; i < n; i++)
+        for (int j = i + 1; j < n; j++)
+            A[i * n + j] = 0.0;
+}
+
+static void chain_factor(Chain *ch)
+{
+    Ctx *c = ch->c;
+    const int n = c->np, nn = n * n;
+    const double one = 1.0, mone = -1.0, zero = 0.0;
+    double *Hd = c->Ld, *E = ch->E, *RHS = ch->RHS;
+    int info = 0;
+    memcpy(E, BLK(ch->OT, ch->F, n), sizeof(double) * nn);     /* H[F][b0] */
+    memset(ch->SF, 0, sizeof(double) * nn);
+    memset(ch->SG, 0, sizeof(double) * nn);
+    memset(ch->SGF, 0, sizeof(double) * nn);
+    ch->ok = 0;
+    for (int i = 0; i < ch->len; i++) {
+        int k = ch->b0 + i, last = i == ch->len - 1, one_sep = ch->F == ch->G;
+        double *Dk = BLK(Hd, k, n);
+        x_potrf("U", &n, Dk, &n, &info);
+        if (info)
+            return;
+        zero_upper(n, Dk);
+        const double *O = BLK(ch->OT, k, n);
+        if (last && one_sep)                      /* H[G][k] joins the fill: G = F */
+            for (int p = 0; p < n; p++)
+                for (int q = 0; q < n; q++)
+                    E[p * n + q] += O[q * n + p];
+        /* [L[F][k] | L[k+1][k]] = L_k^{-1} [E' | O_k'] in one trsm */
+        const int two = last && one_sep ? n : 2 * n;
+        memcpy(RHS, E, sizeof(double) * nn);
+        if (two == 2 * n)
+            for (int p = 0; p < n; p++)           /* O_k = H[k+1][k] (row-major) */
+                for (int q = 0; q < n; q++)
+                    RHS[nn + p * n + q] = O[q * n + p];
+        x_trsm("L", "U", "T", "N", &n, &two, &one, Dk, &n, RHS, &n);
+        double *Lf = BLK(c->Ll, k, n), *Lsk = BLK(ch->Ls, k, n);
+        memcpy(Lf, RHS, sizeof(double) * nn);
+        x_syrk("U", "T", &n, &n, &mone, Lf, &n, &one, ch->SF, &n);
+        if (two == n)
+            continue;
+        memcpy(Lsk, RHS + nn, sizeof(double) * nn);
+        if (!last) {
+            x_syrk("U", "T", &n, &n, &mone, Lsk, &n, &one, BLK(Hd, k + 1, n), &n);
+            x_gemm("T", "N", &n, &n, &n, &mone, Lsk, &n, Lf, &n, &zero, E, &n);
+        } else {
+            x_syrk("U", "T", &n, &n, &mone, Lsk, &n, &one, ch->SG, &n);
+            x_gemm("T", "N", &n, &n, &n, &mone, Lf, &n, Lsk, &n, &one, ch->SGF, &n);
+        }
+    }
+    ch->ok = 1;
+}
+
+/* the block factor of H: Ld (chains' blocks), Ls, Ll (L[F][k]) and the separators' c->S */
+static int factor_chains(Ctx *c)
+{
+    const int M = c->M, n = c->np, nn = n * n;
+    const int two = M >= 4, h = M / 2, ns = two ? 2 * n : n;
+    double *mem = (double *)malloc(sizeof(double) * ((size_t)M * nn + 2 * 6 * (size_t)nn));
+    if (!mem)
+        return 0;
+    Chain ch[2];
+    memset(ch, 0, sizeof(ch));
+    for (int i = 0; i < 2; i++) {
+        double *q = mem + (size_t)M * nn + (size_t)i * 6 * nn;
+        ch[i].c = c;
+        ch[i].OT = c->Ls;
+        ch[i].Ls = mem;
+        ch[i].SF = q;
+        ch[i].SG = q + nn;
+        ch[i].SGF = q + 2 * nn;
+        ch[i].E = q + 3 * nn;
+        ch[i].RHS = q + 4 * nn;
+    }
+    if (two) {
+        ch[0].b0 = 1, ch[0].len = h - 1, ch[0].F = 0, ch[0].G = h;
+        ch[1].b0 = h + 1, ch[1].len = M - h - 1, ch[1].F = h, ch[1].G = 0;
+        on_chains(c->threads, chain_factor, &ch[0], &ch[1]);
+    } else {
+        ch[0].b0 = 0, ch[0].len = M - 1, ch[0].F = M - 1, ch[0].G = M - 1;
+        chain_factor(&ch[0]);
+        ch[1].ok = 1;
+    }
+    int ok = ch[0].ok && ch[1].ok;
+    if (ok) {
+        /* the separators' system (row-major lower triangle): [0 h] or [M-1] */
+        double *S = c->S;
+        memset(S, 0, sizeof(double) * (size_t)ns * ns);
+        const int sep[2] = {two ? 0 : M - 1, h};
+        for (int a = 0; a < (two ? 2 : 1); a++) {
+            const double *D = BLK(c->Ld, sep[a], n);
+            /* the chain whose fill separator, and the one whose end separator, it is */
+            const double *SF = ch[a].SF, *SG = two ? ch[1 - a].SG : NULL;
+            for (int p = 0; p < n; p++)
+                for (int q = 0; q <= p; q++)
+                    S[(a * n + p) * ns + a * n + q] = D[p * n + q] + SF[p * n + q]
+                                                      + (SG ? SG[p * n + q] : 0.0);
+        }
+        if (two)                                   /* H[h][0]: chain 0's SGF, chain 1's' */
+            for (int p = 0; p < n; p++)
+                for (int q = 0; q < n; q++)
+                    S[(n + p) * ns + q] = ch[0].SGF[p * n + q] + ch[1].SGF[q * n + p];
+        int info = 0;
+        x_potrf("U", &ns, S, &ns, &info);
+        if (info)
+            ok = 0;
+        else
+            zero_upper(ns, S);
+    }
+    if (ok)
+        memcpy(c->Ls, mem, sizeof(double) * (size_t)M * nn);
+    free(mem);
+    return ok;
+}
+
+static void chain_forward(Chain *ch)
+{
+    Ctx *c = ch->c;
+    const int n = c->np, one_i = 1;
+    const double one = 1.0, mone = -1.0;
+    memset(ch->tF, 0, sizeof(double) * n);
+    memset(ch->tG, 0, sizeof(double) * n);
+    for (int i = 0; i < ch->len; i++) {
+        int k = ch->b0 + i;
+        double *yk = ch->y + (size_t)k * n;
+        memcpy(yk, ch->r + (size_t)k * n, sizeof(double) * n);
+        if (i > 0)                                      /* yk -= L[k][k-1] y_{k-1} */
+            x_gemv("T", &n, &n, &mone, BLK(c->Ls, k - 1, n), &n, yk - n, &one_i, &one, yk,
+                   &one_i);
+        x_trsv("U", "T", "N", &n, BLK(c->Ld, k, n), &n, yk, &one_i);     /* L_k yk = t */
+        x_gemv("T", &n, &n, &one, BLK(c->Ll, k, n), &n, yk, &one_i, &one, ch->tF, &one_i);
+        if (i == ch->len - 1 && ch->F != ch->G)
+            x_gemv("T", &n, &n, &one, BLK(c->Ls, k, n), &n, yk, &one_i, &one, ch->tG, &one_i);
+    }
+}
+
+static void chain_back(Chain *ch)
+{
+    Ctx *c = ch->c;
+    const int n = c->np, one_i = 1;
+    const double one = 1.0, mone = -1.0;
+    const double *xF = ch->x + (size_t)ch->F * n, *xG = ch->x + (size_t)ch->G * n;
+    for (int i = ch->len - 1; i >= 0; i--) {
+        int k = ch->b0 + i;
+        double *xk = ch->x + (size_t)k * n;
+        memcpy(xk, ch->y + (size_t)k * n, sizeof(double) * n);
+        x_gemv("N", &n, &n, &mone, BLK(c->Ll, k, n), &n, xF, &one_i, &one, xk, &one_i);
+        if (i < ch->len - 1)
+            x_gemv("N", &n, &n, &mone, BLK(c->Ls, k, n), &n, xk + n, &one_i, &one, xk, &one_i);
+        else if (ch->F != ch->G)
+            x_gemv("N", &n, &n, &mone, BLK(c->Ls, k, n), &n, xG, &one_i, &one, xk, &one_i);
+        x_trsv("U", "N", "N", &n, BLK(c->Ld, k, n), &n, xk, &one_i);
+    }
+}
+
+/* x = (P part of H)⁻¹ r from factor_chains' factor */
+static void solve_chains(Ctx *c, const double *r, double *x)
+{
+    const int M = c->M, n = c->np, one_i = 1;
+    const int two = M >= 4, h = M / 2, ns = two ? 2 * n : n;
+    double t[4 * (MAXS * (MAXS + 1) / 2)], xs[2 * (MAXS * (MAXS + 1) / 2)];
+    Chain ch[2];
+    memset(ch, 0, sizeof(ch));
+    for (int i = 0; i < 2; i++) {
+        ch[i].c = c;
+        ch[i].r = r;
+        ch[i].y = c->r3;
+        ch[i].x = x;
+        ch[i].tF = t + 2 * i * n;
+        ch[i].tG = t + (2 * i + 1) * n;
+    }
+    if (two) {
+        ch[0].b0 = 1, ch[0].len = h - 1, ch[0].F = 0, ch[0].G = h;
+        ch[1].b0 = h + 1, ch[1].len = M - h - 1, ch[1].F = h, ch[1].G = 0;
+        on_chains(c->threads, chain_forward, &ch[0], &ch[1]);
+        for (int p = 0; p < n; p++) {
+            xs[p] = r[p] - ch[0].tF[p] - ch[1].tG[p];
+            xs[n + p] = r[(size_t)h * n + p] - ch[0].tG[p] - ch[1].tF[p];
+        }
+    } else {
+        ch[0].b0 = 0, ch[0].len = M - 1, ch[0].F = M - 1, ch[0].G = M - 1;
+        chain_forward(&ch[0]);
+        for (int p = 0; p < n; p++)
+            xs[p] = r[(size_t)(M - 1) * n + p] - ch[0].tF[p];
+    }
+    x_trsv("U", "T", "N", &ns, c->S, &ns, xs, &one_i);
+    x_trsv("U", "N", "N", &ns, c->S, &ns, xs, &one_i);
+    if (two) {
+        memcpy(x, xs, sizeof(double) * n);
+        memcpy(x + (size_t)h * n, xs + n, sizeof(double) * n);
+        on_chains(c->threads, chain_back, &ch[0], &ch[1]);
+    } else {
+        memcpy(x + (size_t)(M - 1) * n, xs, sizeof(double) * n);
+        chain_back(&ch[0]);
+    }
+}
+
 /* the Schur complement H(U) factored (Jacobi-scaled, ridge on its diagonal) */
 static int factor(Ctx *c)
 {
@@ -398,6 +665,8 @@ static int factor(Ctx *c)
             Dk[p * np + p] += c->ridge;
         }
     }
+    if (x_gemm && np >= c->blas_from)
+        return factor_chains(c);
     /* block Cholesky: O_k = OT_k' at (k+1, k), O_{M-1} at (0, M-1): H[M-1][0] = OT_{M-1} */
     double *Ll = c->Ll, *E = c->B;
     double *Lsave = (double *)malloc(sizeof(double) * (M > 2 ? M - 2 : 1) * np * np);
@@ -410,69 +679,6 @@ static int factor(Ctx *c)
     memcpy(E, BLK(OT, M - 1, np), sizeof(double) * np * np);     /* the running H[M-1][k] */
     double *last = BLK(Hd, M - 1, np);
     int ok = 1;
-    if (x_gemm && np >= c->blas_from) {
-        /* the same steps on BLAS: a row-major array is the column-major transpose, so the
-         * row-major lower factor L is LAPACK's upper U = L' ('U' below), X = B L^{-T} is
-         * X' = L^{-1} B' (trsm 'L', 'U', 'T'), S -= A A' on row-major lower triangles is
-         * syrk 'U', 'T' on the column-major views, and E = -Lm Ls' is E' = -Ls_cm' Lm_cm */
-        const int n = np;
-        const double one = 1.0, mone = -1.0, zero = 0.0;
-        int info = 0;
-        double *RHS = (double *)malloc(sizeof(double) * 2 * np * np);
-        if (!RHS)
-            ok = 0;
-        for (int k = 0; k < M - 1 && ok; k++) {
-            double *Dk = BLK(Hd, k, np);
-            x_potrf("U", &n, Dk, &n, &info);
-            if (info) {
-                ok = 0;
-                break;
-            }
-            for (int i = 0; i < np; i++)              /* the strict upper part (row-major) */
-                for (int jj = i + 1; jj < np; jj++)
-                    Dk[i * np + jj] = 0.0;
-            if (k == M - 2) {
-                const double *O = BLK(OT, M - 2, np);
-                for (int p = 0; p < np; p++)
-                    for (int q = 0; q < np; q++)
-                        E[p * np + q] += O[q * np + p];
-            }
-            /* both right-hand sides in one trsm: [L[M-1][k] | L[k+1][k]] (column-major,
-             * n × 2n) = L^{-1} [E' | O_k'] */
-            double *Lmk = BLK(Ll, k, np), *Lsk = RHS + (size_t)np * np;
-            const int two = k < M - 2 ? 2 * n : n;
-            memcpy(RHS, E, sizeof(double) * np * np);
-            if (k < M - 2) {
-                const double *O = BLK(OT, k, np);
-                for (int p = 0; p < np; p++)          /* O_k (row-major) from OT_k */
-                    for (int q = 0; q < np; q++)
-                        Lsk[p * np + q] = O[q * np + p];
-            }
-            x_trsm("L", "U", "T", "N", &n, &two, &one, Dk, &n, RHS, &n);
-            memcpy(Lmk, RHS, sizeof(double) * np * np);
-            x_syrk("U", "T", &n, &n, &mone, Lmk, &n, &one, last, &n);
-            if (k < M - 2) {
-                memcpy(BLK(Lsave, k, np), Lsk, sizeof(double) * np * np);
-                x_syrk("U", "T", &n, &n, &mone, Lsk, &n, &one, BLK(Hd, k + 1, np), &n);
-                x_gemm("T", "N", &n, &n, &n, &mone, Lsk, &n, Lmk, &n, &zero, E, &n);
-            }
-        }
-        if (ok) {
-            x_potrf("U", &n, last, &n, &info);
-            if (info)
-                ok = 0;
-            else
-                for (int i = 0; i < np; i++)
-                    for (int jj = i + 1; jj < np; jj++)
-                        last[i * np + jj] = 0.0;
-        }
-        if (ok)
-            memcpy(c->Ls, Lsave, sizeof(double) * (M > 2 ? M - 2 : 0) * np * np);
-        free(RHS);
-        free(Lsave);
-        free(Lk);
-        return ok;
-    }
     for (int k = 0; k < M - 1 && ok; k++) {
         double *Dk = BLK(Hd, k, np);
         if (!chol(np, Dk, Lk)) {
@@ -537,44 +743,12 @@ static void sub_atx(int np, const double *A, const double *x, double *t)
     }
 }
 
-/* solve_T on BLAS (the row-major blocks as column-major transposes, as in factor) */
-static void solve_T_blas(Ctx *c, const double *r, double *x)
-{
-    const int M = c->M, n = c->np, one_i = 1;
-    const double one = 1.0, mone = -1.0;
-    double *y = c->r3;
-    for (int k = 0; k < M - 1; k++) {
-        double *yk = y + (size_t)k * n;
-        memcpy(yk, r + (size_t)k * n, sizeof(double) * n);
-        if (k > 0)                                      /* yk -= Ls_{k-1} y_{k-1} */
-            x_gemv("T", &n, &n, &mone, BLK(c->Ls, k - 1, n), &n, yk - n, &one_i, &one, yk,
-                   &one_i);
-        x_trsv("U", "T", "N", &n, BLK(c->Ld, k, n), &n, yk, &one_i);     /* L yk = t */
-    }
-    double *xl = x + (size_t)(M - 1) * n;
-    memcpy(xl, r + (size_t)(M - 1) * n, sizeof(double) * n);
-    for (int j = 0; j < M - 1; j++)                     /* -= Σ_j L[M-1][j] y_j */
-        x_gemv("T", &n, &n, &mone, BLK(c->Ll, j, n), &n, y + (size_t)j * n, &one_i, &one, xl,
-               &one_i);
-    x_trsv("U", "T", "N", &n, BLK(c->Ld, M - 1, n), &n, xl, &one_i);
-    x_trsv("U", "N", "N", &n, BLK(c->Ld, M - 1, n), &n, xl, &one_i);     /* L' x = y */
-    for (int k = M - 2; k >= 0; k--) {
-        double *xk = x + (size_t)k * n;
-        memcpy(xk, y + (size_t)k * n, sizeof(double) * n);
-        x_gemv("N", &n, &n, &mone, BLK(c->Ll, k, n), &n, xl, &one_i, &one, xk, &one_i);
-        if (k < M - 2)
-            x_gemv("N", &n, &n, &mone, BLK(c->Ls, k, n), &n, xk + n, &one_i, &one, xk,
-                   &one_i);
-        x_trsv("U", "N", "N", &n, BLK(c->Ld, k, n), &n, xk, &one_i);
-    }
-}
-
 /* x = (P part of H)⁻¹ r in the scaled space, from the block factor */
 static void solve_T(Ctx *c, const double *r, double *x)
 {
     int M = c->M, np = c->np;
     if (x_gemv && c->np >= c->blas_from) {
-        solve_T_blas(c, r, x);
+        solve_chains(c, r, x);
         return;
     }
     double *y = c->r3;
@@ -845,6 +1019,7 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, cons
     c->ridges[2] = opt[MRD_O_ridge_3];
     c->ridge0 = ridge > 0 ? ridge : c->ridges[0];
     c->blas_from = (int)opt[MRD_O_blas_from];
+    c->threads = (int)opt[MRD_O_threads];
     c->W = W;
     c->C = C;
     for (int a = 0, p = 0; a < N; a++)
@@ -855,7 +1030,7 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, cons
         }
     size_t nz = (size_t)M * s * s, nb = (size_t)M * np * np;
     int status = H_MEMORY, saved = 0;
-    double *mem = calloc(3 * nb + (size_t)np * np + 3 * (size_t)M * np + 3 * (size_t)nv
+    double *mem = calloc(3 * nb + 5 * (size_t)np * np + 3 * (size_t)M * np + 3 * (size_t)nv
                          + 22 * nz + 3 * (size_t)M * s + 10 * (size_t)nv
                          + (size_t)MAX_ITER + (size_t)(centre_steps > 0 ? centre_steps : 0) + 2,
                          sizeof(double));
@@ -867,6 +1042,7 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, cons
     c->Ls = TAKE(nb);
     c->Ll = TAKE(nb);
     c->B = TAKE((size_t)np * np);
+    c->S = TAKE(4 * (size_t)np * np);
     c->d = TAKE((size_t)M * np);
     c->h = TAKE((size_t)M * np);
     c->v = TAKE((size_t)M * np);
