@@ -1,6 +1,7 @@
 """The optional compiled kernels: Problem 1's barrier method (``_native/_barrier.c``) and the
-structured analysis (``_native/_hsd.c``), one shared library (``mrdesign.solvers._native._lib``),
-built a second time for x86-64 CPUs with AVX2 and FMA (``_lib_avx2``, loaded on those).
+structured analysis (``_native/_hsd.c``, its Schur complement ``_schur.c``), one shared
+library (``mrdesign.solvers._native._lib``), built a second time for x86-64 CPUs with AVX2
+and FMA (``_lib_avx2``, loaded on those).
 
 pip builds it with the package when a C compiler is there (an optional extension: without one
 the install goes on, and the numpy code runs). The barrier kernel runs
@@ -159,7 +160,7 @@ def _register_blas(lib) -> bool:
     """Give the analysis kernel scipy's BLAS and LAPACK (dgemm, dsyrk, dtrsm, dgemv, dtrsv,
     dpotrf from ``scipy.linalg.cython_blas`` / ``cython_lapack``, loaded by
     :func:`mrdesign.solvers.blas.scipy_lapack` without the scipy.linalg package), for the block
-    Cholesky and the block solves of large Schur complements (_native/_hsd.c: blocks of
+    Cholesky and the block solves of large Schur complements (_native/_schur.c: blocks of
     ``settings.blas_from`` unknowns or more). Once per process; False (the kernel's own loops) if
     anything is missing."""
     global _blas_tried

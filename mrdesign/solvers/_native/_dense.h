@@ -200,4 +200,66 @@ static inline int eigh(int n, const double *A, double *d, double *Z)
     return tridiagonal_ql(n, Z, d, 1);
 }
 
+/* ---------------------------------------------------------------------------------------- */
+/* small products (row-major) */
+
+/* C = A (m×k) B (k×n) */
+static inline void mm(int m, int k, int n, const double *A, const double *B, double *C)
+{
+    for (int i = 0; i < m; i++) {
+        double acc[MAXS];
+        for (int j = 0; j < n; j++)
+            acc[j] = 0.0;
+        for (int p = 0; p < k; p++) {
+            double a = A[i * k + p];
+            if (a == 0.0)
+                continue;
+            const double *Bp = B + p * n;
+            for (int j = 0; j < n; j++)
+                acc[j] += a * Bp[j];
+        }
+        double *Ci = C + i * n;
+        for (int j = 0; j < n; j++)
+            Ci[j] = acc[j];
+    }
+}
+
+/* C = A' (A k×m) B (k×n) */
+static inline void mtm(int m, int k, int n, const double *A, const double *B, double *C)
+{
+    for (int i = 0; i < m * n; i++)
+        C[i] = 0.0;
+    for (int p = 0; p < k; p++) {
+        const double *Ap = A + p * m, *Bp = B + p * n;
+        for (int i = 0; i < m; i++) {
+            double a = Ap[i];
+            if (a == 0.0)
+                continue;
+            double *Ci = C + i * n;
+            for (int j = 0; j < n; j++)
+                Ci[j] += a * Bp[j];
+        }
+    }
+}
+
+/* C = A (m×k) B' (B n×k) */
+static inline void mmt(int m, int k, int n, const double *A, const double *B, double *C)
+{
+    for (int i = 0; i < m; i++)
+        for (int j = 0; j < n; j++) {
+            double sum = 0.0;
+            for (int p = 0; p < k; p++)
+                sum += A[i * k + p] * B[j * k + p];
+            C[i * n + j] = sum;
+        }
+}
+
+static inline double dotv(size_t n, const double *a, const double *b)
+{
+    double sum = 0.0;
+    for (size_t i = 0; i < n; i++)
+        sum += a[i] * b[i];
+    return sum;
+}
+
 #endif
