@@ -132,9 +132,13 @@ def shared_threads(settings, processes: int):
                    hsd_threads=min(settings.hsd_threads, share))
 
 
-def chain_threads(settings) -> int:
-    """The threads of the compiled analysis' two-chain factorisation: ``settings.hsd_threads``,
-    at most the machine's cores and 2. The result is the same for every count."""
+def chain_threads(settings, unknowns: int) -> int:
+    """The threads of the compiled analysis' two-chain factorisation of a Schur complement
+    with ``unknowns`` unknowns: ``settings.hsd_threads``, at most the machine's cores and 2,
+    from ``settings.hsd_threads_from`` unknowns on (a smaller one is faster on one: a thread
+    costs about as much as its chain). The result is the same for every count."""
+    if unknowns < settings.hsd_threads_from:
+        return 1
     return max(1, min(settings.hsd_threads, os.cpu_count() or 1, 2))
 
 

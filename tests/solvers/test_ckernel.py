@@ -291,9 +291,8 @@ def test_the_blas_factorisations_two_chains(M, monkeypatch):
         assert ckernel.use_blas(False) is False
         y_own, _ = ckernel.analysis_hsd(lmi.W, lmi.C, 1)
         assert ckernel.use_blas(True) is True
-        points = [ckernel.analysis_hsd(lmi.W, lmi.C, 1, settings=replace(DEFAULTS,
-                                                                          hsd_threads=t))
-                  for t in (1, 2)]
+        points = [ckernel.analysis_hsd(lmi.W, lmi.C, 1, settings=replace(
+                      DEFAULTS, hsd_threads=t, hsd_threads_from=0)) for t in (1, 2)]
     finally:
         ckernel.use_blas(True)
     (y1, its1), (y2, its2) = points
