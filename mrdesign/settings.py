@@ -225,8 +225,8 @@ class Settings:
     hsd_threads: int = _s(2, "threads of the compiled method's BLAS factorisation: its two "
                              "chains run at once on 2, in turn on 1, with the same result "
                              "(1 for designs side by side on a 2-core machine)")
-    hsd_threads_from: int = _s(2000, "... from this many Schur-complement unknowns "
-                                     "M·N(N+1)/2 (a smaller one is faster on one thread)")
+    hsd_threads_from: float = _s(1e7, "... when the factorisation's work M·(N(N+1)/2)³ is "
+                                      "this or more (a smaller one is faster on one thread)")
     blas_from: int = _s(28, "Schur-complement blocks of this many unknowns or more are "
                             "factored with scipy's BLAS in the C kernel")
 

@@ -132,12 +132,12 @@ def shared_threads(settings, processes: int):
                    hsd_threads=min(settings.hsd_threads, share))
 
 
-def chain_threads(settings, unknowns: int) -> int:
+def chain_threads(settings, M: int, npar: int) -> int:
     """The threads of the compiled analysis' two-chain factorisation of a Schur complement
-    with ``unknowns`` unknowns: ``settings.hsd_threads``, at most the machine's cores and 2,
-    from ``settings.hsd_threads_from`` unknowns on (a smaller one is faster on one: a thread
+    of M blocks of ``npar`` unknowns: ``settings.hsd_threads``, at most the machine's cores
+    and 2, when its work M·npar³ is at least ``settings.hsd_threads_from`` (below, a thread
     costs about as much as its chain). The result is the same for every count."""
-    if unknowns < settings.hsd_threads_from:
+    if M * float(npar) ** 3 < settings.hsd_threads_from:
         return 1
     return max(1, min(settings.hsd_threads, os.cpu_count() or 1, 2))
 

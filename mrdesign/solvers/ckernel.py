@@ -238,9 +238,9 @@ def newton_blocks(S0, a, b, gsl: slice, eff, x, tol: float, centred: float, grow
 
 
 def hsd_options(refine: int, ridge: float, centre: int, settings: Settings = DEFAULTS,
-                unknowns: int = 0) -> dict:
+                M: int = 0, npar: int = 0) -> dict:
     """The values of mrd_analysis_hsd's options by name (their order is abi.h's), for a
-    Schur complement of ``unknowns`` unknowns."""
+    Schur complement of M blocks of ``npar`` unknowns."""
     r1, r2, r3 = settings.ipm_c_ridges
     return {"reltol": settings.hsd_reltol, "reltol_ok": settings.hsd_reltol_ok,
             "ptol": settings.hsd_ptol, "dtol": settings.hsd_dtol, "refine": refine,
@@ -249,7 +249,7 @@ def hsd_options(refine: int, ridge: float, centre: int, settings: Settings = DEF
             "stall_from": settings.hsd_stall_from, "step": settings.hsd_step,
             "expon": settings.hsd_expon, "blas_from": settings.blas_from,
             "ridge_1": r1, "ridge_2": r2, "ridge_3": r3, "dtol_ok": settings.hsd_dtol_ok,
-            "threads": chain_threads(settings, unknowns)}
+            "threads": chain_threads(settings, M, npar)}
 
 
 def analysis_hsd(W: np.ndarray, C: np.ndarray, refine: int, ridge: float = 1e-12,
@@ -271,7 +271,7 @@ def analysis_hsd(W: np.ndarray, C: np.ndarray, refine: int, ridge: float = 1e-12
     M, N, s = W.shape
     if N * (N + 1) // 2 >= settings.blas_from:
         _register_blas(lib)
-    values = hsd_options(refine, ridge, centre, settings, M * (N * (N + 1) // 2))
+    values = hsd_options(refine, ridge, centre, settings, M, N * (N + 1) // 2)
     opt = np.array([float(values[name]) for name in HSD_OPTIONS])
     W = np.ascontiguousarray(W, dtype=float)
     C = np.ascontiguousarray(C, dtype=float)

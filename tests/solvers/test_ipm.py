@@ -413,11 +413,12 @@ def test_blas_threads_for_large_blocks_and_shared_by_processes(monkeypatch):
 
     monkeypatch.setattr(os, "cpu_count", lambda: 2)
     assert blas_threads(DEFAULTS, 10 ** 6) == 1
-    big = DEFAULTS.hsd_threads_from
-    assert chain_threads(DEFAULTS, big) == 2 and chain_threads(DEFAULTS, big - 1) == 1
-    assert chain_threads(shared_threads(DEFAULTS, 2), big) == 1
+    big = (60, 78)                          # m60-n6's loop: M = 60 blocks of 78 unknowns
+    assert 60 * 78 ** 3 >= DEFAULTS.hsd_threads_from > 12 * 36 ** 3
+    assert chain_threads(DEFAULTS, *big) == 2 and chain_threads(DEFAULTS, 12, 36) == 1
+    assert chain_threads(shared_threads(DEFAULTS, 2), *big) == 1
     assert shared_threads(DEFAULTS, 4).ipm_threads == DEFAULTS.ipm_threads
-    assert chain_threads(replace(DEFAULTS, hsd_threads=8), big) == 2
+    assert chain_threads(replace(DEFAULTS, hsd_threads=8), *big) == 2
     auto = replace(DEFAULTS, ipm_threads=0)
     assert blas_threads(auto, DEFAULTS.ipm_threads_from - 1) == 1
     assert blas_threads(auto, DEFAULTS.ipm_threads_from) == 2
@@ -427,7 +428,7 @@ def test_blas_threads_for_large_blocks_and_shared_by_processes(monkeypatch):
     two = replace(DEFAULTS, ipm_threads=2)
     assert shared_threads(two, 8).ipm_threads == 2
     monkeypatch.setattr(os, "cpu_count", lambda: 1)
-    assert chain_threads(DEFAULTS, big) == 1
+    assert chain_threads(DEFAULTS, *big) == 1
 
 
 @pytest.mark.skipif(not ckernel.available(), reason="the C kernel is not built")
