@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Callable, Union
 import numpy as np
 
 from mrdesign.checks.verify import AnalysisReport, analyze_controller, analyze_design
-from mrdesign.solvers.blas import single_blas_thread
+from mrdesign.solvers.blas import shared_threads, single_blas_thread
 from mrdesign.errors import SpecError
 from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.io.results import LoadedDesign, load_design
@@ -339,7 +339,8 @@ def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
     The bound depends on the plant only, so it is computed in a second thread while
     Algorithm 1 runs: its SDP solve (Clarabel releases the GIL) overlaps the design; its
     assembly in Python does not (on the paper the command takes about the same time with and
-    without the bound). With ``design.starts`` > 1, start 1 starts from its controller once
+    without the bound). The design then shares the cores with it
+    (:func:`mrdesign.solvers.blas.shared_threads`: the analysis' two chains in turn). With ``design.starts`` > 1, start 1 starts from its controller once
     it is there (instead of solving the same SDP again)."""
     from mrdesign.design.algorithm import synthesize
     from mrdesign.io.results import write_design
@@ -351,11 +352,14 @@ def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
         plot_folder(plot_dir)
     pending = _start_bound(s, settings) if with_bound else None
     try:
+        # the bound's SDP runs beside the design on another core: the design's analyses share
+        # the cores as two processes would (shared_threads; the same design)
         result = synthesize(s, progress=progress, iterations=iterations,
                             workers="auto" if workers is None else workers, phase=phase,
                             bound=None if pending is None else lambda: _known(pending[1]),
                             bound_gains=None if pending is None else pending[2],
-                            settings=settings)
+                            settings=settings if pending is None
+                            else shared_threads(settings, 2))
     except BaseException:
         if pending is not None:
             pending[0].shutdown(wait=False, cancel_futures=True)

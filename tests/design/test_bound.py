@@ -3,6 +3,7 @@ recovered controller, and equal to an independent LTI H∞ synthesis when single
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import cvxpy as cp
@@ -158,6 +159,29 @@ def test_synth_file_bound_from_its_thread_is_the_serial_one(tmp_path):
     assert doc["gamma_bound"] == serial["gamma_bound"]
     assert doc["gap"] == serial["gap"] == res.gamma / serial["gamma_bound"]
     assert doc["bound"]["controller_lifted_hinf_norm"] == serial["controller_lifted_hinf_norm"]
+
+
+@pytest.mark.parametrize("with_bound", [True, False])
+def test_synth_file_shares_the_cores_with_the_bound(with_bound, tmp_path, monkeypatch):
+    """While the bound's SDP runs beside the design, the design's analyses keep their two
+    chains in turn (hsd_threads 1, as for two processes); without the bound, the settings
+    as given."""
+    import mrdesign.design.algorithm
+    from mrdesign.api import synth_file
+    from mrdesign.errors import SolverError
+
+    seen = []
+
+    def record(*args, settings, **kwargs):
+        seen.append(settings)
+        raise SolverError("initial gains (Theorems 5.2, 5.3)", "infeasible")
+
+    monkeypatch.setattr(mrdesign.design.algorithm, "synthesize", record)
+    given = dataclasses.replace(DEFAULTS, hsd_threads=2)
+    with pytest.raises(SolverError):
+        synth_file(SPECS / "paper.yaml", tmp_path / "p", iterations=1, with_bound=with_bound,
+                   settings=given)
+    assert seen[0].hsd_threads == (1 if with_bound else 2)
 
 
 def test_synth_file_failure_with_the_bound_running_writes_nothing(tmp_path, monkeypatch):
