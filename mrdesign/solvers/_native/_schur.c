@@ -4,8 +4,9 @@
  * ridge on its diagonal, factored by block Cholesky and solved, each KKT solve refined
  * against H applied exactly. Blocks of blas_from or more unknowns are factored and solved
  * with the BLAS and LAPACK the caller registers (mrd_set_blas: scipy's, from its Cython
- * capsules), the cycle cut into two chains that run on two threads (factor_chains); the
- * smaller ones (and all, when none is registered) by the loops here, in one chain. */
+ * capsules), the cycle cut into two chains, on two threads when the caller asks
+ * (factor_chains); the smaller ones (and all, when none is registered) by the loops here, in
+ * one chain. */
 
 #include <math.h>
 #include <stdlib.h>
