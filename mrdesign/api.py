@@ -340,8 +340,9 @@ def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
     Algorithm 1 runs: its SDP solve (Clarabel releases the GIL) overlaps the design; its
     assembly in Python does not (on the paper the command takes about the same time with and
     without the bound). The design then shares the cores with it
-    (:func:`mrdesign.solvers.blas.shared_threads`: the analysis' two chains in turn). With ``design.starts`` > 1, start 1 starts from its controller once
-    it is there (instead of solving the same SDP again)."""
+    (:func:`mrdesign.solvers.blas.shared_threads`: the analysis' two chains in turn). With
+    ``design.starts`` > 1, start 1 starts from its controller once it is there (instead of
+    solving the same SDP again)."""
     from mrdesign.design.algorithm import synthesize
     from mrdesign.io.results import write_design
     from mrdesign.spec import load_spec

@@ -224,7 +224,7 @@ class Settings:
     hsd_refinement: int = _s(0, "iterative-refinement steps of each embedding solve")
     hsd_threads: int = _s(2, "threads of the compiled method's BLAS factorisation: its two "
                              "chains run at once on 2, in turn on 1, with the same result "
-                             "(1 for designs side by side on a 2-core machine)")
+                             "(1 beside another design or the bound on 2 cores)")
     hsd_threads_from: float = _s(1e7, "... when the factorisation's work M·(N(N+1)/2)³ is "
                                       "this or more (a smaller one is faster on one thread)")
     blas_from: int = _s(28, "Schur-complement blocks of this many unknowns or more are "

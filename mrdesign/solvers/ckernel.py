@@ -36,7 +36,8 @@ import numpy as np
 from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.solvers.blas import chain_threads
 
-#: the environment variable that selects the kernels: ``numpy`` turns the C ones off
+#: the environment variable that selects the kernels: ``numpy`` turns the C ones off,
+#: ``baseline`` loads the build without AVX2
 ENV = "MRDESIGN_KERNEL"
 
 _lock = threading.Lock()

@@ -1,6 +1,7 @@
 """The compiled kernel of Problem 1's barrier method (mrdesign/_barrier.c) against the numpy
 driver it replaces, which stays the reference and the fallback."""
 
+import importlib.util
 import json
 import shutil
 
@@ -418,6 +419,26 @@ def test_paper_design_with_the_compiled_analysis_keeps_clarabels_gamma(paper_spe
     assert rc.gamma == pytest.approx(rk.gamma, rel=1e-4)
     h = np.asarray(rc.gamma_history)        # a proposal may exceed γ by accept_rtol
     assert np.all(np.diff(h) <= DEFAULTS.accept_rtol * h[:-1]) and h[-1] < h[0] / 1.1
+
+
+def test_the_build_loaded_follows_the_cpu_and_the_environment(monkeypatch):
+    """The AVX2 build where the CPU has AVX2 and FMA and it is built, the baseline build with
+    MRDESIGN_KERNEL=baseline or on a CPU without them."""
+    if ckernel._load() is None:
+        pytest.skip("the C extension is not built")
+    monkeypatch.delenv(ckernel.ENV, raising=False)
+    baseline = Path(ckernel.origin()).name
+    monkeypatch.setenv(ckernel.ENV, "baseline")
+    assert Path(ckernel.origin()).name.startswith("_lib.")
+    monkeypatch.setattr(ckernel, "_cpu_has", lambda features: not features)
+    monkeypatch.delenv(ckernel.ENV)
+    assert Path(ckernel.origin()).name.startswith("_lib.")
+    monkeypatch.undo()
+    avx2, features = ckernel.BUILDS[0]
+    if ckernel._cpu_has(features) and importlib.util.find_spec(avx2) is not None:
+        assert baseline.startswith("_lib_avx2.")
+    else:
+        assert baseline.startswith("_lib.")
 
 
 def test_a_build_with_another_interface_version_is_not_used(monkeypatch, tmp_path):
