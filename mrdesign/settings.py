@@ -219,6 +219,9 @@ class Settings:
     hsd_stall: int = _s(5, "a solve still 100x above hsd_reltol whose gap has not halved in "
                            "this many iterations is abandoned")
     hsd_stall_from: int = _s(15, "... from this iteration on")
+    hsd_stall_ok: int = _s(3, "a solve at a point within hsd_reltol_ok and hsd_dtol_ok that has "
+                              "not halved its gap or its dual residual since such a point this "
+                              "many iterations before returns it (0: never)")
     hsd_step: float = _s(0.99, "fraction of the way to the cone boundary of each step")
     hsd_expon: int = _s(3, "Mehrotra's exponent: σ = (1 - α_aff)^expon")
     hsd_refinement: int = _s(0, "iterative-refinement steps of each embedding solve")

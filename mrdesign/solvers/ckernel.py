@@ -250,7 +250,7 @@ def hsd_options(refine: int, ridge: float, centre: int, settings: Settings = DEF
             "stall_from": settings.hsd_stall_from, "step": settings.hsd_step,
             "expon": settings.hsd_expon, "blas_from": settings.blas_from,
             "ridge_1": r1, "ridge_2": r2, "ridge_3": r3, "dtol_ok": settings.hsd_dtol_ok,
-            "threads": chain_threads(settings, M, npar)}
+            "threads": chain_threads(settings, M, npar), "stall_ok": settings.hsd_stall_ok}
 
 
 def analysis_hsd(W: np.ndarray, C: np.ndarray, refine: int, ridge: float = 1e-12,

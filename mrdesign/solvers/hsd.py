@@ -22,7 +22,9 @@ When the rule is not met (out of iterations, or a stall), the last point whose p
 met ``hsd_ptol``, whose relative gap was within ``hsd_reltol_ok`` and whose dual residual within
 ``hsd_dtol_ok`` is returned, if there was one: the dual residual of these normal-equation steps
 can grow while the primal point converges, and the caller checks that point's γ against the
-exact norm.
+exact norm. Such a point is returned at once when neither its gap nor its dual residual is
+half of what they were at such a point ``hsd_stall_ok`` iterations before: the iterates have
+stagnated near the optimum, and the next ones are no better.
 
 The caller's ``kkt(r, rti)`` returns ``f(bx, bz) -> (ux, W uz)`` solving
 [[0, G'], [G, -W'W]] [ux; uz] = [bx; bz] for the scaling given by the stacked r and r⁻ᵀ.
@@ -77,7 +79,9 @@ def solve(c: np.ndarray, G, Gt, h: np.ndarray, kkt, settings: Settings = DEFAULT
                                     settings.hsd_max_iter)
     inftol, stall, stall_from = settings.hsd_inftol, settings.hsd_stall, settings.hsd_stall_from
     reltol_ok, dtol_ok = settings.hsd_reltol_ok, settings.hsd_dtol_ok
+    stall_ok = settings.hsd_stall_ok
     saved = None            # the last point within reltol_ok and dtol_ok: returned on a stall
+    ok = {}                 # (relative gap, dual residual) at the iterations of such points
     eye = np.eye(s)
     resx0 = max(1.0, float(np.linalg.norm(c)))
     resz0 = max(1.0, float(np.sqrt(_dot(h, h))))
@@ -114,6 +118,12 @@ def solve(c: np.ndarray, G, Gt, h: np.ndarray, kkt, settings: Settings = DEFAULT
             return x / tau, it
         if pres <= ptol and dres <= dtol_ok and relgap is not None and relgap <= reltol_ok:
             saved = (x / tau, it)
+            # stagnant near the optimum (the dual residual stuck above dtol, the gap no
+            # longer falling): this point is as good as the next ones
+            before = ok.get(it - stall_ok) if stall_ok > 0 else None
+            if before is not None and relgap > 0.5 * before[0] and dres > 0.5 * before[1]:
+                return saved
+            ok[it] = (relgap, dres)
         if hz < 0 and float(np.linalg.norm(hrx)) / resx0 / -hz <= inftol:
             raise HSDError("primal infeasible")
         if cx < 0 and float(np.sqrt(_dot(hrz, hrz))) / resz0 / -cx <= inftol:

@@ -221,6 +221,31 @@ def test_c_structured_analysis_falls_back_to_its_last_acceptable_point(monkeypat
     assert ckernel.last_status == 1                     # M < 3
 
 
+def test_a_stagnant_solve_near_the_optimum_returns_its_point(monkeypatch):
+    """A relative gap it cannot reach (1e-30): once the point is within the acceptable gap
+    and neither the gap nor the dual residual halves in hsd_stall_ok iterations, the method
+    returns that point, in C and in numpy within one iteration of each other (their gaps
+    differ in the last digits there), earlier than without the rule (hsd_stall_ok 0: it runs
+    on until its other stall test), γ² the same to 1e-9 and at the lifted norm."""
+    from mrdesign.solvers import ipm as AI
+
+    Acl, Bcl, E1k, E2k, nu = _small_loop(11)
+    mu = margin_for(nu)
+    lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    monkeypatch.delenv(ckernel.ENV, raising=False)
+    rule = replace(ANY_SIZE, hsd_reltol=1e-30, hsd_reltol_ok=1e-6, hsd_stall_ok=3)
+    without = replace(rule, hsd_stall_ok=0)
+    y3, its3 = ckernel.analysis_hsd(lmi.W, lmi.C, 1, settings=rule)
+    y0, its0 = ckernel.analysis_hsd(lmi.W, lmi.C, 1, settings=without)
+    assert its3 < its0
+    assert y3[-1] == pytest.approx(y0[-1], rel=1e-9)
+    assert np.sqrt(AI.restore_margin(lmi, y3)[-1]) == pytest.approx(nu, rel=1e-6)
+    _numpy(monkeypatch)
+    g2, _, its_np, _, _ = AI.analysis(Acl, Bcl, E1k, E2k, mu, rule)
+    assert abs(its_np - its3) <= 1 and its_np < its0
+    assert g2 == pytest.approx(AI.restore_margin(lmi, y3)[-1], rel=1e-7)
+
+
 def test_synth_says_when_the_numpy_kernels_ran(tmp_path):
     """The CLI's table notes the slower numpy path, and only then."""
     from typer.testing import CliRunner

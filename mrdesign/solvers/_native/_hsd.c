@@ -219,9 +219,9 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, cons
     const double STEP = opt[MRD_O_step], ridge = opt[MRD_O_ridge];
     const int refine = (int)opt[MRD_O_refine], MAX_ITER = (int)opt[MRD_O_max_iter];
     const int STALL = (int)opt[MRD_O_stall], STALL_FROM = (int)opt[MRD_O_stall_from];
-    const int EXPON = (int)opt[MRD_O_expon];
+    const int EXPON = (int)opt[MRD_O_expon], STALL_OK = (int)opt[MRD_O_stall_ok];
     int centre_steps = (int)opt[MRD_O_centre];
-    if (MAX_ITER < 0 || STALL < 1 || EXPON < 1)
+    if (MAX_ITER < 0 || STALL < 1 || EXPON < 1 || STALL_OK < 0)
         return H_SIZE;
     Ctx cx, *c = &cx;
     memset(c, 0, sizeof(Ctx));
@@ -250,7 +250,7 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, cons
     int status = H_MEMORY, saved = 0;
     double *mem = calloc(3 * nb + 5 * (size_t)np * np + 3 * (size_t)M * np + 3 * (size_t)nv
                          + 22 * nz + 3 * (size_t)M * s + 10 * (size_t)nv
-                         + (size_t)MAX_ITER + (size_t)(centre_steps > 0 ? centre_steps : 0) + 2,
+                         + 3 * ((size_t)MAX_ITER + (size_t)(centre_steps > 0 ? centre_steps : 0) + 2),
                          sizeof(double));
     if (!mem)
         return H_MEMORY;
@@ -280,8 +280,14 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, cons
     double *lam = TAKE((size_t)M * s), *sigs = TAKE((size_t)M * s), *sigz = TAKE((size_t)M * s);
     double *x = TAKE(nv), *cvec = TAKE(nv), *rx = TAKE(nv), *hrx = TAKE(nv), *x1 = TAKE(nv);
     double *dx = TAKE(nv), *tmpv = TAKE(nv), *zv = TAKE(nv);
-    double *hist = TAKE((size_t)MAX_ITER + (size_t)(centre_steps > 0 ? centre_steps : 0) + 2);
+    size_t nhist = (size_t)MAX_ITER + (size_t)(centre_steps > 0 ? centre_steps : 0) + 2;
+    double *hist = TAKE(nhist);
+    /* the gap and the dual residual at the iterations whose point was within RELTOL_OK
+     * (negative at the others) */
+    double *ok_gap = TAKE(nhist), *ok_dres = TAKE(nhist);
 #undef TAKE
+    for (size_t i = 0; i < nhist; i++)
+        ok_gap[i] = ok_dres[i] = -1.0;
     cvec[nv - 1] = 1.0;
     const double *h = C;
     double resz0 = fmax(1.0, sqrt(dotv(nz, h, h)));
@@ -371,6 +377,15 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, cons
                 y_out[i] = x[i] / tau;
             *iterations = it;
             saved = 1;
+            /* stagnant near the optimum (the dual residual stuck above DTOL, the gap no
+             * longer falling): this point is as good as the next ones */
+            if (STALL_OK > 0 && it >= STALL_OK && ok_gap[it - STALL_OK] >= 0.0
+                && relgap > 0.5 * ok_gap[it - STALL_OK] && dres > 0.5 * ok_dres[it - STALL_OK]) {
+                status = H_OK;
+                goto done;
+            }
+            ok_gap[it] = relgap;
+            ok_dres[it] = dres;
         }
         if (hz < 0 && sqrt(dotv(nv, hrx, hrx)) / resx0 / -hz <= INFTOL) {
             status = H_INFEASIBLE;
