@@ -152,6 +152,10 @@ class Settings:
     auto_max_iterations: int = _s(500, "design.iterations: auto runs at most this many")
     auto_gap: float = _s(1e-4, "design.iterations: auto also stops when γ is within this "
                                "(relative) of the optimality bound γ*, once it is known")
+    other_forms: tuple = _s(("structured (Riccati-scaled)", "structured (congruence-scaled)",
+                             "structured"),
+                            "the structured method's forms whose analysis P Problem 1 tries "
+                            "last, in this order, when no other P gave a proposal")
     centred_rtol: float = _s(1e-5, "the centred P of a retry is computed at γ (1 + this)")
     centred_time_limit_s: float = _s(10.0, "its LMI's solve (Clarabel) stops after this many "
                                            "seconds, and no centred P is used")

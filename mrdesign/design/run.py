@@ -54,6 +54,8 @@ class Run:
         self.structured_failures = 0
         #: the form of the last structured analysis (analysis_lmi): the next tries it first
         self.structured_form: str | None = None
+        #: the method of the last analysis (its SolveInfo.method)
+        self.last_method: str | None = None
         #: one Clarabel solver for the run's analyses (lmi.analysis_lmi, ``reuse``)
         self.analysis_solver = SolverCache()
         #: what Problem 1's barrier needs that does not depend on P (lmi.problem1, ``cache``)
@@ -131,6 +133,7 @@ class Run:
             self.retries.append({**record, "outcome": f"solved with {fallback} "
                                  f"({info.status})"})
         self.note("analysis", info)
+        self.last_method = info.method
         if not self.cyclic:
             self.last_P = P
         self.methods["analysis"][info.method if self.be == "clarabel" else self.be] += 1
@@ -157,6 +160,28 @@ class Run:
         except SolverError:
             return None
         return P if t > 0 else None
+
+    def other_form_P(self, F, L, gamma: float, P):
+        """The analysis P of the current gains in another form of the structured method
+        (:func:`analysis_lmi`'s forms) than the one that gave ``P``, or None: its optimal
+        face is wide, and the forms' points on it differ; a Problem 1 that fails from one can
+        succeed from another. Tried with the barrier method, after every other attempt,
+        when the structured method gave the analysis P."""
+        if self.cyclic or not (self.last_method or "").startswith("structured"):
+            return None
+        Acl, Bcl = closed_loop(self.plant, F, L)
+        for form in self.settings.other_forms:
+            if form == self.last_method:
+                continue
+            try:
+                _, Pn, info = analysis_lmi(Acl, Bcl, self.E1k, self.E2k, gamma, P_prev=P,
+                                           stable=True, structured_first=form,
+                                           structured_only=True, settings=self.settings)
+            except SolverError:
+                continue
+            if info.method == form:
+                return Pn
+        return None
 
     def extrapolate(self, F, L, Fn, Ln, gn: float, omega: float | None = None):
         """The line search beyond an accepted proposal: the gains F + t(Fn - F), L + t(Ln - L)
@@ -191,10 +216,13 @@ class Run:
     def propose(self, P, gamma: float, i: int, F, L):
         """Problem 1 with P^i: by the barrier method when enabled (``design.fast``), first
         from P^i, then from a centred P (:meth:`centred_P`); then, if those fail or are
-        refused, by Clarabel with each of its settings, then with a centred P, last with
+        refused, by Clarabel with each of its settings, then with a centred P, then with
         ``settings.fallback_backend``, which is for solves that fail: it is skipped when an
         interior-point solve of the same P was refused only for not lowering γ (its less
-        accurate answer would not do better).
+        accurate answer would not do better); last, by the barrier method, from the analysis P
+        of another form of the structured method (:meth:`other_form_P`), unless Problem 1
+        converged at P^i. A solve the same as one made (no centred P: P^i instead) is not
+        made again.
         (F, L, γ, status) of an accepted proposal, or None; then :attr:`converged` says
         whether Problem 1 solved from the analysis P and found no decrease (Algorithm 1 has
         converged) rather than every solve failing or being refused."""
@@ -211,16 +239,26 @@ class Run:
             # (which does, with a margin) is tried with it before Clarabel's Problem 1
             attempts[:0] = [(self.be, ladder[0], "analysis", True),
                             (self.be, ladder[0], "centred", True)]
+            # last, when no P gave a proposal: the analysis P of another form
+            attempts.append((self.be, ladder[0], "other form", True))
         Ps = {"analysis": P}
         settled = set()                 # the Ps whose Problem 1 is solved and gives no decrease
         refused = set()                 # the Ps with a refused interior-point proposal
+        tried = set()                   # (backend, options, P, barrier) of the solves made
         for attempt, (backend, opts, which, use_barrier) in enumerate(attempts):
+            if which == "other form" and "analysis" in settled:
+                continue                # converged at the analysis P: nothing to remedy
             if which not in Ps:
-                Ps[which] = self.centred_P(F, L, gamma)
+                Ps[which] = (self.centred_P(F, L, gamma) if which == "centred"
+                             else self.other_form_P(F, L, gamma, P))
             if Ps[which] is None:
                 which = "analysis"
-            if which in settled or (backend == fallback and which in refused):
+            # the same solve again (no centred P: the analysis one instead) gives the same
+            key = (backend, repr(opts), which, use_barrier)
+            if (which in settled or (backend == fallback and which in refused)
+                    or key in tried):
                 continue
+            tried.add(key)
             record = {"iteration": i, "step": "problem1", "attempt": attempt + 1,
                       "backend": "barrier" if use_barrier else backend, "P": which,
                       "gamma_previous": gamma}

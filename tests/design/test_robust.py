@@ -211,3 +211,48 @@ def test_a_centred_P_that_takes_too_long_is_not_used(paper_spec):
     assert np.linalg.eigvalsh(lmi.C + lmi.adj(lmi.pack(P, g2)))[:, 0].min() > 0
     run.settings = replace(DEFAULTS, centred_time_limit_s=1e-9)
     assert run.centred_P(F, L, gamma) is None
+
+
+def test_problem1_tries_another_forms_P_when_no_other_P_gives_a_proposal(paper_spec,
+                                                                          monkeypatch):
+    """Every Problem 1 from the analysis P fails (and there is no centred P): the barrier
+    method is tried last from the analysis P of another form of the structured method, once
+    per distinct solve, and its proposal is taken, below γ by its exact norm. When Problem 1
+    converged at the analysis P, no other form is tried."""
+    from dataclasses import replace
+
+    from mrdesign.plant.periodic import plant_from_spec
+    from mrdesign.solvers.initial import initial_feedback, initial_observer
+
+    plant, _, E1k, E2k = plant_from_spec(paper_spec)
+    L, _, _ = initial_observer(plant, "clarabel")
+    F, _, _ = initial_feedback(plant, E1k, E2k, "clarabel")
+    run = design.Run(plant, E1k, E2k, "clarabel", settings=replace(DEFAULTS, ipm_min_states=1))
+    gamma = run.norm(F, L)
+    _, P = run.analysis(F, L, gamma, 1)
+    assert run.last_method.startswith("structured")
+    monkeypatch.setattr(run, "centred_P", lambda *a: None)
+    real, seen = design.problem1, []
+
+    def failing_at_P(plant_, E1k_, E2k_, Pk, g, **kw):
+        seen.append((Pk is P, kw["backend"], kw["use_barrier"], repr(kw["options"])))
+        if Pk is P:
+            raise SolverError("Problem 1", "numerical_error")
+        return real(plant_, E1k_, E2k_, Pk, g, **kw)
+    monkeypatch.setattr(design, "problem1", failing_at_P)
+    Fn, Ln, gn, _ = run.propose(P, gamma, 1, F, L)
+    assert gn < gamma and gn == pytest.approx(run.norm(Fn, Ln), rel=1e-12)
+    assert seen[-1][0] is False and seen[-1][2] is True          # the other form, barrier
+    assert all(s[0] for s in seen[:-1]) and len(set(seen[:-1])) == len(seen) - 1
+    last = run.retries[-1]
+    assert last["P"] == "other form" and last["outcome"] == "accepted"
+
+    # converged at the analysis P: Problem 1 solved there, its proposal 1e-5 above γ
+    def no_decrease(plant_, E1k_, E2k_, Pk, g, **kw):
+        seen.append(Pk is P)
+        return F, L, g, design.SolveInfo("Problem 1", design.OPTIMAL, 0.0, "barrier")
+    monkeypatch.setattr(design, "problem1", no_decrease)
+    monkeypatch.setattr(run, "peak", lambda *a: (gamma * (1 + 1e-5), 0.0))
+    seen.clear()
+    assert run.propose(P, gamma, 2, F, L) is None and run.converged
+    assert seen and all(seen)
