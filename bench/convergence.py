@@ -7,7 +7,10 @@
 Problems: the paper's example with the zero and the hold input models and with z = y
 (specs/paper*.yaml), ten random 3-state plants with the hold input model (M = 6), and five
 corpus plants (bench/plants/). Each is designed in this process with the library's defaults
-(60 iterations); γ* is the optimality bound's attained value (`mrdesign bound`). The summary
+(60 iterations) and the optimality bound computed beside it, as `mrdesign synth` does
+(:func:`mrdesign.api.synthesize_with_bound`: with two starts, start 1 begins from the bound's
+controller once the bound is there); γ* is the bound's attained value. The times include
+the bound. The summary
 also gives the machine's floor for the two-start time ratio (:func:`side_by_side`). The table
 goes to stdout and, with the machine and the date, to bench/results/convergence-MACHINE.json;
 docs/generate.py puts the newest into bench/README.md.
@@ -50,22 +53,20 @@ def problems():
 
 
 def measure(spec) -> dict:
-    """One problem: its bound, then one start and two starts at 60 iterations."""
-    from mrdesign import synthesize
-    from mrdesign.design.bound import bound_summary
-    from mrdesign.plant.periodic import plant_from_spec
+    """One problem, designed with its bound beside: one start and two starts at 60
+    iterations."""
+    from mrdesign import synthesize_with_bound
 
-    plant, _, E1k, E2k = plant_from_spec(spec)
-    doc, _ = bound_summary(plant, E1k, E2k)
-    g_star = doc.get("gamma_bound")
-    row = {"gamma_bound": g_star}
+    row = {"gamma_bound": None}
     for starts in (1, 2):
         s = dataclasses.replace(spec, design=dataclasses.replace(spec.design, starts=starts,
                                                                  iterations=60))
         t0 = time.perf_counter()
-        r = synthesize(s)
+        r, doc = synthesize_with_bound(s)
         key = f"starts{starts}"
         h = r.gamma_history
+        g_star = doc.get("gamma_bound") if doc else None
+        row["gamma_bound"] = row["gamma_bound"] or g_star
         row[key] = {"gamma": float(r.gamma), "time_s": time.perf_counter() - t0,
                     "verified": bool(r.ok), "status": r.status,
                     "gap": None if not g_star else float(r.gamma) / g_star,

@@ -16,7 +16,7 @@ __version__ = "0.1.0"
 from mrdesign.errors import DesignError, MrDesignError, ResultFileError, SolverError, SpecError  # noqa: E402
 from mrdesign.spec import Spec, load_spec, spec_from_text  # noqa: E402
 
-_LAZY = {"synthesize", "analyze", "simulate", "spec_from_statespace"}
+_LAZY = {"synthesize", "synthesize_with_bound", "analyze", "simulate", "spec_from_statespace"}
 
 
 def __getattr__(name: str):
@@ -31,4 +31,4 @@ def __getattr__(name: str):
 
 __all__ = ["__version__", "DesignError", "MrDesignError", "ResultFileError", "SolverError",
            "Spec", "SpecError", "analyze", "load_spec", "simulate", "spec_from_statespace",
-           "spec_from_text", "synthesize"]
+           "spec_from_text", "synthesize", "synthesize_with_bound"]

@@ -324,68 +324,72 @@ def _known(future) -> float | None:
     return float(g) if g is not None and g > 0 else None
 
 
+def synthesize_with_bound(spec: Spec | PathLike, *, iterations: int | None = None,
+                          progress=None, workers: int | str = "auto", phase=None,
+                          settings: Settings = DEFAULTS):
+    """Algorithm 1 with the optimality bound computed beside it, as ``mrdesign synth`` runs
+    them: (result, the bound's document with the gap γ/γ*). The document is None when the
+    run was interrupted (Ctrl-C, status ``interrupted``): the bound is then abandoned.
+    ``progress``, ``phase`` and ``workers`` as in :func:`synthesize`; ``phase("optimality
+    bound")`` too when the design is done before the bound.
+
+    The bound depends on the plant only, so it is computed in a second thread while
+    Algorithm 1 runs: its SDP solve (Clarabel releases the GIL) overlaps the design; its
+    assembly in Python does not (on the paper the design takes about the same time with and
+    without the bound). The design then shares the cores with it
+    (:func:`mrdesign.solvers.blas.shared_threads`: the analysis' two chains in turn). With
+    ``design.starts`` > 1, start 1 starts from its controller once it is there (instead of
+    solving the same SDP again)."""
+    from mrdesign.design.algorithm import synthesize as _synthesize
+    from mrdesign.design.bound import with_gap
+
+    s = _spec(spec)
+    pool, future, gains = _start_bound(s, settings)
+    try:
+        result = _synthesize(s, progress=progress, iterations=iterations, workers=workers,
+                             phase=phase, bound=lambda: _known(future), bound_gains=gains,
+                             settings=shared_threads(settings, 2))
+        if result.status == "interrupted":
+            return result, None
+        if phase and not future.done():
+            phase("optimality bound")
+        return result, with_gap(future.result(), result.gamma)
+    finally:
+        pool.shutdown(wait=False, cancel_futures=True)
+
+
 @single_blas_thread
 def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
                iterations: int | None = None, with_bound: bool = True,
                plot_dir: str | Path | None = None, progress=None, workers: int | None = None,
                phase=None, settings: Settings = DEFAULTS):
-    """Validate a spec, run Algorithm 1, compute the bound, write PREFIX.npz / PREFIX.json
-    (and the γ history figure into ``plot_dir``). Returns (spec, result, JSON document).
-    Nothing is written when anything before the write fails. A run ended by Ctrl-C (status
-    ``interrupted``) is written as PREFIX.interrupted.npz / .json, without the bound. ``progress`` and ``phase`` as
-    in :func:`mrdesign.design.algorithm.synthesize`; ``phase("optimality bound")`` too when the design
-    is done before the bound.
-
-    The bound depends on the plant only, so it is computed in a second thread while
-    Algorithm 1 runs: its SDP solve (Clarabel releases the GIL) overlaps the design; its
-    assembly in Python does not (on the paper the command takes about the same time with and
-    without the bound). The design then shares the cores with it
-    (:func:`mrdesign.solvers.blas.shared_threads`: the analysis' two chains in turn). With
-    ``design.starts`` > 1, start 1 starts from its controller once it is there (instead of
-    solving the same SDP again)."""
-    from mrdesign.design.algorithm import synthesize
-    from mrdesign.io.results import write_design
-    from mrdesign.spec import load_spec
+    """Validate a spec, run Algorithm 1 with the bound beside it
+    (:func:`synthesize_with_bound`; without it when ``with_bound`` is false), write
+    PREFIX.npz / PREFIX.json (and the γ history figure into ``plot_dir``). Returns (spec,
+    result, JSON document). Nothing is written when anything before the write fails. A run
+    ended by Ctrl-C (status ``interrupted``) is written as PREFIX.interrupted.npz / .json,
+    without the bound. ``progress`` and ``phase`` as in :func:`synthesize`."""
+    from mrdesign.design.algorithm import synthesize as _synthesize
+    from mrdesign.io.results import output_paths, write_design
 
     s = load_spec(spec_path)
     if plot_dir is not None:
         from mrdesign.io.plots import plot_folder
         plot_folder(plot_dir)
-    pending = _start_bound(s, settings) if with_bound else None
-    try:
-        # the bound's SDP runs beside the design on another core: the design's analyses share
-        # the cores as two processes would (shared_threads; the same design)
-        result = synthesize(s, progress=progress, iterations=iterations,
-                            workers="auto" if workers is None else workers, phase=phase,
-                            bound=None if pending is None else lambda: _known(pending[1]),
-                            bound_gains=None if pending is None else pending[2],
-                            settings=settings if pending is None
-                            else shared_threads(settings, 2))
-    except BaseException:
-        if pending is not None:
-            pending[0].shutdown(wait=False, cancel_futures=True)
-        raise
+    workers = "auto" if workers is None else workers
     bound_doc = None
+    if with_bound:
+        result, bound_doc = synthesize_with_bound(s, iterations=iterations, progress=progress,
+                                                  workers=workers, phase=phase,
+                                                  settings=settings)
+    else:
+        result = _synthesize(s, progress=progress, iterations=iterations, workers=workers,
+                             phase=phase, settings=settings)
     prefix = out_prefix if out_prefix is not None else Path(spec_path).stem
     if result.status == "interrupted":
         # the run was cut short: its best iterate goes beside, never over, a complete design
-        from mrdesign.io.results import output_paths
-
         stem = output_paths(prefix)[0].with_suffix("")
         prefix = stem.with_name(stem.name + ".interrupted")
-        if pending is not None:
-            pending[0].shutdown(wait=False, cancel_futures=True)
-            pending = None
-    if pending is not None:
-        from mrdesign.design.bound import with_gap
-
-        pool, future, _ = pending
-        try:
-            if phase and not future.done():
-                phase("optimality bound")
-            bound_doc = with_gap(future.result(), result.gamma)
-        finally:
-            pool.shutdown(wait=False)
     _, _, doc = write_design(result, prefix, bound_doc)
     if plot_dir is not None:
         from mrdesign.io.plots import plot_gamma_history

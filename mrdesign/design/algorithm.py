@@ -114,8 +114,9 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
     longer than the iterations. ``design.starts`` > 1 runs that many starts in parallel
     (:mod:`mrdesign.design.starts`; Problem 1 then in each start's own process).
     ``bound()`` returns the optimality bound γ* once it is known (None before; computed
-    beside the design by :func:`mrdesign.api.synth_file`): ``design.iterations: auto`` then
-    also stops when γ is within ``settings.auto_gap`` of it (start 0 only).
+    beside the design by :func:`mrdesign.api.synthesize_with_bound`):
+    ``design.iterations: auto`` then also stops when γ is within ``settings.auto_gap`` of it
+    (start 0 only).
     ``bound_gains()`` gives start 1 the observer-based readings of the bound's controller
     once the bound is done (without it, start 1 solves the bound's SDP itself).
     """
