@@ -139,8 +139,9 @@ def instruction_line(r: dict) -> str:
             f"iterations; {r['per_iteration'] / 1e6:.1f} M per iteration")
 
 
-#: the speed targets: (case, wall s, peak RSS MiB or None, iterations it is stated for)
-TARGETS = [("paper, with bound", 3.0, None, 60), ("m60-n6", 60.0, 1536.0, 60),
+#: the speed targets: (case, wall s, peak RSS MiB or None, iterations it is stated for);
+#: the real-plants issue's, m60-n6's memory from before it
+TARGETS = [("paper, with bound", 3.0, None, 60), ("m60-n6", 36.0, 1536.0, 60),
            ("n=12 M=12, 60 it", 120.0, None, 60), ("n=20 M=12, 60 it", 600.0, 4096.0, 60)]
 
 

@@ -15,12 +15,12 @@ def _row(case, wall, its=60, rss=100.0, status="completed"):
 
 
 def test_targets_are_judged_on_their_own_iterations():
-    lines = bench_run.target_lines([_row("paper, with bound", 2.9), _row("m60-n6", 61.0)])
+    lines = bench_run.target_lines([_row("paper, with bound", 2.9), _row("m60-n6", 37.0)])
     assert lines == ["target paper, with bound: 2.90 s (≤ 3): met",
-                     "target m60-n6: 61.00 s (≤ 60), 100 MiB (≤ 1536): NOT met"]
+                     "target m60-n6: 37.00 s (≤ 36), 100 MiB (≤ 1536): NOT met"]
     # memory counts too; a case run with other iterations is not judged; one that timed out
     # or failed is not met
-    assert bench_run.target_lines([_row("m60-n6", 50.0, rss=2000.0)])[0].endswith("NOT met")
+    assert bench_run.target_lines([_row("m60-n6", 30.0, rss=2000.0)])[0].endswith("NOT met")
     assert bench_run.target_lines([_row("m60-n6", 5.0, its=2)]) == []
     assert bench_run.target_lines([_row("paper, with bound", 1.0, status="timeout"),
                                    _row("m60-n6", 1.0, status="failed")]) == [
