@@ -168,6 +168,18 @@ class Settings:
     parallel_min_size: int = _s(100, "Problem 1 runs in worker processes when M·N_d is at "
                                      "least this (without the barrier method)")
 
+    # -- exact norms (mrdesign.plant.hinf) -----------------------------------------------------
+    hinf_rtol: float = _s(1e-10, "every exact H∞ norm lies in [γ, γ (1 + 2 rtol)] of the γ "
+                                 "returned (the symplectic pencil's and AB13DD's)")
+    hinf_unit_circle_rtol: float = _s(1e-6, "a pencil eigenvalue this near the unit circle in "
+                                            "modulus is a crossing (a looser value costs "
+                                            "frequency evaluations, not accuracy)")
+    hinf_feedthrough_margin: float = _s(1e-6, "AB13DD instead of the pencil when ‖D‖ is within "
+                                              "this of the lower bound (γ²I - DᵀD nearly "
+                                              "singular)")
+    hinf_max_sweeps: int = _s(30, "AB13DD instead of the pencil after this many rises of the "
+                                  "lower bound")
+
     # -- verification and the bound ------------------------------------------------------------
     lifted_rtol: float = _s(1e-3, "a design verifies when its certified γ is within this of "
                                   "the lifted H∞ norm")

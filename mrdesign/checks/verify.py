@@ -11,7 +11,8 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from mrdesign.plant.lifting import hinf_peak_dt, lift, sigma_max_at
+from mrdesign.plant.hinf import hinf_peak_ab13dd, sigma_max_at
+from mrdesign.plant.lifting import lift
 from mrdesign.plant.lyapunov import periodic_lyapunov
 from mrdesign.errors import SolverError
 from mrdesign.settings import DEFAULTS, Settings
@@ -294,7 +295,7 @@ def verify(plant: DesignPlant, F: np.ndarray, L: np.ndarray, E1k: np.ndarray, E2
         return Verification(float("inf"), float("nan"), bad, stab, gamma_lmi, rtol)
     Acl, Bcl, E1k, d = balanced_loop(Acl, Bcl, E1k, settings)
     lifted = lift(Acl, Bcl, E1k, E2k)
-    nu, omega = hinf_peak_dt(*lifted)
+    nu, omega = hinf_peak_ab13dd(*lifted, settings.hinf_rtol)
     if P_hint is not None:
         P_hint = P_hint * np.multiply.outer(d, d)      # into the balanced coordinates
     cert = _unscale_certificate(certify(Acl, Bcl, E1k, E2k, nu, backend, P_hint=P_hint,
@@ -407,7 +408,7 @@ def analyze_loop(Acl, Bcl, Ccl, Dcl, stab: StabilityReport, schedule: list[dict]
                               rtol, schedule)
     Acl, Bcl, Ccl, d = balanced_loop(Acl, Bcl, Ccl, settings)
     lifted = lift(Acl, Bcl, Ccl, Dcl)
-    nu, omega = hinf_peak_dt(*lifted)
+    nu, omega = hinf_peak_ab13dd(*lifted, settings.hinf_rtol)
     try:
         g, P, info = analysis_lmi(Acl, Bcl, Ccl, Dcl, nu, backend=backend,
                                   allow_inaccurate=True, settings=settings)

@@ -9,7 +9,7 @@ How each step is made trustworthy:
 * γ_i, the optimum of the analysis LMI, *is* the l2-induced norm of iterate i (Theorem 5.1 is
   necessary and sufficient). The interior-point value is accurate to about 1e-7 at best and
   solves of H∞ LMIs at their optimum often end "AlmostSolved", so the γ history records the
-  norm computed exactly by lifting (docs/method.md §9, SLICOT AB13DD); the LMI solver's own value and
+  norm computed exactly by lifting (docs/method.md §9); the LMI solver's own value and
   status are kept alongside (``gamma_lmi_history``, ``solver_statuses``).
 * The analysis LMI is still solved every iteration: its P^i is what Problem 1 needs. A P from
   an inaccurate solve may be used, because Problem 1 only *proposes* gains: a proposal is

@@ -74,7 +74,7 @@ def bound(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, direct: bool = F
     ctrl = bound_controller(be, plant, E1k, E2k, handles, direct)
     Acl, Bcl, Ccl, Dcl = controller_closed_loop(plant, E1k, E2k, ctrl)
     rho = spectral_radius(monodromy(Acl))
-    nu = lifted_norm(Acl, Bcl, Ccl, Dcl)
+    nu = lifted_norm(Acl, Bcl, Ccl, Dcl, settings=settings)
     X = np.array([sym(be.value(x)) for x in handles[0]])
     Y = np.array([sym(be.value(y)) for y in handles[1]])
     return BoundResult(gamma=scalar(be, handles[-1]), direct=direct, controller=ctrl,

@@ -22,7 +22,7 @@ import numpy as np
 
 from mrdesign.errors import SolverError
 from mrdesign.plant.cyclic import cyclic_closed_loop
-from mrdesign.plant.lifting import lifted_gain_at, lifted_norm, lifted_peak
+from mrdesign.plant.lifting import lifted_gain_at, lifted_peak
 from mrdesign.plant.periodic import closed_loop
 from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.solvers.analysis import analysis_lmi, certificate_lmi, cyclic_analysis_lmi
@@ -71,18 +71,28 @@ class Run:
         #: Problem 1's own proposal (F, L, γ) when the line search extended it, else None: the
         #: iterate to fall back to when the extended one's analysis fails
         self.unextended = None
+        #: the peak frequency of the last exact norm (:meth:`peak`): the next one's hint
+        self.omega: float | None = None
 
     def note(self, kind: str, info: SolveInfo) -> None:
         self.counts[kind][info.status] += 1
 
     def norm(self, F, L) -> float:
-        Acl, Bcl = closed_loop(self.plant, F, L)
-        return lifted_norm(Acl, Bcl, self.E1k, self.E2k)
+        """The exact norm of the gains' loop (:meth:`peak`'s)."""
+        return self._peak(F, L, None)[0]
 
-    def peak(self, F, L) -> tuple[float, float]:
-        """(exact norm, peak frequency) of the gains' loop (:func:`lifted_peak`)."""
+    def peak(self, F, L, hint: float | None = None) -> tuple[float, float]:
+        """(exact norm, peak frequency) of the gains' loop (:func:`lifted_peak`), the search
+        starting also at ``hint`` (default: the last peak found, :attr:`omega`)."""
+        return self._peak(F, L, hint)
+
+    def _peak(self, F, L, hint):
         Acl, Bcl = closed_loop(self.plant, F, L)
-        return lifted_peak(Acl, Bcl, self.E1k, self.E2k)
+        g, w = lifted_peak(Acl, Bcl, self.E1k, self.E2k,
+                           hint=self.omega if hint is None else hint, settings=self.settings)
+        if np.isfinite(w):
+            self.omega = w
+        return g, w
 
     def gain_at(self, F, L, omega: float) -> float:
         """A lower bound of the gains' exact norm: the gain at ω (:func:`lifted_gain_at`)."""
@@ -193,7 +203,7 @@ class Run:
         A step whose gain at the best gains' peak frequency (``omega`` for the proposal) is
         already not below their γ is refused without its exact norm: that gain is a lower
         bound of the norm, so the decision is the one the norm would give, at the cost of
-        one complex solve instead of AB13DD's search."""
+        one complex solve instead of the norm's search."""
         best = (Fn, Ln, gn)
         self.unextended = None
         t = 1.0
@@ -203,7 +213,7 @@ class Run:
             if (omega is not None and np.isfinite(omega)
                     and not self.gain_at(Ft, Lt, omega) < best[2]):
                 break
-            gt, omega_t = self.peak(Ft, Lt)
+            gt, omega_t = self.peak(Ft, Lt, hint=omega)
             if not gt < best[2]:
                 break
             best, omega = (Ft, Lt, gt), omega_t

@@ -2,14 +2,16 @@
 
 The lifted system maps x(0) and the stacked disturbance [d(0); …; d(M-1)] to x(M) and the
 stacked output [z(0); …; z(M-1)]. It is LTI with the same l2-induced norm as the periodic
-system and involves no LMI, so its H∞ norm, computed by SLICOT AB13DD (a Bruinsma-Steinbuch
-type algorithm, called through slycot exactly as python-control's ``linfnorm`` calls it, without
-importing python-control, which takes 1.5 s), is an independent check of the LMI γ.
+system and involves no LMI, so its H∞ norm (:mod:`mrdesign.plant.hinf`) is an independent
+check of the LMI γ.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from mrdesign.plant.hinf import hinf_peak_dt, sigma_max_at
+from mrdesign.settings import DEFAULTS, Settings
 
 
 def lift(Ak: np.ndarray, Bk: np.ndarray, Ck: np.ndarray, Dk: np.ndarray):
@@ -34,40 +36,6 @@ def lift(Ak: np.ndarray, Bk: np.ndarray, Ck: np.ndarray, Dk: np.ndarray):
     return trans[M], G, Psi, Theta
 
 
-def hinf_peak_dt(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
-                 tol: float = 1e-10) -> tuple[float, float]:
-    """(H∞ norm, peak frequency in rad/sample) of the discrete-time system (A, B, C, D).
-
-    The norm is inf (frequency nan) when A is not Schur stable.
-    """
-    if A.size and np.max(np.abs(np.linalg.eigvals(A))) >= 1.0:
-        return float("inf"), float("nan")
-    if A.size == 0:
-        return float(np.linalg.norm(D, 2)) if D.size else 0.0, 0.0
-    if B.shape[1] == 0 or C.shape[0] == 0:
-        return 0.0, 0.0                  # no input or no output: G = 0
-    from slycot import ab13dd
-
-    A, B, C, D = (np.asarray(X, dtype=float) for X in (A, B, C, D))
-    n, m, p = A.shape[0], B.shape[1], C.shape[0]
-    jobd = "Z" if not np.any(D) else "D"
-    # the arguments of control.linfnorm: discrete, E = I, equilibrated
-    gpeak, fpeak = ab13dd("D", "I", "S", jobd, n, m, p, A, np.eye(n), B, C, D, tol)
-    return float(gpeak), float(fpeak)
-
-
-def hinf_norm_dt(A, B, C, D, tol: float = 1e-10) -> float:
-    """H∞ norm of the discrete-time LTI system (A, B, C, D); inf when A is not Schur stable."""
-    return hinf_peak_dt(A, B, C, D, tol)[0]
-
-
-def sigma_max_at(A, B, C, D, omega: float) -> float:
-    """Largest singular value of C (e^{jω} I - A)^{-1} B + D: a lower bound of the H∞ norm."""
-    z = np.exp(1j * omega)
-    G = C @ np.linalg.solve(z * np.eye(A.shape[0]) - A, B) + D
-    return float(np.linalg.norm(G, 2))
-
-
 def compress(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray):
     """A system with the same H∞ norm as (A, B, C, D) and fewer inputs and outputs.
 
@@ -76,7 +44,7 @@ def compress(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray):
     replaces it: G(z)'G(z) is unchanged, so is every singular value. The same on the inputs,
     transposed. A lifted loop has many of both (M·n_d inputs, most of them noise channels
     not read at their step; M·p outputs): `m60-n6`'s lifted system goes from 240 x 360 to
-    147 x 159, and AB13DD's cost falls with it."""
+    147 x 159, and the norm's cost falls with it."""
     n = A.shape[0]
     cols = np.any(B, axis=0) | np.any(D, axis=0)
     rows = np.any(C, axis=1) | np.any(D, axis=1)
@@ -92,25 +60,27 @@ def compress(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray):
     return A, B, C, D
 
 
-def lifted_norm(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray) -> float:
+def lifted_norm(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
+                settings: Settings = DEFAULTS) -> float:
     """l2-induced norm of the periodic closed loop via its lifted system (compressed to
     fewer inputs and outputs with the same norm, :func:`compress`)."""
-    return hinf_norm_dt(*compress(*lift(Acl, Bcl, E1k, E2k)))
+    return lifted_peak(Acl, Bcl, E1k, E2k, settings=settings)[0]
 
 
-def lifted_peak(Acl, Bcl, E1k, E2k) -> tuple[float, float]:
+def lifted_peak(Acl, Bcl, E1k, E2k, hint: float | None = None,
+                settings: Settings = DEFAULTS) -> tuple[float, float]:
     """(l2-induced norm, the lifted system's peak frequency in rad/period) of the periodic
-    closed loop, as :func:`lifted_norm`."""
-    return hinf_peak_dt(*compress(*lift(Acl, Bcl, E1k, E2k)))
+    closed loop, as :func:`lifted_norm`; ``hint``: a frequency to try first."""
+    return hinf_peak_dt(*compress(*lift(Acl, Bcl, E1k, E2k)), hint=hint, settings=settings)
 
 
 def lifted_gain_at(Acl, Bcl, E1k, E2k, omega: float) -> float:
     """The lifted system's largest singular value at frequency ω (rad/period): a lower bound
-    of the l2-induced norm, one complex solve instead of AB13DD's search (inf when the loop
+    of the l2-induced norm, one complex solve instead of the norm's search (inf when the loop
     is not stable)."""
     A, B, C, D = compress(*lift(Acl, Bcl, E1k, E2k))
     if A.size and np.max(np.abs(np.linalg.eigvals(A))) >= 1.0:
         return float("inf")
     if A.size == 0 or B.shape[1] == 0 or C.shape[0] == 0:
-        return hinf_norm_dt(A, B, C, D)
+        return hinf_peak_dt(A, B, C, D)[0]
     return sigma_max_at(A, B, C, D, omega)

@@ -221,7 +221,7 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
     if gamma_ref is None:
         from mrdesign.plant.lifting import lifted_norm
 
-        gamma_ref = lifted_norm(Acl, Bcl, E1k, E2k)
+        gamma_ref = lifted_norm(Acl, Bcl, E1k, E2k, settings=settings)
         if not np.isfinite(gamma_ref):
             gamma_ref = 1.0
     mu = margin_for(gamma_ref, settings.margin_rel)

@@ -4,7 +4,7 @@ OpenBLAS's worker threads make these small matrices 5-20x slower (a 78x78 triang
 175 µs with two threads, 78 µs with one), and between calls they spin, taking the CPU from
 the thread that works. threadpoolctl limits only the BLAS libraries already loaded, and this
 process may hold three OpenBLAS copies, each loaded on first use: numpy's, scipy's
-(scipy.linalg) and slycot's (AB13DD, :mod:`mrdesign.plant.lifting`); so they are loaded here first.
+(scipy.linalg) and slycot's (AB13DD, :mod:`mrdesign.plant.hinf`); so they are loaded here first.
 
 scipy's is loaded by :func:`scipy_lapack`: Clarabel's PSD cones take their LAPACK and BLAS
 from scipy's two Cython capsule modules, ``scipy.linalg.cython_lapack`` and ``cython_blas``,
@@ -81,7 +81,7 @@ def flapack():
     """scipy's f2py LAPACK module (``scipy.linalg._flapack``: what ``scipy.linalg.lapack``
     exposes), loaded as :func:`scipy_lapack` loads the capsule modules: 7 ms instead of the
     package's 0.12-0.33 s. For the LAPACK routines numpy's linalg lacks (a triangular
-    inverse)."""
+    inverse, the QZ algorithm)."""
     with _capsule_lock:
         _load_linalg_extensions((FLAPACK,))
     return sys.modules[FLAPACK]

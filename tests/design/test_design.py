@@ -280,7 +280,7 @@ def test_the_line_search_doubles_the_step_while_the_norm_falls():
     def norm(F, L):
         return (float(F[0, 0, 0]) - 4.0) ** 2 + 1.0
 
-    def peak(F, L):
+    def peak(F, L, hint=None):
         tried.append(float(F[0, 0, 0]))
         return norm(F, L), 0.5
     run.peak = peak

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from mrdesign.plant.lifting import (compress, hinf_norm_dt, hinf_peak_dt, lift, lifted_norm,
-    sigma_max_at)
+from mrdesign.plant.hinf import hinf_norm_dt, hinf_peak_dt, sigma_max_at
+from mrdesign.plant.lifting import compress, lift, lifted_norm
 
 from tests.support import random_periodic
 

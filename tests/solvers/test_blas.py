@@ -35,9 +35,9 @@ print(json.dumps({{"linalg": "scipy.linalg" in sys.modules,
                   "gamma": r.gamma, "analyses": r.methods["analysis"],
                   "kernel": r.barrier_kernel}}))
 """)
-    # scipy's f2py LAPACK only for the numpy barrier's triangular inverse
+    # scipy's f2py LAPACK, loaded on its own too, for the exact norm's QZ (mrdesign.plant.hinf)
     assert res["linalg"] is False
-    assert res["capsules"] == [True, True, res["kernel"] == "numpy"]
+    assert res["capsules"] == [True, True, True]
     assert res["gamma"] > 0 and sum(res["analyses"].values()) >= 2
 
 

@@ -237,8 +237,8 @@ def _converged_run(monkeypatch, excess):
 
     real_peak = run.Run.peak
 
-    def peak(self, F, L):
-        return norm(self, F, L), real_peak(self, F, L)[1]
+    def peak(self, F, L, hint=None):
+        return norm(self, F, L), real_peak(self, F, L, hint)[1]
 
     monkeypatch.setattr(run.Run, "norm", norm)
     monkeypatch.setattr(run.Run, "peak", peak)
