@@ -102,10 +102,11 @@ def crossings(A, B, C, D, gamma: float, uc_rtol: float) -> np.ndarray:
 
 
 def _resonance(A) -> float | None:
-    """The angle of A's complex eigenvalue nearest the unit circle, or None."""
+    """The angle of A's complex eigenvalue nearest the unit circle, or None (real
+    eigenvalues' frequencies, 0 and π, are tried anyway)."""
     lam = np.linalg.eigvals(A)
     angle = np.abs(np.angle(lam))
-    near = np.where(angle > 0, 1.0 - np.abs(lam), np.inf)
+    near = np.where((angle > 0) & (angle < np.pi), 1.0 - np.abs(lam), np.inf)
     i = int(np.argmin(near))
     return float(angle[i]) if np.isfinite(near[i]) else None
 
