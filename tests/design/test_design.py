@@ -84,7 +84,8 @@ def test_lmi_gamma_against_lifted_norm(paper_result):
     nu = lifted_norm(Acl, Bcl, r.E1k, r.E2k)
     assert abs(r.gamma - nu) <= 1e-4 * nu                    # certified γ
     assert abs(r.gamma_lmi_history[-1] - nu) <= 1e-4 * nu    # the analysis LMI optimum
-    assert abs(r.gamma_history[-1] - nu) <= 1e-12 * nu
+    # the same norm, computed from other trial frequencies: both within 2 hinf_rtol of it
+    assert abs(r.gamma_history[-1] - nu) <= 2 * DEFAULTS.hinf_rtol * nu
 
 
 def test_hold_and_output_design_stable_loops(hold_result, output_result):
