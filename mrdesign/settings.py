@@ -152,6 +152,8 @@ class Settings:
     auto_max_iterations: int = _s(500, "design.iterations: auto runs at most this many")
     auto_gap: float = _s(1e-4, "design.iterations: auto also stops when γ is within this "
                                "(relative) of the optimality bound γ*, once it is known")
+    flat_starts: bool = _s(True, "the starts after the first (design.starts) stop by "
+                                 "auto_rtol's rule too, within the spec's iterations")
     other_forms: tuple = _s(("structured (Riccati-scaled)", "structured (congruence-scaled)",
                              "structured"),
                             "the structured method's forms whose analysis P Problem 1 tries "

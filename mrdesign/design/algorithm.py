@@ -179,6 +179,9 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers,
     auto = i_max == "auto"
     if auto:
         i_max = settings.auto_max_iterations
+    # the starts after the first run beside it and cost the design their wall time: they
+    # stop when γ no longer falls (auto's rule), within i_max
+    flat = auto or (start > 0 and settings.flat_starts)
     be = backend or backend_for_solver(opts.solver)
     plant, schedule, E1k, E2k = plant_from_spec(spec)
     check_well_posed(spec, plant, settings)
@@ -236,7 +239,7 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers,
     try:
         status, reason, F, L, gamma, P = _iterate(
             run, progress, i_max, opts.rtol, settings, F, L, gamma, P,
-            history, lmi_history, iterates, p1_statuses, auto, bound)
+            history, lmi_history, iterates, p1_statuses, auto, bound, flat)
     except KeyboardInterrupt:
         # Ctrl-C between or inside iterations: every completed iterate is kept, and the best
         # one is verified below like any other result
@@ -318,12 +321,12 @@ def _fall(history: list[float], w: int) -> float | None:
 
 
 def _iterate(run, progress, i_max, rtol, settings, F, L, gamma, P, history, lmi_history,
-             iterates, p1_statuses, auto: bool = False, bound=None):
+             iterates, p1_statuses, auto: bool = False, bound=None, flat: bool = False):
     """Steps (a) and (b) of Algorithm 1 until i_max, convergence or trouble; appends to the
-    histories in place. ``auto`` (design.iterations: auto): also until γ fell by less than
-    ``settings.auto_rtol`` over ``settings.auto_window`` iterations, or is within
-    ``settings.auto_gap`` of ``bound()`` (γ*, when known). Returns (status, reason, F, L, γ,
-    P) of the last iterate."""
+    histories in place. ``auto`` (design.iterations: auto): also until γ is within
+    ``settings.auto_gap`` of ``bound()`` (γ*, when known); ``auto`` or ``flat``: until γ fell
+    by less than ``settings.auto_rtol`` over ``settings.auto_window`` iterations. Returns
+    (status, reason, F, L, γ, P) of the last iterate."""
     status, reason = "completed", f"ran all {i_max} iterations"
     if auto:
         reason = (f"ran {i_max} iterations, the most design.iterations: auto runs, and γ was "
@@ -386,10 +389,11 @@ def _iterate(run, progress, i_max, rtol, settings, F, L, gamma, P, history, lmi_
             progress(i + 1, i_max, gamma)
         w = settings.auto_window
         fall = _fall(history, w)
-        if auto and fall is not None and fall <= settings.auto_rtol:
+        if (auto or flat) and fall is not None and fall <= settings.auto_rtol:
             status = "converged"
+            why = "design.iterations: auto" if auto else "a start after the first"
             reason = (f"γ fell by {fall:.1e} (relative) over the last {w} iterations, below "
-                      f"{settings.auto_rtol:g} (design.iterations: auto)")
+                      f"{settings.auto_rtol:g} ({why})")
             return status, reason, F, L, gamma, P
         gamma_star = bound() if auto and bound is not None else None
         if gamma_star is not None and gamma <= gamma_star * (1 + settings.auto_gap):
