@@ -183,7 +183,8 @@ DESIGN_OPTIONS = {
     "rtol": Option("number", "Stop early when γ decreases by less than this fraction in one "
                    "iteration (0: run all iterations).", minimum=0, exclusive_maximum=1),
     "starts": Option("integer", "Starts of Algorithm 1 from different initial gains, run in "
-                     "parallel; the best verified design is kept (1: one start).", minimum=1,
+                     "parallel; the best verified design is kept (1: one start). The starts "
+                     "after the first also stop when γ stops falling.", minimum=1,
                      maximum=64),
     "formulation": Option("choice", "periodic (M small LMIs) or cyclic (the paper's dense "
                           "cyclic LMI; small problems only).", choices=FORMULATIONS),
