@@ -88,10 +88,19 @@ def test_no_sweeps_means_ab13dd():
 
 
 def test_the_hint_frequency_is_tried():
-    """A peak the pole and end-point frequencies miss is found at once from its hint."""
+    """A peak away from 0, π and the resonant pole's frequency is found from its hint with
+    one pencil test: with one sweep allowed the pencil answers at the hint itself; without
+    the hint that sweep must raise the bound and the answer is AB13DD's (the fallback)."""
     rng = np.random.default_rng(12)
-    for _ in range(10):
+    one = replace(DEFAULTS, hinf_max_sweeps=1)
+    tried = 0
+    for _ in range(40):
         sys = _system(rng, 0.95, 0.3)
         g, w = hinf_peak_dt(*sys)
-        assert hinf_peak_dt(*sys, hint=w) == pytest.approx((g, w), rel=1e-9, abs=1e-9)
+        if not 1e-3 < w < np.pi - 1e-3:
+            continue
+        assert hinf_peak_dt(*sys, hint=w, settings=one) == (pytest.approx(g, rel=1e-12), w)
+        if hinf_peak_dt(*sys, settings=one) == hinf_peak_ab13dd(*sys):
+            tried += 1
         assert hinf_peak_dt(*sys, hint=float("nan"))[0] == pytest.approx(g, rel=1e-12)
+    assert tried >= 5
