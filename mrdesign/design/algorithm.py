@@ -14,9 +14,10 @@ How each step is made trustworthy:
 * The analysis LMI is still solved every iteration: its P^i is what Problem 1 needs. A P from
   an inaccurate solve may be used, because Problem 1 only *proposes* gains: a proposal is
   accepted only if its exact norm is not above γ_i by more than ``settings.accept_rtol``, which keeps
-  the history monotone. A failed or refused Problem 1 is retried with other Clarabel settings,
-  then with a well-centred P (the margin-maximising solution of (A) at γ_i (1 + 1e-5)), last
-  with SCS (``settings.fallback_backend``); a failed analysis is retried with SCS. If nothing
+  the history monotone up to that tolerance. A failed or refused Problem 1 is retried with other
+  Clarabel settings, then with a well-centred P (the margin-maximising solution of (A) at
+  γ_i (1 + 1e-5)), then with SCS (``settings.fallback_backend``), last with another structured
+  form's P (:meth:`mrdesign.design.run.Run.propose`); a failed analysis is retried with SCS. If nothing
   helps, the run ends with the best gains: ``converged`` when Problem 1 was solved and found
   nothing below γ for the analysis P, or when γ had stopped falling (by less than
   ``settings.flat_rtol`` over ``settings.flat_window`` iterations); ``stopped_early`` otherwise.
@@ -26,7 +27,8 @@ How each step is made trustworthy:
 * An accepted proposal is extended by a line search along its step while the exact norm
   falls (:meth:`mrdesign.design.run.Run.extrapolate`); the extended gains are the iterate.
 * ``design.starts`` > 1 runs Algorithm 1 from several initial gains in parallel
-  (:mod:`mrdesign.design.starts`, :func:`start_weights`) and keeps the best verified design.
+  (:mod:`mrdesign.design.starts`, :func:`start_weights`) and keeps the best verified design;
+  the starts after the first also stop by auto's rule (``settings.flat_starts``).
 * Problem 1's M blocks share no variable once P is fixed and are solved as M small SDPs
   (:func:`mrdesign.solvers.problem1.problem1`), in worker processes for large problems
   (:func:`default_workers`).
