@@ -248,6 +248,12 @@ class Settings:
                              "(1 beside another design or the bound on 2 cores)")
     hsd_threads_from: float = _s(1e7, "... when the factorisation's work M·(N(N+1)/2)³ is "
                                       "this or more (a smaller one is faster on one thread)")
+    hsd_single_from: int = _s(300, "the compiled method factors Schur-complement blocks of this "
+                                   "many unknowns or more in single precision first (0: never)")
+    hsd_single_rtol: float = _s(1e-12, "... each solve from that factor is refined against H (by "
+                                       "conjugate gradients) to this relative residual, else H "
+                                       "is factored in double for the rest of the solve")
+    hsd_single_steps: int = _s(20, "... in at most this many conjugate-gradient steps")
     blas_from: int = _s(28, "Schur-complement blocks of this many unknowns or more are "
                             "factored with scipy's BLAS in the C kernel")
 

@@ -89,7 +89,7 @@ def _open(origin: str, abi: int | None):
         fa.restype = ctypes.c_int
         fa.argtypes = [ctypes.c_int] * 3 + [_dp, _dp, _dp, ctypes.c_int, _dp, _ip]
         lib.mrd_set_blas.restype = None
-        lib.mrd_set_blas.argtypes = [ctypes.c_void_p] * 6
+        lib.mrd_set_blas.argtypes = [ctypes.POINTER(ctypes.c_void_p)]
         lib.mrd_blas_set.restype = ctypes.c_int
         lib.mrd_blas_set.argtypes = []
         return lib
@@ -140,10 +140,11 @@ def _load():
     return _lib
 
 
-#: the routines :func:`_register_blas` takes from scipy's Cython capsule modules
-_BLAS_ROUTINES = (("cython_blas", "dgemm"), ("cython_blas", "dsyrk"), ("cython_blas", "dtrsm"),
-                  ("cython_lapack", "dpotrf"), ("cython_blas", "dgemv"),
-                  ("cython_blas", "dtrsv"))
+#: the routines :func:`_register_blas` takes from scipy's Cython capsule modules, in
+#: _native/_chains.c's order: double precision, then single
+_BLAS_ROUTINES = tuple((mod, p + fn) for p in "ds" for mod, fn in (
+    ("cython_blas", "gemm"), ("cython_blas", "syrk"), ("cython_blas", "trsm"),
+    ("cython_lapack", "potrf"), ("cython_blas", "gemv"), ("cython_blas", "trsv")))
 _blas_tried = False
 
 
@@ -157,13 +158,19 @@ def _capsule_pointer(capsule) -> int:
     return get_pointer(capsule, get_name(capsule))
 
 
+def _set_blas(lib, ptrs=None) -> None:
+    """Register ``ptrs`` (_BLAS_ROUTINES' addresses) with the kernel, or clear them."""
+    arr = (ctypes.c_void_p * len(_BLAS_ROUTINES))(*(ptrs or ()))
+    lib.mrd_set_blas(arr)
+
+
 def _register_blas(lib) -> bool:
     """Give the analysis kernel scipy's BLAS and LAPACK (dgemm, dsyrk, dtrsm, dgemv, dtrsv,
-    dpotrf from ``scipy.linalg.cython_blas`` / ``cython_lapack``, loaded by
-    :func:`mrdesign.solvers.blas.scipy_lapack` without the scipy.linalg package), for the block
-    Cholesky and the block solves of large Schur complements (_native/_schur.c: blocks of
-    ``settings.blas_from`` unknowns or more). Once per process; False (the kernel's own loops) if
-    anything is missing."""
+    dpotrf and their single-precision twins from ``scipy.linalg.cython_blas`` /
+    ``cython_lapack``, loaded by :func:`mrdesign.solvers.blas.scipy_lapack` without the
+    scipy.linalg package), for the block Cholesky and the block solves of large Schur
+    complements (_native/_chains.c: blocks of ``settings.blas_from`` unknowns or more). Once
+    per process; False (the kernel's own loops) if anything is missing."""
     global _blas_tried
     with _lock:
         if not _blas_tried:
@@ -172,12 +179,12 @@ def _register_blas(lib) -> bool:
                 from mrdesign.solvers.blas import scipy_lapack
 
                 scipy_lapack()
-                ptrs = [_capsule_pointer(sys.modules["scipy.linalg." + mod].__pyx_capi__[fn])
-                        for mod, fn in _BLAS_ROUTINES]
-                if all(ptrs):
-                    lib.mrd_set_blas(*ptrs)
+                capi = {mod: sys.modules["scipy.linalg." + mod].__pyx_capi__
+                        for mod, _ in _BLAS_ROUTINES}
+                ptrs = [_capsule_pointer(capi[mod][fn]) for mod, fn in _BLAS_ROUTINES]
+                _set_blas(lib, ptrs)
             except Exception:  # noqa: BLE001 - any layout surprise: the kernel's own loops
-                lib.mrd_set_blas(None, None, None, None, None, None)
+                _set_blas(lib)
         return bool(lib.mrd_blas_set())
 
 
@@ -195,7 +202,7 @@ def use_blas(on: bool = True) -> bool:
         return _register_blas(lib)
     with _lock:
         _blas_tried = True
-        lib.mrd_set_blas(None, None, None, None, None, None)
+        _set_blas(lib)
     return False
 
 
@@ -250,7 +257,9 @@ def hsd_options(refine: int, ridge: float, centre: int, settings: Settings = DEF
             "stall_from": settings.hsd_stall_from, "step": settings.hsd_step,
             "expon": settings.hsd_expon, "blas_from": settings.blas_from,
             "ridge_1": r1, "ridge_2": r2, "ridge_3": r3, "dtol_ok": settings.hsd_dtol_ok,
-            "threads": chain_threads(settings, M, npar), "stall_ok": settings.hsd_stall_ok}
+            "threads": chain_threads(settings, M, npar), "stall_ok": settings.hsd_stall_ok,
+            "single_from": settings.hsd_single_from, "single_steps": settings.hsd_single_steps,
+            "single_rtol": settings.hsd_single_rtol}
 
 
 def analysis_hsd(W: np.ndarray, C: np.ndarray, refine: int, ridge: float = 1e-12,

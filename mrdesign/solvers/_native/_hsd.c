@@ -6,7 +6,9 @@
  * by the homogeneous self-dual method of hsd.py (CVXOPT's conelp: Nesterov-Todd scaling,
  * Mehrotra's correction, the default start), its KKT systems solved by the Schur complement
  * in P-space, block-cyclic, factored by block Cholesky, each solve refined once against H
- * applied exactly (the settings' ipm_refine). The same algorithm line by line as the numpy code,
+ * applied exactly (the settings' ipm_refine); large blocks are factored in single precision
+ * first, each solve refined until its residual is that of a double one (_schur.c). The same
+ * algorithm line by line as the numpy code,
  * which stays the reference (tests compare the two) and the fallback: any failure here
  * returns a non-zero status and the caller uses another solver. Eigen- and singular value
  * decompositions of the s×s blocks by the QL method and one-sided Jacobi; the Schur
@@ -238,6 +240,9 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, cons
     c->ridge0 = ridge > 0 ? ridge : c->ridges[0];
     c->blas_from = (int)opt[MRD_O_blas_from];
     c->threads = (int)opt[MRD_O_threads];
+    c->single_from = (int)opt[MRD_O_single_from];
+    c->single_steps = (int)opt[MRD_O_single_steps];
+    c->single_rtol = opt[MRD_O_single_rtol];
     c->W = W;
     c->C = C;
     for (int a = 0, p = 0; a < N; a++)
@@ -288,6 +293,24 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, cons
 #undef TAKE
     for (size_t i = 0; i < nhist; i++)
         ok_gap[i] = ok_dres[i] = -1.0;
+    /* the single-precision factor's arrays, when it is to be tried (without them, or when
+     * they cannot be had, every factor is in double) */
+    float *fmem = NULL;
+    double *cgmem = NULL;
+    if (c->single_from > 0 && np >= c->single_from && np >= c->blas_from && chains_ready(1)) {
+        fmem = (float *)malloc(sizeof(float) * (3 * nb + 4 * (size_t)np * np + 3 * (size_t)nv));
+        cgmem = (double *)malloc(sizeof(double) * 4 * (size_t)nv);
+        if (fmem && cgmem) {
+            c->cg = cgmem;
+            c->f32.Ld = fmem;
+            c->f32.Ls = fmem + nb;
+            c->f32.Ll = fmem + 2 * nb;
+            c->f32.S = fmem + 3 * nb;
+            c->f32.y = c->f32.S + 4 * (size_t)np * np;
+            c->fr = c->f32.y + nv;
+            c->fx = c->fr + nv;
+        }
+    }
     cvec[nv - 1] = 1.0;
     const double *h = C;
     double resz0 = fmax(1.0, sqrt(dotv(nz, h, h)));
@@ -311,6 +334,10 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, cons
     for (int i = 0; i < nv; i++)
         tmpv[i] = -cvec[i];
     schur_kkt_solve(c, rti, tmpv, zero, dx, z);          /* _, z = f(-c, 0) */
+    if (c->failed) {
+        status = H_SINGULAR;
+        goto done;
+    }
     double ts, tz;
     if (!max_step(M, s, sv, &ts) || !max_step(M, s, z, &tz)) {
         status = H_EIG;
@@ -426,6 +453,10 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, cons
         for (int i = 0; i < nv; i++)
             tmpv[i] = -cvec[i];
         schur_kkt_solve(c, rti, tmpv, h, x1, z1);
+        if (c->failed) {
+            status = H_SINGULAR;
+            goto done;
+        }
         for (int i = 0; i < nv; i++)
             x1[i] *= dgi;
         for (size_t i = 0; i < nz; i++)
@@ -470,6 +501,10 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, cons
             for (size_t i = 0; i < nz; i++)
                 dss[i] = (1.0 - sigma) * rz[i];
             f6(&f, tmpv, dss, (1.0 - sigma) * rt, bs, bk, dx, dz, &dtau, ds, &dkappa);
+            if (c->failed) {
+                status = H_SINGULAR;
+                goto done;
+            }
             if (pass == 0) {
                 double T1[MAXS * MAXS], T2[MAXS * MAXS];
                 for (int k = 0; k < M; k++) {
@@ -587,6 +622,8 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, cons
         }
     }
 done:
+    free(cgmem);
+    free(fmem);
     free(mem);
     if (status != H_OK && status != H_INFEASIBLE && status != H_MEMORY && saved)
         status = H_OK;      /* the last point within RELTOL_OK */

@@ -3,66 +3,21 @@
  * P_k and P_{k+1}: H is block tridiagonal and cyclic, plus the γ² row), Jacobi-scaled, with a
  * ridge on its diagonal, factored by block Cholesky and solved, each KKT solve refined
  * against H applied exactly. Blocks of blas_from or more unknowns are factored and solved
- * with the BLAS and LAPACK the caller registers (mrd_set_blas: scipy's, from its Cython
- * capsules), the cycle cut into two chains, on two threads when the caller asks
- * (factor_chains); the smaller ones (and all, when none is registered) by the loops here, in
- * one chain. */
+ * with the BLAS and LAPACK the caller registers, the cycle cut into two chains (_chains.c);
+ * the smaller ones (and all, when none is registered) by the loops here, in one chain.
+ *
+ * Blocks of single_from or more unknowns are factored in single precision first (half the
+ * time of double on the BLAS), and each solve from that factor is refined against H (by
+ * conjugate gradients, the factor the preconditioner) until its residual is single_rtol of
+ * the right-hand side's. When that factor is not positive definite, or a solve does not reach
+ * single_rtol within single_steps (H too ill-conditioned for single precision: the last
+ * steps of a solve), H is factored again in double, and is for the rest of the call. */
 
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "_schur.h"
-
-/* BLAS and LAPACK from the caller (scipy's Cython capsules, Fortran interface, 32-bit
- * integers: mrdesign.solvers.ckernel registers them); when set, the Schur complement's block
- * Cholesky runs on them for blocks of at least blas_from unknowns, where the naive loops
- * below fall behind a tuned BLAS (N = 12: 78x78 blocks) */
-typedef void (*gemm_t)(const char *, const char *, const int *, const int *, const int *,
-                       const double *, const double *, const int *, const double *,
-                       const int *, const double *, double *, const int *);
-typedef void (*syrk_t)(const char *, const char *, const int *, const int *, const double *,
-                       const double *, const int *, const double *, double *, const int *);
-typedef void (*trsm_t)(const char *, const char *, const char *, const char *, const int *,
-                       const int *, const double *, const double *, const int *, double *,
-                       const int *);
-typedef void (*potrf_t)(const char *, const int *, double *, const int *, int *);
-typedef void (*gemv_t)(const char *, const int *, const int *, const double *, const double *,
-                       const int *, const double *, const int *, const double *, double *,
-                       const int *);
-typedef void (*trsv_t)(const char *, const char *, const char *, const int *, const double *,
-                       const int *, double *, const int *);
-static gemv_t x_gemv;
-static trsv_t x_trsv;
-static gemm_t x_gemm;
-static syrk_t x_syrk;
-static trsm_t x_trsm;
-static potrf_t x_potrf;
-
-/* register (all four) or clear (any NULL) the external BLAS */
-void mrd_set_blas(void *gemm, void *syrk, void *trsm, void *potrf, void *gemv, void *trsv)
-{
-    if (gemm && syrk && trsm && potrf && gemv && trsv) {
-        x_gemm = (gemm_t)gemm;
-        x_syrk = (syrk_t)syrk;
-        x_trsm = (trsm_t)trsm;
-        x_potrf = (potrf_t)potrf;
-        x_gemv = (gemv_t)gemv;
-        x_trsv = (trsv_t)trsv;
-    } else {
-        x_gemv = NULL;
-        x_trsv = NULL;
-        x_gemm = NULL;
-        x_syrk = NULL;
-        x_trsm = NULL;
-        x_potrf = NULL;
-    }
-}
-
-int mrd_blas_set(void)
-{
-    return x_gemm != NULL;
-}
 
 /* ---------------------------------------------------------------------------------------- */
 /* the LMI's operators and the Schur complement */
@@ -165,270 +120,6 @@ static void sub_aat_lower(int n, const double *A, double *S)
         }
 }
 
-/* ---------------------------------------------------------------------------------------- */
-/* the Schur complement's block Cholesky on BLAS, the cycle cut into two chains
- *
- * The blocks of H couple P_k only with P_{k±1} (mod M). With M >= 4 the blocks 0 and
- * h = M/2 are the separators: the chains 1..h-1 and h+1..M-1 are eliminated independently
- * (on two threads when c->threads > 1: the same operations, the same result), each filling
- * only the rows of its two separators, and the separators' 2np×2np system is factored last.
- * With M < 4 there is one chain, 0..M-2, and one separator, M-1. Row-major blocks are the
- * column-major transposes BLAS sees: the row-major lower factor L is LAPACK's upper U = L'
- * ('U' below), X = B L^{-T} is X' = L^{-1} B' (trsm 'L', 'U', 'T'), S -= A A' on row-major
- * lower triangles is syrk 'U', 'T' on the column-major views, and C = -A B' (row-major) is
- * gemm 'T', 'N' on B and A. */
-
-#ifndef _WIN32
-#include <pthread.h>
-#define MRD_PTHREADS 1
-#endif
-
-typedef struct {
-    Ctx *c;
-    const double *OT;           /* H[k][k+1] (row-major), k = 0..M-1 */
-    double *Ls;                 /* out: L[k+1][k]; a chain's last block: L[G][k] */
-    int b0, len, F, G;          /* blocks b0..b0+len-1, fill separator F, end separator G */
-    double *SF, *SG, *SGF;      /* out: -Σ L[F][k] L[F][k]', -L[G] L[G]', -L[G] L[F]' */
-    double *E, *RHS;            /* scratch: np², 2np² */
-    const double *r;            /* solves: the right-hand side */
-    double *y, *x, *tF, *tG;    /* solves: y = L⁻¹r on the chain; tF, tG its separators' */
-    int ok;
-} Chain;
-
-typedef void (*task_fn)(Chain *);
-
-#ifdef MRD_PTHREADS
-typedef struct {
-    task_fn fn;
-    Chain *ch;
-} Task;
-
-static void *task_main(void *p)
-{
-    Task *t = (Task *)p;
-    t->fn(t->ch);
-    return NULL;
-}
-#endif
-
-/* fn on both chains: the second on its own thread when threads > 1 */
-static void on_chains(int threads, task_fn fn, Chain *a, Chain *b)
-{
-#ifdef MRD_PTHREADS
-    if (threads > 1) {
-        pthread_t th;
-        Task t = {fn, b};
-        if (pthread_create(&th, NULL, task_main, &t) == 0) {
-            fn(a);
-            pthread_join(th, NULL);
-            return;
-        }
-    }
-#endif
-    fn(a);
-    fn(b);
-}
-
-static void zero_upper(int n, double *A)
-{
-    for (int i = 0; i < n; i++)
-        for (int j = i + 1; j < n; j++)
-            A[i * n + j] = 0.0;
-}
-
-static void chain_factor(Chain *ch)
-{
-    Ctx *c = ch->c;
-    const int n = c->np, nn = n * n;
-    const double one = 1.0, mone = -1.0, zero = 0.0;
-    double *Hd = c->Ld, *E = ch->E, *RHS = ch->RHS;
-    int info = 0;
-    memcpy(E, BLK(ch->OT, ch->F, n), sizeof(double) * nn);     /* H[F][b0] */
-    memset(ch->SF, 0, sizeof(double) * nn);
-    memset(ch->SG, 0, sizeof(double) * nn);
-    memset(ch->SGF, 0, sizeof(double) * nn);
-    ch->ok = 0;
-    for (int i = 0; i < ch->len; i++) {
-        int k = ch->b0 + i, last = i == ch->len - 1, one_sep = ch->F == ch->G;
-        double *Dk = BLK(Hd, k, n);
-        x_potrf("U", &n, Dk, &n, &info);
-        if (info)
-            return;
-        zero_upper(n, Dk);
-        const double *O = BLK(ch->OT, k, n);
-        if (last && one_sep)                      /* H[G][k] joins the fill: G = F */
-            for (int p = 0; p < n; p++)
-                for (int q = 0; q < n; q++)
-                    E[p * n + q] += O[q * n + p];
-        /* [L[F][k] | L[k+1][k]] = L_k^{-1} [E' | O_k'] in one trsm */
-        const int two = last && one_sep ? n : 2 * n;
-        memcpy(RHS, E, sizeof(double) * nn);
-        if (two == 2 * n)
-            for (int p = 0; p < n; p++)           /* O_k = H[k+1][k] (row-major) */
-                for (int q = 0; q < n; q++)
-                    RHS[nn + p * n + q] = O[q * n + p];
-        x_trsm("L", "U", "T", "N", &n, &two, &one, Dk, &n, RHS, &n);
-        double *Lf = BLK(c->Ll, k, n), *Lsk = BLK(ch->Ls, k, n);
-        memcpy(Lf, RHS, sizeof(double) * nn);
-        x_syrk("U", "T", &n, &n, &mone, Lf, &n, &one, ch->SF, &n);
-        if (two == n)
-            continue;
-        memcpy(Lsk, RHS + nn, sizeof(double) * nn);
-        if (!last) {
-            x_syrk("U", "T", &n, &n, &mone, Lsk, &n, &one, BLK(Hd, k + 1, n), &n);
-            x_gemm("T", "N", &n, &n, &n, &mone, Lsk, &n, Lf, &n, &zero, E, &n);
-        } else {
-            x_syrk("U", "T", &n, &n, &mone, Lsk, &n, &one, ch->SG, &n);
-            x_gemm("T", "N", &n, &n, &n, &mone, Lf, &n, Lsk, &n, &one, ch->SGF, &n);
-        }
-    }
-    ch->ok = 1;
-}
-
-/* the block factor of H: Ld (chains' blocks), Ls, Ll (L[F][k]) and the separators' c->S */
-static int factor_chains(Ctx *c)
-{
-    const int M = c->M, n = c->np, nn = n * n;
-    const int two = M >= 4, h = M / 2, ns = two ? 2 * n : n;
-    double *mem = (double *)malloc(sizeof(double) * ((size_t)M * nn + 2 * 6 * (size_t)nn));
-    if (!mem)
-        return 0;
-    Chain ch[2];
-    memset(ch, 0, sizeof(ch));
-    for (int i = 0; i < 2; i++) {
-        double *q = mem + (size_t)M * nn + (size_t)i * 6 * nn;
-        ch[i].c = c;
-        ch[i].OT = c->Ls;
-        ch[i].Ls = mem;
-        ch[i].SF = q;
-        ch[i].SG = q + nn;
-        ch[i].SGF = q + 2 * nn;
-        ch[i].E = q + 3 * nn;
-        ch[i].RHS = q + 4 * nn;
-    }
-    if (two) {
-        ch[0].b0 = 1, ch[0].len = h - 1, ch[0].F = 0, ch[0].G = h;
-        ch[1].b0 = h + 1, ch[1].len = M - h - 1, ch[1].F = h, ch[1].G = 0;
-        on_chains(c->threads, chain_factor, &ch[0], &ch[1]);
-    } else {
-        ch[0].b0 = 0, ch[0].len = M - 1, ch[0].F = M - 1, ch[0].G = M - 1;
-        chain_factor(&ch[0]);
-        ch[1].ok = 1;
-    }
-    int ok = ch[0].ok && ch[1].ok;
-    if (ok) {
-        /* the separators' system (row-major lower triangle): [0 h] or [M-1] */
-        double *S = c->S;
-        memset(S, 0, sizeof(double) * (size_t)ns * ns);
-        const int sep[2] = {two ? 0 : M - 1, h};
-        for (int a = 0; a < (two ? 2 : 1); a++) {
-            const double *D = BLK(c->Ld, sep[a], n);
-            /* the chain whose fill separator, and the one whose end separator, it is */
-            const double *SF = ch[a].SF, *SG = two ? ch[1 - a].SG : NULL;
-            for (int p = 0; p < n; p++)
-                for (int q = 0; q <= p; q++)
-                    S[(a * n + p) * ns + a * n + q] = D[p * n + q] + SF[p * n + q]
-                                                      + (SG ? SG[p * n + q] : 0.0);
-        }
-        if (two)                                   /* H[h][0]: chain 0's SGF, chain 1's' */
-            for (int p = 0; p < n; p++)
-                for (int q = 0; q < n; q++)
-                    S[(n + p) * ns + q] = ch[0].SGF[p * n + q] + ch[1].SGF[q * n + p];
-        int info = 0;
-        x_potrf("U", &ns, S, &ns, &info);
-        if (info)
-            ok = 0;
-        else
-            zero_upper(ns, S);
-    }
-    if (ok)
-        memcpy(c->Ls, mem, sizeof(double) * (size_t)M * nn);
-    free(mem);
-    return ok;
-}
-
-static void chain_forward(Chain *ch)
-{
-    Ctx *c = ch->c;
-    const int n = c->np, one_i = 1;
-    const double one = 1.0, mone = -1.0;
-    memset(ch->tF, 0, sizeof(double) * n);
-    memset(ch->tG, 0, sizeof(double) * n);
-    for (int i = 0; i < ch->len; i++) {
-        int k = ch->b0 + i;
-        double *yk = ch->y + (size_t)k * n;
-        memcpy(yk, ch->r + (size_t)k * n, sizeof(double) * n);
-        if (i > 0)                                      /* yk -= L[k][k-1] y_{k-1} */
-            x_gemv("T", &n, &n, &mone, BLK(c->Ls, k - 1, n), &n, yk - n, &one_i, &one, yk,
-                   &one_i);
-        x_trsv("U", "T", "N", &n, BLK(c->Ld, k, n), &n, yk, &one_i);     /* L_k yk = t */
-        x_gemv("T", &n, &n, &one, BLK(c->Ll, k, n), &n, yk, &one_i, &one, ch->tF, &one_i);
-        if (i == ch->len - 1 && ch->F != ch->G)
-            x_gemv("T", &n, &n, &one, BLK(c->Ls, k, n), &n, yk, &one_i, &one, ch->tG, &one_i);
-    }
-}
-
-static void chain_back(Chain *ch)
-{
-    Ctx *c = ch->c;
-    const int n = c->np, one_i = 1;
-    const double one = 1.0, mone = -1.0;
-    const double *xF = ch->x + (size_t)ch->F * n, *xG = ch->x + (size_t)ch->G * n;
-    for (int i = ch->len - 1; i >= 0; i--) {
-        int k = ch->b0 + i;
-        double *xk = ch->x + (size_t)k * n;
-        memcpy(xk, ch->y + (size_t)k * n, sizeof(double) * n);
-        x_gemv("N", &n, &n, &mone, BLK(c->Ll, k, n), &n, xF, &one_i, &one, xk, &one_i);
-        if (i < ch->len - 1)
-            x_gemv("N", &n, &n, &mone, BLK(c->Ls, k, n), &n, xk + n, &one_i, &one, xk, &one_i);
-        else if (ch->F != ch->G)
-            x_gemv("N", &n, &n, &mone, BLK(c->Ls, k, n), &n, xG, &one_i, &one, xk, &one_i);
-        x_trsv("U", "N", "N", &n, BLK(c->Ld, k, n), &n, xk, &one_i);
-    }
-}
-
-/* x = (P part of H)⁻¹ r from factor_chains' factor */
-static void solve_chains(Ctx *c, const double *r, double *x)
-{
-    const int M = c->M, n = c->np, one_i = 1;
-    const int two = M >= 4, h = M / 2, ns = two ? 2 * n : n;
-    double t[4 * (MAXS * (MAXS + 1) / 2)], xs[2 * (MAXS * (MAXS + 1) / 2)];
-    Chain ch[2];
-    memset(ch, 0, sizeof(ch));
-    for (int i = 0; i < 2; i++) {
-        ch[i].c = c;
-        ch[i].r = r;
-        ch[i].y = c->r3;
-        ch[i].x = x;
-        ch[i].tF = t + 2 * i * n;
-        ch[i].tG = t + (2 * i + 1) * n;
-    }
-    if (two) {
-        ch[0].b0 = 1, ch[0].len = h - 1, ch[0].F = 0, ch[0].G = h;
-        ch[1].b0 = h + 1, ch[1].len = M - h - 1, ch[1].F = h, ch[1].G = 0;
-        on_chains(c->threads, chain_forward, &ch[0], &ch[1]);
-        for (int p = 0; p < n; p++) {
-            xs[p] = r[p] - ch[0].tF[p] - ch[1].tG[p];
-            xs[n + p] = r[(size_t)h * n + p] - ch[0].tG[p] - ch[1].tF[p];
-        }
-    } else {
-        ch[0].b0 = 0, ch[0].len = M - 1, ch[0].F = M - 1, ch[0].G = M - 1;
-        chain_forward(&ch[0]);
-        for (int p = 0; p < n; p++)
-            xs[p] = r[(size_t)(M - 1) * n + p] - ch[0].tF[p];
-    }
-    x_trsv("U", "T", "N", &ns, c->S, &ns, xs, &one_i);
-    x_trsv("U", "N", "N", &ns, c->S, &ns, xs, &one_i);
-    if (two) {
-        memcpy(x, xs, sizeof(double) * n);
-        memcpy(x + (size_t)h * n, xs + n, sizeof(double) * n);
-        on_chains(c->threads, chain_back, &ch[0], &ch[1]);
-    } else {
-        memcpy(x + (size_t)(M - 1) * n, xs, sizeof(double) * n);
-        chain_back(&ch[0]);
-    }
-}
-
 /* the Schur complement H(U) factored (Jacobi-scaled, ridge on its diagonal) */
 static int factor(Ctx *c)
 {
@@ -491,8 +182,23 @@ static int factor(Ctx *c)
             Dk[p * np + p] += c->ridge;
         }
     }
-    if (x_gemm && np >= c->blas_from)
-        return factor_chains(c);
+    if (chains_ready(0) && np >= c->blas_from) {
+        c->single = 0;
+        if (c->f32.Ld && !c->single_off) {
+            size_t nb = (size_t)M * np * np;
+            for (size_t i = 0; i < nb; i++) {
+                c->f32.Ld[i] = (float)Hd[i];
+                c->f32.Ls[i] = (float)OT[i];
+            }
+            if (factor_chains_f(c, &c->f32)) {
+                c->single = 1;
+                return 1;
+            }
+            c->single_off = 1;      /* not positive definite in single precision */
+        }
+        Fac_d f = {c->Ld, c->Ls, c->Ll, c->S, c->r3};
+        return factor_chains_d(c, &f);
+    }
     /* block Cholesky: O_k = OT_k' at (k+1, k), O_{M-1} at (0, M-1): H[M-1][0] = OT_{M-1} */
     double *Ll = c->Ll, *E = c->B;
     double *Lsave = (double *)malloc(sizeof(double) * (M > 2 ? M - 2 : 1) * np * np);
@@ -573,8 +279,27 @@ static void sub_atx(int np, const double *A, const double *x, double *t)
 static void solve_T(Ctx *c, const double *r, double *x)
 {
     int M = c->M, np = c->np;
-    if (x_gemv && c->np >= c->blas_from) {
-        solve_chains(c, r, x);
+    if (c->single) {
+        /* in single precision, r scaled to a largest entry of 1 */
+        size_t n = (size_t)M * np;
+        double amax = 0.0;
+        for (size_t i = 0; i < n; i++)
+            amax = fmax(amax, fabs(r[i]));
+        if (!(amax > 0.0) || !isfinite(amax)) {
+            for (size_t i = 0; i < n; i++)
+                x[i] = amax == 0.0 ? 0.0 : NAN;
+            return;
+        }
+        for (size_t i = 0; i < n; i++)
+            c->fr[i] = (float)(r[i] / amax);
+        solve_chains_f(c, &c->f32, c->fr, c->fx);
+        for (size_t i = 0; i < n; i++)
+            x[i] = amax * (double)c->fx[i];
+        return;
+    }
+    if (chains_ready(0) && np >= c->blas_from) {
+        Fac_d f = {c->Ld, c->Ls, c->Ll, c->S, c->r3};
+        solve_chains_d(c, &f, r, x);
         return;
     }
     double *y = c->r3;
@@ -643,12 +368,19 @@ MRD_INTERNAL int schur_factor(Ctx *c)
             c->ridge = c->ridges[i - 1];
         else
             continue;
-        if (!factor(c))
-            continue;
-        solve_T(c, c->h, c->v);
-        c->sg = 1.0 + c->ridge - dotv((size_t)c->M * c->np, c->h, c->v);
-        if (c->sg > 0)
-            return 1;
+        /* a single-precision factor whose bordered pivot is not positive is done again in
+         * double, at the same ridge */
+        for (int pass = 0; pass < 2; pass++) {
+            if (!factor(c))
+                break;
+            solve_T(c, c->h, c->v);
+            c->sg = 1.0 + c->ridge - dotv((size_t)c->M * c->np, c->h, c->v);
+            if (c->sg > 0)
+                return 1;
+            if (!c->single)
+                break;
+            c->single_off = 1;
+        }
     }
     return 0;
 }
@@ -679,29 +411,98 @@ static void uxu(Ctx *c, const double *X, double *Y)
     }
 }
 
+/* out = H u, H applied exactly: H u = 𝒜(U 𝒜*(u) U) */
+static void happly(Ctx *c, const double *u, double *out)
+{
+    double *Z = c->wk1, *Y = c->wk2;
+    schur_adj(c, u, Z);
+    uxu(c, Z, Y);
+    schur_op(c, Y, out);
+}
+
+/* ux from the single-precision factor's first solve on, by conjugate gradients preconditioned
+ * with that factor, until the residual is single_rtol of the right-hand side's (1) or
+ * single_steps are spent (0). The flexible (Polak-Ribière) β: the preconditioner is the
+ * inverse of a single-precision factor, symmetric only to its rounding. */
+static int refine_single(Ctx *c, const double *rhs, double *ux)
+{
+    const int nv = c->nv;
+    double *r = c->cg, *z = r + nv, *p = z + nv, *q = p + nv;
+    double goal = c->single_rtol * sqrt(dotv((size_t)nv, rhs, rhs));
+    happly(c, ux, q);
+    for (int i = 0; i < nv; i++)
+        r[i] = rhs[i] - q[i];
+    double res = sqrt(dotv((size_t)nv, r, r));
+    if (res <= goal)
+        return 1;
+    hsolve(c, r, z);
+    memcpy(p, z, sizeof(double) * nv);
+    double rz = dotv((size_t)nv, r, z);
+    for (int rep = 1; rep <= c->single_steps; rep++) {
+        happly(c, p, q);
+        double pq = dotv((size_t)nv, p, q);
+        if (!(pq > 0.0) || !(rz > 0.0))
+            return 0;
+        double alpha = rz / pq;
+        for (int i = 0; i < nv; i++) {
+            ux[i] += alpha * p[i];
+            r[i] -= alpha * q[i];
+        }
+        res = sqrt(dotv((size_t)nv, r, r));
+        if (res <= goal) {
+            /* the recurrence's residual confirmed against H */
+            happly(c, ux, q);
+            for (int i = 0; i < nv; i++)
+                r[i] = rhs[i] - q[i];
+            res = sqrt(dotv((size_t)nv, r, r));
+            if (res <= goal)
+                return 1;
+        }
+        /* z_new - z_old in q, for the flexible β */
+        memcpy(q, z, sizeof(double) * nv);
+        hsolve(c, r, z);
+        double rzn = dotv((size_t)nv, r, z), beta = 0.0;
+        for (int i = 0; i < nv; i++)
+            beta += r[i] * (z[i] - q[i]);
+        beta /= rz;
+        rz = rzn;
+        for (int i = 0; i < nv; i++)
+            p[i] = z[i] + beta * p[i];
+    }
+    return 0;
+}
+
 /* the KKT solve f(bx, bz) -> (ux, W uz) of ipm.analysis (rti: the scaling) */
 MRD_INTERNAL void schur_kkt_solve(Ctx *c, const double *rti, const double *bx, const double *bz,
                       double *ux, double *wuz)
 {
     int M = c->M, s = c->s, nv = c->nv;
-    double *rhs = c->r1, *tmp = c->r4, *du = c->r5;
+    double *rhs = c->r1;
     double *Z = c->wk1, *Y = c->wk2;
     uxu(c, bz, Y);
     schur_op(c, Y, rhs);
     for (int i = 0; i < nv; i++)
         rhs[i] = bx[i] - rhs[i];
     hsolve(c, rhs, ux);
-    /* refinement against H applied exactly: H u = 𝒜(U 𝒜*(u) U) */
-    for (int rep = 0; rep < c->refine; rep++) {
-        schur_adj(c, ux, Z);
-        uxu(c, Z, Y);
-        schur_op(c, Y, tmp);
-        for (int i = 0; i < nv; i++)
-            tmp[i] = rhs[i] - tmp[i];
-        hsolve(c, tmp, du);
-        for (int i = 0; i < nv; i++)
-            ux[i] += du[i];
+    if (c->single && !refine_single(c, rhs, ux)) {
+        /* the rest of this call in double precision */
+        c->single_off = 1;
+        if (!schur_factor(c)) {
+            c->failed = 1;
+            return;
+        }
+        hsolve(c, rhs, ux);
     }
+    if (!c->single)
+        for (int rep = 0; rep < c->refine; rep++) {
+            double *tmp = c->r4, *du = c->r5;
+            happly(c, ux, tmp);
+            for (int i = 0; i < nv; i++)
+                tmp[i] = rhs[i] - tmp[i];
+            hsolve(c, tmp, du);
+            for (int i = 0; i < nv; i++)
+                ux[i] += du[i];
+        }
     schur_adj(c, ux, Z);
     double T[MAXS * MAXS], V[MAXS * MAXS];
     for (int k = 0; k < M; k++) {
