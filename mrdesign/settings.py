@@ -203,6 +203,10 @@ class Settings:
     ipm_congruence: bool = _s(True, "when the structured method fails in the original and the "
                                     "noise-scaled form, it is tried in the congruence "
                                     "coordinates of the previous analysis' P")
+    ipm_congruence_first: bool = _s(True, "... and, on loops whose Schur blocks have "
+                                          "hsd_single_from unknowns or more, tried first (P "
+                                          "is near I there: fewer steps, more of them on the "
+                                          "single-precision factor)")
     ipm_riccati: bool = _s(True, "the last form tried: in the congruence coordinates of the "
                                  "periodic bounded-real Riccati solution at γ_ref (1 + "
                                  "ipm_riccati_margin)")

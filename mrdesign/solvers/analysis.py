@@ -190,7 +190,10 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
     (``settings.ipm_riccati``), in those of the periodic bounded-real Riccati solution at
     γ_ref (1 + ``ipm_riccati_margin``) (:func:`mrdesign.plant.riccati.periodic_riccati`: a P
     of the right shape when there is no previous one, or it is far from the loop's).
-    ``structured_first`` (the form that worked last) is tried first. A form's point is used
+    ``structured_first`` (the form that worked last) is tried first; on loops with Schur
+    blocks of ``settings.hsd_single_from`` unknowns or more (those the compiled method factors
+    in single precision) the congruence-scaled form comes before it
+    (``settings.ipm_congruence_first``). A form's point is used
     when it is feasible (in numpy) and its γ within ``settings.structured_gamma_rtol`` of
     γ_ref; when no form's is, the best feasible one within ``structured_keep_rtol``
     (where the margin μ itself lifts the optimum: a loop with slow modes, whose states the
@@ -260,6 +263,10 @@ def analysis_lmi(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndar
             if structured_first in forms:
                 forms.remove(structured_first)
                 forms.insert(0, structured_first)
+            if (settings.ipm_congruence_first and 0 < settings.hsd_single_from <= npar
+                    and "structured (congruence-scaled)" in forms):
+                forms.remove("structured (congruence-scaled)")
+                forms.insert(0, "structured (congruence-scaled)")
             if structured_only and structured_only != "all":
                 forms = forms[:1]
             spent = 0.0

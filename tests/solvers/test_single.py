@@ -74,3 +74,22 @@ def test_single_precision_only_from_its_block_size(kernel):
     y_s, _ = ckernel.analysis_hsd(lmi.W, lmi.C, 1, 1e-10,
                                   settings=replace(DEFAULTS, hsd_single_from=37))
     assert np.array_equal(y_s, y_d)
+
+
+def test_large_loops_are_analysed_in_the_previous_Ps_coordinates_first(kernel):
+    """Given a previous P, loops in the single-precision regime try the congruence-scaled
+    form first (ipm_congruence_first), others the form that worked last; both reach the
+    lifted norm."""
+    from mrdesign.solvers.analysis import analysis_lmi
+
+    Acl, Bcl, E1k, E2k, nu = _small_loop(63, M=6, N=8)
+    _, P0, _ = analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=SINGLE)
+    methods, gammas = [], []
+    for st in (SINGLE, replace(SINGLE, ipm_congruence_first=False),
+               replace(DEFAULTS, hsd_single_from=37)):
+        g, _, info = analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, P_prev=P0,
+                                  structured_first="structured", settings=st)
+        methods.append(info.method)
+        gammas.append(g)
+    assert methods == ["structured (congruence-scaled)", "structured", "structured"]
+    assert gammas == pytest.approx([nu] * 3, rel=1e-6)
