@@ -13,13 +13,6 @@
 #define MRD_INTERNAL __attribute__((visibility("hidden")))
 #else
 #define MRD_INTERNAL
-/* _chains.c: the block Cholesky on the registered BLAS (double, single precision) */
-MRD_INTERNAL int chains_ready(int single);
-MRD_INTERNAL int factor_chains_d(Ctx *c, Fac_d *f);
-MRD_INTERNAL int factor_chains_f(Ctx *c, Fac_f *f);
-MRD_INTERNAL void solve_chains_d(Ctx *c, Fac_d *f, const double *r, double *x);
-MRD_INTERNAL void solve_chains_f(Ctx *c, Fac_f *f, const float *r, float *x);
-
 #endif
 
 /* a block factor of the Schur complement in double or single precision (_chains.c): the
