@@ -152,8 +152,12 @@ class Settings:
     auto_max_iterations: int = _s(500, "design.iterations: auto runs at most this many")
     auto_gap: float = _s(1e-4, "design.iterations: auto also stops when γ is within this "
                                "(relative) of the optimality bound γ*, once it is known")
-    flat_starts: bool = _s(True, "the starts after the first (design.starts) stop by "
-                                 "auto_rtol's rule too, within the spec's iterations")
+    flat_starts: bool = _s(True, "the starts after the first (design.starts) stop when γ "
+                                 "fell by less than start_rtol over auto_window iterations, "
+                                 "within the spec's iterations")
+    start_rtol: float = _s(1e-4, "... that relative fall (they look for a lower basin than "
+                                 "start 0's; the best start's γ is within about this of "
+                                 "where it would end)")
     other_forms: tuple = _s(("structured (Riccati-scaled)", "structured (congruence-scaled)",
                              "structured"),
                             "the structured method's forms whose analysis P Problem 1 tries "

@@ -28,7 +28,8 @@ How each step is made trustworthy:
   falls (:meth:`mrdesign.design.run.Run.extrapolate`); the extended gains are the iterate.
 * ``design.starts`` > 1 runs Algorithm 1 from several initial gains in parallel
   (:mod:`mrdesign.design.starts`, :func:`start_weights`) and keeps the best verified design;
-  the starts after the first also stop by auto's rule (``settings.flat_starts``).
+  the starts after the first stop when γ fell by less than ``settings.start_rtol`` over
+  ``settings.auto_window`` iterations (``settings.flat_starts``).
 * Problem 1's M blocks share no variable once P is fixed and are solved as M small SDPs
   (:func:`mrdesign.solvers.problem1.problem1`), in worker processes for large problems
   (:func:`default_workers`).
@@ -182,8 +183,10 @@ def _synthesize(spec, progress, iterations, backend, pool, n_workers,
     if auto:
         i_max = settings.auto_max_iterations
     # the starts after the first run beside it and cost the design their wall time: they
-    # stop when γ no longer falls (auto's rule), within i_max
-    flat = auto or (start > 0 and settings.flat_starts)
+    # stop when γ no longer falls by settings.start_rtol, within i_max (also with auto)
+    flat = ((settings.start_rtol, "a start after the first")
+            if start > 0 and settings.flat_starts
+            else (settings.auto_rtol, "design.iterations: auto") if auto else None)
     be = backend or backend_for_solver(opts.solver)
     plant, schedule, E1k, E2k = plant_from_spec(spec)
     check_well_posed(spec, plant, settings)
@@ -323,11 +326,13 @@ def _fall(history: list[float], w: int) -> float | None:
 
 
 def _iterate(run, progress, i_max, rtol, settings, F, L, gamma, P, history, lmi_history,
-             iterates, p1_statuses, auto: bool = False, bound=None, flat: bool = False):
+             iterates, p1_statuses, auto: bool = False, bound=None,
+             flat: tuple[float, str] | None = None):
     """Steps (a) and (b) of Algorithm 1 until i_max, convergence or trouble; appends to the
     histories in place. ``auto`` (design.iterations: auto): also until γ is within
-    ``settings.auto_gap`` of ``bound()`` (γ*, when known); ``auto`` or ``flat``: until γ fell
-    by less than ``settings.auto_rtol`` over ``settings.auto_window`` iterations. Returns
+    ``settings.auto_gap`` of ``bound()`` (γ*, when known); ``flat`` (rtol, why): until γ fell
+    by less than rtol over ``settings.auto_window`` iterations (``settings.auto_rtol`` with
+    auto, ``settings.start_rtol`` for the starts after the first). Returns
     (status, reason, F, L, γ, P) of the last iterate."""
     status, reason = "completed", f"ran all {i_max} iterations"
     if auto:
@@ -391,11 +396,10 @@ def _iterate(run, progress, i_max, rtol, settings, F, L, gamma, P, history, lmi_
             progress(i + 1, i_max, gamma)
         w = settings.auto_window
         fall = _fall(history, w)
-        if (auto or flat) and fall is not None and fall <= settings.auto_rtol:
+        if flat is not None and fall is not None and fall <= flat[0]:
             status = "converged"
-            why = "design.iterations: auto" if auto else "a start after the first"
             reason = (f"γ fell by {fall:.1e} (relative) over the last {w} iterations, below "
-                      f"{settings.auto_rtol:g} ({why})")
+                      f"{flat[0]:g} ({flat[1]})")
             return status, reason, F, L, gamma, P
         gamma_star = bound() if auto and bound is not None else None
         if gamma_star is not None and gamma <= gamma_star * (1 + settings.auto_gap):

@@ -223,19 +223,24 @@ def test_start_1_of_ac6_starts_at_the_bound_from_its_exact_reading():
 
 
 def test_the_starts_after_the_first_stop_when_gamma_no_longer_falls():
-    """Start 1 of the paper (from the bound's controller, at γ*) stops by design.iterations:
-    auto's rule within the spec's 60 iterations: at the first window whose fall is below
-    auto_rtol. With ``flat_starts`` off it runs on; start 0 is not affected."""
+    """Start 2 of the paper (the theorems in other weights) stops within the spec's 60
+    iterations at the first window of auto_window iterations whose relative fall is below
+    start_rtol; with a tighter start_rtol it runs on along the same path, with
+    ``flat_starts`` off to the end. Start 0 is not affected."""
     spec = load_spec(SPECS / "paper.yaml")
     s = DEFAULTS
-    one = _synthesize(spec, None, 60, None, None, 1, None, s, 1)
+    one = _synthesize(spec, None, 60, None, None, 1, None, s, 2)
     h, w = one.gamma_history, s.auto_window
     assert one.status == "converged" and "a start after the first" in one.stop_reason
-    assert w <= len(h) - 1 < 60
+    assert w < len(h) - 1 < 60
     falls = [(h[i - w] - h[i]) / h[i - w] for i in range(w, len(h))]
-    assert falls[-1] <= s.auto_rtol and all(f > s.auto_rtol for f in falls[:-1])
+    assert falls[-1] <= s.start_rtol and all(f > s.start_rtol for f in falls[:-1])
+    tight = _synthesize(spec, None, 60, None, None, 1, None,
+                        dataclasses.replace(s, start_rtol=s.start_rtol / 100), 2)
+    assert len(tight.gamma_history) > len(h) and tight.gamma_history[:len(h)] == h
     on = _synthesize(spec, None, 60, None, None, 1, None,
-                     dataclasses.replace(s, flat_starts=False), 1)
-    assert len(on.gamma_history) > len(h) and on.gamma_history[:len(h)] == h
+                     dataclasses.replace(s, flat_starts=False), 2)
+    assert len(on.gamma_history) >= len(tight.gamma_history)
+    assert on.gamma_history[:len(h)] == h
     first = _synthesize(spec, None, 60, None, None, 1, None, s, 0)
     assert "a start after the first" not in first.stop_reason
