@@ -183,9 +183,10 @@ DESIGN_OPTIONS = {
     "rtol": Option("number", "Stop early when γ decreases by less than this fraction in one "
                    "iteration (0: run all iterations).", minimum=0, exclusive_maximum=1),
     "starts": Option("integer", "Starts of Algorithm 1 from different initial gains, run in "
-                     "parallel; the best verified design is kept (1: one start). The starts "
-                     "after the first also stop when γ stops falling.", minimum=1,
-                     maximum=64),
+                     "parallel; the best verified design is kept (1: the paper's Algorithm 1 "
+                     "alone; `mrdesign new` writes 2). The starts after the first stop when "
+                     "γ falls by less than 1e-4 over 10 iterations (Settings.start_rtol).",
+                     minimum=1, maximum=64),
     "formulation": Option("choice", "periodic (M small LMIs) or cyclic (the paper's dense "
                           "cyclic LMI; small problems only).", choices=FORMULATIONS),
     "solver": Option("choice", "SDP solver.", choices=SOLVERS, case_insensitive=True),
