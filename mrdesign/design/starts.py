@@ -109,15 +109,22 @@ def synthesize_starts(spec, starts: int, progress=None, iterations=None, backend
                 results.append((j, None))
                 lines.append(summary(j, None, time.perf_counter() - t0, str(exc)))
     finally:
-        # the workers ignore Ctrl-C: stopped here, done or not (an interrupted design does
-        # not wait for the other starts)
-        procs = list((getattr(pool, "_processes", None) or {}).values())
-        pool.shutdown(wait=False, cancel_futures=True)
-        if waiter is not None:
-            waiter.shutdown(wait=False, cancel_futures=True)
-        for p in procs:
-            if p.is_alive():
-                p.terminate()
+        # every start done: the workers are idle and exit cleanly (a pool left to the
+        # interpreter's exit leaks its semaphores, and the resource tracker warns about them);
+        # else (Ctrl-C, an error) they are stopped here, since they ignore Ctrl-C and an
+        # interrupted design does not wait for the other starts
+        if all(f.done() for f in futures.values()):
+            pool.shutdown(wait=True)
+            if waiter is not None:
+                waiter.shutdown(wait=True)
+        else:
+            procs = list((getattr(pool, "_processes", None) or {}).values())
+            pool.shutdown(wait=False, cancel_futures=True)
+            if waiter is not None:
+                waiter.shutdown(wait=False, cancel_futures=True)
+            for p in procs:
+                if p.is_alive():
+                    p.terminate()
     k = best(results)
     chosen = results[k][1]
     chosen.starts = lines

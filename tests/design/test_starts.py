@@ -69,6 +69,26 @@ def test_two_starts_keep_the_better_and_report_both(tmp_path):
     assert doc["initial_gains"]["from"] == alone[k].initial
 
 
+def test_the_workers_of_a_finished_design_exit_on_their_own(monkeypatch):
+    """When every start is done the start workers are shut down and exit by themselves:
+    none is terminated (a terminated pool's semaphores are left to the interpreter's exit,
+    where the resource tracker warns about them on stderr)."""
+    import multiprocessing.process
+
+    terminated = []
+    real = multiprocessing.process.BaseProcess.terminate
+
+    def terminate(self):
+        terminated.append(self.pid)
+        real(self)
+
+    monkeypatch.setattr(multiprocessing.process.BaseProcess, "terminate", terminate)
+    two = load_spec(SPECS / "lateral.yaml")
+    r = synthesize(two, iterations=3)
+    assert len(r.starts) == 2 and terminated == []
+    assert multiprocessing.active_children() == []
+
+
 def test_start_1_from_the_bound_reaches_near_it():
     """specs/lateral.yaml, 60 iterations: start 1, from the bound's controller written as
     observer-based, ends within 1e-3 of γ* (start 0, from the theorems, 1.5-3 % above it,
