@@ -53,8 +53,8 @@ class Settings:
     # -- the LMIs -------------------------------------------------------------------------
     margin_rel: float = _s(1e-9, "margin μ of the strict LMIs, relative to max(1, γ_ref): ≺ 0 "
                                  "is imposed as ≼ -μI")
-    init_margin: float = _s(1e-6, "margin of the initial-gain LMIs (Theorems 5.2, 5.3) and "
-                                  "of the bound SDP, which need only be well posed")
+    init_margin: float = _s(1e-6, "margin of the initial-gain LMIs (Theorems 5.2, 5.3), "
+                                  "which need only be well posed")
 
     # -- Clarabel and SCS options -------------------------------------------------------------
     clarabel_defaults: Mapping[str, Any] = _s(
@@ -191,6 +191,9 @@ class Settings:
                                   "the lifted H∞ norm")
     polish_s: float = _s(10.0, "seconds for tighter certificates once one certifies")
     bound_rtol: float = _s(1e-3, "the bound's recovered controller must reach γ* within this")
+    bound_margins: tuple = _s((1e-8, 1e-6), "margins μ of the bound SDP's LMIs (≻ μI), tried "
+                                            "in turn while it solves but its controller "
+                                            "misses γ* (the smaller: the tighter γ*)")
     stability_tol: float = _s(1e-9, "eigenvalues with |λ| >= 1 - this count as not stable "
                                     "(well-posedness)")
 

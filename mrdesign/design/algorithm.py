@@ -398,8 +398,11 @@ def _iterate(run, progress, i_max, rtol, settings, F, L, gamma, P, history, lmi_
         fall = _fall(history, w)
         if flat is not None and fall is not None and fall <= flat[0]:
             status = "converged"
-            reason = (f"γ fell by {fall:.1e} (relative) over the last {w} iterations, below "
-                      f"{flat[0]:g} ({flat[1]})")
+            change = (f"γ fell by {fall:.1e} (relative)" if fall > 0 else
+                      f"γ did not fall (it rose by {-fall:.1e}, relative)" if fall < 0 else
+                      "γ did not change")
+            reason = (f"{change} over the last {w} iterations, below {flat[0]:g} "
+                      f"({flat[1]})")
             return status, reason, F, L, gamma, P
         gamma_star = bound() if auto and bound is not None else None
         if gamma_star is not None and gamma <= gamma_star * (1 + settings.auto_gap):

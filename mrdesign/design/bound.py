@@ -44,22 +44,61 @@ class BoundResult:
     X: np.ndarray | None = None
     Y: np.ndarray | None = None
     scaling: np.ndarray | None = None
+    #: the margin μ of the SDP's LMIs (≻ μI) it was solved with
+    margin: float | None = None
 
     @property
     def relative_difference(self) -> float:
         return abs(self.lifted_hinf_norm - self.gamma) / self.gamma
+
+    def reliable(self, rtol: float) -> bool:
+        """Solved to optimality, and the recovered controller reaches γ* within ``rtol``."""
+        return (self.info.status == "optimal" and bool(np.isfinite(self.lifted_hinf_norm))
+                and self.relative_difference <= rtol)
 
     def to_dict(self) -> dict:
         fin = (lambda x: float(x) if np.isfinite(x) else None)
         return {"gamma_bound": self.gamma, "direct": self.direct,
                 "controller_lifted_hinf_norm": fin(self.lifted_hinf_norm),
                 "relative_difference": fin(self.relative_difference),
-                "rho_closed_loop": self.rho_closed_loop, "solver_status": self.info.status}
+                "rho_closed_loop": self.rho_closed_loop, "solver_status": self.info.status,
+                "margin": self.margin}
 
 
 def bound(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, direct: bool = False,
           backend: str = "clarabel", settings: Settings = DEFAULTS) -> BoundResult:
-    """Solve the docs/method.md §10 SDP, recover the controller and check it by the lifted norm.
+    """Solve the docs/method.md §10 SDP, recover the controller and check it by the lifted
+    norm, with each margin of ``settings.bound_margins`` in turn while the SDP solves to
+    optimality but its controller does not reach γ* within ``settings.bound_rtol``: the
+    smallest margin gives the tightest γ*, a larger one a better-conditioned controller. The
+    first reliable result (:meth:`BoundResult.reliable`), else the first one.
+
+    No further margin is tried once the SDP solved only inaccurately: a larger margin does
+    not mend that (corpus he1, tg1), and the SDP of a large plant costs about a design. A
+    margin whose SDP fails outright (SolverError) is followed by the next; the first error
+    is raised when every margin fails."""
+    from mrdesign.errors import SolverError
+
+    first, error = None, None
+    for margin in settings.bound_margins:
+        try:
+            r = _bound(plant, E1k, E2k, direct, backend, margin, settings)
+        except SolverError as exc:          # every remedy failed: the next margin
+            error = error or exc
+            continue
+        first = first or r
+        if r.reliable(settings.bound_rtol):
+            return r
+        if r.info.status != "optimal":
+            break
+    if first is None:
+        raise error
+    return first
+
+
+def _bound(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, direct: bool, backend: str,
+           margin: float, settings: Settings) -> BoundResult:
+    """The SDP with LMIs ≻ ``margin``·I, its controller and that controller's lifted norm.
 
     The SDP is solved in balanced plant coordinates (:mod:`mrdesign.plant.scaling`); the
     controller maps y to u, so it is the same for the original plant."""
@@ -69,7 +108,7 @@ def bound(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, direct: bool = F
     plant, E1k = scale_plant(plant, E1k, d)
     plant_data(plant, E1k, E2k)            # BoundNotApplicable before any solve
     be, handles, info = solve_with_remedies(
-        lambda be: bound_lmi(be, plant, E1k, E2k, direct, settings.init_margin), backend, {},
+        lambda be: bound_lmi(be, plant, E1k, E2k, direct, margin), backend, {},
         "optimality bound SDP (docs/method.md §10)", allow_inaccurate=True, settings=settings)
     ctrl = bound_controller(be, plant, E1k, E2k, handles, direct)
     Acl, Bcl, Ccl, Dcl = controller_closed_loop(plant, E1k, E2k, ctrl)
@@ -79,7 +118,7 @@ def bound(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, direct: bool = F
     Y = np.array([sym(be.value(y)) for y in handles[1]])
     return BoundResult(gamma=scalar(be, handles[-1]), direct=direct, controller=ctrl,
                        lifted_hinf_norm=nu, rho_closed_loop=rho, info=info, X=X, Y=Y,
-                       scaling=d)
+                       scaling=d, margin=margin)
 
 
 def observer_starts(plant: DesignPlant, r: BoundResult,
@@ -157,7 +196,7 @@ def bound_summary(plant: DesignPlant, E1k, E2k, gamma: float | None = None,
         return {"applicable": True, "reliable": False, "reason": str(exc),
                 "gamma_bound": None, "gap": None}, None
     rtol = settings.bound_rtol
-    reliable = r.info.status == "optimal" and r.relative_difference <= rtol
+    reliable = r.reliable(rtol)
     doc = {"applicable": True, **r.to_dict(), "reliable": reliable, "rtol": rtol,
            "gamma_sdp": r.gamma}
     if reliable and np.isfinite(r.lifted_hinf_norm):

@@ -218,6 +218,28 @@ def test_the_reported_bound_is_attained_and_the_sdp_value_kept_beside_it():
     assert f"γ* = {r.lifted_hinf_norm:.6f}" in out and "attained" in out
 
 
+def test_the_bound_tries_its_margins_until_its_controller_reaches_it(paper_result):
+    """bound() solves the SDP with each of Settings.bound_margins in turn until the
+    recovered controller reaches γ* within bound_rtol: on the paper the first (1e-8) does,
+    with an SDP value no higher than with 1e-6 (a smaller margin, a larger feasible set); a
+    margin of 0.5 lifts the SDP far above what its controller attains (unreliable), and the
+    next margin is then used; when none is reliable, the first result is returned."""
+    plant, E1k, E2k = paper_result.plant, paper_result.E1k, paper_result.E2k
+    r = bound(plant, E1k, E2k)
+    assert r.margin == DEFAULTS.bound_margins[0] and r.reliable(DEFAULTS.bound_rtol)
+    wide = bound(plant, E1k, E2k, settings=dataclasses.replace(DEFAULTS, bound_margins=(1e-6,)))
+    assert wide.margin == 1e-6 and r.gamma <= wide.gamma * (1 + 1e-7)
+    huge = dataclasses.replace(DEFAULTS, bound_margins=(0.5,))
+    off = bound(plant, E1k, E2k, settings=huge)
+    assert off.info.status == "optimal" and not off.reliable(DEFAULTS.bound_rtol)
+    assert off.gamma > 2 * off.lifted_hinf_norm
+    ladder = bound(plant, E1k, E2k, settings=dataclasses.replace(DEFAULTS,
+                                                                 bound_margins=(0.5, 1e-8)))
+    assert ladder.margin == 1e-8 and ladder.gamma == r.gamma
+    none = bound(plant, E1k, E2k, settings=dataclasses.replace(DEFAULTS, bound_rtol=0.0))
+    assert none.margin == DEFAULTS.bound_margins[0] and none.gamma == r.gamma
+
+
 def test_observer_gains_read_an_observer_based_controller_back(paper_result):
     """A bound result made from a known observer-based controller, x_c = S⁻¹ D⁻¹ x̂ with a
     periodic symmetric S_k = X_k - Y_k⁻¹ and a scaling D: the storage reading returns its F
