@@ -227,14 +227,19 @@ def test_start_1_of_ac6_starts_at_the_bound_from_its_exact_reading():
     """Corpus ac6: the exact observer form of the bound's controller has |F| ~ 1e6, and its
     loop needs another form of the structured analysis than the first. Start 1 still starts
     there, at γ* (the recovered controller's exact norm), not at the storage reading (7 %
-    above), and the analysis' γ of that start is within the analysis tolerance of γ*."""
+    above), and the analysis' γ of that start is within the analysis tolerance of γ*. The
+    start solves the bound on the balanced plant it designs in: that SDP's optimal face is
+    wide, and its controller differs from the one of the unscaled plant's solve (3.480588
+    against 3.480526), so γ* is taken from the same solve."""
     from mrdesign.design.bound import bound
     from mrdesign.plant.periodic import plant_from_spec
+    from mrdesign.plant.scaling import plant_scaling, scale_plant
     from tests.support import ROOT
 
     spec = load_spec(ROOT / "bench" / "plants" / "ac6.yaml")
     pl, _, E1k, E2k = plant_from_spec(spec)
-    b = bound(pl, E1k, E2k)
+    pl_b, E1k_b = scale_plant(pl, E1k, plant_scaling(pl, E1k))
+    b = bound(pl_b, E1k_b, E2k)
     r = _synthesize(spec, None, 0, None, None, 1, None, DEFAULTS, 1)
     assert r.initial == "bound"
     assert r.gamma_history[0] == pytest.approx(b.lifted_hinf_norm, rel=1e-6)
