@@ -191,7 +191,7 @@ class Settings:
                                   "the lifted H∞ norm")
     polish_s: float = _s(10.0, "seconds for tighter certificates once one certifies")
     bound_rtol: float = _s(1e-3, "the bound's recovered controller must reach γ* within this")
-    bound_margins: tuple = _s((1e-8, 1e-6), "margins μ of the bound SDP's LMIs (≻ μI), tried "
+    bound_margins: tuple = _s((1e-8, 1e-6), "margins μ of the bound SDP's LMIs (≽ μI), tried "
                                             "in turn while it solves but its controller "
                                             "misses γ* (the smaller: the tighter γ*)")
     stability_tol: float = _s(1e-9, "eigenvalues with |λ| >= 1 - this count as not stable "

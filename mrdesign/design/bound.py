@@ -44,7 +44,7 @@ class BoundResult:
     X: np.ndarray | None = None
     Y: np.ndarray | None = None
     scaling: np.ndarray | None = None
-    #: the margin μ of the SDP's LMIs (≻ μI) it was solved with
+    #: the margin μ of the SDP's LMIs (≽ μI) it was solved with
     margin: float | None = None
 
     @property
@@ -98,7 +98,7 @@ def bound(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, direct: bool = F
 
 def _bound(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, direct: bool, backend: str,
            margin: float, settings: Settings) -> BoundResult:
-    """The SDP with LMIs ≻ ``margin``·I, its controller and that controller's lifted norm.
+    """The SDP with LMIs ≽ ``margin``·I, its controller and that controller's lifted norm.
 
     The SDP is solved in balanced plant coordinates (:mod:`mrdesign.plant.scaling`); the
     controller maps y to u, so it is the same for the original plant."""
