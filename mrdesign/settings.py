@@ -77,6 +77,13 @@ class Settings:
                  _opts(static_regularization_constant=1e-6, max_iter=500),
                  _opts(static_regularization_constant=1e-6, max_iter=500,
                        equilibrate_enable=False)))
+    bound_remedies: tuple = _s(
+        None, "the same for the optimality bound's SDP, with its value to 1e-7 relative "
+              "second (a degenerate optimum where 1e-8 can end inaccurate: corpus he1)",
+        lambda: (_opts(), _opts(tol_gap_rel=1e-7), _opts(equilibrate_enable=False),
+                 _opts(static_regularization_constant=1e-6, max_iter=500),
+                 _opts(static_regularization_constant=1e-6, max_iter=500,
+                       equilibrate_enable=False)))
     block_retry: Mapping[str, Any] = _s(
         None, "Clarabel options added for the second try of a failed Problem 1 block",
         lambda: _opts(static_regularization_constant=1e-6, max_iter=500))

@@ -27,7 +27,7 @@ from mrdesign.lmi.bound import (BoundNotApplicable, Controller, plant_data, boun
 from mrdesign.plant.lifting import lifted_norm
 from mrdesign.plant.periodic import DesignPlant, monodromy, spectral_radius
 from mrdesign.settings import DEFAULTS, Settings
-from mrdesign.solvers.backends import SolveInfo
+from mrdesign.solvers.backends import CLARABEL_BACKENDS, SolveInfo
 from mrdesign.solvers.ladder import scalar, solve_with_remedies
 
 
@@ -107,9 +107,11 @@ def _bound(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, direct: bool, b
     d = plant_scaling(plant, E1k)
     plant, E1k = scale_plant(plant, E1k, d)
     plant_data(plant, E1k, E2k)            # BoundNotApplicable before any solve
+    remedies = settings.bound_remedies if backend in CLARABEL_BACKENDS else None
     be, handles, info = solve_with_remedies(
         lambda be: bound_lmi(be, plant, E1k, E2k, direct, margin), backend, {},
-        "optimality bound SDP (docs/method.md §10)", allow_inaccurate=True, settings=settings)
+        "optimality bound SDP (docs/method.md §10)", allow_inaccurate=True, remedies=remedies,
+        settings=settings)
     ctrl = bound_controller(be, plant, E1k, E2k, handles, direct)
     Acl, Bcl, Ccl, Dcl = controller_closed_loop(plant, E1k, E2k, ctrl)
     rho = spectral_radius(monodromy(Acl))

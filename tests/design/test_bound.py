@@ -240,6 +240,25 @@ def test_the_bound_tries_its_margins_until_its_controller_reaches_it(paper_resul
     assert none.margin == DEFAULTS.bound_margins[0] and none.gamma == r.gamma
 
 
+def test_the_bound_sdp_of_he1_solves_with_its_value_to_1e_7():
+    """Corpus he1: at Clarabel's default gap of 1e-8 every remedy ends inaccurate (no
+    reliable γ*); the second of Settings.bound_remedies asks for 1e-7 and is optimal, and
+    the recovered controller then attains the SDP's value within bound_rtol."""
+    from mrdesign.design.bound import bound_summary
+    from mrdesign.spec import load_spec
+    from tests.support import ROOT
+
+    plant, _, E1k, E2k = plant_from_spec(load_spec(ROOT / "bench" / "plants" / "he1.yaml"))
+    doc, r = bound_summary(plant, E1k, E2k)
+    assert doc["reliable"] and r.info.status == "optimal" and r.margin == 1e-8
+    assert abs(r.lifted_hinf_norm - r.gamma) <= DEFAULTS.bound_rtol * r.gamma
+    assert doc["gamma_bound"] == r.lifted_hinf_norm
+    plain = dataclasses.replace(DEFAULTS, bound_remedies=DEFAULTS.remedies)
+    doc8, r8 = bound_summary(plant, E1k, E2k, settings=plain)
+    assert r8.info.status == "optimal_inaccurate" and not doc8["reliable"]
+    assert doc8["gamma_bound"] is None
+
+
 def test_observer_gains_read_an_observer_based_controller_back(paper_result):
     """A bound result made from a known observer-based controller, x_c = S⁻¹ D⁻¹ x̂ with a
     periodic symmetric S_k = X_k - Y_k⁻¹ and a scaling D: the storage reading returns its F
