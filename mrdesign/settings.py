@@ -39,6 +39,13 @@ def _opts(**kw) -> Options:
     return Options(kw)
 
 
+def _remedies() -> tuple:
+    """The general remedies (``Settings.remedies``; the bound's ladder inserts one)."""
+    return (_opts(), _opts(equilibrate_enable=False),
+            _opts(static_regularization_constant=1e-6, max_iter=500),
+            _opts(static_regularization_constant=1e-6, max_iter=500, equilibrate_enable=False))
+
+
 def _s(default, doc: str, factory=None):
     """A field with its default and its one-line doc."""
     if factory is not None:
@@ -73,17 +80,11 @@ class Settings:
                       tol_feas=1e-8))
     remedies: tuple = _s(
         None, "Clarabel options tried in turn when an LMI does not solve to optimality",
-        lambda: (_opts(), _opts(equilibrate_enable=False),
-                 _opts(static_regularization_constant=1e-6, max_iter=500),
-                 _opts(static_regularization_constant=1e-6, max_iter=500,
-                       equilibrate_enable=False)))
+        lambda: _remedies())
     bound_remedies: tuple = _s(
         None, "the same for the optimality bound's SDP, with its value to 1e-7 relative "
               "second (a degenerate optimum where 1e-8 can end inaccurate: corpus he1)",
-        lambda: (_opts(), _opts(tol_gap_rel=1e-7), _opts(equilibrate_enable=False),
-                 _opts(static_regularization_constant=1e-6, max_iter=500),
-                 _opts(static_regularization_constant=1e-6, max_iter=500,
-                       equilibrate_enable=False)))
+        lambda: (_remedies()[0], _opts(tol_gap_rel=1e-7), *_remedies()[1:]))
     block_retry: Mapping[str, Any] = _s(
         None, "Clarabel options added for the second try of a failed Problem 1 block",
         lambda: _opts(static_regularization_constant=1e-6, max_iter=500))
