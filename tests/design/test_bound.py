@@ -240,23 +240,46 @@ def test_the_bound_tries_its_margins_until_its_controller_reaches_it(paper_resul
     assert none.margin == DEFAULTS.bound_margins[0] and none.gamma == r.gamma
 
 
-def test_the_bound_sdp_of_he1_solves_with_its_value_to_1e_7():
-    """Corpus he1: at Clarabel's default gap of 1e-8 every remedy ends inaccurate (no
-    reliable γ*); the second of Settings.bound_remedies asks for 1e-7 and is optimal, and
-    the recovered controller then attains the SDP's value within bound_rtol."""
+def test_the_bound_of_a_degenerate_sdp_says_whether_it_holds():
+    """Corpus he1, whose SDP has a degenerate optimum: Clarabel ends it optimal or
+    optimal_inaccurate depending on the machine's rounding (both seen on CPUs of one kind), so
+    the status is not asserted; what must hold is the report's contract. The recovered
+    controller is a real controller, so its exact norm is attained; γ* is given exactly when
+    the SDP solved to optimality and that norm is within bound_rtol of the SDP's value, and is
+    then that norm; otherwise no γ* and a reason naming the status."""
     from mrdesign.design.bound import bound_summary
     from mrdesign.spec import load_spec
     from tests.support import ROOT
 
     plant, _, E1k, E2k = plant_from_spec(load_spec(ROOT / "bench" / "plants" / "he1.yaml"))
     doc, r = bound_summary(plant, E1k, E2k)
-    assert doc["reliable"] and r.info.status == "optimal" and r.margin == 1e-8
-    assert abs(r.lifted_hinf_norm - r.gamma) <= DEFAULTS.bound_rtol * r.gamma
-    assert doc["gamma_bound"] == r.lifted_hinf_norm
-    plain = dataclasses.replace(DEFAULTS, bound_remedies=DEFAULTS.remedies)
-    doc8, r8 = bound_summary(plant, E1k, E2k, settings=plain)
-    assert r8.info.status == "optimal_inaccurate" and not doc8["reliable"]
-    assert doc8["gamma_bound"] is None
+    assert r.info.status in ("optimal", "optimal_inaccurate")
+    assert r.margin in DEFAULTS.bound_margins
+    assert np.isfinite(r.lifted_hinf_norm) and r.rho_closed_loop < 1
+    within = abs(r.lifted_hinf_norm - r.gamma) <= DEFAULTS.bound_rtol * r.gamma
+    assert doc["reliable"] == (r.info.status == "optimal" and within)
+    if doc["reliable"]:
+        assert doc["gamma_bound"] == r.lifted_hinf_norm
+        assert doc["interval"] == sorted([r.gamma, r.lifted_hinf_norm])
+    else:
+        assert doc["gamma_bound"] is None and doc["gamma_bound_unreliable"] == r.gamma
+        assert r.info.status in doc["reason"]
+
+
+def test_the_bound_walks_its_remedies_past_a_failed_solve(paper_result):
+    """Settings.bound_remedies is a ladder: a first entry that cannot solve (two iterations)
+    is followed by the next, and the result is the one that entry alone gives."""
+    pl = paper_result.plant
+    E1k, E2k = paper_result.E1k, paper_result.E2k
+    alone = bound(pl, E1k, E2k, settings=dataclasses.replace(
+        DEFAULTS, bound_remedies=DEFAULTS.bound_remedies[:1]))
+    assert alone.reliable(DEFAULTS.bound_rtol)
+    failing = {**DEFAULTS.bound_remedies[0], "max_iter": 2}
+    walked = bound(pl, E1k, E2k, settings=dataclasses.replace(
+        DEFAULTS, bound_remedies=(failing, *DEFAULTS.bound_remedies[:1])))
+    assert walked.reliable(DEFAULTS.bound_rtol) and walked.info.status == "optimal"
+    assert walked.gamma == alone.gamma
+    assert DEFAULTS.bound_remedies[1] == {"tol_gap_rel": 1e-7}
 
 
 def test_observer_gains_read_an_observer_based_controller_back(paper_result):

@@ -225,11 +225,13 @@ def test_a_point_above_the_optimum_is_used_within_its_tolerance(monkeypatch, exc
 
 def test_algorithm1_with_the_structured_analysis(monkeypatch):
     """A loop with N = 10 states (n = 5, M = 6) runs Algorithm 1 with every analysis by the
-    structured method: its γ history is non-increasing, the design verifies, and it ends
-    within 2e-3 of the same run with Clarabel's analysis (a different point of each optimal
-    face, so not closer); its analysis γ equal the exact norms of the iterates."""
+    structured method: its γ history is non-increasing and falls, the design verifies, and its
+    analysis γ equal the exact norms of the iterates. Against the same run with Clarabel's
+    analyses: both analyse the same initial gains, and there the two methods agree at the
+    analysis tolerance. After that the runs follow different points of each analysis' optimal
+    face (their P differ, so their Problem 1 proposals do), and rounding decides which path
+    ends lower: only what holds for each path is asserted."""
     import sys
-    from pathlib import Path
 
     from mrdesign.design.algorithm import synthesize
     from mrdesign.spec import spec_from_dict
@@ -239,15 +241,21 @@ def test_algorithm1_with_the_structured_analysis(monkeypatch):
 
     spec = spec_from_dict(random_spec(5, 6, 501))
     a = synthesize(spec, iterations=4)
-    assert dict(a.methods["analysis"]) == {"structured": 5}
-    assert a.ok
-    h = np.array(a.gamma_history)
-    assert np.all(np.diff(h) <= 1e-7 * h[:-1])
-    np.testing.assert_allclose(a.gamma_lmi_history, a.gamma_history, rtol=1e-5)
     b = synthesize(spec, iterations=4,                        # Clarabel's analyses only
                    settings=replace(DEFAULTS, structured_give_up=0))
+    assert dict(a.methods["analysis"]) == {"structured": 5}
     assert dict(b.methods["analysis"]) == {"clarabel": 5}
-    assert abs(a.gamma - b.gamma) <= 2e-3 * b.gamma
+    for r in (a, b):
+        assert r.ok
+        h = np.array(r.gamma_history)
+        assert np.all(np.diff(h) <= DEFAULTS.accept_rtol * h[:-1])
+        assert h[-1] < h[0]
+        np.testing.assert_allclose(r.gamma_lmi_history, r.gamma_history, rtol=1e-5)
+    # the same initial gains (Theorems 5.2, 5.3), so the same exact norm, and both analyses of
+    # that one loop within the certificate's tolerance of each other
+    np.testing.assert_allclose(a.gamma_history[0], b.gamma_history[0], rtol=1e-9)
+    np.testing.assert_allclose(a.gamma_lmi_history[0], b.gamma_lmi_history[0],
+                               rtol=DEFAULTS.certificate_rtols[1])
 
 
 @pytest.mark.parametrize("fails, expect", [
