@@ -11,7 +11,7 @@ The Python API (numpydoc-documented, in :mod:`mrdesign.api`)::
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
+from mrdesign.version import __version__
 
 from mrdesign.errors import DesignError, MrDesignError, ResultFileError, SolverError, SpecError  # noqa: E402
 from mrdesign.spec import Spec, load_spec, spec_from_text  # noqa: E402

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Callable, Union
 import numpy as np
 
 from mrdesign.checks.verify import AnalysisReport, analyze_controller, analyze_design
-from mrdesign.solvers.blas import shared_threads, single_blas_thread
+from mrdesign.linalg.blas import shared_threads, single_blas_thread
 from mrdesign.errors import SpecError
 from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.io.results import LoadedDesign, load_design
@@ -103,7 +103,7 @@ def _loaded(design) -> "LoadedDesign":
 
 
 def analyze(design: "DesignResult | LoadedDesign | PathLike", *,
-            spec: Spec | PathLike | None = None, rtol: float = 1e-4,
+            spec: Spec | PathLike | None = None, rtol: float | None = None,
             settings: Settings = DEFAULTS) -> "AnalysisReport":
     """Verify a design independently of how it was made (what ``mrdesign analyze`` does).
 
@@ -170,8 +170,7 @@ def simulate(design: "DesignResult | LoadedDesign | PathLike", *, steps: int | N
 
     d = _loaded(design)
     s = design.spec if hasattr(design, "spec") else spec_from_text(d.spec_yaml)
-    return _simulate(s, d.plant, d.F, d.L, d.E1k, d.E2k, steps=steps, seed=seed, x0=x0,
-                     xhat0=xhat0, controller=d.controller)
+    return _simulate(s, d, steps=steps, seed=seed, x0=x0, xhat0=xhat0)
 
 
 def _names(spec_yaml: str):
@@ -187,7 +186,7 @@ def _names(spec_yaml: str):
 
 @single_blas_thread
 def analyze_file(gains: str | Path, spec: str | Path | None = None,
-                 rtol: float = 1e-4,
+                 rtol: float | None = None,
                  settings: Settings = DEFAULTS) -> tuple[LoadedDesign, AnalysisReport, str]:
     """Read a design NPZ and check it, on its own plant or on the plant and schedule of
     another spec (same M and dimensions). Returns the design, the report and what was used."""
@@ -261,8 +260,7 @@ def simulate_file(gains: str | Path, steps: int | None = None, seed: int | None 
         raise SpecError([f"the stored spec has N_d = {spec.N_d}, the gains {d.plant.N_d}"],
                         str(gains))
     zeros = (np.zeros(spec.n), np.zeros(d.plant.N_d)) if zero_initial else (None, None)
-    trace = simulate(spec, d.plant, d.F, d.L, d.E1k, d.E2k, steps=steps, seed=seed,
-                     x0=zeros[0], xhat0=zeros[1], controller=d.controller)
+    trace = simulate(spec, d, steps=steps, seed=seed, x0=zeros[0], xhat0=zeros[1])
     return d, spec, trace
 
 
@@ -337,7 +335,7 @@ def synthesize_with_bound(spec: Spec | PathLike, *, iterations: int | None = Non
     Algorithm 1 runs: its SDP solve (Clarabel releases the GIL) overlaps the design; its
     assembly in Python does not (on the paper the design takes about the same time with and
     without the bound). The design then shares the cores with it
-    (:func:`mrdesign.solvers.blas.shared_threads`: the analysis' two chains in turn). With
+    (:func:`mrdesign.linalg.blas.shared_threads`: the analysis' two chains in turn). With
     ``design.starts`` > 1, start 1 starts from its controller once it is there (instead of
     solving the same SDP again)."""
     from mrdesign.design.algorithm import synthesize as _synthesize

@@ -20,7 +20,7 @@ from typing import Callable
 
 from mrdesign.errors import MrDesignError, SpecError
 from mrdesign.settings import DEFAULTS, Settings
-from mrdesign.solvers.blas import shared_threads
+from mrdesign.linalg.blas import shared_threads
 
 
 class BatchError(MrDesignError):

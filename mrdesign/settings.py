@@ -125,6 +125,14 @@ class Settings:
                                        "of its largest")
     certificate_rtols: tuple = _s((1e-6, 1e-5, 1e-4, 1e-3),
                                   "the certificate is sought at γ (1 + rtol), these in turn")
+    certificate_scan: tuple = _s((-14, 3), "an analysis P moved inside at γ_c along the "
+                                           "Lyapunov direction: ε = ‖P‖/‖Q‖·10^i, i in "
+                                           "range(first, last), scanned")
+    certificate_golden_steps: int = _s(30, "... then golden-section steps in log ε")
+    restore_overshoot: float = _s(1e-6, "a point moved into (A) along an interior direction "
+                                        "goes this much (relative) beyond the boundary")
+    p_margin_slack: float = _s(1e-6, "a solver's P keeps the margin when P_k ≽ μ (1 - this) I "
+                                     "(rounding)")
 
     # -- Algorithm 1 ---------------------------------------------------------------------------
     accept_rtol: float = _s(1e-7, "a proposal whose exact γ exceeds the previous γ by more "
@@ -197,6 +205,9 @@ class Settings:
     # -- verification and the bound ------------------------------------------------------------
     lifted_rtol: float = _s(1e-3, "a design verifies when its certified γ is within this of "
                                   "the lifted H∞ norm")
+    analyze_rtol: float = _s(1e-4, "`mrdesign analyze` (and api.analyze) accepts a design when "
+                                   "its certified γ is within this of the lifted H∞ norm "
+                                   "(--rtol)")
     polish_s: float = _s(10.0, "seconds for tighter certificates once one certifies")
     bound_rtol: float = _s(1e-3, "the bound's recovered controller must reach γ* within this")
     bound_margins: tuple = _s((1e-8, 1e-6), "margins μ of the bound SDP's LMIs (≽ μI), tried "
@@ -205,7 +216,7 @@ class Settings:
     stability_tol: float = _s(1e-9, "eigenvalues with |λ| >= 1 - this count as not stable "
                                     "(well-posedness)")
 
-    # -- the structured analysis method (mrdesign.solvers.ipm) ---------------------------------
+    # -- the structured analysis method (mrdesign.methods.structured) ---------------------------------
     ipm_min_states: int = _s(8, "the numpy structured method is tried from this many loop "
                                 "states N")
     ipm_c_min_states: int = _s(6, "the compiled structured method is tried from this N")

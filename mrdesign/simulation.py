@@ -62,19 +62,37 @@ def noise(opts: SimulationOptions, steps: int, m2: int, q2: int, seed: int):
     return dv, dw
 
 
-def simulate(spec: Spec, plant: DesignPlant, F: np.ndarray | None, L: np.ndarray | None,
-             E1k: np.ndarray, E2k: np.ndarray, steps: int | None = None, seed: int | None = None,
+@dataclass(frozen=True)
+class Law:
+    """A control law to simulate on a design plant (with its evaluation E1k, E2k): the
+    observer-based gains F, L, or a general periodic ``controller`` (Ac, Bc, Cc, Dc).
+    :class:`mrdesign.design.result.DesignResult` and :class:`mrdesign.io.results.LoadedDesign`
+    have the same attributes and simulate as they are."""
+
+    plant: DesignPlant
+    E1k: np.ndarray
+    E2k: np.ndarray
+    F: np.ndarray | None = None
+    L: np.ndarray | None = None
+    controller: object | None = None
+
+
+def simulate(spec: Spec, law, *, steps: int | None = None, seed: int | None = None,
              x0=None, xhat0=None, dv: np.ndarray | None = None,
-             dw: np.ndarray | None = None, controller=None) -> Trace:
+             dw: np.ndarray | None = None) -> Trace:
     """Run the loop for ``steps`` steps; defaults from the spec's ``simulation`` block.
 
-    The physical plant is the spec's (A, B, B2, C, D). With gains, the observer runs on the
-    design plant (A_k, B_k, C_k) with F_k, L_k and starts at ``xhat0``. With ``controller``
-    (an object with Ac, Bc, Cc, Dc of shape (M, ·, ·)), the law is
-    x_c(k+1) = Ac_k x_c + Bc_k y_s(k), u(k) = Cc_k x_c + Dc_k y_s(k) with x_c(0) = 0, where
-    y_s is the sampled output with zeros where a sensor is not read (the design plant's
+    The physical plant is the spec's (A, B, B2, C, D). ``law`` (a :class:`Law`, a design
+    result or a loaded design) gives the design plant, its evaluation and the control law.
+    With gains, the observer runs on the design plant (A_k, B_k, C_k) with F_k, L_k and starts
+    at ``xhat0``. With a controller (an object with Ac, Bc, Cc, Dc of shape (M, ·, ·)), the
+    law is x_c(k+1) = Ac_k x_c + Bc_k y_s(k), u(k) = Cc_k x_c + Dc_k y_s(k) with x_c(0) = 0,
+    where y_s is the sampled output with zeros where a sensor is not read (the design plant's
     C_k x + D_k w). ``dv``/``dw`` override the random noise.
     """
+    plant, E1k, E2k = law.plant, law.E1k, law.E2k
+    controller = getattr(law, "controller", None)
+    F, L = law.F, law.L
     opts = spec.simulation
     steps = opts.steps if steps is None else int(steps)
     seed = opts.seed if seed is None else int(seed)

@@ -10,9 +10,11 @@ import numpy as np
 from mrdesign.plant.lifting import lifted_norm
 from mrdesign.plant.periodic import closed_loop, plant_from_spec
 from mrdesign.plant.scaling import plant_scaling, scale_plant
-from mrdesign.solvers.analysis import analysis_lmi
-from mrdesign.solvers.initial import initial_feedback, initial_observer
+from mrdesign.methods.analysis import analysis_lmi
+from mrdesign.methods.initial import initial_feedback, initial_observer
 from mrdesign.spec import spec_from_dict
+from mrdesign.lmi.loop import Loop
+from mrdesign.lmi.analysis import AnalysisLMI
 
 ROOT = Path(__file__).resolve().parents[1]
 SPECS = ROOT / "specs"
@@ -77,19 +79,18 @@ def first_step(spec):
     F, _, _ = initial_feedback(plant, E1k, E2k)
     Acl, Bcl = closed_loop(plant, F, L)
     gn = lifted_norm(Acl, Bcl, E1k, E2k)
-    _, P, _ = analysis_lmi(Acl, Bcl, E1k, E2k, gn)
+    _, P, _ = analysis_lmi(Loop(Acl, Bcl, E1k, E2k), gn)
     return plant, E1k, E2k, F, L, P, gn
 
 
 def assert_feasible_at(plant, F, L, P, E1k, E2k, gamma):
     """Every active block of the analysis LMI at (F, L, P, γ) is negative definite by at least
     the margin of γ (numpy eigenvalues): the gains really are feasible at that γ."""
-    from mrdesign.lmi.analysis import analysis_block
     from mrdesign.lmi.blocks import margin_for
 
     mu = margin_for(gamma)
     Acl, Bcl = closed_loop(plant, F, L)
     for k in range(plant.M):
         if plant.T[k].any() or plant.S[k].any():
-            X = analysis_block(P, k, Acl, Bcl, E1k, E2k, gamma)
+            X = AnalysisLMI(Acl, Bcl, E1k, E2k, 0.0).block(P, k, gamma)
             assert np.linalg.eigvalsh(X).max() < -mu * (1 - 1e-6)

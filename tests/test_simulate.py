@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 from mrdesign.cli import app
 from mrdesign.plant.periodic import closed_loop
 from mrdesign.io.results import write_design
-from mrdesign.simulation import simulate
+from mrdesign.simulation import Law, simulate
 
 runner = CliRunner()
 ENV = {"COLUMNS": "120", "NO_COLOR": "1"}
@@ -34,13 +34,13 @@ def _recursion_error(r, tr):
 @pytest.mark.parametrize("which", ["paper_result", "hold_result"])
 def test_simulation_equals_closed_loop_recursion(which, request):
     r = request.getfixturevalue(which)
-    tr = simulate(r.spec, r.plant, r.F, r.L, r.E1k, r.E2k, steps=200)
+    tr = simulate(r.spec, r, steps=200)
     assert _recursion_error(r, tr) <= 1e-10 * max(1.0, np.abs(tr.x).max())
 
 
 def test_samples_exist_only_when_scheduled(paper_result):
     r = paper_result
-    tr = simulate(r.spec, r.plant, r.F, r.L, r.E1k, r.E2k, steps=48)
+    tr = simulate(r.spec, r, steps=48)
     for k in range(48):
         s = r.plant.S[k % 12] > 0
         assert np.all(np.isnan(tr.y[k][~s])) and np.all(np.isfinite(tr.y[k][s]))
@@ -50,7 +50,7 @@ def test_samples_exist_only_when_scheduled(paper_result):
 
 def test_hold_model_input_constant_between_updates(hold_result):
     r = hold_result
-    tr = simulate(r.spec, r.plant, r.F, r.L, r.E1k, r.E2k, steps=60)
+    tr = simulate(r.spec, r, steps=60)
     for k in range(1, 60):
         t = r.plant.T[k % r.plant.M] > 0
         np.testing.assert_array_equal(tr.u[k][~t], tr.u[k - 1][~t])
@@ -60,16 +60,16 @@ def test_hold_model_input_constant_between_updates(hold_result):
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])
 def test_gsim_below_gamma_from_rest(paper_result, seed):
     r = paper_result
-    tr = simulate(r.spec, r.plant, r.F, r.L, r.E1k, r.E2k, seed=seed, x0=np.zeros(3),
+    tr = simulate(r.spec, r, seed=seed, x0=np.zeros(3),
                   xhat0=np.zeros(3))
     assert 0 < tr.gsim < r.gamma
 
 
 def test_same_seed_same_trace(paper_result):
     r = paper_result
-    a = simulate(r.spec, r.plant, r.F, r.L, r.E1k, r.E2k, seed=4)
-    b = simulate(r.spec, r.plant, r.F, r.L, r.E1k, r.E2k, seed=4)
-    c = simulate(r.spec, r.plant, r.F, r.L, r.E1k, r.E2k, seed=5)
+    a = simulate(r.spec, r, seed=4)
+    b = simulate(r.spec, r, seed=4)
+    c = simulate(r.spec, r, seed=5)
     for key, val in a.arrays().items():
         np.testing.assert_array_equal(val, b.arrays()[key])
     assert not np.array_equal(a.dv, c.dv)
@@ -88,9 +88,9 @@ def _as_controller(r):
 @pytest.mark.parametrize("which", ["paper_result", "hold_result"])
 def test_observer_in_controller_form_simulates_the_same_loop(which, request):
     r = request.getfixturevalue(which)
-    obs = simulate(r.spec, r.plant, r.F, r.L, r.E1k, r.E2k, steps=150, xhat0=np.zeros(3))
-    ctl = simulate(r.spec, r.plant, None, None, r.E1k, r.E2k, steps=150,
-                   controller=_as_controller(r))
+    obs = simulate(r.spec, r, steps=150, xhat0=np.zeros(3))
+    ctl = simulate(r.spec, Law(r.plant, r.E1k, r.E2k, controller=_as_controller(r)),
+                   steps=150)
     assert ctl.xhat.shape == (150, 0) and ctl.e.shape == (150, 0)
     scale = max(1.0, np.abs(obs.x).max())
     for key in ("x", "u", "z"):
@@ -115,8 +115,7 @@ def test_a_bound_controller_simulates_its_closed_loop(bound_npz):
     from mrdesign.spec import spec_from_text
     d = load_design(bound_npz)
     spec = spec_from_text(d.spec_yaml)
-    tr = simulate(spec, d.plant, None, None, d.E1k, d.E2k, steps=120,
-                  controller=d.controller)
+    tr = simulate(spec, d, steps=120)
     Acl, Bcl, Ccl, Dcl = controller_closed_loop(d.plant, d.E1k, d.E2k, d.controller)
     s = np.concatenate([tr.x[0], tr.xc[0]])
     worst = 0.0

@@ -16,8 +16,10 @@ from mrdesign.plant.lifting import lift
 from mrdesign.plant.lyapunov import periodic_lyapunov
 from mrdesign.errors import SolverError
 from mrdesign.settings import DEFAULTS, Settings
-from mrdesign.solvers.analysis import analysis_lmi, certificate_lmi
-from mrdesign.lmi.analysis import analysis_block
+from mrdesign.linalg.search import golden_section
+from mrdesign.lmi.analysis import AnalysisLMI
+from mrdesign.lmi.loop import Loop
+from mrdesign.methods.analysis import Hints, analysis_lmi, certificate_lmi
 from mrdesign.plant.periodic import DesignPlant, closed_loop, monodromy, spectral_radius
 from mrdesign.plant.scaling import loop_scaling, scale_loop, unscale_lyapunov
 
@@ -73,10 +75,9 @@ class Certificate:
 def check_certificate(P: np.ndarray, gamma: float, Acl: np.ndarray, Bcl: np.ndarray,
                       E1k: np.ndarray, E2k: np.ndarray, status: str = "optimal") -> Certificate:
     """Eigenvalues in numpy of (A) (docs/method.md §5) for the given P_k and γ."""
-    M = P.shape[0]
-    top = max(float(np.linalg.eigvalsh(analysis_block(P, k, Acl, Bcl, E1k, E2k, gamma))[-1])
-              for k in range(M))
-    pmin = min(float(np.linalg.eigvalsh(P[k])[0]) for k in range(M))
+    lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, 0.0)
+    top = float(np.linalg.eigvalsh(lmi.blocks(P, gamma))[:, -1].max())
+    pmin = float(np.linalg.eigvalsh(P)[:, 0].min())
     return Certificate(gamma=float(gamma), lmi_max_eigenvalue=top, P_min_eigenvalue=pmin,
                        status=status, P=P)
 
@@ -119,7 +120,8 @@ def certify(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, 
                     except (np.linalg.LinAlgError, ValueError):
                         Q = False
                 if Q is not False:
-                    hint = moved_inside(P_hint, Q, gamma_c, Acl, Bcl, E1k, E2k)
+                    hint = moved_inside(P_hint, Q, gamma_c, Acl, Bcl, E1k, E2k,
+                                        settings)
             if hint.valid:
                 best = hint
                 break
@@ -146,8 +148,8 @@ def certify(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, 
                     gamma=gamma_c, lmi_max_eigenvalue=float("inf"),
                     P_min_eigenvalue=float("-inf"), status="time_limit")
             try:
-                P, _, info = certificate_lmi(*data, E2k, gamma_c, backend, time_limit=left,
-                                             settings=settings)
+                P, _, info = certificate_lmi(Loop(*data, E2k), gamma_c, backend,
+                                             time_limit=left, settings=settings)
             except SolverError as exc:
                 if cert is None:
                     cert = Certificate(gamma=gamma_c, lmi_max_eigenvalue=float("inf"),
@@ -163,7 +165,7 @@ def certify(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, 
 
 
 def moved_inside(P: np.ndarray, Q: np.ndarray, gamma: float, Acl, Bcl, E1k, E2k,
-                 scan=range(-14, 3), steps: int = 30) -> Certificate:
+                 settings: Settings = DEFAULTS) -> Certificate:
     """The certificate check of P + εQ at γ, for the ε >= 0 that minimises the largest
     eigenvalue of (A) there (Q_k = Acl_k'Q_{k+1}Acl_k + I, :func:`periodic_lyapunov`).
 
@@ -171,35 +173,23 @@ def moved_inside(P: np.ndarray, Q: np.ndarray, gamma: float, Acl, Bcl, E1k, E2k,
     tolerance may leave it outside by a little (1e-3 at ‖P‖ = 2e5 on the n = 12 sweep case).
     At γ > γ_LMI there is room: Q improves every state direction by εI at a cost of ε B'QB in
     the disturbance block, which γ² - γ_LMI² pays for. The largest eigenvalue of (A) is
-    convex in ε (the matrix is affine in it), so a scan over ε = s·10^i (s = ‖P‖/‖Q‖, i in
-    ``scan``) brackets its minimum and a golden-section search in log ε refines it."""
-    M = P.shape[0]
-    X0 = np.stack([analysis_block(P, k, Acl, Bcl, E1k, E2k, gamma) for k in range(M)])
-    zero = np.zeros_like(Q)
-    X1 = np.stack([analysis_block(Q, k, Acl, Bcl, E1k, E2k, gamma)
-                   - analysis_block(zero, k, Acl, Bcl, E1k, E2k, gamma) for k in range(M)])
+    convex in ε (the matrix is affine in it), so a scan over ε = s·10^i (s = ‖P‖/‖Q‖, i from
+    ``settings.certificate_scan``) brackets its minimum and a golden-section search in log ε
+    (``settings.certificate_golden_steps``) refines it."""
+    lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, 0.0)
+    X0 = lmi.blocks(P, gamma)
+    X1 = lmi.blocks(Q, gamma) - lmi.blocks(np.zeros_like(Q), gamma)
 
     def top(log_eps: float) -> float:
         return float(np.linalg.eigvalsh(X0 + np.exp(log_eps) * X1)[:, -1].max())
 
     s = np.log(max(float(np.abs(P).max()), 1e-300) / max(float(np.abs(Q).max()), 1e-300))
-    grid = s + np.log(10.0) * np.asarray(list(scan), dtype=float)
+    grid = s + np.log(10.0) * np.arange(*settings.certificate_scan, dtype=float)
     vals = [top(g) for g in grid]
     i = int(np.argmin(vals))
-    a, b = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
-    r = (np.sqrt(5.0) - 1.0) / 2.0
-    c, d = b - r * (b - a), a + r * (b - a)
-    fc, fd = top(c), top(d)
-    for _ in range(steps):
-        if fc < fd:
-            b, d, fd = d, c, fc
-            c = b - r * (b - a)
-            fc = top(c)
-        else:
-            a, c, fc = c, d, fd
-            d = a + r * (b - a)
-            fd = top(d)
-    best = min([(vals[i], grid[i]), (fc, c), (fd, d)])[1]
+    x, fx = golden_section(top, grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)],
+                           settings.certificate_golden_steps)
+    best = x if fx < vals[i] else grid[i]
     return check_certificate(P + np.exp(best) * Q, gamma, Acl, Bcl, E1k, E2k,
                              "analysis P, moved inside")
 
@@ -279,14 +269,14 @@ def relative_difference(a: float, b: float) -> float:
 
 
 def verify(plant: DesignPlant, F: np.ndarray, L: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
-           gamma_lmi: float | None = None, rtol: float | None = None,
-           backend: str = "clarabel", P_hint: np.ndarray | None = None,
-           deadline: float | None = None, settings: Settings = DEFAULTS) -> Verification:
+           gamma_lmi: float | None = None, *, backend: str = "clarabel",
+           P_hint: np.ndarray | None = None, deadline: float | None = None,
+           settings: Settings = DEFAULTS) -> Verification:
     """Stability, the lifted norm with its peak check, and a certificate (see Verification;
     ``P_hint``, ``deadline``: see :func:`certify`). A design verifies when its certified γ is
-    within ``rtol`` (default ``settings.lifted_rtol``) of the lifted norm: usually it is within
-    1e-5; degenerate LMIs, whose P is nearly singular, need up to 1e-3."""
-    rtol = settings.lifted_rtol if rtol is None else rtol
+    within ``settings.lifted_rtol`` of the lifted norm: usually it is within 1e-5; degenerate
+    LMIs, whose P is nearly singular, need up to 1e-3."""
+    rtol = settings.lifted_rtol
     Acl, Bcl = closed_loop(plant, F, L)
     stab = stability_report(plant, F, L)
     if not stab.stable:
@@ -397,9 +387,12 @@ def _schedule_rows(plant: DesignPlant, sensor_names, actuator_names) -> list[dic
 
 
 def analyze_loop(Acl, Bcl, Ccl, Dcl, stab: StabilityReport, schedule: list[dict],
-                 rtol: float = 1e-4, backend: str = "clarabel",
+                 rtol: float | None = None, backend: str = "clarabel",
                  settings: Settings = DEFAULTS) -> AnalysisReport:
-    """Every check of a periodic closed loop (Acl_k, Bcl_k, Ccl_k, Dcl_k) from d to z."""
+    """Every check of a periodic closed loop (Acl_k, Bcl_k, Ccl_k, Dcl_k) from d to z; the
+    certified γ must be within ``rtol`` (default ``settings.analyze_rtol``) of the lifted
+    norm."""
+    rtol = settings.analyze_rtol if rtol is None else rtol
     nan = float("nan")
     if not stab.stable:
         bad = Certificate(gamma=float("inf"), lmi_max_eigenvalue=float("inf"),
@@ -410,7 +403,7 @@ def analyze_loop(Acl, Bcl, Ccl, Dcl, stab: StabilityReport, schedule: list[dict]
     lifted = lift(Acl, Bcl, Ccl, Dcl)
     nu, omega = hinf_peak_ab13dd(*lifted, settings.hinf_rtol)
     try:
-        g, P, info = analysis_lmi(Acl, Bcl, Ccl, Dcl, nu, backend=backend,
+        g, P, info = analysis_lmi(Loop(Acl, Bcl, Ccl, Dcl), nu, backend=backend,
                                   allow_inaccurate=True, settings=settings)
         status = info.status
     except SolverError as exc:
@@ -421,11 +414,12 @@ def analyze_loop(Acl, Bcl, Ccl, Dcl, stab: StabilityReport, schedule: list[dict]
                                         settings=settings), d)
     if not (cert.valid and cert.gamma <= nu * (1 + rtol)) and np.isfinite(nu):
         # an ill-conditioned P (specs/paper-output.yaml): the reduced analysis of the stable
-        # loop, with its congruence-scaled remedy (solvers.analysis.analysis_lmi), whose P
+        # loop, with its congruence-scaled remedy (mrdesign.methods.analysis.analysis_lmi), whose P
         # may certify where the full problem's does not; the better certificate is kept
         try:
-            g2, P2, info2 = analysis_lmi(Acl, Bcl, Ccl, Dcl, nu, backend=backend,
-                                         allow_inaccurate=True, stable=True, settings=settings)
+            g2, P2, info2 = analysis_lmi(Loop(Acl, Bcl, Ccl, Dcl), nu, backend=backend,
+                                         allow_inaccurate=True, hints=Hints(stable=True),
+                                         settings=settings)
         except SolverError:
             P2 = None
         if P2 is not None:
@@ -439,7 +433,7 @@ def analyze_loop(Acl, Bcl, Ccl, Dcl, stab: StabilityReport, schedule: list[dict]
 
 def analyze_design(plant: DesignPlant, F: np.ndarray, L: np.ndarray, E1k: np.ndarray,
                    E2k: np.ndarray, sensor_names=None, actuator_names=None,
-                   rtol: float = 1e-4, backend: str = "clarabel",
+                   rtol: float | None = None, backend: str = "clarabel",
                    settings: Settings = DEFAULTS) -> AnalysisReport:
     """Check observer-based gains on a design plant by every route: monodromy radii, the
     periodic analysis LMI, the lifted H∞ norm (with its peak check) and a numpy-checked
@@ -451,7 +445,7 @@ def analyze_design(plant: DesignPlant, F: np.ndarray, L: np.ndarray, E1k: np.nda
 
 
 def analyze_controller(plant: DesignPlant, controller, E1k: np.ndarray, E2k: np.ndarray,
-                       sensor_names=None, actuator_names=None, rtol: float = 1e-4,
+                       sensor_names=None, actuator_names=None, rtol: float | None = None,
                        backend: str = "clarabel", settings: Settings = DEFAULTS) -> AnalysisReport:
     """The same checks for a general periodic controller (Ac, Bc, Cc, Dc), e.g. the one of
     ``mrdesign bound``."""

@@ -10,6 +10,7 @@ from typing import Annotated, Optional
 import typer
 
 from mrdesign import __version__
+from mrdesign.settings import DEFAULTS
 from mrdesign.cli.common import (Design, Gains, Json, Quiet, Table, design_path, err, escape,
                                  guard, kv_table, num, out, write_or_print)
 
@@ -25,8 +26,9 @@ def analyze(
     out_file: Annotated[Optional[str], typer.Option(
         "--out", "-o", metavar="PATH", help="Also write the JSON report to this file ('-': "
                                             "stdout).")] = None,
-    rtol: Annotated[float, typer.Option(help="Largest accepted relative difference between "
-                                        "the LMI γ and the lifted H∞ norm.", min=0.0)] = 1e-4,
+    rtol: Annotated[float, typer.Option(
+        help="Largest accepted relative difference between the LMI γ and the lifted H∞ "
+             "norm.", min=0.0)] = DEFAULTS.analyze_rtol,
     quiet: Quiet = False,
 ) -> None:
     """Verify a design from its NPZ alone, independently of how it was made.

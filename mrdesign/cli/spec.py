@@ -59,7 +59,7 @@ def new(
     channel runs every step: set their periods. Refuses to overwrite a file unless --force.
     """
     def run():
-        from mrdesign.spec.template import write_template
+        from mrdesign.io.template import write_template
 
         p = write_template(path, states, inputs, outputs, force, from_mat, sample_time)
         if not quiet:

@@ -25,10 +25,13 @@ from mrdesign.plant.cyclic import cyclic_closed_loop
 from mrdesign.plant.lifting import lifted_gain_at, lifted_peak
 from mrdesign.plant.periodic import closed_loop
 from mrdesign.settings import DEFAULTS, Settings
-from mrdesign.solvers.analysis import analysis_lmi, certificate_lmi, cyclic_analysis_lmi
+from mrdesign.lmi.loop import Loop
+from mrdesign.methods.analysis import (AnalysisMethod, Hints, analysis_lmi, certificate_lmi,
+    cyclic_analysis_lmi)
 from mrdesign.solvers.backends import SolveInfo
 from mrdesign.solvers.conic import OPTIMAL, SolverCache
-from mrdesign.solvers.problem1 import cyclic_problem1, problem1
+from mrdesign.lmi.problem1 import Problem1
+from mrdesign.methods.problem1 import cyclic_problem1, problem1
 
 
 class Run:
@@ -106,16 +109,17 @@ class Run:
                 *cyclic_closed_loop(self.plant, F, L, self.E1k, self.E2k), gamma_ref,
                 backend=backend, what=f"cyclic analysis LMI, iteration {i}",
                 allow_inaccurate=True, options=options, settings=self.settings)
-        Acl, Bcl = closed_loop(self.plant, F, L)
-        return analysis_lmi(Acl, Bcl, self.E1k, self.E2k, gamma_ref, backend=backend,
+        hints = Hints(stable=self.fast and bool(np.isfinite(gamma_ref)),
+                      structured=self.structured_failures < self.settings.structured_give_up,
+                      P_prev=self.last_P, structured_first=self.structured_form,
+                      structured_only=quick, reuse=self.analysis_solver)
+        return analysis_lmi(self.loop(F, L), gamma_ref, backend=backend,
                             what=f"analysis LMI (A), iteration {i}", allow_inaccurate=True,
-                            options=options, P_prev=self.last_P,
-                            stable=self.fast and bool(np.isfinite(gamma_ref)),
-                            structured=(self.structured_failures
-                                        < self.settings.structured_give_up),
-                            structured_first=self.structured_form,
-                            structured_only=quick, reuse=self.analysis_solver,
-                            settings=self.settings)
+                            options=options, hints=hints, settings=self.settings)
+
+    def loop(self, F, L) -> Loop:
+        """The closed loop of these gains."""
+        return Loop(*closed_loop(self.plant, F, L), self.E1k, self.E2k)
 
     def analysis(self, F, L, gamma_ref: float, i: int, quick: bool | str = False):
         """(γ_LMI, P) of the analysis LMI; an inaccurate solve is kept. A failed one is
@@ -147,10 +151,11 @@ class Run:
         if not self.cyclic:
             self.last_P = P
         self.methods["analysis"][info.method if self.be == "clarabel" else self.be] += 1
-        if info.method.startswith("structured"):
+        method = AnalysisMethod.named(info.method)
+        if method is not None and method.structured:
             self.structured_failures = 0
-            self.structured_form = info.method
-        elif info.method.startswith("clarabel after structured"):
+            self.structured_form = method
+        elif method is not None and method.after_structured:
             self.structured_failures += 1
         return g, P
 
@@ -161,10 +166,9 @@ class Run:
         loop with 20 or more states can take minutes, and then often fails)."""
         if self.cyclic:
             return None
-        Acl, Bcl = closed_loop(self.plant, F, L)
         try:
-            P, t, _ = certificate_lmi(Acl, Bcl, self.E1k, self.E2k,
-                                      gamma * (1 + self.settings.centred_rtol), self.be,
+            P, t, _ = certificate_lmi(self.loop(F, L), gamma * (1 + self.settings.centred_rtol),
+                                      self.be,
                                       time_limit=self.settings.centred_time_limit_s,
                                       settings=self.settings)
         except SolverError:
@@ -177,21 +181,39 @@ class Run:
         face is wide, and the forms' points on it differ; a Problem 1 that fails from one can
         succeed from another. Tried with the barrier method, after every other attempt,
         when the structured method gave the analysis P."""
-        if self.cyclic or not (self.last_method or "").startswith("structured"):
+        last = AnalysisMethod.named(self.last_method)
+        if self.cyclic or last is None or not last.structured:
             return None
-        Acl, Bcl = closed_loop(self.plant, F, L)
+        loop = self.loop(F, L)
         for form in self.settings.other_forms:
             if form == self.last_method:
                 continue
             try:
-                _, Pn, info = analysis_lmi(Acl, Bcl, self.E1k, self.E2k, gamma, P_prev=P,
-                                           stable=True, structured_first=form,
-                                           structured_only=True, settings=self.settings)
+                _, Pn, info = analysis_lmi(loop, gamma, settings=self.settings,
+                                           hints=Hints(stable=True, P_prev=P,
+                                                       structured_first=form,
+                                                       structured_only=True))
             except SolverError:
                 continue
             if info.method == form:
                 return Pn
         return None
+
+    def _problem1(self, P, gamma: float, F, L, i: int, backend: str, options,
+                  use_barrier: bool):
+        """(F, L, info) of one Problem 1 solve for this P (the cyclic form's when the run is
+        cyclic), from the current gains F, L."""
+        what = f"Problem 1, iteration {i}"
+        if self.cyclic:
+            Fn, Ln, _, info = cyclic_problem1(self.plant, self.E1k, self.E2k, P, gamma,
+                                              backend=backend, options=options, what=what,
+                                              settings=self.settings)
+            return Fn, Ln, info
+        Fn, Ln, _, info = problem1(Problem1(self.plant, self.E1k, self.E2k, P, gamma, F, L),
+                                   backend=backend, options=options, what=what,
+                                   executor=self.pool, use_barrier=use_barrier,
+                                   cache=self.problem1_cache, settings=self.settings)
+        return Fn, Ln, info
 
     def extrapolate(self, F, L, Fn, Ln, gn: float, omega: float | None = None):
         """The line search beyond an accepted proposal: the gains F + t(Fn - F), L + t(Ln - L)
@@ -273,13 +295,8 @@ class Run:
                       "backend": "barrier" if use_barrier else backend, "P": which,
                       "gamma_previous": gamma}
             try:
-                extra = {} if self.cyclic else {"F_old": F, "L_old": L, "executor": self.pool,
-                                                "use_barrier": use_barrier,
-                                                "cache": self.problem1_cache}
-                solve = cyclic_problem1 if self.cyclic else problem1
-                Fn, Ln, _bound, info = solve(self.plant, self.E1k, self.E2k, Ps[which], gamma,
-                                             backend=backend, options=opts, settings=s,
-                                             what=f"Problem 1, iteration {i}", **extra)
+                Fn, Ln, info = self._problem1(Ps[which], gamma, F, L, i, backend, opts,
+                                              use_barrier)
             except SolverError as exc:
                 self.counts["problem1"][exc.status] += 1
                 self.retries.append({**record, "problem1_status": exc.status,

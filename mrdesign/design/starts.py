@@ -25,20 +25,19 @@ import time
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 from mrdesign.design.result import DesignResult
-from mrdesign.solvers.blas import shared_threads
+from mrdesign.design.start import NO_HOOKS, OWN, Hooks, run_start, worker_init
+from mrdesign.linalg.blas import shared_threads
 from mrdesign.settings import DEFAULTS, Settings
 
 
-def _one(spec, iterations, backend, settings, start, gains="own") -> DesignResult:
-    from mrdesign.design.algorithm import _synthesize
-
-    return _synthesize(spec, None, iterations, backend, None, 1, None, settings, start,
-                       gains=gains)
+def _one(spec, iterations, backend, settings, start, gains=OWN) -> DesignResult:
+    return run_start(spec, iterations=iterations, backend=backend, start=start, gains=gains,
+                     settings=settings)
 
 
 def _warm() -> None:
     """A worker's imports, done before its start arrives."""
-    import mrdesign.design.algorithm  # noqa: F401
+    import mrdesign.design.start  # noqa: F401
 
 
 def summary(j: int, r: DesignResult | None, seconds: float, error: str | None = None) -> dict:
@@ -59,21 +58,20 @@ def best(results: list[tuple[int, DesignResult | None]]) -> int:
     return min(pool, key=lambda ir: ir[1].gamma)[0]
 
 
-def synthesize_starts(spec, starts: int, progress=None, iterations=None, backend=None,
-                      phase=None, settings: Settings = DEFAULTS, bound=None,
-                      bound_gains=None) -> DesignResult:
-    """``starts`` starts of Algorithm 1 (module docstring); the kept design carries
+def synthesize_starts(spec, *, iterations=None, backend=None, hooks: Hooks = NO_HOOKS,
+                      bound_gains=None, settings: Settings = DEFAULTS) -> DesignResult:
+    """``spec.design.starts`` starts of Algorithm 1 (module docstring); the kept design carries
     ``starts`` (each start's γ, status, verification, iterations and time) and
     ``start``, its own index. ``bound_gains()`` (blocking: the observer-based readings of
     the bound's controller, perhaps none) gives start 1's candidates; start 1 is submitted
     once it returns. Without it start 1 solves the bound's SDP itself."""
-    from mrdesign.design.algorithm import _synthesize, _worker_init
     from mrdesign.errors import MrDesignError
 
+    starts = spec.design.starts
     workers = max(1, min(starts - 1, (os.cpu_count() or 1) - 1))
     settings = shared_threads(settings, workers + 1)
     ctx = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init)
+    pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=worker_init)
     t0 = time.perf_counter()
     if not settings.bound_start:
         bound_gains = None
@@ -89,8 +87,8 @@ def synthesize_starts(spec, starts: int, progress=None, iterations=None, backend
                                                         settings, 1, bound_gains()).result()),
                    **futures}
     try:
-        first = _synthesize(spec, progress, iterations, backend, None, 1, phase, settings, 0,
-                            bound)
+        first = run_start(spec, iterations=iterations, backend=backend, hooks=hooks,
+                          settings=settings)
         t_first = time.perf_counter() - t0
         if first.status == "interrupted":
             for f in futures.values():
@@ -98,8 +96,8 @@ def synthesize_starts(spec, starts: int, progress=None, iterations=None, backend
             first.starts = [summary(0, first, t_first)]
             return first
         results, lines = [(0, first)], [summary(0, first, t_first)]
-        if phase and futures:
-            phase(f"waiting for {len(futures)} other start(s)")
+        if hooks.phase and futures:
+            hooks.phase(f"waiting for {len(futures)} other start(s)")
         for j, f in futures.items():
             try:
                 r = f.result()

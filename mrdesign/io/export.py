@@ -24,34 +24,13 @@ from pathlib import Path
 
 import numpy as np
 
-from mrdesign import __version__
+from mrdesign.version import __version__
 from mrdesign.errors import SpecError
-from mrdesign.io.results import LoadedDesign, load_design, write_atomic
+from mrdesign.io.results import (LoadedDesign, closed_loop_of, controller_of, load_design,
+    write_atomic)
 
 FORMATS = ("mat", "json", "control")
 SUFFIX = {"mat": ".mat", "json": ".gains.json", "control": ".control.npz"}
-
-
-def controller_of(d: LoadedDesign):
-    """The periodic controller (Ac, Bc, Cc, Dc) of a design: observer-based or from a file."""
-    from mrdesign.lmi.bound import Controller
-
-    if d.controller is not None:
-        return d.controller
-    p = d.plant
-    Ac = p.Ak - p.Bk @ d.F - d.L @ p.Ck
-    return Controller(Ac=Ac, Bc=d.L.copy(), Cc=-d.F, Dc=np.zeros((p.M, p.m, p.q)))
-
-
-def closed_loop_of(d: LoadedDesign):
-    """The periodic closed loop (Acl_k, Bcl_k, Ccl_k, Dcl_k) from d = [dv; dw] to z."""
-    from mrdesign.lmi.bound import controller_closed_loop
-    from mrdesign.plant.periodic import closed_loop
-
-    if d.controller is not None:
-        return controller_closed_loop(d.plant, d.E1k, d.E2k, d.controller)
-    Acl, Bcl = closed_loop(d.plant, d.F, d.L)
-    return Acl, Bcl, d.E1k, d.E2k
 
 
 def _pages(X: np.ndarray) -> np.ndarray:

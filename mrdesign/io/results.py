@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mrdesign import __version__
+from mrdesign.version import __version__
 from mrdesign.checks.verify import finite_or_none as _finite_or_none
 from mrdesign.design.result import DesignResult
 from mrdesign.errors import ResultFileError
@@ -371,3 +371,25 @@ def write_controller(controller, plant, E1k, E2k, gamma_bound: float, spec_yaml:
                       indent=2, sort_keys=True, allow_nan=False) + "\n"
     write_atomic({npz_path: buf.getvalue(), json_path: text.encode("utf-8")})
     return npz_path, json_path
+
+
+def controller_of(d: LoadedDesign):
+    """The periodic controller (Ac, Bc, Cc, Dc) of a design: observer-based or from a file."""
+    from mrdesign.lmi.bound import Controller
+
+    if d.controller is not None:
+        return d.controller
+    p = d.plant
+    Ac = p.Ak - p.Bk @ d.F - d.L @ p.Ck
+    return Controller(Ac=Ac, Bc=d.L.copy(), Cc=-d.F, Dc=np.zeros((p.M, p.m, p.q)))
+
+
+def closed_loop_of(d: LoadedDesign):
+    """The periodic closed loop (Acl_k, Bcl_k, Ccl_k, Dcl_k) from d = [dv; dw] to z."""
+    from mrdesign.lmi.bound import controller_closed_loop
+    from mrdesign.plant.periodic import closed_loop
+
+    if d.controller is not None:
+        return controller_closed_loop(d.plant, d.E1k, d.E2k, d.controller)
+    Acl, Bcl = closed_loop(d.plant, d.F, d.L)
+    return Acl, Bcl, d.E1k, d.E2k

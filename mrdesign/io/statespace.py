@@ -42,7 +42,7 @@ def systems(d: LoadedDesign) -> dict[str, dict]:
     ``controller`` (y → u, u = -K y), ``closed_loop`` (d = [dv; dw] → z) and, when z does
     not depend on the estimation error, ``generalized_plant`` ([dv; dw; u] → [z; y]): its
     A, B, C, D and the input, output and state names."""
-    from mrdesign.io.export import closed_loop_of, controller_of
+    from mrdesign.io.results import closed_loop_of, controller_of
 
     p, M = d.plant, d.plant.M
     sensors, actuators = _channel_names(d)
@@ -94,7 +94,7 @@ def periodic_statespace(d: LoadedDesign) -> dict[str, list]:
     time (or True). Step k maps the state at k to the state at k + 1."""
     import control
 
-    from mrdesign.io.export import controller_of
+    from mrdesign.io.results import controller_of
 
     p = d.plant
     dt = d.sample_time if d.sample_time is not None else True

@@ -3,11 +3,42 @@ gains F_k, L_k."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from mrdesign.lmi.blocks import block_A, gain_expr, svec_order
+from mrdesign.linalg.sparse import CSC
+from mrdesign.lmi.blocks import block_A, gain_expr, margin_for, svec_order
 from mrdesign.plant.periodic import DesignPlant
-from mrdesign.solvers.sparse import CSC
+
+
+@dataclass(frozen=True)
+class Problem1:
+    """Problem 1 (eq. 51) for a fixed analysis P: new gains F_k, L_k (structural zeros
+    fixed) that minimise γ² subject to (A) with P_k fixed. ``gamma_ref`` is the γ of the
+    analysis that gave P (it sets the margin μ, so that the old gains ``F_old``, ``L_old``
+    are feasible)."""
+
+    plant: DesignPlant
+    E1k: np.ndarray
+    E2k: np.ndarray
+    P: np.ndarray
+    gamma_ref: float
+    F_old: np.ndarray | None = None
+    L_old: np.ndarray | None = None
+
+    def mu(self, margin_rel: float) -> float:
+        """The margin μ of its LMIs (:func:`mrdesign.lmi.blocks.margin_for`)."""
+        return margin_for(self.gamma_ref, margin_rel)
+
+    @property
+    def has_old_gains(self) -> bool:
+        return self.F_old is not None and self.L_old is not None
+
+    def active(self) -> list[int]:
+        """The blocks with a gain to choose (an actuator updated or a sensor read at k)."""
+        return [k for k in range(self.plant.M) if self.plant.T[k].any() or self.plant.S[k].any()]
+
 
 def problem1_block(be, plant: DesignPlant, E1k, E2k, P, k: int, mu: float, g):
     """Adds block k of Problem 1 to ``be`` with new variables F̂_k, L̂_k; returns them."""

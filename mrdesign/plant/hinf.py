@@ -33,7 +33,7 @@ from __future__ import annotations
 import numpy as np
 
 from mrdesign.settings import DEFAULTS, Settings
-from mrdesign.solvers.blas import flapack
+from mrdesign.linalg.blas import flapack
 
 
 def sigma_max_at(A, B, C, D, omega: float) -> float:

@@ -1,14 +1,14 @@
 """Discrete Lyapunov equations: the one-period X = a X a' + q and the periodic
 Q_k = A_k'Q_{k+1}A_k + I, whose solution is the interior direction of the analysis LMI (A)
 that the certificate checks (:func:`mrdesign.checks.verify.moved_inside`) and the analyses
-(:func:`mrdesign.solvers.ipm.restore_margin`) move P along."""
+(:func:`mrdesign.methods.structured.restore_margin`) move P along."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from mrdesign.settings import DEFAULTS, Settings
-from mrdesign.solvers.blas import scipy_linalg
+from mrdesign.linalg.blas import scipy_linalg
 
 
 def discrete_lyapunov(a: np.ndarray, q: np.ndarray, settings: Settings = DEFAULTS) -> np.ndarray:

@@ -8,7 +8,7 @@ l2-induced norm:
 of the analysis LMI (A) at γ positive semidefinite and singular (the Schur complement of R_k
 is the equation), so it lies on the boundary of the LMI's set at γ. That is the wrong P for
 Problem 1, which needs a central one, but a good *shape*: the analysis in its congruence
-coordinates (:func:`mrdesign.solvers.analysis.analysis_lmi`, the "Riccati-scaled" form) is
+coordinates (:func:`mrdesign.methods.analysis.analysis_lmi`, the "Riccati-scaled" form) is
 well-conditioned where a loop's P spans many decades.
 
 P_0 is the stabilising solution of the lifted system's Riccati equation (lifting,
@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from mrdesign.plant.lifting import compress, lift
-from mrdesign.solvers.blas import scipy_linalg
+from mrdesign.linalg.blas import scipy_linalg
 
 
 def periodic_riccati(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,

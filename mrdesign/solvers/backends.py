@@ -42,6 +42,6 @@ class SolveInfo:
     what: str
     status: str
     solve_time: float | None
-    #: "clarabel", "barrier" (mrdesign.solvers.barrier), "structured" (mrdesign.solvers.ipm) or
+    #: "clarabel", "barrier" (mrdesign.solvers.barrier), "structured" (mrdesign.methods.structured) or
     #: "clarabel after structured" (the structured method failed, Clarabel solved it)
     method: str = "clarabel"

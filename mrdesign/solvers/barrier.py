@@ -21,7 +21,7 @@ batched numpy computation per Newton step, with one factorisation of H for every
 that point (the step is affine in t), L⁻¹ by LAPACK's triangular inverse and the slack updated
 along the steps rather than rebuilt. (A barrier method does not suit the analysis LMI: from a
 warm start it takes 40-180 Newton steps where an interior-point method takes about 14
-iterations; the analysis uses mrdesign.solvers.ipm instead.)
+iterations; the analysis uses mrdesign.methods.structured instead.)
 
 Any trouble (no strictly feasible start, a singular Newton system, too many steps) raises
 :class:`BarrierError`; the caller then solves the blocks with Clarabel.
@@ -33,7 +33,7 @@ import numpy as np
 
 from mrdesign.solvers import ckernel
 from mrdesign.settings import DEFAULTS, Settings
-from mrdesign.solvers.blas import flapack
+from mrdesign.linalg.blas import flapack
 
 
 

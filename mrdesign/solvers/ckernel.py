@@ -6,7 +6,7 @@ and FMA (``_lib_avx2``, loaded on those).
 pip builds it with the package when a C compiler is there (an optional extension: without one
 the install goes on, and the numpy code runs). The barrier kernel runs
 :func:`mrdesign.solvers.barrier._newton`'s algorithm block by block, the analysis kernel
-:func:`mrdesign.solvers.hsd.solve` with :mod:`mrdesign.solvers.ipm`'s Schur complement; the numpy
+:func:`mrdesign.solvers.hsd.solve` with :mod:`mrdesign.methods.structured`'s Schur complement; the numpy
 code stays the reference (the tests compare the two). The analysis kernel factors the Schur
 complement's large blocks with scipy's BLAS and LAPACK, whose function pointers it is given
 from scipy's Cython capsule modules (:func:`_register_blas`; the library links nothing
@@ -34,7 +34,7 @@ import threading
 import numpy as np
 
 from mrdesign.settings import DEFAULTS, Settings
-from mrdesign.solvers.blas import chain_threads
+from mrdesign.linalg.blas import chain_threads
 
 #: the environment variable that selects the kernels: ``numpy`` turns the C ones off,
 #: ``baseline`` loads the build without AVX2
@@ -167,7 +167,7 @@ def _set_blas(lib, ptrs=None) -> None:
 def _register_blas(lib) -> bool:
     """Give the analysis kernel scipy's BLAS and LAPACK (dgemm, dsyrk, dtrsm, dgemv, dtrsv,
     dpotrf and their single-precision twins from ``scipy.linalg.cython_blas`` /
-    ``cython_lapack``, loaded by :func:`mrdesign.solvers.blas.scipy_lapack` without the
+    ``cython_lapack``, loaded by :func:`mrdesign.linalg.blas.scipy_lapack` without the
     scipy.linalg package), for the block Cholesky and the block solves of large Schur
     complements (_native/_chains.c: blocks of ``settings.blas_from`` unknowns or more). Once
     per process; False (the kernel's own loops) if anything is missing."""
@@ -176,7 +176,7 @@ def _register_blas(lib) -> bool:
         if not _blas_tried:
             _blas_tried = True
             try:
-                from mrdesign.solvers.blas import scipy_lapack
+                from mrdesign.linalg.blas import scipy_lapack
 
                 scipy_lapack()
                 capi = {mod: sys.modules["scipy.linalg." + mod].__pyx_capi__
@@ -264,7 +264,7 @@ def hsd_options(refine: int, ridge: float, centre: int, settings: Settings = DEF
 
 def analysis_hsd(W: np.ndarray, C: np.ndarray, refine: int, ridge: float = 1e-12,
                  centre: int = 0, settings: Settings = DEFAULTS):
-    """The structured analysis' HSD solve (:func:`mrdesign.solvers.ipm.analysis`) in C:
+    """The structured analysis' HSD solve (:func:`mrdesign.methods.structured.analysis`) in C:
     (y, iterations) for W = [Acl_k Bcl_k] (M, N, s) and the constant blocks C (M, s, s).
     Stopping as :func:`mrdesign.solvers.hsd.solve` (the ``hsd_*`` fields of ``settings``);
     when the method fails or stops before, its last point within ``hsd_reltol_ok`` if there

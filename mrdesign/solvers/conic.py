@@ -23,8 +23,8 @@ from typing import Mapping
 import numpy as np
 
 from mrdesign.settings import DEFAULTS
-from mrdesign.solvers.blas import scipy_lapack
-from mrdesign.solvers.sparse import CSC, Coo
+from mrdesign.linalg.blas import scipy_lapack
+from mrdesign.linalg.sparse import CSC, Coo
 
 OPTIMAL, OPTIMAL_INACCURATE = "optimal", "optimal_inaccurate"
 
@@ -39,7 +39,7 @@ _CLARABEL_STATUS = {
 
 class Aff:
     """An affine matrix expression ``const + reshape(lin @ x)`` (row-major vec) of shape
-    (r, c); ``lin`` is a :class:`mrdesign.solvers.sparse.Coo` with r·c rows."""
+    (r, c); ``lin`` is a :class:`mrdesign.linalg.sparse.Coo` with r·c rows."""
 
     __array_ufunc__ = None  # ndarray @ Aff, ndarray * Aff defer to Aff's reflected operators
 
@@ -167,7 +167,7 @@ def _svec_map(n: int) -> tuple[CSC, np.ndarray]:
 
 
 def _floats(v) -> list:
-    """A vector as a list of floats for Clarabel (see :meth:`mrdesign.solvers.sparse.CSC.as_lists`)."""
+    """A vector as a list of floats for Clarabel (see :meth:`mrdesign.linalg.sparse.CSC.as_lists`)."""
     return np.asarray(v, dtype=float).ravel().tolist()
 
 
@@ -178,7 +178,7 @@ def solve_psd_conic(q: np.ndarray, A: CSC, b: np.ndarray, sizes, settings: dict,
     returns (status, x or None, solve time). ``settings`` (Clarabel's) extend ``defaults``
     (:attr:`mrdesign.settings.Settings.clarabel_defaults`).
 
-    ``A`` is a canonical :class:`mrdesign.solvers.sparse.CSC` (no stored zeros, sorted indices, as
+    ``A`` is a canonical :class:`mrdesign.linalg.sparse.CSC` (no stored zeros, sorted indices, as
     every builder here makes it): Clarabel's path depends on the pattern, so equal data
     assembled two ways give equal matrices. Anything else with a ``tocoo()`` (a scipy matrix)
     is converted to one.

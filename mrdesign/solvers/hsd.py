@@ -74,81 +74,100 @@ def solve(c: np.ndarray, G, Gt, h: np.ndarray, kkt, settings: Settings = DEFAULT
     symmetric blocks of G x, ``Gt(Z)`` the vector G'Z, h is (M, s, s); ``kkt`` as in the
     module docstring; the ``hsd_*`` fields of ``settings`` stop it. Raises
     :class:`HSDError`."""
-    M, s, _ = h.shape
-    reltol, ptol, dtol, max_iter = (settings.hsd_reltol, settings.hsd_ptol, settings.hsd_dtol,
-                                    settings.hsd_max_iter)
-    inftol, stall, stall_from = settings.hsd_inftol, settings.hsd_stall, settings.hsd_stall_from
-    reltol_ok, dtol_ok = settings.hsd_reltol_ok, settings.hsd_dtol_ok
-    stall_ok = settings.hsd_stall_ok
-    saved = None            # the last point within reltol_ok and dtol_ok: returned on a stall
-    ok = {}                 # (relative gap, dual residual) at the iterations of such points
-    eye = np.eye(s)
-    resx0 = max(1.0, float(np.linalg.norm(c)))
-    resz0 = max(1.0, float(np.sqrt(_dot(h, h))))
-    # default start: the least-squares points of the KKT system with W = I
-    ident = np.broadcast_to(eye, (M, s, s)).copy()
-    f = kkt(ident, ident)
-    x, Wuz = f(np.zeros_like(c), h)
-    sv = -Wuz                                      # s = h - G x
-    _, z = f(-c, np.zeros_like(h))
-    ts, tz = _max_step(sv), _max_step(z)
-    nrms, nrmz = np.sqrt(_dot(sv, sv)), np.sqrt(_dot(z, z))
-    if ts >= -1e-8 * max(nrms, 1.0):
-        sv = sv + (1.0 + ts) * eye
-    if tz >= -1e-8 * max(nrmz, 1.0):
-        z = z + (1.0 + tz) * eye
-    tau = kappa = 1.0
-    gap = _dot(sv, z)
-    history = []
-    r = rti = lam = None
-    dg = dgi = lt = None
-    for it in range(max_iter + 1):
-        hrx = -Gt(z)
-        rx = hrx - tau * c
-        resx = float(np.linalg.norm(rx)) / tau
-        hrz = G(x) + sv
-        rz = hrz - tau * h
-        resz = float(np.sqrt(_dot(rz, rz))) / tau
+    run = _Embedding(c, G, Gt, h, kkt, settings)
+    for it in range(settings.hsd_max_iter + 1):
+        done = run.verdict(it)
+        if done is not None:
+            return done
+        run.step(it)
+    if run.saved is not None:
+        return run.saved
+    raise HSDError(f"no convergence in {settings.hsd_max_iter} iterations")
+
+
+class _Embedding:
+    """The iterates of the self-dual embedding (x, s, z, τ, κ) and their scaling."""
+
+    def __init__(self, c, G, Gt, h, kkt, settings: Settings):
+        self.c, self.G, self.Gt, self.h, self.kkt, self.st = c, G, Gt, h, kkt, settings
+        M, s, _ = h.shape
+        self.M, self.s = M, s
+        self.saved = None       # the last point within reltol_ok and dtol_ok: returned on a stall
+        self.ok = {}            # (relative gap, dual residual) at the iterations of such points
+        self.history = []       # the relative gaps
+        eye = np.eye(s)
+        self.resx0 = max(1.0, float(np.linalg.norm(c)))
+        self.resz0 = max(1.0, float(np.sqrt(_dot(h, h))))
+        # default start: the least-squares points of the KKT system with W = I
+        ident = np.broadcast_to(eye, (M, s, s)).copy()
+        f = kkt(ident, ident)
+        x, Wuz = f(np.zeros_like(c), h)
+        sv = -Wuz                                      # s = h - G x
+        _, z = f(-c, np.zeros_like(h))
+        ts, tz = _max_step(sv), _max_step(z)
+        nrms, nrmz = np.sqrt(_dot(sv, sv)), np.sqrt(_dot(z, z))
+        if ts >= -1e-8 * max(nrms, 1.0):
+            sv = sv + (1.0 + ts) * eye
+        if tz >= -1e-8 * max(nrmz, 1.0):
+            z = z + (1.0 + tz) * eye
+        self.x, self.sv, self.z = x, sv, z
+        self.tau = self.kappa = 1.0
+        self.gap = _dot(sv, z)
+        self.r = self.rti = self.lam = None
+        self.dg = self.dgi = self.lt = None
+
+    def verdict(self, it: int):
+        """The residuals at iteration ``it``: (x, iterations) when it stops there, None to
+        go on; HSDError when the problem is infeasible or the method gives up."""
+        st, c, h, x, z, tau = self.st, self.c, self.h, self.x, self.z, self.tau
+        hrx = -self.Gt(z)
+        self.rx = hrx - tau * c
+        resx = float(np.linalg.norm(self.rx)) / tau
+        hrz = self.G(x) + self.sv
+        self.rz = hrz - tau * h
+        resz = float(np.sqrt(_dot(self.rz, self.rz))) / tau
         cx, hz = float(c @ x), _dot(h, z)
-        rt = kappa + cx + hz
+        self.rt = self.kappa + cx + hz
         pcost, dcost = cx / tau, -hz / tau
+        gap = self.gap
         relgap = gap / -pcost if pcost < 0 else (gap / dcost if dcost > 0 else None)
-        pres, dres = resz / resz0, resx / resx0
-        if pres <= ptol and dres <= dtol and relgap is not None and relgap <= reltol:
+        pres, dres = resz / self.resz0, resx / self.resx0
+        if pres <= st.hsd_ptol and dres <= st.hsd_dtol and relgap is not None \
+                and relgap <= st.hsd_reltol:
             return x / tau, it
-        if pres <= ptol and dres <= dtol_ok and relgap is not None and relgap <= reltol_ok:
-            saved = (x / tau, it)
+        if pres <= st.hsd_ptol and dres <= st.hsd_dtol_ok and relgap is not None \
+                and relgap <= st.hsd_reltol_ok:
+            self.saved = (x / tau, it)
             # stagnant near the optimum (the dual residual stuck above dtol, the gap no
             # longer falling): this point is as good as the next ones
-            before = ok.get(it - stall_ok) if stall_ok > 0 else None
+            before = self.ok.get(it - st.hsd_stall_ok) if st.hsd_stall_ok > 0 else None
             if before is not None and relgap > 0.5 * before[0] and dres > 0.5 * before[1]:
-                return saved
-            ok[it] = (relgap, dres)
-        if hz < 0 and float(np.linalg.norm(hrx)) / resx0 / -hz <= inftol:
+                return self.saved
+            self.ok[it] = (relgap, dres)
+        if hz < 0 and float(np.linalg.norm(hrx)) / self.resx0 / -hz <= st.hsd_inftol:
             raise HSDError("primal infeasible")
-        if cx < 0 and float(np.sqrt(_dot(hrz, hrz))) / resz0 / -cx <= inftol:
+        if cx < 0 and float(np.sqrt(_dot(hrz, hrz))) / self.resz0 / -cx <= st.hsd_inftol:
             raise HSDError("dual infeasible")
-        if it == max_iter:
-            if saved is not None:
-                return saved
-            break
+        if it == st.hsd_max_iter:
+            if self.saved is not None:
+                return self.saved
+            raise HSDError(f"no convergence in {st.hsd_max_iter} iterations")
         # far from the tolerance and no longer converging (the gap not halved in hsd_stall
         # iterations): give up early, the caller has another solver
         if relgap is not None:
-            history.append(relgap)
-            if (it >= stall_from and relgap > 100 * reltol
-                    and relgap > 0.5 * history[-1 - stall]):
-                if saved is not None:
-                    return saved
+            self.history.append(relgap)
+            if (it >= st.hsd_stall_from and relgap > 100 * st.hsd_reltol
+                    and relgap > 0.5 * self.history[-1 - st.hsd_stall]):
+                if self.saved is not None:
+                    return self.saved
                 raise HSDError(f"stalled at a relative gap of {relgap:.1e}")
-        try:
-            if it == 0:
-                r, rti, lam = _scaling(sv, z)
-                dg, dgi = np.sqrt(kappa / tau), np.sqrt(tau / kappa)
-                lt = np.sqrt(tau * kappa)
-            f3 = kkt(r, rti)
-        except (np.linalg.LinAlgError, ArithmeticError) as exc:
-            raise HSDError(f"singular KKT system: {exc}") from None
+        return None
+
+    def _newton(self, f3):
+        """The Newton system of the embedding at the current scaling, by two KKT solves
+        (conelp's f6, with ``hsd_refinement`` steps of iterative refinement)."""
+        c, h, r, rti, lam = self.c, self.h, self.r, self.rti, self.lam
+        dg, dgi, lt = self.dg, self.dgi, self.lt
         rT, rtiT = _tr(r), _tr(rti)
         lsum = lam[:, :, None] + lam[:, None, :]            # λ_i + λ_j
         x1, z1 = f3(-c, h)
@@ -157,7 +176,6 @@ def solve(c: np.ndarray, G, Gt, h: np.ndarray, kkt, settings: Settings = DEFAULT
         z1z1 = 1.0 + _dot(z1, z1)
 
         def f6_no_ir(bx, bz, btau, bs, bkappa):
-            # the Newton system of the embedding, by two KKT solves (conelp's f6_no_ir)
             bs = -2.0 * bs / lsum                           # s := -λ⁻¹∘s
             bz = -(bz + r @ bs @ rT)                        # z := -(z + Wᵀs)
             ux, uz = f3(bx, bz)
@@ -171,8 +189,8 @@ def solve(c: np.ndarray, G, Gt, h: np.ndarray, kkt, settings: Settings = DEFAULT
         def residual(ux, uz, utau, us, ukappa, vx, vz, vtau, vs, vkappa):
             # the right-hand side minus the embedding's operator at u (conelp's res)
             wz3 = rti @ uz @ rtiT                           # W⁻¹ uz
-            vx = vx - Gt(wz3) - c * (utau / dg)
-            vz = vz + G(ux) - h * (utau / dg) + r @ us @ rT
+            vx = vx - self.Gt(wz3) - c * (utau / dg)
+            vz = vz + self.G(ux) - h * (utau / dg) + r @ us @ rT
             vtau = vtau + dg * ukappa + float(c @ ux) + _dot(h, wz3)
             vs = vs + 0.5 * lsum * (us + uz)
             vkappa = vkappa + lt * (utau + ukappa)
@@ -180,11 +198,24 @@ def solve(c: np.ndarray, G, Gt, h: np.ndarray, kkt, settings: Settings = DEFAULT
 
         def f6(bx, bz, btau, bs, bkappa):
             u = f6_no_ir(bx, bz, btau, bs, bkappa)
-            for _ in range(settings.hsd_refinement):
+            for _ in range(self.st.hsd_refinement):
                 d = f6_no_ir(*residual(*u, bx, bz, btau, bs, bkappa))
                 u = tuple(a + b for a, b in zip(u, d))
             return u
+        return f6
 
+    def step(self, it: int) -> None:
+        """One predictor-corrector step (Mehrotra) and the scaling update."""
+        try:
+            if it == 0:
+                self.r, self.rti, self.lam = _scaling(self.sv, self.z)
+                self.dg, self.dgi = np.sqrt(self.kappa / self.tau), np.sqrt(self.tau / self.kappa)
+                self.lt = np.sqrt(self.tau * self.kappa)
+            f3 = self.kkt(self.r, self.rti)
+        except (np.linalg.LinAlgError, ArithmeticError) as exc:
+            raise HSDError(f"singular KKT system: {exc}") from None
+        f6 = self._newton(f3)
+        M, s, lam, lt = self.M, self.s, self.lam, self.lt
         lam2 = lam * lam
         mu = (float(lam2.sum()) + lt * lt) / (M * s + 1)
         sigma = 0.0
@@ -198,8 +229,8 @@ def solve(c: np.ndarray, G, Gt, h: np.ndarray, kkt, settings: Settings = DEFAULT
                 ds += ws3
                 ds[:, idx, idx] -= sigma * mu
                 dkappa += wkappa3 - sigma * mu
-            dx, dz, dtau, ds, dkappa = f6((1.0 - sigma) * rx, (1.0 - sigma) * rz,
-                                          (1.0 - sigma) * rt, ds, dkappa)
+            dx, dz, dtau, ds, dkappa = f6((1.0 - sigma) * self.rx, (1.0 - sigma) * self.rz,
+                                          (1.0 - sigma) * self.rt, ds, dkappa)
             if i == 0:
                 ws3 = 0.5 * (ds @ dz + dz @ ds)             # ds∘dz
                 wkappa3 = dtau * dkappa
@@ -216,31 +247,33 @@ def solve(c: np.ndarray, G, Gt, h: np.ndarray, kkt, settings: Settings = DEFAULT
             if tmax == 0.0:
                 step = 1.0
             else:
-                step = min(1.0, (1.0 if i == 0 else settings.hsd_step) / tmax)
+                step = min(1.0, (1.0 if i == 0 else self.st.hsd_step) / tmax)
             if i == 0:
-                sigma = (1.0 - step) ** settings.hsd_expon
-        x = x + step * dx
-        # the new scaled s̃, z̃ = λ^{1/2} Q (I + step σ) Q' λ^{1/2}: their factors, then the
-        # scaling update (conelp's update_scaling)
+                sigma = (1.0 - step) ** self.st.hsd_expon
+        self.x = self.x + step * dx
+        self._update(step, sigs, Qs, sigz, Qz, tt, tk)
+
+    def _update(self, step, sigs, Qs, sigz, Qz, tt, tk) -> None:
+        """The new scaled s̃, z̃ = λ^{1/2} Q (I + step σ) Q' λ^{1/2}: their factors, then the
+        scaling update (conelp's update_scaling)."""
+        lam = self.lam
         sq = np.sqrt(lam)
         Ls = sq[:, :, None] * Qs * np.sqrt(1.0 + step * sigs)[:, None, :]
         Lz = sq[:, :, None] * Qz * np.sqrt(1.0 + step * sigz)[:, None, :]
         if not (np.all(1.0 + step * sigs > 0) and np.all(1.0 + step * sigz > 0)):
             raise HSDError("left the cone")
-        r = r @ Ls
-        rti = rti @ Lz
+        r = self.r @ Ls
+        rti = self.rti @ Lz
         U, lam, Vt = np.linalg.svd(_tr(Lz) @ Ls)
         isq = 1.0 / np.sqrt(lam)
-        r = (r @ _tr(Vt)) * isq[:, None, :]
-        rti = (rti @ U) * isq[:, None, :]
-        dg *= np.sqrt(1.0 - step * tk) / np.sqrt(1.0 - step * tt)
-        dgi = 1.0 / dg
-        lt *= np.sqrt(1.0 - step * tt) * np.sqrt(1.0 - step * tk)
-        L = lam[:, :, None] * eye
-        sv = r @ L @ _tr(r)                                 # Wᵀ diag(λ)
-        z = rti @ L @ _tr(rti)                              # W⁻¹ diag(λ)
-        kappa, tau = lt / dgi, lt * dgi
-        gap = (float(np.sqrt((lam * lam).sum())) / tau) ** 2
-    if saved is not None:
-        return saved
-    raise HSDError(f"no convergence in {max_iter} iterations")
+        self.r = (r @ _tr(Vt)) * isq[:, None, :]
+        self.rti = (rti @ U) * isq[:, None, :]
+        self.lam = lam
+        self.dg *= np.sqrt(1.0 - step * tk) / np.sqrt(1.0 - step * tt)
+        self.dgi = 1.0 / self.dg
+        self.lt *= np.sqrt(1.0 - step * tt) * np.sqrt(1.0 - step * tk)
+        L = lam[:, :, None] * np.eye(self.s)
+        self.sv = self.r @ L @ _tr(self.r)                  # Wᵀ diag(λ)
+        self.z = self.rti @ L @ _tr(self.rti)               # W⁻¹ diag(λ)
+        self.kappa, self.tau = self.lt / self.dgi, self.lt * self.dgi
+        self.gap = (float(np.sqrt((lam * lam).sum())) / self.tau) ** 2

@@ -7,6 +7,7 @@ before any solver runs. YAML is read with a safe loader that also refuses duplic
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -114,39 +115,92 @@ def spec_from_text(text: str, name: str = "spec", path: str | None = None) -> Sp
     return spec_from_dict(data, name=name, path=path, source_text=text)
 
 
-# --------------------------------------------------------------------------------------------
-# validation helpers
-
-
-# --------------------------------------------------------------------------------------------
-# the spec
-
-
 def spec_from_dict(data: Any, name: str = "spec", path: str | None = None,
                    source_text: str = "") -> Spec:
-    """Validate a parsed spec (the YAML as Python data) into a :class:`Spec`."""
+    """Validate a parsed spec (the YAML as Python data) into a :class:`Spec`; every problem
+    found is reported at once (:class:`mrdesign.errors.SpecError`)."""
     problems = Problems()
     if not isinstance(data, dict):
         raise SpecError([f"(top level): expected a mapping with plant, sensors and actuators, "
                          f"got {describe(data)}"], path)
     unknown_keys(data, TOP_KEYS, "", problems)
-
     spec_name = data.get("name", name)
     if not isinstance(spec_name, str) or not spec_name.strip():
         problems.add("name", f"expected a non-empty string, got {describe(spec_name)}")
         spec_name = name
+    sample_time = _sample_time(data, problems)
+    pl = _plant(data, sample_time, problems)
+    sensors = actuators = None
+    if data.get("sensors") is None:
+        problems.add("sensors", "missing (one entry per row of plant.C)")
+    else:
+        sensors = channels(data["sensors"], "sensors", pl.q, "rows of plant.C", problems,
+                           sample_time)
+    if data.get("actuators") is None:
+        problems.add("actuators", "missing (one entry per column of plant.B)")
+    else:
+        actuators = channels(data["actuators"], "actuators", pl.m, "columns of plant.B",
+                             problems, sample_time)
+    design = _design(data, problems)
+    M = _period(sensors, actuators, design, problems)
+    input_model = choice(data.get("input_model", "zero"), INPUT_MODELS, "input_model", problems)
+    N_d = None
+    if pl.n is not None and pl.m is not None and input_model is not None:
+        N_d = pl.n + (pl.m if input_model == "hold" else 0)
+    if (design.formulation == "cyclic" and N_d is not None and M is not None
+            and 2 * N_d * M > design.cyclic_limit):
+        problems.add("design.formulation",
+                     f"cyclic: the dense LMI has a P̃ of size 2·N_d·M = 2·{N_d}·{M} = "
+                     f"{2 * N_d * M} > design.cyclic_limit = {design.cyclic_limit}; use "
+                     f"formulation: periodic (same γ, M small LMIs) or raise the limit")
+    evaluation = _evaluation(data, pl, N_d, M, problems)
+    simulation = _simulation(data, pl.n, N_d, problems)
+    expect = _expect(data, problems)
+    if problems:
+        raise SpecError(problems, path)
+    return Spec(
+        name=spec_name, A=readonly(pl.A), B=readonly(pl.B), B2=readonly(pl.B2),
+        C=readonly(pl.C), D=readonly(pl.D), sensors=sensors, actuators=actuators,
+        input_model=input_model, evaluation=evaluation, design=design, simulation=simulation,
+        expect=expect, source_text=source_text, path=path, sample_time=sample_time,
+        domain=pl.domain,
+        continuous=None if pl.continuous is None else tuple(readonly(X) for X in pl.continuous))
 
-    sample_time = None
-    if "sample_time" in data:
-        sample_time = finite_number(data["sample_time"], "sample_time", problems)
-        if sample_time is not None and not sample_time > 0:
-            problems.add("sample_time", f"expected a positive number of seconds, got "
-                                        f"{describe(data['sample_time'])}")
-            sample_time = None
 
-    # plant -------------------------------------------------------------------------------
+def _sample_time(data: dict, problems: Problems) -> float | None:
+    """``sample_time``: seconds per step, positive; None when absent or wrong."""
+    if "sample_time" not in data:
+        return None
+    sample_time = finite_number(data["sample_time"], "sample_time", problems)
+    if sample_time is not None and not sample_time > 0:
+        problems.add("sample_time", f"expected a positive number of seconds, got "
+                                    f"{describe(data['sample_time'])}")
+        return None
+    return sample_time
+
+
+@dataclass
+class _Plant:
+    """The plant block as read: its matrices (None where missing or wrong), sizes, domain,
+    and the continuous-time (A, B, B2) when it was discretised."""
+
+    A: np.ndarray | None = None
+    B: np.ndarray | None = None
+    B2: np.ndarray | None = None
+    C: np.ndarray | None = None
+    D: np.ndarray | None = None
+    n: int | None = None
+    m: int | None = None
+    q: int | None = None
+    domain: str = "discrete"
+    continuous: tuple | None = None
+
+
+def _plant(data: dict, sample_time: float | None, problems: Problems) -> _Plant:
+    """``plant``: A, B, C (B2 = B and D = I when not given), their shapes checked against each
+    other; a continuous-time plant discretised at ``sample_time`` by zero-order hold."""
     mats: dict[str, np.ndarray | None] = dict.fromkeys(PLANT_MATRICES)
-    domain = "discrete"
+    out = _Plant()
     plant = data.get("plant")
     if plant is None:
         problems.add("plant", "missing (a mapping with A, B, C and optionally B2, D)")
@@ -159,7 +213,7 @@ def spec_from_dict(data: Any, name: str = "spec", path: str | None = None,
             if key in plant:
                 mats[key] = matrix(plant[key], f"plant.{key}", problems)
         if "domain" in plant:
-            domain = choice(plant["domain"], DOMAINS, "plant.domain", problems) or "discrete"
+            out.domain = choice(plant["domain"], DOMAINS, "plant.domain", problems) or "discrete"
     A, B, C = mats["A"], mats["B"], mats["C"]
     n = m = q = None
     if A is not None:
@@ -167,7 +221,6 @@ def spec_from_dict(data: Any, name: str = "spec", path: str | None = None,
             problems.add("plant.A", f"square matrix expected, got {shape_str(A.shape)}")
         else:
             n = A.shape[0]
-    actuators_raw, sensors_raw = data.get("actuators"), data.get("sensors")
     if B is not None:
         m = B.shape[1]
         if n is not None and B.shape[0] != n:
@@ -178,139 +231,122 @@ def spec_from_dict(data: Any, name: str = "spec", path: str | None = None,
         if n is not None and C.shape[1] != n:
             problems.add("plant.C", f"{q}x{n} expected (outputs x columns of A), got "
                                     f"{shape_str(C.shape)}")
+    given = plant if isinstance(plant, dict) else {}
     B2 = mats["B2"]
-    if plant is not None and isinstance(plant, dict) and "B2" not in plant and B is not None:
+    if plant is not None and isinstance(plant, dict) and "B2" not in given and B is not None:
         B2 = B.copy()
     elif B2 is not None and n is not None and B2.shape[0] != n:
         problems.add("plant.B2", f"{n} rows expected (rows of A), got {shape_str(B2.shape)}")
     D = mats["D"]
-    if plant is not None and isinstance(plant, dict) and "D" not in plant and q is not None:
+    if plant is not None and isinstance(plant, dict) and "D" not in given and q is not None:
         D = np.eye(q)
     elif D is not None and q is not None and D.shape[0] != q:
         problems.add("plant.D", f"{q} rows expected (rows of C), got {shape_str(D.shape)}")
-
-    # a continuous-time plant, discretised at sample_time
-    continuous = None
-    if domain == "continuous":
+    if out.domain == "continuous":
         if sample_time is None and "sample_time" not in data:
             problems.add("sample_time", "missing: plant.domain: continuous needs the seconds "
                                         "per step, to discretise A, B, B2 by zero-order hold")
         elif (sample_time is not None and n is not None and B is not None and B2 is not None
               and B.shape[0] == n and B2.shape[0] == n):
-            continuous = (A, B, B2)
+            out.continuous = (A, B, B2)
             A, B, B2 = zero_order_hold(A, B, B2, sample_time)
+    out.A, out.B, out.B2, out.C, out.D, out.n, out.m, out.q = A, B, B2, C, D, n, m, q
+    return out
 
-    # channels ----------------------------------------------------------------------------
-    sensors = actuators = None
-    if sensors_raw is None:
-        problems.add("sensors", "missing (one entry per row of plant.C)")
-    else:
-        sensors = channels(sensors_raw, "sensors", q, "rows of plant.C", problems,
-                           sample_time)
-    if actuators_raw is None:
-        problems.add("actuators", "missing (one entry per column of plant.B)")
-    else:
-        actuators = channels(actuators_raw, "actuators", m, "columns of plant.B", problems,
-                             sample_time)
 
-    # design ------------------------------------------------------------------------------
-    design = DesignOptions()
-    d = data.get("design", {})
+def _block(data: dict, key: str, problems: Problems) -> dict | None:
+    """An optional mapping block of the spec ({} when absent or null), None when it is not a
+    mapping."""
+    block = data.get(key, {})
+    if block is None:
+        block = {}
+    return block if mapping(block, key, problems) is not None else None
+
+
+def _design(data: dict, problems: Problems) -> DesignOptions:
+    """``design``: the options of Algorithm 1 (defaults where absent)."""
+    d = _block(data, "design", problems)
     if d is None:
-        d = {}
-    if mapping(d, "design", problems) is not None:
-        unknown_keys(d, DESIGN_KEYS, "design", problems)
-        kw: dict[str, Any] = {key: option(d[key], f"design.{key}", o, problems)
-                              for key, o in DESIGN_OPTIONS.items() if key in d}
-        if all(v is not None for v in kw.values()):
-            design = DesignOptions(**kw)
+        return DesignOptions()
+    unknown_keys(d, DESIGN_KEYS, "design", problems)
+    kw: dict[str, Any] = {key: option(d[key], f"design.{key}", o, problems)
+                          for key, o in DESIGN_OPTIONS.items() if key in d}
+    if all(v is not None for v in kw.values()):
+        return DesignOptions(**kw)
+    return DesignOptions()
 
-    # schedule period ---------------------------------------------------------------------
-    M = None
-    if sensors is not None and actuators is not None:
-        M = schedule_period(sensors + actuators)
-        if M > design.max_period:
-            periods = ", ".join(f"{c.name}: {c.period}" for c in sensors + actuators)
-            problems.add("sensors/actuators",
-                         f"schedule period M = lcm({periods}) = {M} exceeds the limit "
-                         f"{design.max_period}; raise design.max_period to allow it")
-            M = None
 
-    # input model, evaluation -------------------------------------------------------------
-    input_model = data.get("input_model", "zero")
-    input_model = choice(input_model, INPUT_MODELS, "input_model", problems)
-    N_d = None
-    if n is not None and m is not None and input_model is not None:
-        N_d = n + (m if input_model == "hold" else 0)
-    if (design.formulation == "cyclic" and N_d is not None and M is not None
-            and 2 * N_d * M > design.cyclic_limit):
-        problems.add("design.formulation",
-                     f"cyclic: the dense LMI has a P̃ of size 2·N_d·M = 2·{N_d}·{M} = "
-                     f"{2 * N_d * M} > design.cyclic_limit = {design.cyclic_limit}; use "
-                     f"formulation: periodic (same γ, M small LMIs) or raise the limit")
-    m2 = B2.shape[1] if B2 is not None else None
-    q2 = D.shape[1] if D is not None else None
+def _period(sensors, actuators, design: DesignOptions, problems: Problems) -> int | None:
+    """The schedule period M, the lcm of the channels' periods, within design.max_period."""
+    if sensors is None or actuators is None:
+        return None
+    M = schedule_period(sensors + actuators)
+    if M > design.max_period:
+        periods = ", ".join(f"{c.name}: {c.period}" for c in sensors + actuators)
+        problems.add("sensors/actuators",
+                     f"schedule period M = lcm({periods}) = {M} exceeds the limit "
+                     f"{design.max_period}; raise design.max_period to allow it")
+        return None
+    return M
 
-    evaluation = Evaluation("state")
+
+def _evaluation(data: dict, pl: _Plant, N_d: int | None, M: int | None,
+                problems: Problems) -> Evaluation:
+    """``evaluation``: a preset name, or E1 (p x 2 N_d, on [x; e]) and optionally E2."""
     ev = data.get("evaluation", "state")
     if isinstance(ev, str) or not isinstance(ev, dict):
         preset = choice(ev, EVALUATION_PRESETS, "evaluation", problems)
-        if preset is not None:
-            evaluation = Evaluation(preset)
-    else:
-        unknown_keys(ev, EVAL_KEYS, "evaluation", problems)
-        if "E1" not in ev:
-            problems.add("evaluation.E1", "missing (p x 2*N_d, acting on [x; e])")
-        else:
-            cols = 2 * N_d if N_d is not None else None
-            E1 = eval_matrix(ev["E1"], "evaluation.E1", cols, M, problems)
-            ncols2 = m2 + q2 if m2 is not None and q2 is not None else None
-            E2 = None
-            if "E2" in ev:
-                E2 = eval_matrix(ev["E2"], "evaluation.E2", ncols2, M, problems)
-                if E1 is not None and E2 is not None and E1.shape[-2] != E2.shape[-2]:
-                    problems.add("evaluation.E2", f"{E1.shape[-2]} rows expected (rows of "
-                                                  f"evaluation.E1), got {E2.shape[-2]}")
-            if E1 is not None and ("E2" not in ev or E2 is not None):
-                evaluation = Evaluation(None, readonly(E1),
-                                        None if E2 is None else readonly(E2))
+        return Evaluation(preset) if preset is not None else Evaluation("state")
+    unknown_keys(ev, EVAL_KEYS, "evaluation", problems)
+    if "E1" not in ev:
+        problems.add("evaluation.E1", "missing (p x 2*N_d, acting on [x; e])")
+        return Evaluation("state")
+    m2 = pl.B2.shape[1] if pl.B2 is not None else None
+    q2 = pl.D.shape[1] if pl.D is not None else None
+    cols = 2 * N_d if N_d is not None else None
+    E1 = eval_matrix(ev["E1"], "evaluation.E1", cols, M, problems)
+    ncols2 = m2 + q2 if m2 is not None and q2 is not None else None
+    E2 = None
+    if "E2" in ev:
+        E2 = eval_matrix(ev["E2"], "evaluation.E2", ncols2, M, problems)
+        if E1 is not None and E2 is not None and E1.shape[-2] != E2.shape[-2]:
+            problems.add("evaluation.E2", f"{E1.shape[-2]} rows expected (rows of "
+                                          f"evaluation.E1), got {E2.shape[-2]}")
+    if E1 is not None and ("E2" not in ev or E2 is not None):
+        return Evaluation(None, readonly(E1), None if E2 is None else readonly(E2))
+    return Evaluation("state")
 
-    # simulation --------------------------------------------------------------------------
-    simulation = SimulationOptions()
-    s = data.get("simulation", {})
+
+def _simulation(data: dict, n: int | None, N_d: int | None,
+                problems: Problems) -> SimulationOptions:
+    """``simulation``: the options of ``mrdesign simulate`` (defaults where absent)."""
+    s = _block(data, "simulation", problems)
     if s is None:
-        s = {}
-    if mapping(s, "simulation", problems) is not None:
-        unknown_keys(s, SIM_KEYS, "simulation", problems)
-        kw = {key: option(s[key], f"simulation.{key}", o, problems)
-              for key, o in SIMULATION_OPTIONS.items() if key in s and o.kind != "vector"}
-        if "x0" in s:
-            kw["x0"] = vector(s["x0"], n, "simulation.x0", problems) if n is not None else None
-        if "xhat0" in s:
-            lengths = tuple(sorted({n, N_d})) if n is not None and N_d is not None else None
-            kw["xhat0"] = (vector(s["xhat0"], lengths, "simulation.xhat0", problems)
-                           if lengths else None)
-        if all(v is not None for v in kw.values()):
-            simulation = SimulationOptions(**kw)
+        return SimulationOptions()
+    unknown_keys(s, SIM_KEYS, "simulation", problems)
+    kw = {key: option(s[key], f"simulation.{key}", o, problems)
+          for key, o in SIMULATION_OPTIONS.items() if key in s and o.kind != "vector"}
+    if "x0" in s:
+        kw["x0"] = vector(s["x0"], n, "simulation.x0", problems) if n is not None else None
+    if "xhat0" in s:
+        lengths = tuple(sorted({n, N_d})) if n is not None and N_d is not None else None
+        kw["xhat0"] = (vector(s["xhat0"], lengths, "simulation.xhat0", problems)
+                       if lengths else None)
+    if all(v is not None for v in kw.values()):
+        return SimulationOptions(**kw)
+    return SimulationOptions()
 
-    # expect ------------------------------------------------------------------------------
+
+def _expect(data: dict, problems: Problems) -> dict[str, Any]:
+    """``expect``: what ``--check`` and ``mrdesign batch`` require of the result."""
+    e = _block(data, "expect", problems)
     expect: dict[str, Any] = {}
-    e = data.get("expect", {})
     if e is None:
-        e = {}
-    if mapping(e, "expect", problems) is not None:
-        unknown_keys(e, EXPECT_KEYS, "expect", problems)
-        for key, o in EXPECT_OPTIONS.items():
-            if key in e:
-                val = option(e[key], f"expect.{key}", o, problems)
-                if val is not None:
-                    expect[key] = val
-
-    if problems:
-        raise SpecError(problems, path)
-    return Spec(
-        name=spec_name, A=readonly(A), B=readonly(B), B2=readonly(B2), C=readonly(C),
-        D=readonly(D), sensors=sensors, actuators=actuators, input_model=input_model,
-        evaluation=evaluation, design=design, simulation=simulation, expect=expect,
-        source_text=source_text, path=path, sample_time=sample_time, domain=domain,
-        continuous=None if continuous is None else tuple(readonly(X) for X in continuous))
+        return expect
+    unknown_keys(e, EXPECT_KEYS, "expect", problems)
+    for key, o in EXPECT_OPTIONS.items():
+        if key in e:
+            val = option(e[key], f"expect.{key}", o, problems)
+            if val is not None:
+                expect[key] = val
+    return expect

@@ -9,10 +9,11 @@ import pytest
 
 import mrdesign.checks.verify as analysis
 from mrdesign.plant.lifting import lifted_norm
-from mrdesign.solvers.analysis import certificate_lmi
-from mrdesign.lmi.analysis import analysis_block
+from mrdesign.methods.analysis import certificate_lmi
 from mrdesign.plant.periodic import closed_loop
 from mrdesign.settings import DEFAULTS
+from mrdesign.lmi.loop import Loop
+from mrdesign.lmi.analysis import AnalysisLMI
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +30,7 @@ def loop(paper_result):
 
 def _proof(cert, Acl, Bcl, E1k, E2k):
     """The largest eigenvalue of (A) over k and the smallest of the P_k, recomputed."""
-    top = max(np.linalg.eigvalsh(analysis_block(cert.P, k, Acl, Bcl, E1k, E2k, cert.gamma))[-1]
+    top = max(np.linalg.eigvalsh(AnalysisLMI(Acl, Bcl, E1k, E2k, 0.0).block(cert.P, k, cert.gamma))[-1]
               for k in range(cert.P.shape[0]))
     return top, np.linalg.eigvalsh(cert.P)[:, 0].min()
 
@@ -70,7 +71,7 @@ def test_a_hint_valid_only_at_a_larger_rtol_leaves_the_lmi_a_try(loop, monkeypat
     failing, the hint's certificate is kept."""
     Acl, Bcl, E1k, E2k, nu, _ = loop
     big = DEFAULTS.certificate_rtols[-1]
-    bad, _, _ = certificate_lmi(Acl, Bcl, E1k, E2k, nu * (1 + big))   # centred at 1e-3
+    bad, _, _ = certificate_lmi(Loop(Acl, Bcl, E1k, E2k), nu * (1 + big))   # centred at 1e-3
     Q = analysis.periodic_lyapunov(Acl)
     for rtol in DEFAULTS.certificate_rtols[:-1]:
         g = nu * (1 + rtol)

@@ -7,6 +7,8 @@ from mrdesign.design.algorithm import synthesize
 from mrdesign.plant.lifting import lifted_norm
 from mrdesign.plant.periodic import closed_loop
 from mrdesign.settings import DEFAULTS
+from mrdesign.lmi.loop import Loop
+from mrdesign.lmi.analysis import AnalysisLMI
 
 PAPER_GAMMA = 31.8283      # the paper's γ after 60 iterations
 BOUND_GAMMA = 30.5945      # docs/method.md §10: no controller of this order and schedule does better
@@ -105,11 +107,10 @@ def test_numpy_assembly_equals_the_expression_layer():
     (backend "clarabel"), equal the same problems built through mrdesign.solvers.conic's expression
     layer (the reference, "clarabel-expr"): same variables, rows and values."""
     from mrdesign.solvers.conic import ClarabelBackend
-    from mrdesign.lmi.analysis import analysis_conic, certificate_conic
     from mrdesign.lmi.blocks import block_unreduced, margin_for
     from mrdesign.lmi.problem1 import problem1_block, problem1_conic
-    from mrdesign.solvers.analysis import analysis_lmi
-    from mrdesign.solvers.initial import initial_feedback, initial_observer
+    from mrdesign.methods.analysis import analysis_lmi
+    from mrdesign.methods.initial import initial_feedback, initial_observer
     from mrdesign.plant.periodic import plant_from_spec
     from mrdesign.spec import load_spec
 
@@ -132,7 +133,7 @@ def test_numpy_assembly_equals_the_expression_layer():
                 if p_cones:
                     be.psd(P[k], mu)
             be.minimize(g)
-            _same(be.conic_data(), analysis_conic(Acl, Bcl, E1k, E2k, mu, p_cones))
+            _same(be.conic_data(), AnalysisLMI(Acl, Bcl, E1k, E2k, mu).conic(p_cones))
         # the certificate LMI: max t s.t. -(A) ≽ tI, P ≽ tI at a fixed γ
         be = ClarabelBackend()
         P = [be.sym_var(Acl.shape[1]) for _ in range(pl.M)]
@@ -143,8 +144,8 @@ def test_numpy_assembly_equals_the_expression_layer():
             be.psd(-blk - t * np.eye(blk.shape[0]))
             be.psd(P[k] - t * np.eye(Acl.shape[1]))
         be.minimize(-t)
-        _same(be.conic_data(), certificate_conic(Acl, Bcl, E1k, E2k, 900.0))
-        _, Pv, _ = analysis_lmi(Acl, Bcl, E1k, E2k)
+        _same(be.conic_data(), AnalysisLMI(Acl, Bcl, E1k, E2k, 0.0).certificate_conic(900.0))
+        _, Pv, _ = analysis_lmi(Loop(Acl, Bcl, E1k, E2k))
         for k in range(pl.M):
             if not (pl.T[k].any() or pl.S[k].any()):
                 continue

@@ -10,7 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 import mrdesign.design.run as design
-from mrdesign.design import algorithm
+from mrdesign.design import start as start_module
 from mrdesign.design.algorithm import synthesize
 from mrdesign.cli import app
 from mrdesign.errors import SolverError
@@ -127,7 +127,7 @@ def test_cli_unverified_design_exits_1(tmp_path, monkeypatch):
 def test_initial_gains_failing_is_exit_1_and_writes_nothing(tmp_path, monkeypatch):
     def broken(*a, **k):
         raise SolverError("initial observer LMI (Theorem 5.2)", "infeasible", "injected")
-    monkeypatch.setattr(algorithm, "initial_observer", broken)
+    monkeypatch.setattr(start_module, "initial_observer", broken)
     r = _synth(tmp_path)
     assert r.exit_code == 1 and "initial observer LMI" in r.stderr and "infeasible" in r.stderr
     assert not list(tmp_path.iterdir())
@@ -150,7 +150,7 @@ def test_uncertifiable_final_gains_fall_back_to_the_last_verified_iterate(spec, 
 
     from mrdesign.checks.verify import Certificate
 
-    real = algorithm.verify
+    real = start_module.verify
     calls = []
 
     def verify(plant, F, L, *a, **kw):
@@ -162,7 +162,7 @@ def test_uncertifiable_final_gains_fall_back_to_the_last_verified_iterate(spec, 
             return dataclasses.replace(v, certificate=bad)
         return v
 
-    monkeypatch.setattr(algorithm, "verify", verify)
+    monkeypatch.setattr(start_module, "verify", verify)
     r = synthesize(spec, iterations=4)
     assert r.ok and r.status == "stopped_early"
     assert "could not be certified" in r.stop_reason and "reverted to iteration 3" in r.stop_reason
@@ -184,7 +184,9 @@ def test_worker_processes_give_the_same_design(paper_spec, tmp_path):
                                  "-n", "1", "--workers", "2", "--no-bound", "-q"])
     assert r.exit_code == 0, r.output
     assert json.loads((tmp_path / "p.json").read_text())["timings"]["workers"] == 2
-    assert algorithm.default_workers(12, 3) == 1 and algorithm.default_workers(60, 6) >= 1
+    from mrdesign.design.algorithm import default_workers
+
+    assert default_workers(12, 3) == 1 and default_workers(60, 6) >= 1
 
 
 def test_a_centred_P_that_takes_too_long_is_not_used(paper_spec):
@@ -194,7 +196,7 @@ def test_a_centred_P_that_takes_too_long_is_not_used(paper_spec):
     from dataclasses import replace
 
     from mrdesign.plant.periodic import plant_from_spec
-    from mrdesign.solvers.initial import initial_feedback, initial_observer
+    from mrdesign.methods.initial import initial_feedback, initial_observer
 
     plant, _, E1k, E2k = plant_from_spec(paper_spec)
     L, _, _ = initial_observer(plant, "clarabel")
@@ -203,7 +205,7 @@ def test_a_centred_P_that_takes_too_long_is_not_used(paper_spec):
     gamma = run.norm(F, L)
     P = run.centred_P(F, L, gamma)
     assert P is not None and np.linalg.eigvalsh(P)[:, 0].min() > 0
-    from mrdesign.solvers.ipm import AnalysisLMI
+    from mrdesign.lmi.analysis import AnalysisLMI
 
     Acl, Bcl = closed_loop(plant, F, L)
     lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, 0.0)
@@ -222,7 +224,7 @@ def test_problem1_tries_another_forms_P_when_no_other_P_gives_a_proposal(paper_s
     from dataclasses import replace
 
     from mrdesign.plant.periodic import plant_from_spec
-    from mrdesign.solvers.initial import initial_feedback, initial_observer
+    from mrdesign.methods.initial import initial_feedback, initial_observer
 
     plant, _, E1k, E2k = plant_from_spec(paper_spec)
     L, _, _ = initial_observer(plant, "clarabel")
@@ -234,11 +236,11 @@ def test_problem1_tries_another_forms_P_when_no_other_P_gives_a_proposal(paper_s
     monkeypatch.setattr(run, "centred_P", lambda *a: None)
     real, seen = design.problem1, []
 
-    def failing_at_P(plant_, E1k_, E2k_, Pk, g, **kw):
-        seen.append((Pk is P, kw["backend"], kw["use_barrier"], repr(kw["options"])))
-        if Pk is P:
+    def failing_at_P(prob, **kw):
+        seen.append((prob.P is P, kw["backend"], kw["use_barrier"], repr(kw["options"])))
+        if prob.P is P:
             raise SolverError("Problem 1", "numerical_error")
-        return real(plant_, E1k_, E2k_, Pk, g, **kw)
+        return real(prob, **kw)
     monkeypatch.setattr(design, "problem1", failing_at_P)
     Fn, Ln, gn, _ = run.propose(P, gamma, 1, F, L)
     assert gn < gamma and gn == pytest.approx(run.norm(Fn, Ln), rel=1e-12)
@@ -248,9 +250,9 @@ def test_problem1_tries_another_forms_P_when_no_other_P_gives_a_proposal(paper_s
     assert last["P"] == "other form" and last["outcome"] == "accepted"
 
     # converged at the analysis P: Problem 1 solved there, its proposal 1e-5 above γ
-    def no_decrease(plant_, E1k_, E2k_, Pk, g, **kw):
-        seen.append(Pk is P)
-        return F, L, g, design.SolveInfo("Problem 1", design.OPTIMAL, 0.0, "barrier")
+    def no_decrease(prob, **kw):
+        seen.append(prob.P is P)
+        return F, L, prob.gamma_ref, design.SolveInfo("Problem 1", design.OPTIMAL, 0.0, "barrier")
     monkeypatch.setattr(design, "problem1", no_decrease)
     monkeypatch.setattr(run, "peak", lambda *a: (gamma * (1 + 1e-5), 0.0))
     seen.clear()

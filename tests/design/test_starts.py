@@ -6,7 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from mrdesign.design.algorithm import _synthesize, start_weights, synthesize
+from mrdesign.design.algorithm import synthesize
+from mrdesign.design.start import run_start, start_weights
 from mrdesign.design.starts import best
 from mrdesign.settings import DEFAULTS
 from mrdesign.spec import load_spec
@@ -45,7 +46,7 @@ def test_two_starts_keep_the_better_and_report_both(tmp_path):
     two = load_spec(SPECS / "lateral.yaml")
     assert two.design.starts == 2
     r = synthesize(two, iterations=20)
-    alone = [_synthesize(two, None, 20, None, None, 1, None, DEFAULTS, j) for j in (0, 1)]
+    alone = [run_start(two, iterations=20, settings=DEFAULTS, start=j) for j in (0, 1)]
     assert [s["start"] for s in r.starts] == [0, 1]
     assert [s["initial"] for s in r.starts] == ["theorems", "bound"]
     for s, a in zip(r.starts, alone):
@@ -96,7 +97,7 @@ def test_start_1_from_the_bound_reaches_near_it():
     from mrdesign.design.bound import bound_summary
 
     spec = load_spec(SPECS / "lateral.yaml")
-    r = _synthesize(spec, None, None, None, None, 1, None, DEFAULTS, 1)
+    r = run_start(spec, settings=DEFAULTS, start=1)
     assert r.initial == "bound" and r.ok
     doc, _ = bound_summary(r.plant, r.E1k, r.E2k)
     assert doc["reliable"]
@@ -121,10 +122,9 @@ def test_start_1_without_the_bound_is_the_weighted_theorems(paper_spec, case):
         spec = spec_from_dict(data)
     else:
         settings = dataclasses.replace(DEFAULTS, bound_start=False)
-    r = _synthesize(spec, None, 0, None, None, 1, None, settings, 1)
+    r = run_start(spec, iterations=0, settings=settings, start=1)
     assert r.initial == "theorems"
-    w = _synthesize(spec, None, 0, None, None, 1, None,
-                    dataclasses.replace(settings, bound_start=False), 1)
+    w = run_start(spec, iterations=0, settings=dataclasses.replace(settings, bound_start=False), start=1)
     assert r.gamma_history[0] == w.gamma_history[0]
 
 
@@ -212,13 +212,12 @@ def test_start_1_takes_the_bound_computed_beside_the_design(tmp_path):
     _, _, doc = synth_file(SPECS / "lateral.yaml", tmp_path / "lat", iterations=20)
     pl, _, E1k, E2k = plant_from_spec(spec)
     b = bound(pl, E1k, E2k)
-    alone = _synthesize(spec, None, 20, None, None, 1, None, DEFAULTS, 1,
-                        gains=observer_starts(pl, b))
+    alone = run_start(spec, iterations=20, settings=DEFAULTS, start=1, gains=observer_starts(pl, b))
     run1 = doc["starts"]["runs"][1]
     assert run1["initial"] == "bound" and alone.initial == "bound"
     assert run1["gamma"] == pytest.approx(alone.gamma, rel=1e-9)
     assert doc["gamma_bound"] == pytest.approx(b.lifted_hinf_norm, rel=1e-9)
-    none = _synthesize(spec, None, 0, None, None, 1, None, DEFAULTS, 1, gains=None)
+    none = run_start(spec, iterations=0, settings=DEFAULTS, start=1, gains=None)
     assert none.initial == "theorems"
 
 
@@ -240,7 +239,7 @@ def test_start_1_of_ac6_starts_at_the_bound_from_its_exact_reading():
     pl, _, E1k, E2k = plant_from_spec(spec)
     pl_b, E1k_b = scale_plant(pl, E1k, plant_scaling(pl, E1k))
     b = bound(pl_b, E1k_b, E2k)
-    r = _synthesize(spec, None, 0, None, None, 1, None, DEFAULTS, 1)
+    r = run_start(spec, iterations=0, settings=DEFAULTS, start=1)
     assert r.initial == "bound"
     assert r.gamma_history[0] == pytest.approx(b.lifted_hinf_norm, rel=1e-6)
     assert r.gamma_lmi_history[0] == pytest.approx(r.gamma_history[0], rel=1e-3)
@@ -254,18 +253,16 @@ def test_the_starts_after_the_first_stop_when_gamma_no_longer_falls():
     ``flat_starts`` off to the end. Start 0 is not affected."""
     spec = load_spec(SPECS / "paper.yaml")
     s = DEFAULTS
-    one = _synthesize(spec, None, 60, None, None, 1, None, s, 2)
+    one = run_start(spec, iterations=60, settings=s, start=2)
     h, w = one.gamma_history, s.auto_window
     assert one.status == "converged" and "a start after the first" in one.stop_reason
     assert w < len(h) - 1 < 60
     falls = [(h[i - w] - h[i]) / h[i - w] for i in range(w, len(h))]
     assert falls[-1] <= s.start_rtol and all(f > s.start_rtol for f in falls[:-1])
-    tight = _synthesize(spec, None, 60, None, None, 1, None,
-                        dataclasses.replace(s, start_rtol=s.start_rtol / 100), 2)
+    tight = run_start(spec, iterations=60, settings=dataclasses.replace(s, start_rtol=s.start_rtol / 100), start=2)
     assert len(tight.gamma_history) > len(h) and tight.gamma_history[:len(h)] == h
-    on = _synthesize(spec, None, 60, None, None, 1, None,
-                     dataclasses.replace(s, flat_starts=False), 2)
+    on = run_start(spec, iterations=60, settings=dataclasses.replace(s, flat_starts=False), start=2)
     assert len(on.gamma_history) >= len(tight.gamma_history)
     assert on.gamma_history[:len(h)] == h
-    first = _synthesize(spec, None, 60, None, None, 1, None, s, 0)
+    first = run_start(spec, iterations=60, settings=s, start=0)
     assert "a start after the first" not in first.stop_reason

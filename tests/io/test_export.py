@@ -12,7 +12,8 @@ from typer.testing import CliRunner
 
 from mrdesign.lmi.bound import controller_closed_loop
 from mrdesign.cli import app
-from mrdesign.io.export import controller_of, load_control
+from mrdesign.io.export import load_control
+from mrdesign.io.results import controller_of
 from mrdesign.plant.lifting import lifted_norm
 from mrdesign.plant.periodic import closed_loop
 from mrdesign.io.results import load_design

@@ -4,12 +4,14 @@ import numpy as np
 import pytest
 
 from mrdesign.plant.lifting import lifted_norm
-from mrdesign.solvers.analysis import analysis_lmi
-from mrdesign.solvers.initial import initial_feedback, initial_observer
-from mrdesign.solvers.problem1 import problem1
+from mrdesign.methods.analysis import analysis_lmi
+from mrdesign.methods.initial import initial_feedback, initial_observer
+from mrdesign.methods.problem1 import problem1
 from mrdesign.plant.periodic import closed_loop, monodromy, plant_from_spec, spectral_radius
 
 from tests.support import random_periodic
+from mrdesign.lmi.loop import Loop
+from mrdesign.lmi.problem1 import Problem1
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -17,7 +19,7 @@ def test_analysis_lmi_equals_lifted_norm(seed):
     rng = np.random.default_rng(100 + seed)
     M = int(rng.integers(1, 5))
     Ak, Bk, Ck, Dk = random_periodic(rng, M, 3, 2, 2, rho=0.9)
-    g, P, info = analysis_lmi(Ak, Bk, Ck, Dk)
+    g, P, info = analysis_lmi(Loop(Ak, Bk, Ck, Dk))
     nu = lifted_norm(Ak, Bk, Ck, Dk)
     assert info.status == "optimal"
     assert abs(g - nu) <= 1e-4 * nu
@@ -28,7 +30,7 @@ def test_unstable_loop_is_infeasible():
     from mrdesign.errors import SolverError
     A = np.array([[[1.1, 0.0], [0.0, 0.5]]])
     with pytest.raises(SolverError, match="infeasible"):
-        analysis_lmi(A, np.ones((1, 2, 1)), np.ones((1, 1, 2)), np.zeros((1, 1, 1)), 1.0)
+        analysis_lmi(Loop(A, np.ones((1, 2, 1)), np.ones((1, 1, 2)), np.zeros((1, 1, 1))), 1.0)
 
 
 def test_initial_gains_stabilise_with_exact_zeros(paper_spec):
@@ -90,8 +92,8 @@ def test_backends_agree(paper_spec):
     F2, f2, _ = initial_feedback(pl, E1k, E2k, "cvxpy-clarabel")
     assert abs(f1 - f2) <= 1e-5 * f1
     Acl, Bcl = closed_loop(pl, F1, L1)
-    a1, _, _ = analysis_lmi(Acl, Bcl, E1k, E2k, backend="clarabel")
-    a2, _, _ = analysis_lmi(Acl, Bcl, E1k, E2k, backend="cvxpy-clarabel")
+    a1, _, _ = analysis_lmi(Loop(Acl, Bcl, E1k, E2k), backend="clarabel")
+    a2, _, _ = analysis_lmi(Loop(Acl, Bcl, E1k, E2k), backend="cvxpy-clarabel")
     assert abs(a1 - a2) <= 1e-6 * a1
 
 
@@ -103,10 +105,10 @@ def test_problem1_proposals_improve_on_the_old_gains(paper_spec):
     L, _, _ = initial_observer(pl)
     F, _, _ = initial_feedback(pl, E1k, E2k)
     Acl, Bcl = closed_loop(pl, F, L)
-    g, P, _ = analysis_lmi(Acl, Bcl, E1k, E2k)
+    g, P, _ = analysis_lmi(Loop(Acl, Bcl, E1k, E2k))
     statuses = []
     for per_block in (True, False):
-        Fx, Lx, bound, info = problem1(pl, E1k, E2k, P, g, per_block=per_block)
+        Fx, Lx, bound, info = problem1(Problem1(pl, E1k, E2k, P, g), per_block=per_block)
         statuses.append(info.status)
         if info.status == "optimal":
             assert bound <= g * (1 + 1e-5)  # both solves are accurate to about 1e-6

@@ -10,11 +10,11 @@ from mrdesign.plant.cyclic import (cycle_signal, cyclic, cyclic_closed_loop, sim
 from mrdesign.design.algorithm import synthesize
 from mrdesign.errors import SolverError
 from mrdesign.plant.lifting import lifted_norm
-from mrdesign.solvers.analysis import analysis_lmi, cyclic_analysis_lmi
-from mrdesign.solvers.initial import initial_feedback, initial_observer
+from mrdesign.methods.analysis import analysis_lmi, cyclic_analysis_lmi
+from mrdesign.methods.initial import initial_feedback, initial_observer
 from mrdesign.plant.periodic import closed_loop, monodromy, plant_from_spec, spectral_radius
-from mrdesign.spec import spec_from_dict
 from tests.support import random_spec
+from mrdesign.lmi.loop import Loop
 
 
 #: loops whose l2-induced norm is above this are redrawn: on them the dense cyclic LMI (γ² of
@@ -53,7 +53,7 @@ def _check(seed, max_size):
     assert abs(rho_c - rho_p) <= 1e-8 * max(1.0, rho_p)
     # periodic and cyclic analysis agree, and with the lifted norm
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
-    gp, _, _ = analysis_lmi(Acl, Bcl, E1k, E2k, nu, allow_inaccurate=True)
+    gp, _, _ = analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, allow_inaccurate=True)
     gc, _, _ = cyclic_analysis_lmi(AG, BG, CG, DG, nu, allow_inaccurate=True)
     assert abs(gp - gc) <= 1e-4 * gp, (spec.M, pl.N_d, gp, gc)
     assert abs(gp - nu) <= 1e-4 * nu

@@ -8,7 +8,7 @@ import pytest
 
 from mrdesign.plant.lifting import lifted_norm
 from mrdesign.plant.riccati import periodic_riccati, residual
-from mrdesign.solvers.ipm import AnalysisLMI
+from mrdesign.lmi.analysis import AnalysisLMI
 
 from tests.support import random_periodic
 

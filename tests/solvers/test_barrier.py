@@ -7,16 +7,17 @@ import numpy as np
 import pytest
 
 from mrdesign.design.algorithm import synthesize
-from mrdesign.lmi.analysis import analysis_block
 from mrdesign.lmi.blocks import margin_for
 from mrdesign.lmi.problem1 import Problem1Structure, problem1_parts, problem1_x0
 from mrdesign.plant.periodic import closed_loop
 from mrdesign.settings import DEFAULTS
 from mrdesign.solvers import barrier
-from mrdesign.solvers.problem1 import problem1_barrier, _problem1_solve_block, problem1
+from mrdesign.methods.problem1 import problem1_barrier, _problem1_solve_block, problem1
 
 from tests.support import SPECS, assert_feasible_at
 from tests.support import first_step
+from mrdesign.lmi.analysis import AnalysisLMI
+from mrdesign.lmi.problem1 import Problem1
 
 #: Clarabel settings of the reference solves: tight tolerances, so that its points are feasible
 TIGHT = {"static_regularization_constant": 1e-7, "tol_feas": 1e-10, "tol_gap_rel": 1e-10,
@@ -27,7 +28,7 @@ def _least_g2(P, k, Acl, Bcl, E1k, E2k, mu, hi):
     """The least γ² at which block k of (A) keeps the margin μ (max eigenvalue ≤ -μ) for these
     gains: bisection on numpy eigenvalues (the block is monotone in γ²), from ``hi`` up."""
     def ok(g2):
-        return np.linalg.eigvalsh(analysis_block(P, k, Acl, Bcl, E1k, E2k, np.sqrt(g2))).max() <= -mu
+        return np.linalg.eigvalsh(AnalysisLMI(Acl, Bcl, E1k, E2k, 0.0).block(P, k, np.sqrt(g2))).max() <= -mu
     lo = 0.0
     while not ok(hi):
         lo, hi = hi, 2.0 * hi
@@ -53,14 +54,13 @@ def test_barrier_reaches_clarabels_optimum_block_by_block(step):
     plant, E1k, E2k, F, L, P, gn = step
     mu = margin_for(gn)
     ks = [k for k in range(plant.M) if plant.T[k].any() or plant.S[k].any()]
-    out = problem1_barrier(plant, E1k, E2k, P, ks, mu, F, L, gn)
+    out = problem1_barrier(Problem1(plant, E1k, E2k, P, gn, F, L), ks)
     compared = 0
     for k in ks:
         Fk, Lk, g2, done = out[k]
         assert done
         try:
-            F_ref, L_ref, g2_ref, _ = _problem1_solve_block(
-                plant, E1k, E2k, P, k, mu, "clarabel", TIGHT, "Problem 1")
+            F_ref, L_ref, g2_ref, _ = _problem1_solve_block(Problem1(plant, E1k, E2k, P, 0.0), k, mu, "clarabel", TIGHT, "Problem 1")
         except SolverError:
             g2_ref = None
         if g2_ref is not None:
@@ -73,7 +73,7 @@ def test_barrier_reaches_clarabels_optimum_block_by_block(step):
         Fs, Ls = F.copy(), L.copy()
         Fs[k], Ls[k] = Fk, Lk
         Acl, Bcl = closed_loop(plant, Fs, Ls)
-        X = analysis_block(P, k, Acl, Bcl, E1k, E2k, np.sqrt(g2))
+        X = AnalysisLMI(Acl, Bcl, E1k, E2k, 0.0).block(P, k, np.sqrt(g2))
         assert np.linalg.eigvalsh(X).max() < -mu * (1 - 1e-6)
         T, S = plant.T[k].astype(bool), plant.S[k].astype(bool)
         assert np.all(Fk[~T] == 0.0) and np.all(Lk[:, ~S] == 0.0)
@@ -99,7 +99,7 @@ def test_structured_block_equals_the_lmi(step):
         S = X0 + g2 * np.diag(np.r_[np.zeros(n2), np.ones(plant.n_d), np.zeros(n2)])
         S -= np.einsum("i,ip,iq->pq", theta, a, b) + np.einsum("i,ip,iq->pq", theta, b, a)
         Acl, Bcl = closed_loop(plant, F, L)
-        X = analysis_block(P, k, Acl, Bcl, E1k, E2k, np.sqrt(g2))
+        X = AnalysisLMI(Acl, Bcl, E1k, E2k, 0.0).block(P, k, np.sqrt(g2))
         np.testing.assert_allclose(S, -X - mu * np.eye(len(S)), atol=1e-10 * np.abs(S).max())
 
 
@@ -132,10 +132,10 @@ def test_batched_structure_equals_the_blocks(step):
     np.testing.assert_array_equal(F2[ks], np.where(T[ks][:, :, None], F[ks], 0.0))
     np.testing.assert_array_equal(L2[ks], np.where(S[ks][:, None, :], L[ks], 0.0))
     cache = {}
-    plain = problem1(plant, E1k, E2k, P, gn, F_old=F, L_old=L, use_barrier=True)
-    cached = problem1(plant, E1k, E2k, P, gn, F_old=F, L_old=L, use_barrier=True, cache=cache)
+    plain = problem1(Problem1(plant, E1k, E2k, P, gn, F, L), use_barrier=True)
+    cached = problem1(Problem1(plant, E1k, E2k, P, gn, F, L), use_barrier=True, cache=cache)
     assert list(cache) == [("problem1", tuple(ks))]
-    again = problem1(plant, E1k, E2k, P, gn, F_old=F, L_old=L, use_barrier=True, cache=cache)
+    again = problem1(Problem1(plant, E1k, E2k, P, gn, F, L), use_barrier=True, cache=cache)
     for got in (cached, again):
         np.testing.assert_array_equal(got[0], plain[0])
         np.testing.assert_array_equal(got[1], plain[1])
@@ -149,8 +149,7 @@ def test_infeasible_start_raises_and_problem1_reports_it(step):
 
     plant, E1k, E2k, F, L, P, gn = step
     with pytest.raises(SolverError, match="barrier method"):
-        problem1(plant, E1k, E2k, P, gn, F_old=F * 0 + 1e3, L_old=L * 0 - 1e3,
-                 use_barrier=True)
+        problem1(Problem1(plant, E1k, E2k, P, gn, F * 0 + 1e3, L * 0 - 1e3), use_barrier=True)
 
 
 def test_fast_design_records_the_method_and_verifies(paper_spec):
@@ -191,9 +190,8 @@ def test_blocks_out_of_steps_are_feasible_and_reported_inaccurate(step, monkeypa
     from mrdesign.solvers.conic import OPTIMAL_INACCURATE
 
     plant, E1k, E2k, F, L, P, gn = step
-    *_, full, _ = problem1(plant, E1k, E2k, P, gn, F_old=F, L_old=L, use_barrier=True)
-    Fn, Ln, bound, info = problem1(plant, E1k, E2k, P, gn, F_old=F, L_old=L, use_barrier=True,
-                                   settings=replace(DEFAULTS, barrier_max_steps=3))
+    *_, full, _ = problem1(Problem1(plant, E1k, E2k, P, gn, F, L), use_barrier=True)
+    Fn, Ln, bound, info = problem1(Problem1(plant, E1k, E2k, P, gn, F, L), use_barrier=True, settings=replace(DEFAULTS, barrier_max_steps=3))
     assert info.status == OPTIMAL_INACCURATE and info.method == "barrier"
     assert bound >= full * (1 - 1e-9)
     assert_feasible_at(plant, Fn, Ln, P, E1k, E2k, bound)
@@ -220,7 +218,7 @@ def test_one_blas_thread_covers_slycots_openblas():
     """numpy, scipy.linalg and slycot (AB13DD) each bring their own OpenBLAS, loaded on first
     use; threadpoolctl limits only libraries already loaded, so in a fresh interpreter every
     BLAS library seen inside the run (all three are loaded by then) must be at one thread.
-    Before mrdesign.solvers.blas, scipy's and slycot's ran with two."""
+    Before mrdesign.linalg.blas, scipy's and slycot's ran with two."""
     import json
     import subprocess
     import sys
@@ -263,7 +261,7 @@ def test_final_certificate_from_the_design_P_is_checked_in_numpy(paper_spec):
     assert cert.valid and cert.status == "analysis P"
     Acl, Bcl = closed_loop(r.plant, r.F, r.L)
     for k in range(r.plant.M):
-        X = analysis_block(cert.P, k, Acl, Bcl, r.E1k, r.E2k, cert.gamma)
+        X = AnalysisLMI(Acl, Bcl, r.E1k, r.E2k, 0.0).block(cert.P, k, cert.gamma)
         assert np.linalg.eigvalsh(X).max() < 0 and np.linalg.eigvalsh(cert.P[k]).min() > 0
     assert r.verification.lifted_hinf_norm <= cert.gamma <= r.verification.lifted_hinf_norm * (
         1 + 1e-4)
@@ -304,13 +302,13 @@ def test_barrier_falls_back_to_the_centred_P(monkeypatch):
             centred.append(P)
         return P
 
-    def problem1(plant, E1k, E2k, P, *a, use_barrier=False, **k):
-        is_centred = any(P is C for C in centred)
+    def problem1(prob, *a, use_barrier=False, **k):
+        is_centred = any(prob.P is C for C in centred)
         calls.append((use_barrier, is_centred))
         if use_barrier and not is_centred:
             raise SolverError(k.get("what", "Problem 1"), "numerical_error",
                               "barrier method: the old gains are not strictly feasible")
-        return real_problem1(plant, E1k, E2k, P, *a, use_barrier=use_barrier, **k)
+        return real_problem1(prob, *a, use_barrier=use_barrier, **k)
 
     monkeypatch.setattr(design.Run, "centred_P", centred_P)
     monkeypatch.setattr(design, "problem1", problem1)

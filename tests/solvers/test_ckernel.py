@@ -13,11 +13,14 @@ import pytest
 
 from mrdesign.solvers import barrier, ckernel
 from mrdesign.design.algorithm import synthesize
-from mrdesign.lmi.analysis import analysis_block
 from mrdesign.lmi.blocks import margin_for
-from mrdesign.solvers.problem1 import problem1
+from mrdesign.methods.problem1 import problem1
 from tests.support import assert_feasible_at
 from mrdesign.settings import DEFAULTS
+from mrdesign.lmi.loop import Loop
+from mrdesign.methods.analysis import Hints
+from mrdesign.lmi.analysis import AnalysisLMI
+from mrdesign.lmi.problem1 import Problem1
 
 #: the structured method for every loop size
 ANY_SIZE = replace(DEFAULTS, ipm_min_states=1)
@@ -113,9 +116,9 @@ def test_kernel_problem1_on_real_blocks(step, monkeypatch):  # noqa: F811
     eigenvalues)."""
     plant, E1k, E2k, F, L, P, gn = step
     monkeypatch.delenv(ckernel.ENV, raising=False)
-    Fc, Lc, bc, ic = problem1(plant, E1k, E2k, P, gn, F_old=F, L_old=L, use_barrier=True)
+    Fc, Lc, bc, ic = problem1(Problem1(plant, E1k, E2k, P, gn, F, L), use_barrier=True)
     _numpy(monkeypatch)
-    Fn, Ln, bn, inf = problem1(plant, E1k, E2k, P, gn, F_old=F, L_old=L, use_barrier=True)
+    Fn, Ln, bn, inf = problem1(Problem1(plant, E1k, E2k, P, gn, F, L), use_barrier=True)
     assert ic.method == inf.method == "barrier" and ic.status == inf.status
     assert bc == pytest.approx(bn, rel=1e-8)
     assert_feasible_at(plant, Fc, Lc, P, E1k, E2k, bc)
@@ -125,7 +128,6 @@ def test_paper_history_with_either_kernel(paper_spec, monkeypatch):
     """Twelve iterations of the paper (Clarabel's analyses in both: the compiled structured
     analysis held back to ipm_min_states): the γ histories agree to 1e-6 (measured 2.4e-7) and
     the JSON's solver section names the kernel."""
-    from mrdesign.solvers import ipm as AI
     from mrdesign.io.results import result_dict
 
     monkeypatch.delenv(ckernel.ENV, raising=False)
@@ -151,18 +153,17 @@ def _small_loop(seed, M=6, N=3):
 def test_c_structured_analysis_takes_the_numpy_methods_steps(seed, monkeypatch):
     """_native/_hsd.c with hsd.py's tolerances and one refinement step is the numpy method
     step for step: the same iterations, γ² to 1e-7 (measured 1e-8)."""
-    from mrdesign.solvers import ipm as AI
-    from mrdesign.solvers import hsd
+    from mrdesign.methods import structured as AI
 
     Acl, Bcl, E1k, E2k, nu = _small_loop(seed)
     mu = margin_for(nu)
-    lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     monkeypatch.delenv(ckernel.ENV, raising=False)
     y, its = ckernel.analysis_hsd(lmi.W, lmi.C, 1)
     _numpy(monkeypatch)                                 # the numpy method for N = 3
-    g2, P, its_np, _, _ = AI.analysis(Acl, Bcl, E1k, E2k, mu, ANY_SIZE)
+    g2, P, its_np, _, _ = AI.analysis(AnalysisLMI(Acl, Bcl, E1k, E2k, mu), ANY_SIZE)
     assert its == its_np
-    yr = AI.restore_margin(lmi, y)                      # as AI.analysis does with its point
+    yr = lmi.restore_margin(y)                      # as AI.analysis does with its point
     Pc, g2c = lmi.unpack(yr)
     assert g2c == pytest.approx(g2, rel=1e-7)
     # P itself is not compared: at a relative gap of 1e-6 it is poorly determined along the
@@ -177,7 +178,6 @@ def test_c_structured_analysis_gives_the_norm_and_a_certified_point(seed, monkey
     """Through analysis_lmi (the structured path forced for N = 3 by ipm_min_states = 1): the
     exact norm to 1e-6, every Z_k ≽ 0 (the margin μ included) and every block of (A)
     negative definite by numpy eigenvalues, P ≻ 0."""
-    from mrdesign.solvers import ipm as AI
 
     Acl, Bcl, E1k, E2k, nu = _small_loop(seed)
     monkeypatch.delenv(ckernel.ENV, raising=False)
@@ -189,27 +189,26 @@ def test_c_structured_analysis_gives_the_norm_and_a_certified_point(seed, monkey
     assert info.method == "structured" and info.status == "optimal"
     assert nu * (1 - 1e-9) <= g <= nu * (1 + 1e-6)
 
-    lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, margin_for(nu))
+    lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, margin_for(nu))
     assert np.linalg.eigvalsh(lmi.C + lmi.adj(lmi.pack(P, g * g)))[:, 0].min() >= 0
     for k in range(len(P)):
-        assert np.linalg.eigvalsh(analysis_block(P, k, Acl, Bcl, E1k, E2k, g))[-1] < 0
+        assert np.linalg.eigvalsh(AnalysisLMI(Acl, Bcl, E1k, E2k, 0.0).block(P, k, g))[-1] < 0
     assert np.linalg.eigvalsh(P)[:, 0].min() > 0
 
 
 def lmi_analysis(Acl, Bcl, E1k, E2k, nu):
-    from mrdesign.solvers.analysis import analysis_lmi
+    from mrdesign.methods.analysis import analysis_lmi
 
-    return analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=ANY_SIZE)
+    return analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=ANY_SIZE, hints=Hints(stable=True))
 
 
 def test_c_structured_analysis_falls_back_to_its_last_acceptable_point(monkeypatch):
     """A relative gap it cannot reach (1e-30): the last point within the acceptable one
     (1e-6) is returned; when that one is unreachable too, None and the status says why
     (8: out of iterations, 6: stalled); the loop is refused with any status for a bad size."""
-    from mrdesign.solvers import ipm as AI
 
     Acl, Bcl, E1k, E2k, nu = _small_loop(11)
-    lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, margin_for(nu))
+    lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, margin_for(nu))
     monkeypatch.delenv(ckernel.ENV, raising=False)
     unreachable = replace(DEFAULTS, hsd_reltol=1e-30, hsd_reltol_ok=1e-6)
     y, its = ckernel.analysis_hsd(lmi.W, lmi.C, 3, settings=unreachable)
@@ -227,11 +226,11 @@ def test_a_stagnant_solve_near_the_optimum_returns_its_point(monkeypatch):
     returns that point, in C and in numpy within one iteration of each other (their gaps
     differ in the last digits there), earlier than without the rule (hsd_stall_ok 0: it runs
     on until its other stall test), γ² the same to 1e-9 and at the lifted norm."""
-    from mrdesign.solvers import ipm as AI
+    from mrdesign.methods import structured as AI
 
     Acl, Bcl, E1k, E2k, nu = _small_loop(11)
     mu = margin_for(nu)
-    lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     monkeypatch.delenv(ckernel.ENV, raising=False)
     rule = replace(ANY_SIZE, hsd_reltol=1e-30, hsd_reltol_ok=1e-6, hsd_stall_ok=3)
     without = replace(rule, hsd_stall_ok=0)
@@ -239,11 +238,11 @@ def test_a_stagnant_solve_near_the_optimum_returns_its_point(monkeypatch):
     y0, its0 = ckernel.analysis_hsd(lmi.W, lmi.C, 1, settings=without)
     assert its3 < its0
     assert y3[-1] == pytest.approx(y0[-1], rel=1e-9)
-    assert np.sqrt(AI.restore_margin(lmi, y3)[-1]) == pytest.approx(nu, rel=1e-6)
+    assert np.sqrt(lmi.restore_margin(y3)[-1]) == pytest.approx(nu, rel=1e-6)
     _numpy(monkeypatch)
-    g2, _, its_np, _, _ = AI.analysis(Acl, Bcl, E1k, E2k, mu, rule)
+    g2, _, its_np, _, _ = AI.analysis(AnalysisLMI(Acl, Bcl, E1k, E2k, mu), rule)
     assert abs(its_np - its3) <= 1 and its_np < its0
-    assert g2 == pytest.approx(AI.restore_margin(lmi, y3)[-1], rel=1e-7)
+    assert g2 == pytest.approx(lmi.restore_margin(y3)[-1], rel=1e-7)
 
 
 def test_synth_says_when_the_numpy_kernels_ran(tmp_path):
@@ -271,12 +270,11 @@ def test_c_structured_analysis_on_blas_blocks(seed, monkeypatch):
     its Cython capsules): the same γ² as the kernel's own loops and as the numpy method, to
     1e-7, within a few iterations of each (rounding differs); each point, moved inside as
     AI.analysis does, keeps Z_k ≽ 0 by numpy eigenvalues and is at the lifted norm."""
-    from mrdesign.solvers import ipm as AI
-    from mrdesign.solvers import hsd
+    from mrdesign.methods import structured as AI
 
     Acl, Bcl, E1k, E2k, nu = _small_loop(seed, M=6, N=8)
     mu = margin_for(nu)
-    lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     monkeypatch.delenv(ckernel.ENV, raising=False)
     if ckernel._load() is None:
         pytest.skip("the C extension is not built")
@@ -289,11 +287,11 @@ def test_c_structured_analysis_on_blas_blocks(seed, monkeypatch):
     finally:
         ckernel.use_blas(True)
     monkeypatch.setenv(ckernel.ENV, "numpy")
-    g2_np, _, its_np, _, _ = AI.analysis(Acl, Bcl, E1k, E2k, mu)
+    g2_np, _, its_np, _, _ = AI.analysis(AnalysisLMI(Acl, Bcl, E1k, E2k, mu))
     assert abs(its_blas - its_own) <= 3 and abs(its_blas - its_np) <= 3
     g2 = []
     for y in (y_own, y_blas):
-        yr = AI.restore_margin(lmi, y)
+        yr = lmi.restore_margin(y)
         assert np.linalg.eigvalsh(lmi.C + lmi.adj(yr))[:, 0].min() >= 0
         g2.append(yr[-1])
     assert g2[1] == pytest.approx(g2[0], rel=1e-7)
@@ -306,10 +304,9 @@ def test_the_blas_factorisations_two_chains(M, monkeypatch):
     """The BLAS factorisation cuts the cycle into two chains from M = 4 on (one chain for
     M = 3): the kernel's own single-chain loops and it reach the same γ² to 1e-7, and the
     chains run at once (hsd_threads 2) or in turn (1) give the same point to the last bit."""
-    from mrdesign.solvers import ipm as AI
 
     Acl, Bcl, E1k, E2k, nu = _small_loop(50 + M, M=M, N=8)
-    lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, margin_for(nu))
+    lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, margin_for(nu))
     monkeypatch.delenv(ckernel.ENV, raising=False)
     if ckernel._load() is None:
         pytest.skip("the C extension is not built")
@@ -323,7 +320,7 @@ def test_the_blas_factorisations_two_chains(M, monkeypatch):
         ckernel.use_blas(True)
     (y1, its1), (y2, its2) = points
     assert its1 == its2 and np.array_equal(y1, y2)
-    g2_own, g2 = (AI.restore_margin(lmi, y)[-1] for y in (y_own, y1))
+    g2_own, g2 = (lmi.restore_margin(y)[-1] for y in (y_own, y1))
     assert g2 == pytest.approx(g2_own, rel=1e-7)
     assert np.sqrt(g2) == pytest.approx(nu, rel=1e-6)
 
@@ -331,8 +328,6 @@ def test_the_blas_factorisations_two_chains(M, monkeypatch):
 def test_c_analysis_without_scipys_blas_uses_its_own_loops(monkeypatch):
     """A capsule that cannot be found leaves the kernel on its own loops (no error), and the
     analysis of a loop with BLAS-sized blocks still solves."""
-    from mrdesign.solvers import ipm as AI
-    from mrdesign.solvers import hsd
 
     if ckernel._load() is None:
         pytest.skip("the C extension is not built")
@@ -342,9 +337,9 @@ def test_c_analysis_without_scipys_blas_uses_its_own_loops(monkeypatch):
     try:
         assert ckernel.use_blas(True) is False
         Acl, Bcl, E1k, E2k, nu = _small_loop(40, M=6, N=8)
-        lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, margin_for(nu))
+        lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, margin_for(nu))
         y, _ = ckernel.analysis_hsd(lmi.W, lmi.C, 1)
-        assert np.sqrt(AI.restore_margin(lmi, y)[-1]) == pytest.approx(nu, rel=1e-6)
+        assert np.sqrt(lmi.restore_margin(y)[-1]) == pytest.approx(nu, rel=1e-6)
     finally:
         monkeypatch.undo()
         assert ckernel.use_blas(True) is True
@@ -355,7 +350,7 @@ def test_c_structured_analysis_of_a_loop_whose_endgame_failed(monkeypatch):
     M = 12; tests/data/loop_n8_sweep.npz): the compiled method with the ridge 1e-12 ran out of
     iterations on it (numpy: 14) and Clarabel took over; with the ridge ipm_c_ridge it
     solves, at the lifted norm, its point inside the LMI by numpy eigenvalues."""
-    from mrdesign.solvers import ipm as AI
+    from mrdesign.methods import structured as AI
     from mrdesign.plant.lifting import lifted_norm
 
     from tests.support import DATA
@@ -368,21 +363,22 @@ def test_c_structured_analysis_of_a_loop_whose_endgame_failed(monkeypatch):
     calls = []
     real = ckernel.analysis_hsd
     monkeypatch.setattr(ckernel, "analysis_hsd", lambda *a: calls.append(a[3:5]) or real(*a))
-    g2, P, its, _, zmin = AI.analysis(Acl, Bcl, E1k, E2k, mu)
+    g2, P, its, _, zmin = AI.analysis(AnalysisLMI(Acl, Bcl, E1k, E2k, mu))
     assert calls == [(DEFAULTS.ipm_c_ridge, 0)] and its < 30     # (ridge, centring steps)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     assert nu * (1 - 1e-9) <= np.sqrt(g2) <= nu * (1 + 1e-6)
-    lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     assert zmin >= 0
     assert np.linalg.eigvalsh(lmi.C + lmi.adj(lmi.pack(P, g2)))[:, 0].min() >= 0
 
 
 def _paper_loops(paper_spec, monkeypatch, iterations=2):
     """The analysis problems (Acl, Bcl, E1k, E2k, μ) of the paper's first iterations."""
-    from mrdesign.solvers import ipm as AI
+    from mrdesign.methods import structured as AI
 
     loops, real = [], AI.analysis
-    monkeypatch.setattr(AI, "analysis", lambda *a, **k: loops.append(a[:5]) or real(*a, **k))
+    monkeypatch.setattr(AI, "analysis", lambda lmi, *a, **k: loops.append(
+        (*lmi.loop.arrays(), lmi.mu)) or real(lmi, *a, **k))
     synthesize(paper_spec, iterations=iterations)
     monkeypatch.setattr(AI, "analysis", real)
     return loops
@@ -394,7 +390,7 @@ def test_paper_size_loops_take_the_compiled_method_with_centring_steps(paper_spe
     refinement and two centring steps after convergence; its point is at the lifted norm
     (to 1e-6) and inside the LMI by numpy eigenvalues, and the centring steps are taken (two
     more iterations than without, the same γ² to 1e-6). Without the kernel, Clarabel."""
-    from mrdesign.solvers import ipm as AI
+    from mrdesign.methods import structured as AI
     from mrdesign.plant.lifting import lifted_norm
 
     if ckernel._load() is None:
@@ -406,10 +402,10 @@ def test_paper_size_loops_take_the_compiled_method_with_centring_steps(paper_spe
     calls, real = [], ckernel.analysis_hsd
     monkeypatch.setattr(ckernel, "analysis_hsd", lambda *a: calls.append(a[2:5]) or real(*a))
     for Acl, Bcl, E1k, E2k, mu in loops:
-        g2, P, its, _, zmin = AI.analysis(Acl, Bcl, E1k, E2k, mu)
+        g2, P, its, _, zmin = AI.analysis(AnalysisLMI(Acl, Bcl, E1k, E2k, mu))
         nu = lifted_norm(Acl, Bcl, E1k, E2k)
         assert nu * (1 - 1e-9) <= np.sqrt(g2) <= nu * (1 + 1e-6)
-        lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+        lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
         Z = lmi.C + lmi.adj(lmi.pack(P, g2))
         assert np.linalg.eigvalsh(Z)[:, 0].min() >= 0 and zmin >= 0
         c = DEFAULTS.ipm_c_small
@@ -430,7 +426,6 @@ def test_paper_design_with_the_compiled_analysis_keeps_clarabels_gamma(paper_spe
     the criterion for the fast path against the straightforward formulation (measured 1.6e-7 with
     OpenBLAS's Haswell kernels; 30.599271 against 30.599276), each design verified, its γ
     history decreasing."""
-    from mrdesign.solvers import ipm as AI
 
     if ckernel._load() is None:
         pytest.skip("the C extension is not built")
@@ -471,7 +466,7 @@ def test_a_build_with_another_interface_version_is_not_used(monkeypatch, tmp_pat
     version (an older checkout's, whose mrd_analysis_hsd takes other arguments) is refused,
     and without the kernel the numpy methods run and the structured analysis is tried only
     from ipm_min_states on (paper-size loops go to Clarabel)."""
-    from mrdesign.solvers import ipm as AI
+    from mrdesign.methods import structured as AI
 
     path = ckernel.origin()
     if ckernel._load() is None or path is None:
@@ -509,13 +504,12 @@ def test_every_option_of_the_interface_has_a_value():
 def test_the_kernels_iteration_limit_is_the_settings(monkeypatch):
     """hsd_max_iter reaches the compiled method: with 3 iterations it cannot converge (status
     8, out of iterations), with the default it does."""
-    from mrdesign.solvers import ipm as AI
 
     if ckernel._load() is None:
         pytest.skip("the C extension is not built")
     monkeypatch.delenv(ckernel.ENV, raising=False)
     Acl, Bcl, E1k, E2k, nu = _small_loop(11)
-    lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, margin_for(nu))
+    lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, margin_for(nu))
     assert ckernel.analysis_hsd(lmi.W, lmi.C, 1) is not None
     few = replace(DEFAULTS, hsd_max_iter=3, hsd_reltol_ok=1e-30)
     assert ckernel.analysis_hsd(lmi.W, lmi.C, 1, settings=few) is None

@@ -1,19 +1,22 @@
 """The reduced analysis of design.fast: decoupled rows dropped, our own Ruiz equilibration, one
-Clarabel solver reused across a run (mrdesign.solvers.analysis.reduced_analysis, mrdesign.solvers.conic)."""
+Clarabel solver reused across a run (mrdesign.methods.analysis.reduced_analysis, mrdesign.solvers.conic)."""
 
 import numpy as np
 import pytest
 
 from mrdesign.solvers.conic import SolverCache, ruiz_scaling, solve_psd_conic
 from mrdesign.plant.lifting import lifted_norm
-from mrdesign.solvers.analysis import reduced_analysis, analysis_lmi
-from mrdesign.lmi.analysis import analysis_conic, drop_decoupled
+from mrdesign.methods.analysis import reduced_analysis, analysis_lmi
+from mrdesign.lmi.analysis import drop_decoupled
 from mrdesign.lmi.blocks import margin_for
 from mrdesign.plant.periodic import closed_loop, plant_from_spec
-from mrdesign.solvers.sparse import CSC
+from mrdesign.linalg.sparse import CSC
 from mrdesign.settings import DEFAULTS
 
 from tests.support import random_periodic
+from mrdesign.lmi.loop import Loop
+from mrdesign.methods.analysis import Hints
+from mrdesign.lmi.analysis import AnalysisLMI
 
 BASE = {"tol_gap_rel": 1e-7, "iterative_refinement_enable": False}
 
@@ -45,7 +48,7 @@ def test_ruiz_scaling_equilibrates_columns_and_cones():
     Acl, Bcl, E1k, E2k = _loop(1)
     Acl[2] *= 30.0                                   # badly scaled data, as large γ give
     Acl[2] /= max(np.abs(np.linalg.eigvals(Acl[2])).max(), 1) * 1.2
-    q, A, b, sizes = analysis_conic(Acl, Bcl, E1k, E2k, 1e-8, False)
+    q, A, b, sizes = AnalysisLMI(Acl, Bcl, E1k, E2k, 1e-8).conic(False)
     d, e = ruiz_scaling(A, sizes)
     col, cone, cone_of = _scaled_max(A, d, e, sizes)
     raw, raw_cone, _ = _scaled_max(A, np.ones_like(d), np.ones_like(e), sizes)
@@ -67,8 +70,8 @@ def test_decoupled_rows_are_dropped_with_the_same_optimum():
     changes."""
     dead = [(0, 2), (1, 0), (1, 2), (3, 1)]
     Acl, Bcl, E1k, E2k = _loop(2, dead=dead)
-    full = analysis_conic(Acl, Bcl, E1k, E2k, 1e-8, False)
-    q, A, b, sizes = drop_decoupled(full, Acl, Bcl, E1k, E2k)
+    full = AnalysisLMI(Acl, Bcl, E1k, E2k, 1e-8).conic(False)
+    q, A, b, sizes = drop_decoupled(full, AnalysisLMI(Acl, Bcl, E1k, E2k, 0.0))
     assert sizes == [6 - 1, 6 - 2, 6, 6 - 1] and full[3] == [6] * 4
     assert A.shape == (sum(n * (n + 1) // 2 for n in sizes), full[1].shape[1])
     assert b.size == A.shape[0]
@@ -79,13 +82,13 @@ def test_decoupled_rows_are_dropped_with_the_same_optimum():
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     assert abs(np.sqrt(x1[-1]) - nu) <= 1e-5 * nu
     clean = _loop(3)
-    data = analysis_conic(*clean, 1e-8, False)
-    assert drop_decoupled(data, *clean) is data
+    data = AnalysisLMI(*clean, 1e-8).conic(False)
+    assert drop_decoupled(data, AnalysisLMI(*clean, 0.0)) is data
     # a variable with no entry (an empty last column) keeps its empty column
     qf, Af, bf, sf = full
     wide = CSC((Af.shape[0], Af.shape[1] + 1), np.append(Af.indptr, Af.indptr[-1]), Af.indices,
                Af.data)
-    _, Aw, _, _ = drop_decoupled((np.append(qf, 0.0), wide, bf, sf), Acl, Bcl, E1k, E2k)
+    _, Aw, _, _ = drop_decoupled((np.append(qf, 0.0), wide, bf, sf), AnalysisLMI(Acl, Bcl, E1k, E2k, 0.0))
     assert Aw.shape == (A.shape[0], A.shape[1] + 1) and np.array_equal(Aw.indptr[:-1], A.indptr)
     assert np.array_equal(Aw.indices, A.indices) and np.array_equal(Aw.data, A.data)
 
@@ -94,7 +97,7 @@ def test_a_reused_solver_gives_what_a_new_one_gives(paper_spec):
     """The paper's initial loop and two perturbations of its gains: the analyses through one
     SolverCache equal, bit for bit, those with a new solver each; the cache is used from the
     second problem on, and not for another pattern."""
-    from mrdesign.solvers.initial import initial_feedback, initial_observer
+    from mrdesign.methods.initial import initial_feedback, initial_observer
 
     pl, _, E1k, E2k = plant_from_spec(paper_spec)
     L, _, _ = initial_observer(pl)
@@ -105,13 +108,13 @@ def test_a_reused_solver_gives_what_a_new_one_gives(paper_spec):
         g_ref = lifted_norm(Acl, Bcl, E1k, E2k)
         mu = margin_for(g_ref)
         settings = {**BASE, "tol_gap_rel": 1e-7}
-        st1, x1, _ = reduced_analysis(Acl, Bcl, E1k, E2k, mu, settings, cache)
-        st2, x2, _ = reduced_analysis(Acl, Bcl, E1k, E2k, mu, settings, None)
+        st1, x1, _ = reduced_analysis(AnalysisLMI(Acl, Bcl, E1k, E2k, mu), settings, cache)
+        st2, x2, _ = reduced_analysis(AnalysisLMI(Acl, Bcl, E1k, E2k, mu), settings, None)
         assert st1 == st2 == "optimal" and np.array_equal(x1, x2)
         assert abs(np.sqrt(x1[-1]) - g_ref) <= 1e-5 * g_ref
     assert cache.reused == 2
     other = _loop(4, M=pl.M, N=Acl.shape[1], nd=Bcl.shape[2], p=E1k.shape[1])
-    reduced_analysis(*other, 1e-8, settings, cache)
+    reduced_analysis(AnalysisLMI(*other, 1e-8), settings, cache)
     assert cache.reused == 2                         # another pattern: a new solver
 
 
@@ -119,7 +122,7 @@ def test_the_cache_keeps_only_updatable_solvers():
     """Clarabel refuses updates with chordal decomposition (or presolve) on, and with its own
     equilibration on an update would keep the first problem's scaling: never kept then."""
     Acl, Bcl, E1k, E2k = _loop(5)
-    data = analysis_conic(Acl, Bcl, E1k, E2k, 1e-8, False)
+    data = AnalysisLMI(Acl, Bcl, E1k, E2k, 1e-8).conic(False)
     cache = SolverCache()
     for _ in range(2):
         solve_psd_conic(*data, BASE, reuse=cache)            # Clarabel's defaults: chordal on
@@ -137,8 +140,7 @@ def test_analysis_lmi_with_reuse_equals_the_lifted_norm(seed):
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     cache = SolverCache()
     for _ in range(2):
-        g, P, info = analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, reuse=cache,
-                                  structured=False)
+        g, P, info = analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, hints=Hints(stable=True, reuse=cache, structured=False))
         assert info.status == "optimal" and abs(g - nu) <= 1e-5 * nu
         assert np.linalg.eigvalsh(P)[:, 0].min() >= margin_for(nu) * (1 - 1e-6)
     assert cache.reused == 1
@@ -151,20 +153,17 @@ def test_the_reduced_analysis_point_is_moved_inside_A(seed):
     analysis_lmi returns it moved inside (analysis_ipm.restore_margin): every block of (A) at
     the returned (P, γ), assembled independently (lmi.analysis_block), is negative definite,
     and γ is still the norm to 2e-7."""
-    from mrdesign.solvers import ipm as analysis_ipm
-    from mrdesign.lmi.analysis import analysis_block
 
     Acl, Bcl, E1k, E2k = _loop(10 + seed, M=3 + seed, dead=[(0, 1)])
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     mu = margin_for(nu)
-    status, x, _ = reduced_analysis(Acl, Bcl, E1k, E2k, mu,
-                                     {**BASE, **DEFAULTS.fast_analysis_options}, None)
-    lmi_ = analysis_ipm.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    status, x, _ = reduced_analysis(AnalysisLMI(Acl, Bcl, E1k, E2k, mu), {**BASE, **DEFAULTS.fast_analysis_options}, None)
+    lmi_ = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     assert status == "optimal"
     assert np.linalg.eigvalsh(lmi_.C + lmi_.adj(x))[:, 0].min() < -mu
-    g, P, info = analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, structured=False)
+    g, P, info = analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, hints=Hints(stable=True, structured=False))
     assert info.method == "clarabel" and nu <= g <= nu * (1 + 2e-7)
-    top = max(np.linalg.eigvalsh(analysis_block(P, k, Acl, Bcl, E1k, E2k, g))[-1]
+    top = max(np.linalg.eigvalsh(AnalysisLMI(Acl, Bcl, E1k, E2k, 0.0).block(P, k, g))[-1]
               for k in range(len(P)))
     assert top < 0
 
@@ -173,16 +172,15 @@ def test_restore_margin_keeps_inside_points_and_tightens_gamma():
     """restore_margin: a point inside (A) with its margin is returned as it is; a point pushed
     outside comes back with every Z_k ≽ 0 (numpy eigenvalues) and the least γ² for its P:
     some block is singular there, and a γ² 1e-6 smaller is outside again."""
-    from mrdesign.solvers import ipm as analysis_ipm
 
     Acl, Bcl, E1k, E2k = _loop(21, M=4, dead=[(1, 0)])
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     mu = margin_for(nu)
-    g, P, _ = analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
-    lmi_ = analysis_ipm.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    g, P, _ = analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, hints=Hints(stable=True))
+    lmi_ = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     a, b, _ = lmi_.pairs
     y = np.concatenate([P[:, a, b].ravel(), [g * g]])
-    assert analysis_ipm.restore_margin(lmi_, y) is y
+    assert lmi_.restore_margin(y) is y
 
     def zmin(v):
         return np.linalg.eigvalsh(lmi_.C + lmi_.adj(v))[:, 0].min()
@@ -190,7 +188,7 @@ def test_restore_margin_keeps_inside_points_and_tightens_gamma():
     out = y.copy()
     out[:-1] *= 1 - 1e-4                     # P shrunk: the state blocks lose their margin
     assert zmin(out) < 0
-    back = analysis_ipm.restore_margin(lmi_, out)
+    back = lmi_.restore_margin(out)
     assert zmin(back) >= 0
     assert zmin(back) <= 1e-9 * g * g
     lower = back.copy()

@@ -12,6 +12,9 @@ from mrdesign.lmi.blocks import margin_for
 from mrdesign.settings import DEFAULTS
 from mrdesign.solvers import ckernel
 from tests.solvers.test_ckernel import _small_loop
+from mrdesign.lmi.loop import Loop
+from mrdesign.methods.analysis import Hints
+from mrdesign.lmi.analysis import AnalysisLMI
 
 #: single precision off, and on for this test's blocks (N = 8: 36 unknowns each)
 DOUBLE = replace(DEFAULTS, hsd_single_from=0)
@@ -29,10 +32,9 @@ def kernel(monkeypatch):
 
 
 def _lmi(seed, M):
-    from mrdesign.solvers import ipm as AI
 
     Acl, Bcl, E1k, E2k, nu = _small_loop(seed, M=M, N=8)
-    return AI.AnalysisLMI(Acl, Bcl, E1k, E2k, margin_for(nu)), nu
+    return AnalysisLMI(Acl, Bcl, E1k, E2k, margin_for(nu)), nu
 
 
 @pytest.mark.parametrize("seed, M", [(60, 6), (61, 12), (62, 3)])
@@ -40,7 +42,6 @@ def test_single_precision_reaches_the_double_optimum(seed, M, kernel):
     """The same γ² as the double factor's to 1e-7 and at the lifted norm, its point inside
     the LMI by numpy eigenvalues; not the double factor's point to the last bit (so the
     single factor did the work)."""
-    from mrdesign.solvers import ipm as AI
 
     lmi, nu = _lmi(seed, M)
     (y_d, its_d), (y_s, its_s) = (ckernel.analysis_hsd(lmi.W, lmi.C, 1, 1e-10, settings=st)
@@ -49,7 +50,7 @@ def test_single_precision_reaches_the_double_optimum(seed, M, kernel):
     assert abs(its_s - its_d) <= 2
     g2 = []
     for y in (y_d, y_s):
-        yr = AI.restore_margin(lmi, y)
+        yr = lmi.restore_margin(y)
         assert np.linalg.eigvalsh(lmi.C + lmi.adj(yr))[:, 0].min() >= 0
         g2.append(yr[-1])
     assert g2[1] == pytest.approx(g2[0], rel=1e-7)
@@ -80,15 +81,14 @@ def test_large_loops_are_analysed_in_the_previous_Ps_coordinates_first(kernel):
     """Given a previous P, loops in the single-precision regime try the congruence-scaled
     form first (ipm_congruence_first), others the form that worked last; both reach the
     lifted norm."""
-    from mrdesign.solvers.analysis import analysis_lmi
+    from mrdesign.methods.analysis import analysis_lmi
 
     Acl, Bcl, E1k, E2k, nu = _small_loop(63, M=6, N=8)
-    _, P0, _ = analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=SINGLE)
+    _, P0, _ = analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=SINGLE, hints=Hints(stable=True))
     methods, gammas = [], []
     for st in (SINGLE, replace(SINGLE, ipm_congruence_first=False),
                replace(DEFAULTS, hsd_single_from=37)):
-        g, _, info = analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, P_prev=P0,
-                                  structured_first="structured", settings=st)
+        g, _, info = analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=st, hints=Hints(stable=True, P_prev=P0, structured_first="structured"))
         methods.append(info.method)
         gammas.append(g)
     assert methods == ["structured (congruence-scaled)", "structured", "structured"]

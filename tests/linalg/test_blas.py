@@ -1,4 +1,4 @@
-"""mrdesign.solvers.blas: Clarabel's LAPACK without the scipy.linalg package, and its fallbacks."""
+"""mrdesign.linalg.blas: Clarabel's LAPACK without the scipy.linalg package, and its fallbacks."""
 
 import json
 import subprocess
@@ -47,7 +47,7 @@ def test_scipy_linalg_after_the_capsules():
     res = _fresh("""
 import json, sys
 import numpy as np
-from mrdesign.solvers.blas import flapack, scipy_lapack, scipy_linalg
+from mrdesign.linalg.blas import flapack, scipy_lapack, scipy_linalg
 scipy_lapack()
 first = sys.modules["scipy.linalg.cython_lapack"]
 fl = flapack()
@@ -72,7 +72,7 @@ import json, sys, importlib.machinery
 import numpy as np
 importlib.machinery.EXTENSION_SUFFIXES[:] = [".no-such-suffix"]
 from mrdesign.solvers.conic import solve_psd_conic
-from mrdesign.solvers.sparse import CSC
+from mrdesign.linalg.sparse import CSC
 status, x, _ = solve_psd_conic(np.array([1.0]),
                                CSC.from_coo(np.array([0, 2, 5]), np.zeros(3, int),
                                             -np.ones(3), (6, 1)),

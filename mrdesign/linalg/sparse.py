@@ -4,7 +4,7 @@ scipy.sparse would do them, but each of its operations costs tens of microsecond
 and conversions, and the expression layer makes thousands: with these, building the paper's
 initial-gain LMIs takes 0.045 s instead of 0.106 s and its optimality bound 0.02 s instead of
 0.065 s (m60-n6's initial gains: 0.12 s instead of 0.4 s), and ``mrdesign synth`` no longer
-imports scipy.sparse (nor, since :func:`mrdesign.solvers.blas.scipy_lapack`, scipy.linalg). Two types:
+imports scipy.sparse (nor, since :func:`mrdesign.linalg.blas.scipy_lapack`, scipy.linalg). Two types:
 
 * :class:`CSC`, a canonical compressed-column matrix (row indices sorted within each column,
   no duplicates, no stored zeros): the constraint matrix handed to Clarabel, which accepts any

@@ -1,27 +1,30 @@
 """Ill-conditioned analyses: the reduced analysis solved again in congruence-scaled
-coordinates (mrdesign.solvers.analysis.congruence_analysis), the point moved inside by the least γ² along
-the state blocks' direction (mrdesign.solvers.ipm.restore_state_blocks), Problem 1's barrier
+coordinates (mrdesign.methods.analysis.congruence_analysis), the point moved inside by the least γ² along
+the state blocks' direction (mrdesign.methods.structured.restore_state_blocks), Problem 1's barrier
 retried in scaled form, and Algorithm 1's convergence rule for refused proposals."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from mrdesign.solvers import ipm as analysis_ipm, barrier
+from mrdesign.solvers import barrier
 from mrdesign.design import algorithm, run
-from mrdesign.solvers import analysis as SA
-from mrdesign.solvers.initial import initial_feedback, initial_observer
-from mrdesign.solvers.problem1 import problem1_barrier
+from mrdesign.methods import analysis as SA
+from mrdesign.methods.initial import initial_feedback, initial_observer
+from mrdesign.methods.problem1 import problem1_barrier
 from mrdesign.solvers.conic import OPTIMAL
 from mrdesign.plant.lifting import lifted_norm
-from mrdesign.solvers.analysis import analysis_lmi, congruence_analysis, reduced_analysis
-from mrdesign.lmi.analysis import analysis_conic, congruence
+from mrdesign.methods.analysis import analysis_lmi, congruence_analysis, reduced_analysis
+from mrdesign.lmi.analysis import congruence
 from mrdesign.lmi.blocks import margin_for
 from mrdesign.settings import DEFAULTS
 
 from tests.support import random_periodic
 from tests.support import SPECS
+from mrdesign.lmi.loop import Loop
+from mrdesign.methods.analysis import Hints
+from mrdesign.lmi.analysis import AnalysisLMI
+from mrdesign.lmi.problem1 import Problem1
 
 SETTINGS = {**DEFAULTS.analysis_options, **DEFAULTS.fast_analysis_options}
 
@@ -41,7 +44,7 @@ def _ill_loop(seed, scale=100.0, M=6, N=4, nd=3, p=2):
 
 
 def _zmin(Acl, Bcl, E1k, E2k, mu, P, g2):
-    lmi_ = analysis_ipm.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    lmi_ = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     return float(np.linalg.eigvalsh(lmi_.C + lmi_.adj(lmi_.pack(P, g2)))[:, 0].min())
 
 
@@ -64,9 +67,8 @@ def test_the_margin_matrix_form_equals_the_scalar_margin():
     Acl, Bcl, E1k, E2k = _ill_loop(0, scale=3.0)
     s = Acl.shape[1] + Bcl.shape[2]
     for p_cones in (False, True):
-        q, A, b, sizes = analysis_conic(Acl, Bcl, E1k, E2k, 1e-6, p_cones)
-        q2, A2, b2, sizes2 = analysis_conic(Acl, Bcl, E1k, E2k, 1e-6, p_cones,
-                                             np.broadcast_to(np.eye(s), (6, s, s)))
+        q, A, b, sizes = AnalysisLMI(Acl, Bcl, E1k, E2k, 1e-6).conic(p_cones)
+        q2, A2, b2, sizes2 = AnalysisLMI(Acl, Bcl, E1k, E2k, 1e-6, np.broadcast_to(np.eye(s), (6, s, s))).conic(p_cones)
         np.testing.assert_array_equal(q, q2)
         np.testing.assert_array_equal(A.data, A2.data)
         np.testing.assert_allclose(b, b2, rtol=0, atol=1e-15)
@@ -81,11 +83,11 @@ def test_an_ill_conditioned_analysis_is_solved_in_scaled_coordinates(seed):
     Acl, Bcl, E1k, E2k = _ill_loop(seed)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     mu = margin_for(nu)
-    status, x, _ = reduced_analysis(Acl, Bcl, E1k, E2k, mu, SETTINGS, None)
-    plain = analysis_ipm.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
-    moved = analysis_ipm.restore_margin(plain, x) if x is not None else None
+    status, x, _ = reduced_analysis(AnalysisLMI(Acl, Bcl, E1k, E2k, mu), SETTINGS, None)
+    plain = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    moved = plain.restore_margin(x) if x is not None else None
     assert status != OPTIMAL or moved is None or np.sqrt(moved[-1]) > nu * (1 + 1e-4)
-    g, P, info = analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, structured=False)
+    g, P, info = analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, hints=Hints(stable=True, structured=False))
     assert info.method == "clarabel (congruence-scaled)"
     assert nu <= g <= nu * (1 + 2e-5)
     assert _zmin(Acl, Bcl, E1k, E2k, mu, P, g * g) >= 0
@@ -99,9 +101,9 @@ def test_congruence_analysis_from_a_poor_reference_still_certifies():
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     mu = margin_for(nu)
     P_ref = np.broadcast_to(np.eye(Acl.shape[1]), Acl.shape).copy()
-    status, y, _, P_raw = congruence_analysis(Acl, Bcl, E1k, E2k, mu, P_ref, SETTINGS)
+    status, y, _, P_raw = congruence_analysis(AnalysisLMI(Acl, Bcl, E1k, E2k, mu), P_ref, SETTINGS)
     assert status == OPTIMAL and P_raw.shape == Acl.shape
-    plain = analysis_ipm.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    plain = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     P, g2 = plain.unpack(y)
     assert np.sqrt(g2) >= nu * (1 - 1e-9)
     assert _zmin(Acl, Bcl, E1k, E2k, mu, P, g2) >= 0
@@ -117,22 +119,22 @@ def test_congruence_passes_stop_after_one_that_did_not_improve(monkeypatch, bett
     mu = margin_for(nu)
     # Clarabel's reduced point, moved inside: optimal, above nu (1 + 1e-4) for a gamma_ref
     # set below the norm, so the passes start
-    status, x, _ = reduced_analysis(Acl, Bcl, E1k, E2k, mu, SETTINGS, None)
+    status, x, _ = reduced_analysis(AnalysisLMI(Acl, Bcl, E1k, E2k, mu), SETTINGS, None)
     assert status == OPTIMAL
-    first = analysis_ipm.restore_margin(analysis_ipm.AnalysisLMI(Acl, Bcl, E1k, E2k, mu), x)
+    first = AnalysisLMI(Acl, Bcl, E1k, E2k, mu).restore_margin(x)
     g_first = float(np.sqrt(first[-1]))
     ref = g_first / 1.01
     monkeypatch.setattr(SA, "margin_for", lambda g, rel=None: mu)       # the same μ as `first`
     calls = []
 
-    def fake(Acl, Bcl, E1k, E2k, mu, P_ref, options, gamma_ref=1.0, settings=None):
+    def fake(lmi, P_ref, options, gamma_ref=1.0, settings=None):
         calls.append(1)
         y = first.copy()
         y[-1] *= (1 - 1e-3 * len(calls)) ** 2 if better else (1 + 1e-3 * len(calls)) ** 2
         return OPTIMAL, y, 0.0, P_ref
 
     monkeypatch.setattr(SA, "congruence_analysis", fake)
-    g, P, info = analysis_lmi(Acl, Bcl, E1k, E2k, ref, stable=True, structured=False)
+    g, P, info = analysis_lmi(Loop(Acl, Bcl, E1k, E2k), ref, hints=Hints(stable=True, structured=False))
     if better:
         assert len(calls) == DEFAULTS.congruence_passes
         assert g == pytest.approx(g_first * (1 - 1e-3 * DEFAULTS.congruence_passes), rel=1e-12)
@@ -149,35 +151,35 @@ def test_restore_state_blocks_gives_the_least_gamma_of_its_P():
     Acl, Bcl, E1k, E2k = _ill_loop(2, scale=3.0)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     mu = margin_for(nu)
-    _, x, _ = reduced_analysis(Acl, Bcl, E1k, E2k, mu, SETTINGS, None)
-    lmi_ = analysis_ipm.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    _, x, _ = reduced_analysis(AnalysisLMI(Acl, Bcl, E1k, E2k, mu), SETTINGS, None)
+    lmi_ = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     x = x.copy()
     x[-1] *= 1 - 1e-4                        # now certainly outside
     assert np.linalg.eigvalsh(lmi_.C + lmi_.adj(x))[:, 0].min() < 0
-    y = analysis_ipm.restore_state_blocks(lmi_, x)
+    y = lmi_.restore_state_blocks(x)
     assert np.linalg.eigvalsh(lmi_.C + lmi_.adj(y))[:, 0].min() >= 0
     assert nu <= np.sqrt(y[-1]) <= nu * (1 + 1e-4)
     lower = y.copy()
     lower[-1] *= 1 - 1e-9
     assert np.linalg.eigvalsh(lmi_.C + lmi_.adj(lower))[:, 0].min() < 0
     # and inside() refuses a point far outside (A) rather than bumping its γ²
-    assert analysis_ipm.inside(lmi_, np.full_like(x, -1.0)) is None
+    assert lmi_.inside(np.full_like(x, -1.0)) is None
 
 
 def test_inside_raises_gamma_only_for_rounding():
     Acl, Bcl, E1k, E2k = _ill_loop(0, scale=1.0)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     mu = margin_for(nu)
-    g, P, _ = analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
-    lmi_ = analysis_ipm.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    g, P, _ = analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, hints=Hints(stable=True))
+    lmi_ = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     y = lmi_.pack(P, g * g)
-    assert analysis_ipm.inside(lmi_, y) is y or np.array_equal(analysis_ipm.inside(lmi_, y), y)
-    tight = analysis_ipm._least_gamma2(lmi_, y)
+    assert lmi_.inside(y) is y or np.array_equal(lmi_.inside(y), y)
+    tight = lmi_.least_gamma2(y)
     y2 = lmi_.pack(P, tight * (1 - 1e-11))   # just outside, in the γ block only
-    out = analysis_ipm.inside(lmi_, y2)
+    out = lmi_.inside(y2)
     assert out is not None and tight * (1 - 1e-11) < out[-1] <= tight * (1 + 1e-8)
     y3 = lmi_.pack(P, tight * (1 - 1e-3))    # outside by far more than rounding
-    assert analysis_ipm.inside(lmi_, y3) is None
+    assert lmi_.inside(y3) is None
 
 
 def test_problem1_barrier_retry_in_scaled_form_gives_the_same_optimum(monkeypatch):
@@ -194,10 +196,9 @@ def test_problem1_barrier_retry_in_scaled_form_gives_the_same_optimum(monkeypatc
     from mrdesign.plant.periodic import closed_loop
     Acl, Bcl = closed_loop(plant, F, L)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
-    _, P, _ = analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
-    mu = margin_for(nu)
+    _, P, _ = analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, hints=Hints(stable=True))
     ks = [k for k in range(plant.M) if plant.T[k].any() or plant.S[k].any()]
-    direct = problem1_barrier(plant, E1k, E2k, P, ks, mu, F, L, nu)
+    direct = problem1_barrier(Problem1(plant, E1k, E2k, P, nu, F, L), ks)
     real = barrier.problem1_blocks
     calls = []
 
@@ -208,7 +209,7 @@ def test_problem1_barrier_retry_in_scaled_form_gives_the_same_optimum(monkeypatc
         return real(*args, **kw)
 
     monkeypatch.setattr(barrier, "problem1_blocks", first_fails)
-    retried = problem1_barrier(plant, E1k, E2k, P, ks, mu, F, L, nu)
+    retried = problem1_barrier(Problem1(plant, E1k, E2k, P, nu, F, L), ks)
     assert len(calls) == 2
     # the scaled slack's P_j blocks are the identity (T'P_jT = I)
     n2, nd = 2 * plant.N_d, plant.n_d
@@ -276,11 +277,11 @@ def test_analyze_tries_the_reduced_analysis_when_the_full_one_does_not_certify(m
                                     analysis.spectral_radius(analysis.monodromy(Acl)))
     real, calls = analysis.analysis_lmi, []
 
-    def analysis_lmi(*a, stable=False, **k):
-        calls.append(stable)
-        if not stable:
+    def analysis_lmi(*a, hints=analysis.Hints(), **k):
+        calls.append(hints.stable)
+        if not hints.stable:
             raise SolverError("analysis LMI (A)", "numerical_error")
-        return real(*a, stable=stable, **k)
+        return real(*a, hints=hints, **k)
 
     def no_certificate_lmi(*a, **k):
         raise SolverError("certificate LMI (A)", "numerical_error")

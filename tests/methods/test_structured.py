@@ -1,4 +1,4 @@
-"""The structured analysis method (mrdesign.solvers.ipm): its Schur complement and block
+"""The structured analysis method (mrdesign.methods.structured): its Schur complement and block
 factor against dense algebra, its optimum against Clarabel and the lifted norm, its point
 checked by numpy eigenvalues, and the fallback to Clarabel."""
 
@@ -7,17 +7,18 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from mrdesign.solvers import ipm as AI
+from mrdesign.methods import structured as AI
 from mrdesign.solvers import ckernel
-from mrdesign.solvers import hsd
-from mrdesign.lmi.analysis import analysis_block
 from mrdesign.lmi.blocks import margin_for
-from mrdesign.solvers import analysis as SA
+from mrdesign.methods import analysis as SA
 from mrdesign.plant.lifting import lifted_norm
 
 from tests.support import random_periodic
 from mrdesign.settings import DEFAULTS
 from tests.support import ROOT
+from mrdesign.lmi.loop import Loop
+from mrdesign.methods.analysis import Hints
+from mrdesign.lmi.analysis import AnalysisLMI
 
 #: the structured method for every loop size (N = 3 here)
 ANY_SIZE = replace(DEFAULTS, ipm_min_states=1)
@@ -25,7 +26,7 @@ ANY_SIZE = replace(DEFAULTS, ipm_min_states=1)
 NO_RICCATI = replace(ANY_SIZE, ipm_riccati=False)
 
 
-def _dense_G(L: AI.AnalysisLMI) -> np.ndarray:
+def _dense_G(L: AnalysisLMI) -> np.ndarray:
     """The columns A_i of 𝒜*, each (M, s, s) flattened."""
     cols = []
     for i in range(L.nv):
@@ -43,7 +44,7 @@ def _problem(seed: int, M: int = 5, N: int = 3, nd: int = 2, p: int = 2):
 @pytest.mark.parametrize("seed", range(3))
 def test_adjoint_and_schur_complement_match_dense_algebra(seed):
     Acl, Bcl, E1k, E2k = _problem(seed)
-    L = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, 1e-6)
+    L = AnalysisLMI(Acl, Bcl, E1k, E2k, 1e-6)
     G = _dense_G(L)
     rng = np.random.default_rng(seed)
     X = rng.standard_normal((L.M, L.s, L.s))
@@ -55,7 +56,7 @@ def test_adjoint_and_schur_complement_match_dense_algebra(seed):
     H = np.stack([G.T @ (U @ G[:, i].reshape(L.M, L.s, L.s) @ U).ravel()
                   for i in range(L.nv)], axis=1)
     r = rng.standard_normal(L.nv)
-    x = L.schur(U)(r)
+    x = AI.schur(L, U, DEFAULTS.ipm_ridge)(r)
     assert np.linalg.norm(H @ x - r) <= 1e-9 * np.linalg.norm(r)
 
 
@@ -69,19 +70,19 @@ def test_optimum_matches_clarabel_and_the_lifted_norm(seed):
     Acl, Bcl, E1k, E2k = _problem(10 + seed, M=6)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     mu = margin_for(nu)
-    g2, P, its, _, zmin = AI.analysis(Acl, Bcl, E1k, E2k, mu)
-    g_clarabel, _, _ = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    g2, P, its, _, zmin = AI.analysis(AnalysisLMI(Acl, Bcl, E1k, E2k, mu))
+    g_clarabel, _, _ = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, hints=Hints(stable=True))
     assert abs(np.sqrt(g2) - g_clarabel) <= 1e-6 * g_clarabel
     assert abs(np.sqrt(g2) - nu) <= 1e-5 * nu
     assert 0 < its <= DEFAULTS.hsd_max_iter
     # the point itself, by numpy eigenvalues: every block of the LMI and every P_k
-    L = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    L = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     y = np.concatenate([P[:, L.pairs[0], L.pairs[1]].ravel(), [g2]])
     Z = L.C + L.adj(y)
     assert np.isclose(np.linalg.eigvalsh(Z)[:, 0].min(), zmin)
     assert zmin >= -0.5 * mu
     for k in range(L.M):
-        blk = analysis_block(P, k, Acl, Bcl, E1k, E2k, np.sqrt(g2))
+        blk = AnalysisLMI(Acl, Bcl, E1k, E2k, 0.0).block(P, k, np.sqrt(g2))
         assert np.linalg.eigvalsh(blk)[-1] < 0
     assert np.linalg.eigvalsh(P)[:, 0].min() > 0
 
@@ -94,16 +95,16 @@ def test_a_short_period_is_solved_repeated(M):
     Acl, Bcl, E1k, E2k = _problem(30 + M, M=M)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     mu = margin_for(nu)
-    g2, P, _, _, zmin = AI.analysis(Acl, Bcl, E1k, E2k, mu)
+    g2, P, _, _, zmin = AI.analysis(AnalysisLMI(Acl, Bcl, E1k, E2k, mu))
     assert P.shape == (M, 3, 3)
-    g_clarabel, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    g_clarabel, _, info = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, hints=Hints(stable=True))
     assert info.method == "clarabel"
     assert abs(np.sqrt(g2) - g_clarabel) <= 1e-6 * g_clarabel
     assert abs(np.sqrt(g2) - nu) <= 1e-5 * nu
     assert zmin >= -0.5 * mu
     for k in range(M):
-        assert np.linalg.eigvalsh(analysis_block(P, k, Acl, Bcl, E1k, E2k, np.sqrt(g2)))[-1] < 0
-    _, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=ANY_SIZE)
+        assert np.linalg.eigvalsh(AnalysisLMI(Acl, Bcl, E1k, E2k, 0.0).block(P, k, np.sqrt(g2)))[-1] < 0
+    _, _, info = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=ANY_SIZE, hints=Hints(stable=True))
     assert info.method == "structured"
 
 
@@ -118,11 +119,11 @@ def test_the_noise_scaled_form_has_the_same_optimum():
     assert AI.noise_scale(0.5) == 1.0
     mu = margin_for(nu)
     for scale in (1.0, s):
-        g2, P, _, _, zmin = AI.analysis(Acl, Bcl, E1k, E2k, mu, scale=scale)
+        g2, P, _, _, zmin = AI.analysis(AnalysisLMI(Acl, Bcl, E1k, E2k, mu), scale=scale)
         assert abs(np.sqrt(g2) - nu) <= 1e-5 * nu
         assert zmin >= -0.5 * mu
         for k in range(6):
-            blk = analysis_block(P, k, Acl, Bcl, E1k, E2k, np.sqrt(g2))
+            blk = AnalysisLMI(Acl, Bcl, E1k, E2k, 0.0).block(P, k, np.sqrt(g2))
             assert np.linalg.eigvalsh(blk)[-1] < 0
 
 
@@ -141,14 +142,12 @@ def test_a_failed_structured_solve_is_tried_noise_scaled(monkeypatch, scaling, m
         return real(*args, scale=scale, **kwargs)
     monkeypatch.setattr(AI, "analysis", plain_fails)
     st = replace(NO_RICCATI, ipm_noise_scaling=scaling)
-    g, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=st)
+    g, _, info = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=st, hints=Hints(stable=True))
     assert info.method == method and abs(g - nu) <= 1e-5 * nu
     assert scales == ([1.0, AI.noise_scale(nu)] if scaling else [1.0])
     if scaling:                       # the scaled form first once it was the one that worked
         scales.clear()
-        SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True,
-                        structured_first="structured (noise-scaled)",
-                        settings=st)
+        SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=st, hints=Hints(stable=True, structured_first="structured (noise-scaled)"))
         assert scales == [AI.noise_scale(nu)]
 
 
@@ -157,17 +156,17 @@ def test_analysis_lmi_uses_it_for_large_problems(monkeypatch):
     when the kernel is built), with or without the compiled kernel."""
     Acl, Bcl, E1k, E2k = _problem(20, M=6)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
-    g0, _, info0 = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True)
+    g0, _, info0 = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, hints=Hints(stable=True))
     assert info0.method == "clarabel"            # small: below ipm_min_states
     monkeypatch.setenv(ckernel.ENV, "numpy")
-    gn, _, infon = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=ANY_SIZE)
+    gn, _, infon = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=ANY_SIZE, hints=Hints(stable=True))
     assert infon.method == "structured" and abs(gn - g0) <= 1e-6 * g0
     monkeypatch.delenv(ckernel.ENV)
-    g1, P1, info1 = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=ANY_SIZE)
+    g1, P1, info1 = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=ANY_SIZE, hints=Hints(stable=True))
     assert info1.method == "structured" and info1.status == "optimal"
     assert abs(g1 - g0) <= 1e-6 * g0
     # not for the full problem (an unstable or unknown loop), nor with explicit settings
-    _, _, info2 = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=False, settings=ANY_SIZE)
+    _, _, info2 = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=ANY_SIZE, hints=Hints(stable=False))
     assert info2.method == "clarabel"
 
 
@@ -179,10 +178,9 @@ def test_failure_falls_back_to_clarabel(monkeypatch):
         raise AI.StructuredError("no convergence in 30 iterations")
 
     monkeypatch.setattr(AI, "analysis", broken)
-    g, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=ANY_SIZE)
+    g, _, info = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=ANY_SIZE, hints=Hints(stable=True))
     assert info.method == "clarabel after structured" and abs(g - nu) <= 1e-5 * nu
-    _, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, structured=False,
-                                     settings=ANY_SIZE)
+    _, _, info = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=ANY_SIZE, hints=Hints(stable=True, structured=False))
     assert info.method == "clarabel"
 
 
@@ -195,7 +193,7 @@ def test_a_point_short_of_the_margin_is_not_used(monkeypatch):
         g2, P, its, t, _ = real(*args, **kwargs)
         return g2, P, its, t, -1.0                # an LMI block violated by 1
     monkeypatch.setattr(AI, "analysis", short)
-    _, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=NO_RICCATI)
+    _, _, info = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=NO_RICCATI, hints=Hints(stable=True))
     assert info.method == "clarabel after structured"
 
 
@@ -215,7 +213,7 @@ def test_a_point_above_the_optimum_is_used_within_its_tolerance(monkeypatch, exc
         g2, P, its, t, zmin = real(*args, **kwargs)
         return (nu * (1 + excess * DEFAULTS.structured_gamma_rtol)) ** 2, P, its, t, zmin
     monkeypatch.setattr(AI, "analysis", high)
-    g, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=NO_RICCATI)
+    g, _, info = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=NO_RICCATI, hints=Hints(stable=True))
     assert info.method == method
     if method == "structured":
         assert g == pytest.approx(nu * (1 + excess * 1e-4), rel=1e-12)
@@ -268,7 +266,6 @@ def test_algorithm1_gives_up_a_failing_structured_method(monkeypatch, fails, exp
     """The structured method stalling on every analysis of a run (the n = 12 sweep case) is
     not tried again after two consecutive failures; the design is the same as Clarabel's."""
     import sys
-    from pathlib import Path
 
     from mrdesign.design.algorithm import synthesize
     from mrdesign.spec import spec_from_dict
@@ -316,13 +313,13 @@ def test_a_stalled_dual_still_gives_the_primal_optimum(kernel, monkeypatch):
     plant, E1k, E2k, F, L, _, nu = first_step(load_spec(ROOT / "bench/plants/ac6.yaml"))
     Acl, Bcl = closed_loop(plant, F, L)
     mu = margin_for(nu)
-    g2, P, its, _, zmin = AI.analysis(Acl, Bcl, E1k, E2k, mu)
+    g2, P, its, _, zmin = AI.analysis(AnalysisLMI(Acl, Bcl, E1k, E2k, mu))
     assert nu * (1 - 1e-9) <= np.sqrt(g2) <= nu * (1 + 1e-5) and zmin >= 0
-    lmi = AI.AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
+    lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     assert np.linalg.eigvalsh(lmi.C + lmi.adj(lmi.pack(P, g2)))[:, 0].min() >= 0
     strict = replace(DEFAULTS, hsd_reltol_ok=DEFAULTS.hsd_reltol, hsd_dtol_ok=DEFAULTS.hsd_dtol)
     with pytest.raises(AI.StructuredError):
-        AI.analysis(Acl, Bcl, E1k, E2k, mu, strict)
+        AI.analysis(AnalysisLMI(Acl, Bcl, E1k, E2k, mu), strict)
 
 
 def test_a_solver_point_outside_the_lmi_is_moved_inside_before_it_is_returned(monkeypatch):
@@ -345,10 +342,10 @@ def test_a_solver_point_outside_the_lmi_is_moved_inside_before_it_is_returned(mo
         x[M * N * (N + 1) // 2] *= 0.9
         return x, info
     monkeypatch.setattr(SA, "conic_with_remedies", spoiled)
-    g, P, _ = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=False)
+    g, P, _ = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, hints=Hints(stable=False))
     assert g >= nu * (1 - 1e-9)
     for k in range(6):
-        assert np.linalg.eigvalsh(analysis_block(P, k, Acl, Bcl, E1k, E2k, g))[-1] < 0
+        assert np.linalg.eigvalsh(AnalysisLMI(Acl, Bcl, E1k, E2k, 0.0).block(P, k, g))[-1] < 0
 
 
 def _large_gamma_loop_where_only_congruence_forms_solve(monkeypatch):
@@ -359,11 +356,11 @@ def _large_gamma_loop_where_only_congruence_forms_solve(monkeypatch):
     Bcl, E2k = 40.0 * Bcl, 40.0 * E2k
     real, forms = AI.analysis, []
 
-    def only_with_margin(*args, margin=None, **kwargs):
-        forms.append(margin is not None)
-        if margin is None:
+    def only_with_margin(lmi, *args, **kwargs):
+        forms.append(lmi.margin is not None)
+        if lmi.margin is None:
             raise AI.StructuredError("stalled")
-        return real(*args, margin=margin, **kwargs)
+        return real(lmi, *args, **kwargs)
     monkeypatch.setattr(AI, "analysis", only_with_margin)
     return (Acl, Bcl, E1k, E2k), lifted_norm(Acl, Bcl, E1k, E2k), forms
 
@@ -376,18 +373,17 @@ def test_the_congruence_scaled_form_solves_where_the_others_fail(monkeypatch):
     would be next: with that off too, Clarabel solves it."""
     (Acl, Bcl, E1k, E2k), nu, forms = _large_gamma_loop_where_only_congruence_forms_solve(
         monkeypatch)
-    _, P_ref, _ = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, structured=False)
+    _, P_ref, _ = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, hints=Hints(stable=True, structured=False))
     P_ref = P_ref * 1.1
-    g, P, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, P_prev=P_ref,
-                                 settings=ANY_SIZE)
+    g, P, info = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=ANY_SIZE, hints=Hints(stable=True, P_prev=P_ref))
     assert info.method == "structured (congruence-scaled)" and forms == [False, False, True]
     assert abs(g - nu) <= 1e-5 * nu
     for k in range(6):
-        assert np.linalg.eigvalsh(analysis_block(P, k, Acl, Bcl, E1k, E2k, g))[-1] < 0
+        assert np.linalg.eigvalsh(AnalysisLMI(Acl, Bcl, E1k, E2k, 0.0).block(P, k, g))[-1] < 0
     no_riccati = replace(ANY_SIZE, ipm_riccati=False)
-    for kwargs in ({"settings": no_riccati},
-                   {"settings": replace(no_riccati, ipm_congruence=False), "P_prev": P_ref}):
-        _, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, **kwargs)
+    for settings, P_prev in ((no_riccati, None), (replace(no_riccati, ipm_congruence=False), P_ref)):
+        _, _, info = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=settings,
+                                     hints=Hints(stable=True, P_prev=P_prev))
         assert info.method == "clarabel after structured"
 
 
@@ -398,16 +394,15 @@ def test_the_riccati_scaled_form_and_the_best_point_short_of_the_optimum(monkeyp
     one within structured_keep_rtol is used, with its form; with that 0 too, Clarabel's."""
     (Acl, Bcl, E1k, E2k), nu, forms = _large_gamma_loop_where_only_congruence_forms_solve(
         monkeypatch)
-    g, P, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=ANY_SIZE)
+    g, P, info = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=ANY_SIZE, hints=Hints(stable=True))
     assert info.method == "structured (Riccati-scaled)" and forms == [False, False, True]
     assert abs(g - nu) <= 1e-5 * nu
     for k in range(6):
-        assert np.linalg.eigvalsh(analysis_block(P, k, Acl, Bcl, E1k, E2k, g))[-1] < 0
+        assert np.linalg.eigvalsh(AnalysisLMI(Acl, Bcl, E1k, E2k, 0.0).block(P, k, g))[-1] < 0
     strict = replace(ANY_SIZE, structured_gamma_rtol=0.0)
-    g2, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True, settings=strict)
+    g2, _, info = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=strict, hints=Hints(stable=True))
     assert info.method == "structured (Riccati-scaled)" and nu < g2 <= nu * (1 + 1e-3)
-    _, _, info = SA.analysis_lmi(Acl, Bcl, E1k, E2k, nu, stable=True,
-                                 settings=replace(strict, structured_keep_rtol=0.0))
+    _, _, info = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=replace(strict, structured_keep_rtol=0.0), hints=Hints(stable=True))
     assert info.method == "clarabel after structured"
 
 
@@ -417,7 +412,7 @@ def test_blas_threads_for_large_blocks_and_shared_by_processes(monkeypatch):
     method's two chains take two threads unless the processes side by side use the cores."""
     import os
 
-    from mrdesign.solvers.blas import blas_threads, chain_threads, shared_threads
+    from mrdesign.linalg.blas import blas_threads, chain_threads, shared_threads
 
     monkeypatch.setattr(os, "cpu_count", lambda: 2)
     assert blas_threads(DEFAULTS, 10 ** 6) == 1
@@ -448,6 +443,6 @@ def test_the_threaded_schur_complement_gives_the_same_optimum():
     mu = margin_for(g, DEFAULTS.margin_rel)
     one = replace(DEFAULTS, ipm_threads=1)
     two = replace(DEFAULTS, ipm_threads=2, ipm_threads_from=1)
-    g1 = np.sqrt(AI.analysis(Acl, Bcl, E1, E2, mu, one)[0])
-    g2 = np.sqrt(AI.analysis(Acl, Bcl, E1, E2, mu, two)[0])
+    g1 = np.sqrt(AI.analysis(AnalysisLMI(Acl, Bcl, E1, E2, mu), one)[0])
+    g2 = np.sqrt(AI.analysis(AnalysisLMI(Acl, Bcl, E1, E2, mu), two)[0])
     assert g1 == pytest.approx(g, rel=1e-6) and g2 == pytest.approx(g1, rel=1e-7)

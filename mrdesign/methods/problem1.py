@@ -12,7 +12,8 @@ from mrdesign.errors import SolverError
 from mrdesign.lmi.analysis import congruence
 from mrdesign.lmi.blocks import margin_for, scatter
 from mrdesign.lmi.cyclic import cyclic_problem1_expr
-from mrdesign.lmi.problem1 import Problem1Structure, problem1_block, problem1_conic, problem1_x0
+from mrdesign.lmi.problem1 import (Problem1, Problem1Structure, problem1_block, problem1_conic,
+    problem1_x0)
 from mrdesign.plant.periodic import DesignPlant
 from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.solvers import barrier
@@ -21,13 +22,15 @@ from mrdesign.solvers.conic import OPTIMAL, OPTIMAL_INACCURATE, solve_psd_conic
 from mrdesign.solvers.ladder import scalar, solve_once
 
 
-def problem1_barrier(plant: DesignPlant, E1k, E2k, P, ks, mu: float, F_old, L_old,
-                      gamma_ref: float, structure: Problem1Structure | None = None,
+def problem1_barrier(prob: Problem1, ks, structure: Problem1Structure | None = None,
                      settings: Settings = DEFAULTS):
     """Problem 1's blocks ``ks`` by the batched barrier method (:mod:`mrdesign.solvers.barrier`),
     started from the old gains: {k: (F_k, L_k, γ_k², whether it reached the tolerance)}.
     ``structure`` (:class:`Problem1Structure` of these ``ks``) saves building it. Raises
     BarrierError."""
+    plant, E1k, E2k, P, F_old, L_old = (prob.plant, prob.E1k, prob.E2k, prob.P, prob.F_old,
+                                        prob.L_old)
+    gamma_ref, mu = prob.gamma_ref, prob.mu(settings.margin_rel)
     N = plant.N_d
     n2, nd = 2 * N, plant.n_d
     o = n2 + nd
@@ -74,11 +77,9 @@ def problem1_barrier(plant: DesignPlant, E1k, E2k, P, ks, mu: float, F_old, L_ol
 _STATUS_RANK = {OPTIMAL: 0, OPTIMAL_INACCURATE: 1}
 
 
-def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray,
-             gamma_ref: float, backend: str = "clarabel", per_block: bool = True,
-             what: str = "Problem 1", options: dict | None = None,
-             F_old: np.ndarray | None = None, L_old: np.ndarray | None = None,
-             executor=None, use_barrier: bool = False, cache: dict | None = None,
+def problem1(prob: Problem1, *, backend: str = "clarabel", per_block: bool = True,
+             what: str = "Problem 1", options: dict | None = None, executor=None,
+             use_barrier: bool = False, cache: dict | None = None,
              settings: Settings = DEFAULTS):
     """Problem 1: new gains F_k, L_k (structural zeros fixed) for fixed P_k.
 
@@ -95,8 +96,8 @@ def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray
     costs about half of what the M blocks cost in one problem (an interior-point iteration
     factors a dense scaling block per cone either way, but converges in fewer iterations on a
     small problem). A block whose solve fails, also when retried with more regularisation
-    (``settings.block_retry``), keeps its old gains (``F_old``, ``L_old``, when
-    given): a valid choice, since the old gains satisfy every block at the old γ. The status is
+    (``settings.block_retry``), keeps its old gains (``prob.F_old``, ``prob.L_old``,
+    when given): a valid choice, since the old gains satisfy every block at the old γ. The status is
     the worst block's (``optimal_inaccurate`` when a block kept its old gains). With an
     ``executor`` (a process pool) the blocks are solved in its workers, in as many chunks as
     it has workers; the results are the same.
@@ -115,51 +116,73 @@ def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray
     feasible. Problem 1 only *proposes* gains (Algorithm 1 re-verifies them), so an inaccurate
     solve is returned with its status; any other failure raises SolverError.
     """
-    mu = margin_for(gamma_ref, settings.margin_rel)
-    M, N_d, m, q = plant.M, plant.N_d, plant.m, plant.q
-    F = np.zeros((M, m, N_d))
-    L = np.zeros((M, N_d, q))
     if not per_block:
-        be = make_backend(backend, options, settings)
-        g = be.scalar_var()
-        handles = [problem1_block(be, plant, E1k, E2k, P, k, mu, g) for k in range(M)]
-        be.minimize(g)
-        info = solve_once(be, what, allow_inaccurate=True)
-        for k, (Fv, Lv) in enumerate(handles):
-            _put(be, F, L, plant, k, Fv, Lv)
-        return F, L, float(np.sqrt(max(scalar(be, g), 0.0))), info
-    worst, bound, t_solve, failed = OPTIMAL, 0.0, 0.0, []
-    active = [k for k in range(M) if plant.T[k].any() or plant.S[k].any()]
+        return _joint(prob, backend, what, options, settings)
+    active = prob.active()
+    if use_barrier and prob.has_old_gains and active:
+        return _by_barrier(prob, active, what, cache, settings)
+    mu = prob.mu(settings.margin_rel)
     solved = None
-    if use_barrier and F_old is not None and L_old is not None and active:
-        t0 = time.perf_counter()
-        try:
-            st = None if cache is None else cache.get(("problem1", tuple(active)))
-            if st is None:
-                st = Problem1Structure(plant, active)
-                if cache is not None:
-                    cache[("problem1", tuple(active))] = st
-            out = problem1_barrier(plant, E1k, E2k, P, active, mu, F_old, L_old, gamma_ref,
-                                   structure=st, settings=settings)
-        except barrier.BarrierError as exc:
-            raise SolverError(what, "numerical_error", f"barrier method: {exc}") from None
-        for k, (Fk, Lk, _g2, _done) in out.items():
-            F[k], L[k] = Fk, Lk
-        bound = max(g2 for _, _, g2, _ in out.values())
-        status = OPTIMAL if all(d for *_, d in out.values()) else OPTIMAL_INACCURATE
-        return (F, L, float(np.sqrt(max(bound, 0.0))),
-                SolveInfo(what, status, time.perf_counter() - t0, "barrier"))
     if executor is not None and len(active) > 1:
         n = min(executor._max_workers, len(active))
         chunks = [active[i::n] for i in range(n)]
-        args = [(plant, E1k, E2k, P, c, mu, backend, options, what, settings) for c in chunks]
+        args = [(prob, c, mu, backend, options, what, settings) for c in chunks]
         try:
             solved = {k: out for part in executor.map(_problem1_chunk, args) for k, out in part}
         except (BrokenProcessPool, RuntimeError, OSError):
             solved = None           # a pool that cannot run: solve here instead
     if solved is None:
-        solved = dict(_problem1_chunk((plant, E1k, E2k, P, active, mu, backend, options,
-                                       what, settings)))
+        solved = dict(_problem1_chunk((prob, active, mu, backend, options, what, settings)))
+    return _gathered(prob, active, solved, what)
+
+
+def _joint(prob: Problem1, backend: str, what: str, options, settings: Settings):
+    """The paper's literal Problem 1: one SDP with the common γ²."""
+    plant = prob.plant
+    M, N_d, m, q = plant.M, plant.N_d, plant.m, plant.q
+    F, L = np.zeros((M, m, N_d)), np.zeros((M, N_d, q))
+    mu = prob.mu(settings.margin_rel)
+    be = make_backend(backend, options, settings)
+    g = be.scalar_var()
+    handles = [problem1_block(be, plant, prob.E1k, prob.E2k, prob.P, k, mu, g) for k in range(M)]
+    be.minimize(g)
+    info = solve_once(be, what, allow_inaccurate=True)
+    for k, (Fv, Lv) in enumerate(handles):
+        _put(be, F, L, plant, k, Fv, Lv)
+    return F, L, float(np.sqrt(max(scalar(be, g), 0.0))), info
+
+
+def _by_barrier(prob: Problem1, active: list[int], what: str, cache, settings: Settings):
+    """Every active block at once by the batched barrier method, from the old gains;
+    SolverError when it fails."""
+    plant = prob.plant
+    F = np.zeros((plant.M, plant.m, plant.N_d))
+    L = np.zeros((plant.M, plant.N_d, plant.q))
+    t0 = time.perf_counter()
+    try:
+        st = None if cache is None else cache.get(("problem1", tuple(active)))
+        if st is None:
+            st = Problem1Structure(plant, active)
+            if cache is not None:
+                cache[("problem1", tuple(active))] = st
+        out = problem1_barrier(prob, active, structure=st, settings=settings)
+    except barrier.BarrierError as exc:
+        raise SolverError(what, "numerical_error", f"barrier method: {exc}") from None
+    for k, (Fk, Lk, _g2, _done) in out.items():
+        F[k], L[k] = Fk, Lk
+    bound = max(g2 for _, _, g2, _ in out.values())
+    status = OPTIMAL if all(d for *_, d in out.values()) else OPTIMAL_INACCURATE
+    return (F, L, float(np.sqrt(max(bound, 0.0))),
+            SolveInfo(what, status, time.perf_counter() - t0, "barrier"))
+
+
+def _gathered(prob: Problem1, active: list[int], solved: dict, what: str):
+    """The blocks' solutions into F, L; a failed block keeps its old gains (status
+    ``optimal_inaccurate``), or raises SolverError without them."""
+    plant = prob.plant
+    F = np.zeros((plant.M, plant.m, plant.N_d))
+    L = np.zeros((plant.M, plant.N_d, plant.q))
+    worst, bound, t_solve, failed = OPTIMAL, 0.0, 0.0, []
     for k in active:
         try:
             out = solved[k]
@@ -167,10 +190,10 @@ def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray
                 raise out
             Fk, Lk, g2, info = out
         except SolverError as exc:
-            if F_old is None or L_old is None:
+            if not prob.has_old_gains:
                 raise SolverError(what, exc.status, f"block k = {k}") from None
             failed.append(k)
-            F[k], L[k] = F_old[k], L_old[k]
+            F[k], L[k] = prob.F_old[k], prob.L_old[k]
             worst = OPTIMAL_INACCURATE
             continue
         F[k], L[k] = Fk, Lk
@@ -185,21 +208,22 @@ def problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.ndarray
 
 def _problem1_chunk(args):
     """Problem 1 blocks ``ks`` (one task of a process pool): [(k, result or SolverError)]."""
-    plant, E1k, E2k, P, ks, mu, backend, options, what, settings = args
+    prob, ks, mu, backend, options, what, settings = args
     out = []
     for k in ks:
         try:
-            out.append((k, _problem1_solve_block(plant, E1k, E2k, P, k, mu, backend, options,
-                                                 what, settings)))
+            out.append((k, _problem1_solve_block(prob, k, mu, backend, options, what,
+                                                 settings)))
         except SolverError as exc:
             out.append((k, exc))
     return out
 
 
-def _problem1_solve_block(plant, E1k, E2k, P, k, mu, backend, options, what,
+def _problem1_solve_block(prob: Problem1, k: int, mu: float, backend: str, options, what: str,
                           settings: Settings = DEFAULTS):
     """(F_k, L_k, γ_k², info) of block k alone; with Clarabel from the numpy assembly
     (:func:`problem1_conic`, retried with ``settings.block_retry``), else via the backend."""
+    plant, E1k, E2k, P = prob.plant, prob.E1k, prob.E2k, prob.P
     N, m, q = plant.N_d, plant.m, plant.q
     Fk, Lk = np.zeros((m, N)), np.zeros((N, q))
     ta, sa = np.flatnonzero(plant.T[k]), np.flatnonzero(plant.S[k])
@@ -244,7 +268,7 @@ def cyclic_problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.
                     gamma_ref: float, backend: str = "clarabel", what: str = "cyclic Problem 1",
                     options: dict | None = None, settings: Settings = DEFAULTS):
     """The paper's Problem 1 (eq. 51) in cyclic form: for the fixed full P̃ of
-    :func:`mrdesign.solvers.analysis.cyclic_analysis_lmi` (on the paper's [x̃; ẽ] state),
+    :func:`mrdesign.methods.analysis.cyclic_analysis_lmi` (on the paper's [x̃; ẽ] state),
     minimise γ² over the structured F_k, L_k (:func:`mrdesign.lmi.cyclic.cyclic_problem1_expr`).
     Returns (F, L, γ bound, info)."""
     mu = margin_for(gamma_ref, settings.margin_rel)

@@ -1,8 +1,8 @@
 """The analysis LMI of a large stable loop by a homogeneous self-dual interior-point method with
 a structured Newton system.
 
-The reduced analysis LMI (:func:`mrdesign.solvers.analysis.analysis_lmi` with ``stable=True``; docs/method.md §5,
-no P_k ≽ μI cones) is, with y = (P_0, ..., P_{M-1}, γ²) and W_k = [Acl_k Bcl_k],
+The reduced analysis LMI (:class:`mrdesign.lmi.analysis.AnalysisLMI`, docs/method.md §5, no
+P_k ≽ μI cones) is, with y = (P_0, ..., P_{M-1}, γ²) and W_k = [Acl_k Bcl_k],
 
     minimise γ²  s.t.  Z_k(y) = -E_k'E_k - μI - W_k'P_{k+1}W_k + [P_k 0; 0 0] + γ²Jγ ≽ 0
 
@@ -42,10 +42,11 @@ from contextlib import nullcontext
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from mrdesign.linalg.blas import blas_threads, scipy_linalg
+from mrdesign.lmi.analysis import AnalysisLMI, tr_sym
 from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.solvers import ckernel, hsd
-from mrdesign.solvers.blas import blas_threads, scipy_linalg
-from mrdesign.plant.lyapunov import periodic_lyapunov
+
 
 def min_states(settings: Settings = DEFAULTS) -> int:
     """The least N for which the structured method is tried: ``settings.ipm_c_min_states``
@@ -58,13 +59,6 @@ def min_states(settings: Settings = DEFAULTS) -> int:
 
 class StructuredError(RuntimeError):
     """The structured method could not solve this problem (the caller uses Clarabel)."""
-
-
-def _pairs(n: int):
-    """(a, b, w) of the upper-triangle basis E_ab = e_a e_b' + e_b e_a' (a < b), e_a e_a'
-    (a = b), in np.triu_indices order; w = 1/2 on the diagonal, 1 off it."""
-    a, b = np.triu_indices(n)
-    return a, b, np.where(a == b, 0.5, 1.0)
 
 
 def _kron_sym(X: np.ndarray, pairs) -> np.ndarray:
@@ -81,77 +75,23 @@ def _kron_sym(X: np.ndarray, pairs) -> np.ndarray:
     return K
 
 
-def _tr_sym(Y: np.ndarray, pairs) -> np.ndarray:
-    """tr(E_p Y) for symmetric Y, batched: Y_ab + Y_ba."""
-    a, b, w = pairs
-    return 2.0 * w * Y[:, a, b]
-
-
-class AnalysisLMI:
-    """The blocks Z_k(y) = C_k + 𝒜_k*(y) above; y = [P_0 (upper triangle), ..., γ²]."""
-
-    def __init__(self, Acl, Bcl, E1k, E2k, mu: float, margin: np.ndarray | None = None):
-        """``margin`` (M, s, s), symmetric positive definite: -(A)_k ≽ μ·margin_k instead of
-        μI (the LMI in congruence-scaled coordinates, :func:`mrdesign.lmi.analysis.congruence`)."""
-        M, N, _ = Acl.shape
-        self.W = np.concatenate([Acl, Bcl], axis=2)
-        self.Wt = np.swapaxes(self.W, 1, 2)
-        s = self.W.shape[2]
-        E = np.concatenate([E1k, E2k], axis=2)
-        self.C = -(np.swapaxes(E, 1, 2) @ E) - mu * (np.eye(s) if margin is None else margin)
-        self.M, self.N, self.s = M, N, s
-        self.pairs = _pairs(N)
-        self.npar = len(self.pairs[0])
-        self.nv = M * self.npar + 1
-        self.nxt = (np.arange(M) + 1) % M
-        self.prv = (np.arange(M) - 1) % M
-
-    def unpack(self, y):
-        a, b, _ = self.pairs
-        P = np.zeros((self.M, self.N, self.N))
-        v = y[:-1].reshape(self.M, self.npar)
-        P[:, a, b] = v
-        P[:, b, a] = v
-        return P, float(y[-1])
-
-    def pack(self, P, g2: float) -> np.ndarray:
-        """y of P (M, N, N) and γ² (the inverse of :meth:`unpack`)."""
-        a, b, _ = self.pairs
-        return np.concatenate([P[:, a, b].ravel(), [float(g2)]])
-
-    def adj(self, y):
-        """𝒜*(y) = Σ y_i A_i (the linear part of Z)."""
-        P, g2 = self.unpack(y)
-        N = self.N
-        Z = -(self.Wt @ P[self.nxt] @ self.W)
-        Z[:, :N, :N] += P
-        idx = np.arange(N, self.s)
-        Z[:, idx, idx] += g2
-        return Z
-
-    def op(self, X):
-        """𝒜(X)_i = Σ_k <A_i, X_k> (X symmetric)."""
-        N, pairs = self.N, self.pairs
-        WXW = self.W @ X @ self.Wt
-        vP = -_tr_sym(WXW, pairs)[self.prv] + _tr_sym(X[:, :N, :N], pairs)
-        return np.concatenate([vP.ravel(), [np.einsum("kii->", X[:, N:, N:])]])
-
-    def schur(self, U, ridge: float = DEFAULTS.ipm_ridge):
-        """r -> H⁻¹r for H_ij = Σ_k tr(A_i U_k A_j U_k), U_k symmetric positive definite."""
-        N, pairs = self.N, self.pairs
-        WU = self.W @ U
-        R = WU @ self.Wt                              # W U W'
-        X = WU[:, :, :N]                              # W U J1'
-        Zg = WU[:, :, N:]                             # W U Jγ'
-        Ug1 = U[:, :N, N:]
-        Ugg = U[:, N:, N:]
-        D = _kron_sym(R, pairs)[self.prv] + _kron_sym(U[:, :N, :N], pairs)
-        OT = _kron_sym(np.swapaxes(X, 1, 2), pairs)   # -(rows P_{k+1}, columns P_k)'
-        OT *= -1.0
-        hg = (-_tr_sym(Zg @ np.swapaxes(Zg, 1, 2), pairs)[self.prv]
-              + _tr_sym(Ug1 @ np.swapaxes(Ug1, 1, 2), pairs))
-        hgg = float(np.einsum("kij,kij->", Ugg, Ugg))
-        return BlockCyclic(D, OT, hg.reshape(-1), hgg, ridge).solve
+def schur(lmi: AnalysisLMI, U, ridge: float):
+    """r -> H⁻¹r for H_ij = Σ_k tr(A_i U_k A_j U_k) of the LMI's operator, U_k symmetric
+    positive definite (the Newton system of the structured method)."""
+    N, pairs = lmi.N, lmi.pairs
+    WU = lmi.W @ U
+    R = WU @ lmi.Wt                              # W U W'
+    X = WU[:, :, :N]                              # W U J1'
+    Zg = WU[:, :, N:]                             # W U Jγ'
+    Ug1 = U[:, :N, N:]
+    Ugg = U[:, N:, N:]
+    D = _kron_sym(R, pairs)[lmi.prv] + _kron_sym(U[:, :N, :N], pairs)
+    OT = _kron_sym(np.swapaxes(X, 1, 2), pairs)   # -(rows P_{k+1}, columns P_k)'
+    OT *= -1.0
+    hg = (-tr_sym(Zg @ np.swapaxes(Zg, 1, 2), pairs)[lmi.prv]
+          + tr_sym(Ug1 @ np.swapaxes(Ug1, 1, 2), pairs))
+    hgg = float(np.einsum("kij,kij->", Ugg, Ugg))
+    return BlockCyclic(D, OT, hg.reshape(-1), hgg, ridge).solve
 
 
 class BlockCyclic:
@@ -263,132 +203,6 @@ class BlockCyclic:
         return np.concatenate([x1 * self.d.reshape(-1), [x2 * self.dg]])
 
 
-def _lyapunov_direction(lmi: AnalysisLMI, settings: Settings = DEFAULTS) -> np.ndarray | None:
-    """P0_k = Acl_k'P0_{k+1}Acl_k + I (:func:`mrdesign.plant.lyapunov.periodic_lyapunov`), or None
-    when the loop is not stable enough for it to exist in floating point."""
-    try:
-        P0 = periodic_lyapunov(lmi.W[:, :, :lmi.N], settings)
-    except (np.linalg.LinAlgError, ValueError):
-        return None
-    return P0 if np.all(np.isfinite(P0)) else None
-
-
-def restore_margin(lmi: AnalysisLMI, y: np.ndarray,
-                   settings: Settings = DEFAULTS) -> np.ndarray | None:
-    """y moved into the LMI's set if a solver's point is outside it, as its feasibility
-    tolerance allows by more than the margin μ (Clarabel's at 1e-8 by a median 35 μ on the
-    paper's analyses; this method's primal residual, ``settings.hsd_ptol``): y + t y0
-    with y0 an interior direction (𝒜*(y0) ≻ 0: P0_k = Acl_k'P0_{k+1}Acl_k + I,
-    :func:`mrdesign.plant.lyapunov.periodic_lyapunov`, the loop being stable, and γ0² large enough)
-    and the least t that makes every Z_k ≽ 0. On `m60-n6` t ~ 1e-6, so P and γ² move by about
-    1e-10 relative. None when there is no interior direction (the loop is not stable)."""
-    zmin = np.linalg.eigvalsh(lmi.C + lmi.adj(y))[:, 0].min()
-    if zmin >= 0:
-        return y
-    N = lmi.N
-    P = _lyapunov_direction(lmi, settings)
-    if P is None:
-        return None
-    a, b, _ = lmi.pairs
-    y0 = np.concatenate([P[:, a, b].ravel(), [1.0]])
-    Z0 = lmi.adj(y0)
-    Z0[:, N:, N:] -= np.eye(lmi.s - N)           # 𝒜*(y0) without its γ² part
-    # the least γ0² with 𝒜*(y0) ≽ I/2 (Schur complement on the state block, which is I)
-    Y = Z0[:, :N, N:]
-    g0 = float(np.linalg.eigvalsh(np.swapaxes(Y, 1, 2) @ Y * 2.0 - Z0[:, N:, N:])[:, -1].max())
-    y0[-1] = max(g0, 0.0) + 1.0
-    lam = float(np.linalg.eigvalsh(lmi.adj(y0))[:, 0].min())
-    if not lam > 0:
-        return None
-    y = y + (-zmin / lam) * (1.0 + 1e-6) * y0
-    # that γ² is a bound (the paper: 1.8e-5 above the norm, median); the least γ² of the
-    # moved P is the largest eigenvalue of the blocks' Schur complements (the state blocks
-    # are now positive definite): 7e-7 above it
-    tight = _least_gamma2(lmi, y)
-    if tight is not None and tight < y[-1]:
-        yt = y.copy()
-        yt[-1] = tight
-        if np.linalg.eigvalsh(lmi.C + lmi.adj(yt))[:, 0].min() >= 0:
-            return yt
-    return y
-
-
-def restore_state_blocks(lmi: AnalysisLMI, y: np.ndarray,
-                         settings: Settings = DEFAULTS) -> np.ndarray | None:
-    """y moved into the LMI's set by the least γ² over P + t·P0 (P0 the periodic Lyapunov
-    direction of :func:`restore_margin`, whose 𝒜* has the identity as its state blocks), for
-    t from t0, the least t that makes every state block of Z positive definite. For a fixed P
-    the least γ² is exact (:func:`_least_gamma2`), and it is convex in t (the least γ² of a
-    convex LMI along a line), so t is found on a log grid above t0 (in units of the state
-    blocks' violation, ``settings.ipm_state_grid``) and refined by golden section
-    (``ipm_golden_steps``). :func:`restore_margin` moves by the violation of the whole of Z and lowers γ²
-    after: where P is ill-conditioned that violation is in the coupling, which γ² alone can
-    absorb, and its move of P costs γ far more (`paper-output`, congruence-scaled: median
-    1.5e-5 above the norm against 3.7e-5). None if no t gives a point that
-    passes Z ≽ 0 (with γ² raised by up to 1e-8 relative for rounding) or y has no
-    interior direction."""
-    N = lmi.N
-    P, _ = lmi.unpack(y)
-    ms = float(np.linalg.eigvalsh((lmi.C + lmi.adj(y))[:, :N, :N])[:, 0].min())
-    P0 = _lyapunov_direction(lmi, settings)
-    if P0 is None:
-        return None
-
-    def f(t):
-        g2 = _least_gamma2(lmi, lmi.pack(P + t * P0, 0.0))
-        return np.inf if g2 is None else g2
-
-    t0 = max(-ms, 0.0)
-    ts = t0 + max(abs(ms), 1e-12) * np.logspace(*settings.ipm_state_grid)
-    vals = np.array([f(t) for t in ts])
-    j = int(np.argmin(vals))
-    best_g2, best_t = float(vals[j]), float(ts[j])
-    lo, hi = ts[max(j - 1, 0)], ts[min(j + 1, len(ts) - 1)]
-    for _ in range(settings.ipm_golden_steps):
-        a, b = lo + 0.382 * (hi - lo), lo + 0.618 * (hi - lo)
-        if f(a) < f(b):
-            hi = b
-        else:
-            lo = a
-    for t in ((0.5 * (lo + hi), 0.0) if ms > 0 else (0.5 * (lo + hi),)):
-        ft = f(t)
-        if ft < best_g2:
-            best_g2, best_t = ft, t
-    if not np.isfinite(best_g2):
-        return None
-    return inside(lmi, lmi.pack(P + best_t * P0, best_g2))
-
-
-def inside(lmi: AnalysisLMI, y: np.ndarray) -> np.ndarray | None:
-    """y if every Z_k ≽ 0 there, else y with γ² raised by 1e-12 ... 1e-8 relative if that
-    is enough (rounding), else None."""
-    if y is None:
-        return None
-    for bump in (0.0, 1e-12, 1e-10, 1e-8):
-        yb = y.copy()
-        yb[-1] *= 1.0 + bump
-        if np.linalg.eigvalsh(lmi.C + lmi.adj(yb))[:, 0].min() >= 0:
-            return yb
-    return None
-
-
-def _least_gamma2(lmi: AnalysisLMI, y: np.ndarray) -> float | None:
-    """The least γ² with every Z_k ≽ 0 at y's P, by the Schur complement on the state block
-    (positive definite there): max_k λ_max(Z_sγ'Z_ss⁻¹Z_sγ - Z_γγ) at γ² = 0, with a relative
-    1e-12 for rounding. None if a state block is not positive definite."""
-    N = lmi.N
-    Z = lmi.C + lmi.adj(np.concatenate([y[:-1], [0.0]]))
-    Zss, Zsg = Z[:, :N, :N], Z[:, :N, N:]
-    try:
-        Ls = np.linalg.cholesky(Zss)
-    except np.linalg.LinAlgError:
-        return None
-    X = np.linalg.solve(Ls, Zsg)
-    S = np.swapaxes(X, 1, 2) @ X - Z[:, N:, N:]
-    g2 = float(np.linalg.eigvalsh((S + np.swapaxes(S, 1, 2)) / 2)[:, -1].max())
-    return g2 + 1e-12 * abs(g2)
-
-
 def noise_scale(gamma_ref: float) -> float:
     """The power of 2 nearest 1/γ_ref (1 for γ_ref ≤ 1): the noise scaling of
     :func:`analysis` for a loop whose lifted norm is γ_ref."""
@@ -397,53 +211,47 @@ def noise_scale(gamma_ref: float) -> float:
     return float(2.0 ** -np.round(np.log2(gamma_ref)))
 
 
-def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, mu: float,
-             settings: Settings = DEFAULTS, scale: float = 1.0,
-             margin: np.ndarray | None = None):
-    """min γ² s.t. the reduced analysis LMI with margin μ: (γ², P (M, N, N), iterations,
-    seconds, the minimum eigenvalue of the blocks Z_k at the returned point, ≥ 0). Raises
-    :class:`StructuredError` when the method fails. It starts from its default point: a warm
-    start from the previous analysis is faster but gives Algorithm 1 a worse P.
+def analysis(lmi: AnalysisLMI, settings: Settings = DEFAULTS, scale: float = 1.0):
+    """min γ² s.t. the reduced analysis LMI ``lmi`` (its margin μ, and μ·margin_k when it is
+    in congruence coordinates): (γ², P (M, N, N), iterations, seconds, the minimum eigenvalue
+    of the blocks Z_k at the returned point, ≥ 0). Raises :class:`StructuredError` when the
+    method fails. It starts from its default point: a warm start from the previous analysis is
+    faster but gives Algorithm 1 a worse P.
 
     ``scale`` s (a power of 2, :func:`noise_scale`) solves the LMI with the noise inputs
     scaled by s: the congruence diag(I, sI) of every block, the same set of P with γ_s = sγ
     (the margin becomes μ diag(I, s²I): the same constraint), so that a loop with γ ~ 100
     is solved with γ_s² ≈ 1 beside P's entries instead of 1e4; the map back γ² = γ_s²/s²
-    is exact. ``margin`` (M, s, s): the blocks' margin μ·margin_k instead of μI
-    (:class:`AnalysisLMI`; the congruence-scaled form of the LMI).
+    is exact.
 
     A loop of period M < 3 (whose Schur complement has no block-cyclic structure) is solved
     as the same loop of period rM ≥ 3, repeated: that problem has the same optimum (its
     solutions shifted by M are solutions, and so is their average, a solution of period M),
     and the average of its P over the r repeats is returned."""
-    M = Acl.shape[0]
+    M, margin, mu = lmi.M, lmi.margin, lmi.mu
     if M < 3:
         r = -(-3 // M)
-        g2, P, its, elapsed, _ = analysis(*(np.concatenate([X] * r)
-                                            for X in (Acl, Bcl, E1k, E2k)),
-                                          mu, settings, scale,
-                                          None if margin is None
-                                          else np.concatenate([margin] * r))
-        lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, mu, margin)
-        y = restore_margin(lmi, lmi.pack(P.reshape(r, M, *P.shape[1:]).mean(axis=0), g2),
-                           settings)
+        long = AnalysisLMI.of(lmi.loop.repeated(r), mu,
+                              None if margin is None else np.concatenate([margin] * r))
+        g2, P, its, elapsed, _ = analysis(long, settings, scale)
+        y = lmi.restore_margin(lmi.pack(P.reshape(r, M, *P.shape[1:]).mean(axis=0), g2),
+                               settings)
         if y is None:
             raise StructuredError("no interior direction to restore the margin along")
         P, g2 = lmi.unpack(y)
-        zmin = float(np.linalg.eigvalsh(lmi.C + lmi.adj(y))[:, 0].min())
-        return g2, P, its, elapsed, zmin
-    lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, mu, margin)
+        return g2, P, its, elapsed, lmi.zmin(y)
     sc = float(scale)
     solved = lmi
     if sc != 1.0:
         ms = np.array(np.broadcast_to(np.eye(lmi.s) if margin is None else margin,
                                       (lmi.M, lmi.s, lmi.s)))
         ms[:, lmi.N:, lmi.N:] *= sc * sc
+        Acl, Bcl, E1k, E2k = lmi.loop.arrays()
         solved = AnalysisLMI(Acl, Bcl * sc, E1k, E2k * sc, mu, ms)
 
     def kkt(r, rti):
         U = rti @ np.swapaxes(rti, 1, 2)
-        solve = solved.schur(U, settings.ipm_ridge)
+        solve = schur(solved, U, settings.ipm_ridge)
         rtiT = np.swapaxes(rti, 1, 2)
 
         def f(bx, bz):
@@ -485,9 +293,9 @@ def analysis(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray,
     if sc != 1.0:
         x = np.array(x, dtype=float)
         x[-1] /= sc * sc                                # γ² = γ_s² / s², exact (s = 2^j)
-    y = restore_margin(lmi, x, settings)
+    y = lmi.restore_margin(x, settings)
     if y is None:
         raise StructuredError("no interior direction to restore the margin along")
     P, g2 = lmi.unpack(y)
-    zmin = float(np.linalg.eigvalsh(lmi.C + lmi.adj(y))[:, 0].min())
+    zmin = lmi.zmin(y)
     return g2, P, its, elapsed, zmin

@@ -1,9 +1,9 @@
-"""mrdesign.solvers.sparse against dense numpy: the conversions and products the LMI builders use."""
+"""mrdesign.linalg.sparse against dense numpy: the conversions and products the LMI builders use."""
 
 import numpy as np
 import pytest
 
-from mrdesign.solvers.sparse import CSC, Coo
+from mrdesign.linalg.sparse import CSC, Coo
 
 
 def _random_triplets(rng, m, n, nnz, zeros=True):
@@ -132,7 +132,7 @@ def test_empty_products():
 def test_plan_builds_what_from_coo_builds():
     """CooPlan sorts the (row, col) pattern once; each build equals CSC.from_coo bit for bit,
     duplicates and values that happen to be zero included."""
-    from mrdesign.solvers.sparse import CooPlan
+    from mrdesign.linalg.sparse import CooPlan
 
     rng = np.random.default_rng(21)
     m, n = 17, 13
