@@ -76,20 +76,27 @@ def settings_page() -> str:
     lines = ["# Settings", "",
              "Every tolerance and heuristic of mrdesign is a field of "
              "`mrdesign.settings.Settings`,",
-             "a frozen dataclass; `mrdesign.settings.DEFAULTS` is what every function uses "
-             "unless given",
-             "another (`synthesize(spec, settings=replace(DEFAULTS, verify_budget_s=30.0))`). "
-             "This page is",
-             "generated from the class (`python docs/generate.py`).", "",
-             "| field | default | meaning |", "|---|---|---|"]
-    for name, default, doc in Settings.table():
-        value = dict(default) if isinstance(default, dict) else default
-        if isinstance(value, dict) and value and all(isinstance(v, tuple) for v in
-                                                      value.values()):
-            value = {k: [dict(o) for o in v] for k, v in value.items()}
-        elif isinstance(value, tuple) and value and isinstance(value[0], dict):
-            value = [dict(o) for o in value]
-        lines.append(_row(f"`{name}`", f"`{value!r}`", doc))
+             "a frozen dataclass of groups, one per stage; `mrdesign.settings.DEFAULTS` is "
+             "what every",
+             "function uses unless given another, made with `Settings.replace` "
+             "(`synthesize(spec,",
+             'settings=DEFAULTS.replace(verify={"budget_s": 30.0}))`). This page is generated '
+             "from the",
+             "class (`python docs/generate.py`)."]
+    table = Settings.table()
+    for group, gdoc in Settings.groups():
+        lines += ["", f"## `{group}`: {gdoc}", "", "| field | default | meaning |",
+                  "|---|---|---|"]
+        for name, default, doc in table:
+            if name.partition(".")[0] != group:
+                continue
+            value = dict(default) if isinstance(default, dict) else default
+            if isinstance(value, dict) and value and all(isinstance(v, tuple) for v in
+                                                          value.values()):
+                value = {k: [dict(o) for o in v] for k, v in value.items()}
+            elif isinstance(value, tuple) and value and isinstance(value[0], dict):
+                value = [dict(o) for o in value]
+            lines.append(_row(f"`{name}`", f"`{value!r}`", doc))
     return "\n".join(lines) + "\n"
 
 

@@ -294,7 +294,7 @@ def _start_bound(spec, settings: Settings = DEFAULTS):
     plant, _, E1k, E2k = plant_from_spec(spec)
     box: dict = {}
 
-    wanted = spec.design.starts > 1 and settings.bound_start
+    wanted = spec.design.starts > 1 and settings.starts.bound_start
 
     def solve():
         doc, r = bound_summary(plant, E1k, E2k, settings=settings)

@@ -124,7 +124,7 @@ def _run_dask(specs, rels, root, outdir, scheduler: str, on_result,
         raise BatchError("--executor dask needs dask.distributed: "
                          "pip install 'mrdesign[dask]'") from None
     try:
-        client = Client(scheduler, timeout=settings.dask_connect_timeout, set_as_default=False)
+        client = Client(scheduler, timeout=settings.numerics.dask_connect_timeout, set_as_default=False)
     except (OSError, TimeoutError, ValueError) as exc:
         raise BatchError(f"--scheduler {scheduler}: cannot connect to a Dask scheduler "
                          f"({type(exc).__name__}: {exc})") from None
@@ -155,7 +155,7 @@ def run_batch(folder: str | Path, outdir: str | Path, jobs: int | None = None,
 
     ``executor="local"`` runs ``jobs`` worker processes here; ``"dask"`` submits one task
     per spec to the Dask scheduler at ``scheduler`` (its workers must see the same files:
-    the specs and ``outdir``; it gives up after ``settings.dask_connect_timeout``)."""
+    the specs and ``outdir``; it gives up after ``settings.numerics.dask_connect_timeout``)."""
     if executor not in EXECUTORS:
         raise BatchError(f"--executor: expected one of {', '.join(EXECUTORS)}, got "
                          f"{executor!r}")

@@ -3,7 +3,7 @@ heuristic defined there and nowhere else (an AST scan of the package)."""
 
 import ast
 import pickle
-from dataclasses import FrozenInstanceError, fields, replace
+from dataclasses import FrozenInstanceError, fields
 from pathlib import Path
 
 import pytest
@@ -27,22 +27,41 @@ NOT_TUNING = {"EXECUTORS", "FORMATS", "SUFFIX", "NPZ_KEYS", "CONTROLLER_KEYS", "
 
 
 def test_every_field_has_a_doc_line_and_a_default():
+    """Every field of every group, by its dotted name; the groups are Settings' own fields."""
     table = Settings.table()
-    assert len(table) == len(fields(Settings)) > 50
+    groups = [g for g, _ in Settings.groups()]
+    assert groups == [f.name for f in fields(Settings)] and len(groups) >= 10
+    assert len(table) == sum(len(fields(getattr(DEFAULTS, g))) for g in groups) > 50
     for name, default, doc in table:
+        group, _, key = name.partition(".")
+        assert group in groups and getattr(getattr(DEFAULTS, group), key) == default, name
         assert doc and "\n" not in doc and default is not None, name
         assert Settings.doc(name) == doc
 
 
+def test_replace_by_group_and_its_errors():
+    """replace() changes the named fields of the named groups and nothing else; an unknown
+    group or field is refused."""
+    s = DEFAULTS.replace(hsd={"reltol": 1e-5}, verify={"budget_s": 3.0})
+    assert (s.hsd.reltol, s.verify.budget_s) == (1e-5, 3.0)
+    assert s.hsd.ptol == DEFAULTS.hsd.ptol and s.barrier == DEFAULTS.barrier
+    assert DEFAULTS.hsd.reltol == 1e-6
+    with pytest.raises(TypeError, match="no group 'hdd'"):
+        DEFAULTS.replace(hdd={"reltol": 1.0})
+    with pytest.raises(TypeError):
+        DEFAULTS.replace(hsd={"reltoll": 1.0})
+
+
 def test_settings_are_frozen_and_picklable():
     with pytest.raises(FrozenInstanceError):
-        DEFAULTS.margin_rel = 1.0
+        DEFAULTS.lmi.margin_rel = 1.0
     with pytest.raises(TypeError):
-        DEFAULTS.analysis_options["tol_gap_rel"] = 1.0
-    s = replace(DEFAULTS, barrier_max_steps=7)
+        DEFAULTS.clarabel.analysis_options["tol_gap_rel"] = 1.0
+    s = DEFAULTS.replace(barrier={"max_steps": 7})
     back = pickle.loads(pickle.dumps(s))          # worker processes get them
-    assert back == s and back.barrier_max_steps == 7 and isinstance(back.remedies[1], Options)
-    assert DEFAULTS.barrier_max_steps == 100      # replace() made a copy
+    assert back == s and back.barrier.max_steps == 7
+    assert isinstance(back.clarabel.remedies[1], Options)
+    assert DEFAULTS.barrier.max_steps == 100      # replace() made a copy
 
 
 def test_no_tuning_constant_outside_the_settings_module():
@@ -73,6 +92,7 @@ def test_the_settings_reach_the_design(paper_spec):
     from mrdesign.design.algorithm import synthesize
 
     r = synthesize(paper_spec, iterations=2,
-                   settings=replace(DEFAULTS, accept_rtol=-1.0, settled_rtol=-1.0))
+                   settings=DEFAULTS.replace(algorithm={"accept_rtol": -1.0,
+                                                        "settled_rtol": -1.0}))
     assert r.status == "stopped_early" and r.iterations == 0
     assert any(x.get("outcome") == "refused" for x in r.retries)

@@ -87,14 +87,14 @@ def certify(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, 
             P_hint: np.ndarray | None = None, deadline: float | None = None,
             settings: Settings = DEFAULTS) -> Certificate:
     """A certificate at the smallest γ_c = γ (1 + rtol), rtol in ``rtols`` (default
-    ``settings.certificate_rtols``), that the numpy check accepts. Never raises: an
+    ``settings.verify.certificate_rtols``), that the numpy check accepts. Never raises: an
     uncertifiable γ gives an invalid Certificate.
 
     ``P_hint`` (e.g. the P_k of the design's last analysis) comes first, in numpy: at each
     γ_c, as it is and moved inside the LMI along an interior direction (:func:`moved_inside`).
     When that verifies at the smallest rtol, no LMI is solved (the certificate LMI of a large
     loop costs minutes: n = 12 at M = 12, cones of 38x38); when it verifies at a larger one,
-    the centred certificate LMI is tried for the smaller rtols within ``settings.polish_s``
+    the centred certificate LMI is tried for the smaller rtols within ``settings.verify.polish_s``
     seconds (on large loops each takes tens of seconds, which would otherwise exhaust the
     whole verification budget).
     ``deadline`` (a time.perf_counter() value) bounds the LMI solves: none is started after
@@ -106,7 +106,7 @@ def certify(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, 
     T_k'T_k = Q_k the solution of Q_k = A_k'Q_{k+1}A_k + I (:func:`periodic_lyapunov`), which
     is a congruence of the same LMI. Every certificate is checked in the original coordinates.
     """
-    rtols = settings.certificate_rtols if rtols is None else rtols
+    rtols = settings.verify.certificate_rtols if rtols is None else rtols
     best = None                         # the numpy certificate from P_hint, smallest rtol
     if P_hint is not None:
         Q = None
@@ -128,7 +128,7 @@ def certify(Acl: np.ndarray, Bcl: np.ndarray, E1k: np.ndarray, E2k: np.ndarray, 
         if best is not None:
             if best.gamma <= float(gamma) * (1 + rtols[0]):
                 return best
-            polish = time.perf_counter() + settings.polish_s
+            polish = time.perf_counter() + settings.verify.polish_s
             deadline = polish if deadline is None else min(deadline, polish)
     cert = None
     T = None
@@ -174,8 +174,8 @@ def moved_inside(P: np.ndarray, Q: np.ndarray, gamma: float, Acl, Bcl, E1k, E2k,
     At γ > γ_LMI there is room: Q improves every state direction by εI at a cost of ε B'QB in
     the disturbance block, which γ² - γ_LMI² pays for. The largest eigenvalue of (A) is
     convex in ε (the matrix is affine in it), so a scan over ε = s·10^i (s = ‖P‖/‖Q‖, i from
-    ``settings.certificate_scan``) brackets its minimum and a golden-section search in log ε
-    (``settings.certificate_golden_steps``) refines it."""
+    ``settings.verify.certificate_scan``) brackets its minimum and a golden-section search in log ε
+    (``settings.verify.certificate_golden_steps``) refines it."""
     lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, 0.0)
     X0 = lmi.blocks(P, gamma)
     X1 = lmi.blocks(Q, gamma) - lmi.blocks(np.zeros_like(Q), gamma)
@@ -184,11 +184,11 @@ def moved_inside(P: np.ndarray, Q: np.ndarray, gamma: float, Acl, Bcl, E1k, E2k,
         return float(np.linalg.eigvalsh(X0 + np.exp(log_eps) * X1)[:, -1].max())
 
     s = np.log(max(float(np.abs(P).max()), 1e-300) / max(float(np.abs(Q).max()), 1e-300))
-    grid = s + np.log(10.0) * np.arange(*settings.certificate_scan, dtype=float)
+    grid = s + np.log(10.0) * np.arange(*settings.verify.certificate_scan, dtype=float)
     vals = [top(g) for g in grid]
     i = int(np.argmin(vals))
     x, fx = golden_section(top, grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)],
-                           settings.certificate_golden_steps)
+                           settings.verify.certificate_golden_steps)
     best = x if fx < vals[i] else grid[i]
     return check_certificate(P + np.exp(best) * Q, gamma, Acl, Bcl, E1k, E2k,
                              "analysis P, moved inside")
@@ -226,7 +226,7 @@ class Verification:
     certificate: Certificate
     stability: StabilityReport
     gamma_lmi: float | None = None
-    rtol: float = DEFAULTS.lifted_rtol
+    rtol: float = DEFAULTS.verify.lifted_rtol
 
     @property
     def relative_difference(self) -> float:
@@ -274,9 +274,9 @@ def verify(plant: DesignPlant, F: np.ndarray, L: np.ndarray, E1k: np.ndarray, E2
            settings: Settings = DEFAULTS) -> Verification:
     """Stability, the lifted norm with its peak check, and a certificate (see Verification;
     ``P_hint``, ``deadline``: see :func:`certify`). A design verifies when its certified γ is
-    within ``settings.lifted_rtol`` of the lifted norm: usually it is within 1e-5; degenerate
+    within ``settings.verify.lifted_rtol`` of the lifted norm: usually it is within 1e-5; degenerate
     LMIs, whose P is nearly singular, need up to 1e-3."""
-    rtol = settings.lifted_rtol
+    rtol = settings.verify.lifted_rtol
     Acl, Bcl = closed_loop(plant, F, L)
     stab = stability_report(plant, F, L)
     if not stab.stable:
@@ -285,7 +285,7 @@ def verify(plant: DesignPlant, F: np.ndarray, L: np.ndarray, E1k: np.ndarray, E2
         return Verification(float("inf"), float("nan"), bad, stab, gamma_lmi, rtol)
     Acl, Bcl, E1k, d = balanced_loop(Acl, Bcl, E1k, settings)
     lifted = lift(Acl, Bcl, E1k, E2k)
-    nu, omega = hinf_peak_ab13dd(*lifted, settings.hinf_rtol)
+    nu, omega = hinf_peak_ab13dd(*lifted, settings.hinf.rtol)
     if P_hint is not None:
         P_hint = P_hint * np.multiply.outer(d, d)      # into the balanced coordinates
     cert = _unscale_certificate(certify(Acl, Bcl, E1k, E2k, nu, backend, P_hint=P_hint,
@@ -390,9 +390,9 @@ def analyze_loop(Acl, Bcl, Ccl, Dcl, stab: StabilityReport, schedule: list[dict]
                  rtol: float | None = None, backend: str = "clarabel",
                  settings: Settings = DEFAULTS) -> AnalysisReport:
     """Every check of a periodic closed loop (Acl_k, Bcl_k, Ccl_k, Dcl_k) from d to z; the
-    certified γ must be within ``rtol`` (default ``settings.analyze_rtol``) of the lifted
+    certified γ must be within ``rtol`` (default ``settings.verify.analyze_rtol``) of the lifted
     norm."""
-    rtol = settings.analyze_rtol if rtol is None else rtol
+    rtol = settings.verify.analyze_rtol if rtol is None else rtol
     nan = float("nan")
     if not stab.stable:
         bad = Certificate(gamma=float("inf"), lmi_max_eigenvalue=float("inf"),
@@ -401,7 +401,7 @@ def analyze_loop(Acl, Bcl, Ccl, Dcl, stab: StabilityReport, schedule: list[dict]
                               rtol, schedule)
     Acl, Bcl, Ccl, d = balanced_loop(Acl, Bcl, Ccl, settings)
     lifted = lift(Acl, Bcl, Ccl, Dcl)
-    nu, omega = hinf_peak_ab13dd(*lifted, settings.hinf_rtol)
+    nu, omega = hinf_peak_ab13dd(*lifted, settings.hinf.rtol)
     try:
         g, P, info = analysis_lmi(Loop(Acl, Bcl, Ccl, Dcl), nu, backend=backend,
                                   allow_inaccurate=True, settings=settings)

@@ -28,7 +28,7 @@ def analyze(
                                             "stdout).")] = None,
     rtol: Annotated[float, typer.Option(
         help="Largest accepted relative difference between the LMI γ and the lifted H∞ "
-             "norm.", min=0.0)] = DEFAULTS.analyze_rtol,
+             "norm.", min=0.0)] = DEFAULTS.verify.analyze_rtol,
     quiet: Quiet = False,
 ) -> None:
     """Verify a design from its NPZ alone, independently of how it was made.

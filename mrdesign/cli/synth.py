@@ -102,7 +102,7 @@ def synth(
         if total == "auto":
             from mrdesign.settings import DEFAULTS
 
-            total = DEFAULTS.auto_max_iterations
+            total = DEFAULTS.algorithm.auto_max_iterations
         show = not quiet and not as_json and err.is_terminal
         seen: dict = {}
 

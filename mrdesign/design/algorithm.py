@@ -13,23 +13,23 @@ How each step is made trustworthy:
   status are kept alongside (``gamma_lmi_history``, ``solver_statuses``).
 * The analysis LMI is still solved every iteration: its P^i is what Problem 1 needs. A P from
   an inaccurate solve may be used, because Problem 1 only *proposes* gains: a proposal is
-  accepted only if its exact norm is not above γ_i by more than ``settings.accept_rtol``, which keeps
+  accepted only if its exact norm is not above γ_i by more than ``settings.algorithm.accept_rtol``, which keeps
   the history monotone up to that tolerance. A failed or refused Problem 1 is retried with other
   Clarabel settings, then with a well-centred P (the margin-maximising solution of (A) at
-  γ_i (1 + 1e-5)), then with SCS (``settings.fallback_backend``), last with another structured
+  γ_i (1 + 1e-5)), then with SCS (``settings.clarabel.fallback_backend``), last with another structured
   form's P (:meth:`mrdesign.design.run.Run.propose`); a failed analysis is retried with SCS. If nothing
   helps, the run ends with the best gains: ``converged`` when Problem 1 was solved and found
   nothing below γ for the analysis P, or when γ had stopped falling (by less than
-  ``settings.flat_rtol`` over ``settings.flat_window`` iterations); ``stopped_early`` otherwise.
+  ``settings.algorithm.flat_rtol`` over ``settings.algorithm.flat_window`` iterations); ``stopped_early`` otherwise.
   ``design.rtol`` stops it when γ decreases by less than that (status ``converged``);
-  ``design.iterations: auto`` when γ fell by less than ``settings.auto_rtol`` over
-  ``settings.auto_window`` iterations. Every retry and refusal is recorded in ``retries``.
+  ``design.iterations: auto`` when γ fell by less than ``settings.algorithm.auto_rtol`` over
+  ``settings.algorithm.auto_window`` iterations. Every retry and refusal is recorded in ``retries``.
 * An accepted proposal is extended by a line search along its step while the exact norm
   falls (:meth:`mrdesign.design.run.Run.extrapolate`); the extended gains are the iterate.
 * ``design.starts`` > 1 runs Algorithm 1 from several initial gains in parallel
   (:mod:`mrdesign.design.starts`, :func:`start_weights`) and keeps the best verified design;
-  the starts after the first stop when γ fell by less than ``settings.start_rtol`` over
-  ``settings.auto_window`` iterations (``settings.flat_starts``).
+  the starts after the first stop when γ fell by less than ``settings.starts.start_rtol`` over
+  ``settings.algorithm.auto_window`` iterations (``settings.starts.flat_starts``).
 * Problem 1's M blocks share no variable once P is fixed and are solved as M small SDPs
   (:func:`mrdesign.methods.problem1.problem1`), in worker processes for large problems
   (:func:`default_workers`).
@@ -65,7 +65,7 @@ def default_workers(M: int, N_d: int, fast: bool = False, settings: Settings = D
     in less time than a pool takes to start."""
     if fast:
         return 1
-    if M * N_d < settings.parallel_min_size:
+    if M * N_d < settings.algorithm.parallel_min_size:
         return 1
     return max(1, min(os.cpu_count() or 1, M))
 
@@ -89,7 +89,7 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
     (:mod:`mrdesign.design.starts`; Problem 1 then in each start's own process).
     ``bound()`` returns the optimality bound γ* once it is known (None before; computed
     beside the design by :func:`mrdesign.api.synthesize_with_bound`):
-    ``design.iterations: auto`` then also stops when γ is within ``settings.auto_gap`` of it
+    ``design.iterations: auto`` then also stops when γ is within ``settings.algorithm.auto_gap`` of it
     (start 0 only).
     ``bound_gains()`` gives start 1 the observer-based readings of the bound's controller
     once the bound is done (without it, start 1 solves the bound's SDP itself).

@@ -68,8 +68,8 @@ class BoundResult:
 def bound(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, direct: bool = False,
           backend: str = "clarabel", settings: Settings = DEFAULTS) -> BoundResult:
     """Solve the docs/method.md §10 SDP, recover the controller and check it by the lifted
-    norm, with each margin of ``settings.bound_margins`` in turn while the SDP solves to
-    optimality but its controller does not reach γ* within ``settings.bound_rtol``: the
+    norm, with each margin of ``settings.bound.margins`` in turn while the SDP solves to
+    optimality but its controller does not reach γ* within ``settings.bound.rtol``: the
     smallest margin gives the tightest γ*, a larger one a better-conditioned controller. The
     first reliable result (:meth:`BoundResult.reliable`), else the first one.
 
@@ -80,14 +80,14 @@ def bound(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, direct: bool = F
     from mrdesign.errors import SolverError
 
     first, error = None, None
-    for margin in settings.bound_margins:
+    for margin in settings.bound.margins:
         try:
             r = _bound(plant, E1k, E2k, direct, backend, margin, settings)
         except SolverError as exc:          # every remedy failed: the next margin
             error = error or exc
             continue
         first = first or r
-        if r.reliable(settings.bound_rtol):
+        if r.reliable(settings.bound.rtol):
             return r
         if r.info.status != "optimal":
             break
@@ -107,7 +107,7 @@ def _bound(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, direct: bool, b
     d = plant_scaling(plant, E1k)
     plant, E1k = scale_plant(plant, E1k, d)
     plant_data(plant, E1k, E2k)            # BoundNotApplicable before any solve
-    remedies = settings.bound_remedies if backend in CLARABEL_BACKENDS else None
+    remedies = settings.bound.remedies if backend in CLARABEL_BACKENDS else None
     be, handles, info = solve_with_remedies(
         lambda be: bound_lmi(be, plant, E1k, E2k, direct, margin), backend, {},
         "optimality bound SDP (docs/method.md §10)", allow_inaccurate=True, remedies=remedies,
@@ -179,7 +179,7 @@ def bound_summary(plant: DesignPlant, E1k, E2k, gamma: float | None = None,
                   settings: Settings = DEFAULTS) -> tuple[dict, BoundResult | None]:
     """The bound as plain data for reports: γ*, its check, and the gap γ/γ* when γ is given.
     γ* is reliable when the SDP solved to optimality and its recovered controller reaches it
-    within ``settings.bound_rtol``.
+    within ``settings.bound.rtol``.
 
     The best γ over periodic controllers of order N_d is at most the recovered controller's
     exact lifted norm (attained: an upper bound) and, up to the SDP's margin and tolerance, at
@@ -197,7 +197,7 @@ def bound_summary(plant: DesignPlant, E1k, E2k, gamma: float | None = None,
     except SolverError as exc:
         return {"applicable": True, "reliable": False, "reason": str(exc),
                 "gamma_bound": None, "gap": None}, None
-    rtol = settings.bound_rtol
+    rtol = settings.bound.rtol
     reliable = r.reliable(rtol)
     doc = {"applicable": True, **r.to_dict(), "reliable": reliable, "rtol": rtol,
            "gamma_sdp": r.gamma}

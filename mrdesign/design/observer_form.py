@@ -159,20 +159,20 @@ def _invariants(Acl: np.ndarray, S_ref: np.ndarray, Bc: np.ndarray, Cc: np.ndarr
 
 def observer_form(A, B, C, Ac, Bc, Cc, S_ref: np.ndarray, settings: Settings = DEFAULTS):
     """(S, exact): an S of the module docstring and whether it solves R = 0 to
-    ``settings.observer_form_rtol``; S_ref itself (exact False) when none is found. A, B, C
+    ``settings.starts.observer_form_rtol``; S_ref itself (exact False) when none is found. A, B, C
     the design plant's A_k, B_k, C_k (stacked), Ac, Bc, Cc the controller's, S_ref the
-    reference estimate. The first ``settings.observer_form_tries`` subspaces of
+    reference estimate. The first ``settings.starts.observer_form_tries`` subspaces of
     :func:`_invariants` are polished in turn, and the first exact one returned: the one with
     the smallest gains when the mode choices were enumerated. Newton's method runs when the
-    Jacobian has at most ``settings.observer_form_max_unknowns`` unknowns (M N_d²)."""
+    Jacobian has at most ``settings.starts.observer_form_max_unknowns`` unknowns (M N_d²)."""
     M, N, _ = A.shape
-    steps, rtol = settings.observer_form_newton, settings.observer_form_rtol
-    polish = M * N * N <= settings.observer_form_max_unknowns
+    steps, rtol = settings.starts.observer_form_newton, settings.starts.observer_form_rtol
+    polish = M * N * N <= settings.starts.observer_form_max_unknowns
     top = np.concatenate([A, B @ Cc], axis=2)
     bot = np.concatenate([Bc @ C, Ac], axis=2)
     Acl = np.concatenate([top, bot], axis=1)
-    candidates = _invariants(Acl, S_ref, Bc, Cc, settings.observer_form_choices)
-    candidates = candidates[:settings.observer_form_tries] + [S_ref]
+    candidates = _invariants(Acl, S_ref, Bc, Cc, settings.starts.observer_form_choices)
+    candidates = candidates[:settings.starts.observer_form_tries] + [S_ref]
     for S in candidates:
         if polish:
             S, ok = _newton(A, B, C, Ac, Bc, Cc, S, steps, rtol)

@@ -6,11 +6,11 @@ Problem 1's optimum is degenerate (a face of optimal gains, the old gains on its
 with Clarabel's default regularisation (1e-8) about two thirds of its solves on the paper's
 example end "AlmostSolved"; with 1e-7 none do, and asking for feasibility to 1e-7 (its gains
 are only a proposal, verified by the exact norm) saves 30 % of the solve
-(``Settings.problem1_options``). The solver tried last, when every attempt with the spec's own
-solver failed, is a first-order method (``Settings.fallback_backend``, SCS), robust where an
+(``Settings.clarabel.problem1_options``). The solver tried last, when every attempt with the spec's own
+solver failed, is a first-order method (``Settings.clarabel.fallback_backend``, SCS), robust where an
 interior-point method stalls; its less accurate answers are safe here, since Problem 1's gains
 are verified by the exact norm and the analysis P only feeds Problem 1. A Problem 1 solved to
-optimality whose proposal is refused but within ``settled_rtol`` of γ has converged for that P,
+optimality whose proposal is refused but within ``algorithm.settled_rtol`` of γ has converged for that P,
 and the other solvers of the same problem are not tried.
 """
 
@@ -53,7 +53,7 @@ class Run:
                                             "line search": Counter()}
         self.pool = None            # a process pool for Problem 1's blocks, or None
         #: consecutive analyses the structured method failed (Clarabel solved them); at
-        #: settings.structured_give_up it is no longer tried in this run
+        #: settings.algorithm.structured_give_up it is no longer tried in this run
         self.structured_failures = 0
         #: the form of the last structured analysis (analysis_lmi): the next tries it first
         self.structured_form: str | None = None
@@ -110,7 +110,7 @@ class Run:
                 backend=backend, what=f"cyclic analysis LMI, iteration {i}",
                 allow_inaccurate=True, options=options, settings=self.settings)
         hints = Hints(stable=self.fast and bool(np.isfinite(gamma_ref)),
-                      structured=self.structured_failures < self.settings.structured_give_up,
+                      structured=self.structured_failures < self.settings.algorithm.structured_give_up,
                       P_prev=self.last_P, structured_first=self.structured_form,
                       structured_only=quick, reuse=self.analysis_solver)
         return analysis_lmi(self.loop(F, L), gamma_ref, backend=backend,
@@ -123,11 +123,11 @@ class Run:
 
     def analysis(self, F, L, gamma_ref: float, i: int, quick: bool | str = False):
         """(γ_LMI, P) of the analysis LMI; an inaccurate solve is kept. A failed one is
-        retried with ``settings.fallback_backend``; if that fails too, SolverError.
+        retried with ``settings.clarabel.fallback_backend``; if that fails too, SolverError.
         ``quick``: when the structured method applies and its first form (``"all"``: each
         of its forms) fails, SolverError at once (no Clarabel, no fallback): the caller has
         another iterate to analyse."""
-        fallback = self.settings.fallback_backend
+        fallback = self.settings.clarabel.fallback_backend
         try:
             g, P, info = self._analysis(F, L, gamma_ref, i, self.be, quick=quick)
         except SolverError as exc:
@@ -138,7 +138,7 @@ class Run:
                       "status": exc.status}
             try:
                 g, P, info = self._analysis(F, L, gamma_ref, i, fallback,
-                                            self.settings.fallback_options)
+                                            self.settings.clarabel.fallback_options)
             except SolverError as exc2:
                 self.counts["analysis"][exc2.status] += 1
                 self.retries.append({**record, "outcome": f"failed, and with "
@@ -160,16 +160,16 @@ class Run:
         return g, P
 
     def centred_P(self, F, L, gamma: float):
-        """A well-centred P for the current gains at γ (1 + ``settings.centred_rtol``): the
+        """A well-centred P for the current gains at γ (1 + ``settings.algorithm.centred_rtol``): the
         maximiser of the eigenvalue margin of (A) (:func:`certificate_lmi`), or None, also
-        when its solve takes more than ``settings.centred_time_limit_s`` (the dense LMI of a
+        when its solve takes more than ``settings.algorithm.centred_time_limit_s`` (the dense LMI of a
         loop with 20 or more states can take minutes, and then often fails)."""
         if self.cyclic:
             return None
         try:
-            P, t, _ = certificate_lmi(self.loop(F, L), gamma * (1 + self.settings.centred_rtol),
+            P, t, _ = certificate_lmi(self.loop(F, L), gamma * (1 + self.settings.algorithm.centred_rtol),
                                       self.be,
-                                      time_limit=self.settings.centred_time_limit_s,
+                                      time_limit=self.settings.algorithm.centred_time_limit_s,
                                       settings=self.settings)
         except SolverError:
             return None
@@ -185,7 +185,7 @@ class Run:
         if self.cyclic or last is None or not last.structured:
             return None
         loop = self.loop(F, L)
-        for form in self.settings.other_forms:
+        for form in self.settings.algorithm.other_forms:
             if form == self.last_method:
                 continue
             try:
@@ -217,7 +217,7 @@ class Run:
 
     def extrapolate(self, F, L, Fn, Ln, gn: float, omega: float | None = None):
         """The line search beyond an accepted proposal: the gains F + t(Fn - F), L + t(Ln - L)
-        for t = 2, 4, ... (``settings.extrapolation_steps`` doublings at most) while their
+        for t = 2, 4, ... (``settings.algorithm.extrapolation_steps`` doublings at most) while their
         exact norm keeps falling. Problem 1's step stops where the analysis P stops
         certifying, which is often well short of where the norm stops falling; the structural
         zeros stay exact zeros (both gains have them). (F, L, γ) of the best.
@@ -229,7 +229,7 @@ class Run:
         best = (Fn, Ln, gn)
         self.unextended = None
         t = 1.0
-        for _ in range(self.settings.extrapolation_steps):
+        for _ in range(self.settings.algorithm.extrapolation_steps):
             t *= 2.0
             Ft, Lt = F + t * (Fn - F), L + t * (Ln - L)
             if (omega is not None and np.isfinite(omega)
@@ -239,7 +239,7 @@ class Run:
             if not gt < best[2]:
                 break
             best, omega = (Ft, Lt, gt), omega_t
-        if self.settings.extrapolation_steps:
+        if self.settings.algorithm.extrapolation_steps:
             self.methods["line search"]["extended" if best[2] < gn else "proposal"] += 1
         if best[2] < gn:
             self.unextended = (Fn, Ln, gn)
@@ -249,7 +249,7 @@ class Run:
         """Problem 1 with P^i: by the barrier method when enabled (``design.fast``), first
         from P^i, then from a centred P (:meth:`centred_P`); then, if those fail or are
         refused, by Clarabel with each of its settings, then with a centred P, then with
-        ``settings.fallback_backend``, which is for solves that fail: it is skipped when an
+        ``settings.clarabel.fallback_backend``, which is for solves that fail: it is skipped when an
         interior-point solve of the same P was refused only for not lowering γ (its less
         accurate answer would not do better); last, by the barrier method, from the analysis P
         of another form of the structured method (:meth:`other_form_P`), unless Problem 1
@@ -259,12 +259,12 @@ class Run:
         whether Problem 1 solved from the analysis P and found no decrease (Algorithm 1 has
         converged) rather than every solve failing or being refused."""
         s = self.settings
-        fallback = s.fallback_backend
-        ladder = s.problem1_options[self.be]
+        fallback = s.clarabel.fallback_backend
+        ladder = s.clarabel.problem1_options[self.be]
         attempts = [(self.be, o, "analysis", False) for o in ladder]
         attempts += [(self.be, o, "centred", False) for o in ladder[:2]]
         if self.be != fallback:
-            attempts.append((fallback, s.fallback_options, "centred", False))
+            attempts.append((fallback, s.clarabel.fallback_options, "centred", False))
         if self.barrier:
             # the barrier method first; when the analysis P does not certify the old gains
             # strictly (Clarabel's feasibility tolerance), it cannot start, and the centred P
@@ -306,13 +306,13 @@ class Run:
             gn, omega = self.peak(Fn, Ln)
             record.update(problem1_status=info.status,
                           gamma_proposed=gn if np.isfinite(gn) else None)
-            if gn <= gamma * (1 + s.accept_rtol):
+            if gn <= gamma * (1 + s.algorithm.accept_rtol):
                 if attempt:
                     self.retries.append({**record, "outcome": "accepted"})
                 self.methods["problem1"][info.method if backend == "clarabel" else backend] += 1
                 Fn, Ln, gn = self.extrapolate(F, L, Fn, Ln, gn, omega)
                 return Fn, Ln, gn, info.status
-            if info.status == OPTIMAL and gn <= gamma * (1 + s.settled_rtol):
+            if info.status == OPTIMAL and gn <= gamma * (1 + s.algorithm.settled_rtol):
                 settled.add(which)
                 self.retries.append({**record, "outcome": "refused, converged"})
                 continue

@@ -55,8 +55,8 @@ NO_HOOKS = Hooks()
 class Stopping:
     """When the iterations end, besides trouble: ``i_max`` iterations; ``rtol``
     (design.rtol) on one iteration's fall; ``auto`` (design.iterations: auto) also at
-    ``settings.auto_gap`` of the bound; ``flat`` (rtol, why) on the fall over
-    ``settings.auto_window`` iterations."""
+    ``settings.algorithm.auto_gap`` of the bound; ``flat`` (rtol, why) on the fall over
+    ``settings.algorithm.auto_window`` iterations."""
 
     i_max: int
     rtol: float = 0.0
@@ -97,12 +97,12 @@ class Trace:
 def start_weights(N_d: int, start: int, settings: Settings = DEFAULTS) -> np.ndarray:
     """The state weights of start j: ones for j = 0 (the initial gains of Theorems 5.2 and
     5.3 as the paper has them), else exp(σ z), z standard normal drawn from seed j, σ =
-    ``settings.start_spread``: the theorems weight every state with I, so other weights give
+    ``settings.starts.start_spread``: the theorems weight every state with I, so other weights give
     other initial gains, and Algorithm 1 another path to another local optimum."""
     if start == 0:
         return np.ones(N_d)
     z = np.random.default_rng(start).standard_normal(N_d)
-    return np.exp(settings.start_spread * z)
+    return np.exp(settings.starts.start_spread * z)
 
 
 def worker_init() -> None:
@@ -165,11 +165,11 @@ def _no_proposal(run: Run, i: int, gamma: float, history, settings: Settings):
     """(status, reason) when Problem 1 proposed nothing at iteration ``i``."""
     if run.converged:
         return "converged", (f"iteration {i}: Problem 1 finds no gains with γ below "
-                             f"{gamma:.6g} (relative {settings.settled_rtol:g}) for the "
+                             f"{gamma:.6g} (relative {settings.algorithm.settled_rtol:g}) for the "
                              f"analysis P: Algorithm 1 has converged")
-    w = settings.flat_window
+    w = settings.algorithm.flat_window
     fall = _fall(history, w)
-    if fall is not None and fall <= settings.flat_rtol:
+    if fall is not None and fall <= settings.algorithm.flat_rtol:
         return "converged", (f"iteration {i}: Problem 1 finds no gains with γ below "
                              f"{gamma:.6g}, and γ fell by {fall:.1e} (relative) over the last "
                              f"{w} iterations: Algorithm 1 has converged")
@@ -203,7 +203,7 @@ def _stopped(trace: Trace, stop: Stopping, hooks: Hooks, i: int, previous: float
              settings: Settings) -> str | None:
     """The reason the iterations end after iteration ``i + 1`` converged, or None."""
     gamma = trace.history[-1]
-    w = settings.auto_window
+    w = settings.algorithm.auto_window
     fall = _fall(trace.history, w)
     if stop.flat is not None and fall is not None and fall <= stop.flat[0]:
         change = (f"γ fell by {fall:.1e} (relative)" if fall > 0 else
@@ -211,8 +211,8 @@ def _stopped(trace: Trace, stop: Stopping, hooks: Hooks, i: int, previous: float
                   "γ did not change")
         return f"{change} over the last {w} iterations, below {stop.flat[0]:g} ({stop.flat[1]})"
     gamma_star = hooks.bound() if stop.auto and hooks.bound is not None else None
-    if gamma_star is not None and gamma <= gamma_star * (1 + settings.auto_gap):
-        return (f"γ = {gamma:.6g} is within {settings.auto_gap:g} (relative) of the "
+    if gamma_star is not None and gamma <= gamma_star * (1 + settings.algorithm.auto_gap):
+        return (f"γ = {gamma:.6g} is within {settings.algorithm.auto_gap:g} (relative) of the "
                 f"optimality bound γ* = {gamma_star:.6g} (design.iterations: auto)")
     if stop.rtol > 0 and previous - gamma <= stop.rtol * previous:
         return (f"relative decrease of γ {((previous - gamma) / previous):.2e} at iteration "
@@ -251,14 +251,14 @@ def _iterate(run: Run, trace: Trace, stop: Stopping, hooks: Hooks, settings: Set
 def _stopping(spec, iterations, start: int, settings: Settings) -> Stopping:
     """The stopping rules of this start: the starts after the first run beside it and cost
     the design their wall time, so they stop when γ no longer falls by
-    ``settings.start_rtol``, within i_max (also with auto)."""
+    ``settings.starts.start_rtol``, within i_max (also with auto)."""
     i_max = spec.design.iterations if iterations is None else iterations
     auto = i_max == "auto"
     if auto:
-        i_max = settings.auto_max_iterations
-    flat = ((settings.start_rtol, "a start after the first")
-            if start > 0 and settings.flat_starts
-            else (settings.auto_rtol, "design.iterations: auto") if auto else None)
+        i_max = settings.algorithm.auto_max_iterations
+    flat = ((settings.starts.start_rtol, "a start after the first")
+            if start > 0 and settings.starts.flat_starts
+            else (settings.algorithm.auto_rtol, "design.iterations: auto") if auto else None)
     return Stopping(i_max=i_max, rtol=spec.design.rtol, auto=auto, flat=flat)
 
 
@@ -269,7 +269,7 @@ def _verified(run: Run, spec_plant, trace: Trace, status: str, reason: str, d, h
     1, 2, 4 ... back until one does (status ``stopped_early``). (F, L, P, verification,
     status, reason)."""
     plant, E1k, E2k = spec_plant
-    deadline = time.perf_counter() + settings.verify_budget_s
+    deadline = time.perf_counter() + settings.verify.budget_s
 
     def final(j):
         Fj, Lj = unscale_gains(trace.iterates[j][0], trace.iterates[j][1], d)
@@ -290,7 +290,7 @@ def _verified(run: Run, spec_plant, trace: Trace, status: str, reason: str, d, h
     why = (f"no certificate verifies within {ver.rtol:g} of the exact norm "
            f"{ver.lifted_hinf_norm:.6g} (certificate: {ver.certificate.status})")
     back, tries = 1, 0
-    while last - back >= 0 and tries < settings.fallback_tries:
+    while last - back >= 0 and tries < settings.algorithm.fallback_tries:
         tries += 1
         j = last - back
         if hooks.phase:
@@ -318,7 +318,7 @@ def _initial(run: Run, start: int, gains, d, settings: Settings):
     F, L = unscale_gains(F, L, w)
     gamma = run.norm(F, L)
     found = (F, L, gamma, None, None, "theorems")
-    if start == 1 and settings.bound_start:
+    if start == 1 and settings.starts.bound_start:
         found = _from_bound(run, d, gains, F, L, gamma, settings)
     return (*found, gamma_L, gamma_F)
 

@@ -73,7 +73,7 @@ def synthesize_starts(spec, *, iterations=None, backend=None, hooks: Hooks = NO_
     ctx = multiprocessing.get_context("spawn")
     pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=worker_init)
     t0 = time.perf_counter()
-    if not settings.bound_start:
+    if not settings.starts.bound_start:
         bound_gains = None
     futures = {j: pool.submit(_one, spec, iterations, backend, settings, j)
                for j in range(2 if bound_gains is not None else 1, starts)}

@@ -109,37 +109,35 @@ def one_blas_thread() -> threadpool_limits:
 
 def blas_threads(settings, blocks: int):
     """The BLAS threads of the structured analysis' Schur complement with ``blocks``
-    unknowns per block: ``settings.ipm_threads`` (0: the machine's cores) from
-    ``settings.ipm_threads_from`` unknowns on, else 1 (small blocks are faster on one).
+    unknowns per block: ``settings.structured.threads`` (0: the machine's cores) from
+    ``settings.structured.threads_from`` unknowns on, else 1 (small blocks are faster on one).
     One by default: with more, the rounding of the factorisation changes with the count,
     and with it the analysis' point on its optimal face and Algorithm 1's path, so a design
     would depend on the machine's cores and on what runs beside it."""
-    if blocks < settings.ipm_threads_from:
+    if blocks < settings.structured.threads_from:
         return 1
-    return max(1, settings.ipm_threads or os.cpu_count() or 1)
+    return max(1, settings.structured.threads or os.cpu_count() or 1)
 
 
 def shared_threads(settings, processes: int):
-    """``settings`` for one of ``processes`` designs running side by side: ``ipm_threads``
-    0 (the machine's cores) becomes the cores shared among them, and ``hsd_threads`` at most
+    """``settings`` for one of ``processes`` designs running side by side: ``structured.threads``
+    0 (the machine's cores) becomes the cores shared among them, and ``hsd.threads`` at most
     that share (the compiled analysis' two chains run in turn when the cores are taken)."""
-    from dataclasses import replace
 
     if processes <= 1:
         return settings
     share = max(1, (os.cpu_count() or 1) // processes)
-    return replace(settings, ipm_threads=settings.ipm_threads or share,
-                   hsd_threads=min(settings.hsd_threads, share))
+    return settings.replace(structured={"threads": settings.structured.threads or share}, hsd={"threads": min(settings.hsd.threads, share)})
 
 
 def chain_threads(settings, M: int, npar: int) -> int:
     """The threads of the compiled analysis' two-chain factorisation of a Schur complement
-    of M blocks of ``npar`` unknowns: ``settings.hsd_threads``, at most the machine's cores
-    and 2, when its work M·npar³ is at least ``settings.hsd_threads_from`` (below, a thread
+    of M blocks of ``npar`` unknowns: ``settings.hsd.threads``, at most the machine's cores
+    and 2, when its work M·npar³ is at least ``settings.hsd.threads_from`` (below, a thread
     costs about as much as its chain). The result is the same for every count."""
-    if M * float(npar) ** 3 < settings.hsd_threads_from:
+    if M * float(npar) ** 3 < settings.hsd.threads_from:
         return 1
-    return max(1, min(settings.hsd_threads, os.cpu_count() or 1, 2))
+    return max(1, min(settings.hsd.threads, os.cpu_count() or 1, 2))
 
 
 def single_blas_thread(fn):

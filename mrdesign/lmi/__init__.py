@@ -6,7 +6,7 @@ optimality bound's SDP (:mod:`.bound`). Each is written once, against a backend 
 layer that cvxpy also provides); no solver is chosen here, that is :mod:`mrdesign.solvers`.
 
 Strict LMIs do not exist in floating point: every ``≺ 0`` is imposed as ``≼ -μ·I`` and every
-``P ≻ 0`` as ``P ≽ μ·I``. The analysis and Problem 1 take μ = ``Settings.margin_rel`` ·
+``P ≻ 0`` as ``P ≽ μ·I``. The analysis and Problem 1 take μ = ``Settings.lmi.margin_rel`` ·
 max(1, γ_ref) with γ_ref the current estimate of γ (:func:`.blocks.margin_for`). The margin
 only keeps the problems strictly posed (the reported γ is certified separately); it moves the
 LMI optimum by roughly μ times the loop's state amplification, so it stays small and grows

@@ -284,7 +284,7 @@ class AnalysisLMI:
     def restore_margin(self, y: np.ndarray, settings: Settings = DEFAULTS) -> np.ndarray | None:
         """y moved into the set if a solver's point is outside it, as its feasibility
         tolerance allows by more than the margin μ (Clarabel's at 1e-8 by a median 35 μ on
-        the paper's analyses; the structured method's primal residual, ``hsd_ptol``): y + t y0
+        the paper's analyses; the structured method's primal residual, ``hsd.ptol``): y + t y0
         with y0 an interior direction (𝒜*(y0) ≻ 0: P0 of :meth:`lyapunov_direction`, γ0²
         large enough) and the least t that makes every Z_k ≽ 0, then the least γ² of the
         moved P (:meth:`least_gamma2`). None when there is no interior direction (the loop
@@ -307,7 +307,7 @@ class AnalysisLMI:
         lam = float(np.linalg.eigvalsh(self.adj(y0))[:, 0].min())
         if not lam > 0:
             return None
-        y = y + (-zmin / lam) * (1.0 + settings.restore_overshoot) * y0
+        y = y + (-zmin / lam) * (1.0 + settings.analysis.restore_overshoot) * y0
         # that γ² is a bound (the paper: 1.8e-5 above the norm, median); the least γ² of
         # the moved P is the largest eigenvalue of the blocks' Schur complements (the state
         # blocks are now positive definite): 7e-7 above it
@@ -326,7 +326,7 @@ class AnalysisLMI:
         of Z positive definite. For a fixed P the least γ² is exact (:meth:`least_gamma2`),
         and it is convex in t (the least γ² of a convex LMI along a line), so t is found on
         a log grid above t0 (in units of the state blocks' violation,
-        ``settings.ipm_state_grid``) and refined by golden section (``ipm_golden_steps``).
+        ``settings.structured.state_grid``) and refined by golden section (``structured.golden_steps``).
         :meth:`restore_margin` moves by the violation of the whole of Z and lowers γ² after:
         where P is ill-conditioned that violation is in the coupling, which γ² alone can
         absorb, and its move of P costs γ far more. None if no t gives a point that passes
@@ -344,12 +344,12 @@ class AnalysisLMI:
             return np.inf if g2 is None else g2
 
         t0 = max(-ms, 0.0)
-        ts = t0 + max(abs(ms), 1e-12) * np.logspace(*settings.ipm_state_grid)
+        ts = t0 + max(abs(ms), 1e-12) * np.logspace(*settings.structured.state_grid)
         vals = np.array([f(t) for t in ts])
         j = int(np.argmin(vals))
         best_g2, best_t = float(vals[j]), float(ts[j])
         lo, hi = ts[max(j - 1, 0)], ts[min(j + 1, len(ts) - 1)]
-        t, ft = golden_section(f, lo, hi, settings.ipm_golden_steps)
+        t, ft = golden_section(f, lo, hi, settings.structured.golden_steps)
         if ft < best_g2:
             best_g2, best_t = ft, t
         if ms > 0 and f(0.0) < best_g2:
@@ -378,7 +378,7 @@ class AnalysisLMI:
         return float(np.sqrt(max(g2, 0.0))), P
 
 
-def congruence(P: np.ndarray, floor: float = DEFAULTS.congruence_floor):
+def congruence(P: np.ndarray, floor: float = DEFAULTS.analysis.congruence_floor):
     """(T, T⁻¹) per step with T_k'P_kT_k = I, P_k's eigenvalues first raised to ``floor``
     times its largest (P may be a solver's point, slightly indefinite): T_k = V_k Λ_k^{-1/2}."""
     ev, V = np.linalg.eigh((P + np.swapaxes(P, 1, 2)) / 2)

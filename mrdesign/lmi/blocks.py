@@ -8,8 +8,8 @@ import numpy as np
 from mrdesign.settings import DEFAULTS
 
 
-def margin_for(gamma_ref: float, margin_rel: float = DEFAULTS.margin_rel) -> float:
-    """The margin μ = ``margin_rel`` · max(1, γ_ref) of the strict LMIs for a γ estimate
+def margin_for(gamma_ref: float, margin_rel: float = DEFAULTS.lmi.margin_rel) -> float:
+    """The margin μ = ``lmi.margin_rel`` · max(1, γ_ref) of the strict LMIs for a γ estimate
     (:mod:`mrdesign.lmi`)."""
     return margin_rel * max(1.0, float(gamma_ref))
 

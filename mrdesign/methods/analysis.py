@@ -1,15 +1,15 @@
 """How the analysis LMI (A) of Theorem 5.1 is solved: the structured method in its forms, the
 reduced and congruence-scaled Clarabel solves, the full problem last; the certificate LMI;
 the cyclic analysis. The LMI itself is :class:`mrdesign.lmi.analysis.AnalysisLMI`; this
-module only chooses solvers, coordinates and remedies, in the order of :func:`analysis_lmi`.
+module only chooses solvers, coordinates and clarabel.remedies, in the order of :func:`analysis_lmi`.
 
-The analysis asks Clarabel for γ² to 1e-7 relative (``Settings.analysis_options``), not its
+The analysis asks Clarabel for γ² to 1e-7 relative (``Settings.clarabel.analysis_options``), not its
 default 1e-8: at the optimum of an H∞ LMI strict complementarity typically fails, and Clarabel
 then stalls between 1e-8 and 1e-7 ("AlmostSolved") on about one solve in ten. The reduced
-analysis of a stable loop runs without iterative refinement (``fast_analysis_options``: 10 %
+analysis of a stable loop runs without iterative refinement (``clarabel.fast_analysis_options``: 10 %
 faster, the same γ to 2e-8 on the paper) and, so that one solver serves a whole run through
 Clarabel's ``update``, without chordal decomposition and with our equilibration
-(``reuse_options``); its point is then moved inside (A) with its margin
+(``clarabel.reuse_options``); its point is then moved inside (A) with its margin
 (:meth:`mrdesign.lmi.analysis.AnalysisLMI.restore_margin`), as Clarabel's feasibility
 tolerance leaves it outside by some μ."""
 
@@ -91,15 +91,15 @@ NO_HINTS = Hints()
 
 
 def _base_options(backend: str, options: dict | None, settings: Settings) -> dict:
-    """The analysis' solver options: ``settings.analysis_options`` for Clarabel's backends,
+    """The analysis' solver options: ``settings.clarabel.analysis_options`` for Clarabel's backends,
     then ``options``."""
-    base = settings.analysis_options if backend in CLARABEL_BACKENDS else {}
+    base = settings.clarabel.analysis_options if backend in CLARABEL_BACKENDS else {}
     return {**base, **(options or {})}
 
 
 def _keeps_margin(lmi: AnalysisLMI, P: np.ndarray, settings: Settings) -> bool:
-    """Every P_k ≽ μI, up to ``settings.p_margin_slack`` (relative) for rounding."""
-    return bool(np.linalg.eigvalsh(P)[:, 0].min() >= lmi.mu * (1 - settings.p_margin_slack))
+    """Every P_k ≽ μI, up to ``settings.analysis.p_margin_slack`` (relative) for rounding."""
+    return bool(np.linalg.eigvalsh(P)[:, 0].min() >= lmi.mu * (1 - settings.analysis.p_margin_slack))
 
 
 def reduced_analysis(lmi: AnalysisLMI, options: dict, reuse, trace_weight: float = 0.0,
@@ -119,9 +119,9 @@ def reduced_analysis(lmi: AnalysisLMI, options: dict, reuse, trace_weight: float
     As = CSC(A.shape, A.indptr, rows, vals * d[cols] * e[rows])
     qs = q * d
     qs = qs / max(float(np.abs(qs).max()), 1e-300)
-    status, x, t = solve_psd_conic(qs, As, b * e, sizes, {**options, **settings.reuse_options},
-                                   reuse=reuse, defaults=settings.clarabel_defaults)
-    return status, (None if x is None else x * d), t
+    sol = solve_psd_conic(qs, As, b * e, sizes, {**options, **settings.clarabel.reuse_options},
+                          reuse=reuse, defaults=settings.clarabel.defaults)
+    return sol.status, (None if sol.x is None else sol.x * d), sol.time
 
 
 def congruence_analysis(lmi: AnalysisLMI, P_ref: np.ndarray, options: dict,
@@ -134,16 +134,16 @@ def congruence_analysis(lmi: AnalysisLMI, P_ref: np.ndarray, options: dict,
     rounding of the map left it outside; the one with the lower γ is kept. (status, y = (P,
     γ²) packed, or None, time, the solver's P mapped back: the reference of another pass).
 
-    The objective is γ² + w Σ tr X_k, w = ``settings.congruence_trace`` γ_ref²/(M N): the
+    The objective is γ² + w Σ tr X_k, w = ``settings.analysis.congruence_trace`` γ_ref²/(M N): the
     optimum is a face with unbounded directions (modes the noise barely reaches), along which
     X drifts to 1e6 and the mapped-back P to 1e12 without it, beyond what double precision can
-    check; at X ≈ I the term is ``congruence_trace`` of γ².
+    check; at X ≈ I the term is ``analysis.congruence_trace`` of γ².
 
     For an ill-conditioned P (`paper-output`: eigenvalues from 1e-6 to 4e5) Clarabel's point
     in the original coordinates is outside (A) by far more than μ, and moving it inside along
     the identity-shaped direction costs γ 3e-3 to 700x relative; here a median 2e-5."""
-    scaled, _, Ti = lmi.congruent(P_ref, settings.congruence_floor)
-    w = settings.congruence_trace * max(1.0, float(gamma_ref)) ** 2 / (lmi.M * lmi.N)
+    scaled, _, Ti = lmi.congruent(P_ref, settings.analysis.congruence_floor)
+    w = settings.analysis.congruence_trace * max(1.0, float(gamma_ref)) ** 2 / (lmi.M * lmi.N)
     status, x, t = reduced_analysis(scaled, options, None, w, settings)
     if status != OPTIMAL or x is None or not np.all(np.isfinite(x)):
         return status, None, t, None
@@ -170,15 +170,16 @@ def _structured_congruence(lmi: AnalysisLMI, P_ref: np.ndarray, scale: float,
     """The structured method on the LMI in the coordinates of :meth:`AnalysisLMI.congruent`
     (P_ref) (as :func:`congruence_analysis` does for Clarabel), its P mapped back and moved
     inside in the original coordinates. (γ², P, seconds, min eigenvalue of the blocks there);
-    :class:`mrdesign.methods.structured.StructuredError` when it fails."""
-    scaled, _, Ti = lmi.congruent(P_ref, settings.congruence_floor)
+    SolverError when it fails."""
+    scaled, _, Ti = lmi.congruent(P_ref, settings.analysis.congruence_floor)
     g2, X, _, elapsed, _ = structured.analysis(scaled, settings, scale=scale)
     y0 = lmi.pack(AnalysisLMI.from_congruent(X, Ti), g2)
     y = lmi.inside(y0)
     if y is None:
         y = lmi.restore_state_blocks(y0, settings)
     if y is None:
-        raise structured.StructuredError("its point could not be moved inside the LMI")
+        raise SolverError(structured.WHAT, "numerical_error",
+                          "its point could not be moved inside the LMI")
     P, g2 = lmi.unpack(y)
     return g2, P, elapsed, lmi.zmin(y)
 
@@ -190,20 +191,20 @@ def _structured_forms(lmi: AnalysisLMI, gamma_ref: float, hints: Hints,
     congruence coordinates of the previous analysis' P (an ill-conditioned P: X_k near I
     there); in those of the periodic bounded-real Riccati solution."""
     A = AnalysisMethod
-    sc = structured.noise_scale(gamma_ref) if settings.ipm_noise_scaling else 1.0
+    sc = structured.noise_scale(gamma_ref) if settings.structured.noise_scaling else 1.0
     forms = [A.STRUCTURED]
     if sc != 1.0:
         forms.append(A.STRUCTURED_NOISE)
     P_prev = hints.P_prev
-    if P_prev is not None and P_prev.shape == (lmi.M, lmi.N, lmi.N) and settings.ipm_congruence:
+    if P_prev is not None and P_prev.shape == (lmi.M, lmi.N, lmi.N) and settings.structured.congruence:
         forms.append(A.STRUCTURED_CONGRUENCE)
-    if settings.ipm_riccati:
+    if settings.structured.riccati:
         forms.append(A.STRUCTURED_RICCATI)
     if hints.structured_first in forms:
         first = A(hints.structured_first)
         forms.remove(first)
         forms.insert(0, first)
-    if (settings.ipm_congruence_first and 0 < settings.hsd_single_from <= lmi.npar
+    if (settings.structured.congruence_first and 0 < settings.hsd.single_from <= lmi.npar
             and A.STRUCTURED_CONGRUENCE in forms):
         forms.remove(A.STRUCTURED_CONGRUENCE)
         forms.insert(0, A.STRUCTURED_CONGRUENCE)
@@ -221,7 +222,7 @@ def _structured_form(lmi: AnalysisLMI, form: AnalysisMethod, gamma_ref: float, s
     if form == A.STRUCTURED_RICCATI:
         Acl, Bcl, E1k, E2k = lmi.loop.arrays()
         P_ref = periodic_riccati(Acl, Bcl, E1k, E2k,
-                                 gamma_ref * (1 + settings.ipm_riccati_margin))
+                                 gamma_ref * (1 + settings.structured.riccati_margin))
         return _structured_congruence(lmi, P_ref, sc, settings)
     g2, P, _, elapsed, zmin = structured.analysis(
         lmi, settings, scale=sc if form == A.STRUCTURED_NOISE else 1.0)
@@ -231,27 +232,27 @@ def _structured_form(lmi: AnalysisLMI, form: AnalysisMethod, gamma_ref: float, s
 def _structured(lmi: AnalysisLMI, gamma_ref: float, hints: Hints, what: str,
                 settings: Settings):
     """The structured method's forms in turn (:func:`_structured_forms`): a form's point is
-    used when it is feasible (in numpy) and its γ within ``settings.structured_gamma_rtol``
-    of γ_ref; when no form's is, the best feasible one within ``structured_keep_rtol`` (where
+    used when it is feasible (in numpy) and its γ within ``settings.analysis.structured_gamma_rtol``
+    of γ_ref; when no form's is, the best feasible one within ``analysis.structured_keep_rtol`` (where
     the margin μ itself lifts the optimum: a loop with slow modes, whose states the noise
     drives far, adds μ|x|² to the norm). (γ, P, info), or None when every form failed;
     SolverError then when ``hints.structured_only``."""
     forms, sc = _structured_forms(lmi, gamma_ref, hints, settings)
     spent = 0.0
-    kept = None             # the best feasible point within structured_keep_rtol
+    kept = None             # the best feasible point within analysis.structured_keep_rtol
     for form in forms:
         try:
             g2, Pv, elapsed, zmin = _structured_form(lmi, form, gamma_ref, sc, hints.P_prev,
                                                      settings)
-        except (structured.StructuredError, np.linalg.LinAlgError):
+        except (SolverError, np.linalg.LinAlgError):
             continue
         spent += elapsed
         g = float(np.sqrt(max(g2, 0.0)))
         if zmin < -0.5 * lmi.mu or not _keeps_margin(lmi, Pv, settings):
             continue
-        if g <= gamma_ref * (1 + settings.structured_gamma_rtol):
+        if g <= gamma_ref * (1 + settings.analysis.structured_gamma_rtol):
             return g, Pv, SolveInfo(what, OPTIMAL, spent, form)
-        if g <= gamma_ref * (1 + settings.structured_keep_rtol) and (kept is None
+        if g <= gamma_ref * (1 + settings.analysis.structured_keep_rtol) and (kept is None
                                                                     or g < kept[0]):
             kept = (g, Pv, form)
     if kept is not None:
@@ -266,12 +267,12 @@ def _structured(lmi: AnalysisLMI, gamma_ref: float, hints: Hints, what: str,
 def _congruence_passes(lmi: AnalysisLMI, gamma_ref: float, P_ref, P_prev, fast: dict,
                        found: tuple, method: AnalysisMethod, settings: Settings):
     """The reduced problem again in congruence coordinates (:func:`congruence_analysis`), up
-    to ``settings.congruence_passes`` times, from ``P_ref``; the better point kept. ``found``
+    to ``settings.analysis.congruence_passes`` times, from ``P_ref``; the better point kept. ``found``
     is (status, x, t) of the solve so far; returns it updated, with the method."""
     status, x, t = found
-    limit = (gamma_ref * (1 + settings.congruence_gamma_rtol)) ** 2
+    limit = (gamma_ref * (1 + settings.analysis.congruence_gamma_rtol)) ** 2
     scaled_method = method.congruence_scaled()
-    for _ in range(settings.congruence_passes):
+    for _ in range(settings.analysis.congruence_passes):
         st2, y2, t2, P_next = congruence_analysis(lmi, P_ref, fast, gamma_ref, settings)
         t += t2
         optimal_before = status == OPTIMAL and x is not None
@@ -296,10 +297,10 @@ def _congruence_passes(lmi: AnalysisLMI, gamma_ref: float, P_ref, P_prev, fast: 
 def _reduced_clarabel(lmi: AnalysisLMI, gamma_ref: float, hints: Hints, base: dict,
                       method: AnalysisMethod, what: str, settings: Settings):
     """The reduced problem by Clarabel (:func:`reduced_analysis`), its point moved inside
-    (A); when that point is more than ``settings.congruence_gamma_rtol`` above γ_ref or the
+    (A); when that point is more than ``settings.analysis.congruence_gamma_rtol`` above γ_ref or the
     solve is not optimal, in congruence coordinates (:func:`_congruence_passes`) from
     Clarabel's P, or from the previous analysis' without one. (γ, P, info) or None."""
-    fast = {**base, **settings.fast_analysis_options}
+    fast = {**base, **settings.clarabel.fast_analysis_options}
     status, x, t = reduced_analysis(lmi, fast, hints.reuse, settings=settings)
     raw = x
     if status == OPTIMAL:
@@ -311,7 +312,7 @@ def _reduced_clarabel(lmi: AnalysisLMI, gamma_ref: float, hints: Hints, base: di
     P_prev = hints.P_prev
     if ((raw is not None or P_prev is not None)
             and (status != OPTIMAL or x is None
-                 or x[-1] > (gamma_ref * (1 + settings.congruence_gamma_rtol)) ** 2)):
+                 or x[-1] > (gamma_ref * (1 + settings.analysis.congruence_gamma_rtol)) ** 2)):
         P_ref = lmi.unpack_P(raw) if raw is not None else P_prev
         (status, x, t), method = _congruence_passes(lmi, gamma_ref, P_ref, P_prev, fast,
                                                     (status, x, t), method, settings)
@@ -326,11 +327,11 @@ def _reduced_clarabel(lmi: AnalysisLMI, gamma_ref: float, hints: Hints, base: di
 def _full_clarabel(lmi: AnalysisLMI, base: dict, remedies, method: AnalysisMethod,
                    what: str, allow_inaccurate: bool, stable: bool, settings: Settings):
     """The problem with Clarabel's chordal decomposition and equilibration, with the
-    remedies: without the P cones first for a stable loop, then the full problem."""
+    clarabel.remedies: without the P cones first for a stable loop, then the full problem."""
     if stable:
         try:
             x, info = conic_with_remedies(lmi.conic(p_cones=False),
-                                          {**base, **settings.fast_analysis_options},
+                                          {**base, **settings.clarabel.fast_analysis_options},
                                           what, allow_inaccurate, remedies, settings)
             Pv = lmi.unpack_P(x)
             if _keeps_margin(lmi, Pv, settings):
@@ -377,8 +378,8 @@ def analysis_lmi(loop: Loop, gamma_ref: float | None = None, *, backend: str = "
     found is checked against μ, and the full problem solved if it falls short. Loops with
     N >= :func:`mrdesign.methods.structured.min_states` states are then solved by the
     structured method first (:func:`_structured`), unless ``hints.structured`` is False; on
-    loops with Schur blocks of ``settings.hsd_single_from`` unknowns or more the
-    congruence-scaled form comes first (``settings.ipm_congruence_first``). When all fail and
+    loops with Schur blocks of ``settings.hsd.single_from`` unknowns or more the
+    congruence-scaled form comes first (``settings.structured.congruence_first``). When all fail and
     Clarabel solves the problem, ``info.method`` is "clarabel after structured".
 
     Clarabel solves the reduced problem first (:func:`_reduced_clarabel`; one solver for a
@@ -394,7 +395,7 @@ def analysis_lmi(loop: Loop, gamma_ref: float | None = None, *, backend: str = "
         gamma_ref = lifted_norm(*loop.arrays(), settings=settings)
         if not np.isfinite(gamma_ref):
             gamma_ref = 1.0
-    lmi = AnalysisLMI.of(loop, margin_for(gamma_ref, settings.margin_rel))
+    lmi = AnalysisLMI.of(loop, margin_for(gamma_ref, settings.lmi.margin_rel))
     if backend != "clarabel":
         return _expression_analysis(lmi, backend, what, options, allow_inaccurate,
                                     hints.stable, settings)
@@ -428,13 +429,13 @@ def certificate_lmi(loop: Loop, gamma: float, backend: str = "clarabel",
     g2 = float(gamma) ** 2
     if backend == "clarabel":            # numpy assembly (tested against the expression path)
         q, A, b, sizes = lmi.certificate_conic(g2)
-        status, x, t_s = solve_psd_conic(q, A, b, sizes,
-                                         {} if time_limit is None else {"time_limit": time_limit},
-                                         defaults=settings.clarabel_defaults)
-        info = SolveInfo("certificate LMI (A)", status, t_s)
-        if status not in (OPTIMAL, OPTIMAL_INACCURATE):
-            raise SolverError("certificate LMI (A)", status)
-        return lmi.unpack_P(x), float(x[lmi.M * lmi.npar]), info
+        sol = solve_psd_conic(q, A, b, sizes,
+                              {} if time_limit is None else {"time_limit": time_limit},
+                              defaults=settings.clarabel.defaults)
+        info = SolveInfo("certificate LMI (A)", sol.status, sol.time)
+        if sol.status not in (OPTIMAL, OPTIMAL_INACCURATE):
+            raise SolverError("certificate LMI (A)", sol.status)
+        return lmi.unpack_P(sol.x), float(sol.x[lmi.M * lmi.npar]), info
     be = make_backend(backend, None, settings)
     P, t = lmi.certificate_expr(be, g2)
     # an inaccurate solve is fine here: the returned P is judged by its numpy eigenvalues
@@ -451,7 +452,7 @@ def cyclic_analysis_lmi(AG: np.ndarray, BG: np.ndarray, CG: np.ndarray, DG: np.n
     """min γ² s.t. [[Ã'P̃Ã - P̃ + C̃'C̃, Ã'P̃B̃ + C̃'D̃], [·, B̃'P̃B̃ + D̃'D̃ - γ²I]] ≺ 0, P̃ ≻ 0,
     with one full P̃ of the size of Ã (the paper's formulation; slow beyond small M;
     :func:`mrdesign.lmi.cyclic.cyclic_analysis_expr`). Returns (γ, P̃, info)."""
-    mu = margin_for(gamma_ref, settings.margin_rel)
+    mu = margin_for(gamma_ref, settings.lmi.margin_rel)
     be, (P, g), info = solve_with_remedies(
         lambda be: cyclic_analysis_expr(be, AG, BG, CG, DG, mu), backend,
         _base_options(backend, options, settings), what, allow_inaccurate, None, settings)

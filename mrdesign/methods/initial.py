@@ -13,7 +13,7 @@ def initial_observer(plant: DesignPlant, backend: str = "clarabel",
                      settings: Settings = DEFAULTS):
     """Theorem 5.2: L_k = -P_{k+1}^{-1} Y_k S_k. Returns L (M, N_d, q), √γ_L, solver info."""
     be, (P, Yv, gL), info = solve_explained(
-        lambda be: observer_lmi(be, plant, settings.init_margin), backend,
+        lambda be: observer_lmi(be, plant, settings.lmi.init_margin), backend,
         "initial observer LMI (Theorem 5.2)",
         "no periodic observer exists: an unstable mode may be invisible to the scheduled "
         "sensors", settings)
@@ -25,7 +25,7 @@ def initial_feedback(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray,
                      backend: str = "clarabel", settings: Settings = DEFAULTS):
     """Theorem 5.3: F_k = T_k Y_k X_k^{-1}. Returns F (M, m, N_d), √γ_F, solver info."""
     be, (X, Yv, gF), info = solve_explained(
-        lambda be: feedback_lmi(be, plant, E1k, E2k, settings.init_margin), backend,
+        lambda be: feedback_lmi(be, plant, E1k, E2k, settings.lmi.init_margin), backend,
         "initial feedback LMI (Theorem 5.3)",
         "no periodic state feedback exists: an unstable mode may be unreachable by the "
         "scheduled actuators", settings)

@@ -19,6 +19,7 @@ from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.solvers import barrier
 from mrdesign.solvers.backends import SolveInfo, make_backend
 from mrdesign.solvers.conic import OPTIMAL, OPTIMAL_INACCURATE, solve_psd_conic
+from mrdesign.solvers.solution import INFEASIBLE_START
 from mrdesign.solvers.ladder import scalar, solve_once
 
 
@@ -27,10 +28,10 @@ def problem1_barrier(prob: Problem1, ks, structure: Problem1Structure | None = N
     """Problem 1's blocks ``ks`` by the batched barrier method (:mod:`mrdesign.solvers.barrier`),
     started from the old gains: {k: (F_k, L_k, γ_k², whether it reached the tolerance)}.
     ``structure`` (:class:`Problem1Structure` of these ``ks``) saves building it. Raises
-    BarrierError."""
+    SolverError (the barrier method's status)."""
     plant, E1k, E2k, P, F_old, L_old = (prob.plant, prob.E1k, prob.E2k, prob.P, prob.F_old,
                                         prob.L_old)
-    gamma_ref, mu = prob.gamma_ref, prob.mu(settings.margin_rel)
+    gamma_ref, mu = prob.gamma_ref, prob.mu(settings.lmi.margin_rel)
     N = plant.N_d
     n2, nd = 2 * N, plant.n_d
     o = n2 + nd
@@ -41,11 +42,10 @@ def problem1_barrier(prob: Problem1, ks, structure: Problem1Structure | None = N
     b = st.b
     theta0 = st.gather(F_old, L_old)
     try:
-        g2, theta, _, done = barrier.problem1_blocks(S0, a, b, slice(n2, o), theta0,
-                                                     st.active, float(gamma_ref) ** 2,
-                                                     settings)
-    except barrier.BarrierError as exc:
-        if "not strictly feasible" not in str(exc):
+        sol = barrier.problem1_blocks(S0, a, b, slice(n2, o), theta0, st.active,
+                                      float(gamma_ref) ** 2, settings)
+    except SolverError as exc:
+        if exc.status != INFEASIBLE_START:
             raise
         # an ill-conditioned P (`paper-output`: eigenvalues from 1e-6 to 4e5). The slack's
         # margin μI covers its P_j block too, which (A) does not ask for: by the Schur
@@ -61,14 +61,15 @@ def problem1_barrier(prob: Problem1, ks, structure: Problem1Structure | None = N
         S0 = S0.copy()
         S0[:, :o, :o] += 0.5 * mu * np.eye(o)
         S0[:, o:, o:] += mu * np.eye(n2)
-        T, _ = congruence(P, settings.congruence_floor)
+        T, _ = congruence(P, settings.analysis.congruence_floor)
         D = np.zeros_like(S0)
         D[:, :n2, :n2] = T[st.ks]
         D[:, n2:o, n2:o] = np.eye(nd)
         D[:, o:, o:] = T[(st.ks + 1) % plant.M]
-        g2, theta, _, done = barrier.problem1_blocks(np.swapaxes(D, 1, 2) @ S0 @ D, a @ D,
-                                                     b @ D, slice(n2, o), theta0, st.active,
-                                                     float(gamma_ref) ** 2, settings)
+        sol = barrier.problem1_blocks(np.swapaxes(D, 1, 2) @ S0 @ D, a @ D, b @ D,
+                                      slice(n2, o), theta0, st.active,
+                                      float(gamma_ref) ** 2, settings)
+    g2, theta, done = sol.x[:, 0], sol.x[:, 1:], sol.info["finished"]
     F, L = st.scatter(theta, F_old.shape, L_old.shape)
     return {k: (F[k], L[k], float(g2[r]), bool(done[r])) for r, k in enumerate(st.ks.tolist())}
 
@@ -96,7 +97,7 @@ def problem1(prob: Problem1, *, backend: str = "clarabel", per_block: bool = Tru
     costs about half of what the M blocks cost in one problem (an interior-point iteration
     factors a dense scaling block per cone either way, but converges in fewer iterations on a
     small problem). A block whose solve fails, also when retried with more regularisation
-    (``settings.block_retry``), keeps its old gains (``prob.F_old``, ``prob.L_old``,
+    (``settings.clarabel.block_retry``), keeps its old gains (``prob.F_old``, ``prob.L_old``,
     when given): a valid choice, since the old gains satisfy every block at the old γ. The status is
     the worst block's (``optimal_inaccurate`` when a block kept its old gains). With an
     ``executor`` (a process pool) the blocks are solved in its workers, in as many chunks as
@@ -121,7 +122,7 @@ def problem1(prob: Problem1, *, backend: str = "clarabel", per_block: bool = Tru
     active = prob.active()
     if use_barrier and prob.has_old_gains and active:
         return _by_barrier(prob, active, what, cache, settings)
-    mu = prob.mu(settings.margin_rel)
+    mu = prob.mu(settings.lmi.margin_rel)
     solved = None
     if executor is not None and len(active) > 1:
         n = min(executor._max_workers, len(active))
@@ -141,7 +142,7 @@ def _joint(prob: Problem1, backend: str, what: str, options, settings: Settings)
     plant = prob.plant
     M, N_d, m, q = plant.M, plant.N_d, plant.m, plant.q
     F, L = np.zeros((M, m, N_d)), np.zeros((M, N_d, q))
-    mu = prob.mu(settings.margin_rel)
+    mu = prob.mu(settings.lmi.margin_rel)
     be = make_backend(backend, options, settings)
     g = be.scalar_var()
     handles = [problem1_block(be, plant, prob.E1k, prob.E2k, prob.P, k, mu, g) for k in range(M)]
@@ -166,8 +167,8 @@ def _by_barrier(prob: Problem1, active: list[int], what: str, cache, settings: S
             if cache is not None:
                 cache[("problem1", tuple(active))] = st
         out = problem1_barrier(prob, active, structure=st, settings=settings)
-    except barrier.BarrierError as exc:
-        raise SolverError(what, "numerical_error", f"barrier method: {exc}") from None
+    except SolverError as exc:
+        raise SolverError(what, exc.status, f"barrier method: {exc.detail}") from None
     for k, (Fk, Lk, _g2, _done) in out.items():
         F[k], L[k] = Fk, Lk
     bound = max(g2 for _, _, g2, _ in out.values())
@@ -222,22 +223,23 @@ def _problem1_chunk(args):
 def _problem1_solve_block(prob: Problem1, k: int, mu: float, backend: str, options, what: str,
                           settings: Settings = DEFAULTS):
     """(F_k, L_k, γ_k², info) of block k alone; with Clarabel from the numpy assembly
-    (:func:`problem1_conic`, retried with ``settings.block_retry``), else via the backend."""
+    (:func:`problem1_conic`, retried with ``settings.clarabel.block_retry``), else via the backend."""
     plant, E1k, E2k, P = prob.plant, prob.E1k, prob.E2k, prob.P
     N, m, q = plant.N_d, plant.m, plant.q
     Fk, Lk = np.zeros((m, N)), np.zeros((N, q))
     ta, sa = np.flatnonzero(plant.T[k]), np.flatnonzero(plant.S[k])
     if backend == "clarabel":
         data = problem1_conic(plant, E1k, E2k, P, k, mu)
-        for extra in ({}, settings.block_retry):
-            status, x, t = solve_psd_conic(*data, {**(options or {}), **extra},
-                                           defaults=settings.clarabel_defaults)
-            if status in (OPTIMAL, OPTIMAL_INACCURATE):
+        for extra in ({}, settings.clarabel.block_retry):
+            sol = solve_psd_conic(*data, {**(options or {}), **extra},
+                                  defaults=settings.clarabel.defaults)
+            if sol.status in (OPTIMAL, OPTIMAL_INACCURATE):
+                x = sol.x
                 Fk[ta, :] = x[1:1 + len(ta) * N].reshape(len(ta), N)
                 Lk[:, sa] = x[1 + len(ta) * N:].reshape(N, len(sa))
-                return Fk, Lk, float(x[0]), SolveInfo(what, status, t)
-        raise SolverError(what, status)
-    for extra in ({}, settings.block_retry) if backend == "clarabel-expr" else ({},):
+                return Fk, Lk, float(x[0]), SolveInfo(what, sol.status, sol.time)
+        raise SolverError(what, sol.status)
+    for extra in ({}, settings.clarabel.block_retry) if backend == "clarabel-expr" else ({},):
         be = make_backend(backend, {**(options or {}), **extra}, settings)
         g = be.scalar_var()
         Fv, Lv = problem1_block(be, plant, E1k, E2k, P, k, mu, g)
@@ -271,7 +273,7 @@ def cyclic_problem1(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, P: np.
     :func:`mrdesign.methods.analysis.cyclic_analysis_lmi` (on the paper's [x̃; ẽ] state),
     minimise γ² over the structured F_k, L_k (:func:`mrdesign.lmi.cyclic.cyclic_problem1_expr`).
     Returns (F, L, γ bound, info)."""
-    mu = margin_for(gamma_ref, settings.margin_rel)
+    mu = margin_for(gamma_ref, settings.lmi.margin_rel)
     M, N_d, m, q = plant.M, plant.N_d, plant.m, plant.q
     be = make_backend(backend, options, settings)
     Fv, Lv, g = cyclic_problem1_expr(be, plant, E1k, E2k, P, mu)

@@ -25,40 +25,46 @@ The embedding is what keeps P bounded: these optima have an unbounded face (dire
 loop almost unreachable from the noise), along which an infeasible-start method's P drifts;
 the P found here is of Clarabel's size (`m60-n6`: ‖P‖ 1.29e4 against 1.21e4).
 
-Only worth it for large blocks: in numpy from ``Settings.ipm_min_states`` loop states, where
-its per-iteration overhead in Python stops mattering; compiled from ``ipm_c_min_states`` (the
+Only worth it for large blocks: in numpy from ``Settings.structured.min_states`` loop states, where
+its per-iteration overhead in Python stops mattering; compiled from ``structured.c_min_states`` (the
 paper's size), with centring steps before it returns (:func:`min_states`). Any failure raises
-:class:`StructuredError` and the caller solves the problem with Clarabel. For blocks Z_k of
-up to ``ckernel.MAX_BLOCK`` rows the same method runs compiled (_native/_hsd.c through
-:mod:`mrdesign.solvers.ckernel`) when the C extension is built: the same steps, with its own
-dense algebra for small blocks and scipy's BLAS for the Schur complement's large ones.
+:class:`mrdesign.errors.SolverError` (``what``: "structured method") and the caller solves
+the problem with Clarabel. For blocks Z_k of up to ``ckernel.MAX_BLOCK`` rows the same method
+runs compiled (_native/_hsd.c) when the C extension is built
+(:func:`mrdesign.solvers.hsd.solve_cyclic` chooses): the same steps, with its own dense
+algebra for small blocks and scipy's BLAS for the Schur complement's large ones.
 """
 
 from __future__ import annotations
 
 import time
-from contextlib import nullcontext
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
-from mrdesign.linalg.blas import blas_threads, scipy_linalg
+from mrdesign.errors import SolverError
+from mrdesign.linalg.blas import scipy_linalg
 from mrdesign.lmi.analysis import AnalysisLMI, tr_sym
 from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.solvers import ckernel, hsd
+from mrdesign.solvers.solution import NUMERICAL_ERROR
 
 
 def min_states(settings: Settings = DEFAULTS) -> int:
-    """The least N for which the structured method is tried: ``settings.ipm_c_min_states``
-    with the compiled kernel (or ``ipm_min_states`` if that is lower), else
-    ``ipm_min_states``."""
+    """The least N for which the structured method is tried: ``settings.structured.c_min_states``
+    with the compiled kernel (or ``structured.min_states`` if that is lower), else
+    ``structured.min_states``."""
     if ckernel.available():
-        return min(settings.ipm_c_min_states, settings.ipm_min_states)
-    return settings.ipm_min_states
+        return min(settings.structured.c_min_states, settings.structured.min_states)
+    return settings.structured.min_states
 
 
-class StructuredError(RuntimeError):
-    """The structured method could not solve this problem (the caller uses Clarabel)."""
+#: what its errors say they are about: any failure is a SolverError about it, and the caller
+#: solves the problem with Clarabel
+WHAT = "structured method"
+
+
+def _failed(detail: str) -> SolverError:
+    return SolverError(WHAT, NUMERICAL_ERROR, detail)
 
 
 def _kron_sym(X: np.ndarray, pairs) -> np.ndarray:
@@ -103,10 +109,10 @@ class BlockCyclic:
     optimum H is singular to working precision; the refinement against the exact H corrects
     the solve)."""
 
-    def __init__(self, D, OT, h, hgg: float, ridge: float = DEFAULTS.ipm_ridge):
+    def __init__(self, D, OT, h, hgg: float, ridge: float = DEFAULTS.structured.ridge):
         M, n, _ = D.shape
         if M < 3:
-            raise StructuredError("fewer than three blocks")
+            raise _failed("fewer than three blocks")
         d = 1.0 / np.sqrt(np.maximum(np.einsum("kii->ki", D), 1e-300))     # (M, n)
         dg = 1.0 / np.sqrt(max(hgg, 1e-300))
         nxt = (np.arange(M) + 1) % M
@@ -164,7 +170,7 @@ class BlockCyclic:
                 raise np.linalg.LinAlgError("singular factor")
             LinvT[M - 1] = Li.T
         except np.linalg.LinAlgError as exc:
-            raise StructuredError("singular Schur complement") from exc
+            raise _failed("singular Schur complement") from exc
         self.LinvT, self.LsubT, self.LlastT = LinvT, LsubT, LlastT
         self.Linv = np.swapaxes(LinvT, 1, 2)            # views
         self.Lsub = np.swapaxes(LsubT, 1, 2)
@@ -173,7 +179,7 @@ class BlockCyclic:
         self.v = self._solve_T(self.h)
         self.sg = 1.0 + ridge - self.h @ self.v     # Schur complement of γ² (h_γγ = 1)
         if not self.sg > 0:
-            raise StructuredError("singular Schur complement")
+            raise _failed("singular Schur complement")
 
     def _solve_T(self, r):
         """(the P part of H)⁻¹ r, from the block factor: one forward and one backward sweep
@@ -214,8 +220,7 @@ def noise_scale(gamma_ref: float) -> float:
 def analysis(lmi: AnalysisLMI, settings: Settings = DEFAULTS, scale: float = 1.0):
     """min γ² s.t. the reduced analysis LMI ``lmi`` (its margin μ, and μ·margin_k when it is
     in congruence coordinates): (γ², P (M, N, N), iterations, seconds, the minimum eigenvalue
-    of the blocks Z_k at the returned point, ≥ 0). Raises :class:`StructuredError` when the
-    method fails. It starts from its default point: a warm start from the previous analysis is
+    of the blocks Z_k at the returned point, ≥ 0). Raises SolverError when the method fails. It starts from its default point: a warm start from the previous analysis is
     faster but gives Algorithm 1 a worse P.
 
     ``scale`` s (a power of 2, :func:`noise_scale`) solves the LMI with the noise inputs
@@ -237,7 +242,7 @@ def analysis(lmi: AnalysisLMI, settings: Settings = DEFAULTS, scale: float = 1.0
         y = lmi.restore_margin(lmi.pack(P.reshape(r, M, *P.shape[1:]).mean(axis=0), g2),
                                settings)
         if y is None:
-            raise StructuredError("no interior direction to restore the margin along")
+            raise _failed("no interior direction to restore the margin along")
         P, g2 = lmi.unpack(y)
         return g2, P, its, elapsed, lmi.zmin(y)
     sc = float(scale)
@@ -251,51 +256,36 @@ def analysis(lmi: AnalysisLMI, settings: Settings = DEFAULTS, scale: float = 1.0
 
     def kkt(r, rti):
         U = rti @ np.swapaxes(rti, 1, 2)
-        solve = schur(solved, U, settings.ipm_ridge)
+        solve = schur(solved, U, settings.structured.ridge)
         rtiT = np.swapaxes(rti, 1, 2)
 
         def f(bx, bz):
             rhs = bx - solved.op(U @ bz @ U)
             ux = solve(rhs)
-            for _ in range(settings.ipm_refine):
+            for _ in range(settings.structured.refine):
                 ux = ux + solve(rhs - solved.op(U @ solved.adj(ux) @ U))
             v = -(solved.adj(ux) + bz)                     # G ux - bz
             return ux, rtiT @ v @ rti
         return f
 
-    c = np.zeros(lmi.nv)
-    c[-1] = 1.0
-    t0 = time.perf_counter()
-    if lmi.s <= ckernel.MAX_BLOCK and ckernel.available():
-        # the same method compiled (_native/_hsd.c); below ipm_min_states it takes the loops
-        # only it is fast enough for, with its own ridge, refinement and centring steps
-        opts = (settings.ipm_c_small if lmi.N < settings.ipm_min_states
-                else {"ridge": settings.ipm_c_ridge, "refine": settings.ipm_refine,
+    # compiled below structured.min_states only for the loops it is fast enough for, with its own
+    # ridge, refinement and centring steps
+    compiled = (settings.structured.c_small if lmi.N < settings.structured.min_states
+                else {"ridge": settings.structured.c_ridge, "refine": settings.structured.refine,
                       "centre": 0})
-        threads = blas_threads(settings, lmi.npar)
-        # large blocks, when settings.ipm_threads asks for it: the Schur complement's
-        # factorisation (BLAS-3 on blocks of hundreds of unknowns, which scales with cores) is
-        # most of the time; the rest of the design stays on one thread
-        with threadpool_limits(limits=threads, user_api="blas") if threads > 1 else nullcontext():
-            res = ckernel.analysis_hsd(solved.W, solved.C, opts["refine"], opts["ridge"],
-                                       opts["centre"], settings)
-        if res is None:
-            raise StructuredError("the structured method (C kernel) failed: status "
-                                  f"{ckernel.last_status}")
-        x, its = res
-    else:
-        try:
-            x, its = hsd.solve(c, lambda x: -solved.adj(x), lambda Z: -solved.op(Z), solved.C,
-                               kkt, settings)
-        except (hsd.HSDError, StructuredError, np.linalg.LinAlgError) as exc:
-            raise StructuredError(f"the structured method failed: {exc}") from None
+    t0 = time.perf_counter()
+    try:
+        sol = hsd.solve_cyclic(solved, kkt, compiled, settings)
+    except SolverError as exc:
+        raise SolverError(WHAT, exc.status, exc.detail or exc.what) from None
+    x, its = sol.x, sol.iterations
     elapsed = time.perf_counter() - t0
     if sc != 1.0:
         x = np.array(x, dtype=float)
         x[-1] /= sc * sc                                # γ² = γ_s² / s², exact (s = 2^j)
     y = lmi.restore_margin(x, settings)
     if y is None:
-        raise StructuredError("no interior direction to restore the margin along")
+        raise _failed("no interior direction to restore the margin along")
     P, g2 = lmi.unpack(y)
     zmin = lmi.zmin(y)
     return g2, P, its, elapsed, zmin

@@ -21,11 +21,11 @@ Two implementations of the same two-step method (Bruinsma & Steinbuch, 1990):
   ``linfnorm`` calls it (without importing python-control, which takes 1.5 s): the final
   verification's norm (:mod:`mrdesign.checks.verify`), independent of the first, and the
   first's fallback when γ²I - DᵀD is nearly singular at the lower bound
-  (``Settings.hinf_feedthrough_margin``) or its crossings do not settle
-  (``Settings.hinf_max_sweeps``).
+  (``Settings.hinf.feedthrough_margin``) or its crossings do not settle
+  (``Settings.hinf.max_sweeps``).
 
 The returned norm is a lower bound attained at the returned frequency (up to the rounding of
-one frequency response), within ``Settings.hinf_rtol`` of the supremum.
+one frequency response), within ``Settings.hinf.rtol`` of the supremum.
 """
 
 from __future__ import annotations
@@ -60,7 +60,7 @@ def _trivial(A, B, C, D) -> tuple[float, float] | None:
 
 
 def hinf_peak_ab13dd(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
-                     tol: float = DEFAULTS.hinf_rtol) -> tuple[float, float]:
+                     tol: float = DEFAULTS.hinf.rtol) -> tuple[float, float]:
     """(H∞ norm, peak frequency in rad/sample) by SLICOT AB13DD; inf (frequency nan) when A
     is not Schur stable."""
     done = _trivial(A, B, C, D)
@@ -121,7 +121,7 @@ def hinf_peak_dt(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
     if done is not None:
         return done
     A, B, C, D = (np.asarray(X, dtype=float) for X in (A, B, C, D))
-    tol = settings.hinf_rtol
+    tol = settings.hinf.rtol
     trial = [0.0, np.pi]
     if hint is not None and np.isfinite(hint) and 0.0 < abs(hint) < np.pi:
         trial.append(float(abs(hint)))
@@ -130,12 +130,12 @@ def hinf_peak_dt(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
         trial.append(pole)
     best, omega = max((sigma_max_at(A, B, C, D, w), w) for w in trial)
     d = float(np.linalg.norm(D, 2)) if np.any(D) else 0.0
-    if best <= 0.0 or d >= (1.0 - settings.hinf_feedthrough_margin) * best:
+    if best <= 0.0 or d >= (1.0 - settings.hinf.feedthrough_margin) * best:
         return hinf_peak_ab13dd(A, B, C, D, tol)
-    for _ in range(settings.hinf_max_sweeps):
+    for _ in range(settings.hinf.max_sweeps):
         gamma = (1.0 + 2.0 * tol) * best
         try:
-            w = crossings(A, B, C, D, gamma, settings.hinf_unit_circle_rtol)
+            w = crossings(A, B, C, D, gamma, settings.hinf.unit_circle_rtol)
         except (np.linalg.LinAlgError, ValueError):
             return hinf_peak_ab13dd(A, B, C, D, tol)
         if w.size == 0:

@@ -12,13 +12,13 @@ from mrdesign.linalg.blas import scipy_linalg
 
 
 def discrete_lyapunov(a: np.ndarray, q: np.ndarray, settings: Settings = DEFAULTS) -> np.ndarray:
-    """X = a X a' + q. Small ones (N < ``settings.lyapunov_direct_max``, the size below which
+    """X = a X a' + q. Small ones (N < ``settings.numerics.lyapunov_direct_max``, the size below which
     scipy.linalg.solve_discrete_lyapunov does the same) as (I - a⊗a) vec X =
     vec q in numpy, as scipy's ``solve_discrete_lyapunov`` does there: a small design then
     never imports scipy.linalg (0.12-0.16 s here, most of it the package's import, for a
     6x6 solve); larger ones by scipy's bilinear method."""
     n = a.shape[0]
-    if n >= settings.lyapunov_direct_max:
+    if n >= settings.numerics.lyapunov_direct_max:
         return scipy_linalg().solve_discrete_lyapunov(a, q)
     x = np.linalg.solve(np.eye(n * n) - np.kron(a, a), q.reshape(-1))
     return x.reshape(n, n)

@@ -20,7 +20,7 @@ plant up to solver tolerance.
 
 The checks (``verify``, ``analyze``) use :func:`loop_scaling` instead: powers of 2, so the
 scaled loop is an *exact* similarity of the given one and a certificate found there is a proof
-for it; a loop whose scales agree within ``settings.scaling_threshold`` is left as it is.
+for it; a loop whose scales agree within ``settings.numerics.scaling_threshold`` is left as it is.
 """
 
 from __future__ import annotations
@@ -123,14 +123,14 @@ def unscale_lyapunov(P_b: np.ndarray, d: np.ndarray) -> np.ndarray:
 def loop_scaling(Acl: np.ndarray, Bcl: np.ndarray, Ccl: np.ndarray,
                  settings: Settings = DEFAULTS) -> np.ndarray:
     """Powers of 2 d for the state of a periodic loop (Acl_k, Bcl_k, Ccl_k); all ones when
-    the balanced scales agree within ``settings.scaling_threshold``."""
+    the balanced scales agree within ``settings.numerics.scaling_threshold``."""
     N = Acl.shape[1]
     G = np.zeros((N + 1, N + 1))
     G[:N, :N] = np.abs(Acl).sum(axis=0)
     G[:N, N] = np.abs(Bcl).sum(axis=(0, 2))
     G[N, :N] = np.abs(Ccl).sum(axis=(0, 1))
     d = 2.0 ** np.round(np.log2(balance(G)[:N]))
-    if d.max() / d.min() <= settings.scaling_threshold:
+    if d.max() / d.min() <= settings.numerics.scaling_threshold:
         return np.ones(N)
     return d / 2.0 ** np.round(np.log2(np.sqrt(d.max() * d.min())))
 

@@ -56,7 +56,7 @@ def unstable_hidden_modes(plant: DesignPlant, settings: Settings = DEFAULTS):
     undet, unstab = [], []
     seen: list[complex] = []
     for lam in np.linalg.eigvals(Phi):
-        if abs(lam) < 1 - settings.stability_tol:
+        if abs(lam) < 1 - settings.verify.stability_tol:
             continue
         if any(abs(lam - mu) <= 1e-9 * max(1.0, abs(mu)) for mu in seen):
             continue  # a repeated eigenvalue is tested (and reported) once

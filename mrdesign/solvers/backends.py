@@ -18,7 +18,7 @@ def backend_for_solver(solver: str) -> str:
     return {"CLARABEL": "clarabel", "SCS": "cvxpy-scs"}[solver.upper()]
 
 
-#: the backends given ``Settings.analysis_options`` (Clarabel's own options)
+#: the backends given ``Settings.clarabel.analysis_options`` (Clarabel's own options)
 CLARABEL_BACKENDS = ("clarabel", "clarabel-expr", "cvxpy-clarabel")
 
 
@@ -27,11 +27,11 @@ def make_backend(backend: str = "clarabel", options: dict | None = None,
     """A fresh backend by name with these solver ``options`` (Clarabel's or SCS's) on top of
     its defaults from ``settings``."""
     if backend in ("clarabel", "clarabel-expr"):
-        return ClarabelBackend(options, settings.clarabel_defaults)
+        return ClarabelBackend(options, settings.clarabel.defaults)
     if backend == "cvxpy-clarabel":
         return CvxpyBackend("CLARABEL", options)
     if backend == "cvxpy-scs":
-        return CvxpyBackend("SCS", {**settings.scs_options, **(options or {})})
+        return CvxpyBackend("SCS", {**settings.clarabel.scs_options, **(options or {})})
     raise ValueError(f"unknown backend {backend!r}; expected one of {', '.join(BACKENDS)}")
 
 

@@ -10,7 +10,8 @@ So the classical feasible-start barrier method (Boyd & Vandenberghe, Convex Opti
 
 by Newton steps, each ended by an exact line search (the eigenvalues of the slack's change give
 the barrier in closed form along the whole step). On the central path the duality gap is m/t
-(m the cone size); a block is done when that is at most ``settings.barrier_tol`` times max(1, γ_k²). The end
+(m the cone size); a block is done when that is at most ``settings.barrier.tol`` times
+max(1, γ_k²). The end
 point is strictly feasible, margin μ included.
 
 What makes it fast: every gain entry enters block k as A_i = -(a_i b_i' + b_i a_i') (the
@@ -23,22 +24,30 @@ along the steps rather than rebuilt. (A barrier method does not suit the analysi
 warm start it takes 40-180 Newton steps where an interior-point method takes about 14
 iterations; the analysis uses mrdesign.methods.structured instead.)
 
-Any trouble (no strictly feasible start, a singular Newton system, too many steps) raises
-:class:`BarrierError`; the caller then solves the blocks with Clarabel.
+Any trouble (no strictly feasible start: status ``infeasible_start``; a singular Newton system
+or a failed line search: ``numerical_error``) raises :class:`mrdesign.errors.SolverError`;
+the caller then solves the blocks with Clarabel.
 """
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
-from mrdesign.solvers import ckernel
-from mrdesign.settings import DEFAULTS, Settings
+from mrdesign.errors import SolverError
 from mrdesign.linalg.blas import flapack
+from mrdesign.settings import DEFAULTS, Settings
+from mrdesign.solvers import ckernel
+from mrdesign.solvers.solution import (INFEASIBLE_START, NUMERICAL_ERROR, OPTIMAL,
+    OPTIMAL_INACCURATE, WITH_POINT, Solution)
+
+#: what its errors say they are about
+WHAT = "barrier method"
 
 
-
-class BarrierError(RuntimeError):
-    """The barrier method could not solve this problem (the caller falls back to Clarabel)."""
+def _trouble(detail: str) -> SolverError:
+    return SolverError(WHAT, NUMERICAL_ERROR, detail)
 
 
 # --------------------------------------------------------------------------------------------
@@ -83,17 +92,18 @@ def _line_eigs(Li: np.ndarray, dS: np.ndarray) -> np.ndarray:
     return np.linalg.eigvalsh(Li @ dS @ np.swapaxes(Li, -1, -2))
 
 
-def _step_length(lam: np.ndarray, slope: np.ndarray, alpha0: np.ndarray) -> np.ndarray:
+def _step_length(lam: np.ndarray, slope: np.ndarray, alpha0: np.ndarray,
+                 settings: Settings = DEFAULTS) -> np.ndarray:
     """Exact line search of f(α) = α·slope - Σ_j log(1 + α λ_j) for each problem (row of
     λ: the eigenvalues of its slack's change), by 1-D Newton from the damped step α0,
     safeguarded by bisection on a bracket of the minimiser."""
     lo = lam.min(axis=1)
     amax = np.where(lo < 0, -1.0 / np.minimum(lo, -1e-300), np.inf)
     lo_b = np.zeros(len(slope))               # f' < 0 at lo_b; f' >= 0 at hi_b
-    hi_b = np.minimum(amax, 1e6)
+    hi_b = np.minimum(amax, settings.barrier.step_cap)
     alpha = np.minimum(alpha0, 0.5 * hi_b)
     q = np.empty_like(lam)
-    for _ in range(4):
+    for _ in range(settings.barrier.line_steps):
         np.multiply(alpha[:, None], lam, out=q)       # q = λ / (1 + αλ), in place
         q += 1.0
         np.divide(lam, q, out=q)
@@ -112,31 +122,29 @@ def _run(prob, x: np.ndarray, settings: Settings = DEFAULTS):
     """Barrier method on the batch of problems ``prob`` (interface: :class:`_Problem1`) from
     the strictly feasible x (nb, nv); returns (x, Newton steps, which problems reached the
     tolerance). Numerical trouble of any kind (overflow, a failed eigensolver) is a
-    BarrierError.
+    SolverError (``numerical_error``).
 
     The compiled kernel (:mod:`mrdesign.solvers.ckernel`), when built, runs the same algorithm block
     by block; when it reports trouble on any block, the batch is run here in numpy."""
-    res = ckernel.newton_blocks(prob.S0, prob.a, prob.b, prob.gsl, ~prob.fixed, x,
-                                settings.barrier_tol, settings.barrier_centred,
-                                settings.barrier_t_growth, settings.barrier_max_steps)
-    if res is not None:
-        return res
+    sol = ckernel.newton_blocks(prob.S0, prob.a, prob.b, prob.gsl, ~prob.fixed, x, settings)
+    if sol.status in WITH_POINT:
+        return sol.x, sol.iterations, sol.info["finished"]
     with np.errstate(over="raise", invalid="raise", divide="raise"):
         try:
             return _newton(prob, x, settings)
         except (np.linalg.LinAlgError, FloatingPointError) as exc:
-            raise BarrierError(f"numerical trouble: {exc}") from None
+            raise _trouble(f"numerical trouble: {exc}") from None
 
 
 def _newton(prob, x: np.ndarray, settings: Settings = DEFAULTS):
-    tol, max_steps = settings.barrier_tol, settings.barrier_max_steps
+    tol, max_steps = settings.barrier.tol, settings.barrier.max_steps
     nb = x.shape[0]
     t = None
     done = np.zeros(nb, dtype=bool)
     S = prob.slack(x)                # kept updated along the steps: S(x + α dx) = S + α dS
     L = _chol(S)
     if L is None:
-        raise BarrierError("the start is not strictly feasible")
+        raise SolverError(WHAT, INFEASIBLE_START, "the start is not strictly feasible")
     # the problems still running: the batch shrinks as they finish (most finish well before
     # the last, and every step's factorisations and eigenvalues cost per problem)
     out, act = x.copy(), np.arange(nb)
@@ -155,12 +163,12 @@ def _newton(prob, x: np.ndarray, settings: Settings = DEFAULTS):
         if t is None:
             # the t at which x is best centred: min over t of ||t c + g|| in H⁻¹
             t = np.maximum(-np.einsum("bi,bi->b", g, Hc) / Hc[:, 0],
-                           1e-6 * m / np.maximum(np.abs(x[:, 0]), 1e-300))
+                           settings.barrier.t_floor * m / np.maximum(np.abs(x[:, 0]), 1e-300))
         # the squared Newton decrement (tc + g)'H⁻¹(tc + g), expanded in t (c = e_0)
         cHc, cHg, gHg = Hc[:, 0], Hg[:, 0], np.einsum("bi,bi->b", g, Hg)
         while True:
             lam2 = np.maximum((t * t) * cHc + 2.0 * t * cHg + gHg, 0.0)
-            centred = (lam2 / 2 <= settings.barrier_centred) & ~done
+            centred = (lam2 / 2 <= settings.barrier.centred) & ~done
             if not centred.any():
                 break
             # centred problems are done when their gap is small enough, else t grows
@@ -170,20 +178,20 @@ def _newton(prob, x: np.ndarray, settings: Settings = DEFAULTS):
             if done.all():
                 out[act] = x
                 return out, step, np.ones(nb, dtype=bool)
-            t = np.where(centred & ~finished, t * settings.barrier_t_growth, t)
+            t = np.where(centred & ~finished, t * settings.barrier.t_growth, t)
         dx = -(t[:, None] * Hc + Hg)
         dx[done] = 0.0
         lam2 = np.where(done, 0.0, lam2)
         dS = prob.dslack(dx)
         lam = _line_eigs(Li, dS)
         slope = t * dx[:, 0]
-        alpha = _step_length(lam, slope, 1.0 / (1.0 + np.sqrt(lam2)))
+        alpha = _step_length(lam, slope, 1.0 / (1.0 + np.sqrt(lam2)), settings)
         if not np.all(np.isfinite(alpha)):
-            raise BarrierError("line search failed")
+            raise _trouble("line search failed")
         # the step keeps every slack positive definite in exact arithmetic; near the boundary
         # rounding can break that, so halve the step of any block whose slack is not
         x_new = x + alpha[:, None] * dx
-        for _ in range(60):
+        for _ in range(settings.barrier.halvings):
             S_new = S + alpha[:, None, None] * dS
             ok, L = _pd(S_new)
             if L is not None:
@@ -192,7 +200,7 @@ def _newton(prob, x: np.ndarray, settings: Settings = DEFAULTS):
             alpha = np.where(bad, 0.5 * alpha, alpha)
             x_new = x + alpha[:, None] * dx
         else:
-            raise BarrierError("iterate left the interior")
+            raise _trouble("iterate left the interior")
         x, S = x_new, S_new
     # out of steps: every iterate is strictly feasible, so the blocks not done are returned
     # as they are (their γ_k² a little above the optimum; the caller reports it)
@@ -294,8 +302,10 @@ def problem1_blocks(S0: np.ndarray, a: np.ndarray, b: np.ndarray, gsl: slice,
     """Problem 1's blocks, batched: for each block, min γ² s.t. S0 + γ²Jγ - Σ θ_i(a_i b_i' +
     b_i a_i') ≻ 0 (Jγ the identity on rows ``gsl``), starting from the gains θ0, which must
     keep the part of the slack outside rows ``gsl`` positive definite. ``active`` marks real
-    variables (False: padding). Returns (γ² (nb,), θ (nb, n), Newton steps, which blocks
-    reached the tolerance within ``settings.barrier_max_steps``; the others are feasible, not optimal)."""
+    variables (False: padding). Returns γ² (nb,), θ (nb, n), the Newton steps and which blocks
+    reached the tolerance within ``settings.barrier.max_steps`` (the others are feasible, not
+    optimal) as a :class:`Solution`: x = [γ², θ] per block, ``info["finished"]`` which blocks
+    reached the tolerance (status ``optimal`` when all did)."""
     nb, n, s = a.shape
     eff = active & (np.abs(a).max(axis=2) > 0) & (np.abs(b).max(axis=2) > 0)
     prob = _Problem1(S0, a, b, gsl, eff)
@@ -307,10 +317,12 @@ def problem1_blocks(S0: np.ndarray, a: np.ndarray, b: np.ndarray, gsl: slice,
     R = S[:, keep][:, :, keep]
     LR = _chol(R)
     if LR is None:
-        raise BarrierError("the old gains are not strictly feasible")
+        raise SolverError(WHAT, INFEASIBLE_START, "the old gains are not strictly feasible")
     X = np.linalg.solve(LR, S[:, keep][:, :, gsl])
     Sch = np.swapaxes(X, 1, 2) @ X - S[:, gsl, gsl]
     g2min = np.linalg.eigvalsh(Sch)[:, -1]
     x[:, 0] = g2min + 0.1 * np.maximum(np.abs(g2min), gamma2_scale) + 1e-12
+    t0 = time.perf_counter()
     x, steps, done = _run(prob, x, settings)
-    return x[:, 0], x[:, 1:], steps, done
+    return Solution(OPTIMAL if done.all() else OPTIMAL_INACCURATE, x, iterations=steps,
+                    time=time.perf_counter() - t0, info={"finished": done})

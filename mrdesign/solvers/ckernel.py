@@ -30,11 +30,14 @@ import os
 import re
 import sys
 import threading
+import time
 
 import numpy as np
 
-from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.linalg.blas import chain_threads
+from mrdesign.settings import DEFAULTS, Settings
+from mrdesign.solvers.solution import (NUMERICAL_ERROR, OPTIMAL, OPTIMAL_INACCURATE,
+    UNAVAILABLE, Solution)
 
 #: the environment variable that selects the kernels: ``numpy`` turns the C ones off,
 #: ``baseline`` loads the build without AVX2
@@ -43,29 +46,38 @@ ENV = "MRDESIGN_KERNEL"
 _lock = threading.Lock()
 _lib = None
 _tried = False
-#: the status code of the last :func:`analysis_hsd` call (mrdesign/_hsd.c's enum: 0 solved,
-#: 3 singular Schur complement, 6 stalled, 8 out of iterations, ...), for error messages
-last_status = None
 
+
+def _x_list(text: str, macro: str) -> tuple[str, ...]:
+    """The names of an X-macro list ``#define macro(X) X(a) X(b) ...`` of abi.h."""
+    body = re.search(rf"#define {macro}\(X\)((?:[^\n]*\\\n)*[^\n]*)", text).group(1)
+    return tuple(re.findall(r"X\((\w+)\)", body))
 
 
 def _interface(path: str = os.path.join(os.path.dirname(__file__), "_native", "abi.h")):
-    """(interface version, largest block, the analysis options' names in order) from abi.h;
-    (None, 0, ()) when the header is missing (then no kernel is used)."""
+    """(interface version, largest block, the analysis options' names in order, its status
+    codes' names in order, the barrier options' names in order) from abi.h; (None, 0, (), (),
+    ()) when the header is missing (then no kernel is used)."""
     try:
         with open(path, encoding="utf-8") as fh:
             text = fh.read()
         abi = int(re.search(r"#define MRD_ABI (\d+)", text).group(1))
         block = int(re.search(r"#define MRD_MAX_BLOCK (\d+)", text).group(1))
-        body = re.search(r"#define MRD_HSD_OPTIONS\(X\)((?:[^\n]*\\\n)*[^\n]*)", text).group(1)
-        return abi, block, tuple(re.findall(r"X\((\w+)\)", body))
+        return (abi, block, _x_list(text, "MRD_HSD_OPTIONS"),
+                _x_list(text, "MRD_HSD_STATUS"), _x_list(text, "MRD_BARRIER_OPTIONS"))
     except (OSError, AttributeError, ValueError):
-        return None, 0, ()
+        return None, 0, (), (), ()
 
 
-#: the interface version this module calls, the largest block Z_k the kernels take, and the
-#: order of mrd_analysis_hsd's options (all from _native/abi.h)
-ABI, MAX_BLOCK, HSD_OPTIONS = _interface()
+#: the interface version this module calls, the largest block Z_k the kernels take, the
+#: order of mrd_analysis_hsd's options, the names of its status codes and the order of
+#: mrd_newton_blocks' options (all from _native/abi.h)
+ABI, MAX_BLOCK, HSD_OPTIONS, HSD_STATUS, BARRIER_OPTIONS = _interface()
+
+
+def status_name(code: int) -> str:
+    """The name of an analysis kernel's status code (abi.h): "ok", "stalled", ..."""
+    return HSD_STATUS[code] if 0 <= code < len(HSD_STATUS) else f"status {code}"
 
 _dp = ctypes.POINTER(ctypes.c_double)
 _ip = ctypes.POINTER(ctypes.c_int)
@@ -79,8 +91,8 @@ def _open(origin: str, abi: int | None):
         lib = ctypes.CDLL(origin)
         fn = lib.mrd_newton_blocks
         fn.restype = ctypes.c_int
-        fn.argtypes = [ctypes.c_int] * 5 + [_dp, _dp, _dp, _bp, _dp] + \
-            [ctypes.c_double] * 3 + [ctypes.c_int, _ip, _ip, _ip]
+        fn.argtypes = [ctypes.c_int] * 5 + [_dp, _dp, _dp, _bp, _dp, _dp, ctypes.c_int,
+                                            _ip, _ip, _ip]
         lib.mrd_abi.restype = ctypes.c_int
         lib.mrd_abi.argtypes = []
         if abi is None or lib.mrd_abi() != abi:
@@ -169,7 +181,7 @@ def _register_blas(lib) -> bool:
     dpotrf and their single-precision twins from ``scipy.linalg.cython_blas`` /
     ``cython_lapack``, loaded by :func:`mrdesign.linalg.blas.scipy_lapack` without the
     scipy.linalg package), for the block Cholesky and the block solves of large Schur
-    complements (_native/_chains.c: blocks of ``settings.blas_from`` unknowns or more). Once
+    complements (_native/_chains.c: blocks of ``settings.hsd.blas_from`` unknowns or more). Once
     per process; False (the kernel's own loops) if anything is missing."""
     global _blas_tried
     with _lock:
@@ -218,13 +230,24 @@ def name() -> str:
     return "c" if available() else "numpy"
 
 
-def newton_blocks(S0, a, b, gsl: slice, eff, x, tol: float, centred: float, growth: float,
-                  max_steps: int):
-    """The barrier method on every block (barrier._newton's arguments, unpacked): (x, steps,
-    finished), or None when the kernel is not available or reported trouble on any block."""
+def barrier_options(settings: Settings = DEFAULTS) -> dict:
+    """The values of mrd_newton_blocks' options by name (their order is abi.h's): the
+    ``barrier`` group of ``settings``."""
+    b = settings.barrier
+    return {"tol": b.tol, "centred": b.centred, "growth": b.t_growth,
+            "max_steps": b.max_steps, "line_steps": b.line_steps, "step_cap": b.step_cap,
+            "t_floor": b.t_floor, "halvings": b.halvings}
+
+
+def newton_blocks(S0, a, b, gsl: slice, eff, x, settings: Settings = DEFAULTS) -> Solution:
+    """The barrier method on every block (barrier._newton's problem, unpacked; its options
+    from ``settings.barrier``): a :class:`Solution` with the blocks' points ``x``, the most
+    Newton steps and ``info["finished"]``, which blocks reached the tolerance; status
+    ``unavailable`` without the kernel, ``numerical_error`` when it reported trouble on any
+    block."""
     lib = _load() if available() else None
     if lib is None:
-        return None
+        return Solution(UNAVAILABLE)
     nb, n, s = a.shape
     S0 = np.ascontiguousarray(S0, dtype=float)
     a = np.ascontiguousarray(a, dtype=float)
@@ -234,52 +257,60 @@ def newton_blocks(S0, a, b, gsl: slice, eff, x, tol: float, centred: float, grow
     steps = np.zeros(nb, dtype=np.intc)
     finished = np.zeros(nb, dtype=np.intc)
     status = np.zeros(nb, dtype=np.intc)
+    values = barrier_options(settings)
+    opt = np.array([float(values[name]) for name in BARRIER_OPTIONS])
+    max_steps = settings.barrier.max_steps
+    t0 = time.perf_counter()
     bad = lib.mrd_newton_blocks(
         nb, n, s, gsl.start, gsl.stop, S0.ctypes.data_as(_dp), a.ctypes.data_as(_dp),
-        b.ctypes.data_as(_dp), e.ctypes.data_as(_bp), out.ctypes.data_as(_dp), tol, centred,
-        growth, int(max_steps), steps.ctypes.data_as(_ip), finished.ctypes.data_as(_ip),
-        status.ctypes.data_as(_ip))
+        b.ctypes.data_as(_dp), e.ctypes.data_as(_bp), out.ctypes.data_as(_dp),
+        opt.ctypes.data_as(_dp), len(opt), steps.ctypes.data_as(_ip),
+        finished.ctypes.data_as(_ip), status.ctypes.data_as(_ip))
+    elapsed = time.perf_counter() - t0
     if bad:
-        return None
+        return Solution(NUMERICAL_ERROR, time=elapsed)
     done = finished.astype(bool)
-    return out, int(steps.max()) if done.all() else int(max_steps), done
+    return Solution(OPTIMAL if done.all() else OPTIMAL_INACCURATE, out,
+                    iterations=int(steps.max()) if done.all() else int(max_steps),
+                    time=elapsed, info={"finished": done})
 
 
 def hsd_options(refine: int, ridge: float, centre: int, settings: Settings = DEFAULTS,
                 M: int = 0, npar: int = 0) -> dict:
     """The values of mrd_analysis_hsd's options by name (their order is abi.h's), for a
     Schur complement of M blocks of ``npar`` unknowns."""
-    r1, r2, r3 = settings.ipm_c_ridges
-    return {"reltol": settings.hsd_reltol, "reltol_ok": settings.hsd_reltol_ok,
-            "ptol": settings.hsd_ptol, "dtol": settings.hsd_dtol, "refine": refine,
-            "ridge": ridge, "centre": centre, "inftol": settings.hsd_inftol,
-            "max_iter": settings.hsd_max_iter, "stall": settings.hsd_stall,
-            "stall_from": settings.hsd_stall_from, "step": settings.hsd_step,
-            "expon": settings.hsd_expon, "blas_from": settings.blas_from,
-            "ridge_1": r1, "ridge_2": r2, "ridge_3": r3, "dtol_ok": settings.hsd_dtol_ok,
-            "threads": chain_threads(settings, M, npar), "stall_ok": settings.hsd_stall_ok,
-            "single_from": settings.hsd_single_from, "single_steps": settings.hsd_single_steps,
-            "single_rtol": settings.hsd_single_rtol}
+    r1, r2, r3 = settings.structured.c_ridges
+    return {"reltol": settings.hsd.reltol, "reltol_ok": settings.hsd.reltol_ok,
+            "ptol": settings.hsd.ptol, "dtol": settings.hsd.dtol, "refine": refine,
+            "ridge": ridge, "centre": centre, "inftol": settings.hsd.inftol,
+            "max_iter": settings.hsd.max_iter, "stall": settings.hsd.stall,
+            "stall_from": settings.hsd.stall_from, "step": settings.hsd.step,
+            "expon": settings.hsd.expon, "blas_from": settings.hsd.blas_from,
+            "ridge_1": r1, "ridge_2": r2, "ridge_3": r3, "dtol_ok": settings.hsd.dtol_ok,
+            "threads": chain_threads(settings, M, npar), "stall_ok": settings.hsd.stall_ok,
+            "single_from": settings.hsd.single_from, "single_steps": settings.hsd.single_steps,
+            "single_rtol": settings.hsd.single_rtol, "start_shift": settings.hsd.start_shift}
 
 
 def analysis_hsd(W: np.ndarray, C: np.ndarray, refine: int, ridge: float = 1e-12,
-                 centre: int = 0, settings: Settings = DEFAULTS):
-    """The structured analysis' HSD solve (:func:`mrdesign.methods.structured.analysis`) in C:
-    (y, iterations) for W = [Acl_k Bcl_k] (M, N, s) and the constant blocks C (M, s, s).
-    Stopping as :func:`mrdesign.solvers.hsd.solve` (the ``hsd_*`` fields of ``settings``);
-    when the method fails or stops before, its last point within ``hsd_reltol_ok`` if there
-    was one.
+                 centre: int = 0, settings: Settings = DEFAULTS) -> Solution:
+    """The structured analysis' HSD solve (:func:`mrdesign.methods.structured.analysis`) in C,
+    for W = [Acl_k Bcl_k] (M, N, s) and the constant blocks C (M, s, s): a
+    :class:`Solution` with the point y and its iterations. Stopping as
+    :func:`mrdesign.solvers.hsd.solve` (the ``hsd_*`` fields of ``settings``); when the
+    method fails or stops before, its last point within ``hsd.reltol_ok`` if there was one.
     ``refine``: steps of iterative refinement of each Schur-complement solve against H
     applied exactly; ``ridge``: the first Tikhonov term on the Jacobi-scaled Schur
-    complement's diagonal (``settings.ipm_c_ridges`` follow if its factorisation fails);
+    complement's diagonal (``settings.structured.c_ridges`` follow if its factorisation fails);
     ``centre``: pure centring steps after the stopping rule is met, the point returned after
-    them (_native/_hsd.c). None when the kernel is not available or there is no such point
-    (``last_status`` then says why: _native/_hsd.c's codes)."""
+    them (_native/_hsd.c). Status ``unavailable`` without the kernel; otherwise ``optimal``
+    or the kernel's own status name (abi.h: ``stalled``, ``max_iterations``, ...), with
+    ``info["code"]``."""
     lib = _load() if available() else None
     if lib is None:
-        return None
+        return Solution(UNAVAILABLE)
     M, N, s = W.shape
-    if N * (N + 1) // 2 >= settings.blas_from:
+    if N * (N + 1) // 2 >= settings.hsd.blas_from:
         _register_blas(lib)
     values = hsd_options(refine, ridge, centre, settings, M, N * (N + 1) // 2)
     opt = np.array([float(values[name]) for name in HSD_OPTIONS])
@@ -287,11 +318,15 @@ def analysis_hsd(W: np.ndarray, C: np.ndarray, refine: int, ridge: float = 1e-12
     C = np.ascontiguousarray(C, dtype=float)
     y = np.zeros(M * (N * (N + 1) // 2) + 1)
     its = ctypes.c_int(0)
-    status = lib.mrd_analysis_hsd(M, N, s, W.ctypes.data_as(_dp), C.ctypes.data_as(_dp),
-                                  opt.ctypes.data_as(_dp), len(opt), y.ctypes.data_as(_dp),
-                                  ctypes.byref(its))
-    global last_status
-    last_status = status
-    if status != 0 or not np.all(np.isfinite(y)):
-        return None
-    return y, int(its.value)
+    t0 = time.perf_counter()
+    code = lib.mrd_analysis_hsd(M, N, s, W.ctypes.data_as(_dp), C.ctypes.data_as(_dp),
+                                opt.ctypes.data_as(_dp), len(opt), y.ctypes.data_as(_dp),
+                                ctypes.byref(its))
+    elapsed = time.perf_counter() - t0
+    if code == 0 and not np.all(np.isfinite(y)):
+        return Solution(NUMERICAL_ERROR, iterations=int(its.value), time=elapsed,
+                        info={"code": code})
+    if code != 0:
+        return Solution(status_name(code), time=elapsed,
+                        info={"code": code})
+    return Solution(OPTIMAL, y, iterations=int(its.value), time=elapsed, info={"code": code})

@@ -25,8 +25,7 @@ import numpy as np
 from mrdesign.settings import DEFAULTS
 from mrdesign.linalg.blas import scipy_lapack
 from mrdesign.linalg.sparse import CSC, Coo
-
-OPTIMAL, OPTIMAL_INACCURATE = "optimal", "optimal_inaccurate"
+from mrdesign.solvers.solution import OPTIMAL, OPTIMAL_INACCURATE, Solution
 
 _CLARABEL_STATUS = {
     "Solved": OPTIMAL, "AlmostSolved": OPTIMAL_INACCURATE,
@@ -173,10 +172,11 @@ def _floats(v) -> list:
 
 def solve_psd_conic(q: np.ndarray, A: CSC, b: np.ndarray, sizes, settings: dict,
                     reuse: "SolverCache | None" = None,
-                    defaults: Mapping = DEFAULTS.clarabel_defaults):
-    """Clarabel on min q'x s.t. b - A x ∈ PSD(sizes[0]) × PSD(sizes[1]) × ... (svec form);
-    returns (status, x or None, solve time). ``settings`` (Clarabel's) extend ``defaults``
-    (:attr:`mrdesign.settings.Settings.clarabel_defaults`).
+                    defaults: Mapping = DEFAULTS.clarabel.defaults):
+    """Clarabel on min q'x s.t. b - A x ∈ PSD(sizes[0]) × PSD(sizes[1]) × ... (svec form):
+    a :class:`mrdesign.solvers.solution.Solution` (x None unless a point was found, y the
+    dual, Clarabel's iterations). ``settings`` (Clarabel's) extend ``defaults``
+    (:attr:`mrdesign.settings.Settings.clarabel.defaults`).
 
     ``A`` is a canonical :class:`mrdesign.linalg.sparse.CSC` (no stored zeros, sorted indices, as
     every builder here makes it): Clarabel's path depends on the pattern, so equal data
@@ -211,8 +211,10 @@ def solve_psd_conic(q: np.ndarray, A: CSC, b: np.ndarray, sizes, settings: dict,
     sol = solver.solve()
     elapsed = time.perf_counter() - t0
     status = _CLARABEL_STATUS.get(str(sol.status).split(".")[-1], str(sol.status))
-    x = np.asarray(sol.x) if status in (OPTIMAL, OPTIMAL_INACCURATE) else None
-    return status, x, elapsed
+    found = status in (OPTIMAL, OPTIMAL_INACCURATE)
+    return Solution(status, np.asarray(sol.x) if found else None,
+                    np.asarray(sol.z) if found else None, int(sol.iterations), elapsed,
+                    {"solver": "clarabel"})
 
 
 class SolverCache:
@@ -298,7 +300,7 @@ class ClarabelBackend:
     name = "clarabel"
 
     def __init__(self, settings: dict | None = None,
-                 defaults: Mapping = DEFAULTS.clarabel_defaults):
+                 defaults: Mapping = DEFAULTS.clarabel.defaults):
         self.settings = {**defaults, **(settings or {})}
         self._vars: list[tuple[str, object]] = []
         self.nv = 0
@@ -351,9 +353,9 @@ class ClarabelBackend:
 
     def solve(self) -> str:
         q, A, b, sizes = self.conic_data()
-        status, self._x, self.solve_time = solve_psd_conic(q, A, b, sizes, self.settings,
-                                                           defaults={})
-        return status
+        sol = solve_psd_conic(q, A, b, sizes, self.settings, defaults={})
+        self._x, self.solve_time = sol.x, sol.time
+        return sol.status
 
     def conic_data(self):
         """(q, A, b, cone sizes) of min q'x s.t. b - A x ∈ PSD × ... (Clarabel's form)."""

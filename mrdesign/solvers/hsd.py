@@ -12,18 +12,18 @@ every per-cone operation batched (``conelp`` loops over cones and their columns 
 17-21 ms of each of its iterations on `bench/specs/m60-n6.yaml`). The differences: the start
 is always the default one (the two least-squares problems of the KKT system with W = I); the
 stopping rule separates the residuals, the primal one (the point's feasibility) asked for to
-``hsd_ptol``, the dual one (the multipliers', which stall near 1e-5 with normal-equation KKT
-solvers) to ``hsd_dtol``; a solve that stalls far from the tolerance is abandoned
-(``hsd_stall``); and conelp's iterative refinement of each Newton solve is optional
-(``hsd_refinement``, off: the caller's KKT solver refines itself).
+``hsd.ptol``, the dual one (the multipliers', which stall near 1e-5 with normal-equation KKT
+solvers) to ``hsd.dtol``; a solve that stalls far from the tolerance is abandoned
+(``hsd.stall``); and conelp's iterative refinement of each Newton solve is optional
+(``hsd.refinement``, off: the caller's KKT solver refines itself).
 
 Its stopping rule and steps are the ``hsd_*`` fields of :class:`mrdesign.settings.Settings`.
 When the rule is not met (out of iterations, or a stall), the last point whose primal residual
-met ``hsd_ptol``, whose relative gap was within ``hsd_reltol_ok`` and whose dual residual within
-``hsd_dtol_ok`` is returned, if there was one: the dual residual of these normal-equation steps
+met ``hsd.ptol``, whose relative gap was within ``hsd.reltol_ok`` and whose dual residual within
+``hsd.dtol_ok`` is returned, if there was one: the dual residual of these normal-equation steps
 can grow while the primal point converges, and the caller checks that point's γ against the
 exact norm. Such a point is returned at once when neither its gap nor its dual residual is
-half of what they were at such a point ``hsd_stall_ok`` iterations before: the iterates have
+half of what they were at such a point ``hsd.stall_ok`` iterations before: the iterates have
 stagnated near the optimum, and the next ones are no better.
 
 The caller's ``kkt(r, rti)`` returns ``f(bx, bz) -> (ux, W uz)`` solving
@@ -34,11 +34,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from mrdesign.errors import SolverError
 from mrdesign.settings import DEFAULTS, Settings
+from mrdesign.solvers.solution import (INFEASIBLE, MAX_ITERATIONS, NUMERICAL_ERROR, OPTIMAL,
+    OPTIMAL_INACCURATE, STALLED, UNBOUNDED, Solution)
 
-
-class HSDError(RuntimeError):
-    """The method did not converge, or found the problem infeasible."""
+#: what its errors say they are about
+WHAT = "HSD method"
 
 
 def _sym(X):
@@ -69,20 +71,60 @@ def _scaling(s, z):
     return r, rti, lam
 
 
+def solve_cyclic(lmi, kkt, compiled: dict, settings: Settings = DEFAULTS) -> Solution:
+    """min y[-1] s.t. C_k + 𝒜_k*(y) ≽ 0 (k = 0..M-1) for a cyclic operator 𝒜* given by
+    W (M, N, s): 𝒜_k*(y) = -W_k'P_{k+1}W_k + [P_k 0; 0 0] + y[-1]·[0 0; 0 I], P the packed
+    symmetric N×N blocks of y. ``lmi`` has W, C, nv, N, s, npar and the operator's ``adj``
+    and ``op`` (:class:`mrdesign.lmi.analysis.AnalysisLMI` does). Solved by the compiled
+    kernel (_native/_hsd.c, :func:`mrdesign.solvers.ckernel.analysis_hsd`, with ``compiled``'s
+    refine, ridge and centre) when it is built and the blocks fit, else by :func:`solve` with
+    the caller's ``kkt``. Raises SolverError when neither returns a point."""
+    from contextlib import nullcontext
+
+    from threadpoolctl import threadpool_limits
+
+    from mrdesign.linalg.blas import blas_threads
+    from mrdesign.solvers import ckernel
+
+    if lmi.s <= ckernel.MAX_BLOCK and ckernel.available():
+        threads = blas_threads(settings, lmi.npar)
+        # large blocks, when settings.structured.threads asks for it: the Schur complement's
+        # factorisation (BLAS-3 on blocks of hundreds of unknowns, which scales with cores) is
+        # most of the time; the rest stays on one thread
+        with threadpool_limits(limits=threads, user_api="blas") if threads > 1 else nullcontext():
+            sol = ckernel.analysis_hsd(lmi.W, lmi.C, compiled["refine"], compiled["ridge"],
+                                       compiled["centre"], settings)
+        if sol.x is None:
+            raise SolverError(f"{WHAT} (compiled)", sol.status)
+        return sol
+    c = np.zeros(lmi.nv)
+    c[-1] = 1.0
+    try:
+        return solve(c, lambda x: -lmi.adj(x), lambda Z: -lmi.op(Z), lmi.C, kkt, settings)
+    except np.linalg.LinAlgError as exc:
+        raise SolverError(WHAT, NUMERICAL_ERROR, str(exc)) from None
+
+
 def solve(c: np.ndarray, G, Gt, h: np.ndarray, kkt, settings: Settings = DEFAULTS):
-    """The primal x (and iterations) of the cone program above. ``G(x)`` returns the stacked
-    symmetric blocks of G x, ``Gt(Z)`` the vector G'Z, h is (M, s, s); ``kkt`` as in the
-    module docstring; the ``hsd_*`` fields of ``settings`` stop it. Raises
-    :class:`HSDError`."""
+    """The primal x of the cone program above as a :class:`Solution` (``optimal``, or
+    ``optimal_inaccurate`` for the last point within the looser tolerances, module
+    docstring). ``G(x)`` returns the stacked symmetric blocks of G x, ``Gt(Z)`` the vector
+    G'Z, h is (M, s, s); ``kkt`` as in the module docstring; the ``hsd_*`` fields of
+    ``settings`` stop it. Raises :class:`mrdesign.errors.SolverError` (status
+    ``infeasible``, ``unbounded``, ``stalled``, ``max_iterations`` or ``numerical_error``)."""
+    import time
+
+    t0 = time.perf_counter()
     run = _Embedding(c, G, Gt, h, kkt, settings)
-    for it in range(settings.hsd_max_iter + 1):
+    for it in range(settings.hsd.max_iter + 1):
         done = run.verdict(it)
         if done is not None:
-            return done
+            x, its = done
+            status = OPTIMAL if done is not run.saved else OPTIMAL_INACCURATE
+            return Solution(status, x, iterations=its, time=time.perf_counter() - t0)
         run.step(it)
-    if run.saved is not None:
-        return run.saved
-    raise HSDError(f"no convergence in {settings.hsd_max_iter} iterations")
+    raise SolverError(WHAT, MAX_ITERATIONS, f"no convergence in {settings.hsd.max_iter} "
+                                            f"iterations")
 
 
 class _Embedding:
@@ -106,9 +148,9 @@ class _Embedding:
         _, z = f(-c, np.zeros_like(h))
         ts, tz = _max_step(sv), _max_step(z)
         nrms, nrmz = np.sqrt(_dot(sv, sv)), np.sqrt(_dot(z, z))
-        if ts >= -1e-8 * max(nrms, 1.0):
+        if ts >= -settings.hsd.start_shift * max(nrms, 1.0):
             sv = sv + (1.0 + ts) * eye
-        if tz >= -1e-8 * max(nrmz, 1.0):
+        if tz >= -settings.hsd.start_shift * max(nrmz, 1.0):
             z = z + (1.0 + tz) * eye
         self.x, self.sv, self.z = x, sv, z
         self.tau = self.kappa = 1.0
@@ -118,7 +160,7 @@ class _Embedding:
 
     def verdict(self, it: int):
         """The residuals at iteration ``it``: (x, iterations) when it stops there, None to
-        go on; HSDError when the problem is infeasible or the method gives up."""
+        go on; SolverError when the problem is infeasible or the method gives up."""
         st, c, h, x, z, tau = self.st, self.c, self.h, self.x, self.z, self.tau
         hrx = -self.Gt(z)
         self.rx = hrx - tau * c
@@ -132,40 +174,41 @@ class _Embedding:
         gap = self.gap
         relgap = gap / -pcost if pcost < 0 else (gap / dcost if dcost > 0 else None)
         pres, dres = resz / self.resz0, resx / self.resx0
-        if pres <= st.hsd_ptol and dres <= st.hsd_dtol and relgap is not None \
-                and relgap <= st.hsd_reltol:
+        if pres <= st.hsd.ptol and dres <= st.hsd.dtol and relgap is not None \
+                and relgap <= st.hsd.reltol:
             return x / tau, it
-        if pres <= st.hsd_ptol and dres <= st.hsd_dtol_ok and relgap is not None \
-                and relgap <= st.hsd_reltol_ok:
+        if pres <= st.hsd.ptol and dres <= st.hsd.dtol_ok and relgap is not None \
+                and relgap <= st.hsd.reltol_ok:
             self.saved = (x / tau, it)
             # stagnant near the optimum (the dual residual stuck above dtol, the gap no
             # longer falling): this point is as good as the next ones
-            before = self.ok.get(it - st.hsd_stall_ok) if st.hsd_stall_ok > 0 else None
+            before = self.ok.get(it - st.hsd.stall_ok) if st.hsd.stall_ok > 0 else None
             if before is not None and relgap > 0.5 * before[0] and dres > 0.5 * before[1]:
                 return self.saved
             self.ok[it] = (relgap, dres)
-        if hz < 0 and float(np.linalg.norm(hrx)) / self.resx0 / -hz <= st.hsd_inftol:
-            raise HSDError("primal infeasible")
-        if cx < 0 and float(np.sqrt(_dot(hrz, hrz))) / self.resz0 / -cx <= st.hsd_inftol:
-            raise HSDError("dual infeasible")
-        if it == st.hsd_max_iter:
+        if hz < 0 and float(np.linalg.norm(hrx)) / self.resx0 / -hz <= st.hsd.inftol:
+            raise SolverError(WHAT, INFEASIBLE, "primal infeasible")
+        if cx < 0 and float(np.sqrt(_dot(hrz, hrz))) / self.resz0 / -cx <= st.hsd.inftol:
+            raise SolverError(WHAT, UNBOUNDED, "dual infeasible")
+        if it == st.hsd.max_iter:
             if self.saved is not None:
                 return self.saved
-            raise HSDError(f"no convergence in {st.hsd_max_iter} iterations")
-        # far from the tolerance and no longer converging (the gap not halved in hsd_stall
+            raise SolverError(WHAT, MAX_ITERATIONS,
+                              f"no convergence in {st.hsd.max_iter} iterations")
+        # far from the tolerance and no longer converging (the gap not halved in hsd.stall
         # iterations): give up early, the caller has another solver
         if relgap is not None:
             self.history.append(relgap)
-            if (it >= st.hsd_stall_from and relgap > 100 * st.hsd_reltol
-                    and relgap > 0.5 * self.history[-1 - st.hsd_stall]):
+            if (it >= st.hsd.stall_from and relgap > 100 * st.hsd.reltol
+                    and relgap > 0.5 * self.history[-1 - st.hsd.stall]):
                 if self.saved is not None:
                     return self.saved
-                raise HSDError(f"stalled at a relative gap of {relgap:.1e}")
+                raise SolverError(WHAT, STALLED, f"stalled at a relative gap of {relgap:.1e}")
         return None
 
     def _newton(self, f3):
         """The Newton system of the embedding at the current scaling, by two KKT solves
-        (conelp's f6, with ``hsd_refinement`` steps of iterative refinement)."""
+        (conelp's f6, with ``hsd.refinement`` steps of iterative refinement)."""
         c, h, r, rti, lam = self.c, self.h, self.r, self.rti, self.lam
         dg, dgi, lt = self.dg, self.dgi, self.lt
         rT, rtiT = _tr(r), _tr(rti)
@@ -198,7 +241,7 @@ class _Embedding:
 
         def f6(bx, bz, btau, bs, bkappa):
             u = f6_no_ir(bx, bz, btau, bs, bkappa)
-            for _ in range(self.st.hsd_refinement):
+            for _ in range(self.st.hsd.refinement):
                 d = f6_no_ir(*residual(*u, bx, bz, btau, bs, bkappa))
                 u = tuple(a + b for a, b in zip(u, d))
             return u
@@ -213,7 +256,7 @@ class _Embedding:
                 self.lt = np.sqrt(self.tau * self.kappa)
             f3 = self.kkt(self.r, self.rti)
         except (np.linalg.LinAlgError, ArithmeticError) as exc:
-            raise HSDError(f"singular KKT system: {exc}") from None
+            raise SolverError(WHAT, NUMERICAL_ERROR, f"singular KKT system: {exc}") from None
         f6 = self._newton(f3)
         M, s, lam, lt = self.M, self.s, self.lam, self.lt
         lam2 = lam * lam
@@ -247,9 +290,9 @@ class _Embedding:
             if tmax == 0.0:
                 step = 1.0
             else:
-                step = min(1.0, (1.0 if i == 0 else self.st.hsd_step) / tmax)
+                step = min(1.0, (1.0 if i == 0 else self.st.hsd.step) / tmax)
             if i == 0:
-                sigma = (1.0 - step) ** self.st.hsd_expon
+                sigma = (1.0 - step) ** self.st.hsd.expon
         self.x = self.x + step * dx
         self._update(step, sigs, Qs, sigz, Qz, tt, tk)
 
@@ -261,7 +304,7 @@ class _Embedding:
         Ls = sq[:, :, None] * Qs * np.sqrt(1.0 + step * sigs)[:, None, :]
         Lz = sq[:, :, None] * Qz * np.sqrt(1.0 + step * sigz)[:, None, :]
         if not (np.all(1.0 + step * sigs > 0) and np.all(1.0 + step * sigz > 0)):
-            raise HSDError("left the cone")
+            raise SolverError(WHAT, NUMERICAL_ERROR, "left the cone")
         r = self.r @ Ls
         rti = self.rti @ Lz
         U, lam, Vt = np.linalg.svd(_tr(Lz) @ Ls)

@@ -185,7 +185,7 @@ DESIGN_OPTIONS = {
     "starts": Option("integer", "Starts of Algorithm 1 from different initial gains, run in "
                      "parallel; the best verified design is kept (1: the paper's Algorithm 1 "
                      "alone; `mrdesign new` writes 2). The starts after the first stop when "
-                     "γ falls by less than 1e-4 over 10 iterations (Settings.start_rtol).",
+                     "γ falls by less than 1e-4 over 10 iterations (Settings.starts.start_rtol).",
                      minimum=1, maximum=64),
     "formulation": Option("choice", "periodic (M small LMIs) or cyclic (the paper's dense "
                           "cyclic LMI; small problems only).", choices=FORMULATIONS),

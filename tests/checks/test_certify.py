@@ -46,12 +46,12 @@ def test_an_infeasible_hint_is_moved_inside_without_any_lmi(loop, monkeypatch):
     Q = analysis.periodic_lyapunov(Acl)
     assert analysis.check_certificate(P, nu * (1 + 1e-6), Acl, Bcl, E1k, E2k).valid
     bad = P - 1e-3 * Q
-    for rtol in DEFAULTS.certificate_rtols:
+    for rtol in DEFAULTS.verify.certificate_rtols:
         assert not analysis.check_certificate(bad, nu * (1 + rtol), Acl, Bcl, E1k, E2k).valid
     monkeypatch.setattr(analysis, "certificate_lmi", _no_lmi)
     cert = analysis.certify(Acl, Bcl, E1k, E2k, nu, P_hint=bad)
     assert cert.valid and cert.status == "analysis P, moved inside"
-    assert cert.gamma == nu * (1 + DEFAULTS.certificate_rtols[0])
+    assert cert.gamma == nu * (1 + DEFAULTS.verify.certificate_rtols[0])
     top, pmin = _proof(cert, Acl, Bcl, E1k, E2k)
     assert top < 0 < pmin and top == cert.lmi_max_eigenvalue
 
@@ -70,10 +70,10 @@ def test_a_hint_valid_only_at_a_larger_rtol_leaves_the_lmi_a_try(loop, monkeypat
     certificate LMI is tried for the smaller rtols (within POLISH_S) and wins; with the LMI
     failing, the hint's certificate is kept."""
     Acl, Bcl, E1k, E2k, nu, _ = loop
-    big = DEFAULTS.certificate_rtols[-1]
+    big = DEFAULTS.verify.certificate_rtols[-1]
     bad, _, _ = certificate_lmi(Loop(Acl, Bcl, E1k, E2k), nu * (1 + big))   # centred at 1e-3
     Q = analysis.periodic_lyapunov(Acl)
-    for rtol in DEFAULTS.certificate_rtols[:-1]:
+    for rtol in DEFAULTS.verify.certificate_rtols[:-1]:
         g = nu * (1 + rtol)
         assert not analysis.check_certificate(bad, g, Acl, Bcl, E1k, E2k).valid
         assert not analysis.moved_inside(bad, Q, g, Acl, Bcl, E1k, E2k).valid

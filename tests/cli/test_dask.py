@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from dataclasses import replace
 
 import pytest
 
@@ -54,11 +53,11 @@ def test_dask_option_errors(tmp_path):
     assert r.exit_code == 2 and "--executor: expected one of local, dask" in r.stderr
     r = run("batch", DATA, "--scheduler", "tcp://127.0.0.1:1")
     assert r.exit_code == 2 and "goes with --executor dask" in r.stderr
-    # a closed port, given up after dask_connect_timeout (1 s here, not 10)
+    # a closed port, given up after numerics.dask_connect_timeout (1 s here, not 10)
     from mrdesign.batch import BatchError, run_batch
 
     with pytest.raises(BatchError, match="cannot connect") as exc:
         run_batch(DATA, tmp_path / "o", executor="dask", scheduler="tcp://127.0.0.1:1",
-                  settings=replace(DEFAULTS, dask_connect_timeout="1s"))
+                  settings=DEFAULTS.replace(numerics={"dask_connect_timeout": "1s"}))
     assert exc.value.exit_code == 2
     assert not (tmp_path / "o").exists()

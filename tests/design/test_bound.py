@@ -164,7 +164,7 @@ def test_synth_file_bound_from_its_thread_is_the_serial_one(tmp_path):
 @pytest.mark.parametrize("with_bound", [True, False])
 def test_synth_file_shares_the_cores_with_the_bound(with_bound, tmp_path, monkeypatch):
     """While the bound's SDP runs beside the design, the design's analyses keep their two
-    chains in turn (hsd_threads 1, as for two processes); without the bound, the settings
+    chains in turn (hsd.threads 1, as for two processes); without the bound, the settings
     as given."""
     import mrdesign.design.algorithm
     from mrdesign.api import synth_file
@@ -177,11 +177,11 @@ def test_synth_file_shares_the_cores_with_the_bound(with_bound, tmp_path, monkey
         raise SolverError("initial gains (Theorems 5.2, 5.3)", "infeasible")
 
     monkeypatch.setattr(mrdesign.design.algorithm, "synthesize", record)
-    given = dataclasses.replace(DEFAULTS, hsd_threads=2)
+    given = DEFAULTS.replace(hsd={"threads": 2})
     with pytest.raises(SolverError):
         synth_file(SPECS / "paper.yaml", tmp_path / "p", iterations=1, with_bound=with_bound,
                    settings=given)
-    assert seen[0].hsd_threads == (1 if with_bound else 2)
+    assert seen[0].hsd.threads == (1 if with_bound else 2)
 
 
 def test_synth_file_failure_with_the_bound_running_writes_nothing(tmp_path, monkeypatch):
@@ -219,25 +219,24 @@ def test_the_reported_bound_is_attained_and_the_sdp_value_kept_beside_it():
 
 
 def test_the_bound_tries_its_margins_until_its_controller_reaches_it(paper_result):
-    """bound() solves the SDP with each of Settings.bound_margins in turn until the
-    recovered controller reaches γ* within bound_rtol: on the paper the first (1e-8) does,
+    """bound() solves the SDP with each of Settings.bound.margins in turn until the
+    recovered controller reaches γ* within bound.rtol: on the paper the first (1e-8) does,
     with an SDP value no higher than with 1e-6 (a smaller margin, a larger feasible set); a
     margin of 0.5 lifts the SDP far above what its controller attains (unreliable), and the
     next margin is then used; when none is reliable, the first result is returned."""
     plant, E1k, E2k = paper_result.plant, paper_result.E1k, paper_result.E2k
     r = bound(plant, E1k, E2k)
-    assert r.margin == DEFAULTS.bound_margins[0] and r.reliable(DEFAULTS.bound_rtol)
-    wide = bound(plant, E1k, E2k, settings=dataclasses.replace(DEFAULTS, bound_margins=(1e-6,)))
+    assert r.margin == DEFAULTS.bound.margins[0] and r.reliable(DEFAULTS.bound.rtol)
+    wide = bound(plant, E1k, E2k, settings=DEFAULTS.replace(bound={"margins": (1e-6,)}))
     assert wide.margin == 1e-6 and r.gamma <= wide.gamma * (1 + 1e-7)
-    huge = dataclasses.replace(DEFAULTS, bound_margins=(0.5,))
+    huge = DEFAULTS.replace(bound={"margins": (0.5,)})
     off = bound(plant, E1k, E2k, settings=huge)
-    assert off.info.status == "optimal" and not off.reliable(DEFAULTS.bound_rtol)
+    assert off.info.status == "optimal" and not off.reliable(DEFAULTS.bound.rtol)
     assert off.gamma > 2 * off.lifted_hinf_norm
-    ladder = bound(plant, E1k, E2k, settings=dataclasses.replace(DEFAULTS,
-                                                                 bound_margins=(0.5, 1e-8)))
+    ladder = bound(plant, E1k, E2k, settings=DEFAULTS.replace(bound={"margins": (0.5, 1e-8)}))
     assert ladder.margin == 1e-8 and ladder.gamma == r.gamma
-    none = bound(plant, E1k, E2k, settings=dataclasses.replace(DEFAULTS, bound_rtol=0.0))
-    assert none.margin == DEFAULTS.bound_margins[0] and none.gamma == r.gamma
+    none = bound(plant, E1k, E2k, settings=DEFAULTS.replace(bound={"rtol": 0.0}))
+    assert none.margin == DEFAULTS.bound.margins[0] and none.gamma == r.gamma
 
 
 def test_the_bound_of_a_degenerate_sdp_says_whether_it_holds():
@@ -245,7 +244,7 @@ def test_the_bound_of_a_degenerate_sdp_says_whether_it_holds():
     optimal_inaccurate depending on the machine's rounding (both seen on CPUs of one kind), so
     the status is not asserted; what must hold is the report's contract. The recovered
     controller is a real controller, so its exact norm is attained; γ* is given exactly when
-    the SDP solved to optimality and that norm is within bound_rtol of the SDP's value, and is
+    the SDP solved to optimality and that norm is within bound.rtol of the SDP's value, and is
     then that norm; otherwise no γ* and a reason naming the status."""
     from mrdesign.design.bound import bound_summary
     from mrdesign.spec import load_spec
@@ -254,9 +253,9 @@ def test_the_bound_of_a_degenerate_sdp_says_whether_it_holds():
     plant, _, E1k, E2k = plant_from_spec(load_spec(ROOT / "bench" / "plants" / "he1.yaml"))
     doc, r = bound_summary(plant, E1k, E2k)
     assert r.info.status in ("optimal", "optimal_inaccurate")
-    assert r.margin in DEFAULTS.bound_margins
+    assert r.margin in DEFAULTS.bound.margins
     assert np.isfinite(r.lifted_hinf_norm) and r.rho_closed_loop < 1
-    within = abs(r.lifted_hinf_norm - r.gamma) <= DEFAULTS.bound_rtol * r.gamma
+    within = abs(r.lifted_hinf_norm - r.gamma) <= DEFAULTS.bound.rtol * r.gamma
     assert doc["reliable"] == (r.info.status == "optimal" and within)
     if doc["reliable"]:
         assert doc["gamma_bound"] == r.lifted_hinf_norm
@@ -267,26 +266,23 @@ def test_the_bound_of_a_degenerate_sdp_says_whether_it_holds():
 
 
 def test_the_bound_walks_its_remedies_past_a_failed_solve(paper_result):
-    """Settings.bound_remedies is a ladder: a first entry that cannot solve (two iterations)
+    """Settings.bound.remedies is a ladder: a first entry that cannot solve (two iterations)
     is followed by the next, and the result is the one that entry alone gives."""
     pl = paper_result.plant
     E1k, E2k = paper_result.E1k, paper_result.E2k
-    alone = bound(pl, E1k, E2k, settings=dataclasses.replace(
-        DEFAULTS, bound_remedies=DEFAULTS.bound_remedies[:1]))
-    assert alone.reliable(DEFAULTS.bound_rtol)
-    failing = {**DEFAULTS.bound_remedies[0], "max_iter": 2}
-    walked = bound(pl, E1k, E2k, settings=dataclasses.replace(
-        DEFAULTS, bound_remedies=(failing, *DEFAULTS.bound_remedies[:1])))
-    assert walked.reliable(DEFAULTS.bound_rtol) and walked.info.status == "optimal"
+    alone = bound(pl, E1k, E2k, settings=DEFAULTS.replace(bound={"remedies": DEFAULTS.bound.remedies[:1]}))
+    assert alone.reliable(DEFAULTS.bound.rtol)
+    failing = {**DEFAULTS.bound.remedies[0], "max_iter": 2}
+    walked = bound(pl, E1k, E2k, settings=DEFAULTS.replace(bound={"remedies": (failing, *DEFAULTS.bound.remedies[:1])}))
+    assert walked.reliable(DEFAULTS.bound.rtol) and walked.info.status == "optimal"
     assert walked.gamma == alone.gamma
-    assert DEFAULTS.bound_remedies[1] == {"tol_gap_rel": 1e-7}
+    assert DEFAULTS.bound.remedies[1] == {"tol_gap_rel": 1e-7}
 
 
 def test_observer_gains_read_an_observer_based_controller_back(paper_result):
     """A bound result made from a known observer-based controller, x_c = S⁻¹ D⁻¹ x̂ with a
     periodic symmetric S_k = X_k - Y_k⁻¹ and a scaling D: the storage reading returns its F
     and L, with the schedule's zeros exactly zero."""
-    import dataclasses
 
     from mrdesign.design.bound import BoundResult, observer_gains
     from mrdesign.lmi.bound import Controller
@@ -386,7 +382,7 @@ def test_observer_form_takes_the_mode_choice_with_the_smallest_gains(paper_resul
     Ac, Bc, Cc, Ti = _disguised(pl, F, L, np.random.default_rng(7))
     Acl = np.concatenate([np.concatenate([A, B @ Cc], axis=2),
                           np.concatenate([Bc @ C, Ac], axis=2)], axis=1)
-    cands = _invariants(Acl, Ti, Bc, Cc, DEFAULTS.observer_form_choices)
+    cands = _invariants(Acl, Ti, Bc, Cc, DEFAULTS.starts.observer_form_choices)
     sizes = [gain_size(S, Bc, Cc) for S in cands]
     assert len(cands) > 2 and sizes == sorted(sizes) and sizes[0] < sizes[-1]
     for S in cands:

@@ -86,8 +86,8 @@ def test_lmi_gamma_against_lifted_norm(paper_result):
     nu = lifted_norm(Acl, Bcl, r.E1k, r.E2k)
     assert abs(r.gamma - nu) <= 1e-4 * nu                    # certified γ
     assert abs(r.gamma_lmi_history[-1] - nu) <= 1e-4 * nu    # the analysis LMI optimum
-    # the same norm, computed from other trial frequencies: both within 2 hinf_rtol of it
-    assert abs(r.gamma_history[-1] - nu) <= 2 * DEFAULTS.hinf_rtol * nu
+    # the same norm, computed from other trial frequencies: both within 2 hinf.rtol of it
+    assert abs(r.gamma_history[-1] - nu) <= 2 * DEFAULTS.hinf.rtol * nu
 
 
 def test_hold_and_output_design_stable_loops(hold_result, output_result):
@@ -203,7 +203,7 @@ def test_fast_path_gives_the_reference_history(case, rtol):
             else spec_from_text(SISO_M2 if case == "siso-M2" else SISO_M3))
     spec = dataclasses.replace(spec, design=dataclasses.replace(spec.design, fast=False))
     # without the line search, which amplifies the paths' rounding differences
-    plain = dataclasses.replace(DEFAULTS, extrapolation_steps=0)
+    plain = DEFAULTS.replace(algorithm={"extrapolation_steps": 0})
     a = synthesize(spec, iterations=10, backend="clarabel", settings=plain)
     b = synthesize(spec, iterations=10, backend="cvxpy-clarabel", settings=plain)
     assert len(a.gamma_history) == len(b.gamma_history) == 11
@@ -245,9 +245,8 @@ def test_early_stop_rtol(paper_spec):
 
 @pytest.mark.parametrize("flat_rtol, status", [(0.5, "converged"), (1e-9, "stopped_early")])
 def test_nothing_below_a_flat_gamma_is_convergence(paper_spec, monkeypatch, flat_rtol, status):
-    """Problem 1 finds nothing at iteration 5: convergence when γ fell by less than flat_rtol
-    over the last flat_window iterations, a stop otherwise (the paper's γ falls ~1e-2 there)."""
-    import dataclasses
+    """Problem 1 finds nothing at iteration 5: convergence when γ fell by less than algorithm.flat_rtol
+    over the last algorithm.flat_window iterations, a stop otherwise (the paper's γ falls ~1e-2 there)."""
 
     from mrdesign.design.run import Run
     from mrdesign.settings import DEFAULTS
@@ -259,7 +258,7 @@ def test_nothing_below_a_flat_gamma_is_convergence(paper_spec, monkeypatch, flat
             return None
         return real(self, P, gamma, i, F, L)
     monkeypatch.setattr(Run, "propose", propose)
-    settings = dataclasses.replace(DEFAULTS, flat_rtol=flat_rtol, flat_window=3)
+    settings = DEFAULTS.replace(algorithm={"flat_rtol": flat_rtol, "flat_window": 3})
     r = synthesize(paper_spec, iterations=20, settings=settings)
     assert r.status == status and len(r.gamma_history) == 6
     fell = (r.gamma_history[2] - r.gamma_history[5]) / r.gamma_history[2]
@@ -269,9 +268,8 @@ def test_nothing_below_a_flat_gamma_is_convergence(paper_spec, monkeypatch, flat
 
 def test_the_line_search_doubles_the_step_while_the_norm_falls():
     """Run.extrapolate on a norm that falls until t = 4 and rises after: t = 2, 4 taken,
-    8 tried and refused; none with extrapolation_steps = 0; a proposal it cannot improve is
+    8 tried and refused; none with algorithm.extrapolation_steps = 0; a proposal it cannot improve is
     returned as it is."""
-    from dataclasses import replace
 
     from mrdesign.design.run import Run
 
@@ -294,7 +292,7 @@ def test_the_line_search_doubles_the_step_while_the_norm_falls():
     assert tried == [2.0, 4.0, 8.0] and Fb[0, 0, 0] == 4.0 and Lb[0, 0, 0] == 4.0 and g == 1.0
     assert run.methods["line search"] == {"extended": 1}
     tried.clear()
-    run.settings = replace(DEFAULTS, extrapolation_steps=0)
+    run.settings = DEFAULTS.replace(algorithm={"extrapolation_steps": 0})
     assert run.extrapolate(F, L, Fn, Ln, 10.0)[2] == 10.0 and tried == []
     run.settings = DEFAULTS
     assert run.extrapolate(F, L, 5 * Fn, 5 * Ln, 2.0)[2] == 2.0 and tried == [10.0]
@@ -310,7 +308,6 @@ def test_the_line_search_keeps_the_history_exact_and_improves_the_hold_model(hol
     """paper-hold, 5 iterations, with and without the line search: each γ is the exact
     norm of its gains (the last one checked here), the history falls, and the line search
     ends lower."""
-    from dataclasses import replace
 
     r = hold_result
     Acl, Bcl = closed_loop(r.plant, r.F, r.L)
@@ -318,7 +315,7 @@ def test_the_line_search_keeps_the_history_exact_and_improves_the_hold_model(hol
     assert r.methods["line search"]["extended"] >= 1
     h = np.asarray(r.gamma_history)
     assert np.all(h[1:] <= h[:-1] * (1 + 1e-7))
-    plain = synthesize(r.spec, iterations=5, settings=replace(DEFAULTS, extrapolation_steps=0))
+    plain = synthesize(r.spec, iterations=5, settings=DEFAULTS.replace(algorithm={"extrapolation_steps": 0}))
     assert "line search" not in plain.methods or not plain.methods["line search"]
     assert r.gamma_history[-1] < plain.gamma_history[-1]
 
@@ -328,7 +325,6 @@ def test_gains_the_structured_method_cannot_analyse_are_replaced_by_the_proposal
     """When the analysis of the line search's gains fails (``quick``: the structured method
     alone), the iterate is Problem 1's own proposal: with every such analysis failing, the
     run is the run without the line search, iterate for iterate, and says so."""
-    from dataclasses import replace
 
     from mrdesign.design.run import Run
     from mrdesign.errors import SolverError
@@ -342,7 +338,7 @@ def test_gains_the_structured_method_cannot_analyse_are_replaced_by_the_proposal
     monkeypatch.setattr(Run, "analysis", analysis)
     r = synthesize(paper_spec, iterations=4)
     plain = synthesize(paper_spec, iterations=4,
-                       settings=replace(DEFAULTS, extrapolation_steps=0))
+                       settings=DEFAULTS.replace(algorithm={"extrapolation_steps": 0}))
     assert r.methods["line search"]["retreated"] == r.methods["line search"]["extended"] >= 1
     assert r.gamma_history == plain.gamma_history
     assert np.array_equal(r.F, plain.F) and np.array_equal(r.L, plain.L)

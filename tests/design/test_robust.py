@@ -47,12 +47,12 @@ def test_problem1_falls_back_to_scs(spec, monkeypatch):
     tries = [t for t in r.retries if t["iteration"] == 1]
     # the barrier method with the analysis P and the centred one, each Clarabel setting, 2
     # with a centred P
-    n_clarabel = 2 + len(DEFAULTS.problem1_options["clarabel"]) + 2
+    n_clarabel = 2 + len(DEFAULTS.clarabel.problem1_options["clarabel"]) + 2
     assert [t["outcome"] for t in tries] == ["failed"] * n_clarabel + ["accepted"]
     assert [t["backend"] for t in tries[:2]] == ["barrier", "barrier"]
     assert [t["P"] for t in tries[:2]] == ["analysis", "centred"]
     assert [t["P"] for t in tries].count("centred") == 4
-    assert tries[-1]["backend"] == DEFAULTS.fallback_backend
+    assert tries[-1]["backend"] == DEFAULTS.clarabel.fallback_backend
     assert r.solver_statuses["problem1"]["numerical_error"] == n_clarabel
     assert np.all(np.diff(r.gamma_history) <= 1e-7 * r.gamma_history[0])
 
@@ -193,7 +193,6 @@ def test_a_centred_P_that_takes_too_long_is_not_used(paper_spec):
     """Run.centred_P on the paper's initial gains: a P that certifies them (numpy
     eigenvalues of (A) at its γ) within the default time limit; None when its solve is
     stopped by a limit it cannot meet."""
-    from dataclasses import replace
 
     from mrdesign.plant.periodic import plant_from_spec
     from mrdesign.methods.initial import initial_feedback, initial_observer
@@ -209,9 +208,9 @@ def test_a_centred_P_that_takes_too_long_is_not_used(paper_spec):
 
     Acl, Bcl = closed_loop(plant, F, L)
     lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, 0.0)
-    g2 = (gamma * (1 + DEFAULTS.centred_rtol)) ** 2
+    g2 = (gamma * (1 + DEFAULTS.algorithm.centred_rtol)) ** 2
     assert np.linalg.eigvalsh(lmi.C + lmi.adj(lmi.pack(P, g2)))[:, 0].min() > 0
-    run.settings = replace(DEFAULTS, centred_time_limit_s=1e-9)
+    run.settings = DEFAULTS.replace(algorithm={"centred_time_limit_s": 1e-9})
     assert run.centred_P(F, L, gamma) is None
 
 
@@ -221,7 +220,6 @@ def test_problem1_tries_another_forms_P_when_no_other_P_gives_a_proposal(paper_s
     method is tried last from the analysis P of another form of the structured method, once
     per distinct solve, and its proposal is taken, below γ by its exact norm. When Problem 1
     converged at the analysis P, no other form is tried."""
-    from dataclasses import replace
 
     from mrdesign.plant.periodic import plant_from_spec
     from mrdesign.methods.initial import initial_feedback, initial_observer
@@ -229,7 +227,7 @@ def test_problem1_tries_another_forms_P_when_no_other_P_gives_a_proposal(paper_s
     plant, _, E1k, E2k = plant_from_spec(paper_spec)
     L, _, _ = initial_observer(plant, "clarabel")
     F, _, _ = initial_feedback(plant, E1k, E2k, "clarabel")
-    run = design.Run(plant, E1k, E2k, "clarabel", settings=replace(DEFAULTS, ipm_min_states=1))
+    run = design.Run(plant, E1k, E2k, "clarabel", settings=DEFAULTS.replace(structured={"min_states": 1}))
     gamma = run.norm(F, L)
     _, P = run.analysis(F, L, gamma, 1)
     assert run.last_method.startswith("structured")

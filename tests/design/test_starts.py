@@ -20,7 +20,7 @@ def test_start_weights_are_ones_for_the_first_start_and_seeded_for_the_others():
     w1, w2 = start_weights(4, 1), start_weights(4, 2)
     assert np.all(w1 > 0) and not np.allclose(w1, 1) and not np.allclose(w1, w2)
     assert np.array_equal(w1, start_weights(4, 1))
-    wide = start_weights(4, 1, dataclasses.replace(DEFAULTS, start_spread=2.0))
+    wide = start_weights(4, 1, DEFAULTS.replace(starts={"start_spread": 2.0}))
     assert np.allclose(np.log(wide), 2 * np.log(w1))
 
 
@@ -102,13 +102,13 @@ def test_start_1_from_the_bound_reaches_near_it():
     doc, _ = bound_summary(r.plant, r.E1k, r.E2k)
     assert doc["reliable"]
     # γ* is the recovered controller's norm, and Algorithm 1 may end a little below it; the
-    # SDP's value bounds every controller from below up to its margin (bound_rtol)
-    assert doc["gamma_sdp"] * (1 - DEFAULTS.bound_rtol) <= r.gamma <= 1.001 * doc["gamma_bound"]
+    # SDP's value bounds every controller from below up to its margin (bound.rtol)
+    assert doc["gamma_sdp"] * (1 - DEFAULTS.bound.rtol) <= r.gamma <= 1.001 * doc["gamma_bound"]
 
 
 @pytest.mark.parametrize("case", ["z uses e", "bound_start off"])
 def test_start_1_without_the_bound_is_the_weighted_theorems(paper_spec, case):
-    """Where the bound does not apply (z depends on e) or settings.bound_start is off, start 1
+    """Where the bound does not apply (z depends on e) or settings.starts.bound_start is off, start 1
     is the theorems in start 1's weights."""
     import yaml
 
@@ -121,10 +121,10 @@ def test_start_1_without_the_bound_is_the_weighted_theorems(paper_spec, case):
         data["evaluation"] = {"E1": [[0, 0, 0, 1, 0, 0]]}
         spec = spec_from_dict(data)
     else:
-        settings = dataclasses.replace(DEFAULTS, bound_start=False)
+        settings = DEFAULTS.replace(starts={"bound_start": False})
     r = run_start(spec, iterations=0, settings=settings, start=1)
     assert r.initial == "theorems"
-    w = run_start(spec, iterations=0, settings=dataclasses.replace(settings, bound_start=False), start=1)
+    w = run_start(spec, iterations=0, settings=settings.replace(starts={"bound_start": False}), start=1)
     assert r.gamma_history[0] == w.gamma_history[0]
 
 
@@ -137,35 +137,35 @@ def test_one_start_is_the_single_design():
 
 def test_iterations_auto_stops_at_the_first_flat_window(paper_spec):
     """design.iterations: auto on the paper: it stops at the first iteration i where γ fell
-    by less than auto_rtol over the last auto_window iterations (checked on the history),
+    by less than algorithm.auto_rtol over the last algorithm.auto_window iterations (checked on the history),
     status converged; with a cap of 5 it runs 5 and says γ was still falling."""
     spec = dataclasses.replace(paper_spec,
                                design=dataclasses.replace(paper_spec.design, iterations="auto"))
     r = synthesize(spec)
-    h, w, tol = np.asarray(r.gamma_history), DEFAULTS.auto_window, DEFAULTS.auto_rtol
+    h, w, tol = np.asarray(r.gamma_history), DEFAULTS.algorithm.auto_window, DEFAULTS.algorithm.auto_rtol
     flat = [i for i in range(w, len(h)) if h[i - w] - h[i] <= tol * h[i - w]]
     assert r.status == "converged" and "auto" in r.stop_reason
     assert flat and flat[0] == len(h) - 1 and r.iterations_requested == "auto" and r.ok
-    capped = synthesize(spec, settings=dataclasses.replace(DEFAULTS, auto_max_iterations=5))
+    capped = synthesize(spec, settings=DEFAULTS.replace(algorithm={"auto_max_iterations": 5}))
     assert capped.iterations == 5 and capped.status == "completed"
     assert "still falling" in capped.stop_reason
 
 
 def test_iterations_auto_stops_within_auto_gap_of_the_bound(paper_spec):
-    """design.iterations: auto with γ* known: it stops at the first iterate within auto_gap
+    """design.iterations: auto with γ* known: it stops at the first iterate within algorithm.auto_gap
     of it (status converged, the reason names γ*), the same iterates as a fixed run; with
     γ* not known yet (None) it goes on."""
     plain = synthesize(paper_spec, iterations=5)
     h = plain.gamma_history
-    star = h[3] / (1 + DEFAULTS.auto_gap)        # iterate 3 is the first within the gap
-    assert h[2] > star * (1 + DEFAULTS.auto_gap)
+    star = h[3] / (1 + DEFAULTS.algorithm.auto_gap)        # iterate 3 is the first within the gap
+    assert h[2] > star * (1 + DEFAULTS.algorithm.auto_gap)
     spec = dataclasses.replace(paper_spec,
                                design=dataclasses.replace(paper_spec.design, iterations="auto"))
     r = synthesize(spec, bound=lambda: star)
     assert r.status == "converged" and "optimality bound" in r.stop_reason
     assert r.gamma_history == h[:4] and r.ok
     later = synthesize(spec, bound=lambda: None,
-                       settings=dataclasses.replace(DEFAULTS, auto_max_iterations=5))
+                       settings=DEFAULTS.replace(algorithm={"auto_max_iterations": 5}))
     assert later.iterations == 5 and later.status == "completed"
 
 
@@ -248,20 +248,20 @@ def test_start_1_of_ac6_starts_at_the_bound_from_its_exact_reading():
 
 def test_the_starts_after_the_first_stop_when_gamma_no_longer_falls():
     """Start 2 of the paper (the theorems in other weights) stops within the spec's 60
-    iterations at the first window of auto_window iterations whose relative fall is below
-    start_rtol; with a tighter start_rtol it runs on along the same path, with
-    ``flat_starts`` off to the end. Start 0 is not affected."""
+    iterations at the first window of algorithm.auto_window iterations whose relative fall is below
+    starts.start_rtol; with a tighter starts.start_rtol it runs on along the same path, with
+    ``starts.flat_starts`` off to the end. Start 0 is not affected."""
     spec = load_spec(SPECS / "paper.yaml")
     s = DEFAULTS
     one = run_start(spec, iterations=60, settings=s, start=2)
-    h, w = one.gamma_history, s.auto_window
+    h, w = one.gamma_history, s.algorithm.auto_window
     assert one.status == "converged" and "a start after the first" in one.stop_reason
     assert w < len(h) - 1 < 60
     falls = [(h[i - w] - h[i]) / h[i - w] for i in range(w, len(h))]
-    assert falls[-1] <= s.start_rtol and all(f > s.start_rtol for f in falls[:-1])
-    tight = run_start(spec, iterations=60, settings=dataclasses.replace(s, start_rtol=s.start_rtol / 100), start=2)
+    assert falls[-1] <= s.starts.start_rtol and all(f > s.starts.start_rtol for f in falls[:-1])
+    tight = run_start(spec, iterations=60, settings=s.replace(starts={"start_rtol": s.starts.start_rtol / 100}), start=2)
     assert len(tight.gamma_history) > len(h) and tight.gamma_history[:len(h)] == h
-    on = run_start(spec, iterations=60, settings=dataclasses.replace(s, flat_starts=False), start=2)
+    on = run_start(spec, iterations=60, settings=s.replace(starts={"flat_starts": False}), start=2)
     assert len(on.gamma_history) >= len(tight.gamma_history)
     assert on.gamma_history[:len(h)] == h
     first = run_start(spec, iterations=60, settings=s, start=0)

@@ -73,11 +73,12 @@ import numpy as np
 importlib.machinery.EXTENSION_SUFFIXES[:] = [".no-such-suffix"]
 from mrdesign.solvers.conic import solve_psd_conic
 from mrdesign.linalg.sparse import CSC
-status, x, _ = solve_psd_conic(np.array([1.0]),
+sol = solve_psd_conic(np.array([1.0]),
                                CSC.from_coo(np.array([0, 2, 5]), np.zeros(3, int),
                                             -np.ones(3), (6, 1)),
                                -np.array([1.0, 0, 2, 0, 0, 3]), [3], {})
-print(json.dumps({"linalg": "scipy.linalg" in sys.modules, "status": status, "x": x[0]}))
+print(json.dumps({"linalg": "scipy.linalg" in sys.modules, "status": sol.status,
+                  "x": sol.x[0]}))
 """)
     assert res["linalg"] is True and res["status"] == "optimal"
     assert abs(res["x"] - 3.0) < 1e-6

@@ -25,8 +25,9 @@ from mrdesign.lmi.loop import Loop
 from mrdesign.methods.analysis import Hints
 from mrdesign.lmi.analysis import AnalysisLMI
 from mrdesign.lmi.problem1 import Problem1
+from mrdesign.errors import SolverError
 
-SETTINGS = {**DEFAULTS.analysis_options, **DEFAULTS.fast_analysis_options}
+SETTINGS = {**DEFAULTS.clarabel.analysis_options, **DEFAULTS.clarabel.fast_analysis_options}
 
 
 def _ill_loop(seed, scale=100.0, M=6, N=4, nd=3, p=2):
@@ -112,7 +113,7 @@ def test_congruence_analysis_from_a_poor_reference_still_certifies():
 @pytest.mark.parametrize("better", [False, True])
 def test_congruence_passes_stop_after_one_that_did_not_improve(monkeypatch, better):
     """Passes that improve the best point but stay above the norm's tolerance go on to
-    congruence_passes; a pass that solved and did not improve an optimal point ends them (the
+    analysis.congruence_passes; a pass that solved and did not improve an optimal point ends them (the
     n = 12 sweep row: two more passes of 30 s each, both worse). The point kept is the best."""
     Acl, Bcl, E1k, E2k = _ill_loop(0)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
@@ -136,8 +137,8 @@ def test_congruence_passes_stop_after_one_that_did_not_improve(monkeypatch, bett
     monkeypatch.setattr(SA, "congruence_analysis", fake)
     g, P, info = analysis_lmi(Loop(Acl, Bcl, E1k, E2k), ref, hints=Hints(stable=True, structured=False))
     if better:
-        assert len(calls) == DEFAULTS.congruence_passes
-        assert g == pytest.approx(g_first * (1 - 1e-3 * DEFAULTS.congruence_passes), rel=1e-12)
+        assert len(calls) == DEFAULTS.analysis.congruence_passes
+        assert g == pytest.approx(g_first * (1 - 1e-3 * DEFAULTS.analysis.congruence_passes), rel=1e-12)
         assert info.method == "clarabel (congruence-scaled)"
     else:
         assert len(calls) == 1
@@ -205,7 +206,7 @@ def test_problem1_barrier_retry_in_scaled_form_gives_the_same_optimum(monkeypatc
     def first_fails(*args, **kw):
         calls.append(args[0])
         if len(calls) == 1:
-            raise barrier.BarrierError("the old gains are not strictly feasible")
+            raise SolverError("barrier method", "infeasible_start", "the old gains")
         return real(*args, **kw)
 
     monkeypatch.setattr(barrier, "problem1_blocks", first_fails)

@@ -2,7 +2,6 @@
 factor against dense algebra, its optimum against Clarabel and the lifted norm, its point
 checked by numpy eigenvalues, and the fallback to Clarabel."""
 
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -19,11 +18,12 @@ from tests.support import ROOT
 from mrdesign.lmi.loop import Loop
 from mrdesign.methods.analysis import Hints
 from mrdesign.lmi.analysis import AnalysisLMI
+from mrdesign.errors import SolverError
 
 #: the structured method for every loop size (N = 3 here)
-ANY_SIZE = replace(DEFAULTS, ipm_min_states=1)
+ANY_SIZE = DEFAULTS.replace(structured={"min_states": 1})
 #: ... without its last form (the Riccati-scaled one), for tests of the forms before it
-NO_RICCATI = replace(ANY_SIZE, ipm_riccati=False)
+NO_RICCATI = ANY_SIZE.replace(structured={"riccati": False})
 
 
 def _dense_G(L: AnalysisLMI) -> np.ndarray:
@@ -56,12 +56,12 @@ def test_adjoint_and_schur_complement_match_dense_algebra(seed):
     H = np.stack([G.T @ (U @ G[:, i].reshape(L.M, L.s, L.s) @ U).ravel()
                   for i in range(L.nv)], axis=1)
     r = rng.standard_normal(L.nv)
-    x = AI.schur(L, U, DEFAULTS.ipm_ridge)(r)
+    x = AI.schur(L, U, DEFAULTS.structured.ridge)(r)
     assert np.linalg.norm(H @ x - r) <= 1e-9 * np.linalg.norm(r)
 
 
 def test_block_factor_refuses_too_few_blocks():
-    with pytest.raises(AI.StructuredError):
+    with pytest.raises(SolverError):
         AI.BlockCyclic(np.ones((2, 1, 1)), np.zeros((2, 1, 1)), np.zeros(2), 1.0)
 
 
@@ -74,7 +74,7 @@ def test_optimum_matches_clarabel_and_the_lifted_norm(seed):
     g_clarabel, _, _ = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, hints=Hints(stable=True))
     assert abs(np.sqrt(g2) - g_clarabel) <= 1e-6 * g_clarabel
     assert abs(np.sqrt(g2) - nu) <= 1e-5 * nu
-    assert 0 < its <= DEFAULTS.hsd_max_iter
+    assert 0 < its <= DEFAULTS.hsd.max_iter
     # the point itself, by numpy eigenvalues: every block of the LMI and every P_k
     L = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     y = np.concatenate([P[:, L.pairs[0], L.pairs[1]].ravel(), [g2]])
@@ -138,10 +138,10 @@ def test_a_failed_structured_solve_is_tried_noise_scaled(monkeypatch, scaling, m
     def plain_fails(*args, scale=1.0, **kwargs):
         scales.append(scale)
         if scale == 1.0:
-            raise AI.StructuredError("stalled")
+            raise SolverError("structured method", "stalled", "stalled")
         return real(*args, scale=scale, **kwargs)
     monkeypatch.setattr(AI, "analysis", plain_fails)
-    st = replace(NO_RICCATI, ipm_noise_scaling=scaling)
+    st = NO_RICCATI.replace(structured={"noise_scaling": scaling})
     g, _, info = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=st, hints=Hints(stable=True))
     assert info.method == method and abs(g - nu) <= 1e-5 * nu
     assert scales == ([1.0, AI.noise_scale(nu)] if scaling else [1.0])
@@ -152,12 +152,12 @@ def test_a_failed_structured_solve_is_tried_noise_scaled(monkeypatch, scaling, m
 
 
 def test_analysis_lmi_uses_it_for_large_problems(monkeypatch):
-    """From ipm_min_states on (here forced by ipm_min_states = 1; with N = 3 the method runs in C
+    """From structured.min_states on (here forced by structured.min_states = 1; with N = 3 the method runs in C
     when the kernel is built), with or without the compiled kernel."""
     Acl, Bcl, E1k, E2k = _problem(20, M=6)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     g0, _, info0 = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, hints=Hints(stable=True))
-    assert info0.method == "clarabel"            # small: below ipm_min_states
+    assert info0.method == "clarabel"            # small: below structured.min_states
     monkeypatch.setenv(ckernel.ENV, "numpy")
     gn, _, infon = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=ANY_SIZE, hints=Hints(stable=True))
     assert infon.method == "structured" and abs(gn - g0) <= 1e-6 * g0
@@ -175,7 +175,7 @@ def test_failure_falls_back_to_clarabel(monkeypatch):
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
 
     def broken(*args, **kwargs):
-        raise AI.StructuredError("no convergence in 30 iterations")
+        raise SolverError("structured method", "stalled", "no convergence in 30 iterations")
 
     monkeypatch.setattr(AI, "analysis", broken)
     g, _, info = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=ANY_SIZE, hints=Hints(stable=True))
@@ -201,17 +201,17 @@ def test_a_point_short_of_the_margin_is_not_used(monkeypatch):
                                              (30.0, "clarabel after structured")])
 def test_a_point_above_the_optimum_is_used_within_its_tolerance(monkeypatch, excess, method):
     """A structured point whose γ exceeds the exact norm by less than
-    structured_gamma_rtol (1e-4) is used; by more, the other forms are tried, and when none
-    does better the best point within structured_keep_rtol (1e-3) is used; beyond that
+    analysis.structured_gamma_rtol (1e-4) is used; by more, the other forms are tried, and when none
+    does better the best point within analysis.structured_keep_rtol (1e-3) is used; beyond that
     Clarabel solves the problem."""
     Acl, Bcl, E1k, E2k = _problem(23, M=6)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     real = AI.analysis
-    assert DEFAULTS.structured_gamma_rtol == 1e-4 and DEFAULTS.structured_keep_rtol == 1e-3
+    assert DEFAULTS.analysis.structured_gamma_rtol == 1e-4 and DEFAULTS.analysis.structured_keep_rtol == 1e-3
 
     def high(*args, **kwargs):
         g2, P, its, t, zmin = real(*args, **kwargs)
-        return (nu * (1 + excess * DEFAULTS.structured_gamma_rtol)) ** 2, P, its, t, zmin
+        return (nu * (1 + excess * DEFAULTS.analysis.structured_gamma_rtol)) ** 2, P, its, t, zmin
     monkeypatch.setattr(AI, "analysis", high)
     g, _, info = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=NO_RICCATI, hints=Hints(stable=True))
     assert info.method == method
@@ -240,24 +240,24 @@ def test_algorithm1_with_the_structured_analysis(monkeypatch):
     spec = spec_from_dict(random_spec(5, 6, 501))
     a = synthesize(spec, iterations=4)
     b = synthesize(spec, iterations=4,                        # Clarabel's analyses only
-                   settings=replace(DEFAULTS, structured_give_up=0))
+                   settings=DEFAULTS.replace(algorithm={"structured_give_up": 0}))
     assert dict(a.methods["analysis"]) == {"structured": 5}
     assert dict(b.methods["analysis"]) == {"clarabel": 5}
     for r in (a, b):
         assert r.ok
         h = np.array(r.gamma_history)
-        assert np.all(np.diff(h) <= DEFAULTS.accept_rtol * h[:-1])
+        assert np.all(np.diff(h) <= DEFAULTS.algorithm.accept_rtol * h[:-1])
         assert h[-1] < h[0]
         np.testing.assert_allclose(r.gamma_lmi_history, r.gamma_history, rtol=1e-5)
     # the same initial gains (Theorems 5.2, 5.3), so the same exact norm, and both analyses of
     # that one loop within the certificate's tolerance of each other
     np.testing.assert_allclose(a.gamma_history[0], b.gamma_history[0], rtol=1e-9)
     np.testing.assert_allclose(a.gamma_lmi_history[0], b.gamma_lmi_history[0],
-                               rtol=DEFAULTS.certificate_rtols[1])
+                               rtol=DEFAULTS.verify.certificate_rtols[1])
 
 
 @pytest.mark.parametrize("fails, expect", [
-    # every call fails: given up after structured_give_up (2), Clarabel alone after that
+    # every call fails: given up after algorithm.structured_give_up (2), Clarabel alone after that
     (lambda i: True, {"clarabel after structured": 2, "clarabel": 3}),
     # every second call fails: a success resets the count, it is never given up
     (lambda i: i % 2 == 0, {"clarabel after structured": 3, "structured": 2}),
@@ -270,7 +270,7 @@ def test_algorithm1_gives_up_a_failing_structured_method(monkeypatch, fails, exp
     from mrdesign.design.algorithm import synthesize
     from mrdesign.spec import spec_from_dict
 
-    assert DEFAULTS.structured_give_up == 2
+    assert DEFAULTS.algorithm.structured_give_up == 2
     sys.path.insert(0, str(ROOT / "bench"))
     from run import random_spec
 
@@ -279,17 +279,14 @@ def test_algorithm1_gives_up_a_failing_structured_method(monkeypatch, fails, exp
     def flaky(*args, **kwargs):
         calls.append(1)
         if fails(len(calls) - 1):
-            raise AI.StructuredError("stalled at a relative gap of 1.2e-04")
+            raise SolverError("structured method", "stalled", "stalled at a relative gap of 1.2e-04")
         return real(*args, **kwargs)
 
     monkeypatch.setattr(AI, "analysis", flaky)
     spec = spec_from_dict(random_spec(5, 6, 501))
     # one structured solve per analysis (no noise-, congruence- or Riccati-scaled try, no line
     # search whose gains are analysed first): counts are calls
-    a = synthesize(spec, iterations=4, settings=replace(DEFAULTS, ipm_noise_scaling=False,
-                                                        ipm_congruence=False,
-                                                        ipm_riccati=False,
-                                                        extrapolation_steps=0))
+    a = synthesize(spec, iterations=4, settings=DEFAULTS.replace(structured={"noise_scaling": False, "congruence": False, "riccati": False}, algorithm={"extrapolation_steps": 0}))
     assert dict(a.methods["analysis"]) == expect
     assert len(calls) == sum(v for k, v in expect.items() if "structured" in k)
     assert a.ok
@@ -300,7 +297,7 @@ def test_a_stalled_dual_still_gives_the_primal_optimum(kernel, monkeypatch):
     """The first analysis of the corpus' L-1011 model (bench/plants/ac6.yaml, N = 14): the
     dual residual of the normal-equation steps grows while the primal point converges, so the
     gap stops near 2e-6 and the stopping rule (1e-6) is never met. The last point within
-    hsd_reltol_ok and hsd_dtol_ok is returned, at the exact norm to 1e-5 and inside the LMI
+    hsd.reltol_ok and hsd.dtol_ok is returned, at the exact norm to 1e-5 and inside the LMI
     (numpy eigenvalues); with those tolerances as tight as the rule's, the method fails."""
     from mrdesign.plant.periodic import closed_loop
     from mrdesign.spec import load_spec
@@ -317,8 +314,8 @@ def test_a_stalled_dual_still_gives_the_primal_optimum(kernel, monkeypatch):
     assert nu * (1 - 1e-9) <= np.sqrt(g2) <= nu * (1 + 1e-5) and zmin >= 0
     lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     assert np.linalg.eigvalsh(lmi.C + lmi.adj(lmi.pack(P, g2)))[:, 0].min() >= 0
-    strict = replace(DEFAULTS, hsd_reltol_ok=DEFAULTS.hsd_reltol, hsd_dtol_ok=DEFAULTS.hsd_dtol)
-    with pytest.raises(AI.StructuredError):
+    strict = DEFAULTS.replace(hsd={"reltol_ok": DEFAULTS.hsd.reltol, "dtol_ok": DEFAULTS.hsd.dtol})
+    with pytest.raises(SolverError):
         AI.analysis(AnalysisLMI(Acl, Bcl, E1k, E2k, mu), strict)
 
 
@@ -359,7 +356,7 @@ def _large_gamma_loop_where_only_congruence_forms_solve(monkeypatch):
     def only_with_margin(lmi, *args, **kwargs):
         forms.append(lmi.margin is not None)
         if lmi.margin is None:
-            raise AI.StructuredError("stalled")
+            raise SolverError("structured method", "stalled", "stalled")
         return real(lmi, *args, **kwargs)
     monkeypatch.setattr(AI, "analysis", only_with_margin)
     return (Acl, Bcl, E1k, E2k), lifted_norm(Acl, Bcl, E1k, E2k), forms
@@ -369,7 +366,7 @@ def test_the_congruence_scaled_form_solves_where_the_others_fail(monkeypatch):
     """With the plain and noise-scaled structured forms failing (forced), the structured
     method in the coordinates of the previous analysis' P (here Clarabel's P of the same loop,
     perturbed by 10 %) is used: γ at the exact norm, its P feasible by numpy in the original
-    coordinates. Without a previous P, or with ipm_congruence off, the Riccati-scaled form
+    coordinates. Without a previous P, or with structured.congruence off, the Riccati-scaled form
     would be next: with that off too, Clarabel solves it."""
     (Acl, Bcl, E1k, E2k), nu, forms = _large_gamma_loop_where_only_congruence_forms_solve(
         monkeypatch)
@@ -380,8 +377,8 @@ def test_the_congruence_scaled_form_solves_where_the_others_fail(monkeypatch):
     assert abs(g - nu) <= 1e-5 * nu
     for k in range(6):
         assert np.linalg.eigvalsh(AnalysisLMI(Acl, Bcl, E1k, E2k, 0.0).block(P, k, g))[-1] < 0
-    no_riccati = replace(ANY_SIZE, ipm_riccati=False)
-    for settings, P_prev in ((no_riccati, None), (replace(no_riccati, ipm_congruence=False), P_ref)):
+    no_riccati = ANY_SIZE.replace(structured={"riccati": False})
+    for settings, P_prev in ((no_riccati, None), (no_riccati.replace(structured={"congruence": False}), P_ref)):
         _, _, info = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=settings,
                                      hints=Hints(stable=True, P_prev=P_prev))
         assert info.method == "clarabel after structured"
@@ -390,8 +387,8 @@ def test_the_congruence_scaled_form_solves_where_the_others_fail(monkeypatch):
 def test_the_riccati_scaled_form_and_the_best_point_short_of_the_optimum(monkeypatch):
     """With the plain and noise-scaled forms failing and no previous P, the structured method
     in the coordinates of the periodic Riccati solution is used: γ at the exact norm, its P
-    feasible by numpy. When no point counts as optimal (structured_gamma_rtol 0) the best
-    one within structured_keep_rtol is used, with its form; with that 0 too, Clarabel's."""
+    feasible by numpy. When no point counts as optimal (analysis.structured_gamma_rtol 0) the best
+    one within analysis.structured_keep_rtol is used, with its form; with that 0 too, Clarabel's."""
     (Acl, Bcl, E1k, E2k), nu, forms = _large_gamma_loop_where_only_congruence_forms_solve(
         monkeypatch)
     g, P, info = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=ANY_SIZE, hints=Hints(stable=True))
@@ -399,16 +396,16 @@ def test_the_riccati_scaled_form_and_the_best_point_short_of_the_optimum(monkeyp
     assert abs(g - nu) <= 1e-5 * nu
     for k in range(6):
         assert np.linalg.eigvalsh(AnalysisLMI(Acl, Bcl, E1k, E2k, 0.0).block(P, k, g))[-1] < 0
-    strict = replace(ANY_SIZE, structured_gamma_rtol=0.0)
+    strict = ANY_SIZE.replace(analysis={"structured_gamma_rtol": 0.0})
     g2, _, info = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=strict, hints=Hints(stable=True))
     assert info.method == "structured (Riccati-scaled)" and nu < g2 <= nu * (1 + 1e-3)
-    _, _, info = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=replace(strict, structured_keep_rtol=0.0), hints=Hints(stable=True))
+    _, _, info = SA.analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, settings=strict.replace(analysis={"structured_keep_rtol": 0.0}), hints=Hints(stable=True))
     assert info.method == "clarabel after structured"
 
 
 def test_blas_threads_for_large_blocks_and_shared_by_processes(monkeypatch):
-    """One thread by default; large blocks take ipm_threads (0: the cores), small ones one;
-    several processes side by side share the cores, a set ipm_threads is kept; the compiled
+    """One thread by default; large blocks take structured.threads (0: the cores), small ones one;
+    several processes side by side share the cores, a set structured.threads is kept; the compiled
     method's two chains take two threads unless the processes side by side use the cores."""
     import os
 
@@ -417,19 +414,19 @@ def test_blas_threads_for_large_blocks_and_shared_by_processes(monkeypatch):
     monkeypatch.setattr(os, "cpu_count", lambda: 2)
     assert blas_threads(DEFAULTS, 10 ** 6) == 1
     big = (60, 78)                          # m60-n6's loop: M = 60 blocks of 78 unknowns
-    assert 60 * 78 ** 3 >= DEFAULTS.hsd_threads_from > 12 * 36 ** 3
+    assert 60 * 78 ** 3 >= DEFAULTS.hsd.threads_from > 12 * 36 ** 3
     assert chain_threads(DEFAULTS, *big) == 2 and chain_threads(DEFAULTS, 12, 36) == 1
     assert chain_threads(shared_threads(DEFAULTS, 2), *big) == 1
-    assert shared_threads(DEFAULTS, 4).ipm_threads == DEFAULTS.ipm_threads
-    assert chain_threads(replace(DEFAULTS, hsd_threads=8), *big) == 2
-    auto = replace(DEFAULTS, ipm_threads=0)
-    assert blas_threads(auto, DEFAULTS.ipm_threads_from - 1) == 1
-    assert blas_threads(auto, DEFAULTS.ipm_threads_from) == 2
-    assert blas_threads(replace(DEFAULTS, ipm_threads=3), 10 ** 6) == 3
-    assert shared_threads(auto, 2).ipm_threads == 1
+    assert shared_threads(DEFAULTS, 4).structured.threads == DEFAULTS.structured.threads
+    assert chain_threads(DEFAULTS.replace(hsd={"threads": 8}), *big) == 2
+    auto = DEFAULTS.replace(structured={"threads": 0})
+    assert blas_threads(auto, DEFAULTS.structured.threads_from - 1) == 1
+    assert blas_threads(auto, DEFAULTS.structured.threads_from) == 2
+    assert blas_threads(DEFAULTS.replace(structured={"threads": 3}), 10 ** 6) == 3
+    assert shared_threads(auto, 2).structured.threads == 1
     assert shared_threads(auto, 1) is auto
-    two = replace(DEFAULTS, ipm_threads=2)
-    assert shared_threads(two, 8).ipm_threads == 2
+    two = DEFAULTS.replace(structured={"threads": 2})
+    assert shared_threads(two, 8).structured.threads == 2
     monkeypatch.setattr(os, "cpu_count", lambda: 1)
     assert chain_threads(DEFAULTS, *big) == 1
 
@@ -440,9 +437,9 @@ def test_the_threaded_schur_complement_gives_the_same_optimum():
     same γ as on one, at the exact norm."""
     Acl, Bcl, E1, E2 = _problem(11, M=6, N=8, nd=2, p=3)
     g = lifted_norm(Acl, Bcl, E1, E2)
-    mu = margin_for(g, DEFAULTS.margin_rel)
-    one = replace(DEFAULTS, ipm_threads=1)
-    two = replace(DEFAULTS, ipm_threads=2, ipm_threads_from=1)
+    mu = margin_for(g, DEFAULTS.lmi.margin_rel)
+    one = DEFAULTS.replace(structured={"threads": 1})
+    two = DEFAULTS.replace(structured={"threads": 2, "threads_from": 1})
     g1 = np.sqrt(AI.analysis(AnalysisLMI(Acl, Bcl, E1, E2, mu), one)[0])
     g2 = np.sqrt(AI.analysis(AnalysisLMI(Acl, Bcl, E1, E2, mu), two)[0])
     assert g1 == pytest.approx(g, rel=1e-6) and g2 == pytest.approx(g1, rel=1e-7)

@@ -1,6 +1,5 @@
 """The symplectic-pencil H∞ norm against SLICOT AB13DD and against frequency grids."""
 
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -44,7 +43,7 @@ def test_crossings_are_where_a_singular_value_equals_gamma():
         grid = np.linspace(0.0, np.pi, 3001)
         smax = np.array([sigma_max_at(A, B, C, D, w) for w in grid])
         gamma = 0.5 * (smax.max() + max(smax.min(), np.linalg.norm(D, 2)))
-        w = crossings(A, B, C, D, gamma, DEFAULTS.hinf_unit_circle_rtol)
+        w = crossings(A, B, C, D, gamma, DEFAULTS.hinf.unit_circle_rtol)
         for x in w:
             G = C @ np.linalg.solve(np.exp(1j * x) * np.eye(len(A)) - A, B) + D
             assert np.min(np.abs(np.linalg.svd(G, compute_uv=False) - gamma)) <= 1e-7 * gamma
@@ -77,7 +76,7 @@ def test_no_sweeps_means_ab13dd():
     """With no rise of the lower bound allowed the norm is AB13DD's, to the last bit; with
     the default, it differs from it in the last bits (a different computation)."""
     rng = np.random.default_rng(9)
-    s0 = replace(DEFAULTS, hinf_max_sweeps=0)
+    s0 = DEFAULTS.replace(hinf={"max_sweeps": 0})
     differ = 0
     for _ in range(10):
         sys = _system(rng, 0.9, 1.0)
@@ -92,7 +91,7 @@ def test_the_hint_frequency_is_tried():
     one pencil test: with one sweep allowed the pencil answers at the hint itself; without
     the hint that sweep must raise the bound and the answer is AB13DD's (the fallback)."""
     rng = np.random.default_rng(12)
-    one = replace(DEFAULTS, hinf_max_sweeps=1)
+    one = DEFAULTS.replace(hinf={"max_sweeps": 1})
     tried = 0
     for _ in range(40):
         sys = _system(rng, 0.95, 0.3)

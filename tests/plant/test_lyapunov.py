@@ -9,7 +9,7 @@ from mrdesign.settings import DEFAULTS
 def test_discrete_lyapunov_small_in_numpy_and_large_by_scipy():
     """X = a X a' + q, both ways, checked by its residual."""
     rng = np.random.default_rng(3)
-    for n in (2, DEFAULTS.lyapunov_direct_max - 1, DEFAULTS.lyapunov_direct_max + 2):
+    for n in (2, DEFAULTS.numerics.lyapunov_direct_max - 1, DEFAULTS.numerics.lyapunov_direct_max + 2):
         a = rng.normal(size=(n, n))
         a *= 0.95 / np.abs(np.linalg.eigvals(a)).max()
         q = rng.normal(size=(n, n))
@@ -23,7 +23,7 @@ def test_periodic_lyapunov_solves_the_periodic_equation():
     """Q_k = A_k'Q_{k+1}A_k + I for every k (Q_M = Q_0), Q_k symmetric positive definite,
     on both sides of the direct/scipy size limit."""
     rng = np.random.default_rng(5)
-    for M, N in ((1, 3), (4, 2), (7, DEFAULTS.lyapunov_direct_max + 1)):
+    for M, N in ((1, 3), (4, 2), (7, DEFAULTS.numerics.lyapunov_direct_max + 1)):
         A = rng.normal(size=(M, N, N))
         A *= 0.8 / np.linalg.norm(A, 2, axis=(1, 2))[:, None, None]   # contractions: stable
         Q = periodic_lyapunov(A)

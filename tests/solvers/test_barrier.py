@@ -1,7 +1,6 @@
 """The barrier method for Problem 1 (mrdesign.solvers.barrier) against Clarabel on the same data."""
 
 import dataclasses
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -143,19 +142,20 @@ def test_batched_structure_equals_the_blocks(step):
 
 
 def test_infeasible_start_raises_and_problem1_reports_it(step):
-    """Old gains that violate the LMI give BarrierError; problem1 turns it into a
-    SolverError (the design's next attempt is Clarabel)."""
+    """Old gains that violate the LMI: the barrier method's SolverError (infeasible_start),
+    which problem1 reports as Problem 1's (the design's next attempt is Clarabel)."""
     from mrdesign.errors import SolverError
 
     plant, E1k, E2k, F, L, P, gn = step
-    with pytest.raises(SolverError, match="barrier method"):
+    with pytest.raises(SolverError, match="barrier method") as err:
         problem1(Problem1(plant, E1k, E2k, P, gn, F * 0 + 1e3, L * 0 - 1e3), use_barrier=True)
+    assert err.value.status == "infeasible_start" and err.value.what == "Problem 1"
 
 
 def test_fast_design_records_the_method_and_verifies(paper_spec):
     r = synthesize(paper_spec, iterations=3)
     assert r.methods["problem1"] == {"barrier": 3}
-    # N = 6: the compiled structured analysis (ipm_c_min_states), Clarabel without the kernel
+    # N = 6: the compiled structured analysis (structured.c_min_states), Clarabel without the kernel
     from mrdesign.solvers import ckernel
     assert r.methods["analysis"] == ({"structured": 4} if ckernel.available()
                                      else {"clarabel": 4})
@@ -165,8 +165,16 @@ def test_fast_design_records_the_method_and_verifies(paper_spec):
     assert slow.methods["problem1"] == {"clarabel": 1}
 
 
-def test_barrier_error_is_a_runtime_error():
-    assert issubclass(barrier.BarrierError, RuntimeError)
+def test_barrier_failures_are_solver_errors_with_a_status():
+    """One error type for every solver: the barrier method's failures are SolverErrors whose
+    status says which (a start outside the set, or numerical trouble)."""
+    from mrdesign.errors import SolverError
+
+    S = -np.ones((1, 3, 3))
+    with pytest.raises(SolverError) as err:
+        barrier.problem1_blocks(S, np.zeros((1, 1, 3)), np.zeros((1, 1, 3)), slice(2, 3),
+                                np.zeros((1, 1)), np.ones((1, 1), dtype=bool), 1.0)
+    assert err.value.status == "infeasible_start" and err.value.what == "barrier method"
 
 
 @pytest.mark.slow
@@ -191,7 +199,7 @@ def test_blocks_out_of_steps_are_feasible_and_reported_inaccurate(step, monkeypa
 
     plant, E1k, E2k, F, L, P, gn = step
     *_, full, _ = problem1(Problem1(plant, E1k, E2k, P, gn, F, L), use_barrier=True)
-    Fn, Ln, bound, info = problem1(Problem1(plant, E1k, E2k, P, gn, F, L), use_barrier=True, settings=replace(DEFAULTS, barrier_max_steps=3))
+    Fn, Ln, bound, info = problem1(Problem1(plant, E1k, E2k, P, gn, F, L), use_barrier=True, settings=DEFAULTS.replace(barrier={"max_steps": 3}))
     assert info.status == OPTIMAL_INACCURATE and info.method == "barrier"
     assert bound >= full * (1 - 1e-9)
     assert_feasible_at(plant, Fn, Ln, P, E1k, E2k, bound)
@@ -315,7 +323,7 @@ def test_barrier_falls_back_to_the_centred_P(monkeypatch):
     # without the line search: its longer steps make an iteration's P not certify the old
     # gains strictly even with the centred P, a different ladder than the one tested here
     r = synthesize(load_spec(SPECS / "paper-output.yaml"), iterations=4,
-                   settings=replace(DEFAULTS, extrapolation_steps=0))
+                   settings=DEFAULTS.replace(algorithm={"extrapolation_steps": 0}))
     tried = [(x["backend"], x["P"], x["outcome"]) for x in r.retries if x["step"] == "problem1"]
     assert tried.count(("barrier", "analysis", "failed")) == 4
     assert tried.count(("barrier", "centred", "accepted")) == 4

@@ -5,7 +5,6 @@ import importlib.util
 import json
 import shutil
 
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -21,9 +20,15 @@ from mrdesign.lmi.loop import Loop
 from mrdesign.methods.analysis import Hints
 from mrdesign.lmi.analysis import AnalysisLMI
 from mrdesign.lmi.problem1 import Problem1
+from mrdesign.errors import SolverError
 
 #: the structured method for every loop size
-ANY_SIZE = replace(DEFAULTS, ipm_min_states=1)
+ANY_SIZE = DEFAULTS.replace(structured={"min_states": 1})
+
+
+def _point(sol):
+    """(y, iterations) of the compiled analysis' Solution, or None when it returned no point."""
+    return None if sol.x is None else (sol.x, sol.iterations)
 
 
 
@@ -56,6 +61,11 @@ def _random_batch(seed, nb=5, n=6, s=9, gsl=slice(4, 7)):
     return S0, a, b, gsl, theta0, active
 
 
+def _blocks(sol):
+    """(γ², θ, Newton steps, finished) of barrier.problem1_blocks' Solution."""
+    return sol.x[:, 0], sol.x[:, 1:], sol.iterations, sol.info["finished"]
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])
 def test_kernel_equals_numpy_on_random_blocks(seed, monkeypatch):
     """The same optimum (γ² to 1e-9), the same Newton steps within 2, every end point
@@ -63,9 +73,9 @@ def test_kernel_equals_numpy_on_random_blocks(seed, monkeypatch):
     S0, a, b, gsl, theta0, active = _random_batch(seed)
     monkeypatch.delenv(ckernel.ENV, raising=False)
     assert ckernel.available()
-    g2c, thc, stc, donec = barrier.problem1_blocks(S0, a, b, gsl, theta0, active, 1.0)
+    g2c, thc, stc, donec = _blocks(barrier.problem1_blocks(S0, a, b, gsl, theta0, active, 1.0))
     _numpy(monkeypatch)
-    g2n, thn, stn, donen = barrier.problem1_blocks(S0, a, b, gsl, theta0, active, 1.0)
+    g2n, thn, stn, donen = _blocks(barrier.problem1_blocks(S0, a, b, gsl, theta0, active, 1.0))
     assert donec.all() and donen.all()
     np.testing.assert_allclose(g2c, g2n, rtol=1e-9)
     assert abs(stc - stn) <= 2
@@ -82,31 +92,33 @@ def test_kernel_out_of_steps_matches_numpy(monkeypatch):
     """With too few steps both return the same unfinished blocks, at the same points up to
     rounding (the same algorithm step for step)."""
     S0, a, b, gsl, theta0, active = _random_batch(5)
-    few = replace(DEFAULTS, barrier_max_steps=4)
+    few = DEFAULTS.replace(barrier={"max_steps": 4})
     monkeypatch.delenv(ckernel.ENV, raising=False)
-    g2c, thc, stc, donec = barrier.problem1_blocks(S0, a, b, gsl, theta0, active, 1.0, few)
+    g2c, thc, stc, donec = _blocks(barrier.problem1_blocks(S0, a, b, gsl, theta0, active, 1.0, few))
     _numpy(monkeypatch)
-    g2n, thn, stn, donen = barrier.problem1_blocks(S0, a, b, gsl, theta0, active, 1.0, few)
+    g2n, thn, stn, donen = _blocks(barrier.problem1_blocks(S0, a, b, gsl, theta0, active, 1.0, few))
     assert stc == stn == 4 and not donec.any() and not donen.any()
     np.testing.assert_allclose(g2c, g2n, rtol=1e-8)
     np.testing.assert_allclose(thc, thn, rtol=1e-6, atol=1e-9)
 
 
 def test_kernel_trouble_falls_back_to_numpy(monkeypatch):
-    """A start that is not strictly feasible: the kernel reports it (None), and the batch
-    raises numpy's BarrierError exactly as without the kernel."""
+    """A start that is not strictly feasible: the kernel reports it (numerical_error), and
+    the batch raises numpy's SolverError (infeasible_start) exactly as without the kernel."""
     S0, a, b, gsl, theta0, active = _random_batch(1)
     prob = barrier._Problem1(S0, a, b, gsl, active)
     x = np.zeros((S0.shape[0], a.shape[1] + 1))
     x[:, 0] = -1e3                                  # γ² far below the least feasible one
     monkeypatch.delenv(ckernel.ENV, raising=False)
-    assert ckernel.newton_blocks(S0, a, b, gsl, active, x, 1e-8, DEFAULTS.barrier_centred,
-                                 DEFAULTS.barrier_t_growth, DEFAULTS.barrier_max_steps) is None
+    sol = ckernel.newton_blocks(S0, a, b, gsl, active, x,
+                                DEFAULTS.replace(barrier={"tol": 1e-8}))
+    assert sol.status == "numerical_error" and sol.x is None
     calls = []
     real = barrier._newton
     monkeypatch.setattr(barrier, "_newton", lambda *a: calls.append(1) or real(*a))
-    with pytest.raises(barrier.BarrierError, match="not strictly feasible"):
+    with pytest.raises(SolverError, match="not strictly feasible") as err:
         barrier._run(prob, x, DEFAULTS)
+    assert err.value.status == "infeasible_start"
     assert calls == [1]
 
 
@@ -126,12 +138,12 @@ def test_kernel_problem1_on_real_blocks(step, monkeypatch):  # noqa: F811
 
 def test_paper_history_with_either_kernel(paper_spec, monkeypatch):
     """Twelve iterations of the paper (Clarabel's analyses in both: the compiled structured
-    analysis held back to ipm_min_states): the γ histories agree to 1e-6 (measured 2.4e-7) and
+    analysis held back to structured.min_states): the γ histories agree to 1e-6 (measured 2.4e-7) and
     the JSON's solver section names the kernel."""
     from mrdesign.io.results import result_dict
 
     monkeypatch.delenv(ckernel.ENV, raising=False)
-    held = replace(DEFAULTS, ipm_c_min_states=DEFAULTS.ipm_min_states)
+    held = DEFAULTS.replace(structured={"c_min_states": DEFAULTS.structured.min_states})
     rc = synthesize(paper_spec, iterations=12, settings=held)
     _numpy(monkeypatch)
     rn = synthesize(paper_spec, iterations=12, settings=held)
@@ -159,7 +171,7 @@ def test_c_structured_analysis_takes_the_numpy_methods_steps(seed, monkeypatch):
     mu = margin_for(nu)
     lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     monkeypatch.delenv(ckernel.ENV, raising=False)
-    y, its = ckernel.analysis_hsd(lmi.W, lmi.C, 1)
+    y, its = _point(ckernel.analysis_hsd(lmi.W, lmi.C, 1))
     _numpy(monkeypatch)                                 # the numpy method for N = 3
     g2, P, its_np, _, _ = AI.analysis(AnalysisLMI(Acl, Bcl, E1k, E2k, mu), ANY_SIZE)
     assert its == its_np
@@ -175,7 +187,7 @@ def test_c_structured_analysis_takes_the_numpy_methods_steps(seed, monkeypatch):
 
 @pytest.mark.parametrize("seed", [10, 11, 12])
 def test_c_structured_analysis_gives_the_norm_and_a_certified_point(seed, monkeypatch):
-    """Through analysis_lmi (the structured path forced for N = 3 by ipm_min_states = 1): the
+    """Through analysis_lmi (the structured path forced for N = 3 by structured.min_states = 1): the
     exact norm to 1e-6, every Z_k ≽ 0 (the margin μ included) and every block of (A)
     negative definite by numpy eigenvalues, P ≻ 0."""
 
@@ -210,21 +222,22 @@ def test_c_structured_analysis_falls_back_to_its_last_acceptable_point(monkeypat
     Acl, Bcl, E1k, E2k, nu = _small_loop(11)
     lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, margin_for(nu))
     monkeypatch.delenv(ckernel.ENV, raising=False)
-    unreachable = replace(DEFAULTS, hsd_reltol=1e-30, hsd_reltol_ok=1e-6)
-    y, its = ckernel.analysis_hsd(lmi.W, lmi.C, 3, settings=unreachable)
-    assert np.sqrt(y[-1]) == pytest.approx(nu, rel=1e-5) and 0 < its < DEFAULTS.hsd_max_iter
-    never = replace(unreachable, hsd_reltol_ok=1e-30)
-    assert ckernel.analysis_hsd(lmi.W, lmi.C, 3, settings=never) is None
-    assert ckernel.last_status in (6, 8)
-    assert ckernel.analysis_hsd(lmi.W[:2], lmi.C[:2], 3) is None
-    assert ckernel.last_status == 1                     # M < 3
+    unreachable = DEFAULTS.replace(hsd={"reltol": 1e-30, "reltol_ok": 1e-6})
+    y, its = _point(ckernel.analysis_hsd(lmi.W, lmi.C, 3, settings=unreachable))
+    assert np.sqrt(y[-1]) == pytest.approx(nu, rel=1e-5) and 0 < its < DEFAULTS.hsd.max_iter
+    never = unreachable.replace(hsd={"reltol_ok": 1e-30})
+    sol = ckernel.analysis_hsd(lmi.W, lmi.C, 3, settings=never)
+    assert sol.x is None and sol.status in ("stalled", "max_iterations")
+    assert sol.info["code"] in (6, 8)                   # abi.h's order
+    sol = ckernel.analysis_hsd(lmi.W[:2], lmi.C[:2], 3)
+    assert sol.x is None and sol.status == "size" and sol.info["code"] == 1      # M < 3
 
 
 def test_a_stagnant_solve_near_the_optimum_returns_its_point(monkeypatch):
     """A relative gap it cannot reach (1e-30): once the point is within the acceptable gap
-    and neither the gap nor the dual residual halves in hsd_stall_ok iterations, the method
+    and neither the gap nor the dual residual halves in hsd.stall_ok iterations, the method
     returns that point, in C and in numpy within one iteration of each other (their gaps
-    differ in the last digits there), earlier than without the rule (hsd_stall_ok 0: it runs
+    differ in the last digits there), earlier than without the rule (hsd.stall_ok 0: it runs
     on until its other stall test), γ² the same to 1e-9 and at the lifted norm."""
     from mrdesign.methods import structured as AI
 
@@ -232,10 +245,10 @@ def test_a_stagnant_solve_near_the_optimum_returns_its_point(monkeypatch):
     mu = margin_for(nu)
     lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     monkeypatch.delenv(ckernel.ENV, raising=False)
-    rule = replace(ANY_SIZE, hsd_reltol=1e-30, hsd_reltol_ok=1e-6, hsd_stall_ok=3)
-    without = replace(rule, hsd_stall_ok=0)
-    y3, its3 = ckernel.analysis_hsd(lmi.W, lmi.C, 1, settings=rule)
-    y0, its0 = ckernel.analysis_hsd(lmi.W, lmi.C, 1, settings=without)
+    rule = ANY_SIZE.replace(hsd={"reltol": 1e-30, "reltol_ok": 1e-6, "stall_ok": 3})
+    without = rule.replace(hsd={"stall_ok": 0})
+    y3, its3 = _point(ckernel.analysis_hsd(lmi.W, lmi.C, 1, settings=rule))
+    y0, its0 = _point(ckernel.analysis_hsd(lmi.W, lmi.C, 1, settings=without))
     assert its3 < its0
     assert y3[-1] == pytest.approx(y0[-1], rel=1e-9)
     assert np.sqrt(lmi.restore_margin(y3)[-1]) == pytest.approx(nu, rel=1e-6)
@@ -281,9 +294,9 @@ def test_c_structured_analysis_on_blas_blocks(seed, monkeypatch):
     args = (lmi.W, lmi.C, 1)
     try:
         assert ckernel.use_blas(False) is False
-        y_own, its_own = ckernel.analysis_hsd(*args)
+        y_own, its_own = _point(ckernel.analysis_hsd(*args))
         assert ckernel.use_blas(True) is True
-        y_blas, its_blas = ckernel.analysis_hsd(*args)
+        y_blas, its_blas = _point(ckernel.analysis_hsd(*args))
     finally:
         ckernel.use_blas(True)
     monkeypatch.setenv(ckernel.ENV, "numpy")
@@ -303,7 +316,7 @@ def test_c_structured_analysis_on_blas_blocks(seed, monkeypatch):
 def test_the_blas_factorisations_two_chains(M, monkeypatch):
     """The BLAS factorisation cuts the cycle into two chains from M = 4 on (one chain for
     M = 3): the kernel's own single-chain loops and it reach the same γ² to 1e-7, and the
-    chains run at once (hsd_threads 2) or in turn (1) give the same point to the last bit."""
+    chains run at once (hsd.threads 2) or in turn (1) give the same point to the last bit."""
 
     Acl, Bcl, E1k, E2k, nu = _small_loop(50 + M, M=M, N=8)
     lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, margin_for(nu))
@@ -312,10 +325,9 @@ def test_the_blas_factorisations_two_chains(M, monkeypatch):
         pytest.skip("the C extension is not built")
     try:
         assert ckernel.use_blas(False) is False
-        y_own, _ = ckernel.analysis_hsd(lmi.W, lmi.C, 1)
+        y_own, _ = _point(ckernel.analysis_hsd(lmi.W, lmi.C, 1))
         assert ckernel.use_blas(True) is True
-        points = [ckernel.analysis_hsd(lmi.W, lmi.C, 1, settings=replace(
-                      DEFAULTS, hsd_threads=t, hsd_threads_from=0)) for t in (1, 2)]
+        points = [_point(ckernel.analysis_hsd(lmi.W, lmi.C, 1, settings=DEFAULTS.replace(hsd={"threads": t, "threads_from": 0}))) for t in (1, 2)]
     finally:
         ckernel.use_blas(True)
     (y1, its1), (y2, its2) = points
@@ -338,7 +350,7 @@ def test_c_analysis_without_scipys_blas_uses_its_own_loops(monkeypatch):
         assert ckernel.use_blas(True) is False
         Acl, Bcl, E1k, E2k, nu = _small_loop(40, M=6, N=8)
         lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, margin_for(nu))
-        y, _ = ckernel.analysis_hsd(lmi.W, lmi.C, 1)
+        y, _ = _point(ckernel.analysis_hsd(lmi.W, lmi.C, 1))
         assert np.sqrt(lmi.restore_margin(y)[-1]) == pytest.approx(nu, rel=1e-6)
     finally:
         monkeypatch.undo()
@@ -348,7 +360,7 @@ def test_c_analysis_without_scipys_blas_uses_its_own_loops(monkeypatch):
 def test_c_structured_analysis_of_a_loop_whose_endgame_failed(monkeypatch):
     """The loop of bench/run.py's n = 8 sweep case after one Algorithm 1 iteration (N = 16,
     M = 12; tests/data/loop_n8_sweep.npz): the compiled method with the ridge 1e-12 ran out of
-    iterations on it (numpy: 14) and Clarabel took over; with the ridge ipm_c_ridge it
+    iterations on it (numpy: 14) and Clarabel took over; with the ridge structured.c_ridge it
     solves, at the lifted norm, its point inside the LMI by numpy eigenvalues."""
     from mrdesign.methods import structured as AI
     from mrdesign.plant.lifting import lifted_norm
@@ -364,7 +376,7 @@ def test_c_structured_analysis_of_a_loop_whose_endgame_failed(monkeypatch):
     real = ckernel.analysis_hsd
     monkeypatch.setattr(ckernel, "analysis_hsd", lambda *a: calls.append(a[3:5]) or real(*a))
     g2, P, its, _, zmin = AI.analysis(AnalysisLMI(Acl, Bcl, E1k, E2k, mu))
-    assert calls == [(DEFAULTS.ipm_c_ridge, 0)] and its < 30     # (ridge, centring steps)
+    assert calls == [(DEFAULTS.structured.c_ridge, 0)] and its < 30     # (ridge, centring steps)
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     assert nu * (1 - 1e-9) <= np.sqrt(g2) <= nu * (1 + 1e-6)
     lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
@@ -386,7 +398,7 @@ def _paper_loops(paper_spec, monkeypatch, iterations=2):
 
 def test_paper_size_loops_take_the_compiled_method_with_centring_steps(paper_spec,
                                                                          monkeypatch):
-    """N = 6 (ipm_c_min_states <= N < ipm_min_states): the compiled method with ipm_c_small's ridge,
+    """N = 6 (structured.c_min_states <= N < structured.min_states): the compiled method with ipm_c_small's ridge,
     refinement and two centring steps after convergence; its point is at the lifted norm
     (to 1e-6) and inside the LMI by numpy eigenvalues, and the centring steps are taken (two
     more iterations than without, the same γ² to 1e-6). Without the kernel, Clarabel."""
@@ -396,7 +408,7 @@ def test_paper_size_loops_take_the_compiled_method_with_centring_steps(paper_spe
     if ckernel._load() is None:
         pytest.skip("the C extension is not built")
     monkeypatch.delenv(ckernel.ENV, raising=False)
-    assert AI.min_states() == DEFAULTS.ipm_c_min_states == 6 < DEFAULTS.ipm_min_states
+    assert AI.min_states() == DEFAULTS.structured.c_min_states == 6 < DEFAULTS.structured.min_states
     loops = _paper_loops(paper_spec, monkeypatch)
     assert len(loops) == 3 and loops[0][0].shape[1] == 6
     calls, real = [], ckernel.analysis_hsd
@@ -408,21 +420,21 @@ def test_paper_size_loops_take_the_compiled_method_with_centring_steps(paper_spe
         lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
         Z = lmi.C + lmi.adj(lmi.pack(P, g2))
         assert np.linalg.eigvalsh(Z)[:, 0].min() >= 0 and zmin >= 0
-        c = DEFAULTS.ipm_c_small
-        y0, its0 = real(lmi.W, lmi.C, c["refine"], c["ridge"], 0)
+        c = DEFAULTS.structured.c_small
+        y0, its0 = _point(real(lmi.W, lmi.C, c["refine"], c["ridge"], 0))
         assert its == its0 + c["centre"] == its0 + 2
-        y2, _ = real(lmi.W, lmi.C, c["refine"], c["ridge"], 2)
+        y2, _ = _point(real(lmi.W, lmi.C, c["refine"], c["ridge"], 2))
         assert abs(y2[-1] - y0[-1]) <= 1e-6 * y0[-1] and not np.array_equal(y2, y0)
-    c = DEFAULTS.ipm_c_small
+    c = DEFAULTS.structured.c_small
     assert calls == [(c["refine"], c["ridge"], c["centre"])] * len(loops)
     _numpy(monkeypatch)
-    assert AI.min_states() == DEFAULTS.ipm_min_states
+    assert AI.min_states() == DEFAULTS.structured.min_states
 
 
 def test_paper_design_with_the_compiled_analysis_keeps_clarabels_gamma(paper_spec,
                                                                        monkeypatch):
     """60 iterations of the paper with its analyses compiled against the same design with
-    Clarabel's (ipm_c_min_states held back to ipm_min_states): the same final γ to 1e-4 relative,
+    Clarabel's (structured.c_min_states held back to structured.min_states): the same final γ to 1e-4 relative,
     the criterion for the fast path against the straightforward formulation (measured 1.6e-7 with
     OpenBLAS's Haswell kernels; 30.599271 against 30.599276), each design verified, its γ
     history decreasing."""
@@ -432,13 +444,13 @@ def test_paper_design_with_the_compiled_analysis_keeps_clarabels_gamma(paper_spe
     monkeypatch.delenv(ckernel.ENV, raising=False)
     rc = synthesize(paper_spec)
     rk = synthesize(paper_spec,
-                    settings=replace(DEFAULTS, ipm_c_min_states=DEFAULTS.ipm_min_states))
+                    settings=DEFAULTS.replace(structured={"c_min_states": DEFAULTS.structured.min_states}))
     assert rc.ok and rk.ok and rc.iterations == rk.iterations == 60
     assert rc.methods["analysis"].get("structured", 0) >= 55
     assert rk.methods["analysis"] == {"clarabel": 61}
     assert rc.gamma == pytest.approx(rk.gamma, rel=1e-4)
-    h = np.asarray(rc.gamma_history)        # a proposal may exceed γ by accept_rtol
-    assert np.all(np.diff(h) <= DEFAULTS.accept_rtol * h[:-1]) and h[-1] < h[0] / 1.1
+    h = np.asarray(rc.gamma_history)        # a proposal may exceed γ by algorithm.accept_rtol
+    assert np.all(np.diff(h) <= DEFAULTS.algorithm.accept_rtol * h[:-1]) and h[-1] < h[0] / 1.1
 
 
 def test_the_build_loaded_follows_the_cpu_and_the_environment(monkeypatch):
@@ -465,7 +477,7 @@ def test_a_build_with_another_interface_version_is_not_used(monkeypatch, tmp_pat
     """The interface is read from _native/abi.h; a build whose mrd_abi() returns another
     version (an older checkout's, whose mrd_analysis_hsd takes other arguments) is refused,
     and without the kernel the numpy methods run and the structured analysis is tried only
-    from ipm_min_states on (paper-size loops go to Clarabel)."""
+    from structured.min_states on (paper-size loops go to Clarabel)."""
     from mrdesign.methods import structured as AI
 
     path = ckernel.origin()
@@ -477,15 +489,17 @@ def test_a_build_with_another_interface_version_is_not_used(monkeypatch, tmp_pat
     text = (Path(ckernel.__file__).parent / "_native" / "abi.h").read_text()
     header.write_text(text.replace(f"#define MRD_ABI {ckernel.ABI}",
                                    f"#define MRD_ABI {ckernel.ABI + 1}"))
-    abi, block, names = ckernel._interface(str(header))
+    abi, block, names, statuses, barrier_names = ckernel._interface(str(header))
     assert abi == ckernel.ABI + 1 and block == ckernel.MAX_BLOCK and names == ckernel.HSD_OPTIONS
+    assert statuses == ckernel.HSD_STATUS and statuses[0] == "ok"
+    assert barrier_names == ckernel.BARRIER_OPTIONS and "line_steps" in barrier_names
     assert ckernel._open(path, abi) is None and ckernel._open(path, ckernel.ABI) is not None
-    assert ckernel._interface(str(tmp_path / "missing.h")) == (None, 0, ())
+    assert ckernel._interface(str(tmp_path / "missing.h")) == (None, 0, (), (), ())
     # the loader's state after a refused build
     monkeypatch.setattr(ckernel, "_tried", True)
     monkeypatch.setattr(ckernel, "_lib", None)
     assert not ckernel.available() and ckernel.name() == "numpy"
-    assert AI.min_states() == DEFAULTS.ipm_min_states
+    assert AI.min_states() == DEFAULTS.structured.min_states
 
 
 def test_every_option_of_the_interface_has_a_value():
@@ -494,8 +508,11 @@ def test_every_option_of_the_interface_has_a_value():
     passed: a changed tolerance reaches the kernel."""
     names = ckernel.HSD_OPTIONS
     assert len(names) == len(set(names)) and set(ckernel.hsd_options(1, 1e-10, 0)) == set(names)
-    custom = replace(DEFAULTS, hsd_inftol=3e-9, hsd_max_iter=17, blas_from=40,
-                     ipm_c_ridges=(1e-11, 1e-9, 1e-7))
+    bnames = ckernel.BARRIER_OPTIONS
+    assert len(bnames) == len(set(bnames)) and set(ckernel.barrier_options()) == set(bnames)
+    b = ckernel.barrier_options(DEFAULTS.replace(barrier={"line_steps": 7, "halvings": 9}))
+    assert (b["line_steps"], b["halvings"]) == (7, 9)
+    custom = DEFAULTS.replace(hsd={"inftol": 3e-9, "max_iter": 17, "blas_from": 40}, structured={"c_ridges": (1e-11, 1e-9, 1e-7)})
     v = ckernel.hsd_options(3, 1e-8, 2, custom)
     assert (v["inftol"], v["max_iter"], v["blas_from"], v["ridge_3"]) == (3e-9, 17, 40, 1e-7)
     assert (v["refine"], v["ridge"], v["centre"]) == (3, 1e-8, 2)
@@ -503,14 +520,14 @@ def test_every_option_of_the_interface_has_a_value():
 
 def test_the_kernels_iteration_limit_is_the_settings(monkeypatch):
     """hsd_max_iter reaches the compiled method: with 3 iterations it cannot converge (status
-    8, out of iterations), with the default it does."""
+    max_iterations, code 8 in abi.h's list), with the default it does."""
 
     if ckernel._load() is None:
         pytest.skip("the C extension is not built")
     monkeypatch.delenv(ckernel.ENV, raising=False)
     Acl, Bcl, E1k, E2k, nu = _small_loop(11)
     lmi = AnalysisLMI(Acl, Bcl, E1k, E2k, margin_for(nu))
-    assert ckernel.analysis_hsd(lmi.W, lmi.C, 1) is not None
-    few = replace(DEFAULTS, hsd_max_iter=3, hsd_reltol_ok=1e-30)
-    assert ckernel.analysis_hsd(lmi.W, lmi.C, 1, settings=few) is None
-    assert ckernel.last_status == 8
+    assert _point(ckernel.analysis_hsd(lmi.W, lmi.C, 1)) is not None
+    few = DEFAULTS.replace(hsd={"max_iter": 3, "reltol_ok": 1e-30})
+    sol = ckernel.analysis_hsd(lmi.W, lmi.C, 1, settings=few)
+    assert sol.x is None and sol.status == "max_iterations" and sol.info["code"] == 8

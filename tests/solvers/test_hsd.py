@@ -2,13 +2,13 @@
 against cvxpy, its certificates of infeasibility, and (when CVXOPT is installed) its
 iterations against CVXOPT's conelp, whose algorithm it ports."""
 
-from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from mrdesign.solvers import hsd
 from mrdesign.settings import DEFAULTS
+from mrdesign.errors import SolverError
 
 
 def _program(seed: int, M: int = 3, s: int = 4, n: int = 5):
@@ -48,14 +48,16 @@ def test_optimum_matches_cvxpy(seed):
 
     A, B, c = _program(seed)
     G, Gt, kkt = _dense(A)
-    x, its = hsd.solve(c, G, Gt, B, kkt)
+    sol = hsd.solve(c, G, Gt, B, kkt)
+    assert sol.status == "optimal"
+    x, its = sol.x, sol.iterations
     S = B - G(x)
     assert np.linalg.eigvalsh(S)[:, 0].min() >= -1e-7 * np.abs(B).max()
     xv = cp.Variable(len(c))
     cons = [sum(xv[i] * A[i, k] for i in range(len(c))) << B[k] for k in range(B.shape[0])]
     ref = cp.Problem(cp.Minimize(c @ xv), cons).solve(solver="CLARABEL")
     assert abs(c @ x - ref) <= 1e-6 * max(1.0, abs(ref))
-    assert 0 < its <= DEFAULTS.hsd_max_iter
+    assert 0 < its <= DEFAULTS.hsd.max_iter
 
 
 def test_primal_infeasibility_is_reported():
@@ -64,7 +66,7 @@ def test_primal_infeasibility_is_reported():
     A = np.stack([np.stack([np.eye(s), -np.eye(s)])])     # one variable, two blocks
     B = -np.stack([np.eye(s), np.eye(s)])
     G, Gt, kkt = _dense(A)
-    with pytest.raises(hsd.HSDError, match="infeasible"):
+    with pytest.raises(SolverError, match="infeasible"):
         hsd.solve(np.array([1.0]), G, Gt, B, kkt)
 
 
@@ -73,7 +75,7 @@ def test_unboundedness_is_reported():
     A = -np.eye(2)[None, None]
     B = np.eye(2)[None]
     G, Gt, kkt = _dense(A)
-    with pytest.raises(hsd.HSDError, match="dual infeasible"):
+    with pytest.raises(SolverError, match="dual infeasible"):
         hsd.solve(np.array([-1.0]), G, Gt, B, kkt)
 
 
@@ -87,12 +89,13 @@ def test_iterates_follow_cvxopt_conelp(seed, monkeypatch):
     A, B, c = _program(10 + seed)
     M, s = B.shape[0], B.shape[1]
     G, Gt, kkt = _dense(A)
-    conelp_like = replace(DEFAULTS, hsd_refinement=1, hsd_dtol=1e-7, hsd_ptol=1e-7)
-    x, its = hsd.solve(c, G, Gt, B, kkt, conelp_like)
+    conelp_like = DEFAULTS.replace(hsd={"refinement": 1, "dtol": 1e-7, "ptol": 1e-7})
+    res = hsd.solve(c, G, Gt, B, kkt, conelp_like)
+    x, its = res.x, res.iterations
     Gd = np.stack([np.swapaxes(A[i], 1, 2).reshape(-1) for i in range(len(c))], axis=1)
     sol = solvers.conelp(matrix(c), matrix(Gd), matrix(np.swapaxes(B, 1, 2).reshape(-1)),
                          {"l": 0, "q": [], "s": [s] * M},
-                         options={"show_progress": False, "reltol": DEFAULTS.hsd_reltol,
+                         options={"show_progress": False, "reltol": DEFAULTS.hsd.reltol,
                                   "feastol": 1e-7, "abstol": 1e-30})
     assert sol["status"] == "optimal"
     assert abs(its - sol["iterations"]) <= 1
@@ -102,7 +105,7 @@ def test_iterates_follow_cvxopt_conelp(seed, monkeypatch):
 
 def test_a_stalled_solve_is_abandoned_early(monkeypatch):
     """A KKT solver too inaccurate to converge (10 % noise on ux): the method gives up once
-    the gap stops shrinking far above the tolerance, before hsd_max_iter."""
+    the gap stops shrinking far above the tolerance, before hsd.max_iter."""
     A, B, c = _program(3)
     G, Gt, kkt = _dense(A)
     rng = np.random.default_rng(0)
@@ -117,9 +120,9 @@ def test_a_stalled_solve_is_abandoned_early(monkeypatch):
     calls = []
     real = hsd._scaling
     monkeypatch.setattr(hsd, "_scaling", lambda s, z: calls.append(1) or real(s, z))
-    with pytest.raises(hsd.HSDError, match="stalled"):
+    with pytest.raises(SolverError, match="stalled"):
         hsd.solve(c, G, Gt, B, noisy)
-    # without the stall test it runs to hsd_max_iter
-    with pytest.raises(hsd.HSDError, match="no convergence"):
-        hsd.solve(c, G, Gt, B, noisy, replace(DEFAULTS, hsd_stall=10**6))
+    # without the stall test it runs to hsd.max_iter
+    with pytest.raises(SolverError, match="no convergence"):
+        hsd.solve(c, G, Gt, B, noisy, DEFAULTS.replace(hsd={"stall": 10**6}))
     assert calls            # the scaling was computed (the solve did iterate)

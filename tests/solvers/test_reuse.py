@@ -56,10 +56,12 @@ def test_ruiz_scaling_equilibrates_columns_and_cones():
     assert np.all((cone > 0.3) & (cone < 3)) and np.all((col > 0.1) & (col < 3))
     for c in range(len(sizes)):                      # one factor per cone
         assert np.ptp(e[cone_of == c]) == 0.0
-    st0, x0, _ = solve_psd_conic(q, A, b, sizes, BASE)
+    s0 = solve_psd_conic(q, A, b, sizes, BASE)
+    st0, x0 = s0.status, s0.x
     cols = np.repeat(np.arange(A.shape[1]), np.diff(A.indptr))
     As = CSC(A.shape, A.indptr, A.indices, A.data * d[cols] * e[A.indices])
-    st1, x1, _ = solve_psd_conic(q * d, As, b * e, sizes, {**BASE, **DEFAULTS.reuse_options})
+    s1 = solve_psd_conic(q * d, As, b * e, sizes, {**BASE, **DEFAULTS.clarabel.reuse_options})
+    st1, x1 = s1.status, s1.x
     assert st0 == st1 == "optimal"
     assert abs((x1 * d)[-1] - x0[-1]) <= 1e-6 * x0[-1]
 
@@ -75,8 +77,8 @@ def test_decoupled_rows_are_dropped_with_the_same_optimum():
     assert sizes == [6 - 1, 6 - 2, 6, 6 - 1] and full[3] == [6] * 4
     assert A.shape == (sum(n * (n + 1) // 2 for n in sizes), full[1].shape[1])
     assert b.size == A.shape[0]
-    st0, x0, _ = solve_psd_conic(*full, BASE)
-    st1, x1, _ = solve_psd_conic(q, A, b, sizes, BASE)
+    s0, s1 = solve_psd_conic(*full, BASE), solve_psd_conic(q, A, b, sizes, BASE)
+    (st0, x0), (st1, x1) = (s0.status, s0.x), (s1.status, s1.x)
     assert st0 == st1 == "optimal"
     assert abs(x1[-1] - x0[-1]) <= 1e-6 * x0[-1]
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
@@ -128,7 +130,7 @@ def test_the_cache_keeps_only_updatable_solvers():
         solve_psd_conic(*data, BASE, reuse=cache)            # Clarabel's defaults: chordal on
     assert cache.reused == 0
     for _ in range(2):
-        solve_psd_conic(*data, {**BASE, **DEFAULTS.reuse_options}, reuse=cache)
+        solve_psd_conic(*data, {**BASE, **DEFAULTS.clarabel.reuse_options}, reuse=cache)
     assert cache.reused == 1
 
 
@@ -157,7 +159,7 @@ def test_the_reduced_analysis_point_is_moved_inside_A(seed):
     Acl, Bcl, E1k, E2k = _loop(10 + seed, M=3 + seed, dead=[(0, 1)])
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
     mu = margin_for(nu)
-    status, x, _ = reduced_analysis(AnalysisLMI(Acl, Bcl, E1k, E2k, mu), {**BASE, **DEFAULTS.fast_analysis_options}, None)
+    status, x, _ = reduced_analysis(AnalysisLMI(Acl, Bcl, E1k, E2k, mu), {**BASE, **DEFAULTS.clarabel.fast_analysis_options}, None)
     lmi_ = AnalysisLMI(Acl, Bcl, E1k, E2k, mu)
     assert status == "optimal"
     assert np.linalg.eigvalsh(lmi_.C + lmi_.adj(x))[:, 0].min() < -mu

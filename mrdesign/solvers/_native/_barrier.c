@@ -108,16 +108,17 @@ static int finite_all(int k, const double *v)
 }
 
 /* _step_length of barrier.py for one block */
-static double step_length(int s, const double *lam, double slope, double alpha0)
+static double step_length(int s, const double *lam, double slope, double alpha0,
+                          int line_steps, double step_cap)
 {
     double lo = lam[0];
     for (int j = 1; j < s; j++)
         if (lam[j] < lo)
             lo = lam[j];
     double amax = lo < 0 ? -1.0 / fmin(lo, -1e-300) : INFINITY;
-    double lo_b = 0.0, hi_b = fmin(amax, 1e6);
+    double lo_b = 0.0, hi_b = fmin(amax, step_cap);
     double alpha = fmin(alpha0, 0.5 * hi_b);
-    for (int it = 0; it < 4; it++) {
+    for (int it = 0; it < line_steps; it++) {
         double d1 = slope, d2 = 0.0;
         for (int j = 0; j < s; j++) {
             double q = lam[j] / (alpha * lam[j] + 1.0);
@@ -137,10 +138,13 @@ static double step_length(int s, const double *lam, double slope, double alpha0)
 /* One block: the barrier method from x (n + 1 entries, updated), as barrier._newton.
  * *steps: the step at which it finished (max_steps when it did not); *finished. */
 static int newton_block(int n, int s, int g0, int g1, const double *S0, const double *a,
-                        const double *b, const unsigned char *eff, double *x, double tol,
-                        double centred, double growth, int max_steps, int *steps,
-                        int *finished)
+                        const double *b, const unsigned char *eff, double *x,
+                        const double *opt, int *steps, int *finished)
 {
+    const double tol = opt[MRD_B_tol], centred = opt[MRD_B_centred], growth = opt[MRD_B_growth];
+    const double step_cap = opt[MRD_B_step_cap], t_floor = opt[MRD_B_t_floor];
+    const int max_steps = (int)opt[MRD_B_max_steps], line_steps = (int)opt[MRD_B_line_steps];
+    const int halvings = (int)opt[MRD_B_halvings];
     const int nv = n + 1;
     const double m = (double)s;
     double S[MAXS * MAXS], L[MAXS * MAXS], Li[MAXS * MAXS], U[MAXS * MAXS];
@@ -255,7 +259,7 @@ static int newton_block(int n, int s, int g0, int g1, const double *S0, const do
         if (!finite_all(2 * nv, R))
             return E_NUMERIC;
         if (t < 0.0)
-            t = fmax(-gHc / cHc, 1e-6 * m / fmax(fabs(x[0]), 1e-300));
+            t = fmax(-gHc / cHc, t_floor * m / fmax(fabs(x[0]), 1e-300));
         double lam2;
         for (;;) {
             lam2 = fmax(t * t * cHc + 2.0 * t * cHg + gHg, 0.0);
@@ -291,11 +295,12 @@ static int newton_block(int n, int s, int g0, int g1, const double *S0, const do
             return E_EIG;
         if (!finite_all(s, lam))
             return E_NUMERIC;
-        double alpha = step_length(s, lam, t * dx[0], 1.0 / (1.0 + sqrt(lam2)));
+        double alpha = step_length(s, lam, t * dx[0], 1.0 / (1.0 + sqrt(lam2)), line_steps,
+                                   step_cap);
         if (!isfinite(alpha))
             return E_LINE;
         int ok = 0;
-        for (int h = 0; h < 60; h++) {
+        for (int h = 0; h < halvings; h++) {
             for (int i = 0; i < s * s; i++)
                 W[i] = S[i] + alpha * dS[i];
             if (chol(s, W, L)) {
@@ -320,18 +325,19 @@ static int newton_block(int n, int s, int g0, int g1, const double *S0, const do
  * with a non-zero status. */
 int mrd_newton_blocks(int nb, int n, int s, int g0, int g1, const double *S0,
                       const double *a, const double *b, const unsigned char *eff,
-                      double *x, double tol, double centred, double growth, int max_steps,
-                      int *steps, int *finished, int *status)
+                      double *x, const double *opt, int n_opt, int *steps, int *finished,
+                      int *status)
 {
     int bad = 0;
     for (int k = 0; k < nb; k++) {
-        if (s > MAXS || n + 1 > MAXV || s < 1 || g0 < 0 || g1 > s || g0 >= g1)
+        if (n_opt != MRD_B_COUNT || s > MAXS || n + 1 > MAXV || s < 1 || g0 < 0 || g1 > s
+                || g0 >= g1)
             status[k] = E_SIZE;
         else
             status[k] = newton_block(n, s, g0, g1, S0 + (size_t)k * s * s,
                                      a + (size_t)k * n * s, b + (size_t)k * n * s,
-                                     eff + (size_t)k * n, x + (size_t)k * (n + 1), tol,
-                                     centred, growth, max_steps, steps + k, finished + k);
+                                     eff + (size_t)k * n, x + (size_t)k * (n + 1), opt,
+                                     steps + k, finished + k);
         bad += status[k] != OK;
     }
     return bad;

@@ -23,9 +23,14 @@
 
 #include "_schur.h"
 
-enum { H_OK = 0, H_SIZE = 1, H_MEMORY = 2, H_SINGULAR = 3, H_CONE = 4, H_EIG = 5,
-       H_STALL = 6, H_INFEASIBLE = 7, H_MAXITER = 8, H_NUMERIC = 9, H_SCALING = 10,
-       H_SVD = 11 };
+/* the status codes, in abi.h's order (ckernel.py reads their names from there) */
+#define MRD_STATUS_CODE(name) H_##name,
+enum { MRD_HSD_STATUS(MRD_STATUS_CODE) H_COUNT };
+#undef MRD_STATUS_CODE
+enum { H_OK = H_ok, H_SIZE = H_size, H_MEMORY = H_memory, H_SINGULAR = H_singular,
+       H_CONE = H_cone, H_EIG = H_eig, H_STALL = H_stalled, H_INFEASIBLE = H_infeasible,
+       H_MAXITER = H_max_iterations, H_NUMERIC = H_numerical_error, H_SCALING = H_scaling,
+       H_SVD = H_svd };
 
 /* ---------------------------------------------------------------------------------------- */
 /* the s×s blocks' decompositions */
@@ -344,11 +349,11 @@ int mrd_analysis_hsd(int M, int N, int s, const double *W, const double *C, cons
         goto done;
     }
     double nrms = sqrt(dotv(nz, sv, sv)), nrmz = sqrt(dotv(nz, z, z));
-    if (ts >= -1e-8 * fmax(nrms, 1.0))
+    if (ts >= -opt[MRD_O_start_shift] * fmax(nrms, 1.0))
         for (int k = 0; k < M; k++)
             for (int i = 0; i < s; i++)
                 BLK(sv, k, s)[i * s + i] += 1.0 + ts;
-    if (tz >= -1e-8 * fmax(nrmz, 1.0))
+    if (tz >= -opt[MRD_O_start_shift] * fmax(nrmz, 1.0))
         for (int k = 0; k < M; k++)
             for (int i = 0; i < s; i++)
                 BLK(z, k, s)[i * s + i] += 1.0 + tz;
