@@ -59,15 +59,17 @@ class Run:
         self.structured_form: str | None = None
         #: the method of the last analysis (its SolveInfo.method)
         self.last_method: str | None = None
-        #: one Clarabel solver for the run's analyses (lmi.analysis_lmi, ``reuse``)
+        #: one Clarabel solver for the run's analyses (``hints.reuse`` of
+        #: :func:`mrdesign.methods.analysis.analysis_lmi`)
         self.analysis_solver = SolverCache()
-        #: what Problem 1's barrier needs that does not depend on P (lmi.problem1, ``cache``)
+        #: what Problem 1's barrier needs that does not depend on P (``cache`` of
+        #: :func:`mrdesign.methods.problem1.problem1`)
         self.problem1_cache: dict = {}
         self.counts: dict[str, Counter] = {"initial": Counter(), "analysis": Counter(),
                                            "problem1": Counter()}
         self.retries: list[dict] = []
         #: the last analysis P: the reference of the next analysis' congruence-scaled remedy
-        #: when Clarabel gives no point to start from (lmi.analysis_lmi, ``P_prev``)
+        #: when Clarabel gives no point to start from (``hints.P_prev``)
         self.last_P: np.ndarray | None = None
         #: after a proposal of None: Problem 1 converged (solved, no decrease) at the analysis P
         self.converged = False

@@ -11,11 +11,11 @@ So the classical feasible-start barrier method (Boyd & Vandenberghe, Convex Opti
 by Newton steps, each ended by an exact line search (the eigenvalues of the slack's change give
 the barrier in closed form along the whole step). On the central path the duality gap is m/t
 (m the cone size); a block is done when that is at most ``settings.barrier.tol`` times
-max(1, γ_k²). The end
-point is strictly feasible, margin μ included.
+max(1, γ_k²). The end point is strictly feasible, margin μ included.
 
-What makes it fast: every gain entry enters block k as A_i = -(a_i b_i' + b_i a_i') (the
-rank-one term P_{k+1} u z' of :func:`mrdesign.lmi.problem1.problem1_parts`), so the Newton system
+What makes it fast: every gain entry enters block k as the rank-two term A_i = -(a_i b_i' +
+b_i a_i') (the off-diagonal product P_{k+1} u z' of :func:`mrdesign.lmi.problem1.problem1_parts`
+and its transpose), so the Newton system
 H_ij = tr(S⁻¹A_i S⁻¹A_j) is a few Gram matrices of S⁻¹a_i and S⁻¹b_i (O(n s²) per block instead
 of a general conic solver's dense s(s+1)/2-square scaling block), and all M blocks are one
 batched numpy computation per Newton step, with one factorisation of H for every t tried at

@@ -90,6 +90,34 @@ def test_the_readme_examples_are_what_the_commands_print(tmp_path, monkeypatch):
                                                                            want[label])
 
 
+def _block(text: str, command: str) -> dict[str, list[float]]:
+    """The numbers of each row of the README's example block of ``command``."""
+    block = re.search(r"<!-- example: mrdesign " + re.escape(command) + r" -->\n```\n.*?```",
+                      text, re.S).group(0)
+    return {k: _numbers(v) for k, v in _rows(block).items()}
+
+
+def test_the_readme_prose_figures_are_those_of_its_examples():
+    """The figures the README's prose quotes are the ones its example blocks show (which the
+    test above checks against the commands): the paper's certified γ and its gap to γ*, and
+    where the lateral design's two starts end against γ*."""
+    text = (ROOT / "README.md").read_text()
+    paper = _block(text, "synth specs/paper.yaml --out out/paper --check")
+    m = re.search(r"γ = ([\d.]+) is below the paper's 31\.8283 and ([\d.]+) % above γ\*", text)
+    assert m, "README.md lost the sentence on the paper's γ"
+    assert float(m.group(1)) == paper["γ (certified, Theorem 5.1)"][0]
+    gap = paper["optimality bound γ*"][1]                   # γ/γ*
+    assert float(m.group(2)) == pytest.approx(100 * (gap - 1), abs=5e-4)
+    lateral = _block(text, "synth specs/lateral.yaml --out out/lateral --check")
+    gamma_star = lateral["optimality bound γ*"][0]
+    start0, start1 = lateral["starts"][-2:]
+    m = re.search(r"ends within ([\de.-]+) of it; start 0, from Theorems 5\.2 and 5\.3, ends\s+"
+                  r"([\d.]+) % above it", text)
+    assert m, "README.md lost the sentence on the lateral design's starts"
+    assert start1 / gamma_star - 1 <= float(m.group(1))
+    assert float(m.group(2)) == pytest.approx(100 * (start0 / gamma_star - 1), abs=0.05)
+
+
 def test_links_in_the_docs_resolve():
     for page in [ROOT / "README.md", *(ROOT / "docs").glob("*.md"), ROOT / "bench" / "README.md"]:
         for target in re.findall(r"\]\(([\w./-]+\.(?:md|png|yaml|json|py))\)", page.read_text()):
