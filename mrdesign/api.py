@@ -225,11 +225,13 @@ def bound_file(spec_path: str | Path, direct: bool = False, out: str | Path | No
     """The optimality bound of a spec (docs/method.md §10): (summary dict, BoundResult or None, files).
     With ``out``, the recovered controller is written as OUT.npz / OUT.json."""
     from mrdesign.design.bound import bound_summary
+    from mrdesign.io.results import output_prefix, write_controller
     from mrdesign.plant.periodic import plant_from_spec
-    from mrdesign.io.results import write_controller
     from mrdesign.spec import load_spec
 
     s = load_spec(spec_path)
+    if out is not None:
+        out = output_prefix(out, Path(spec_path).stem)             # checked before the SDP
     plant, _, E1k, E2k = plant_from_spec(s)
     doc, r = bound_summary(plant, E1k, E2k, direct=direct, settings=settings)
     doc = {"spec": {"name": s.name, "path": s.path, "sha256": s.sha256}, **doc}
@@ -368,9 +370,10 @@ def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
     ended by Ctrl-C (status ``interrupted``) is written as PREFIX.interrupted.npz / .json,
     without the bound. ``progress`` and ``phase`` as in :func:`synthesize`."""
     from mrdesign.design.algorithm import synthesize as _synthesize
-    from mrdesign.io.results import output_paths, write_design
+    from mrdesign.io.results import output_paths, output_prefix, write_design
 
     s = load_spec(spec_path)
+    prefix = output_prefix(out_prefix, Path(spec_path).stem)      # checked before any work
     if plot_dir is not None:
         from mrdesign.io.plots import plot_folder
         plot_folder(plot_dir)
@@ -383,7 +386,6 @@ def synth_file(spec_path: str | Path, out_prefix: str | Path | None = None,
     else:
         result = _synthesize(s, progress=progress, iterations=iterations, workers=workers,
                              phase=phase, settings=settings)
-    prefix = out_prefix if out_prefix is not None else Path(spec_path).stem
     if result.status == "interrupted":
         # the run was cut short: its best iterate goes beside, never over, a complete design
         stem = output_paths(prefix)[0].with_suffix("")

@@ -43,7 +43,8 @@ def find_specs(folder: str | Path) -> list[Path]:
 
 
 def run_one(path: str, root: str, outdir: str, settings: Settings = DEFAULTS) -> dict:
-    """One spec, start to end; never raises (an unexpected exception is an ``error``)."""
+    """One spec, start to end; never raises (an unexpected exception is an ``error``) but
+    KeyboardInterrupt, when Ctrl-C stopped its design."""
     t0 = time.perf_counter()
     rel = str(Path(path).relative_to(root))
     rec: dict = {"spec": rel, "status": "error", "M": None, "gamma": None,
@@ -71,13 +72,21 @@ def run_one(path: str, root: str, outdir: str, settings: Settings = DEFAULTS) ->
         except MrDesignError as exc:
             rec.update(status="failed", messages=[f"design failed: {exc}"])
             return rec
+        if doc["status"] == "interrupted":
+            # Ctrl-C reached the design, which kept its iterations (only in this process:
+            # a worker ignores Ctrl-C and is stopped by the parent): the batch stops, and this
+            # unfinished spec leaves nothing behind, as a stopped worker's does not
+            for written in doc["files"].values():
+                Path(written).unlink(missing_ok=True)
+            raise KeyboardInterrupt
         rec["files"] = dict(doc["files"])
         rec.update(gamma=doc["gamma"], lifted_hinf_norm=doc["lifted_hinf_norm"],
                    gamma_bound=doc["gamma_bound"], gap=doc["gap"],
                    stable=doc["stability"]["stable"], iterations=doc["iterations"],
                    design_status=doc["status"])
         # from the file on disk
-        _, report, _ = analyze_file(doc["files"]["npz"], rtol=1e-3, settings=settings)
+        _, report, _ = analyze_file(doc["files"]["npz"], rtol=settings.verify.lifted_rtol,
+                                    settings=settings)
         rec["analyze_ok"] = report.ok
         failures, notes = check_expectations(spec.expect, doc)
         if not result.ok:

@@ -42,6 +42,13 @@ class ResultFileError(MrDesignError, ValueError):
     exit_code = 2
 
 
+class OutputError(MrDesignError, OSError):
+    """An output that cannot be written (a read-only or missing place, ``-`` where files are
+    named): found before any work where the command knows its outputs (exit 2)."""
+
+    exit_code = 2
+
+
 class SolverError(MrDesignError, RuntimeError):
     """An SDP whose solver status is not a usable optimum (infeasible, inaccurate, failed)."""
 

@@ -187,9 +187,10 @@ def moved_inside(P: np.ndarray, Q: np.ndarray, gamma: float, Acl, Bcl, E1k, E2k,
     grid = s + np.log(10.0) * np.arange(*settings.verify.certificate_scan, dtype=float)
     vals = [top(g) for g in grid]
     i = int(np.argmin(vals))
-    x, fx = golden_section(top, grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)],
-                           settings.verify.certificate_golden_steps)
-    best = x if fx < vals[i] else grid[i]
+    lo, hi = golden_section(top, grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)],
+                            settings.verify.certificate_golden_steps)
+    mid = 0.5 * (lo + hi)
+    best = mid if top(mid) < vals[i] else grid[i]
     return check_certificate(P + np.exp(best) * Q, gamma, Acl, Bcl, E1k, E2k,
                              "analysis P, moved inside")
 

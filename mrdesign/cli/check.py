@@ -130,10 +130,12 @@ def bound(
         elif doc["gamma_bound"] is not None and not quiet:
             kind = "with a direct term" if direct else "strictly proper"
             gb, sdp = doc["gamma_bound"], doc["gamma_sdp"]
+            lo, hi = sorted((gb, sdp))
             out.print(f"γ* = [bold]{gb:.6f}[/] (best periodic controller of order N_d, {kind}): "
-                      f"attained by its recovered controller (lifted H∞ norm); the SDP's value "
-                      f"{sdp:.6f} bounds it from below up to the SDP's tolerance (relative "
-                      f"difference {abs(sdp - gb) / gb:.1e})")
+                      f"attained by its recovered controller (lifted H∞ norm); the best γ is "
+                      f"in [{lo:.6f}, {hi:.6f}], the other end the SDP's value (equal up to "
+                      f"the SDP's margin and tolerance: relative difference "
+                      f"{abs(sdp - gb) / gb:.1e})")
             for f in files:
                 out.print(f"wrote {escape(str(f))}")
         if doc["gamma_bound"] is None:

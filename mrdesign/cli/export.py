@@ -12,8 +12,8 @@ from mrdesign.cli.common import Design, Gains, Quiet, design_path, escape, guard
 def export(
     design: Design = None,
     to: Annotated[str, typer.Option("--to", "-t", help="mat (MATLAB), control "
-                                    "(python-control state-space matrices) or json.",
-                                    show_default=False,
+                                    "(python-control state-space matrices) or json "
+                                    "[required].", show_default=False,
                                     autocompletion=lambda: ["mat", "control", "json"])] = "",
     out_file: Annotated[Optional[str], typer.Option(
         "--out", "-o", metavar="PATH", help="Output file ('-': stdout) [default: DESIGN with "

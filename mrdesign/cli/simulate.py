@@ -21,8 +21,10 @@ def simulate(
     seed: Annotated[Optional[int], typer.Option(min=0, help="Noise seed [default: the "
                                                 "spec's simulation.seed]")] = None,
     out_prefix: Annotated[Optional[str], typer.Option(
-        "--out", "-o", metavar="PREFIX", help="Prefix of the trace files TRACE.npz (or .csv) and TRACE.json "
-                            "[default: the NPZ's stem + '-trace']")] = None,
+        "--out", "-o", metavar="PREFIX",
+        help="Prefix of the trace files PREFIX.npz (or .csv) and PREFIX.json; a folder "
+             "(existing, or ending in /) takes the default name [default: the NPZ's stem + "
+             "'-trace']")] = None,
     csv: Annotated[bool, typer.Option("--csv", help="Write the trace as CSV instead of NPZ.")
                    ] = False,
     plot: Annotated[Optional[Path], typer.Option("--plot", metavar="DIR", help="Write PNG figures into this "
@@ -34,9 +36,9 @@ def simulate(
 ) -> None:
     """Simulate the multi-rate loop step by step and report Gsim = ‖z‖₂ / ‖d‖₂.
 
-    Uses the spec stored in the NPZ: its simulation block (the paper's run by default:
-    x(0) = [3, 3, 3], x̂(0) = 0, dv ~ N(0, 0.1²), dw ~ N(0, 0.05²), noise off after k = 500,
-    600 steps). A sensor's sample exists only when it is read (NaN in the trace otherwise), an
+    Uses the spec stored in the NPZ: its simulation block, whose defaults are x(0) = 0,
+    x̂(0) = 0, dv ~ N(0, 0.1²), dw ~ N(0, 0.05²), noise off after k = 500, 600 steps
+    (specs/paper.yaml sets the paper's x(0) = [3, 3, 3]). A sensor's sample exists only when it is read (NaN in the trace otherwise), an
     actuator changes only when it is updated. A controller file from `mrdesign bound` runs
     its own law from x_c = 0. --plot DIR writes gamma_history.png, states.png (estimates
     dashed), errors.png (observer designs) and schedule.png.
@@ -45,14 +47,13 @@ def simulate(
 
     def run():
         from mrdesign.api import plot_design, simulate_file
-        from mrdesign.io.results import json_safe, write_trace
+        from mrdesign.io.results import json_safe, output_prefix, write_trace
 
+        prefix = output_prefix(out_prefix, str(Path(gains).with_suffix("")) + "-trace")
         if plot is not None:
             from mrdesign.io.plots import plot_folder
             plot_folder(plot)  # fail before writing anything
         d, spec, trace = simulate_file(gains, steps, seed, zero_initial)
-        prefix = out_prefix if out_prefix is not None else \
-            str(Path(gains).with_suffix("")) + "-trace"
         extra = {"gains": str(gains), "gamma": d.gamma, "zero_initial": zero_initial}
         _, _, doc = write_trace(trace, prefix, spec, csv, extra)
         figures = [str(f) for f in plot_design(d, spec, trace, plot)] if plot else []

@@ -43,8 +43,10 @@ def new(
     outputs: Annotated[int, typer.Option("--outputs", min=1, help="Outputs q (sensors).")] = 2,
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing file.")] = False,
     from_mat: Annotated[Optional[Path], typer.Option(
-        "--from-mat", help="Make the spec from a MATLAB file's A, B, C (D, Ts optional; Ts = 0 "
-                           "or a continuous model needs --sample-time).")] = None,
+        "--from-mat", help="Make the spec from a MATLAB file's A, B, C (D, Ts optional). Ts = 0, "
+                           "or no Ts with --sample-time: a continuous model, discretised at "
+                           "--sample-time; Ts > 0: discrete at Ts; neither: discrete, in "
+                           "steps.")] = None,
     sample_time: Annotated[Optional[float], typer.Option(
         "--sample-time", min=0.0, help="Seconds per step of the schedule (with --from-mat).")
     ] = None,
@@ -53,11 +55,17 @@ def new(
     """Write a commented template spec to start from, or the spec of a MATLAB model.
 
     The template validates and designs as written (a placeholder plant with one unstable
-    mode, sensors at periods 1, 2, 4, actuators at 1, 3); replace the plant and the
-    schedule with yours. With --from-mat FILE.mat the plant is the file's A, B, C (a
-    continuous model, Ts = 0, is discretised by zero-order hold at --sample-time) and every
-    channel runs every step: set their periods. Refuses to overwrite a file unless --force.
+    mode; sensor i at period 1, 2, 4, 1, ... and actuator j at 1, 3, 1, ..., in turn);
+    replace the plant and the schedule with yours. With --from-mat FILE.mat the plant is the file's A, B, C (a
+    continuous model, Ts = 0 or no Ts with --sample-time, is discretised by zero-order hold at
+    --sample-time) and every channel runs every step: set their periods. Refuses to overwrite
+    a file unless --force.
     """
+    if sample_time is not None and from_mat is None:
+        raise typer.BadParameter("goes with --from-mat (the template is a discrete plant in "
+                                 "steps; set sample_time in the file for a continuous one)",
+                                 param_hint="--sample-time")
+
     def run():
         from mrdesign.io.template import write_template
 

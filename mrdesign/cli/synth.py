@@ -67,8 +67,10 @@ def synth(
     spec: Annotated[Path, typer.Argument(metavar="SPEC", help="The YAML spec (docs/spec.md).",
                                          show_default=False)],
     out_prefix: Annotated[Optional[str], typer.Option(
-        "--out", "-o", metavar="PREFIX", help="Prefix of the result files PREFIX.npz and PREFIX.json "
-                            "[default: the spec's file stem, in the current directory]")] = None,
+        "--out", "-o", metavar="PREFIX",
+        help="Prefix of the result files PREFIX.npz and PREFIX.json; a folder (existing, or "
+             "ending in /) takes the spec's file stem [default: the spec's file stem, in the "
+             "current directory]")] = None,
     iterations: Annotated[Optional[int], typer.Option(
         "--iterations", "-n", min=0, help="Override design.iterations (i_max of Algorithm 1).")
     ] = None,

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from mrdesign.version import __version__
-from mrdesign.errors import SpecError
+from mrdesign.errors import ResultFileError, SpecError
 from mrdesign.io.results import (LoadedDesign, closed_loop_of, controller_of, load_design,
     write_atomic)
 
@@ -98,10 +98,21 @@ def load_control(path: str | Path) -> dict:
     sample time (True when the spec gives none)."""
     from mrdesign.io.statespace import to_statespace
 
-    with np.load(path, allow_pickle=False) as z:
+    try:
+        z = np.load(path, allow_pickle=False)
+    except FileNotFoundError:
+        raise ResultFileError(f"{path}: file not found") from None
+    except (OSError, ValueError) as exc:
+        raise ResultFileError(f"{path}: not a readable NPZ ({type(exc).__name__})") from None
+    with z:
         h = float(z["sample_time"]) if "sample_time" in z.files else float("nan")
         dt = True if np.isnan(h) else h
         names = sorted({f[:-2] for f in z.files if f.endswith("_A")})
+        if not names:
+            kind = ("a design file (F, L)" if {"F", "L"} <= set(z.files) else
+                    "a controller file" if "Ac" in z.files else "no export")
+            raise ResultFileError(f"{path}: {kind}, not an export of python-control systems; "
+                                  "make one with mrdesign export DESIGN --to control")
         out = {}
         for name in names:
             data = {letter: z[f"{name}_{letter}"] for letter in "ABCD"}

@@ -22,7 +22,7 @@ import numpy as np
 from mrdesign.version import __version__
 from mrdesign.checks.verify import finite_or_none as _finite_or_none
 from mrdesign.design.result import DesignResult
-from mrdesign.errors import ResultFileError
+from mrdesign.errors import OutputError, ResultFileError
 from mrdesign.plant.periodic import DesignPlant
 
 #: the NPZ keys of docs/spec.md, in order
@@ -122,8 +122,10 @@ def _tmp_in(directory: Path, name: str) -> str:
 
 
 def write_atomic(payloads: dict[Path, bytes]) -> None:
-    """Write several files so that each is either the old one or the complete new one."""
+    """Write several files so that each is either the old one or the complete new one;
+    :class:`mrdesign.errors.OutputError` (one line) when a place cannot be written."""
     tmps: dict[Path, str] = {}
+    path = None
     try:
         for path, data in payloads.items():
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -135,10 +137,47 @@ def write_atomic(payloads: dict[Path, bytes]) -> None:
                 os.fsync(fh.fileno())
         for path, tmp in tmps.items():
             os.replace(tmp, path)
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot write ({exc.strerror or exc})") from None
     finally:
         for tmp in tmps.values():
             if os.path.exists(tmp):
                 os.unlink(tmp)
+
+
+def output_prefix(out: str | Path | None, default: str | Path) -> Path:
+    """The PREFIX of a command that writes several files (PREFIX.npz, PREFIX.json, ...):
+    ``out``, or ``default`` when it is None; an existing folder or a name ending in a slash is
+    the folder to write ``default``'s name into. ``-`` is refused (files, not a stream: the
+    commands' ``--json`` prints the result). The place is checked before any work
+    (:func:`check_writable`)."""
+    if out is not None and str(out) == "-":
+        raise OutputError("--out -: this command writes files (PREFIX.npz, PREFIX.json); "
+                          "give a PREFIX, and --json to print the result on stdout")
+    if out is None:
+        p = Path(default)
+    elif str(out).endswith(("/", os.sep)) or Path(out).is_dir():
+        p = Path(out) / Path(default).name
+    else:
+        p = Path(out)
+    check_writable(p)
+    return p
+
+
+def check_writable(path: str | Path) -> None:
+    """OutputError unless files can be created beside ``path``: its folder, or the nearest
+    folder above it that exists (the rest is made when writing), takes a new file."""
+    folder = Path(path).parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir():
+        raise OutputError(f"{path}: cannot write ({folder} is not a folder)")
+    try:
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".mrdesign-probe-")
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot write ({exc.strerror or exc})") from None
+    os.close(fd)
+    os.unlink(probe)
 
 
 def output_paths(prefix: str | Path) -> tuple[Path, Path]:
@@ -228,7 +267,16 @@ def load_design(path: str | Path) -> LoadedDesign:
     schedule that is not 0/1.
     """
     p = Path(path)
+    if p.suffix in (".yaml", ".yml") and p.is_file():
+        raise ResultFileError(f"{p}: this is a spec, not a design; design it with "
+                              f"mrdesign synth {p}")
+    if p.suffix == ".json" and p.with_suffix(".npz").is_file():
+        raise ResultFileError(f"{p}: this is a result's JSON summary; the design is "
+                              f"{p.with_suffix('.npz')}")
     z = _read_npz(p)
+    if "F" not in z and "Ac" not in z and {"k", "x", "u", "z"} <= set(z):
+        raise ResultFileError(f"{p}: this is a simulation trace (mrdesign simulate), not a "
+                              "design")
     is_controller = "Ac" in z and "F" not in z
     required = _CONTROLLER_NPZ_KEYS if is_controller else tuple(
         k for k in NPZ_KEYS if k not in OPTIONAL_KEYS)

@@ -16,8 +16,11 @@ loop from noise to z, whose H∞ norm is the design's γ: :func:`noise_loop`.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
+from mrdesign.errors import ResultFileError
 from mrdesign.io.results import LoadedDesign
 from mrdesign.plant.cyclic import cyclic
 
@@ -88,13 +91,20 @@ def to_statespace(data: dict, dt):
     return control.ss(data["A"], data["B"], data["C"], data["D"], dt, **kw)
 
 
-def periodic_statespace(d: LoadedDesign) -> dict[str, list]:
-    """The periodic design as M python-control systems per part: ``plant`` (u → y) and
-    ``controller`` (y → u, u = -K_k y) at each k = 0 .. M-1, each with dt the spec's sample
-    time (or True). Step k maps the state at k to the state at k + 1."""
+def periodic_statespace(d: "LoadedDesign | str | Path") -> dict[str, list]:
+    """The periodic design (a loaded design or its NPZ's path) as M python-control systems per
+    part: ``plant`` (u → y) and ``controller`` (y → u, u = -K_k y) at each k = 0 .. M-1, each
+    with dt the spec's sample time (or True). Step k maps the state at k to the state at
+    k + 1."""
     import control
 
-    from mrdesign.io.results import controller_of
+    from mrdesign.io.results import controller_of, load_design
+
+    if isinstance(d, (str, Path)):
+        d = load_design(d)
+    elif not isinstance(d, LoadedDesign):
+        raise ResultFileError(f"expected a design (its NPZ's path or a LoadedDesign), got "
+                              f"{type(d).__name__}")
 
     p = d.plant
     dt = d.sample_time if d.sample_time is not None else True

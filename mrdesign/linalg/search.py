@@ -4,23 +4,17 @@ from __future__ import annotations
 
 from typing import Callable
 
-import numpy as np
 
-def golden_section(f: Callable[[float], float], a: float, b: float,
+def golden_section(f: Callable[[float], float], lo: float, hi: float,
                    steps: int) -> tuple[float, float]:
-    """(x, f(x)) of the least value seen by ``steps`` golden-section steps on [a, b], for a
-    unimodal f: each step keeps the sub-interval around the lower of its two inner points
-    and evaluates f once."""
-    r = (np.sqrt(5.0) - 1.0) / 2.0            # the golden ratio's inverse
-    c, d = b - r * (b - a), a + r * (b - a)
-    fc, fd = f(c), f(d)
+    """The bracket [lo, hi] of a unimodal f's minimiser after ``steps`` golden-section steps:
+    each evaluates f at the two inner points 0.382 and 0.618 of the way and keeps the part
+    around the lower. The caller evaluates where it likes in the final bracket (its
+    midpoint)."""
     for _ in range(steps):
-        if fc < fd:
-            b, d, fd = d, c, fc
-            c = b - r * (b - a)
-            fc = f(c)
+        a, b = lo + 0.382 * (hi - lo), lo + 0.618 * (hi - lo)
+        if f(a) < f(b):
+            hi = b
         else:
-            a, c, fc = c, d, fd
-            d = a + r * (b - a)
-            fd = f(d)
-    return (c, fc) if fc < fd else (d, fd)
+            lo = a
+    return lo, hi

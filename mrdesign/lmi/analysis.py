@@ -349,11 +349,11 @@ class AnalysisLMI:
         j = int(np.argmin(vals))
         best_g2, best_t = float(vals[j]), float(ts[j])
         lo, hi = ts[max(j - 1, 0)], ts[min(j + 1, len(ts) - 1)]
-        t, ft = golden_section(f, lo, hi, settings.structured.golden_steps)
-        if ft < best_g2:
-            best_g2, best_t = ft, t
-        if ms > 0 and f(0.0) < best_g2:
-            best_g2, best_t = f(0.0), 0.0
+        lo, hi = golden_section(f, lo, hi, settings.structured.golden_steps)
+        for t in ((0.5 * (lo + hi), 0.0) if ms > 0 else (0.5 * (lo + hi),)):
+            ft = f(t)
+            if ft < best_g2:
+                best_g2, best_t = ft, t
         if not np.isfinite(best_g2):
             return None
         return self.inside(self.pack(P + best_t * P0, best_g2))

@@ -4,6 +4,7 @@ conversion of channel periods in seconds or rates in Hz into whole steps."""
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 
 import numpy as np
 
@@ -36,3 +37,17 @@ def steps_of(value: float, unit: str, h: float) -> tuple[int | None, str]:
              f"{1.0 / (k * h):.6g} Hz ({k} step{'s' if k > 1 else ''})" for k in cands]
     return None, (f"{value:g} {unit} is {steps:.6g} steps of sample_time {h:g} s, not a whole "
                   f"number; nearest valid: {', '.join(shown)}")
+
+
+def common_base_period(periods_s: list[float]) -> Fraction | None:
+    """The largest step of which every period (seconds) is a whole multiple, as a fraction of
+    a second (1/300 for 100 Hz and 30 Hz), each period read as the nearest fraction with a
+    denominator up to 10⁶; None when there is none that small."""
+    fracs = [Fraction(p).limit_denominator(10**6) for p in periods_s if p > 0]
+    if not fracs:
+        return None
+    num, den = fracs[0].numerator, fracs[0].denominator
+    for f in fracs[1:]:
+        num, den = math.gcd(num, f.numerator), den * f.denominator // math.gcd(den, f.denominator)
+    base = Fraction(num, den)
+    return base if base > 0 else None

@@ -95,6 +95,9 @@ def spec_from_statespace(sys, sensors=None, actuators=None, **spec_fields) -> Sp
         Validated as a YAML spec is (every problem raised at once as a ``SpecError``); its
         ``source_text`` is the YAML, so result files are self-contained.
     """
+    if not all(hasattr(sys, k) for k in ("A", "B", "C", "D", "dt")):
+        raise SpecError([f"expected a control.StateSpace, got {type(sys).__name__} (convert a "
+                         "transfer function with control.ss(sys))"], "spec_from_statespace")
     labels = {"output_names": list(getattr(sys, "output_labels", []) or []) or None,
               "input_names": list(getattr(sys, "input_labels", []) or []) or None}
     data = model_dict(sys.A, sys.B, sys.C, sys.D, sys.dt, sensors, actuators,
@@ -105,7 +108,8 @@ def spec_from_statespace(sys, sensors=None, actuators=None, **spec_fields) -> Sp
 
 def spec_text_from_mat(path: str | Path, sample_time: float | None = None) -> str:
     """The YAML of a spec from a MATLAB file with variables A, B, C and optionally D and Ts
-    (Ts = 0: continuous; absent: discrete, in steps), every channel every step. Raises
+    (Ts = 0: continuous; Ts > 0: discrete at Ts; absent: continuous when ``sample_time`` is
+    given, to be discretised at it, else discrete in steps), every channel every step. Raises
     SpecError naming the variable and its shape for a missing or misshapen one."""
     import scipy.io
 
@@ -150,7 +154,11 @@ def spec_text_from_mat(path: str | Path, sample_time: float | None = None) -> st
     fields = {"name": p.stem, "design": {"iterations": 60}, "expect": {"stable": True}}
     if sample_time is not None:
         fields["sample_time"] = sample_time
-    data = model_dict(A, B, C, D, dt if dt is not None else True, source=str(p), **fields)
+    if dt is None:
+        # no Ts: a model in steps, unless a sample time is given, which only a continuous
+        # model needs (a discrete one runs at its own Ts): then it is continuous
+        dt = 0.0 if sample_time is not None else True
+    data = model_dict(A, B, C, D, dt, source=str(p), **fields)
     spec_from_dict(data, name=p.stem, path=str(p))          # refused here, before writing
     head = (f"# made by `mrdesign new --from-mat {p.name}`: every channel runs every step; set "
             f"each sensor's and actuator's period (steps), period_s or rate_hz\n")

@@ -7,6 +7,7 @@ before any solver runs. YAML is read with a safe loader that also refuses duplic
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -16,9 +17,9 @@ import yaml
 
 from mrdesign.errors import SpecError
 from mrdesign.spec.channels import channels
-from mrdesign.spec.continuous import zero_order_hold
+from mrdesign.spec.continuous import common_base_period, zero_order_hold
 from mrdesign.spec.model import (DESIGN_KEYS, DESIGN_OPTIONS, DOMAINS, EVAL_KEYS,
-                                 EVALUATION_PRESETS, EXPECT_KEYS, EXPECT_OPTIONS, INPUT_MODELS,
+                                 EVALUATION_PRESETS, FRACTION_PATTERN, EXPECT_KEYS, EXPECT_OPTIONS, INPUT_MODELS,
                                  PLANT_KEYS, PLANT_MATRICES, SIM_KEYS, SIMULATION_OPTIONS,
                                  TOP_KEYS, DesignOptions, Evaluation, SimulationOptions, Spec)
 from mrdesign.spec.schedule import schedule_period
@@ -54,6 +55,15 @@ def _construct_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bo
 
 _SafeUniqueLoader.add_constructor(
     yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+# YAML 1.1 reads 1e-2 and 1E5 (an exponent without a decimal point) as strings; YAML 1.2 and
+# every engineer read them as numbers
+_SafeUniqueLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."))
+
+_FRACTION = re.compile(FRACTION_PATTERN)
 
 
 def _yaml_error_line(exc: yaml.YAMLError) -> str:
@@ -94,6 +104,11 @@ def load_spec(path: str | Path) -> Spec:
         Every problem found, each naming its path (``plant.B: 3x2 expected ...``).
     """
     p = Path(path)
+    if p.suffix in (".npz", ".json", ".mat") and p.is_file():
+        what = ("a MATLAB file: make a spec of it with mrdesign new SPEC.yaml --from-mat "
+                f"{p.name}" if p.suffix == ".mat" else
+                "a result file, not a spec: check a design with mrdesign analyze")
+        raise SpecError([f"this is {what}"], str(p))
     try:
         raw = p.read_bytes()
     except FileNotFoundError:
@@ -141,6 +156,7 @@ def spec_from_dict(data: Any, name: str = "spec", path: str | None = None,
     else:
         actuators = channels(data["actuators"], "actuators", pl.m, "columns of plant.B",
                              problems, sample_time)
+    _base_period_hint(data, sample_time, problems)
     design = _design(data, problems)
     M = _period(sensors, actuators, design, problems)
     input_model = choice(data.get("input_model", "zero"), INPUT_MODELS, "input_model", problems)
@@ -167,11 +183,37 @@ def spec_from_dict(data: Any, name: str = "spec", path: str | None = None,
         continuous=None if pl.continuous is None else tuple(readonly(X) for X in pl.continuous))
 
 
+def _base_period_hint(data: dict, sample_time: float | None, problems: Problems) -> None:
+    """When some channel's period_s or rate_hz is not a whole number of sample_time steps,
+    the largest sample_time that makes every channel whole (one more line)."""
+    if sample_time is None or not any("whole number" in p for p in problems):
+        return
+    periods = [sample_time]
+    for group in ("sensors", "actuators"):
+        for ch in data.get(group) or []:
+            if not isinstance(ch, dict):
+                continue
+            for key, seconds in (("period_s", lambda v: v), ("rate_hz", lambda v: 1.0 / v)):
+                v = ch.get(key)
+                if isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0:
+                    periods.append(seconds(float(v)))
+    base = common_base_period(periods[1:])
+    if base is not None:
+        problems.add("sample_time", f"{sample_time:g} s is no common base period of the "
+                                    f"channels; the largest one is {base} s "
+                                    f"({float(base):.6g} s): write sample_time: {base}")
+
+
 def _sample_time(data: dict, problems: Problems) -> float | None:
-    """``sample_time``: seconds per step, positive; None when absent or wrong."""
+    """``sample_time``: seconds per step, positive, a number or a fraction such as 1/300;
+    None when absent or wrong."""
     if "sample_time" not in data:
         return None
-    sample_time = finite_number(data["sample_time"], "sample_time", problems)
+    value = data["sample_time"]
+    m = _FRACTION.match(value) if isinstance(value, str) else None
+    if m and float(m.group(2)) > 0:
+        value = float(m.group(1)) / float(m.group(2))
+    sample_time = finite_number(value, "sample_time", problems)
     if sample_time is not None and not sample_time > 0:
         problems.add("sample_time", f"expected a positive number of seconds, got "
                                     f"{describe(data['sample_time'])}")

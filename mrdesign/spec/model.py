@@ -121,10 +121,15 @@ class Spec:
 
 #: the spec's blocks and fields, with what they mean: the loader's key checks and the JSON
 #: Schema (mrdesign.schema) are both made from these tables
+#: a fraction such as 1/300 (a sample time given as the inverse of a rate); the loader and the
+#: JSON Schema read it from here
+FRACTION_PATTERN = r"^\s*([0-9]+(?:\.[0-9]*)?)\s*/\s*([0-9]+(?:\.[0-9]*)?)\s*$"
+
 TOP_FIELDS = {
     "name": "Name of the design (default: the file name without .yaml).",
     "sample_time": "Seconds per step, the base period of the schedule (optional; needed by "
-                   "plant.domain: continuous and by channels given in period_s or rate_hz).",
+                   "plant.domain: continuous and by channels given in period_s or rate_hz): "
+                   "a number (1e-2 and 0.01 alike) or a fraction such as 1/300.",
     "plant": "The plant x(k+1) = A x + B u + B2 dv, y = C x + D dw.",
     "sensors": "One entry per row of C, in order: when each output is read.",
     "actuators": "One entry per column of B, in order: when each input is updated.",

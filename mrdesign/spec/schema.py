@@ -116,7 +116,8 @@ def spec_schema() -> dict:
         "$defs": {"channel": _channel()},
         "properties": {
             "name": {"type": "string", "minLength": 1, "description": t["name"]},
-            "sample_time": {"type": "number", "exclusiveMinimum": 0,
+            "sample_time": {"anyOf": [{"type": "number", "exclusiveMinimum": 0},
+                                      {"type": "string", "pattern": S.FRACTION_PATTERN}],
                             "description": t["sample_time"]},
             "plant": {"description": t["plant"], "type": "object",
                       "additionalProperties": False, "required": ["A", "B", "C"],

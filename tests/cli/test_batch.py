@@ -95,10 +95,12 @@ def test_bad_options_and_empty_folder(tmp_path):
     assert run("batch", DATA, "--jobs", "0").exit_code == 2
 
 
-def test_ctrl_c_writes_the_summary_of_the_finished_specs(tmp_path):
-    """Ctrl-C (SIGINT to the whole process group, as a terminal sends it) during batch -j 2:
-    exit 130, no worker traceback, and the JSON and JUnit summaries of the specs that
-    finished are written (the others are not in them)."""
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_ctrl_c_writes_the_summary_of_the_finished_specs(tmp_path, jobs):
+    """Ctrl-C (SIGINT to the whole process group, as a terminal sends it) during batch, one
+    spec in this process (-j 1) or in workers (-j 2): exit 130, no traceback, the batch stops
+    (the spec after the running one is not started), the interrupted spec leaves no file, and
+    the JSON and JUnit summaries of the specs that finished are written."""
     import json
     import os
     import signal
@@ -116,8 +118,9 @@ def test_ctrl_c_writes_the_summary_of_the_finished_specs(tmp_path):
     slow = yaml.safe_load((SPECS / "paper.yaml").read_text())
     slow["design"]["iterations"] = 100000
     (folder / "slow.yaml").write_text(yaml.safe_dump(slow))
+    (folder / "zlast.yaml").write_text(yaml.safe_dump(slow))
     proc = subprocess.Popen(
-        [sys.executable, "-m", "mrdesign.cli", "batch", str(folder), "-j", "2", "--quiet",
+        [sys.executable, "-m", "mrdesign.cli", "batch", str(folder), "-j", jobs, "--quiet",
          "--out", str(tmp_path / "out"), "--summary", str(tmp_path / "s.json"),
          "--junit", str(tmp_path / "s.xml")],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
@@ -133,8 +136,9 @@ def test_ctrl_c_writes_the_summary_of_the_finished_specs(tmp_path):
     summary = json.loads((tmp_path / "s.json").read_text())
     assert summary["interrupted"] and not summary["ok"]
     assert [r["spec"] for r in summary["specs"]] == ["fast.yml"]
-    assert summary["specs"][0]["status"] == "passed"
+    assert summary["specs"][0]["status"] == "passed" and summary["requested"] == 3
     assert b"fast.yml" in (tmp_path / "s.xml").read_bytes()
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["fast.json", "fast.npz"]
 
 
 def test_yml_specs_are_found_and_an_ill_posed_schedule_is_an_error(tmp_path):

@@ -98,6 +98,64 @@ def test_out_dash_is_stdout_where_one_file_is_written(paper_npz, tmp_path):
     assert not (tmp_path / "-").exists() and not (ROOT / "-").exists()
 
 
+@pytest.mark.parametrize("args", [["synth", "{spec}", "-n", "1"], ["bound", "{spec}"],
+                                  ["simulate", "{npz}", "--steps", "10"]])
+def test_out_dash_is_refused_where_files_are_written(args, paper_npz, tmp_path, monkeypatch):
+    """A PREFIX names several files: '-' is refused with one line naming --out, before any
+    work, and nothing is written."""
+    monkeypatch.chdir(tmp_path)
+    argv = [a.format(spec=SPECS / "paper.yaml", npz=paper_npz) for a in args]
+    r = runner.invoke(app, [*argv, "-o", "-"], env=ENV)
+    assert r.exit_code == 2 and "--out -" in r.stderr and len(r.stderr.splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("folder", ["made/", "existing"])
+def test_a_prefix_that_is_a_folder_takes_the_default_name(folder, tmp_path, paper_npz):
+    """synth -o DIR/ (made when missing) or an existing DIR writes DIR/<spec stem>.npz, not
+    ./DIR.npz; simulate likewise writes DIR/<design stem>-trace.npz."""
+    (tmp_path / "existing").mkdir()
+    target = tmp_path / folder
+    r = runner.invoke(app, ["synth", str(SPECS / "paper.yaml"), "-n", "1", "--no-bound", "-q",
+                            "-o", str(target) + ("/" if folder.endswith("/") else "")], env=ENV)
+    assert r.exit_code == 0, r.output
+    assert sorted(p.name for p in target.iterdir()) == ["paper.json", "paper.npz"]
+    assert not (tmp_path / "made.npz").exists() and not (tmp_path / "existing.npz").exists()
+    r = runner.invoke(app, ["simulate", str(paper_npz), "--steps", "10", "-q", "-o",
+                            str(tmp_path / "existing")], env=ENV)
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "existing" / f"{paper_npz.stem}-trace.npz").exists()
+
+
+@pytest.mark.parametrize("args", [["synth", "{spec}"], ["bound", "{spec}", "-o", "{bad}"],
+                                  ["simulate", "{npz}", "-o", "{bad}"],
+                                  ["analyze", "{npz}", "-o", "{bad}.json"],
+                                  ["export", "{npz}", "--to", "json", "-o", "{bad}.json"],
+                                  ["new", "{bad}.yaml"], ["schema", "-o", "{bad}.json"]])
+@pytest.mark.parametrize("bad", ["/proc/mrdesign-test/out", "{tmp}/file.txt/out"])
+def test_an_unwritable_output_is_one_line_and_exit_2_before_any_work(args, bad, paper_npz,
+                                                                     tmp_path, monkeypatch):
+    """A place no file can be created in (under /proc, or below a file) is refused in one
+    line naming it, exit 2; synth and bound refuse it before designing."""
+    import mrdesign.design.algorithm
+    import mrdesign.design.bound
+
+    (tmp_path / "file.txt").write_text("x")
+    bad = bad.format(tmp=tmp_path)
+
+    def never(*a, **k):
+        raise AssertionError("the design ran before the output was checked")
+    monkeypatch.setattr(mrdesign.design.algorithm, "synthesize", never)
+    monkeypatch.setattr(mrdesign.design.bound, "bound_summary", never)
+    argv = [a.format(spec=SPECS / "paper.yaml", npz=paper_npz, bad=bad) for a in args]
+    if argv[0] == "synth":
+        argv += ["-o", bad]
+    r = runner.invoke(app, argv, env=ENV)
+    assert r.exit_code == 2, r.output
+    assert "cannot write" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert "internal error" not in r.stderr and "Traceback" not in r.output
+
+
 @pytest.mark.parametrize("args", [["analyze", "{npz}"], ["simulate", "{npz}", "--steps", "20",
                                                           "-o", "{tmp}/t"],
                                   ["export", "{npz}", "--to", "mat", "-o", "{tmp}/g.mat"],
@@ -133,3 +191,22 @@ def test_bad_input_is_exit_2_without_internal_error(args, paper_npz, tmp_path):
     assert r.exit_code == 2, (r.exit_code, r.output)
     assert "internal error" not in r.output and "Traceback" not in r.output
     assert sorted(p.name for p in tmp_path.iterdir()) == before       # nothing written
+
+
+def test_the_wrong_kind_of_file_is_named_with_the_command_that_reads_it(paper_npz, tmp_path):
+    """A spec given to analyze, a result given to synth, a trace or a JSON summary given to
+    analyze: one line saying what the file is and what to run, exit 2."""
+    r = runner.invoke(app, ["simulate", str(paper_npz), "--steps", "10", "-q", "-o",
+                            str(tmp_path / "t")], env=ENV)
+    assert r.exit_code == 0, r.output
+    summary = paper_npz.with_suffix(".json")
+    assert summary.exists()
+    cases = [(["analyze", str(SPECS / "paper.yaml")], "this is a spec"),
+             (["synth", str(paper_npz)], "a result file, not a spec"),
+             (["synth", str(summary)], "a result file, not a spec"),
+             (["analyze", str(tmp_path / "t.npz")], "a simulation trace"),
+             (["analyze", str(summary)], "JSON summary")]
+    for argv, words in cases:
+        r = runner.invoke(app, argv, env=ENV)
+        assert r.exit_code == 2 and words in r.stderr, (argv, r.output)
+        assert len(r.stderr.strip().splitlines()) == 1, (argv, r.stderr)

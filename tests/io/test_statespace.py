@@ -109,3 +109,23 @@ def test_round_trip_from_a_statespace(tmp_path):
     got = np.sort(np.abs(np.linalg.eigvals(np.linalg.matrix_power(loop.A, M))))
     want = np.sort(np.repeat(np.abs(np.linalg.eigvals(monodromy(Acl))), M))
     np.testing.assert_allclose(got, want, rtol=1e-7, atol=1e-12)
+
+
+def test_the_wrong_object_or_file_is_an_mrdesign_error_naming_it(cart, tmp_path):
+    """A design file given to load_control, a transfer function to spec_from_statespace and
+    anything but a design to periodic_statespace: one MrDesignError that says what was given
+    and what to do, not an empty result or an AttributeError. A design's path is read."""
+    from mrdesign import spec_from_statespace
+    from mrdesign.errors import MrDesignError, ResultFileError, SpecError
+
+    npz, _ = cart
+    with pytest.raises(ResultFileError, match="a design file.*export DESIGN --to control"):
+        load_control(npz)
+    with pytest.raises(ResultFileError, match="file not found"):
+        load_control(tmp_path / "missing.npz")
+    with pytest.raises(SpecError, match="TransferFunction.*control.ss"):
+        spec_from_statespace(control.tf([1], [1, 2, 1]))
+    with pytest.raises(MrDesignError, match="expected a design"):
+        periodic_statespace(42)
+    by_path = periodic_statespace(str(npz))
+    np.testing.assert_array_equal(by_path["plant"][0].A, load_design(npz).plant.Ak[0])

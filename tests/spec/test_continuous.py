@@ -149,3 +149,65 @@ def test_new_from_mat(tmp_path):
     scipy.io.savemat(tmp_path / "c.mat", {"A": A, "B": B, "C": np.eye(2), "Ts": 0.0})
     r = run("new", tmp_path / "c.yaml", "--from-mat", tmp_path / "c.mat")
     assert r.exit_code == 2 and "needs sample_time" in r.stderr
+
+
+def test_new_from_mat_without_ts_but_a_sample_time_is_a_continuous_model(tmp_path):
+    """A MATLAB file of a continuous A, B, C saved without Ts, with --sample-time: the spec is
+    that model discretised at the sample time (as with Ts = 0), not the matrices taken as a
+    discrete plant; without --sample-time it is a discrete plant in steps."""
+    A, B = np.array(CART["plant"]["A"], float), np.array(CART["plant"]["B"], float)
+    scipy.io.savemat(tmp_path / "m.mat", {"A": A, "B": B, "C": np.eye(2)})
+    r = run("new", tmp_path / "m.yaml", "--from-mat", tmp_path / "m.mat", "--sample-time",
+            "0.01")
+    assert r.exit_code == 0, r.output
+    d = yaml.safe_load((tmp_path / "m.yaml").read_text())
+    assert d["plant"]["domain"] == "continuous" and d["sample_time"] == 0.01
+    s = spec_from_dict(d)
+    np.testing.assert_allclose(s.A, _zoh(A, B, 0.01)[0], rtol=0, atol=1e-12)
+    r = run("new", tmp_path / "steps.yaml", "--from-mat", tmp_path / "m.mat")
+    assert r.exit_code == 0, r.output
+    d = yaml.safe_load((tmp_path / "steps.yaml").read_text())
+    assert "domain" not in d["plant"] and "sample_time" not in d
+
+
+@pytest.mark.parametrize("written, seconds", [("1e-2", 0.01), ("1E-2", 0.01), ("10e-3", 0.01),
+                                              ("1/100", 0.01), ("0.5 / 50", 0.01)])
+def test_a_sample_time_written_as_engineers_write_it(written, seconds):
+    """An exponent without a decimal point (which YAML 1.1 reads as a string) and a fraction
+    are numbers; the plant is the same as with 0.01, and so are the matrices' entries in that
+    notation."""
+    from mrdesign.spec import spec_from_text
+
+    text = yaml.safe_dump({k: v for k, v in CART.items() if k != "sample_time"})
+    s = spec_from_text(f"sample_time: {written}\n" + text.replace("2.0", "2e0"))
+    ref = spec_from_dict(CART)
+    assert s.sample_time == pytest.approx(seconds, rel=1e-15)
+    np.testing.assert_allclose(s.A, ref.A, rtol=1e-14)
+    assert [c.period for c in s.sensors] == [c.period for c in ref.sensors]
+
+
+@pytest.mark.parametrize("written", ["'1/0'", "1/x", "-1/100"])
+def test_a_sample_time_that_is_no_positive_number_is_refused(written):
+    from mrdesign.spec import spec_from_text
+
+    text = yaml.safe_dump({k: v for k, v in CART.items() if k != "sample_time"})
+    with pytest.raises(SpecError, match="sample_time"):
+        spec_from_text(f"sample_time: {written}\n" + text)
+
+
+def test_rates_that_are_no_whole_steps_get_the_common_base_period():
+    """100 Hz beside 30 Hz at 0.01 s: refused with, beside the nearest valid rates, the
+    largest base period of every channel (1/300 s), which written as a fraction makes the
+    spec valid: 10 and 3 steps."""
+    from mrdesign.spec import spec_from_text
+
+    text = yaml.safe_dump({**{k: v for k, v in CART.items() if k != "sample_time"},
+                           "sensors": [{"name": "cam", "rate_hz": 30},
+                                       {"name": "imu", "rate_hz": 100}],
+                           "actuators": [{"name": "motor", "rate_hz": 100}]})
+    with pytest.raises(SpecError) as err:
+        spec_from_text("sample_time: 0.01\n" + text)
+    assert any("largest one is 1/300 s" in p and "sample_time: 1/300" in p
+               for p in err.value.problems)
+    s = spec_from_text("sample_time: 1/300\n" + text)
+    assert [c.period for c in s.sensors + s.actuators] == [10, 3, 3] and s.M == 30
