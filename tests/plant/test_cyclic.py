@@ -14,7 +14,9 @@ from mrdesign.methods.analysis import analysis_lmi, cyclic_analysis_lmi
 from mrdesign.methods.initial import initial_feedback, initial_observer
 from mrdesign.plant.periodic import closed_loop, monodromy, plant_from_spec, spectral_radius
 from tests.support import random_spec
+from mrdesign.checks.verify import check_certificate
 from mrdesign.lmi.loop import Loop
+from mrdesign.settings import DEFAULTS
 
 
 #: loops whose l2-induced norm is above this are redrawn: on them the dense cyclic LMI (γ² of
@@ -51,12 +53,17 @@ def _check(seed, max_size):
     rho_c = spectral_radius(AG) ** pl.M
     rho_p = spectral_radius(monodromy(Acl))
     assert abs(rho_c - rho_p) <= 1e-8 * max(1.0, rho_p)
-    # periodic and cyclic analysis agree, and with the lifted norm
+    # the cyclic LMI's optimum is the lifted norm (Theorem 5.1 (iii)); the periodic analysis'
+    # point is moved inside (A), so its γ is certified by its own P (numpy eigenvalues of the
+    # unreduced blocks) and lies above the norm, by what that move costs: within the
+    # verification's tolerance (3.7e-4 on seed 19 with OpenBLAS's Sandybridge kernels, 2e-5
+    # with Haswell's), not the solver's
     nu = lifted_norm(Acl, Bcl, E1k, E2k)
-    gp, _, _ = analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, allow_inaccurate=True)
+    gp, Pp, _ = analysis_lmi(Loop(Acl, Bcl, E1k, E2k), nu, allow_inaccurate=True)
     gc, _, _ = cyclic_analysis_lmi(AG, BG, CG, DG, nu, allow_inaccurate=True)
-    assert abs(gp - gc) <= 1e-4 * gp, (spec.M, pl.N_d, gp, gc)
-    assert abs(gp - nu) <= 1e-4 * nu
+    assert abs(gc - nu) <= 1e-4 * nu, (spec.M, pl.N_d, gc, nu)
+    assert check_certificate(Pp, gp, Acl, Bcl, E1k, E2k).valid
+    assert nu * (1 - 1e-9) <= gp <= nu * (1 + DEFAULTS.verify.lifted_rtol), (gp, nu)
 
 
 @pytest.mark.parametrize("seed", range(20))

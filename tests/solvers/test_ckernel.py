@@ -137,9 +137,14 @@ def test_kernel_problem1_on_real_blocks(step, monkeypatch):  # noqa: F811
 
 
 def test_paper_history_with_either_kernel(paper_spec, monkeypatch):
-    """Twelve iterations of the paper (Clarabel's analyses in both: the compiled structured
-    analysis held back to structured.min_states): the γ histories agree to 1e-6 (measured 2.4e-7) and
-    the JSON's solver section names the kernel."""
+    """Twelve iterations of the paper with Problem 1's barrier method compiled and in numpy
+    (Clarabel's analyses in both: the compiled structured analysis held back to
+    structured.min_states): the same initial gains, each history monotone and verified, the
+    two within 1e-4 of each other at every iteration, and the JSON's solver section names the
+    kernel. The two kernels round differently and Algorithm 1's path follows the rounding
+    (measured: 2.4e-7 apart with OpenBLAS's Haswell kernels, 1.3e-6 with Sandybridge's), so
+    their agreement on one Problem 1 is tested on fixed data (test_kernel_equals_numpy_...),
+    not here."""
     from mrdesign.io.results import result_dict
 
     monkeypatch.delenv(ckernel.ENV, raising=False)
@@ -147,8 +152,11 @@ def test_paper_history_with_either_kernel(paper_spec, monkeypatch):
     rc = synthesize(paper_spec, iterations=12, settings=held)
     _numpy(monkeypatch)
     rn = synthesize(paper_spec, iterations=12, settings=held)
-    assert rc.ok and rn.ok
-    np.testing.assert_allclose(rc.gamma_history, rn.gamma_history, rtol=1e-6)
+    assert rc.ok and rn.ok and rc.gamma_history[0] == rn.gamma_history[0]
+    for r in (rc, rn):
+        h = np.asarray(r.gamma_history)
+        assert len(h) == 13 and np.all(np.diff(h) <= DEFAULTS.algorithm.accept_rtol * h[:-1])
+    np.testing.assert_allclose(rc.gamma_history, rn.gamma_history, rtol=1e-4)
     assert rc.barrier_kernel == "c" and rn.barrier_kernel == "numpy"
     assert result_dict(rc)["solver"]["barrier_kernel"] == "c"
 
