@@ -31,7 +31,7 @@ from mrdesign.methods.analysis import (AnalysisMethod, Hints, analysis_lmi, cert
 from mrdesign.solvers.backends import SolveInfo
 from mrdesign.solvers.conic import OPTIMAL, SolverCache
 from mrdesign.lmi.problem1 import Problem1
-from mrdesign.methods.problem1 import cyclic_problem1, problem1
+from mrdesign.methods.problem1 import cyclic_problem1, problem1, problem1_attempts
 
 
 class Run:
@@ -262,19 +262,7 @@ class Run:
         converged) rather than every solve failing or being refused."""
         s = self.settings
         fallback = s.clarabel.fallback_backend
-        ladder = s.clarabel.problem1_options[self.be]
-        attempts = [(self.be, o, "analysis", False) for o in ladder]
-        attempts += [(self.be, o, "centred", False) for o in ladder[:2]]
-        if self.be != fallback:
-            attempts.append((fallback, s.clarabel.fallback_options, "centred", False))
-        if self.barrier:
-            # the barrier method first; when the analysis P does not certify the old gains
-            # strictly (Clarabel's feasibility tolerance), it cannot start, and the centred P
-            # (which does, with a margin) is tried with it before Clarabel's Problem 1
-            attempts[:0] = [(self.be, ladder[0], "analysis", True),
-                            (self.be, ladder[0], "centred", True)]
-            # last, when no P gave a proposal: the analysis P of another form
-            attempts.append((self.be, ladder[0], "other form", True))
+        attempts = problem1_attempts(self.be, self.barrier, s)
         Ps = {"analysis": P}
         settled = set()                 # the Ps whose Problem 1 is solved and gives no decrease
         refused = set()                 # the Ps with a refused interior-point proposal

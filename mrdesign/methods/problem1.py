@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import time
 from concurrent.futures.process import BrokenProcessPool
+from typing import Mapping, NamedTuple
 
 import numpy as np
 
@@ -72,6 +73,39 @@ def problem1_barrier(prob: Problem1, ks, structure: Problem1Structure | None = N
     g2, theta, done = sol.x[:, 0], sol.x[:, 1:], sol.info["finished"]
     F, L = st.scatter(theta, F_old.shape, L_old.shape)
     return {k: (F[k], L[k], float(g2[r]), bool(done[r])) for r, k in enumerate(st.ks.tolist())}
+
+
+class Attempt(NamedTuple):
+    """One solve of Problem 1 in a run's ladder: the backend and its options, from which P
+    (``"analysis"``: the analysis' own, ``"centred"``: the margin-maximising one at γ,
+    ``"other form"``: another form of the structured method's), by the barrier method or not."""
+
+    backend: str
+    options: Mapping
+    P: str
+    barrier: bool
+
+
+def problem1_attempts(backend: str, barrier: bool,
+                      settings: Settings = DEFAULTS) -> list[Attempt]:
+    """The order in which Algorithm 1 tries Problem 1 at an iteration (the caller skips the
+    ones a previous attempt made pointless): with ``barrier`` the barrier method from the
+    analysis P, then from a centred P (the analysis P may not certify the old gains strictly:
+    Clarabel's feasibility tolerance); then the backend with each of
+    ``settings.clarabel.problem1_options``, from the analysis P, then its first two from a
+    centred P; then ``settings.clarabel.fallback_backend`` from a centred P; last, with
+    ``barrier``, the barrier method from another structured form's P."""
+    fallback = settings.clarabel.fallback_backend
+    ladder = settings.clarabel.problem1_options[backend]
+    attempts = [Attempt(backend, o, "analysis", False) for o in ladder]
+    attempts += [Attempt(backend, o, "centred", False) for o in ladder[:2]]
+    if backend != fallback:
+        attempts.append(Attempt(fallback, settings.clarabel.fallback_options, "centred", False))
+    if barrier:
+        attempts[:0] = [Attempt(backend, ladder[0], "analysis", True),
+                        Attempt(backend, ladder[0], "centred", True)]
+        attempts.append(Attempt(backend, ladder[0], "other form", True))
+    return attempts
 
 
 #: status order, best first: the status of a per-block Problem 1 is its worst block's

@@ -294,3 +294,24 @@ def test_analyze_tries_the_reduced_analysis_when_the_full_one_does_not_certify(m
     assert r.certificate.valid and r.certificate.status.startswith("analysis P")
     nu = r.lifted_hinf_norm
     assert nu <= r.certificate.gamma <= nu * (1 + 1e-4)
+
+
+def test_problem1s_ladder_is_one_list_in_its_order():
+    """methods.problem1.problem1_attempts is the order Algorithm 1 tries Problem 1 in: the
+    barrier method first (analysis P, then centred) when it runs, the backend's options from
+    the analysis P, two of them from a centred P, the fallback backend, and last the barrier
+    method from another structured form's P; without the barrier method none of its steps,
+    and no fallback step when the backend is the fallback."""
+    from mrdesign.methods.problem1 import problem1_attempts
+
+    n = len(DEFAULTS.clarabel.problem1_options["clarabel"])
+    with_barrier = problem1_attempts("clarabel", True)
+    assert [(a.P, a.barrier) for a in with_barrier[:2]] == [("analysis", True),
+                                                            ("centred", True)]
+    assert (with_barrier[-1].P, with_barrier[-1].barrier) == ("other form", True)
+    plain = problem1_attempts("clarabel", False)
+    assert [a.P for a in plain] == ["analysis"] * n + ["centred"] * 2 + ["centred"]
+    assert plain[-1].backend == DEFAULTS.clarabel.fallback_backend
+    assert not any(a.barrier for a in plain) and with_barrier[2:-1] == plain
+    scs = problem1_attempts("cvxpy-scs", False)
+    assert all(a.backend == "cvxpy-scs" for a in scs)
