@@ -118,4 +118,4 @@ def batch(
         if not summary["ok"]:
             raise typer.Exit(1)
 
-    guard(run)
+    guard(run, as_json)

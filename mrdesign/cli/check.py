@@ -63,7 +63,7 @@ def analyze(
         if not report.ok:
             raise typer.Exit(1)
 
-    guard(run)
+    guard(run, as_json)
 
 
 def _render_analyze(doc: dict) -> None:
@@ -143,4 +143,4 @@ def bound(
                       soft_wrap=True)
             raise typer.Exit(1)
 
-    guard(run)
+    guard(run, as_json)

@@ -4,6 +4,7 @@ bar, and small table helpers. rich is imported on first use."""
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 from pathlib import Path
@@ -99,18 +100,26 @@ out = Console(highlight=False)
 err = Console(stderr=True, highlight=False)
 
 
-def fail(exc: MrDesignError) -> None:
+def fail(exc: MrDesignError, as_json: bool = False) -> None:
+    """The error's lines on stderr and its exit code; with ``as_json`` also a JSON document on
+    stdout (``{"ok": false, "error": {"type", "exit_code", "messages"}}``), so that a script
+    reading --json output gets one on failure too."""
     for line in exc.lines():
         err.print(f"[bold red]error:[/] {escape(line)}", soft_wrap=True)
+    if as_json:
+        doc = {"ok": False, "error": {"type": type(exc).__name__, "exit_code": exc.exit_code,
+                                      "messages": exc.lines()}}
+        sys.stdout.write(json.dumps(doc, indent=2) + "\n")
     raise typer.Exit(exc.exit_code)
 
 
-def guard(fn):
-    """Run fn(); library errors become red lines and their exit code, never a traceback."""
+def guard(fn, as_json: bool = False):
+    """Run fn(); library errors become red lines and their exit code, never a traceback
+    (and, with ``as_json``, a JSON error document on stdout: :func:`fail`)."""
     try:
         return fn()
     except MrDesignError as exc:
-        fail(exc)
+        fail(exc, as_json)
     except KeyboardInterrupt:
         err.print("[bold red]interrupted[/]")
         raise typer.Exit(130) from None

@@ -70,4 +70,4 @@ def simulate(
         for f in figures:
             out.print(f"wrote {escape(str(f))}")
 
-    guard(run)
+    guard(run, as_json)

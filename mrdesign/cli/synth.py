@@ -155,7 +155,7 @@ def synth(
         if code:
             raise typer.Exit(code)
 
-    guard(run)
+    guard(run, as_json)
 
 
 def _verification_problem(doc: dict) -> str:

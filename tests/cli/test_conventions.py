@@ -210,3 +210,19 @@ def test_the_wrong_kind_of_file_is_named_with_the_command_that_reads_it(paper_np
         r = runner.invoke(app, argv, env=ENV)
         assert r.exit_code == 2 and words in r.stderr, (argv, r.output)
         assert len(r.stderr.strip().splitlines()) == 1, (argv, r.stderr)
+
+
+@pytest.mark.parametrize("args", [["synth", "{missing}", "--json"],
+                                  ["bound", "{missing}", "--json"],
+                                  ["analyze", "{missing}", "--json"],
+                                  ["simulate", "{missing}", "--json"],
+                                  ["batch", "{tmp}", "--json"]])
+def test_json_on_a_failure_is_a_json_error_document(args, tmp_path):
+    """--json means a script reads stdout: a failure prints {"ok": false, "error": ...} with
+    the error's type, exit code and messages there, beside the usual line on stderr."""
+    argv = [a.format(missing=tmp_path / "missing.yaml", tmp=tmp_path) for a in args]
+    r = runner.invoke(app, argv, env=ENV)
+    assert r.exit_code == 2, r.output
+    doc = json.loads(r.stdout)
+    assert doc["ok"] is False and doc["error"]["exit_code"] == 2
+    assert doc["error"]["messages"] and doc["error"]["messages"][0] in r.stderr
