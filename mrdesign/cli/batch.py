@@ -35,8 +35,9 @@ def batch(
                                           autocompletion=lambda: ["local", "dask"])] = "local",
     scheduler: Annotated[Optional[str], typer.Option(
         "--scheduler", help="Address of the Dask scheduler for --executor dask, e.g. "
-                            "tcp://10.0.0.5:8786. Its workers need mrdesign installed and "
-                            "the same paths to FOLDER and --out.")] = None,
+                            "tcp://10.0.0.5:8786. Its workers need mrdesign installed, the "
+                            "same paths to FOLDER and --out, and one thread each; a spec's "
+                            "starts run one after the other inside its worker.")] = None,
 ) -> None:
     """Design every spec in a folder in parallel and check each one's expect block.
 

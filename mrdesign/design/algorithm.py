@@ -46,6 +46,7 @@ How each step is made trustworthy:
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 from concurrent.futures import ProcessPoolExecutor
 
@@ -99,6 +100,8 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
             and spec.design.formulation == "periodic")
     n = (default_workers(plant.M, plant.N_d, fast, settings) if workers == "auto"
          else max(1, int(workers)))
+    if multiprocessing.current_process().daemon:
+        n = 1                   # a daemonic process (a Dask worker's) cannot start processes
     with one_blas_thread():
         hooks = Hooks(progress=progress, phase=phase, bound=bound)
         if spec.design.starts > 1:
@@ -115,8 +118,6 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
 def _synthesize_pool(spec, iterations, backend, n: int, hooks: Hooks,
                      settings: Settings = DEFAULTS) -> DesignResult:
     """One start with Problem 1's blocks in ``n`` worker processes."""
-    import multiprocessing
-
     # spawn, not fork: the parent may hold solver or BLAS threads
     with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn"),
                              initializer=worker_init) as pool:

@@ -70,11 +70,14 @@ def synthesize_starts(spec, *, iterations=None, backend=None, hooks: Hooks = NO_
     starts = spec.design.starts
     workers = max(1, min(starts - 1, (os.cpu_count() or 1) - 1))
     settings = shared_threads(settings, workers + 1)
+    if not settings.starts.bound_start:
+        bound_gains = None
+    if multiprocessing.current_process().daemon:
+        # a daemonic process (a Dask worker's, a pool's) cannot start processes
+        return _in_turn(spec, iterations, backend, hooks, bound_gains, settings)
     ctx = multiprocessing.get_context("spawn")
     pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=worker_init)
     t0 = time.perf_counter()
-    if not settings.starts.bound_start:
-        bound_gains = None
     futures = {j: pool.submit(_one, spec, iterations, backend, settings, j)
                for j in range(2 if bound_gains is not None else 1, starts)}
     waiter = None
@@ -123,6 +126,11 @@ def synthesize_starts(spec, *, iterations=None, backend=None, hooks: Hooks = NO_
             for p in procs:
                 if p.is_alive():
                     p.terminate()
+    return _chosen(results, lines, t0, workers)
+
+
+def _chosen(results, lines, t0: float, workers: int) -> DesignResult:
+    """The kept start's design (:func:`best`) with every start's line."""
     k = best(results)
     chosen = results[k][1]
     chosen.starts = lines
@@ -130,3 +138,29 @@ def synthesize_starts(spec, *, iterations=None, backend=None, hooks: Hooks = NO_
     chosen.timings = {**chosen.timings, "total_s": time.perf_counter() - t0,
                       "starts_workers": workers}
     return chosen
+
+
+def _in_turn(spec, iterations, backend, hooks: Hooks, bound_gains, settings: Settings):
+    """The starts one after the other in this process, for a process that cannot start
+    others: the same starts with the same settings, so the same designs as in parallel."""
+    from mrdesign.errors import MrDesignError
+
+    t0 = time.perf_counter()
+    first = run_start(spec, iterations=iterations, backend=backend, hooks=hooks,
+                      settings=settings)
+    results, lines = [(0, first)], [summary(0, first, time.perf_counter() - t0)]
+    if first.status == "interrupted":
+        first.starts = lines
+        return first
+    for j in range(1, spec.design.starts):
+        if hooks.phase:
+            hooks.phase(f"start {j} of {spec.design.starts - 1} more, in this process")
+        gains = bound_gains() if j == 1 and bound_gains is not None else OWN
+        try:
+            r = _one(spec, iterations, backend, settings, j, gains)
+            results.append((j, r))
+            lines.append(summary(j, r, time.perf_counter() - t0))
+        except MrDesignError as exc:              # a start whose initial gains fail
+            results.append((j, None))
+            lines.append(summary(j, None, time.perf_counter() - t0, str(exc)))
+    return _chosen(results, lines, t0, 0)

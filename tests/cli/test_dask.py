@@ -61,3 +61,34 @@ def test_dask_option_errors(tmp_path):
                   settings=DEFAULTS.replace(numerics={"dask_connect_timeout": "1s"}))
     assert exc.value.exit_code == 2
     assert not (tmp_path / "o").exists()
+
+
+def test_multi_start_specs_design_inside_dask_workers(tmp_path):
+    """A Dask worker process is daemonic and cannot start the starts' processes: a two-start
+    spec then runs its starts one after the other in the worker, with the same γ as the local
+    executor (to 1e-9) and every start reported; a one-start spec beside it too."""
+    from distributed import LocalCluster
+
+    from tests.support import SPECS
+
+    folder = tmp_path / "specs"
+    folder.mkdir()
+    for name in ("lateral.yaml", "single-rate.yaml"):             # 2 starts, 1 start
+        (folder / name).write_text((SPECS / name).read_text())
+    r = run("batch", folder, "--out", tmp_path / "local", "--jobs", 1, "--summary",
+            tmp_path / "local.json", "-q")
+    assert r.exit_code == 0, r.output
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        r = run("batch", folder, "--out", tmp_path / "dask", "--executor", "dask",
+                "--scheduler", cluster.scheduler_address, "--summary", tmp_path / "dask.json",
+                "-q")
+    assert r.exit_code == 0, r.output
+    local = json.loads((tmp_path / "local.json").read_text())["specs"]
+    dask = json.loads((tmp_path / "dask.json").read_text())["specs"]
+    assert [s["status"] for s in dask] == ["passed", "passed"]
+    for a, b in zip(local, dask):
+        assert a["spec"] == b["spec"] and b["gamma"] == pytest.approx(a["gamma"], rel=1e-9)
+    starts = json.loads((tmp_path / "dask" / "lateral.json").read_text())["starts"]
+    assert starts["requested"] == 2 and len(starts["runs"]) == 2
+    assert all(run["gamma"] is not None for run in starts["runs"])
