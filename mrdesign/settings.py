@@ -336,7 +336,7 @@ class VerifySettings:
 
 @dataclass(frozen=True)
 class BoundSettings:
-    """The optimality bound (mrdesign.design.bound)."""
+    """The optimality bound (mrdesign.methods.bound)."""
 
     remedies: tuple = _s(
         None, "the same for the optimality bound's SDP, with its value to 1e-7 relative "
@@ -385,7 +385,7 @@ class Settings:
     verify: VerifySettings = field(default_factory=VerifySettings,
             metadata={"doc": "verification and certificates (mrdesign.checks.verify)"})
     bound: BoundSettings = field(default_factory=BoundSettings,
-           metadata={"doc": "the optimality bound (mrdesign.design.bound)"})
+           metadata={"doc": "the optimality bound (mrdesign.methods.bound)"})
     numerics: NumericsSettings = field(default_factory=NumericsSettings,
               metadata={"doc": "small dense algebra, scaling, batch"})
 

@@ -118,7 +118,8 @@ def _bound_gains(plant, E1k, E2k, backend: str, settings: Settings = DEFAULTS):
     """The observer-based readings of the optimality bound's controller on ``plant``
     (:func:`mrdesign.design.bound.observer_starts`); none when the bound does not apply
     (E12 ≠ 0) or its SDP fails."""
-    from mrdesign.design.bound import bound, observer_starts
+    from mrdesign.design.bound import observer_starts
+    from mrdesign.methods.bound import bound
     from mrdesign.errors import MrDesignError
 
     try:

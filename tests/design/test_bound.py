@@ -13,7 +13,7 @@ import scipy.linalg
 from typer.testing import CliRunner
 
 from mrdesign.lmi.bound import BoundNotApplicable
-from mrdesign.design.bound import bound
+from mrdesign.methods.bound import bound
 from mrdesign.cli import app
 from mrdesign.design.algorithm import synthesize
 from mrdesign.plant.periodic import plant_from_spec
@@ -284,7 +284,8 @@ def test_observer_gains_read_an_observer_based_controller_back(paper_result):
     periodic symmetric S_k = X_k - Y_k⁻¹ and a scaling D: the storage reading returns its F
     and L, with the schedule's zeros exactly zero."""
 
-    from mrdesign.design.bound import BoundResult, observer_gains
+    from mrdesign.design.bound import observer_gains
+    from mrdesign.methods.bound import BoundResult
     from mrdesign.lmi.bound import Controller
     from mrdesign.solvers.backends import SolveInfo
 

@@ -3,7 +3,6 @@ Schur-complement blocks from hsd.single_from unknowns on are factored in single 
 each solve refined by conjugate gradients against H in double; when that cannot reach the
 double-precision residual, H is factored in double for the rest of the solve."""
 
-from dataclasses import replace
 
 import numpy as np
 import pytest
