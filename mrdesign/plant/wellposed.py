@@ -48,11 +48,23 @@ def _fmt(lam: complex, M: int) -> str:
     return f"λ = {txt} (|λ|^(1/M) = {abs(lam) ** (1.0 / M):.4g} per step)"
 
 
+def _stacked_rank(blocks, axis: int) -> int:
+    """The rank of the blocks stacked along ``axis``, each scaled to unit norm first (the
+    rank does not change, and a block many decades smaller than the other, as O beside
+    Φ - λI for |λ| ~ 1e48, is not lost below the other's rounding)."""
+    scaled = [B / max(float(np.linalg.norm(B)), 1e-300) for B in blocks]
+    return _rank(np.concatenate(scaled, axis=axis))
+
+
 def unstable_hidden_modes(plant: DesignPlant, settings: Settings = DEFAULTS):
-    """(undetectable, unstabilisable): eigenvalues of Φ with |λ| >= 1 that fail PBH."""
-    Phi = monodromy(plant.Ak)
+    """(undetectable, unstabilisable): eigenvalues of Φ with |λ| >= 1 that fail PBH. A
+    ValueError when Φ or the lifted matrices overflow double precision."""
+    with np.errstate(all="ignore"):
+        Phi = monodromy(plant.Ak)
+        O, R = _lifted_observability(plant), _lifted_reachability(plant)
+    if not all(np.all(np.isfinite(X)) for X in (Phi, O, R)):
+        raise ValueError("the products of A_k over one period overflow double precision")
     N = plant.N_d
-    O, R = _lifted_observability(plant), _lifted_reachability(plant)
     undet, unstab = [], []
     seen: list[complex] = []
     for lam in np.linalg.eigvals(Phi):
@@ -61,9 +73,9 @@ def unstable_hidden_modes(plant: DesignPlant, settings: Settings = DEFAULTS):
         if any(abs(lam - mu) <= 1e-9 * max(1.0, abs(mu)) for mu in seen):
             continue  # a repeated eigenvalue is tested (and reported) once
         seen.append(lam)
-        if _rank(np.vstack([Phi - lam * np.eye(N), O])) < N:
+        if _stacked_rank([Phi - lam * np.eye(N), O], axis=0) < N:
             undet.append(lam)
-        if _rank(np.hstack([Phi - lam * np.eye(N), R])) < N:
+        if _stacked_rank([Phi - lam * np.eye(N), R], axis=1) < N:
             unstab.append(lam)
     return undet, unstab
 
@@ -71,8 +83,15 @@ def unstable_hidden_modes(plant: DesignPlant, settings: Settings = DEFAULTS):
 def check_well_posed(spec, plant: DesignPlant, settings: Settings = DEFAULTS) -> None:
     """Raise SpecError (exit 2) naming the mode and the channels when the periodic design
     plant is not detectable through the scheduled sensors or not stabilisable through the
-    scheduled actuators."""
-    undet, unstab = unstable_hidden_modes(plant, settings)
+    scheduled actuators, or when the plant's scale overflows double precision over one
+    period."""
+    try:
+        undet, unstab = unstable_hidden_modes(plant, settings)
+    except ValueError as exc:
+        big = float(np.abs(plant.Ak).max())
+        raise SpecError([f"plant: {exc} (the largest entry of A_k is {big:.3g}); rescale the "
+                         "states (their units) so that the plant's entries are moderate"],
+                        spec.path) from None
     problems = []
     M = plant.M
     if undet:

@@ -41,3 +41,27 @@ def test_paper_specs_are_well_posed(paper_spec):
         import dataclasses
         s = dataclasses.replace(paper_spec, input_model=model)
         check_well_posed(s, plant_from_spec(s)[0])
+
+
+@pytest.mark.parametrize("scale", [1e8, 1e12, 1e15])
+def test_a_large_mode_that_a_sensor_reads_directly_is_seen(scale):
+    """The PBH blocks are ranked at comparable norms: a mode growing by 1e8 to 1e15 per step,
+    read every second step by a sensor of that state and driven by an actuator updated every
+    step, is neither undetectable nor unstabilisable (before, O and R vanished below
+    Φ - λI's rounding and the check claimed the mode unseen)."""
+    A = [[scale, 0.0], [0.0, 0.5]]
+    s = _spec(A, [[1], [1]], [[1, 0]], {"name": "s", "period": 2}, {"period": 1})
+    assert unstable_hidden_modes(plant_from_spec(s)[0]) == ([], [])
+
+
+def test_a_plant_that_overflows_over_one_period_is_one_line_without_warnings():
+    """An entry of 1e308: the period's products overflow; one SpecError naming the plant and
+    what to do, and no numpy RuntimeWarning on the way."""
+    import warnings
+
+    s = _spec([[0, 1], [2, 1e308]], [[0], [1]], [[1, 0]], {"period": 2}, {"period": 1})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(SpecError, match="overflow double precision.*rescale") as err:
+            check_well_posed(s, plant_from_spec(s)[0])
+    assert len(err.value.problems) == 1
