@@ -111,12 +111,12 @@ def bound_npz(tmp_path_factory):
 
 def test_a_bound_controller_simulates_its_closed_loop(bound_npz):
     from mrdesign.io.results import load_design
-    from mrdesign.lmi.bound import controller_closed_loop
+    from mrdesign.lmi.bound import BoundLMI
     from mrdesign.spec import spec_from_text
     d = load_design(bound_npz)
     spec = spec_from_text(d.spec_yaml)
     tr = simulate(spec, d, steps=120)
-    Acl, Bcl, Ccl, Dcl = controller_closed_loop(d.plant, d.E1k, d.E2k, d.controller)
+    Acl, Bcl, Ccl, Dcl = BoundLMI(d.plant, d.E1k, d.E2k).closed_loop(d.controller)
     s = np.concatenate([tr.x[0], tr.xc[0]])
     worst = 0.0
     for k in range(119):

@@ -450,9 +450,9 @@ def analyze_controller(plant: DesignPlant, controller, E1k: np.ndarray, E2k: np.
                        backend: str = "clarabel", settings: Settings = DEFAULTS) -> AnalysisReport:
     """The same checks for a general periodic controller (Ac, Bc, Cc, Dc), e.g. the one of
     ``mrdesign bound``."""
-    from mrdesign.lmi.bound import controller_closed_loop
+    from mrdesign.lmi.bound import BoundLMI
 
-    Acl, Bcl, Ccl, Dcl = controller_closed_loop(plant, E1k, E2k, controller)
+    Acl, Bcl, Ccl, Dcl = BoundLMI(plant, E1k, E2k).closed_loop(controller)
     stab = StabilityReport(None, None, spectral_radius(monodromy(Acl)))
     return analyze_loop(Acl, Bcl, Ccl, Dcl, stab,
                         _schedule_rows(plant, sensor_names, actuator_names), rtol, backend,

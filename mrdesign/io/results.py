@@ -434,10 +434,10 @@ def controller_of(d: LoadedDesign):
 
 def closed_loop_of(d: LoadedDesign):
     """The periodic closed loop (Acl_k, Bcl_k, Ccl_k, Dcl_k) from d = [dv; dw] to z."""
-    from mrdesign.lmi.bound import controller_closed_loop
+    from mrdesign.lmi.bound import BoundLMI
     from mrdesign.plant.periodic import closed_loop
 
     if d.controller is not None:
-        return controller_closed_loop(d.plant, d.E1k, d.E2k, d.controller)
+        return BoundLMI(d.plant, d.E1k, d.E2k).closed_loop(d.controller)
     Acl, Bcl = closed_loop(d.plant, d.F, d.L)
     return Acl, Bcl, d.E1k, d.E2k

@@ -39,25 +39,97 @@ class Problem1:
         """The blocks with a gain to choose (an actuator updated or a sensor read at k)."""
         return [k for k in range(self.plant.M) if self.plant.T[k].any() or self.plant.S[k].any()]
 
+    def expr_block(self, be, k: int, mu: float, g):
+        """Adds block k to ``be`` (an expression backend) with new variables F̂_k, L̂_k;
+        returns them."""
+        plant, E1k, E2k, P = self.plant, self.E1k, self.E2k, self.P
+        M, N_d, m, q, nd = plant.M, plant.N_d, plant.m, plant.q, plant.n_d
+        j = (k + 1) % M
+        A, B, B2, C, D = plant.Ak[k], plant.Bk[k], plant.B2k[k], plant.Ck[k], plant.Dk[k]
+        rT, rS = int(plant.T[k].sum()), int(plant.S[k].sum())
+        Fv = be.var((rT, N_d)) if rT else None
+        Lv = be.var((N_d, rS)) if rS else None
+        Fk = gain_expr(Fv, plant.T[k], True, (m, N_d))
+        Lk = gain_expr(Lv, plant.S[k], False, (N_d, q))
+        Pj = P[j]
+        BF = B @ Fk
+        Z = np.zeros((N_d, N_d))
+        Acl = be.bmat([[A - BF, BF], [Z, A - Lk @ C]])  # affine in F_k, L_k
+        Bcl = be.bmat([[B2, np.zeros((N_d, plant.q2))], [B2, -(Lk @ D)]])
+        PA, PB = Pj @ Acl, Pj @ Bcl
+        be.psd(-block_A(be, P[k], Pj, PA, PB, E1k[k], E2k[k], g, nd), mu)
+        return Fv, Lv
 
-def problem1_block(be, plant: DesignPlant, E1k, E2k, P, k: int, mu: float, g):
-    """Adds block k of Problem 1 to ``be`` with new variables F̂_k, L̂_k; returns them."""
-    M, N_d, m, q, nd = plant.M, plant.N_d, plant.m, plant.q, plant.n_d
-    j = (k + 1) % M
-    A, B, B2, C, D = plant.Ak[k], plant.Bk[k], plant.B2k[k], plant.Ck[k], plant.Dk[k]
-    rT, rS = int(plant.T[k].sum()), int(plant.S[k].sum())
-    Fv = be.var((rT, N_d)) if rT else None
-    Lv = be.var((N_d, rS)) if rS else None
-    Fk = gain_expr(Fv, plant.T[k], True, (m, N_d))
-    Lk = gain_expr(Lv, plant.S[k], False, (N_d, q))
-    Pj = P[j]
-    BF = B @ Fk
-    Z = np.zeros((N_d, N_d))
-    Acl = be.bmat([[A - BF, BF], [Z, A - Lk @ C]])  # affine in F_k, L_k
-    Bcl = be.bmat([[B2, np.zeros((N_d, plant.q2))], [B2, -(Lk @ D)]])
-    PA, PB = Pj @ Acl, Pj @ Bcl
-    be.psd(-block_A(be, P[k], Pj, PA, PB, E1k[k], E2k[k], g, nd), mu)
-    return Fv, Lv
+    def conic_block(self, k: int, mu: float):
+        """Block k of Problem 1 as Clarabel data (q, A, b, [size]) with the variables of
+        :meth:`expr_block` after a leading γ_k²: γ_k², F̂_k (row-major), L̂_k (row-major);
+        assembled from the outer products of :meth:`parts`."""
+        X0, PU, Zv = self.parts(k, mu)
+        n2, nd = 2 * self.plant.N_d, self.plant.n_d
+        o = n2 + nd
+        size = o + n2
+        # -(A) has -[[0, z (P_j u)'], [(P_j u) z', 0]]; its svec lives in the upper-right block
+        rows_s, cols_s, sc_s = svec_order(size)
+        pos = np.full((size, size), -1)
+        pos[rows_s, cols_s] = np.arange(len(rows_s))
+        ii, ll = np.meshgrid(np.arange(o), np.arange(n2), indexing="ij")   # X[i, o + l]
+        prow = pos[ii, o + ll]                                   # (o, 2N)
+        vals = np.sqrt(2.0) * Zv[:, :, None] * PU[:, None, :]    # A = -svec(coef) = +√2 z (Pu)'
+        nvar = 1 + PU.shape[0]
+        rows = [np.broadcast_to(prow, vals.shape).ravel()]
+        cols = [np.broadcast_to(1 + np.arange(vals.shape[0])[:, None, None], vals.shape).ravel()]
+        data = [vals.ravel()]
+        # γ_k²: +γ²I in the middle block of -(A)
+        g_rows = pos[n2 + np.arange(nd), n2 + np.arange(nd)]
+        rows.append(g_rows)
+        cols.append(np.zeros(nd, dtype=int))
+        data.append(-np.ones(nd))
+        Acon = CSC.from_coo(np.concatenate(rows), np.concatenate(cols), np.concatenate(data),
+                            (len(rows_s), nvar))
+        b = X0[rows_s, cols_s] * sc_s
+        q = np.zeros(nvar)
+        q[0] = 1.0
+        return q, Acon, b, [size]
+
+    def parts(self, k: int, mu: float):
+        """Block k of Problem 1 in structured form: the slack -(A) - μI is
+        X0 + γ_k² Jγ - Σ_i θ_i (b_i a_i' + a_i b_i') with a_i = [0; P_j u_i], b_i = [z_i; 0].
+        Returns (X0 (size, size), PU (nvar, 2N): the P_j u_i, Zv (nvar, 2N + n_d): the z_i).
+
+        The gains enter (A) only through P_j Acl and P_j Bcl, and each entry of F̂_k or L̂_k
+        (row-major, F̂ first) contributes a rank-one term (P_j u) z' there (u, z from the plant's
+        columns and rows: :func:`problem1_uz`)."""
+        U, Zv = problem1_uz(self.plant, k)
+        PU = U @ self.P[(k + 1) % self.plant.M].T                # (nvar, 2N): P_j u
+        return self.x0([k], mu)[0], PU, Zv
+
+    def x0(self, ks, mu: float) -> np.ndarray:
+        """The constant parts X0 of Problem 1's blocks ``ks``, stacked (len(ks), size, size):
+        the slack -(A) - μI at F = L = 0, γ = 0 (filled block by block: np.block is slow)."""
+        plant, E1k, E2k, P = self.plant, self.E1k, self.E2k, self.P
+        M, N, m2, nd = plant.M, plant.N_d, plant.m2, plant.n_d
+        ks = np.asarray(ks, dtype=int)
+        n2, o = 2 * N, 2 * N + nd
+        size = o + n2
+        Pk, Pj = P[ks], P[(ks + 1) % M]
+        E1, E2 = E1k[ks], E2k[ks]
+        E1t = np.swapaxes(E1, 1, 2)
+        Acl0 = np.zeros((len(ks), n2, n2))
+        Acl0[:, :N, :N] = plant.Ak[ks]
+        Acl0[:, N:, N:] = plant.Ak[ks]
+        Bcl0 = np.zeros((len(ks), n2, nd))
+        Bcl0[:, :N, :m2] = plant.B2k[ks]
+        Bcl0[:, N:, :m2] = plant.B2k[ks]
+        X0 = np.empty((len(ks), size, size))
+        X0[:, :n2, :n2] = -Pk + E1t @ E1
+        X0[:, :n2, n2:o] = E1t @ E2
+        X0[:, n2:o, n2:o] = np.swapaxes(E2, 1, 2) @ E2
+        X0[:, o:, :n2] = Pj @ Acl0
+        X0[:, o:, n2:o] = Pj @ Bcl0
+        X0[:, o:, o:] = -Pj
+        X0[:, n2:o, :n2] = np.swapaxes(X0[:, :n2, n2:o], 1, 2)
+        X0[:, :o, o:] = np.swapaxes(X0[:, o:, :o], 1, 2)
+        return -(X0 + np.swapaxes(X0, 1, 2)) / 2 - mu * np.eye(size)
 
 
 def problem1_uz(plant: DesignPlant, k: int):
@@ -81,47 +153,6 @@ def problem1_uz(plant: DesignPlant, k: int):
     Zv[iL, N:n2] = -C[sa][c_l]
     Zv[iL, n2 + m2:] = -D[sa][c_l]
     return U, Zv
-
-
-def problem1_x0(plant: DesignPlant, E1k, E2k, P, ks, mu: float) -> np.ndarray:
-    """The constant parts X0 of Problem 1's blocks ``ks``, stacked (len(ks), size, size):
-    the slack -(A) - μI at F = L = 0, γ = 0 (filled block by block: np.block is slow)."""
-    M, N, m2, nd = plant.M, plant.N_d, plant.m2, plant.n_d
-    ks = np.asarray(ks, dtype=int)
-    n2, o = 2 * N, 2 * N + nd
-    size = o + n2
-    Pk, Pj = P[ks], P[(ks + 1) % M]
-    E1, E2 = E1k[ks], E2k[ks]
-    E1t = np.swapaxes(E1, 1, 2)
-    Acl0 = np.zeros((len(ks), n2, n2))
-    Acl0[:, :N, :N] = plant.Ak[ks]
-    Acl0[:, N:, N:] = plant.Ak[ks]
-    Bcl0 = np.zeros((len(ks), n2, nd))
-    Bcl0[:, :N, :m2] = plant.B2k[ks]
-    Bcl0[:, N:, :m2] = plant.B2k[ks]
-    X0 = np.empty((len(ks), size, size))
-    X0[:, :n2, :n2] = -Pk + E1t @ E1
-    X0[:, :n2, n2:o] = E1t @ E2
-    X0[:, n2:o, n2:o] = np.swapaxes(E2, 1, 2) @ E2
-    X0[:, o:, :n2] = Pj @ Acl0
-    X0[:, o:, n2:o] = Pj @ Bcl0
-    X0[:, o:, o:] = -Pj
-    X0[:, n2:o, :n2] = np.swapaxes(X0[:, :n2, n2:o], 1, 2)
-    X0[:, :o, o:] = np.swapaxes(X0[:, o:, :o], 1, 2)
-    return -(X0 + np.swapaxes(X0, 1, 2)) / 2 - mu * np.eye(size)
-
-
-def problem1_parts(plant: DesignPlant, E1k, E2k, P, k: int, mu: float):
-    """Block k of Problem 1 in structured form: the slack -(A) - μI is
-    X0 + γ_k² Jγ - Σ_i θ_i (b_i a_i' + a_i b_i') with a_i = [0; P_j u_i], b_i = [z_i; 0].
-    Returns (X0 (size, size), PU (nvar, 2N): the P_j u_i, Zv (nvar, 2N + n_d): the z_i).
-
-    The gains enter (A) only through P_j Acl and P_j Bcl, and each entry of F̂_k or L̂_k
-    (row-major, F̂ first) contributes a rank-one term (P_j u) z' there (u, z from the plant's
-    columns and rows: :func:`problem1_uz`)."""
-    U, Zv = problem1_uz(plant, k)
-    PU = U @ P[(k + 1) % plant.M].T                          # (nvar, 2N): P_j u
-    return problem1_x0(plant, E1k, E2k, P, [k], mu)[0], PU, Zv
 
 
 class Problem1Structure:
@@ -164,35 +195,3 @@ class Problem1Structure:
         flat = np.zeros(nF + int(np.prod(shape_L)))
         flat[self.where[self.active]] = theta[self.active]
         return flat[:nF].reshape(shape_F), flat[nF:].reshape(shape_L)
-
-
-def problem1_conic(plant: DesignPlant, E1k, E2k, P, k: int, mu: float):
-    """Block k of Problem 1 as Clarabel data (q, A, b, [size]) with the variables of
-    :func:`problem1_block` after a leading γ_k²: γ_k², F̂_k (row-major), L̂_k (row-major);
-    assembled from the outer products of :func:`problem1_parts`."""
-    X0, PU, Zv = problem1_parts(plant, E1k, E2k, P, k, mu)
-    n2, nd = 2 * plant.N_d, plant.n_d
-    o = n2 + nd
-    size = o + n2
-    # -(A) has -[[0, z (P_j u)'], [(P_j u) z', 0]]; its svec lives in the upper-right block
-    rows_s, cols_s, sc_s = svec_order(size)
-    pos = np.full((size, size), -1)
-    pos[rows_s, cols_s] = np.arange(len(rows_s))
-    ii, ll = np.meshgrid(np.arange(o), np.arange(n2), indexing="ij")   # X[i, o + l]
-    prow = pos[ii, o + ll]                                   # (o, 2N)
-    vals = np.sqrt(2.0) * Zv[:, :, None] * PU[:, None, :]    # A = -svec(coef) = +√2 z (Pu)'
-    nvar = 1 + PU.shape[0]
-    rows = [np.broadcast_to(prow, vals.shape).ravel()]
-    cols = [np.broadcast_to(1 + np.arange(vals.shape[0])[:, None, None], vals.shape).ravel()]
-    data = [vals.ravel()]
-    # γ_k²: +γ²I in the middle block of -(A)
-    g_rows = pos[n2 + np.arange(nd), n2 + np.arange(nd)]
-    rows.append(g_rows)
-    cols.append(np.zeros(nd, dtype=int))
-    data.append(-np.ones(nd))
-    Acon = CSC.from_coo(np.concatenate(rows), np.concatenate(cols), np.concatenate(data),
-                        (len(rows_s), nvar))
-    b = X0[rows_s, cols_s] * sc_s
-    q = np.zeros(nvar)
-    q[0] = 1.0
-    return q, Acon, b, [size]

@@ -11,8 +11,7 @@ import numpy as np
 
 from mrdesign.errors import SolverError
 from mrdesign.lmi.blocks import sym
-from mrdesign.lmi.bound import (Controller, bound_controller, bound_lmi, controller_closed_loop,
-    plant_data)
+from mrdesign.lmi.bound import BoundLMI, Controller
 from mrdesign.plant.lifting import lifted_norm
 from mrdesign.plant.periodic import DesignPlant, monodromy, spectral_radius
 from mrdesign.plant.scaling import plant_scaling, scale_plant
@@ -92,14 +91,14 @@ def _bound(plant: DesignPlant, E1k: np.ndarray, E2k: np.ndarray, direct: bool, b
     controller maps y to u, so it is the same for the original plant."""
     d = plant_scaling(plant, E1k)
     plant, E1k = scale_plant(plant, E1k, d)
-    plant_data(plant, E1k, E2k)            # BoundNotApplicable before any solve
+    lmi = BoundLMI(plant, E1k, E2k, direct)          # BoundNotApplicable before any solve
     remedies = settings.bound.remedies if backend in CLARABEL_BACKENDS else None
     be, handles, info = solve_with_remedies(
-        lambda be: bound_lmi(be, plant, E1k, E2k, direct, margin), backend, {},
+        lambda be: lmi.expr(be, margin), backend, {},
         "optimality bound SDP (docs/method.md §10)", allow_inaccurate=True, remedies=remedies,
         settings=settings)
-    ctrl = bound_controller(be, plant, E1k, E2k, handles, direct)
-    Acl, Bcl, Ccl, Dcl = controller_closed_loop(plant, E1k, E2k, ctrl)
+    ctrl = lmi.controller(be, handles)
+    Acl, Bcl, Ccl, Dcl = lmi.closed_loop(ctrl)
     rho = spectral_radius(monodromy(Acl))
     nu = lifted_norm(Acl, Bcl, Ccl, Dcl, settings=settings)
     X = np.array([sym(be.value(x)) for x in handles[0]])

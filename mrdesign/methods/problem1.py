@@ -13,8 +13,7 @@ from mrdesign.errors import SolverError
 from mrdesign.lmi.analysis import congruence
 from mrdesign.lmi.blocks import margin_for, scatter
 from mrdesign.lmi.cyclic import cyclic_problem1_expr
-from mrdesign.lmi.problem1 import (Problem1, Problem1Structure, problem1_block, problem1_conic,
-    problem1_x0)
+from mrdesign.lmi.problem1 import Problem1, Problem1Structure
 from mrdesign.plant.periodic import DesignPlant
 from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.solvers import barrier
@@ -30,14 +29,13 @@ def problem1_barrier(prob: Problem1, ks, structure: Problem1Structure | None = N
     started from the old gains: {k: (F_k, L_k, γ_k², whether it reached the tolerance)}.
     ``structure`` (:class:`Problem1Structure` of these ``ks``) saves building it. Raises
     SolverError (the barrier method's status)."""
-    plant, E1k, E2k, P, F_old, L_old = (prob.plant, prob.E1k, prob.E2k, prob.P, prob.F_old,
-                                        prob.L_old)
+    plant, P, F_old, L_old = prob.plant, prob.P, prob.F_old, prob.L_old
     gamma_ref, mu = prob.gamma_ref, prob.mu(settings.lmi.margin_rel)
     N = plant.N_d
     n2, nd = 2 * N, plant.n_d
     o = n2 + nd
     st = structure if structure is not None else Problem1Structure(plant, ks)
-    S0 = problem1_x0(plant, E1k, E2k, P, st.ks, mu)
+    S0 = prob.x0(st.ks, mu)
     a = np.zeros_like(st.b)
     a[:, :, o:] = st.U @ np.swapaxes(P[(st.ks + 1) % plant.M], 1, 2)     # the P_j u_i
     b = st.b
@@ -179,7 +177,7 @@ def _joint(prob: Problem1, backend: str, what: str, options, settings: Settings)
     mu = prob.mu(settings.lmi.margin_rel)
     be = make_backend(backend, options, settings)
     g = be.scalar_var()
-    handles = [problem1_block(be, plant, prob.E1k, prob.E2k, prob.P, k, mu, g) for k in range(M)]
+    handles = [prob.expr_block(be, k, mu, g) for k in range(M)]
     be.minimize(g)
     info = solve_once(be, what, allow_inaccurate=True)
     for k, (Fv, Lv) in enumerate(handles):
@@ -257,13 +255,14 @@ def _problem1_chunk(args):
 def _problem1_solve_block(prob: Problem1, k: int, mu: float, backend: str, options, what: str,
                           settings: Settings = DEFAULTS):
     """(F_k, L_k, γ_k², info) of block k alone; with Clarabel from the numpy assembly
-    (:func:`problem1_conic`, retried with ``settings.clarabel.block_retry``), else via the backend."""
-    plant, E1k, E2k, P = prob.plant, prob.E1k, prob.E2k, prob.P
+    (:meth:`Problem1.conic_block`, retried with ``settings.clarabel.block_retry``), else via
+    the backend."""
+    plant = prob.plant
     N, m, q = plant.N_d, plant.m, plant.q
     Fk, Lk = np.zeros((m, N)), np.zeros((N, q))
     ta, sa = np.flatnonzero(plant.T[k]), np.flatnonzero(plant.S[k])
     if backend == "clarabel":
-        data = problem1_conic(plant, E1k, E2k, P, k, mu)
+        data = prob.conic_block(k, mu)
         for extra in ({}, settings.clarabel.block_retry):
             sol = solve_psd_conic(*data, {**(options or {}), **extra},
                                   defaults=settings.clarabel.defaults)
@@ -276,7 +275,7 @@ def _problem1_solve_block(prob: Problem1, k: int, mu: float, backend: str, optio
     for extra in ({}, settings.clarabel.block_retry) if backend == "clarabel-expr" else ({},):
         be = make_backend(backend, {**(options or {}), **extra}, settings)
         g = be.scalar_var()
-        Fv, Lv = problem1_block(be, plant, E1k, E2k, P, k, mu, g)
+        Fv, Lv = prob.expr_block(be, k, mu, g)
         be.minimize(g)
         try:
             info = solve_once(be, f"{what}, block k = {k}", allow_inaccurate=True)

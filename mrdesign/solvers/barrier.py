@@ -14,7 +14,7 @@ the barrier in closed form along the whole step). On the central path the dualit
 max(1, γ_k²). The end point is strictly feasible, margin μ included.
 
 What makes it fast: every gain entry enters block k as the rank-two term A_i = -(a_i b_i' +
-b_i a_i') (the off-diagonal product P_{k+1} u z' of :func:`mrdesign.lmi.problem1.problem1_parts`
+b_i a_i') (the off-diagonal product P_{k+1} u z' of :meth:`mrdesign.lmi.problem1.Problem1.parts`
 and its transpose), so the Newton system
 H_ij = tr(S⁻¹A_i S⁻¹A_j) is a few Gram matrices of S⁻¹a_i and S⁻¹b_i (O(n s²) per block instead
 of a general conic solver's dense s(s+1)/2-square scaling block), and all M blocks are one

@@ -108,7 +108,7 @@ def test_numpy_assembly_equals_the_expression_layer():
     layer (the reference, "clarabel-expr"): same variables, rows and values."""
     from mrdesign.solvers.conic import ClarabelBackend
     from mrdesign.lmi.blocks import block_unreduced, margin_for
-    from mrdesign.lmi.problem1 import problem1_block, problem1_conic
+    from mrdesign.lmi.problem1 import Problem1
     from mrdesign.methods.analysis import analysis_lmi
     from mrdesign.methods.initial import initial_feedback, initial_observer
     from mrdesign.plant.periodic import plant_from_spec
@@ -146,14 +146,15 @@ def test_numpy_assembly_equals_the_expression_layer():
         be.minimize(-t)
         _same(be.conic_data(), AnalysisLMI(Acl, Bcl, E1k, E2k, 0.0).certificate_conic(900.0))
         _, Pv, _ = analysis_lmi(Loop(Acl, Bcl, E1k, E2k))
+        prob = Problem1(pl, E1k, E2k, Pv, 30.0)
         for k in range(pl.M):
             if not (pl.T[k].any() or pl.S[k].any()):
                 continue
             be = ClarabelBackend()
             g = be.scalar_var()
-            problem1_block(be, pl, E1k, E2k, Pv, k, mu, g)
+            prob.expr_block(be, k, mu, g)
             be.minimize(g)
-            _same(be.conic_data(), problem1_conic(pl, E1k, E2k, Pv, k, mu))
+            _same(be.conic_data(), prob.conic_block(k, mu))
 
 
 def _same(a, b):

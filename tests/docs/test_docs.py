@@ -118,6 +118,78 @@ def test_the_readme_prose_figures_are_those_of_its_examples():
     assert float(m.group(2)) == pytest.approx(100 * (start0 / gamma_star - 1), abs=0.05)
 
 
+_LINE_SEARCH = re.compile(r"On the paper's example γ after 60 iterations\s+is ([\d.]+) with it "
+                          r"and ([\d.]+) without")
+
+
+def _line_search_figures() -> tuple[float, float]:
+    m = _LINE_SEARCH.search((ROOT / "docs" / "method.md").read_text())
+    assert m, "docs/method.md lost the sentence on the line search's effect"
+    return float(m.group(1)), float(m.group(2))
+
+
+def test_the_method_page_quotes_the_paper_run(paper_result):
+    """docs/method.md's γ after 60 iterations of the paper's example (with the line search,
+    the default) is the design's, to its 4 decimals (other CPUs move γ in the fifth digit)."""
+    with_it, without = _line_search_figures()
+    assert paper_result.gamma_history[-1] == pytest.approx(with_it, abs=2e-4)
+    assert with_it < without
+
+
+def test_the_method_page_quotes_the_run_without_line_search(paper_spec):
+    """... and its γ without the line search (``extrapolation_steps = 0``) is that run's."""
+    from mrdesign.api import synthesize
+    from mrdesign.settings import DEFAULTS
+
+    _, without = _line_search_figures()
+    r = synthesize(paper_spec, settings=DEFAULTS.replace(algorithm={"extrapolation_steps": 0}))
+    assert r.gamma_history[-1] == pytest.approx(without, abs=2e-4)
+
+
+_SETTING = r"`Settings\.(\w+)\.(\w+)`"
+_NUM = r"\d+(?:\.\d+)?(?:e-?\d+)?"
+#: "1e-9 (`Settings.g.f`)", "4 doublings, `Settings.g.f`" inside one parenthesis after the number,
+#: and "`Settings.g.f` (1e-8, 1e-6)": the number quoted for a setting
+_AFTER = re.compile(r"(?<![\d.])(" + _NUM + r")[^()\n\d,]{0,12}\([^()]*?" + _SETTING)
+_BEFORE = re.compile(_SETTING + r"`?:? \(((?:" + _NUM + r"s?(?:, )?)+)\)")
+
+
+def _default_numbers(value) -> list[float]:
+    if isinstance(value, dict):
+        return [x for v in value.values() for x in _default_numbers(v)]
+    if isinstance(value, (tuple, list)):
+        return [x for v in value for x in _default_numbers(v)]
+    if isinstance(value, bool):
+        return []
+    if isinstance(value, str):
+        return [float(x) for x in re.findall(_NUM, value)]
+    return [float(value)] if isinstance(value, (int, float)) else []
+
+
+def test_the_settings_the_docs_name_exist_with_the_values_they_quote():
+    """Every `Settings.group.field` the docs name is a field, and a number quoted for it
+    ("1e-9 (`Settings.lmi.margin_rel`)", "`Settings.bound.margins` (1e-8, 1e-6)") is its
+    default."""
+    from mrdesign.settings import DEFAULTS
+
+    pages = [ROOT / "README.md", ROOT / "bench" / "README.md",
+             *(p for p in (ROOT / "docs").glob("*.md") if p.name != "settings.md")]
+    quoted = 0
+    for page in pages:
+        text = page.read_text()
+        for group, name in re.findall(_SETTING, text):
+            assert hasattr(getattr(DEFAULTS, group, None), name), f"{page.name}: {group}.{name}"
+        for num, group, name in _AFTER.findall(text):
+            default = _default_numbers(getattr(getattr(DEFAULTS, group), name))
+            assert float(num) in default, f"{page.name}: {num} for {group}.{name} ({default})"
+            quoted += 1
+        for group, name, nums in _BEFORE.findall(text):
+            default = _default_numbers(getattr(getattr(DEFAULTS, group), name))
+            assert [float(x) for x in re.findall(_NUM, nums)] == default, f"{page.name}: {group}.{name}"
+            quoted += 1
+    assert quoted >= 8, "the docs no longer quote setting values this test can read"
+
+
 def test_links_in_the_docs_resolve():
     for page in [ROOT / "README.md", *(ROOT / "docs").glob("*.md"), ROOT / "bench" / "README.md"]:
         for target in re.findall(r"\]\(([\w./-]+\.(?:md|png|yaml|json|py))\)", page.read_text()):

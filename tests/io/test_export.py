@@ -10,7 +10,7 @@ import pytest
 import scipy.io
 from typer.testing import CliRunner
 
-from mrdesign.lmi.bound import controller_closed_loop
+from mrdesign.lmi.bound import BoundLMI
 from mrdesign.cli import app
 from mrdesign.io.export import load_control
 from mrdesign.io.results import controller_of
@@ -80,7 +80,7 @@ def test_exported_controller_reproduces_the_loop(design):
     """Ac = A - BF - LC, Bc = L, Cc = -F closed with the plant by the bound's (independent)
     interconnection gives the observer-based loop's norm."""
     d = load_design(design)
-    loop = controller_closed_loop(d.plant, d.E1k, d.E2k, controller_of(d))
+    loop = BoundLMI(d.plant, d.E1k, d.E2k).closed_loop(controller_of(d))
     Acl, Bcl = closed_loop(d.plant, d.F, d.L)
     assert lifted_norm(*loop) == pytest.approx(lifted_norm(Acl, Bcl, d.E1k, d.E2k), rel=1e-9)
 

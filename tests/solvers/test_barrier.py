@@ -7,7 +7,7 @@ import pytest
 
 from mrdesign.design.algorithm import synthesize
 from mrdesign.lmi.blocks import margin_for
-from mrdesign.lmi.problem1 import Problem1Structure, problem1_parts, problem1_x0
+from mrdesign.lmi.problem1 import Problem1, Problem1Structure
 from mrdesign.plant.periodic import closed_loop
 from mrdesign.settings import DEFAULTS
 from mrdesign.solvers import barrier
@@ -87,7 +87,7 @@ def test_structured_block_equals_the_lmi(step):
     for k in range(plant.M):
         if not (plant.T[k].any() or plant.S[k].any()):
             continue
-        X0, PU, Zv = problem1_parts(plant, E1k, E2k, P, k, mu)
+        X0, PU, Zv = Problem1(plant, E1k, E2k, P, gn).parts(k, mu)
         ta, sa = np.flatnonzero(plant.T[k]), np.flatnonzero(plant.S[k])
         theta = np.concatenate([F[k][ta].ravel(), L[k][:, sa].ravel()])
         o = Zv.shape[1]
@@ -103,7 +103,7 @@ def test_structured_block_equals_the_lmi(step):
 
 
 def test_batched_structure_equals_the_blocks(step):
-    """Problem1Structure and the stacked X0 hold, block by block, what problem1_parts
+    """Problem1Structure and the stacked X0 hold, block by block, what Problem1.parts
     builds for one k (itself checked against the LMI above); θ gathered from F, L and scattered
     back is the same gains, structural zeros included; a problem1 run with a cache gives the
     same gains as one without, and keeps the structure for the next call."""
@@ -111,12 +111,13 @@ def test_batched_structure_equals_the_blocks(step):
     mu = margin_for(gn)
     ks = [k for k in range(plant.M) if plant.T[k].any() or plant.S[k].any()]
     st = Problem1Structure(plant, ks)
-    X0s = problem1_x0(plant, E1k, E2k, P, ks, mu)
+    prob = Problem1(plant, E1k, E2k, P, gn)
+    X0s = prob.x0(ks, mu)
     PUs = st.U @ np.swapaxes(P[(st.ks + 1) % plant.M], 1, 2)
     theta = st.gather(F, L)
     o = 2 * plant.N_d + plant.n_d
     for r, k in enumerate(ks):
-        X0, PU, Zv = problem1_parts(plant, E1k, E2k, P, k, mu)
+        X0, PU, Zv = prob.parts(k, mu)
         nv = PU.shape[0]
         np.testing.assert_array_equal(X0s[r], X0)
         np.testing.assert_allclose(PUs[r, :nv], PU, rtol=0, atol=1e-13 * np.abs(PU).max())
