@@ -17,10 +17,41 @@ import typer.core
 
 from mrdesign import __version__
 from mrdesign.cli import batch, check, export, simulate, spec, synth
-from mrdesign.cli.common import out
+from mrdesign.cli.common import click_errors, err, escape, out
+
+class Group(typer.core.TyperGroup):
+    """The command group, with a usage error (a missing argument, an unknown option, a bad
+    value) as one line on stderr, ``error: MESSAGE (see 'mrdesign CMD --help')``, exit 2,
+    instead of typer's box; the same line style as every other error of the CLI."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True,
+             **extra):
+        try:
+            rv = super().main(args=args, prog_name=prog_name, complete_var=complete_var,
+                              standalone_mode=False, **extra)
+        except click_errors.ClickException as exc:
+            if not standalone_mode:
+                raise
+            ctx = getattr(exc, "ctx", None)
+            if type(exc).__name__ == "NoArgsIsHelpError":   # `mrdesign` alone: help, printed
+                sys.exit(exc.exit_code)
+            where = ctx.command_path if ctx is not None else "mrdesign"
+            err.print(f"[bold red]error:[/] {escape(exc.format_message())} "
+                      f"(see '{escape(where)} --help')", soft_wrap=True)
+            sys.exit(exc.exit_code)
+        except typer.Abort:
+            if not standalone_mode:
+                raise
+            err.print("[bold red]aborted[/]")
+            sys.exit(1)
+        if not standalone_mode:
+            return rv
+        sys.exit(rv if isinstance(rv, int) else 0)
+
 
 app = typer.Typer(
     name="mrdesign",
+    cls=Group,
     help="Design observer-based controllers for multi-rate systems (sensors and actuators "
          "with different sampling periods) that minimise the l2-induced norm from noise to "
          "the evaluated signal. Exit codes: 0 success, 1 design or check failed, 2 bad input.",

@@ -14,6 +14,10 @@ import typer
 
 from mrdesign.errors import MrDesignError
 
+#: click's exceptions as typer raises them (typer carries its own copy of click in recent
+#: versions): UsageError, ClickException, ...
+click_errors = sys.modules[typer.BadParameter.__module__]
+
 # The options every command shares, defined once so that they mean the same everywhere
 # (README "Command-line conventions"): the input file is positional; --json prints JSON on
 # stdout; --out/-o names what is written (a prefix where several files are written, a path
@@ -44,8 +48,7 @@ def design_path(design: Path | None, gains: Path | None) -> Path:
         raise typer.BadParameter("give the design once: DESIGN or --gains, not both")
     path = design if design is not None else gains
     if path is None:
-        raise typer.BadParameter("missing the design NPZ: mrdesign COMMAND DESIGN "
-                                 "(or --gains DESIGN)")
+        raise click_errors.UsageError("missing DESIGN, the design NPZ (or --gains DESIGN)")
     return path
 
 

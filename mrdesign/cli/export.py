@@ -6,7 +6,8 @@ from typing import Annotated, Optional
 
 import typer
 
-from mrdesign.cli.common import Design, Gains, Quiet, design_path, escape, guard, out, write_or_print
+from mrdesign.cli.common import (Design, Gains, Quiet, click_errors, design_path, escape, guard, out,
+    write_or_print)
 
 
 def export(
@@ -30,7 +31,7 @@ def export(
     """
     path = design_path(design, gains)
     if not to:
-        raise typer.BadParameter("missing --to: mat, control or json", param_hint="--to")
+        raise click_errors.UsageError("missing --to: mat, control or json")
 
     def run():
         from mrdesign.io.export import export_bytes

@@ -48,23 +48,23 @@ def new(
                            "--sample-time; Ts > 0: discrete at Ts; neither: discrete, in "
                            "steps.")] = None,
     sample_time: Annotated[Optional[float], typer.Option(
-        "--sample-time", min=0.0, help="Seconds per step of the schedule (with --from-mat).")
+        "--sample-time", min=0.0, help="Seconds per step of the schedule. Without --from-mat: "
+                                       "the continuous-time template (domain: continuous, "
+                                       "channels in rate_hz and period_s, input_model: hold).")
     ] = None,
     quiet: Quiet = False,
 ) -> None:
     """Write a commented template spec to start from, or the spec of a MATLAB model.
 
     The template validates and designs as written (a placeholder plant with one unstable
-    mode; sensor i at period 1, 2, 4, 1, ... and actuator j at 1, 3, 1, ..., in turn);
-    replace the plant and the schedule with yours. With --from-mat FILE.mat the plant is the file's A, B, C (a
-    continuous model, Ts = 0 or no Ts with --sample-time, is discretised by zero-order hold at
-    --sample-time) and every channel runs every step: set their periods. Refuses to overwrite
-    a file unless --force.
+    mode; the i-th sensor at period 1, 2, 4, 1, ... steps and the j-th actuator at 1, 3, 1,
+    ...); replace the plant and the schedule with yours. With --sample-time H it is a
+    continuous-time plant sampled every H seconds, its channels in Hz and seconds, its
+    actuators holding their value between updates (as a DAC does). With --from-mat FILE.mat
+    the plant is the file's A, B, C (a continuous model, Ts = 0 or no Ts with --sample-time,
+    is discretised by zero-order hold at --sample-time) and every channel runs every step:
+    set their periods. Refuses to overwrite a file unless --force.
     """
-    if sample_time is not None and from_mat is None:
-        raise typer.BadParameter("goes with --from-mat (the template is a discrete plant in "
-                                 "steps; set sample_time in the file for a continuous one)",
-                                 param_hint="--sample-time")
 
     def run():
         from mrdesign.io.template import write_template

@@ -13,7 +13,8 @@ def write_template(path: str | Path, n: int = 3, m: int = 2, q: int = 2,
                    force: bool = False, from_mat: str | Path | None = None,
                    sample_time: float | None = None) -> Path:
     """Write the template to ``path`` (atomically); refuse to overwrite unless ``force``.
-    With ``from_mat``, the spec of a MATLAB file's A, B, C, D, Ts instead
+    With ``sample_time``, the continuous-time template (channels in Hz and seconds, inputs
+    held). With ``from_mat``, the spec of a MATLAB file's A, B, C, D, Ts instead
     (:func:`mrdesign.spec.frommodel.spec_text_from_mat`)."""
     p = Path(path)
     if p.exists() and not force:
@@ -25,6 +26,6 @@ def write_template(path: str | Path, n: int = 3, m: int = 2, q: int = 2,
 
         text = spec_text_from_mat(from_mat, sample_time)
     else:
-        text = template_text(n, m, q, name=p.stem)
+        text = template_text(n, m, q, name=p.stem, sample_time=sample_time)
     write_atomic({p: text.encode("utf-8")})
     return p

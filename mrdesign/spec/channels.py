@@ -50,9 +50,10 @@ def channels(v: Any, path: str, expected: int | None, what: str, problems: Probl
             continue
         has_pattern = timing[0] == "pattern"
         if has_pattern:
-            if "offset" in c:
-                problems.add(f"{cp}.offset", "offset goes with period, not with pattern "
-                                             "(shift the pattern instead)")
+            for key in ("offset", "offset_s"):
+                if key in c:
+                    problems.add(f"{cp}.{key}", f"{key} goes with a period, not with pattern "
+                                                "(shift the pattern instead)")
             pat = c["pattern"]
             if not isinstance(pat, list) or not pat:
                 problems.add(f"{cp}.pattern", f"expected a non-empty list of 0/1, got "
@@ -87,22 +88,53 @@ def channels(v: Any, path: str, expected: int | None, what: str, problems: Probl
             problems.add(f"{cp}.period", f"too large: {period:.3g}, at most "
                                          f"{MAX_CHANNEL_PERIOD}")
             continue
-        offset = 0
-        if "offset" in c:
-            off = integer(c["offset"], f"{cp}.offset", problems, minimum=None, what="an integer")
-            if off is None:
-                continue
-            if period is not None and not 0 <= off < period:
-                problems.add(f"{cp}.offset", f"expected an integer in [0, {period}) "
-                                             f"(the period), got {off}")
-                continue
-            offset = off
+        offset = _offset(c, cp, period, sample_time, problems)
+        if offset is None:
+            continue
         if period is None:
             continue
         out.append(Channel.periodic(name=name, period=period, offset=offset))
     if len(out) != len(v):
         return None
     return tuple(out)
+
+
+def _offset(c: dict, cp: str, period: int | None, sample_time: float | None,
+            problems: Problems) -> int | None:
+    """The channel's ``offset`` (steps) or ``offset_s`` (seconds, in whole steps of
+    sample_time), 0 without either; None when wrong (recorded)."""
+    if "offset" in c and "offset_s" in c:
+        problems.add(cp, "give offset (steps) or offset_s (seconds), not both")
+        return None
+    if "offset_s" in c:
+        value = finite_number(c["offset_s"], f"{cp}.offset_s", problems)
+        if value is None:
+            return None
+        if sample_time is None:
+            problems.add(f"{cp}.offset_s", "needs sample_time (seconds per step, at the top "
+                                           "level) to be converted to steps")
+            return None
+        if value == 0:
+            return 0
+        steps, why = steps_of(abs(value), "s", sample_time)
+        if steps is None:
+            problems.add(f"{cp}.offset_s", why)
+            return None
+        off, shown = (steps if value > 0 else -steps), f"{value:g} s ({steps} steps)"
+    elif "offset" in c:
+        off = integer(c["offset"], f"{cp}.offset", problems, minimum=None, what="an integer")
+        if off is None:
+            return None
+        shown = str(off)
+    else:
+        return 0
+    if period is not None and not 0 <= off < period:
+        key = "offset_s" if "offset_s" in c else "offset"
+        bound = (f"an integer in [0, {period})" if key == "offset"
+                 else f"a value in [0, {period * sample_time:g} s)")
+        problems.add(f"{cp}.{key}", f"expected {bound} (the period), got {shown}")
+        return None
+    return off
 
 
 def _seconds(c: dict, key: str, cp: str, sample_time: float | None,

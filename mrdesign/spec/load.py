@@ -159,7 +159,10 @@ def spec_from_dict(data: Any, name: str = "spec", path: str | None = None,
     _base_period_hint(data, sample_time, problems)
     design = _design(data, problems)
     M = _period(sensors, actuators, design, problems)
-    input_model = choice(data.get("input_model", "zero"), INPUT_MODELS, "input_model", problems)
+    # a DAC holds its last value: hold for a continuous plant; the paper's zero for a discrete one
+    default_input = "hold" if pl.domain == "continuous" else "zero"
+    input_model = choice(data.get("input_model", default_input), INPUT_MODELS, "input_model",
+                         problems)
     N_d = None
     if pl.n is not None and pl.m is not None and input_model is not None:
         N_d = pl.n + (pl.m if input_model == "hold" else 0)
@@ -184,7 +187,7 @@ def spec_from_dict(data: Any, name: str = "spec", path: str | None = None,
 
 
 def _base_period_hint(data: dict, sample_time: float | None, problems: Problems) -> None:
-    """When some channel's period_s or rate_hz is not a whole number of sample_time steps,
+    """When some channel's period_s, rate_hz or offset_s is not a whole number of sample_time steps,
     the largest sample_time that makes every channel whole (one more line)."""
     if sample_time is None or not any("whole number" in p for p in problems):
         return
@@ -193,7 +196,8 @@ def _base_period_hint(data: dict, sample_time: float | None, problems: Problems)
         for ch in data.get(group) or []:
             if not isinstance(ch, dict):
                 continue
-            for key, seconds in (("period_s", lambda v: v), ("rate_hz", lambda v: 1.0 / v)):
+            for key, seconds in (("period_s", lambda v: v), ("rate_hz", lambda v: 1.0 / v),
+                                 ("offset_s", lambda v: v)):
                 v = ch.get(key)
                 if isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0:
                     periods.append(seconds(float(v)))

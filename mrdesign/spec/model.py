@@ -134,7 +134,8 @@ TOP_FIELDS = {
     "sensors": "One entry per row of C, in order: when each output is read.",
     "actuators": "One entry per column of B, in order: when each input is updated.",
     "input_model": "What an actuator does between updates: zero (input 0) or hold "
-                   "(keeps its last value).",
+                   "(keeps its last value, as a DAC does). Default: hold for a plant with "
+                   "domain: continuous, zero (the paper's) for a discrete one.",
     "evaluation": "The evaluated signal z: state (z = x), output (z = y), or matrices E1, E2.",
     "design": "How Algorithm 1 is run.",
     "simulation": "The step-by-step simulation of mrdesign simulate.",
@@ -153,6 +154,8 @@ CHANNEL_FIELDS = {
     "name": "Channel name (default y1, y2, ... for sensors, u1, u2, ... for actuators).",
     "period": "Active at k with (k - offset) mod period = 0.",
     "offset": "First active step, in [0, period) (default 0).",
+    "offset_s": "The offset in seconds (instead of offset): a whole number of sample_time steps, "
+                "in [0, the period).",
     "pattern": "Explicit 0/1 activity over the channel's own period (instead of period).",
     "period_s": "The period in seconds (instead of period): a whole number of sample_time steps.",
     "rate_hz": "The rate in Hz (instead of period): 1/rate_hz a whole number of sample_time "

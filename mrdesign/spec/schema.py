@@ -71,7 +71,9 @@ def _channel() -> dict:
                     "period": {"type": "integer", "minimum": 1,
                                "maximum": S.MAX_CHANNEL_PERIOD, "description": f["period"]},
                     "offset": {"type": "integer", "minimum": 0, "default": 0,
-                               "description": f["offset"]}}}
+                               "description": f["offset"]},
+                    "offset_s": {"type": "number", "minimum": 0,
+                                 "description": f["offset_s"]}}}
     patterned = {"type": "object", "additionalProperties": False, "required": ["pattern"],
                  "properties": {
                      "name": name,
@@ -82,7 +84,8 @@ def _channel() -> dict:
               "properties": {"name": name,
                              key: {"type": "number", "exclusiveMinimum": 0,
                                    "description": f[key]},
-                             "offset": periodic["properties"]["offset"]}}
+                             "offset": periodic["properties"]["offset"],
+                             "offset_s": periodic["properties"]["offset_s"]}}
              for key in ("period_s", "rate_hz")]
     return {"oneOf": [periodic, patterned, *timed]}
 
@@ -128,7 +131,7 @@ def spec_schema() -> dict:
                              if k in S.PLANT_MATRICES}}},
             "sensors": {**channels, "description": t["sensors"]},
             "actuators": {**channels, "description": t["actuators"]},
-            "input_model": {"enum": list(S.INPUT_MODELS), "default": "zero",
+            "input_model": {"enum": list(S.INPUT_MODELS),
                             "description": t["input_model"]},
             "evaluation": _evaluation(),
             "design": _block(S.DESIGN_OPTIONS, S.DesignOptions, t["design"]),

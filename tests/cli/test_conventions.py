@@ -226,3 +226,24 @@ def test_json_on_a_failure_is_a_json_error_document(args, tmp_path):
     doc = json.loads(r.stdout)
     assert doc["ok"] is False and doc["error"]["exit_code"] == 2
     assert doc["error"]["messages"] and doc["error"]["messages"][0] in r.stderr
+
+
+USAGE_ERRORS = [(["export"], "missing DESIGN"),
+                (["analyze"], "missing DESIGN"),
+                (["export", "{npz}"], "missing --to"),
+                (["synth"], "Missing argument 'SPEC'"),
+                (["synth", "{spec}", "--bogus"], "No such option: --bogus"),
+                (["synth", "{spec}", "--iterations", "abc"], "'abc' is not a valid"),
+                (["nosuch"], "No such command 'nosuch'")]
+
+
+@pytest.mark.parametrize("args,words", USAGE_ERRORS, ids=[" ".join(a) for a, _ in USAGE_ERRORS])
+def test_a_usage_error_is_one_line_naming_the_help(args, words, paper_npz):
+    """A missing argument, an unknown option or a bad value: one `error:` line on stderr that
+    points to the command's --help, exit 2, no box."""
+    argv = [a.format(npz=paper_npz, spec=SPECS / "paper.yaml") for a in args]
+    r = runner.invoke(app, argv, env=ENV)
+    assert r.exit_code == 2, (r.exit_code, r.output)
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and words in lines[0], r.stderr
+    assert "--help" in lines[0] and "╭" not in r.output and r.stdout == ""

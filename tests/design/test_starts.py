@@ -9,6 +9,7 @@ import pytest
 from mrdesign.design.algorithm import synthesize
 from mrdesign.design.start import run_start, start_weights
 from mrdesign.design.starts import best
+from mrdesign.linalg.blas import one_blas_thread
 from mrdesign.settings import DEFAULTS
 from mrdesign.spec import load_spec
 
@@ -46,7 +47,8 @@ def test_two_starts_keep_the_better_and_report_both(tmp_path):
     two = load_spec(SPECS / "lateral.yaml")
     assert two.design.starts == 2
     r = synthesize(two, iterations=20)
-    alone = [run_start(two, iterations=20, settings=DEFAULTS, start=j) for j in (0, 1)]
+    with one_blas_thread():         # as synthesis runs: other BLAS threads round otherwise
+        alone = [run_start(two, iterations=20, settings=DEFAULTS, start=j) for j in (0, 1)]
     assert [s["start"] for s in r.starts] == [0, 1]
     assert [s["initial"] for s in r.starts] == ["theorems", "bound"]
     for s, a in zip(r.starts, alone):
@@ -211,8 +213,10 @@ def test_start_1_takes_the_bound_computed_beside_the_design(tmp_path):
     spec = load_spec(SPECS / "lateral.yaml")
     _, _, doc = synth_file(SPECS / "lateral.yaml", tmp_path / "lat", iterations=20)
     pl, _, E1k, E2k = plant_from_spec(spec)
-    b = bound(pl, E1k, E2k)
-    alone = run_start(spec, iterations=20, settings=DEFAULTS, start=1, gains=observer_starts(pl, b))
+    with one_blas_thread():         # as synth runs
+        b = bound(pl, E1k, E2k)
+        alone = run_start(spec, iterations=20, settings=DEFAULTS, start=1,
+                          gains=observer_starts(pl, b))
     run1 = doc["starts"]["runs"][1]
     assert run1["initial"] == "bound" and alone.initial == "bound"
     assert run1["gamma"] == pytest.approx(alone.gamma, rel=1e-9)

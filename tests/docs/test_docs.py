@@ -103,7 +103,7 @@ def test_the_readme_prose_figures_are_those_of_its_examples():
     where the lateral design's two starts end against γ*."""
     text = (ROOT / "README.md").read_text()
     paper = _block(text, "synth specs/paper.yaml --out out/paper --check")
-    m = re.search(r"γ = ([\d.]+) is below the paper's 31\.8283 and ([\d.]+) % above γ\*", text)
+    m = re.search(r"γ\s+=\s+([\d.]+)\s+is\s+below\s+the\s+paper's\s+31\.8283\s+and\s+([\d.]+)\s+%\s+above\s+γ\*", text)
     assert m, "README.md lost the sentence on the paper's γ"
     assert float(m.group(1)) == paper["γ (certified, Theorem 5.1)"][0]
     gap = paper["optimality bound γ*"][1]                   # γ/γ*
@@ -111,8 +111,8 @@ def test_the_readme_prose_figures_are_those_of_its_examples():
     lateral = _block(text, "synth specs/lateral.yaml --out out/lateral --check")
     gamma_star = lateral["optimality bound γ*"][0]
     start0, start1 = lateral["starts"][-2:]
-    m = re.search(r"ends within ([\de.-]+) of it; start 0, from Theorems 5\.2 and 5\.3, ends\s+"
-                  r"([\d.]+) % above it", text)
+    m = re.search(r"ends\s+within\s+([\de.-]+)\s+of\s+it;\s+start\s+0,\s+from\s+Theorems\s+5\.2\s+"
+                  r"and\s+5\.3,\s+ends\s+([\d.]+)\s+%\s+above\s+it", text)
     assert m, "README.md lost the sentence on the lateral design's starts"
     assert start1 / gamma_star - 1 <= float(m.group(1))
     assert float(m.group(2)) == pytest.approx(100 * (start0 / gamma_star - 1), abs=0.05)

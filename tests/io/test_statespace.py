@@ -45,7 +45,9 @@ def test_feedback_with_the_default_sign_is_the_designs_loop(cart):
     # the cyclic system's M-th power has each monodromy eigenvalue M times
     got = np.sort(np.abs(np.linalg.eigvals(np.linalg.matrix_power(loop.A, M))))
     want = np.sort(np.repeat(np.abs(np.linalg.eigvals(monodromy(Acl))), M))
-    np.testing.assert_allclose(got, want, rtol=1e-7, atol=1e-12)
+    # the held inputs (input_model hold, the default of a continuous plant) give the loop
+    # defective zero eigenvalues, computed as O(1e-9): an absolute tolerance for those
+    np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-8)
     wrong = control.feedback(P, K, sign=1)          # the other sign is not the design
     assert not np.allclose(np.sort(np.abs(np.linalg.eigvals(
         np.linalg.matrix_power(wrong.A, M)))), want, rtol=1e-3)
@@ -101,8 +103,8 @@ def test_round_trip_from_a_statespace(tmp_path):
     assert res.exit_code == 0, res.output
     s = load_control(tmp_path / "rt.control.npz")
     Gd = control.c2d(G, 0.01)                         # python-control's own zero-order hold
-    P, n = s["plant"], spec.n
-    np.testing.assert_allclose(P.A[n:2 * n, :n], Gd.A, atol=1e-12)   # block (1, 0) of Ã: A_0
+    P, n, N = s["plant"], spec.n, spec.N_d          # N = n + m: the inputs are held
+    np.testing.assert_allclose(P.A[N:N + n, :n], Gd.A, atol=1e-12)   # block (1, 0) of Ã: A_0
     loop = control.feedback(P, s["controller"])
     Acl, _ = closed_loop(r.plant, r.F, r.L)
     M = r.plant.M

@@ -45,18 +45,22 @@ def test_rates_become_steps_and_the_plant_its_zero_order_hold():
 
 
 def test_a_continuous_spec_designs_end_to_end(tmp_path):
-    """synth on the YAML: the NPZ's A_k are the zero-order hold to 1e-12, and NPZ and JSON
-    carry the sample time and the continuous data; the trace has t in seconds."""
+    """synth on the YAML: the NPZ's A_k hold the zero-order hold to 1e-12 (with the held
+    inputs as extra states: a continuous spec without input_model holds, as a DAC does), and
+    NPZ and JSON carry the sample time and the continuous data; the trace has t in seconds."""
     spec = tmp_path / "cart.yaml"
     spec.write_text(yaml.safe_dump(CART))
     r = run("synth", spec, "--out", tmp_path / "cart", "--no-bound", "--quiet")
     assert r.exit_code == 0, r.output
     A = np.array(CART["plant"]["A"], float)
     Ad, _ = _zoh(A, np.array(CART["plant"]["B"], float), 0.01)
+    n, m = A.shape[0], 1
+    assert "input_model" not in CART
     with np.load(tmp_path / "cart.npz", allow_pickle=False) as z:
         assert float(z["sample_time"]) == 0.01
+        assert z["Ak"].shape[1:] == (n + m, n + m)
         for k in range(z["Ak"].shape[0]):
-            np.testing.assert_allclose(z["Ak"][k], Ad, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(z["Ak"][k][:n, :n], Ad, rtol=0, atol=1e-12)
         np.testing.assert_array_equal(z["A_cont"], A)
     doc = json.loads((tmp_path / "cart.json").read_text())
     assert doc["sample_time"] == 0.01 and doc["plant"]["domain"] == "continuous"
@@ -211,3 +215,34 @@ def test_rates_that_are_no_whole_steps_get_the_common_base_period():
                for p in err.value.problems)
     s = spec_from_text("sample_time: 1/300\n" + text)
     assert [c.period for c in s.sensors + s.actuators] == [10, 3, 3] and s.M == 30
+
+
+def _with_offsets(sensor: dict, actuator: dict) -> dict:
+    return {**CART, "sensors": [{**CART["sensors"][0], **sensor}, CART["sensors"][1]],
+            "actuators": [{**CART["actuators"][0], **actuator}]}
+
+
+def test_offsets_in_seconds_are_whole_steps_of_the_sample_time():
+    """offset_s (seconds) is the offset in steps of sample_time: 0.02 s at 0.01 s is 2 steps,
+    the same schedule as offset: 2; not a whole step, out of [0, period), with offset too or
+    without sample_time: one line naming the field."""
+    s = spec_from_dict(_with_offsets({"offset_s": 0.02}, {"offset_s": 0.01}))
+    t = spec_from_dict(_with_offsets({"offset": 2}, {"offset": 1}))
+    assert [c.offset for c in s.sensors + s.actuators] == [2, 0, 1]
+    assert [c.describe() for c in s.sensors + s.actuators] == [
+        c.describe() for c in t.sensors + t.actuators]
+    cases = [({"offset_s": 0.015}, "sensors[0].offset_s: 0.015 s is 1.5 steps"),
+             ({"offset_s": 0.04}, "sensors[0].offset_s: expected a value in [0, 0.04 s)"),
+             ({"offset_s": 0.01, "offset": 1}, "sensors[0]: give offset (steps) or offset_s"),
+             ({"offset_s": -0.01}, "sensors[0].offset_s: expected a value in [0,")]
+    for sensor, words in cases:
+        with pytest.raises(SpecError) as e:
+            spec_from_dict(_with_offsets(sensor, {}))
+        assert any(words in line for line in e.value.lines()), (sensor, e.value.lines())
+    from tests.support import SPECS
+
+    steps = yaml.safe_load((SPECS / "paper.yaml").read_text())      # time in steps
+    steps["sensors"][0] = {"name": "y1", "period": 2, "offset_s": 0.01}
+    with pytest.raises(SpecError) as e:
+        spec_from_dict(steps)
+    assert any("sensors[0].offset_s: needs sample_time" in line for line in e.value.lines())

@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from mrdesign.cli import app
 from mrdesign.spec.schema import schema_text, spec_schema
-from mrdesign.spec import load_spec, spec_from_text
+from mrdesign.spec import load_spec, spec_from_dict, spec_from_text
 from mrdesign.spec.template import template_text
 
 from tests.support import ROOT, SPECS
@@ -106,6 +106,45 @@ def test_new_writes_a_spec_that_designs_as_written(tmp_path):
     assert doc["iterations_requested"] == "auto" and doc["iterations"] <= 500
     assert doc["status"] in ("converged", "completed") and doc["starts"]["requested"] == 2
     assert len(doc["starts"]["runs"]) == 2
+
+
+@pytest.mark.parametrize("h", [0.01, 0.003])
+def test_template_with_a_sample_time_is_continuous_and_validates(h, validator):
+    """`new --sample-time H`: a continuous plant, channels in Hz and seconds that are whole
+    steps of H (the i-th sensor every 1, 2, 4 steps, the j-th actuator every 1, 3), inputs
+    held; the schema accepts it."""
+    text = template_text(3, 2, 3, sample_time=h)
+    data = yaml.safe_load(text)
+    assert data["plant"]["domain"] == "continuous" and data["sample_time"] == h
+    assert all("rate_hz" in c for c in data["sensors"])
+    assert all("period_s" in c for c in data["actuators"])
+    s = spec_from_text(text)
+    assert s.domain == "continuous" and s.input_model == "hold" and s.sample_time == h
+    assert [c.period for c in s.sensors] == [1, 2, 4] and [c.period for c in s.actuators] == [1, 3]
+    assert not list(validator.iter_errors(data))
+
+
+def test_new_with_a_sample_time_writes_a_continuous_spec_that_designs(tmp_path):
+    path = tmp_path / "c.yaml"
+    r = run("new", path, "--sample-time", "0.01")
+    assert r.exit_code == 0, r.output
+    r = run("synth", path, "--out", tmp_path / "c", "-n", "3", "--check", "--no-bound", "-q")
+    assert r.exit_code == 0, r.output
+    doc = json.loads((tmp_path / "c.json").read_text())
+    assert doc["verification"]["verified"] and doc["sample_time"] == 0.01
+    assert run("new", tmp_path / "d.yaml", "--sample-time", "0").exit_code == 2
+    assert not (tmp_path / "d.yaml").exists()
+
+
+def test_a_continuous_plant_holds_its_inputs_unless_told_and_a_discrete_one_zeroes_them():
+    from tests.support import CART
+
+    assert "input_model" not in CART
+    assert spec_from_dict(CART).input_model == "hold"
+    assert spec_from_dict({**CART, "input_model": "zero"}).input_model == "zero"
+    discrete = yaml.safe_load((SPECS / "paper.yaml").read_text())
+    del discrete["input_model"]
+    assert spec_from_dict(discrete).input_model == "zero"
 
 
 def test_new_refuses_to_overwrite_and_bad_sizes(tmp_path):
