@@ -54,17 +54,22 @@ class SolverError(MrDesignError, RuntimeError):
 
     exit_code = 1
 
-    def __init__(self, what: str, status: str, detail: str = ""):
+    def __init__(self, what: str, status: str, detail: str = "", hint: str = ""):
         self.what = what
         self.status = status
         self.detail = detail
+        self.hint = hint
         msg = f"{what}: solver status {status}"
         if detail:
             msg += f" ({detail})"
         super().__init__(msg)
 
+    def lines(self) -> list[str]:
+        """The message, then the hint (what in the spec may cause it) when there is one."""
+        return [str(self)] + ([f"hint: {self.hint}"] if self.hint else [])
+
     def __reduce__(self):            # picklable, so that worker processes can return it
-        return (type(self), (self.what, self.status, self.detail))
+        return (type(self), (self.what, self.status, self.detail, self.hint))
 
 
 class DesignError(MrDesignError, RuntimeError):

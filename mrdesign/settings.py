@@ -358,6 +358,9 @@ class NumericsSettings:
                                        "worth a change of coordinates")
     dask_connect_timeout: str = _s("10s", "how long `--executor dask` tries to reach its "
                                           "scheduler")
+    continuous_hint_radius: float = _s(2.0, "a discrete plant whose A has a spectral radius "
+                                            "above this gets, when its design fails, the hint "
+                                            "that A may be a continuous-time model")
 
 
 @dataclass(frozen=True)

@@ -51,6 +51,7 @@ import os
 from concurrent.futures import ProcessPoolExecutor
 
 from mrdesign.design.result import DesignResult
+from mrdesign.errors import SolverError
 from mrdesign.design.start import (Bound, BoundGains, Hooks, Phase, Progress, run_start,
     worker_init)
 from mrdesign.linalg.blas import one_blas_thread
@@ -58,6 +59,7 @@ from mrdesign.plant.periodic import plant_from_spec
 from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.solvers.backends import backend_for_solver
 from mrdesign.spec import Spec
+from mrdesign.spec.continuous import continuous_hint
 
 
 def default_workers(M: int, N_d: int, fast: bool = False, settings: Settings = DEFAULTS) -> int:
@@ -104,15 +106,22 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
         n = 1                   # a daemonic process (a Dask worker's) cannot start processes
     with one_blas_thread():
         hooks = Hooks(progress=progress, phase=phase, bound=bound)
-        if spec.design.starts > 1:
-            from mrdesign.design.starts import synthesize_starts
+        try:
+            if spec.design.starts > 1:
+                from mrdesign.design.starts import synthesize_starts
 
-            return synthesize_starts(spec, iterations=iterations, backend=backend, hooks=hooks,
-                                     bound_gains=bound_gains, settings=settings)
-        if n == 1 or spec.design.formulation == "cyclic":
-            return run_start(spec, iterations=iterations, backend=backend, hooks=hooks,
-                             settings=settings)
-        return _synthesize_pool(spec, iterations, backend, n, hooks, settings)
+                return synthesize_starts(spec, iterations=iterations, backend=backend,
+                                         hooks=hooks, bound_gains=bound_gains,
+                                         settings=settings)
+            if n == 1 or spec.design.formulation == "cyclic":
+                return run_start(spec, iterations=iterations, backend=backend, hooks=hooks,
+                                 settings=settings)
+            return _synthesize_pool(spec, iterations, backend, n, hooks, settings)
+        except SolverError as exc:
+            hint = exc.hint or continuous_hint(spec, settings.numerics.continuous_hint_radius)
+            if not hint:
+                raise
+            raise SolverError(exc.what, exc.status, exc.detail, hint) from None
 
 
 def _synthesize_pool(spec, iterations, backend, n: int, hooks: Hooks,

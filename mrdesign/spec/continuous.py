@@ -51,3 +51,17 @@ def common_base_period(periods_s: list[float]) -> Fraction | None:
         num, den = math.gcd(num, f.numerator), den * f.denominator // math.gcd(den, f.denominator)
     base = Fraction(num, den)
     return base if base > 0 else None
+
+
+def continuous_hint(spec, radius: float) -> str:
+    """A hint for a design that fails on a discrete plant whose A has a spectral radius above
+    ``radius`` (a discrete model of a physical plant sampled fast enough has ρ(A) near 1): A may
+    be a continuous-time model given without ``plant.domain: continuous``. "" otherwise."""
+    if spec.domain != "discrete" or spec.A.size == 0 or not np.isfinite(spec.A).all():
+        return ""
+    rho = float(np.max(np.abs(np.linalg.eigvals(spec.A))))
+    if not rho > radius:
+        return ""
+    return (f"plant.A has spectral radius {rho:.3g} as a discrete-time model (x(k+1) = A x(k)); "
+            "if it is a continuous-time model dx/dt = A x, set plant.domain: continuous and "
+            "sample_time (seconds per step)")

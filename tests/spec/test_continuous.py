@@ -246,3 +246,26 @@ def test_offsets_in_seconds_are_whole_steps_of_the_sample_time():
     with pytest.raises(SpecError) as e:
         spec_from_dict(steps)
     assert any("sensors[0].offset_s: needs sample_time" in line for line in e.value.lines())
+
+
+def test_a_continuous_model_given_as_discrete_gets_a_hint_when_its_design_fails(tmp_path):
+    """A DC motor's continuous A written without plant.domain: the design fails (its A as a
+    discrete model has ρ = 298), and the error says what to set; a discrete plant near the
+    unit circle gets no such hint."""
+    from mrdesign.spec.continuous import continuous_hint
+    from tests.support import SPECS
+
+    motor = {"name": "motor",
+             "plant": {"A": [[0, 1, 0], [0, -0.5, 12], [0, -40, -300]], "B": [[0], [0], [50]],
+                       "C": [[1, 0, 0], [0, 1, 0]]},
+             "sensors": [{"period": 2}, {"period": 1}], "actuators": [{"period": 2}]}
+    path = tmp_path / "motor.yaml"
+    path.write_text(yaml.safe_dump(motor))
+    r = run("synth", path, "--out", tmp_path / "m", "--no-bound")
+    assert r.exit_code == 1, r.output
+    lines = r.stderr.strip().splitlines()
+    assert lines[0].startswith("error: ") and lines[-1].startswith("hint: plant.A has spectral")
+    assert "plant.domain: continuous" in lines[-1] and not list(tmp_path.glob("m.*"))
+    from mrdesign.spec import load_spec
+    assert continuous_hint(load_spec(SPECS / "paper.yaml"), 2.0) == ""
+    assert continuous_hint(spec_from_dict(CART), 2.0) == ""
