@@ -108,7 +108,10 @@ def fail(exc: MrDesignError, as_json: bool = False) -> None:
     stdout (``{"ok": false, "error": {"type", "exit_code", "messages"}}``), so that a script
     reading --json output gets one on failure too."""
     for line in exc.lines():
-        err.print(f"[bold red]error:[/] {escape(line)}", soft_wrap=True)
+        if line.startswith("hint: "):
+            err.print(f"[bold yellow]hint:[/] {escape(line[6:])}", soft_wrap=True)
+        else:
+            err.print(f"[bold red]error:[/] {escape(line)}", soft_wrap=True)
     if as_json:
         doc = {"ok": False, "error": {"type": type(exc).__name__, "exit_code": exc.exit_code,
                                       "messages": exc.lines()}}
@@ -171,6 +174,11 @@ class ProgressBar:
 
 def num(x, fmt: str) -> str:
     return "—" if x is None else format(x, fmt)
+
+
+def seconds(steps: int, sample_time: float | None) -> str:
+    """``steps`` as a time: "(0.05 s)" with a sample time, "" for a plant in steps."""
+    return "" if sample_time is None else f" ({steps * sample_time:.4g} s)"
 
 
 def kv_table(title: str) -> Table:
