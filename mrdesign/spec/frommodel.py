@@ -61,7 +61,8 @@ def model_dict(A, B, C, D=None, dt: float | bool | None = None, sensors=None, ac
         data["sample_time"] = float(given_h)
     data["plant"] = {**({"domain": "continuous"} if continuous else {}),
                      "A": A.tolist(), "B": B.tolist(), "C": C.tolist(),
-                     **{k: np.asarray(v, dtype=float).tolist() for k, v in plant_extra.items()}}
+                     **{k: v if k == "states" else np.asarray(v, dtype=float).tolist()
+                        for k, v in plant_extra.items()}}
     data["sensors"] = [_channel(e, n) for e, n in zip(sensors, labels_y)] + [
         _channel(e, f"y{i + 1}") for i, e in enumerate(sensors[len(labels_y):],
                                                           len(labels_y))]
@@ -83,7 +84,8 @@ def spec_from_statespace(sys, sensors=None, actuators=None, **spec_fields) -> Sp
     sensors, actuators : list, optional
         One entry per output (input): a period in steps, or a channel mapping such as
         ``{"rate_hz": 100}`` or ``{"period_s": 0.05}``; default every step. Names default to
-        the system's output (input) labels.
+        the system's output (input) labels, the state names (``plant.states``) to its state
+        labels unless they are python-control's defaults ``x[i]``.
     **spec_fields
         Other spec fields: ``name``, ``sample_time``, ``input_model``, ``evaluation``,
         ``design``, ``simulation``, ``expect``, and ``plant={"B2": ..., "D": ...}`` for the
@@ -100,6 +102,11 @@ def spec_from_statespace(sys, sensors=None, actuators=None, **spec_fields) -> Sp
                          "transfer function with control.ss(sys))"], "spec_from_statespace")
     labels = {"output_names": list(getattr(sys, "output_labels", []) or []) or None,
               "input_names": list(getattr(sys, "input_labels", []) or []) or None}
+    given = [str(s) for s in getattr(sys, "state_labels", []) or []]
+    if given and given != [f"x[{i}]" for i in range(len(given))]:     # not control's default
+        plant = dict(spec_fields.get("plant") or {})
+        plant.setdefault("states", given)
+        spec_fields["plant"] = plant
     data = model_dict(sys.A, sys.B, sys.C, sys.D, sys.dt, sensors, actuators,
                       source="StateSpace", **labels, **spec_fields)
     text = yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=100)

@@ -18,10 +18,12 @@ import yaml
 from mrdesign.errors import SpecError
 from mrdesign.spec.channels import channels
 from mrdesign.spec.continuous import common_base_period, zero_order_hold
+from mrdesign.spec.names import states as state_names
 from mrdesign.spec.model import (DESIGN_KEYS, DESIGN_OPTIONS, DOMAINS, EVAL_KEYS,
                                  EVALUATION_PRESETS, FRACTION_PATTERN, EXPECT_KEYS, EXPECT_OPTIONS, INPUT_MODELS,
                                  PLANT_KEYS, PLANT_MATRICES, SIM_KEYS, SIMULATION_OPTIONS,
-                                 TOP_KEYS, DesignOptions, Evaluation, SimulationOptions, Spec)
+                                 MAX_DIMENSION, MAX_SPEC_BYTES, TOP_KEYS, DesignOptions, Evaluation,
+                                 SimulationOptions, Spec)
 from mrdesign.spec.schedule import schedule_period
 from mrdesign.spec.validate import (Problems, choice, describe, eval_matrix, finite_number,
                                     mapping, matrix, option, readonly, shape_str,
@@ -31,11 +33,12 @@ from mrdesign.spec.validate import (Problems, choice, describe, eval_matrix, fin
 # YAML
 
 
-class _SafeUniqueLoader(yaml.SafeLoader):
-    """yaml.SafeLoader that refuses duplicate mapping keys (a typo must not be silent)."""
+class _SafeUniqueLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
+    """The safe loader (libyaml's parser where PyYAML has it: several times faster on large
+    matrices) that refuses duplicate mapping keys (a typo must not be silent)."""
 
 
-def _construct_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bool = False):
+def _construct_mapping(loader, node: yaml.MappingNode, deep: bool = False):
     loader.flatten_mapping(node)
     seen: dict[Any, int] = {}
     for key_node, _ in node.value:
@@ -50,7 +53,7 @@ def _construct_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bo
                 None, None, f"duplicate key {key!r} (first at line {seen[key] + 1})",
                 key_node.start_mark)
         seen[key] = key_node.start_mark.line
-    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
+    return yaml.constructor.SafeConstructor.construct_mapping(loader, node, deep=deep)
 
 
 _SafeUniqueLoader.add_constructor(
@@ -110,6 +113,11 @@ def load_spec(path: str | Path) -> Spec:
                 "a result file, not a spec: check a design with mrdesign analyze")
         raise SpecError([f"this is {what}"], str(p))
     try:
+        size = p.stat().st_size
+        if size > MAX_SPEC_BYTES and p.is_file():
+            raise SpecError([f"too large: {size / 2**20:.1f} MiB, at most "
+                             f"{MAX_SPEC_BYTES // 2**20} MiB of YAML (plants of at most "
+                             f"{MAX_DIMENSION} states, inputs and outputs)"], str(p))
         raw = p.read_bytes()
     except FileNotFoundError:
         raise SpecError(["file not found"], str(p)) from None
@@ -126,6 +134,9 @@ def load_spec(path: str | Path) -> Spec:
 
 def spec_from_text(text: str, name: str = "spec", path: str | None = None) -> Spec:
     """Validate spec YAML text (``name`` is the default for a spec without ``name``)."""
+    if len(text) > MAX_SPEC_BYTES:
+        raise SpecError([f"too large: {len(text) / 2**20:.1f} MiB, at most "
+                         f"{MAX_SPEC_BYTES // 2**20} MiB of YAML"], path)
     data = parse_yaml(text, path)
     return spec_from_dict(data, name=name, path=path, source_text=text)
 
@@ -182,7 +193,7 @@ def spec_from_dict(data: Any, name: str = "spec", path: str | None = None,
         C=readonly(pl.C), D=readonly(pl.D), sensors=sensors, actuators=actuators,
         input_model=input_model, evaluation=evaluation, design=design, simulation=simulation,
         expect=expect, source_text=source_text, path=path, sample_time=sample_time,
-        domain=pl.domain,
+        domain=pl.domain, states=pl.states, state_units=pl.state_units,
         continuous=None if pl.continuous is None else tuple(readonly(X) for X in pl.continuous))
 
 
@@ -240,6 +251,8 @@ class _Plant:
     q: int | None = None
     domain: str = "discrete"
     continuous: tuple | None = None
+    states: tuple = ()
+    state_units: tuple = ()
 
 
 def _plant(data: dict, sample_time: float | None, problems: Problems) -> _Plant:
@@ -297,6 +310,7 @@ def _plant(data: dict, sample_time: float | None, problems: Problems) -> _Plant:
             out.continuous = (A, B, B2)
             A, B, B2 = zero_order_hold(A, B, B2, sample_time)
     out.A, out.B, out.B2, out.C, out.D, out.n, out.m, out.q = A, B, B2, C, D, n, m, q
+    out.states, out.state_units = state_names(given.get("states"), n, problems)
     return out
 
 

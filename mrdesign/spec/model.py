@@ -24,6 +24,14 @@ DEFAULT_MAX_PERIOD = 1000
 MAX_DIMENSION = 500
 #: longest channel period or pattern accepted (refused before any pattern is built)
 MAX_CHANNEL_PERIOD = 1_000_000
+#: largest spec text accepted, refused before it is parsed (a 500-state plant with full A, B2
+#: and E1 written to 10 digits is about 10 MB)
+MAX_SPEC_BYTES = 16 * 2**20
+
+
+def default_states(n: int) -> tuple[str, ...]:
+    """The state names of a spec without ``plant.states``: x1 .. xn."""
+    return tuple(f"x{i + 1}" for i in range(n))
 
 
 
@@ -93,6 +101,9 @@ class Spec:
     domain: str = "discrete"
     #: the continuous-time (A, B, B2) as given, for ``domain: continuous``; else None
     continuous: tuple | None = None
+    #: the state names (``plant.states``; default x1 .. xn) and their units ("" for none)
+    states: tuple[str, ...] = ()
+    state_units: tuple[str, ...] = ()
 
     @property
     def n(self) -> int:
@@ -113,6 +124,19 @@ class Spec:
     @property
     def N_d(self) -> int:
         return self.n + (self.m if self.input_model == "hold" else 0)
+
+    @property
+    def state_labels(self) -> list[str]:
+        """Each state's name with its unit, ``angle [rad]``, for figures and tables."""
+        names = self.states or default_states(self.n)
+        units = self.state_units or ("",) * self.n
+        return [f"{s} [{u}]" if u else s for s, u in zip(names, units)]
+
+    @property
+    def design_states(self) -> list[str]:
+        """The names of the design plant's N_d states (the held inputs after the plant's)."""
+        held = [f"{c.name}_held" for c in self.actuators] if self.input_model == "hold" else []
+        return list(self.states or default_states(self.n)) + held
 
     @property
     def sha256(self) -> str:
@@ -149,6 +173,8 @@ PLANT_FIELDS = {
     "B2": "n x m2 process-noise input matrix (default: B).",
     "C": "q x n output matrix.",
     "D": "q x q2 measurement-noise matrix (default: the q x q identity).",
+    "states": "The state names, one per row of A: a name, or {name, unit} (default x1 .. xn, "
+              "no units); used in figures, result JSON and exports.",
 }
 CHANNEL_FIELDS = {
     "name": "Channel name (default y1, y2, ... for sensors, u1, u2, ... for actuators).",

@@ -128,7 +128,8 @@ def spec_schema() -> dict:
                           "domain": {"enum": list(S.DOMAINS), "default": "discrete",
                                      "description": S.PLANT_FIELDS["domain"]},
                           **{k: _matrix(v) for k, v in S.PLANT_FIELDS.items()
-                             if k in S.PLANT_MATRICES}}},
+                             if k in S.PLANT_MATRICES},
+                          "states": _states()}},
             "sensors": {**channels, "description": t["sensors"]},
             "actuators": {**channels, "description": t["actuators"]},
             "input_model": {"enum": list(S.INPUT_MODELS),
@@ -139,6 +140,15 @@ def spec_schema() -> dict:
             "expect": _block(S.EXPECT_OPTIONS, None, t["expect"]),
         },
     }
+
+
+def _states() -> dict:
+    name = {"type": "string", "minLength": 1, "pattern": r"\S"}
+    return {"type": "array", "description": S.PLANT_FIELDS["states"],
+            "items": {"anyOf": [name, {"type": "object", "additionalProperties": False,
+                                       "required": ["name"],
+                                       "properties": {"name": name,
+                                                      "unit": {"type": "string"}}}]}}
 
 
 def schema_text() -> str:

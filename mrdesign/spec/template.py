@@ -99,6 +99,7 @@ plant:{domain}
   C: {C}
   # B2: process-noise input, n x m2 (default: B)
   # D:  measurement-noise input, q x q2 (default: the q x q identity)
+  # states: [{{name: angle, unit: rad}}, rate, ...]   # one per row of A (default x1 .. xn)
 
 # One entry per row of C, in order: when each output is sampled. A channel has a period
 # (and an optional offset in [0, period)) or an explicit pattern. The schedule repeats with

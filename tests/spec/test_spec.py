@@ -95,6 +95,16 @@ actuators: [{pattern: [1, 0, 0]}]
     (lambda d: d["expect"].update(gamma_max=-1), "expect.gamma_max", "positive"),
     (lambda d: d["expect"].update(stable="yes"), "expect.stable", "true or false"),
     (lambda d: d["sensors"][1].update(name="y1"), "sensors[1].name", "duplicate"),
+    (lambda d: d["plant"].update(states="angle"), "plant.states", "list of 3 state names"),
+    (lambda d: d["plant"].update(states=["a", "b"]), "plant.states", "3 entries expected"),
+    (lambda d: d["plant"].update(states=["a", "b", "a"]), "plant.states", "a repeated"),
+    (lambda d: d["plant"].update(states=["a", 3, "c"]), "plant.states[1]", "non-empty string"),
+    (lambda d: d["plant"].update(states=["a", "b", {"unit": "m"}]), "plant.states[2].name",
+     "missing"),
+    (lambda d: d["plant"].update(states=["a", "b", {"name": "c", "unit": 1}]),
+     "plant.states[2].unit", "expected a string"),
+    (lambda d: d["plant"].update(states=["a", "b", {"name": "c", "units": "m"}]),
+     "plant.states[2].units", "unknown key"),
 ])
 def test_bad_spec_names_the_path(mutate, path, words):
     err = bad(mutate)
@@ -166,6 +176,23 @@ def test_large_matrix_refused_quickly():
                         "actuators": [{"period": 1}]})
 
 
+def test_a_file_over_the_size_limit_is_refused_before_it_is_read(tmp_path):
+    from mrdesign.spec.model import MAX_SPEC_BYTES
+    big = tmp_path / "big.yaml"
+    with big.open("wb") as f:             # sparse: the size is there, the bytes are not
+        f.truncate(MAX_SPEC_BYTES + 1)
+    with pytest.raises(SpecError, match="too large: 16.0 MiB, at most 16 MiB") as err:
+        load_spec(big)
+    assert err.value.source == str(big)
+    with pytest.raises(SpecError, match="too large"):
+        spec_from_text(" " * (MAX_SPEC_BYTES + 1))
+    ok = tmp_path / "ok.yaml"             # at the limit the file is parsed (and refused for content)
+    ok.write_text("plant: 1\n" + " " * 16)
+    with pytest.raises(SpecError) as err:
+        load_spec(ok)
+    assert not any("too large" in p for p in err.value.problems)
+
+
 def test_cyclic_formulation_limit():
     data = copy.deepcopy(PAPER)
     data["design"]["formulation"] = "cyclic"
@@ -188,3 +215,30 @@ def test_huge_period_refused_quickly():
     err = bad(lambda d: d["sensors"][0].update(period=1e12))
     assert any(p.startswith("sensors[0].period: too large") for p in err.problems)
     assert time.perf_counter() - t0 < 5
+
+
+def test_state_names_and_units_label_the_states_and_the_held_inputs():
+    data = copy.deepcopy(PAPER)
+    data["plant"]["states"] = [{"name": "angle", "unit": "rad"}, "rate", {"name": "pos"}]
+    data["input_model"] = "hold"
+    s = spec_from_dict(data)
+    assert s.states == ("angle", "rate", "pos") and s.state_units == ("rad", "", "")
+    assert s.state_labels == ["angle [rad]", "rate", "pos"]
+    names = [c.name for c in s.actuators]
+    assert s.design_states == ["angle", "rate", "pos"] + [f"{u}_held" for u in names]
+    assert len(s.design_states) == s.N_d
+    plain = spec_from_dict(copy.deepcopy(PAPER))
+    assert plain.states == ("x1", "x2", "x3") and plain.state_labels == ["x1", "x2", "x3"]
+
+
+def test_the_schema_accepts_state_names_and_refuses_a_wrong_entry():
+    import json
+
+    jsonschema = pytest.importorskip("jsonschema")
+    schema = json.loads((SPECS.parent / "schema" / "spec.schema.json").read_text())
+    data = copy.deepcopy(PAPER)
+    data["plant"]["states"] = [{"name": "angle", "unit": "rad"}, "rate", "pos"]
+    jsonschema.validate(data, schema)
+    data["plant"]["states"][0] = {"name": "angle", "units": "rad"}
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(data, schema)
