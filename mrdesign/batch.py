@@ -157,14 +157,17 @@ def _run_dask(specs, rels, root, outdir, scheduler: str, on_result,
 
 def run_batch(folder: str | Path, outdir: str | Path, jobs: int | None = None,
               on_result: Callable[[dict], None] | None = None,
-              on_start: Callable[[list[str]], None] | None = None,
+              on_start: Callable[[list[str], int | None], None] | None = None,
               executor: str = "local", scheduler: str | None = None,
               settings: Settings = DEFAULTS) -> dict:
     """Run every spec under folder; returns the summary (records sorted by spec path).
 
     ``executor="local"`` runs ``jobs`` worker processes here; ``"dask"`` submits one task
     per spec to the Dask scheduler at ``scheduler`` (its workers must see the same files:
-    the specs and ``outdir``; it gives up after ``settings.numerics.dask_connect_timeout``)."""
+    the specs and ``outdir``; it gives up after ``settings.numerics.dask_connect_timeout``).
+    ``on_start(rels, slots)`` gets the specs in the order they are handed to the workers and
+    how many run at once (None for Dask, whose scheduler decides); ``on_result(record)`` is
+    called as each one finishes."""
     if executor not in EXECUTORS:
         raise BatchError(f"--executor: expected one of {', '.join(EXECUTORS)}, got "
                          f"{executor!r}")
@@ -183,7 +186,7 @@ def run_batch(folder: str | Path, outdir: str | Path, jobs: int | None = None,
         root = root.resolve()
         specs = [p.resolve() for p in specs]
     if on_start:
-        on_start(rels)
+        on_start(rels, None if executor == "dask" else min(jobs, len(specs)))
     t0 = time.perf_counter()
     records: list[dict] = []
     interrupted = False
@@ -227,6 +230,15 @@ def run_batch(folder: str | Path, outdir: str | Path, jobs: int | None = None,
             **counts, "total": len(records),
             "ok": counts["passed"] == len(records) and not interrupted,
             "wall_s": round(time.perf_counter() - t0, 3)}
+
+
+def pending_states(rels: list[str], finished, slots: int | None) -> dict[str, str]:
+    """What the specs without a result are doing: the local workers take them in order, so the
+    first ``slots`` unfinished ones are running and the rest queued; on Dask all are submitted."""
+    pending = [r for r in rels if r not in finished]
+    if slots is None:
+        return {r: "submitted" for r in pending}
+    return {r: "running" if i < slots else "queued" for i, r in enumerate(pending)}
 
 
 def junit_xml(summary: dict) -> bytes:

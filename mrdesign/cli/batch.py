@@ -51,16 +51,21 @@ def batch(
         from mrdesign.batch import junit_xml, run_batch
         from mrdesign.io.results import write_atomic
 
+        from mrdesign.batch import pending_states
+
         state: dict = {}
+        order: list[str] = []
+        slots = None
 
         def table():
             t = Table(title=f"mrdesign batch: {escape(str(folder))}", title_justify="left")
             for col in ("spec", "status", "M", "γ", "γ*", "gap", "time s"):
                 t.add_column(col, justify="left" if col in ("spec", "status") else "right")
             colors = {"passed": "green", "failed": "red", "error": "magenta",
-                      "running": "yellow"}
+                      "running": "yellow", "queued": "dim", "submitted": "dim"}
+            waiting = pending_states(order, {r for r, rec in state.items() if rec}, slots)
             for rel, rec in state.items():
-                st = rec.get("status", "running")
+                st = rec.get("status") or waiting.get(rel, "queued")
                 t.add_row(escape(rel), f"[{colors[st]}]{st}[/]", num(rec.get("M"), "d"),
                           num(rec.get("gamma"), ".5f"), num(rec.get("gamma_bound"), ".5f"),
                           num(rec.get("gap"), ".5f"), num(rec.get("time_s"), ".1f"))
@@ -69,8 +74,10 @@ def batch(
         live = None
         show = not quiet and out.is_terminal
 
-        def on_start(rels):
-            nonlocal live
+        def on_start(rels, workers):
+            nonlocal live, slots
+            order[:] = rels
+            slots = workers
             state.update({r: {} for r in rels})
             if show:
                 from rich.live import Live

@@ -159,3 +159,19 @@ def test_yml_specs_are_found_and_an_ill_posed_schedule_is_an_error(tmp_path):
     assert recs["ok.yml"]["status"] == "passed"
     assert recs["ill.yaml"]["status"] == "error"
     assert any("invalid spec" in m for m in recs["ill.yaml"]["messages"])
+
+
+def test_the_live_table_shows_as_many_specs_running_as_there_are_workers(tmp_path):
+    from mrdesign.batch import pending_states, run_batch
+    rels = ["a.yaml", "b.yaml", "c.yaml", "d.yaml"]
+    assert pending_states(rels, set(), 2) == {"a.yaml": "running", "b.yaml": "running",
+                                              "c.yaml": "queued", "d.yaml": "queued"}
+    assert pending_states(rels, {"a.yaml"}, 2) == {"b.yaml": "running", "c.yaml": "running",
+                                                   "d.yaml": "queued"}
+    assert set(pending_states(rels, {"c.yaml"}, None).values()) == {"submitted"}
+    for name in ("x", "y", "z"):                    # refused specs: no design runs
+        (tmp_path / f"{name}.yaml").write_text("plant: 1\n")
+    seen = []
+    for jobs, slots in ((1, 1), (2, 2), (8, 3)):
+        run_batch(tmp_path, tmp_path / "out", jobs, on_start=lambda r, s: seen.append((r, s)))
+        assert seen[-1] == (["x.yaml", "y.yaml", "z.yaml"], slots)
