@@ -17,7 +17,7 @@ runner = CliRunner()
 ENV = {"COLUMNS": "200", "NO_COLOR": "1"}
 GROUP = typer.main.get_command(app)
 COMMANDS = sorted(GROUP.commands)
-REPORTING = {"synth", "analyze", "bound", "batch", "simulate"}   # commands with a result
+REPORTING = {"synth", "analyze", "bound", "batch", "simulate", "export"}  # with a result
 POSITIONAL = {"synth": "SPEC", "bound": "SPEC", "analyze": "DESIGN", "simulate": "DESIGN",
               "export": "DESIGN", "batch": "FOLDER", "new": "PATH"}
 

@@ -95,6 +95,21 @@ def test_json_export(design):
         np.testing.assert_array_equal(np.array(doc["S"]), z["S"])
 
 
+def test_export_json_reports_the_file_it_wrote(design, tmp_path):
+    import hashlib
+    target = tmp_path / "g.mat"
+    r = run("export", design, "--to", "mat", "-o", target, "--json")
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.stdout)
+    data = target.read_bytes()
+    assert doc == {"ok": True, "design": str(design), "format": "mat", "file": str(target),
+                   "bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+    r = run("export", design, "--to", "json", "-o", "-", "--json")
+    assert r.exit_code == 2 and "both write to stdout" in r.stderr and not r.stdout
+    r = run("export", tmp_path / "missing.npz", "--to", "mat", "--json")
+    assert r.exit_code == 2 and json.loads(r.stdout)["ok"] is False
+
+
 def test_controller_npz_exports(tmp_path):
     assert run("bound", SPECS / "single-rate.yaml", "--out", tmp_path / "b").exit_code == 0
     assert run("export", tmp_path / "b.npz", "--to", "mat").exit_code == 0
