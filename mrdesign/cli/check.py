@@ -70,7 +70,7 @@ def _render_analyze(doc: dict) -> None:
     st, cert = doc["stability"], doc["certificate"]
     t = kv_table(f"mrdesign analyze: {escape(doc['gains'])}")
     t.add_row("evaluated on", escape(doc["evaluated_on"]))
-    t.add_row("ρ(Φ) A-BF / A-LC / loop",
+    t.add_row("ρ(Φ) per period, A-BF / A-LC / loop",
               f"{num(st['rho_feedback'], '.4g')} / {num(st['rho_observer'], '.4g')} / "
               f"{st['rho_closed_loop']:.4g}"
               + ("  [green]stable[/]" if st["stable"] else "  [red]UNSTABLE[/]"))

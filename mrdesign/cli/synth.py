@@ -9,14 +9,17 @@ from typing import Annotated, Optional
 
 import typer
 
-from mrdesign.cli.common import Json, ProgressBar, Quiet, err, escape, guard, kv_table, num, out
+from mrdesign.cli.common import (Json, ProgressBar, Quiet, err, escape, guard, kv_table, num, out,
+    seconds)
 
 
 def _render_synth(doc: dict) -> None:
     stab, ver = doc["stability"], doc["verification"]
     t = kv_table(f"mrdesign synth: {escape(doc['spec']['name'])}")
     d = doc["dimensions"]
-    t.add_row("plant", f"n = {d['n']}, m = {d['m']}, q = {d['q']}, M = {d['M']}, "
+    h = doc["sample_time"]
+    M_text = f"{d['M']} steps" if h is None else f"{d['M']}{seconds(d['M'], h)}"
+    t.add_row("plant", f"n = {d['n']}, m = {d['m']}, q = {d['q']}, M = {M_text}, "
                        f"N_d = {d['N_d']} ({doc['input_model']} input model)")
     t.add_row("γ (certified, Theorem 5.1)", num(doc["gamma"], ".6f"))
     lifted = ver["lifted_hinf_norm"]
@@ -44,7 +47,7 @@ def _render_synth(doc: dict) -> None:
         t.add_row("starts", f"{len(st['runs'])}: kept start {st['kept']}; γ " + ", ".join(
             "—" if r["gamma"] is None else f"{r['gamma']:.6g}" + ("" if r["verified"] else "?")
             for r in st["runs"]))
-    t.add_row("ρ(Φ) feedback / observer / loop",
+    t.add_row("ρ(Φ) per period, F / L / loop",
               f"{stab['rho_feedback']:.4g} / {stab['rho_observer']:.4g} / "
               f"{stab['rho_closed_loop']:.4g}  "
               + ("[green]stable[/]" if stab["stable"] else "[red]UNSTABLE[/]"))

@@ -69,6 +69,19 @@ def test_summary_on_screen(tmp_path):
         assert words in r.stdout
 
 
+def test_the_period_and_a_simulation_are_given_in_seconds_when_the_spec_has_a_sample_time(
+        tmp_path):
+    r = run("synth", SPECS / "paper.yaml", "--out", tmp_path / "p", "-n", "1", "--no-bound")
+    assert "M = 12 steps" in r.stdout and "ρ(Φ) per period" in r.stdout
+    r = run("synth", SPECS / "lateral.yaml", "--out", tmp_path / "l", "-n", "1", "--no-bound")
+    assert r.exit_code == 0, r.output
+    assert "M = 2 (0.1 s)" in r.stdout                   # 2 steps of 0.05 s
+    r = run("simulate", tmp_path / "l.npz", "--steps", "300")
+    assert r.exit_code == 0 and "over 300 steps (15 s)" in r.stdout
+    r = run("simulate", tmp_path / "p.npz", "--steps", "300")
+    assert "over 300 steps (seed" in r.stdout
+
+
 def test_default_prefix_is_spec_stem(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     shutil.copy(SPECS / "paper.yaml", tmp_path / "mine.yaml")

@@ -47,7 +47,7 @@ def _numbers(text: str) -> list[float]:
 #: rows (and plain-output numbers) that depend on where on a flat optimum Algorithm 1 ended:
 #: other CPUs' rounding (OpenBLAS and numpy pick other kernels) moves them by percents while
 #: γ moves in the fifth digit, so they are compared within a factor of 2, sign included
-_PATH_ROWS = ("ρ(Φ) feedback / observer / loop", "LMI certificate", "starts")
+_PATH_ROWS = ("ρ(Φ) per period, F / L / loop", "LMI certificate", "starts")
 _PATH_PLAIN = re.compile(r"Gsim = \S+ = (-?\d+\.\d+)")
 
 
