@@ -267,17 +267,26 @@ def simulate_file(gains: str | Path, steps: int | None = None, seed: int | None 
 
 
 def plot_design(d: LoadedDesign, spec, trace, directory: str | Path) -> list[Path]:
-    """The four figures of a design and its simulation into ``directory``."""
+    """The figures of a design and its simulation into ``directory``: the γ history (not for
+    a bound controller), the states, the estimation errors, the inputs and readings, the
+    schedule."""
     from mrdesign.io import plots
 
     out = Path(directory)
-    files = [plots.plot_gamma_history(d.gamma_history, out / "gamma_history.png",
-                                      f"{spec.name}: γ by iteration")]
+    files = []
+    if d.controller is None:           # a bound controller has no iterations to draw
+        files.append(plots.plot_gamma_history(d.gamma_history, out / "gamma_history.png",
+                                              f"{spec.name}: γ by iteration"))
     if trace is not None:
-        files.append(plots.plot_states(trace, spec.n, out / "states.png", spec.sample_time))
+        labels = spec.state_labels
+        files.append(plots.plot_states(trace, spec.n, out / "states.png", spec.sample_time,
+                                       labels))
         if trace.e.shape[1]:       # a general controller has no estimate
             files.append(plots.plot_errors(trace, spec.n, out / "errors.png",
-                                           spec.sample_time))
+                                           spec.sample_time, labels))
+        files.append(plots.plot_signals(trace, [c.name for c in spec.sensors],
+                                        [c.name for c in spec.actuators], out / "signals.png",
+                                        spec.sample_time))
     files.append(plots.plot_schedule(d.plant.S, d.plant.T, [c.name for c in spec.sensors],
                                      [c.name for c in spec.actuators], out / "schedule.png"))
     return files

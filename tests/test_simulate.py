@@ -140,6 +140,8 @@ def test_simulate_cli_runs_a_bound_controller(bound_npz, tmp_path):
         assert z["xc"].shape == (600, 3) and z["xhat"].shape == (600, 0)
     assert (tmp_path / "f" / "states.png").exists()
     assert not (tmp_path / "f" / "errors.png").exists()     # no estimate, no error figure
+    assert not (tmp_path / "f" / "gamma_history.png").exists()  # no iterations to draw
+    assert (tmp_path / "f" / "signals.png").exists()
 
 
 @pytest.fixture(scope="module")

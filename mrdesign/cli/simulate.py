@@ -9,7 +9,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from mrdesign.cli.common import Design, Gains, Json, Quiet, design_path, escape, guard, out
+from mrdesign.cli.common import Design, Gains, Json, Quiet, design_path, escape, guard, out, seconds
 
 
 def simulate(
@@ -40,8 +40,9 @@ def simulate(
     x̂(0) = 0, dv ~ N(0, 0.1²), dw ~ N(0, 0.05²), noise off after k = 500, 600 steps
     (specs/paper.yaml sets the paper's x(0) = [3, 3, 3]). A sensor's sample exists only when it is read (NaN in the trace otherwise), an
     actuator changes only when it is updated. A controller file from `mrdesign bound` runs
-    its own law from x_c = 0. --plot DIR writes gamma_history.png, states.png (estimates
-    dashed), errors.png (observer designs) and schedule.png.
+    its own law from x_c = 0. --plot DIR writes gamma_history.png and errors.png (observer
+    designs), states.png (estimates dashed), signals.png (inputs and readings) and
+    schedule.png.
     """
     gains = design_path(design, gains)
 
@@ -63,8 +64,8 @@ def simulate(
             return
         if quiet:
             return
-        out.print(f"Gsim = ‖z‖₂/‖d‖₂ = [bold]{doc['gsim']:.4f}[/] over {doc['steps']} steps "
-                  f"(seed {doc['seed']}); γ = {d.gamma:.4f}")
+        out.print(f"Gsim = ‖z‖₂/‖d‖₂ = [bold]{doc['gsim']:.4f}[/] over {doc['steps']} steps"
+                  f"{seconds(doc['steps'], spec.sample_time)} (seed {doc['seed']}); γ = {d.gamma:.4f}")
         for f in doc["files"].values():
             out.print(f"wrote {escape(str(f))}")
         for f in figures:

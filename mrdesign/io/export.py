@@ -3,13 +3,15 @@
 * ``mat``: a MATLAB file (scipy.io.savemat) with the periodic matrices as 3-D arrays in
   MATLAB's page convention, ``F(:,:,k+1)`` is F_k: F (m, N_d, M), L (N_d, q, M), the design
   plant Ak Bk B2k Ck Dk, E1k E2k, the schedules S (M, q) and T (M, m), gamma and
-  gamma_history, the dimensions and the spec text.
+  gamma_history, the dimensions, the channel and state names (cell arrays ``sensors``,
+  ``actuators``, ``states``: the design plant's N_d states) and the spec text.
 * ``control``: the cyclic (LTI, docs/method.md §4) plant (u → y), controller (y → u, with
   python-control's sign: u = -K y), closed loop (d = [dv; dw] → z) and generalized plant
   ([dv; dw; u] → [z; y]), as state-space matrices with their signal names and the sample time
   in an NPZ (``plant_A`` ... ``controller_D``, no pickles); :func:`load_control` turns them into
   named ``control.StateSpace`` objects (:mod:`mrdesign.io.statespace`).
-* ``json``: the gains, schedules, plant and γ as plain nested lists, for other tools.
+* ``json``: the gains, schedules, plant, γ and the channel and state names as plain nested
+  lists, for other tools.
 
 The observer-based controller is x̂(k+1) = (A_k - B_k F_k - L_k C_k) x̂ + L_k y(k),
 u(k) = -F_k x̂(k), i.e. (Ac_k, Bc_k, Cc_k, Dc_k) = (A_k - B_k F_k - L_k C_k, L_k, -F_k, 0) with
@@ -28,6 +30,7 @@ from mrdesign.version import __version__
 from mrdesign.errors import ResultFileError, SpecError
 from mrdesign.io.results import (LoadedDesign, closed_loop_of, controller_of, load_design,
     write_atomic)
+from mrdesign.io.statespace import signal_names
 
 FORMATS = ("mat", "json", "control")
 SUFFIX = {"mat": ".mat", "json": ".gains.json", "control": ".control.npz"}
@@ -41,7 +44,8 @@ def _pages(X: np.ndarray) -> np.ndarray:
 def _meta(d: LoadedDesign) -> dict:
     p = d.plant
     return {"M": p.M, "N_d": p.N_d, "n": p.n, "m": p.m, "q": p.q, "gamma": float(d.gamma),
-            "kind": "controller" if d.controller is not None else "observer-based"}
+            "kind": "controller" if d.controller is not None else "observer-based",
+            **signal_names(d)}
 
 
 def mat_bytes(d: LoadedDesign) -> bytes:
@@ -53,7 +57,8 @@ def mat_bytes(d: LoadedDesign) -> bytes:
                gamma=float(d.gamma), gamma_history=np.atleast_2d(d.gamma_history),
                M=float(p.M), N_d=float(p.N_d), n=float(p.n), m=float(p.m), q=float(p.q),
                spec_yaml=d.spec_yaml, mrdesign_version=__version__,
-               Ts=np.nan if d.sample_time is None else float(d.sample_time))
+               Ts=np.nan if d.sample_time is None else float(d.sample_time),
+               **{k: np.array(v, dtype=object) for k, v in signal_names(d).items()})
     if d.controller is None:
         out.update(F=_pages(d.F), L=_pages(d.L))
     else:

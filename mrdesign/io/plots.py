@@ -1,4 +1,5 @@
-"""Figures (matplotlib, the ``plot`` extra): the paper's Figs. 3-5 and the sampling schedule.
+"""Figures (matplotlib, the ``plot`` extra): the paper's Figs. 3-5, the inputs and readings, and
+the sampling schedule.
 
 Every function writes one PNG and returns its path; :func:`require_matplotlib` raises a
 PlotError with the install hint when matplotlib is missing.
@@ -64,17 +65,35 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
+def gamma_limits(history, span: float = 1e-3) -> tuple[float, float] | None:
+    """The γ axis' limits when the history varies by less than ``span`` of γ: that range
+    around it, so that changes at rounding level show as the flat line they are, not as a fall
+    across the whole axis. None: matplotlib's own limits."""
+    h = np.asarray(history, dtype=float)
+    h = h[np.isfinite(h)]
+    if not len(h):
+        return None
+    lo, hi = float(h.min()), float(h.max())
+    pad = (span * abs(hi) - (hi - lo)) / 2
+    return (lo - pad, hi + pad) if pad > 0 else None
+
+
 def plot_gamma_history(history, path: Path, title: str = "") -> Path:
     """γ by iteration of Algorithm 1 (the paper's Fig. 3)."""
     plt = require_matplotlib()
     h = np.asarray(history, dtype=float)
     fig, ax = plt.subplots(figsize=(6, 3.6))
     ax.plot(np.arange(len(h)), h, marker="o", ms=3, lw=1.5, color="C0")
+    ax.ticklabel_format(axis="y", useOffset=False, style="plain")   # γ itself, not γ - c
+    ax.xaxis.get_major_locator().set_params(integer=True)
+    limits = gamma_limits(h)
+    if limits is not None:
+        ax.set_ylim(*limits)
     ax.set_xlabel("iteration i of Algorithm 1")
     ax.set_ylabel("γ (l2-induced norm)")
     ax.set_title(title or "Transition of γ by iteration")
     ax.grid(True, alpha=0.3)
-    ax.annotate(f"γ = {h[-1]:.4f}", xy=(len(h) - 1, h[-1]), xytext=(-90, 25),
+    ax.annotate(f"γ = {h[-1]:.6g}", xy=(len(h) - 1, h[-1]), xytext=(-90, 25),
                 textcoords="offset points", arrowprops={"arrowstyle": "->"})
     return _save(fig, path)
 
@@ -86,37 +105,68 @@ def _time_axis(trace, sample_time: float | None):
     return trace.k * sample_time, "t [s]"
 
 
-def plot_states(trace, n: int, path: Path, sample_time: float | None = None) -> Path:
-    """Plant states (solid) with their estimates (dashed) (the paper's Fig. 4)."""
+def _state_labels(labels, n: int) -> list[str]:
+    return list(labels) if labels is not None else [f"x{i + 1}" for i in range(n)]
+
+
+def plot_states(trace, n: int, path: Path, sample_time: float | None = None,
+                labels=None) -> Path:
+    """Plant states (solid) with their estimates (dashed) (the paper's Fig. 4); ``labels``
+    names the n states (``angle [rad]``; default x1 .. xn)."""
     plt = require_matplotlib()
-    t, label = _time_axis(trace, sample_time)
+    t, xlabel = _time_axis(trace, sample_time)
+    names = _state_labels(labels, n)
     fig, axes = plt.subplots(n, 1, figsize=(7, 1.9 * n + 0.6), sharex=True, squeeze=False)
     for i, ax in enumerate(axes[:, 0]):
-        ax.plot(t, trace.x[:, i], color=f"C{i}", lw=1.3, label=f"x{i + 1}")
+        ax.plot(t, trace.x[:, i], color=f"C{i}", lw=1.3, label="state")
         if trace.xhat.shape[1]:
-            ax.plot(t, trace.xhat[:, i], color=f"C{i}", lw=1.3, ls="--",
-                    label=f"x̂{i + 1} (estimate)")
-        ax.set_ylabel(f"x{i + 1}")
+            ax.plot(t, trace.xhat[:, i], color=f"C{i}", lw=1.3, ls="--", label="estimate")
+        ax.set_ylabel(names[i])
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper right", fontsize=8)
-    axes[-1, 0].set_xlabel(label)
+    axes[-1, 0].set_xlabel(xlabel)
     axes[0, 0].set_title("Plant states and their estimates" if trace.xhat.shape[1]
                          else "Plant states")
     return _save(fig, path)
 
 
-def plot_errors(trace, n: int, path: Path, sample_time: float | None = None) -> Path:
-    """Estimation errors e = x - x̂ (the paper's Fig. 5)."""
+def plot_errors(trace, n: int, path: Path, sample_time: float | None = None,
+                labels=None) -> Path:
+    """Estimation errors e = x - x̂ (the paper's Fig. 5), one line per named state."""
     plt = require_matplotlib()
-    t, label = _time_axis(trace, sample_time)
+    t, xlabel = _time_axis(trace, sample_time)
+    names = _state_labels(labels, n)
     fig, ax = plt.subplots(figsize=(7, 3.6))
     for i in range(n):
-        ax.plot(t, trace.e[:, i], lw=1.2, label=f"e{i + 1} = x{i + 1} - x̂{i + 1}")
-    ax.set_xlabel(label)
-    ax.set_ylabel("estimation error")
+        ax.plot(t, trace.e[:, i], lw=1.2, label=f"error of {names[i]}")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("estimation error x - x̂")
     ax.set_title("Estimation error")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def plot_signals(trace, sensor_names, actuator_names, path: Path,
+                 sample_time: float | None = None) -> Path:
+    """The actuator inputs u (as the plant receives them) and the sensor readings y (dots at
+    the steps a sensor is read; gaps where it is not)."""
+    plt = require_matplotlib()
+    t, xlabel = _time_axis(trace, sample_time)
+    rows = [("u", j, name) for j, name in enumerate(actuator_names)] + [
+        ("y", i, name) for i, name in enumerate(sensor_names)]
+    fig, axes = plt.subplots(len(rows), 1, figsize=(7, 1.6 * len(rows) + 0.8), sharex=True,
+                             squeeze=False)
+    for ax, (kind, i, name) in zip(axes[:, 0], rows):
+        if kind == "u":
+            ax.step(t, trace.u[:, i], where="post", color="C3", lw=1.2)
+            ax.set_ylabel(f"{name}\n(actuator)")
+        else:
+            ax.plot(t, trace.y[:, i], ".", ms=3, color="C0")
+            ax.set_ylabel(f"{name}\n(sensor)")
+        ax.grid(True, alpha=0.3)
+    axes[-1, 0].set_xlabel(xlabel)
+    axes[0, 0].set_title("Actuator inputs and sensor readings")
     return _save(fig, path)
 
 
@@ -139,6 +189,6 @@ def plot_schedule(S: np.ndarray, T: np.ndarray, sensor_names, actuator_names,
     ax.set_yticks(range(len(names)))
     ax.set_yticklabels(names)
     ax.set_xlabel("k (one period, M = %d)" % M)
-    ax.set_title("Sampling schedule: sensor read / actuator updated")
+    ax.set_title("Sampling schedule:\nsensor read / actuator updated", fontsize=10)
     ax.grid(True, axis="x", alpha=0.3)
     return _save(fig, path)

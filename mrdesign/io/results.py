@@ -24,6 +24,7 @@ from mrdesign.checks.verify import finite_or_none as _finite_or_none
 from mrdesign.design.result import DesignResult
 from mrdesign.errors import OutputError, ResultFileError
 from mrdesign.plant.periodic import DesignPlant
+from mrdesign.spec.model import default_states
 
 #: the NPZ keys of docs/spec.md, in order
 NPZ_KEYS = ("F", "L", "Ak", "Bk", "B2k", "Ck", "Dk", "E1k", "E2k", "S", "T", "gamma",
@@ -75,7 +76,9 @@ def result_dict(result: DesignResult, files: dict[str, str] | None = None) -> di
         "M": pl.M,
         "input_model": spec.input_model,
         "sample_time": spec.sample_time,
-        "plant": {"domain": spec.domain,
+        "plant": {"domain": spec.domain, "states": spec.design_states[:spec.n],
+                  "state_units": list(spec.state_units or ("",) * spec.n),
+                  "design_states": spec.design_states,
                   "continuous": None if spec.continuous is None else
                   dict(zip(("A", "B", "B2"), (np.asarray(X).tolist() for X in spec.continuous)))},
         "evaluation": spec.evaluation.preset or "matrices",
@@ -372,8 +375,13 @@ def write_trace(trace, prefix: str | Path, spec, as_csv: bool = False,
         def named(key, stem):
             return [f"{stem}{i + 1}" for i in range(arrays[key].shape[1])]
 
-        cols = (["t"] * (h is not None) + ["k"] + named("x", "x") + named("xhat", "xhat")
-                + named("e", "e") + named("xc", "xc")
+        def by_state(key, stem):          # x_angle, xhat_angle ... when the states are named
+            if tuple(spec.states) == default_states(spec.n):
+                return named(key, stem)
+            return [f"{stem}_{s}" for s in spec.design_states[:arrays[key].shape[1]]]
+
+        cols = (["t"] * (h is not None) + ["k"] + by_state("x", "x") + by_state("xhat", "xhat")
+                + by_state("e", "e") + named("xc", "xc")
                 + [f"u_{c.name}" for c in spec.actuators] + [f"y_{c.name}" for c in spec.sensors]
                 + named("dv", "dv") + named("dw", "dw") + named("z", "z"))
         table = np.column_stack([arrays[k] for k in ("t", "k") if k in arrays]
@@ -388,6 +396,7 @@ def write_trace(trace, prefix: str | Path, spec, as_csv: bool = False,
         payload = b.getvalue()
     doc = {"mrdesign_version": __version__, "spec": spec.name, "steps": int(len(trace.k)),
            "seed": trace.seed, "gsim": trace.gsim, "sample_time": h,
+           "states": spec.design_states, "state_units": list(spec.state_units or ("",) * spec.n),
            "x0": trace.x[0, :spec.n].tolist(),
            "xhat0": trace.xhat[0].tolist() if trace.xhat.shape[1] else None,
            "simulation": {"noise_off_after": spec.simulation.noise_off_after,

@@ -25,15 +25,23 @@ from mrdesign.io.results import LoadedDesign
 from mrdesign.plant.cyclic import cyclic
 
 
-def _channel_names(d: LoadedDesign):
-    """Sensor and actuator names from the stored spec, or y1.., u1.. when it has none."""
+def signal_names(d: LoadedDesign) -> dict[str, list[str]]:
+    """The names of a design's sensors, actuators and design-plant states (N_d of them: the
+    plant's ``plant.states``, then the held inputs) from the stored spec; y1.., u1.., x1..
+    when it has none."""
     from mrdesign.spec import spec_from_text
 
     try:
         s = spec_from_text(d.spec_yaml)
-        return [c.name for c in s.sensors], [c.name for c in s.actuators]
+        names = {"sensors": [c.name for c in s.sensors],
+                 "actuators": [c.name for c in s.actuators], "states": s.design_states}
+        if len(names["states"]) == d.plant.N_d:
+            return names
     except Exception:  # noqa: BLE001 - names are cosmetic
-        return ([f"y{i + 1}" for i in range(d.plant.q)], [f"u{j + 1}" for j in range(d.plant.m)])
+        pass
+    return {"sensors": [f"y{i + 1}" for i in range(d.plant.q)],
+            "actuators": [f"u{j + 1}" for j in range(d.plant.m)],
+            "states": [f"x{i + 1}" for i in range(d.plant.N_d)]}
 
 
 def _cycled(names: list[str], M: int) -> list[str]:
@@ -48,10 +56,11 @@ def systems(d: LoadedDesign) -> dict[str, dict]:
     from mrdesign.io.results import closed_loop_of, controller_of
 
     p, M = d.plant, d.plant.M
-    sensors, actuators = _channel_names(d)
+    names = signal_names(d)
+    sensors, actuators = names["sensors"], names["actuators"]
     N, m, q, m2, q2 = p.N_d, p.m, p.q, p.m2, p.q2
     pdim = d.E1k.shape[1]
-    x = _cycled([f"x{i + 1}" for i in range(N)], M)
+    x = _cycled(names["states"], M)
     u, y = _cycled(actuators, M), _cycled(sensors, M)
     dv = [f"dv{i + 1}" for i in range(m2)]
     dw = [f"dw{i + 1}" for i in range(q2)]
@@ -108,10 +117,12 @@ def periodic_statespace(d: "LoadedDesign | str | Path") -> dict[str, list]:
 
     p = d.plant
     dt = d.sample_time if d.sample_time is not None else True
-    sensors, actuators = _channel_names(d)
+    names = signal_names(d)
+    sensors, actuators = names["sensors"], names["actuators"]
     c = controller_of(d)
     plant = [control.ss(p.Ak[k], p.Bk[k], p.Ck[k], np.zeros((p.q, p.m)), dt,
-                        inputs=actuators, outputs=sensors) for k in range(p.M)]
+                        inputs=actuators, outputs=sensors, states=names["states"])
+             for k in range(p.M)]
     ctrl = [control.ss(c.Ac[k], c.Bc[k], -c.Cc[k], -c.Dc[k], dt, inputs=sensors,
                        outputs=actuators) for k in range(p.M)]
     return {"plant": plant, "controller": ctrl}
