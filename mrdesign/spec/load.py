@@ -18,6 +18,7 @@ import yaml
 from mrdesign.errors import SpecError
 from mrdesign.spec.channels import channels
 from mrdesign.spec.continuous import common_base_period, zero_order_hold
+from mrdesign.spec.family import models as family_models
 from mrdesign.spec.names import states as state_names
 from mrdesign.spec.model import (DESIGN_KEYS, DESIGN_OPTIONS, DOMAINS, EVAL_KEYS,
                                  EVALUATION_PRESETS, FRACTION_PATTERN, EXPECT_KEYS, EXPECT_OPTIONS, INPUT_MODELS,
@@ -156,6 +157,8 @@ def spec_from_dict(data: Any, name: str = "spec", path: str | None = None,
         spec_name = name
     sample_time = _sample_time(data, problems)
     pl = _plant(data, sample_time, problems)
+    given = data.get("plant") if isinstance(data.get("plant"), dict) else {}
+    members = family_models(data.get("models"), pl, given, sample_time, problems)
     sensors = actuators = None
     if data.get("sensors") is None:
         problems.add("sensors", "missing (one entry per row of plant.C)")
@@ -183,6 +186,9 @@ def spec_from_dict(data: Any, name: str = "spec", path: str | None = None,
                      f"cyclic: the dense LMI has a P̃ of size 2·N_d·M = 2·{N_d}·{M} = "
                      f"{2 * N_d * M} > design.cyclic_limit = {design.cyclic_limit}; use "
                      f"formulation: periodic (same γ, M small LMIs) or raise the limit")
+    if members and design.formulation == "cyclic":
+        problems.add("design.formulation", "cyclic is for one plant; a family (models:) is "
+                                           "designed in the periodic formulation")
     evaluation = _evaluation(data, pl, N_d, M, problems)
     simulation = _simulation(data, pl.n, N_d, problems)
     expect = _expect(data, problems)
@@ -193,7 +199,7 @@ def spec_from_dict(data: Any, name: str = "spec", path: str | None = None,
         C=readonly(pl.C), D=readonly(pl.D), sensors=sensors, actuators=actuators,
         input_model=input_model, evaluation=evaluation, design=design, simulation=simulation,
         expect=expect, source_text=source_text, path=path, sample_time=sample_time,
-        domain=pl.domain, states=pl.states, state_units=pl.state_units,
+        domain=pl.domain, states=pl.states, state_units=pl.state_units, models=members,
         continuous=None if pl.continuous is None else tuple(readonly(X) for X in pl.continuous))
 
 

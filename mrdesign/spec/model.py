@@ -76,6 +76,24 @@ class Evaluation:
 
 
 @dataclass(frozen=True)
+class Model:
+    """One member of a family of plants (``models:``): its discrete-time matrices, the same
+    shapes as the spec's plant, and for ``domain: continuous`` the continuous (A, B, B2)."""
+
+    name: str
+    A: np.ndarray
+    B: np.ndarray
+    B2: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    continuous: tuple | None = None
+
+
+#: the name of the spec's own plant among its models
+NOMINAL = "nominal"
+
+
+@dataclass(frozen=True)
 class Spec:
     """A validated spec. Arrays are read-only."""
 
@@ -104,6 +122,26 @@ class Spec:
     #: the state names (``plant.states``; default x1 .. xn) and their units ("" for none)
     states: tuple[str, ...] = ()
     state_units: tuple[str, ...] = ()
+    #: the other members of the family (``models:``); the plant itself is :data:`NOMINAL`
+    models: tuple[Model, ...] = ()
+
+    @property
+    def model_names(self) -> list[str]:
+        """The family's names, the nominal plant first; one name for a single plant."""
+        return [NOMINAL] + [m.name for m in self.models]
+
+    def model(self, name: str) -> "Spec":
+        """The spec of one member of the family: its matrices, everything else shared, no
+        other models (:data:`NOMINAL` is the plant itself)."""
+        import dataclasses
+
+        if name == NOMINAL:
+            return dataclasses.replace(self, models=())
+        for m in self.models:
+            if m.name == name:
+                return dataclasses.replace(self, A=m.A, B=m.B, B2=m.B2, C=m.C, D=m.D,
+                                           continuous=m.continuous, models=())
+        raise KeyError(name)
 
     @property
     def n(self) -> int:
@@ -164,6 +202,9 @@ TOP_FIELDS = {
     "design": "How Algorithm 1 is run.",
     "simulation": "The step-by-step simulation of mrdesign simulate.",
     "expect": "Expectations checked by synth --check and by batch.",
+    "models": "Other members of a family of plants, designed for with one controller: a "
+              "list of {name, A, B, B2, C, D} (missing matrices are the plant's; the plant "
+              "is the model named nominal). γ is then the worst over the models.",
 }
 PLANT_FIELDS = {
     "domain": "discrete (default: A, B, B2 per step) or continuous (dx/dt = A x + B u + B2 dv, "

@@ -138,8 +138,17 @@ def spec_schema() -> dict:
             "design": _block(S.DESIGN_OPTIONS, S.DesignOptions, t["design"]),
             "simulation": _block(S.SIMULATION_OPTIONS, S.SimulationOptions, t["simulation"]),
             "expect": _block(S.EXPECT_OPTIONS, None, t["expect"]),
+            "models": _models(),
         },
     }
+
+
+def _models() -> dict:
+    matrices = {k: _matrix(v) for k, v in S.PLANT_FIELDS.items() if k in S.PLANT_MATRICES}
+    name = {"type": "string", "minLength": 1, "pattern": r"\S", "not": {"const": S.NOMINAL}}
+    return {"type": "array", "minItems": 1, "description": S.TOP_FIELDS["models"],
+            "items": {"type": "object", "additionalProperties": False, "required": ["name"],
+                      "properties": {"name": name, **matrices}}}
 
 
 def _states() -> dict:

@@ -81,7 +81,7 @@ def test_schema_and_loader_agree_on_choices_and_defaults():
     assert props["design"]["properties"]["rtol"]["exclusiveMaximum"] == 1
     assert set(props) == {"name", "sample_time", "plant", "sensors", "actuators", "input_model",
                           "evaluation",
-                          "design", "simulation", "expect"}
+                          "design", "simulation", "expect", "models"}
 
 
 # --- mrdesign new ---------------------------------------------------------------------------
@@ -158,3 +158,12 @@ def test_new_refuses_to_overwrite_and_bad_sizes(tmp_path):
     assert run("new", tmp_path / "x.yaml", "--states", "51").exit_code == 2
     assert run("new", tmp_path / "x.txt").exit_code == 2
     assert not (tmp_path / "x.yaml").exists() and not (tmp_path / "x.txt").exists()
+
+
+def test_the_schema_refuses_a_model_named_nominal_or_with_an_unknown_matrix(validator):
+    data = yaml.safe_load((SPECS / "two-mass.yaml").read_text())
+    assert not list(validator.iter_errors(data))
+    data["models"][0]["name"] = "nominal"
+    assert list(validator.iter_errors(data))
+    data["models"][0] = {"name": "soft", "E": [[1]]}
+    assert list(validator.iter_errors(data))
