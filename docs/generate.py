@@ -119,7 +119,7 @@ def _heading(script: str, doc: dict, path: Path, extra: str = "") -> str:
 def bench_table() -> str | None:
     """The newest results file as a Markdown table, or None when there is none."""
     newest = _newest(f for f in (ROOT / "bench" / "results").glob("*.json")
-                     if not f.name.startswith(("corpus-", "convergence-")))
+                     if not f.name.startswith(("corpus-", "convergence-", "families-")))
     if newest is None:
         return None
     doc, path = newest
@@ -157,6 +157,29 @@ def corpus_table() -> str | None:
         lines.append(_row(r["case"], r["n"], r["m"], r["q"], r["M"], r["iterations"],
                           f("wall_s", ".1f"), f("gamma", ".5g"), f("gamma_bound", ".5g"),
                           f("gap", ".4f"), r["status"], "yes" if r["verified"] else "**no**"))
+    return "\n".join(lines) + "\n"
+
+
+def families_table() -> str | None:
+    """The newest family results (bench/families.py) as a Markdown table, or None."""
+    newest = _newest((ROOT / "bench" / "results").glob("families-*.json"))
+    if newest is None:
+        return None
+    doc, path = newest
+    lines = [_heading("bench/families.py", doc, path), "",
+             "| family | models | n | M | iterations | wall s | worst γ (model) | verified | "
+             "nominal design: wall s, γ, worst γ on the family (model) | max γ* | "
+             "worst γ / max γ* | time / nominal |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in doc["rows"]:
+        def f(key, fmt):
+            return _cell(r.get(key), fmt)
+        lines.append(_row(r["case"], r["models"], r["n"], r["M"], r["iterations"],
+                          f("wall_s", ".1f"), f"{f('gamma', '.5g')} ({r['worst_model']})",
+                          "yes" if r["verified"] else "**no**",
+                          f"{f('nominal_wall_s', '.1f')}, {f('nominal_gamma', '.5g')}, "
+                          f"{f('nominal_worst', '.5g')} ({r['nominal_worst_model']})",
+                          f("family_bound", ".5g"), f("price", ".4f"), f("time_ratio", ".2f")))
     return "\n".join(lines) + "\n"
 
 
@@ -238,7 +261,8 @@ def outputs() -> dict[Path, str]:
                               (ROOT / "bench" / "README.md", "corpus-starts",
                                corpus_starts_table()),
                               (ROOT / "bench" / "README.md", "convergence",
-                               convergence_table())):
+                               convergence_table()),
+                              (ROOT / "bench" / "README.md", "families", families_table())):
         if table is not None:
             out[path] = _replace_block(out.get(path, path.read_text()), name, table)
     return out

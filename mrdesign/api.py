@@ -189,34 +189,69 @@ def analyze_file(gains: str | Path, spec: str | Path | None = None,
                  rtol: float | None = None,
                  settings: Settings = DEFAULTS) -> tuple[LoadedDesign, AnalysisReport, str]:
     """Read a design NPZ and check it, on its own plant or on the plant and schedule of
-    another spec (same M and dimensions). Returns the design, the report and what was used."""
+    another spec (same M and dimensions). A spec with ``models:`` (the stored one, or
+    ``spec``) checks every model: the report is then a
+    :class:`mrdesign.checks.family.FamilyReport`. Returns the design, the report and what
+    was used."""
+    from mrdesign.plant.periodic import plant_from_spec
+
     d = load_design(gains)
     sensors, actuators = _names(d.spec_yaml)
     plant, E1k, E2k, used = d.plant, d.E1k, d.E2k, "the plant stored in the NPZ"
+    family = _stored_family(d.spec_yaml)
     if spec is not None:
-        from mrdesign.plant.periodic import plant_from_spec
         from mrdesign.spec import load_spec
 
         s = load_spec(spec)
         plant, sched, E1k, E2k = plant_from_spec(s)
-        mine = {"M": d.plant.M, "N_d": d.plant.N_d, "m": d.plant.m, "q": d.plant.q,
-                "disturbances m2+q2": d.plant.n_d, "evaluated outputs p": d.E1k.shape[1]}
-        theirs = {"M": plant.M, "N_d": plant.N_d, "m": plant.m, "q": plant.q,
-                  "disturbances m2+q2": plant.n_d, "evaluated outputs p": E1k.shape[1]}
-        diff = [f"{k} = {theirs[k]} (the gains have {mine[k]})" for k in mine
-                if mine[k] != theirs[k]]
-        if diff:
-            raise SpecError([f"does not match the gains in {gains}: " + "; ".join(diff)],
-                            str(spec))
+        _same_shape(d, plant, E1k, gains, spec)
         sensors, actuators = list(sched.sensor_names), list(sched.actuator_names)
         used = f"the plant and schedule of {spec}"
+        family = s if s.models else None
+    if family is None:
+        return d, _analyze_on(d, plant, E1k, E2k, sensors, actuators, rtol, settings), used
+    from mrdesign.checks.family import FamilyReport
+
+    reports = []
+    for name in family.model_names:
+        plant_m, _, E1k_m, E2k_m = plant_from_spec(family.model(name))
+        reports.append((name, _analyze_on(d, plant_m, E1k_m, E2k_m, sensors, actuators, rtol,
+                                          settings)))
+    where = "the stored spec" if spec is None else str(spec)
+    return d, FamilyReport(reports), f"the {len(reports)} models of {where}"
+
+
+def _stored_family(spec_yaml: str):
+    """The stored spec when it validates and has ``models:``, else None."""
+    from mrdesign.spec import spec_from_text
+
+    try:
+        s = spec_from_text(spec_yaml)
+    except Exception:  # noqa: BLE001 - a bad stored spec: the stored plant alone is checked
+        return None
+    return s if s.models else None
+
+
+def _same_shape(d: LoadedDesign, plant, E1k, gains, spec) -> None:
+    """SpecError unless the spec's plant has the dimensions of the design's."""
+    mine = {"M": d.plant.M, "N_d": d.plant.N_d, "m": d.plant.m, "q": d.plant.q,
+            "disturbances m2+q2": d.plant.n_d, "evaluated outputs p": d.E1k.shape[1]}
+    theirs = {"M": plant.M, "N_d": plant.N_d, "m": plant.m, "q": plant.q,
+              "disturbances m2+q2": plant.n_d, "evaluated outputs p": E1k.shape[1]}
+    diff = [f"{k} = {theirs[k]} (the gains have {mine[k]})" for k in mine
+            if mine[k] != theirs[k]]
+    if diff:
+        raise SpecError([f"does not match the gains in {gains}: " + "; ".join(diff)],
+                        str(spec))
+
+
+def _analyze_on(d: LoadedDesign, plant, E1k, E2k, sensors, actuators, rtol, settings):
+    """The design's controller checked on this plant."""
     if d.controller is not None:
-        report = analyze_controller(plant, d.controller, E1k, E2k, sensors, actuators,
-                                    rtol=rtol, settings=settings)
-    else:
-        report = analyze_design(plant, d.F, d.L, E1k, E2k, sensors, actuators, rtol=rtol,
-                                settings=settings)
-    return d, report, used
+        return analyze_controller(plant, d.controller, E1k, E2k, sensors, actuators,
+                                  rtol=rtol, settings=settings)
+    return analyze_design(plant, d.F, d.L, E1k, E2k, sensors, actuators, rtol=rtol,
+                          settings=settings)
 
 
 @single_blas_thread
@@ -244,12 +279,31 @@ def bound_file(spec_path: str | Path, direct: bool = False, out: str | Path | No
 
 @single_blas_thread
 def simulate_file(gains: str | Path, steps: int | None = None, seed: int | None = None,
-                  zero_initial: bool = False):
+                  zero_initial: bool = False, model: str | None = None):
     """Simulate the loop of a design NPZ with the spec stored in it (its ``simulation`` block
-    gives the defaults). Returns (design, spec, trace)."""
-    import numpy as np
+    gives the defaults). For a family (``models:``) the physical plant is the model named
+    ``model`` (default: the nominal one); the controller is the same. Returns (design, the
+    spec of the plant simulated, trace)."""
+    d, stored = _stored_spec(gains)
+    if model is not None and model not in stored.model_names:
+        raise SpecError([f"--model {model}: the stored spec's models are "
+                         + ", ".join(stored.model_names)], str(gains))
+    spec = stored.model(model) if stored.models and model is not None else stored
+    return d, spec, _simulate_on(d, spec, steps, seed, zero_initial)
 
-    from mrdesign.simulation import simulate
+
+@single_blas_thread
+def simulate_family(gains: str | Path, steps: int | None = None, seed: int | None = None,
+                    zero_initial: bool = False) -> dict:
+    """Every model's trace of a family design, with the same noise: {name: trace}; {} for a
+    design of one plant."""
+    d, stored = _stored_spec(gains)
+    return {name: _simulate_on(d, stored.model(name), steps, seed, zero_initial)
+            for name in (stored.model_names if stored.models else [])}
+
+
+def _stored_spec(gains):
+    """(the loaded design, its stored spec), checked to fit each other."""
     from mrdesign.spec import spec_from_text
 
     d = load_design(gains)
@@ -261,9 +315,16 @@ def simulate_file(gains: str | Path, steps: int | None = None, seed: int | None 
     if spec.N_d != d.plant.N_d:
         raise SpecError([f"the stored spec has N_d = {spec.N_d}, the gains {d.plant.N_d}"],
                         str(gains))
+    return d, spec
+
+
+def _simulate_on(d, spec, steps, seed, zero_initial: bool):
+    import numpy as np
+
+    from mrdesign.simulation import simulate
+
     zeros = (np.zeros(spec.n), np.zeros(d.plant.N_d)) if zero_initial else (None, None)
-    trace = simulate(spec, d, steps=steps, seed=seed, x0=zeros[0], xhat0=zeros[1])
-    return d, spec, trace
+    return simulate(spec, d, steps=steps, seed=seed, x0=zeros[0], xhat0=zeros[1])
 
 
 def plot_design(d: LoadedDesign, spec, trace, directory: str | Path) -> list[Path]:
@@ -299,7 +360,7 @@ def _start_bound(spec, settings: Settings = DEFAULTS):
     candidate initial gains when ``design.starts`` > 1 (none are computed otherwise)."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from mrdesign.design.bound import bound_summary, observer_starts
+    from mrdesign.design.bound import bound_summary, family_bound_summary, observer_starts
     from mrdesign.plant.periodic import plant_from_spec
 
     plant, _, E1k, E2k = plant_from_spec(spec)
@@ -308,6 +369,8 @@ def _start_bound(spec, settings: Settings = DEFAULTS):
     wanted = spec.design.starts > 1 and settings.starts.bound_start
 
     def solve():
+        if spec.models:                 # a family: the largest model's γ*, no start from it
+            return family_bound_summary(spec, settings)
         doc, r = bound_summary(plant, E1k, E2k, settings=settings)
         box["gains"] = [] if r is None or not wanted else observer_starts(plant, r, settings)
         return doc

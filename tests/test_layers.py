@@ -140,10 +140,11 @@ def _params(fn: ast.FunctionDef) -> int:
 
 
 def _is_command(fn: ast.FunctionDef, module: str) -> bool:
-    """A typer command: its parameters are the command's options."""
-    return module.startswith("mrdesign.cli") and any(
-        isinstance(d, ast.Call) and getattr(d.func, "attr", "") == "command"
-        for d in fn.decorator_list)
+    """A typer command (registered on the app): its parameters are the command's options."""
+    from mrdesign.cli import app
+
+    return any(c.callback.__module__ == module and c.callback.__name__ == fn.name
+               for c in app.registered_commands)
 
 
 def test_no_function_is_too_long_or_takes_too_many_parameters():

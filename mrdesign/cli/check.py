@@ -74,7 +74,16 @@ def _render_analyze(doc: dict) -> None:
               f"{num(st['rho_feedback'], '.4g')} / {num(st['rho_observer'], '.4g')} / "
               f"{st['rho_closed_loop']:.4g}"
               + ("  [green]stable[/]" if st["stable"] else "  [red]UNSTABLE[/]"))
-    t.add_row("γ (Theorem 5.1, certified)", num(doc["gamma"], ".6f"))
+    models = doc.get("models")
+    if models:
+        t.add_row(f"γ (certified, worst of {len(models)} models)",
+                  f"{num(doc['gamma'], '.6f')}  ({escape(doc['worst_model'])})")
+        t.add_row("models", ", ".join(
+            f"{escape(m['name'])} " + (num(m["gamma"], ".6g") if m["gamma"] is not None
+                                      else f"exact norm {num(m['lifted_hinf_norm'], '.6g')}")
+            + (" [green]verified[/]" if m["ok"] else " [red]not verified[/]") for m in models))
+    else:
+        t.add_row("γ (Theorem 5.1, certified)", num(doc["gamma"], ".6f"))
     t.add_row("γ (analysis LMI optimum)", f"{num(doc['gamma_lmi'], '.6f')}  "
                                           f"({doc['lmi_status']})")
     t.add_row("lifted H∞ norm (AB13DD)", num(doc["lifted_hinf_norm"], ".6f"))

@@ -31,6 +31,10 @@ def simulate(
                                                  "folder (needs matplotlib).")] = None,
     zero_initial: Annotated[bool, typer.Option("--zero-initial", help="Start from x(0) = "
                                                "x̂(0) = 0 (then Gsim < γ must hold).")] = False,
+    model: Annotated[Optional[str], typer.Option(
+        "--model", metavar="NAME", help="For a design of a family (models:), the model "
+                                        "that is the physical plant [default: nominal].")
+    ] = None,
     as_json: Json = False,
     quiet: Quiet = False,
 ) -> None:
@@ -42,22 +46,33 @@ def simulate(
     actuator changes only when it is updated. A controller file from `mrdesign bound` runs
     its own law from x_c = 0. --plot DIR writes gamma_history.png and errors.png (observer
     designs), states.png (estimates dashed), signals.png (inputs and readings) and
-    schedule.png.
+    schedule.png. A design for a family (models:) runs on the nominal model unless --model
+    NAME says which; the Gsim of every model is reported too, and --plot adds models.png
+    (every model's states overlaid).
     """
     gains = design_path(design, gains)
 
     def run():
-        from mrdesign.api import plot_design, simulate_file
+        from mrdesign.api import plot_design, simulate_family, simulate_file
         from mrdesign.io.results import json_safe, output_prefix, write_trace
 
         prefix = output_prefix(out_prefix, str(Path(gains).with_suffix("")) + "-trace")
         if plot is not None:
             from mrdesign.io.plots import plot_folder
             plot_folder(plot)  # fail before writing anything
-        d, spec, trace = simulate_file(gains, steps, seed, zero_initial)
+        d, spec, trace = simulate_file(gains, steps, seed, zero_initial, model)
+        family = simulate_family(gains, steps, seed, zero_initial)
         extra = {"gains": str(gains), "gamma": d.gamma, "zero_initial": zero_initial}
+        if family:
+            extra.update(model=model or "nominal",
+                         models={name: tr.gsim for name, tr in family.items()})
         _, _, doc = write_trace(trace, prefix, spec, csv, extra)
         figures = [str(f) for f in plot_design(d, spec, trace, plot)] if plot else []
+        if plot and family:
+            from mrdesign.io.plots import plot_models
+
+            figures.append(str(plot_models(family, spec.n, Path(plot) / "models.png",
+                                           spec.sample_time, spec.state_labels)))
         if as_json:
             sys.stdout.write(json.dumps(json_safe({**doc, "figures": figures}), indent=2,
                                         sort_keys=True) + "\n")
@@ -65,7 +80,11 @@ def simulate(
         if quiet:
             return
         out.print(f"Gsim = ‖z‖₂/‖d‖₂ = [bold]{doc['gsim']:.4f}[/] over {doc['steps']} steps"
-                  f"{seconds(doc['steps'], spec.sample_time)} (seed {doc['seed']}); γ = {d.gamma:.4f}")
+                  f"{seconds(doc['steps'], spec.sample_time)} (seed {doc['seed']}); γ = {d.gamma:.4f}"
+                  + (f" (model {escape(doc['model'])})" if family else ""))
+        if family:
+            out.print("every model, the same noise: " + ", ".join(
+                f"{escape(name)} Gsim {g:.4f}" for name, g in doc["models"].items()))
         for f in doc["files"].values():
             out.print(f"wrote {escape(str(f))}")
         for f in figures:

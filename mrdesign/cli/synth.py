@@ -21,7 +21,16 @@ def _render_synth(doc: dict) -> None:
     M_text = f"{d['M']} steps" if h is None else f"{d['M']}{seconds(d['M'], h)}"
     t.add_row("plant", f"n = {d['n']}, m = {d['m']}, q = {d['q']}, M = {M_text}, "
                        f"N_d = {d['N_d']} ({doc['input_model']} input model)")
-    t.add_row("γ (certified, Theorem 5.1)", num(doc["gamma"], ".6f"))
+    models = doc.get("models")
+    if models:
+        t.add_row(f"γ (certified, worst of {len(models)} models)",
+                  f"{num(doc['gamma'], '.6f')}  ({escape(doc['worst_model'])})")
+        t.add_row("models", ", ".join(
+            f"{escape(m['name'])} {num(m['gamma'], '.6g')}"
+            + (" [green]verified[/]" if m["verified"] else " [red]not verified[/]")
+            for m in models))
+    else:
+        t.add_row("γ (certified, Theorem 5.1)", num(doc["gamma"], ".6f"))
     lifted = ver["lifted_hinf_norm"]
     t.add_row("lifted H∞ norm", "—" if lifted is None else
               f"{lifted:.6f}  (relative difference {num(ver['relative_difference'], '.1e')})")
@@ -35,6 +44,10 @@ def _render_synth(doc: dict) -> None:
         elif b["gamma_bound"] is None:
             t.add_row("optimality bound γ*", "[yellow]not reliable[/]: "
                       + escape(b.get("reason", "")))
+        elif b.get("models"):
+            t.add_row("family lower bound max γ*",
+                      f"{b['gamma_bound']:.6f} ({escape(b['model'])}; price of robustness "
+                      f"γ/γ* = {b['gap']:.6f})")
         else:
             t.add_row("optimality bound γ*", f"{b['gamma_bound']:.6f}  (gap γ/γ* = "
                                              f"{b['gap']:.6f})")
@@ -56,7 +69,7 @@ def _render_synth(doc: dict) -> None:
                                  f"{num(cert['lmi_max_eigenvalue'], '.2e')}, min eig P "
                                  f"{num(cert['P_min_eigenvalue'], '.3g')} "
               + ("[green]valid[/]" if cert["valid"] else "[red]INVALID[/]"))
-    t.add_row("verified", "[green]yes[/]" if ver["verified"] else "[red]no[/]")
+    t.add_row("verified", "[green]yes[/]" if doc["ok"] else "[red]no[/]")
     kernel = doc.get("solver", {}).get("barrier_kernel")
     t.add_row("time", f"{doc['timings']['total_s']:.2f} s" + (
         "  [dim](numpy kernels: the C extension is not built, or MRDESIGN_KERNEL=numpy)[/]"

@@ -107,6 +107,11 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
     with one_blas_thread():
         hooks = Hooks(progress=progress, phase=phase, bound=bound)
         try:
+            if spec.models:
+                from mrdesign.design.family import synthesize_family
+
+                return synthesize_family(spec, iterations=iterations, backend=backend,
+                                         hooks=hooks, settings=settings)
             if spec.design.starts > 1:
                 from mrdesign.design.starts import synthesize_starts
 

@@ -117,6 +117,26 @@ def bound_summary(plant: DesignPlant, E1k, E2k, gamma: float | None = None,
     return with_gap(doc, gamma), r
 
 
+def family_bound_summary(spec, settings: Settings = DEFAULTS) -> dict:
+    """The lower bound of a family (``models:``): every model's γ* (:func:`bound_summary`);
+    no controller does better on the worst model than on any one, so the largest reliable
+    γ* bounds the family's worst γ from below. The document is that model's, with
+    ``models`` (each model's name, γ* and reliability) and ``model``, its name; the gap
+    γ_worst / max γ* is the price of robustness."""
+    from mrdesign.plant.periodic import plant_from_spec
+
+    docs = []
+    for name in spec.model_names:
+        plant, _, E1k, E2k = plant_from_spec(spec.model(name))
+        docs.append((name, bound_summary(plant, E1k, E2k, settings=settings)[0]))
+    usable = [(n, d) for n, d in docs if d.get("gamma_bound") is not None]
+    name, doc = max(usable, key=lambda nd: nd[1]["gamma_bound"]) if usable else docs[0]
+    return {**doc, "model": name,
+            "models": [{"name": n, "gamma_bound": d.get("gamma_bound"),
+                        "reliable": d.get("reliable", False), "applicable": d["applicable"]}
+                       for n, d in docs]}
+
+
 def with_gap(doc: dict, gamma: float | None) -> dict:
     """The bound document of :func:`bound_summary` with its gap γ/γ* for this γ (None when γ
     is None or the bound is not usable)."""

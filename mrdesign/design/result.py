@@ -14,6 +14,20 @@ from mrdesign.spec import Spec
 
 
 @dataclass
+class ModelCheck:
+    """One model of a family (``models:``) verified on its own with the family's gains."""
+
+    name: str
+    verification: Verification
+
+    @property
+    def gamma(self) -> float:
+        """The model's certified γ, or its exact norm when no certificate verifies."""
+        cert = self.verification.certificate
+        return cert.gamma if cert.valid else self.verification.lifted_hinf_norm
+
+
+@dataclass
 class DesignResult:
     """Everything Algorithm 1 produced, and its independent verification."""
 
@@ -52,6 +66,10 @@ class DesignResult:
     #: where the initial gains came from: "theorems" (5.2 and 5.3) or "bound" (the optimality
     #: bound's controller read as observer-based; start 1 of design.starts)
     initial: str = "theorems"
+    #: a family of plants (``models:``): every model's check, and the name of the worst one,
+    #: whose verification is ``verification``; empty for one plant
+    models: list[ModelCheck] = field(default_factory=list)
+    worst_model: str | None = None
 
     @property
     def gamma(self) -> float:
@@ -66,4 +84,4 @@ class DesignResult:
 
     @property
     def ok(self) -> bool:
-        return self.verification.ok
+        return self.verification.ok and all(m.verification.ok for m in self.models)

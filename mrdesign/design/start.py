@@ -221,7 +221,7 @@ def _stopped(trace: Trace, stop: Stopping, hooks: Hooks, i: int, previous: float
     return None
 
 
-def _iterate(run: Run, trace: Trace, stop: Stopping, hooks: Hooks, settings: Settings):
+def iterate(run: Run, trace: Trace, stop: Stopping, hooks: Hooks, settings: Settings):
     """Steps (a) and (b) of Algorithm 1 from the last iterate of ``trace`` until
     ``stop.i_max``, convergence or trouble; appends to ``trace``. Returns (status, reason)."""
     status, reason = "completed", f"ran all {stop.i_max} iterations"
@@ -249,7 +249,7 @@ def _iterate(run: Run, trace: Trace, stop: Stopping, hooks: Hooks, settings: Set
     return status, reason
 
 
-def _stopping(spec, iterations, start: int, settings: Settings) -> Stopping:
+def stopping(spec, iterations, start: int, settings: Settings) -> Stopping:
     """The stopping rules of this start: the starts after the first run beside it and cost
     the design their wall time, so they stop when γ no longer falls by
     ``settings.starts.start_rtol``, within i_max (also with auto)."""
@@ -331,7 +331,7 @@ def run_start(spec, *, iterations=None, backend: str | None = None, start: int =
     from the bound, a list of (F, L) in the spec's plant coordinates; :data:`OWN` solves the
     bound's SDP here. ``pool``: worker processes for Problem 1's blocks (``n_workers``)."""
     t0 = time.perf_counter()
-    stop = _stopping(spec, iterations, start, settings)
+    stop = stopping(spec, iterations, start, settings)
     be = backend or backend_for_solver(spec.design.solver)
     plant, schedule, E1k, E2k = plant_from_spec(spec)
     check_well_posed(spec, plant, settings)
@@ -353,7 +353,7 @@ def run_start(spec, *, iterations=None, backend: str | None = None, start: int =
     if hooks.progress:
         hooks.progress(0, stop.i_max, gamma)
     try:
-        status, reason = _iterate(run, trace, stop, hooks, settings)
+        status, reason = iterate(run, trace, stop, hooks, settings)
     except KeyboardInterrupt:
         # Ctrl-C between or inside iterations: every completed iterate is kept, and the best
         # one is verified below like any other result

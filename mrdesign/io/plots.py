@@ -147,6 +147,26 @@ def plot_errors(trace, n: int, path: Path, sample_time: float | None = None,
     return _save(fig, path)
 
 
+def plot_models(traces: dict, n: int, path: Path, sample_time: float | None = None,
+                labels=None) -> Path:
+    """The plant states of every model of a family under the one controller (the same
+    noise), overlaid: one panel per state, one line per model."""
+    plt = require_matplotlib()
+    names = _state_labels(labels, n)
+    fig, axes = plt.subplots(n, 1, figsize=(7, 1.9 * n + 0.6), sharex=True, squeeze=False)
+    for j, (model, trace) in enumerate(traces.items()):
+        t, xlabel = _time_axis(trace, sample_time)
+        for i, ax in enumerate(axes[:, 0]):
+            ax.plot(t, trace.x[:, i], color=f"C{j}", lw=1.1, label=model)
+    for i, ax in enumerate(axes[:, 0]):
+        ax.set_ylabel(names[i])
+        ax.grid(True, alpha=0.3)
+    axes[0, 0].legend(loc="upper right", fontsize=8)
+    axes[-1, 0].set_xlabel(xlabel)
+    axes[0, 0].set_title("Plant states of every model under the one controller")
+    return _save(fig, path)
+
+
 def plot_signals(trace, sensor_names, actuator_names, path: Path,
                  sample_time: float | None = None) -> Path:
     """The actuator inputs u (as the plant receives them) and the sensor readings y (dots at

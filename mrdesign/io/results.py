@@ -65,6 +65,16 @@ def json_safe(obj):
     return obj
 
 
+def model_dict(name: str, ver) -> dict:
+    """One model of a family in the result JSON: its γ (certified, else the exact norm), the
+    exact norm, verification, stability and certificate."""
+    cert = ver.certificate
+    return {"name": name,
+            "gamma": _finite_or_none(cert.gamma if cert.valid else ver.lifted_hinf_norm),
+            "lifted_hinf_norm": _finite_or_none(ver.lifted_hinf_norm), "verified": ver.ok,
+            "stability": ver.stability.to_dict(), "certificate": cert.to_dict()}
+
+
 def result_dict(result: DesignResult, files: dict[str, str] | None = None) -> dict:
     """The JSON document of a design (plain data; sorted keys when written)."""
     spec, pl, ver = result.spec, result.plant, result.verification
@@ -111,6 +121,8 @@ def result_dict(result: DesignResult, files: dict[str, str] | None = None) -> di
                    "barrier_kernel": result.barrier_kernel,
                    "retries": result.retries},
         "timings": {k: round(v, 6) for k, v in result.timings.items()},
+        "models": [model_dict(m.name, m.verification) for m in result.models] or None,
+        "worst_model": result.worst_model,
         "files": files or {},
     }
 

@@ -65,6 +65,8 @@ def _tri_inv(L: np.ndarray) -> np.ndarray:
     """L⁻¹ of stacked lower-triangular L by LAPACK's dtrtri, one call per matrix: for these
     16x16 factors a third of the time of np.linalg.inv's batched LU (its strict upper
     triangle stays the zeros of L)."""
+    if L.ndim > 3:                  # several factors per problem (_Stacked)
+        return _tri_inv(L.reshape(-1, *L.shape[-2:])).reshape(L.shape)
     try:
         trtri = flapack().dtrtri
     except Exception:               # noqa: BLE001 - another scipy: the batched LU
@@ -88,8 +90,14 @@ def _pd(S: np.ndarray):
 
 def _line_eigs(Li: np.ndarray, dS: np.ndarray) -> np.ndarray:
     """Eigenvalues of L⁻¹ dS L⁻ᵀ (batched; Li = L⁻¹, S = LL'): S + α dS ≻ 0 ⇔ 1 + α λ > 0
-    for all of them."""
-    return np.linalg.eigvalsh(Li @ dS @ np.swapaxes(Li, -1, -2))
+    for all of them; one row per problem (all its slacks' eigenvalues)."""
+    lam = np.linalg.eigvalsh(Li @ dS @ np.swapaxes(Li, -1, -2))
+    return lam.reshape(lam.shape[0], -1)
+
+
+def _along(alpha: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """α_b X_b for each problem b (X with one or several slacks per problem)."""
+    return alpha.reshape((-1,) + (1,) * (X.ndim - 1)) * X
 
 
 def _step_length(lam: np.ndarray, slope: np.ndarray, alpha0: np.ndarray,
@@ -192,7 +200,7 @@ def _newton(prob, x: np.ndarray, settings: Settings = DEFAULTS):
         # rounding can break that, so halve the step of any block whose slack is not
         x_new = x + alpha[:, None] * dx
         for _ in range(settings.barrier.halvings):
-            S_new = S + alpha[:, None, None] * dS
+            S_new = S + _along(alpha, dS)
             ok, L = _pd(S_new)
             if L is not None:
                 break
@@ -212,6 +220,28 @@ def _newton(prob, x: np.ndarray, settings: Settings = DEFAULTS):
 
 # --------------------------------------------------------------------------------------------
 # Problem 1: a batch of blocks, each min γ² s.t. S0 + γ² Jγ - Σ θ_i (a_i b_i' + b_i a_i') ≻ 0
+
+
+def _grad_hess(U, a, b, gs: slice):
+    """Gradient and Hessian of -log det S in (γ², θ) from U = S⁻¹, for the slack
+    S0 + γ² Jγ - Σ θ_i (a_i b_i' + b_i a_i') (Jγ the identity on rows ``gs``)."""
+    nb, n, s = a.shape
+    Ua = a @ U                           # rows: (U a_i)'
+    Ub = b @ U
+    aUa = Ua @ np.swapaxes(a, 1, 2)
+    bUb = Ub @ np.swapaxes(b, 1, 2)
+    aUb = Ua @ np.swapaxes(b, 1, 2)       # [i, j] = a_i' U b_j
+    H = np.empty((nb, n + 1, n + 1))
+    H[:, 1:, 1:] = 2.0 * (aUa * bUb + aUb * np.swapaxes(aUb, 1, 2))
+    Ugg = U[:, gs, gs]
+    H[:, 0, 0] = np.einsum("bij,bij->b", Ugg, Ugg)
+    hg = -2.0 * np.einsum("bip,bip->bi", Ub[:, :, gs], Ua[:, :, gs])
+    H[:, 0, 1:] = hg
+    H[:, 1:, 0] = hg
+    g = np.empty((nb, n + 1))
+    g[:, 0] = -np.einsum("bii->b", Ugg)
+    g[:, 1:] = 2.0 * np.einsum("bii->bi", aUb)
+    return g, H
 
 
 class _Problem1:
@@ -256,25 +286,11 @@ class _Problem1:
 
     def grad_hess(self, Li):
         """Gradient and Hessian of -log det S from Li = L⁻¹ (S = LL')."""
-        nb, n, s = self.a.shape
-        U = np.swapaxes(Li, 1, 2) @ Li
-        Ua = self.a @ U                      # rows: (U a_i)'
-        Ub = self.b @ U
-        aUa = Ua @ np.swapaxes(self.a, 1, 2)
-        bUb = Ub @ np.swapaxes(self.b, 1, 2)
-        aUb = Ua @ np.swapaxes(self.b, 1, 2)   # [i, j] = a_i' U b_j
-        H = np.empty((nb, n + 1, n + 1))
-        H[:, 1:, 1:] = 2.0 * (aUa * bUb + aUb * np.swapaxes(aUb, 1, 2))
-        gs = self.gsl
-        Ugg = U[:, gs, gs]
-        H[:, 0, 0] = np.einsum("bij,bij->b", Ugg, Ugg)
-        hg = -2.0 * np.einsum("bip,bip->bi", Ub[:, :, gs], Ua[:, :, gs])
-        H[:, 0, 1:] = hg
-        H[:, 1:, 0] = hg
-        g = np.empty((nb, n + 1))
-        g[:, 0] = -np.einsum("bii->b", Ugg)
-        g[:, 1:] = 2.0 * np.einsum("bii->bi", aUb)
-        # fixed variables: unit diagonal, no coupling, no gradient
+        g, H = _grad_hess(np.swapaxes(Li, 1, 2) @ Li, self.a, self.b, self.gsl)
+        return self._masked(g, H)
+
+    def _masked(self, g, H):
+        """Fixed variables: unit diagonal, no coupling, no gradient."""
         H *= self.hkeep
         H += self.hunit
         g *= self.gkeep
@@ -324,5 +340,75 @@ def problem1_blocks(S0: np.ndarray, a: np.ndarray, b: np.ndarray, gsl: slice,
     x[:, 0] = g2min + 0.1 * np.maximum(np.abs(g2min), gamma2_scale) + 1e-12
     t0 = time.perf_counter()
     x, steps, done = _run(prob, x, settings)
+    return Solution(OPTIMAL if done.all() else OPTIMAL_INACCURATE, x, iterations=steps,
+                    time=time.perf_counter() - t0, info={"finished": done})
+
+
+# --------------------------------------------------------------------------------------------
+# several LMIs sharing the variables: a batch of problems, each min γ² s.t. R slacks
+# S0_r + γ² Jγ - Σ θ_i (a_ri b_ri' + b_ri a_ri') ≻ 0, r = 1 .. R
+
+
+class _Stacked(_Problem1):
+    """The R slacks of each problem kept apart, (nb, R, s, s): its barrier is the sum of
+    theirs, so the gradient and Hessian are the sums of each slack's rank-two forms, and the
+    factorisations and line-search eigenvalues are per slack."""
+
+    def __init__(self, S0, a, b, gsl: slice, active: np.ndarray):
+        nb, R, n, s = a.shape
+        super().__init__(S0[:, 0], a[:, 0], b[:, 0], gsl, active)
+        self.S0, self.ra, self.rb, self.R = S0, a, b, R
+        self.m = np.full(nb, float(R * s))
+
+    def subset(self, keep: np.ndarray) -> "_Stacked":
+        sub = super().subset(keep)
+        sub.__class__ = _Stacked
+        sub.ra, sub.rb, sub.R = self.ra[keep], self.rb[keep], self.R
+        return sub
+
+    def _lin(self, x):
+        T = np.swapaxes(x[:, None, 1:, None] * self.ra, 2, 3) @ self.rb
+        return x[:, :1, None, None] * self.Jg - (T + np.swapaxes(T, 2, 3))
+
+    def grad_hess(self, Li):
+        U = np.swapaxes(Li, 2, 3) @ Li
+        g = H = 0.0
+        for r in range(self.R):
+            gr, Hr = _grad_hess(U[:, r], self.ra[:, r], self.rb[:, r], self.gsl)
+            g, H = g + gr, H + Hr
+        return self._masked(g, H)
+
+
+def stacked_blocks(S0: np.ndarray, a: np.ndarray, b: np.ndarray, gsl: slice,
+                   theta0: np.ndarray, active: np.ndarray, gamma2_scale: float,
+                   settings: Settings = DEFAULTS):
+    """:func:`problem1_blocks` for problems of R LMIs each that share γ² and θ: S0 (nb, R, s,
+    s), a and b (nb, R, n, s); the start θ0 must keep each slack outside rows ``gsl`` positive
+    definite. Run in numpy (the compiled kernel takes one LMI per problem). The same
+    :class:`Solution`."""
+    nb, R, n, s = a.shape
+    eff = active & ((np.abs(a).max(axis=(1, 3)) > 0) & (np.abs(b).max(axis=(1, 3)) > 0))
+    prob = _Stacked(S0, a, b, gsl, eff)
+    x = np.zeros((nb, n + 1))
+    x[:, 1:] = np.where(active, theta0, 0.0)
+    keep = np.ones(s, dtype=bool)
+    keep[gsl] = False
+    g2min = np.full(nb, -np.inf)
+    for r in range(R):
+        one = _Problem1(S0[:, r], a[:, r], b[:, r], gsl, eff)
+        S = one.slack(x)                      # at γ² = 0
+        LR = _chol(S[:, keep][:, :, keep])
+        if LR is None:
+            raise SolverError(WHAT, INFEASIBLE_START, "the old gains are not strictly feasible")
+        X = np.linalg.solve(LR, S[:, keep][:, :, gsl])
+        g2min = np.maximum(g2min, np.linalg.eigvalsh(np.swapaxes(X, 1, 2) @ X
+                                                     - S[:, gsl, gsl])[:, -1])
+    x[:, 0] = g2min + 0.1 * np.maximum(np.abs(g2min), gamma2_scale) + 1e-12
+    t0 = time.perf_counter()
+    with np.errstate(over="raise", invalid="raise", divide="raise"):
+        try:
+            x, steps, done = _newton(prob, x, settings)
+        except (np.linalg.LinAlgError, FloatingPointError) as exc:
+            raise _trouble(f"numerical trouble: {exc}") from None
     return Solution(OPTIMAL if done.all() else OPTIMAL_INACCURATE, x, iterations=steps,
                     time=time.perf_counter() - t0, info={"finished": done})
