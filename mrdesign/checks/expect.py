@@ -4,18 +4,24 @@ from __future__ import annotations
 
 
 def check_expectations(expect: dict, doc: dict) -> tuple[list[str], list[str]]:
-    """(failures, notes): one line per expectation not met, and per one that cannot be checked."""
+    """(failures, notes): one line per expectation not met, and per one that cannot be checked.
+    For a family of plants γ is the worst model's and ``stable`` holds for every model."""
     failures: list[str] = []
     notes: list[str] = []
     gamma = doc.get("gamma")
     if "gamma_max" in expect and not (gamma is not None and gamma <= expect["gamma_max"]):
         failures.append(f"expect.gamma_max: γ = {gamma:.6g} exceeds {expect['gamma_max']:g}")
     if "stable" in expect:
-        stable = bool(doc["stability"]["stable"])
-        if stable != expect["stable"]:
-            failures.append(f"expect.stable: closed loop is {'stable' if stable else 'unstable'}"
-                            f" (ρ = {doc['stability']['rho_closed_loop']:.4g}), expected "
-                            f"{'stable' if expect['stable'] else 'unstable'}")
+        # a family (models): every model's loop; γ above is already the worst model's
+        loops = [(m["name"], m["stability"]) for m in doc.get("models") or []] or [
+            (None, doc["stability"])]
+        for name, st in loops:
+            stable = bool(st["stable"])
+            if stable != expect["stable"]:
+                failures.append(f"expect.stable: closed loop{'' if name is None else ' of model ' + name}"
+                                f" is {'stable' if stable else 'unstable'}"
+                                f" (ρ = {st['rho_closed_loop']:.4g}), expected "
+                                f"{'stable' if expect['stable'] else 'unstable'}")
     if "lifted_rtol" in expect:
         rel = doc["verification"].get("relative_difference")
         if rel is None or rel > expect["lifted_rtol"]:

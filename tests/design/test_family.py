@@ -143,3 +143,18 @@ def test_simulate_runs_the_one_controller_on_the_model_asked_for(tmp_path, spec,
     r = CliRunner().invoke(app, ["simulate", str(tmp_path / "f.npz"), "--model", "rigid"],
                            env=ENV)
     assert r.exit_code == 2 and "nominal, soft, stiff" in r.output
+
+
+def test_expectations_hold_for_the_worst_model(family):
+    from mrdesign.checks.expect import check_expectations
+    from mrdesign.io.results import result_dict
+
+    doc = result_dict(family)
+    best = min(m["gamma"] for m in doc["models"])
+    failures, _ = check_expectations({"gamma_max": best, "stable": True}, doc)
+    assert len(failures) == 1 and failures[0].startswith("expect.gamma_max")
+    doc["models"][1]["stability"] = {**doc["models"][1]["stability"], "stable": False}
+    failures, _ = check_expectations({"stable": True}, doc)
+    assert failures == [f"expect.stable: closed loop of model {doc['models'][1]['name']} is "
+                        f"unstable (ρ = {doc['models'][1]['stability']['rho_closed_loop']:.4g}), "
+                        "expected stable"]
