@@ -64,6 +64,11 @@ def _render_synth(doc: dict) -> None:
               f"{stab['rho_feedback']:.4g} / {stab['rho_observer']:.4g} / "
               f"{stab['rho_closed_loop']:.4g}  "
               + ("[green]stable[/]" if stab["stable"] else "[red]UNSTABLE[/]"))
+    req = doc.get("max_rho")
+    if req is not None:
+        t.add_row("design.max_rho", f"ρ(Φ) = {req['rho']:.4g} "
+                  + (f"< {req['required']:g} [green]met[/]" if req["met"] else
+                     f">= {req['required']:g} [red]NOT MET[/]"))
     cert = ver["certificate"]
     t.add_row("LMI certificate", f"at γ_c = {num(cert['gamma'], '.6f')}: max eigenvalue "
                                  f"{num(cert['lmi_max_eigenvalue'], '.2e')}, min eig P "

@@ -107,7 +107,7 @@ def synthesize(spec: Spec, progress: Progress | None = None, iterations: int | N
     with one_blas_thread():
         hooks = Hooks(progress=progress, phase=phase, bound=bound)
         try:
-            if spec.models:
+            if spec.models or spec.design.max_rho is not None:
                 from mrdesign.design.family import synthesize_family
 
                 return synthesize_family(spec, iterations=iterations, backend=backend,

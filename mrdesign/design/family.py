@@ -9,6 +9,11 @@ non-increasing as for one plant. The initial gains are Theorems 5.2 and 5.3 of t
 plant (start j > 0 of ``design.starts``: in other state weights, as for one plant); they must
 stabilise every model. Every model is verified on its own (stability, exact norm, certificate);
 the design verifies when all do.
+
+``design.max_rho`` (a decay-rate requirement ρ(Φ) < r, for one plant too: a family of one) is
+kept by every step: each model's decay-rate LMI (:mod:`mrdesign.lmi.decay`) with its Q for the
+current gains joins Problem 1, the line search stops where a loop would miss it, and the
+initial gains are the theorems' for the plant scaled by r^(-1/M) per step.
 """
 
 from __future__ import annotations
@@ -26,11 +31,13 @@ from mrdesign.design.run import Run
 from mrdesign.design.start import NO_HOOKS, Hooks, Trace, iterate, start_weights, stopping
 from mrdesign.errors import SolverError, SpecError
 from mrdesign.linalg.blas import shared_threads
+from mrdesign.lmi.decay import DecayLMI
 from mrdesign.lmi.problem1 import Problem1
 from mrdesign.methods.family import family_barrier, family_problem1
 from mrdesign.methods.initial import initial_feedback, initial_observer
 from mrdesign.plant.periodic import plant_from_spec
-from mrdesign.plant.scaling import plant_scaling, scale_plant, unscale_gains, unscale_lyapunov
+from mrdesign.plant.scaling import (decay_factor, decay_scaled, plant_scaling, scale_plant,
+    unscale_gains, unscale_lyapunov)
 from mrdesign.plant.wellposed import check_well_posed
 from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.solvers import ckernel
@@ -44,8 +51,10 @@ class FamilyRun:
     :func:`mrdesign.design.start.iterate` asks of a run; its P is the tuple of the models'."""
 
     def __init__(self, runs: list[Run], names: list[str], fast: bool = True,
-                 settings: Settings = DEFAULTS):
+                 rho0: float = 1.0, settings: Settings = DEFAULTS):
         self.runs, self.names, self.settings = runs, names, settings
+        #: ``design.max_rho``: each model's decay-rate LMI, kept by every step (else none)
+        self.decay = [DecayLMI(r.plant, rho0) for r in runs] if rho0 != 1.0 else []
         #: design.fast: Problem 1 by the barrier method first, then Clarabel
         self.fast = fast
         self.be = runs[0].be
@@ -93,6 +102,9 @@ class FamilyRun:
         refs = self.norms(F, L)
         probs = [Problem1(r.plant, r.E1k, r.E2k, Pj, g, F, L)
                  for r, Pj, g in zip(self.runs, P, refs)]
+        decay = [(lmi, lmi.certificate(r.loop(F, L).Acl)) for lmi, r in zip(self.decay, self.runs)]
+        if any(Q is None for _, Q in decay):
+            return None                 # the current gains miss the requirement: no step
         what = f"Problem 1, iteration {i}"
         ladder = [None] * self.fast + list(s.clarabel.problem1_options["clarabel"])
         for attempt, opts in enumerate(ladder):
@@ -100,15 +112,15 @@ class FamilyRun:
                       "backend": "clarabel (family)" if opts is not None else "barrier",
                       "gamma_previous": gamma}
             try:
-                Fn, Ln, _, info = (family_barrier(probs, what, s) if opts is None else
-                                   family_problem1(probs, what, opts, settings=s))
+                Fn, Ln, _, info = (family_barrier(probs, what, s, decay) if opts is None else
+                                   family_problem1(probs, what, opts, settings=s, decay=decay))
             except SolverError as exc:
                 self.counts["problem1"][exc.status] += 1
                 self.retries.append({**record, "problem1_status": exc.status,
                                      "outcome": "failed"})
                 continue
             self.counts["problem1"][info.status] += 1
-            gn = self.norm(Fn, Ln)
+            gn = self.norm(Fn, Ln) if self.decay_met(Fn, Ln) else float("inf")
             record.update(problem1_status=info.status,
                           gamma_proposed=gn if np.isfinite(gn) else None)
             if gn <= gamma * (1 + s.algorithm.accept_rtol):
@@ -132,6 +144,8 @@ class FamilyRun:
         for _ in range(self.settings.algorithm.family_extrapolation_steps):
             t *= 2.0
             Ft, Lt = F + t * (Fn - F), L + t * (Ln - L)
+            if not self.decay_met(Ft, Lt):
+                break
             gt = self.norm(Ft, Lt)
             if not gt < best[2]:
                 break
@@ -139,6 +153,10 @@ class FamilyRun:
         if self.settings.algorithm.family_extrapolation_steps:
             self.methods["line search"]["extended" if best[2] < gn else "proposal"] += 1
         return best
+
+    def decay_met(self, F, L) -> bool:
+        """Whether every model's loop meets ``design.max_rho`` (True without one)."""
+        return all(lmi.met(r.loop(F, L).Acl) for lmi, r in zip(self.decay, self.runs))
 
     def statuses(self) -> dict[str, dict[str, int]]:
         """Every solve's status, the models' runs and the family's Problem 1 together."""
@@ -174,17 +192,31 @@ def _initial(fam: FamilyRun, start: int, settings: Settings):
     """Theorems 5.2 and 5.3 on the nominal plant (in start ``start``'s weights): (F, L, γ_L,
     γ_F), with every model's loop stable, else SolverError naming the first that is not."""
     nominal = fam.runs[0]
+    rho0 = fam.decay[0].rho0 if fam.decay else 1.0
     w = start_weights(nominal.plant.N_d, start, settings)
-    plant_w, E1k_w = scale_plant(nominal.plant, nominal.E1k, w)
-    L, gamma_L, info = initial_observer(plant_w, fam.be, settings)
-    nominal.note("initial", info)
-    F, gamma_F, info = initial_feedback(plant_w, E1k_w, nominal.E2k, fam.be, settings)
-    nominal.note("initial", info)
-    F, L = unscale_gains(F, L, w)
-    for name, g in zip(fam.names, fam.norms(F, L)):
+    plant_w, E1k_w = scale_plant(decay_scaled(nominal.plant, rho0), nominal.E1k, w)
+    try:
+        L, gamma_L, info = initial_observer(plant_w, fam.be, settings)
+        nominal.note("initial", info)
+        F, gamma_F, info = initial_feedback(plant_w, E1k_w, nominal.E2k, fam.be, settings)
+        nominal.note("initial", info)
+    except SolverError as exc:
+        if rho0 == 1.0:
+            raise
+        raise SolverError(exc.what, exc.status, exc.detail,
+                          f"with design.max_rho = {fam.decay[0].r:g} the plant's modes must be "
+                          f"observable and controllable faster than that through the schedule: "
+                          f"the requirement may be out of reach") from None
+    F, L = unscale_gains(F, rho0 * L, w)
+    what = "initial gains (Theorems 5.2, 5.3 of the nominal plant)"
+    for name, g, lmi, run in zip(fam.names, fam.norms(F, L), fam.decay or [None] * len(fam.runs),
+                                 fam.runs):
         if not np.isfinite(g):
-            raise SolverError("initial gains (Theorems 5.2, 5.3 of the nominal plant)",
-                              "unstable", f"they do not stabilise model {name}")
+            raise SolverError(what, "unstable", f"they do not stabilise model {name}")
+        if lmi is not None and not lmi.met(run.loop(F, L).Acl):
+            raise SolverError(what, "infeasible", f"their loop on model {name} has ρ(Φ) ≥ "
+                              f"design.max_rho = {lmi.r:g}: the requirement may be out of "
+                              f"reach for this schedule")
     return F, L, gamma_L, gamma_F
 
 
@@ -216,11 +248,12 @@ def run_family(spec, *, iterations=None, backend: str | None = None, start: int 
     if threads > 1:
         settings = shared_threads(settings, threads)
     d = plant_scaling(members[0][1], members[0][2])          # the nominal's balancing, for all
+    rho0 = decay_factor(spec.design.max_rho, members[0][1].M)
     runs = []
     for _, plant, E1k, E2k in members:
         plant_b, E1k_b = scale_plant(plant, E1k, d)
         runs.append(Run(plant_b, E1k_b, E2k, be, "periodic", spec.design.fast, settings))
-    fam = FamilyRun(runs, [m[0] for m in members], spec.design.fast, settings)
+    fam = FamilyRun(runs, [m[0] for m in members], spec.design.fast, rho0, settings)
     with ThreadPoolExecutor(threads, thread_name_prefix="mrdesign-model") as pool:
         if threads > 1:
             fam.pool, fam.threads = pool, threads
@@ -265,7 +298,8 @@ def _run(spec, fam: FamilyRun, members, schedule, d, stop, start: int, hooks: Ho
                  "verification_s": t_end - t_iter, "total_s": t_end - t0,
                  "workers": fam.threads},
         barrier_kernel=ckernel.name(), iterations_requested="auto" if stop.auto else stop.i_max,
-        models=checks, worst_model=checks[worst].name)
+        models=checks if len(checks) > 1 else [],
+        worst_model=checks[worst].name if len(checks) > 1 else None)
 
 
 def synthesize_family(spec, *, iterations=None, backend: str | None = None,

@@ -83,5 +83,19 @@ class DesignResult:
         return len(self.gamma_history) - 1
 
     @property
+    def rho(self) -> float:
+        """The largest spectral radius of the closed loop's monodromy matrix (over the models
+        of a family)."""
+        checks = [m.verification for m in self.models] or [self.verification]
+        return max(v.stability.rho_closed_loop for v in checks)
+
+    @property
+    def rho_met(self) -> bool | None:
+        """Whether ρ(Φ) is below ``design.max_rho`` (every model's); None without one."""
+        r = self.spec.design.max_rho
+        return None if r is None else bool(self.rho < r)
+
+    @property
     def ok(self) -> bool:
-        return self.verification.ok and all(m.verification.ok for m in self.models)
+        return (self.verification.ok and all(m.verification.ok for m in self.models)
+                and self.rho_met is not False)

@@ -122,6 +122,8 @@ def result_dict(result: DesignResult, files: dict[str, str] | None = None) -> di
                    "retries": result.retries},
         "timings": {k: round(v, 6) for k, v in result.timings.items()},
         "models": [model_dict(m.name, m.verification) for m in result.models] or None,
+        "max_rho": None if result.rho_met is None else {
+            "required": spec.design.max_rho, "rho": result.rho, "met": result.rho_met},
         "worst_model": result.worst_model,
         "files": files or {},
     }

@@ -139,3 +139,19 @@ def scale_loop(Acl, Bcl, Ccl, d: np.ndarray):
     """The loop in coordinates ξ = D ξ_b."""
     di = 1.0 / d
     return di[:, None] * Acl * d[None, :], di[:, None] * Bcl, Ccl * d[None, :]
+
+
+def decay_factor(max_rho: float | None, M: int) -> float:
+    """ρ0 = r^(1/M) for a requirement ρ(Φ) < r over a period of M steps; 1 without one."""
+    return 1.0 if max_rho is None else float(max_rho) ** (1.0 / M)
+
+
+def decay_scaled(plant: DesignPlant, rho0: float) -> DesignPlant:
+    """The plant with its dynamics and inputs divided by ρ0 each step (A_k, B_k, B2_k over ρ0):
+    gains (F, L/ρ0) that stabilise it give the true plant a loop with ρ(Φ) < ρ0^M (its
+    monodromy matrix is the true one's over ρ0^M). The initial gains under
+    ``design.max_rho`` are Theorems 5.2 and 5.3 of this plant."""
+    if rho0 == 1.0:
+        return plant
+    return dataclasses.replace(plant, Ak=plant.Ak / rho0, Bk=plant.Bk / rho0,
+                               B2k=plant.B2k / rho0)

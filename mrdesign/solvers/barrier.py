@@ -352,18 +352,22 @@ def problem1_blocks(S0: np.ndarray, a: np.ndarray, b: np.ndarray, gsl: slice,
 class _Stacked(_Problem1):
     """The R slacks of each problem kept apart, (nb, R, s, s): its barrier is the sum of
     theirs, so the gradient and Hessian are the sums of each slack's rank-two forms, and the
-    factorisations and line-search eigenvalues are per slack."""
+    factorisations and line-search eigenvalues are per slack. ``with_gamma`` (R,) marks the
+    slacks γ² enters (on rows ``gsl``); the others depend on θ alone."""
 
-    def __init__(self, S0, a, b, gsl: slice, active: np.ndarray):
+    def __init__(self, S0, a, b, gsl: slice, active: np.ndarray, with_gamma: np.ndarray):
         nb, R, n, s = a.shape
         super().__init__(S0[:, 0], a[:, 0], b[:, 0], gsl, active)
         self.S0, self.ra, self.rb, self.R = S0, a, b, R
+        self.with_gamma = with_gamma
         self.m = np.full(nb, float(R * s))
+        self.Jg = with_gamma[:, None, None] * self.Jg          # (R, s, s)
 
     def subset(self, keep: np.ndarray) -> "_Stacked":
         sub = super().subset(keep)
         sub.__class__ = _Stacked
-        sub.ra, sub.rb, sub.R = self.ra[keep], self.rb[keep], self.R
+        sub.ra, sub.rb, sub.R, sub.with_gamma = self.ra[keep], self.rb[keep], self.R, \
+            self.with_gamma
         return sub
 
     def _lin(self, x):
@@ -375,20 +379,26 @@ class _Stacked(_Problem1):
         g = H = 0.0
         for r in range(self.R):
             gr, Hr = _grad_hess(U[:, r], self.ra[:, r], self.rb[:, r], self.gsl)
+            if not self.with_gamma[r]:
+                gr[:, 0] = 0.0
+                Hr[:, 0, :] = 0.0
+                Hr[:, :, 0] = 0.0
             g, H = g + gr, H + Hr
         return self._masked(g, H)
 
 
 def stacked_blocks(S0: np.ndarray, a: np.ndarray, b: np.ndarray, gsl: slice,
                    theta0: np.ndarray, active: np.ndarray, gamma2_scale: float,
-                   settings: Settings = DEFAULTS):
+                   settings: Settings = DEFAULTS, with_gamma: np.ndarray | None = None):
     """:func:`problem1_blocks` for problems of R LMIs each that share γ² and θ: S0 (nb, R, s,
-    s), a and b (nb, R, n, s); the start θ0 must keep each slack outside rows ``gsl`` positive
-    definite. Run in numpy (the compiled kernel takes one LMI per problem). The same
-    :class:`Solution`."""
+    s), a and b (nb, R, n, s); γ² enters the slacks ``with_gamma`` (R,) (default: all) on
+    rows ``gsl``. The start θ0 must keep each slack with γ² positive definite outside rows
+    ``gsl``, and each without γ² positive definite. Run in numpy (the compiled kernel takes
+    one LMI per problem). The same :class:`Solution`."""
     nb, R, n, s = a.shape
+    with_gamma = np.ones(R, dtype=bool) if with_gamma is None else np.asarray(with_gamma, bool)
     eff = active & ((np.abs(a).max(axis=(1, 3)) > 0) & (np.abs(b).max(axis=(1, 3)) > 0))
-    prob = _Stacked(S0, a, b, gsl, eff)
+    prob = _Stacked(S0, a, b, gsl, eff, with_gamma)
     x = np.zeros((nb, n + 1))
     x[:, 1:] = np.where(active, theta0, 0.0)
     keep = np.ones(s, dtype=bool)
@@ -397,6 +407,11 @@ def stacked_blocks(S0: np.ndarray, a: np.ndarray, b: np.ndarray, gsl: slice,
     for r in range(R):
         one = _Problem1(S0[:, r], a[:, r], b[:, r], gsl, eff)
         S = one.slack(x)                      # at γ² = 0
+        if not with_gamma[r]:
+            if _chol(S) is None:
+                raise SolverError(WHAT, INFEASIBLE_START, "the old gains are not strictly "
+                                                          "feasible")
+            continue
         LR = _chol(S[:, keep][:, :, keep])
         if LR is None:
             raise SolverError(WHAT, INFEASIBLE_START, "the old gains are not strictly feasible")

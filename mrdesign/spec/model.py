@@ -46,6 +46,7 @@ class DesignOptions:
     solver: str = "CLARABEL"
     fast: bool = True
     max_period: int = DEFAULT_MAX_PERIOD
+    max_rho: float | None = None    # a bound on ρ(Φ) of the closed loop (every model's)
     cyclic_limit: int = DEFAULT_CYCLIC_LIMIT
 
 
@@ -270,6 +271,10 @@ DESIGN_OPTIONS = {
                    "without its implied P_k > 0 cones; false: Clarabel on the full LMIs, step "
                    "for step the reference formulation."),
     "max_period": Option("integer", "Largest schedule period M accepted.", minimum=1),
+    "max_rho": Option("number", "A decay-rate requirement r: the closed loop's spectral "
+                      "radius over one period ρ(Φ) below r (for a family, every model's), "
+                      "kept by every step of Algorithm 1 beside the γ it minimises (default: "
+                      "none).", exclusive_minimum=0, maximum=1),
     "cyclic_limit": Option("integer", "Largest 2·N_d·M accepted with formulation: cyclic.",
                            minimum=1),
 }

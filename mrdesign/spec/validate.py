@@ -149,6 +149,8 @@ def integer_words(minimum) -> str:
 def number_words(o: Option) -> str:
     if o.minimum is not None and o.exclusive_maximum is not None:
         return f"a number in [{o.minimum:g}, {o.exclusive_maximum:g})"
+    if o.exclusive_minimum is not None and o.maximum is not None:
+        return f"a number in ({o.exclusive_minimum:g}, {o.maximum:g}]"
     if o.exclusive_minimum == 0:
         return "a positive number"
     if o.minimum is not None:
