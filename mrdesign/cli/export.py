@@ -16,12 +16,15 @@ from mrdesign.cli.common import (Design, Gains, Json, Quiet, click_errors, desig
 def export(
     design: Design = None,
     to: Annotated[str, typer.Option("--to", "-t", help="mat (MATLAB), control "
-                                    "(python-control state-space matrices) or json "
-                                    "[required].", show_default=False,
-                                    autocompletion=lambda: ["mat", "control", "json"])] = "",
+                                    "(python-control state-space matrices), json, c (C99 "
+                                    "NAME.h and NAME.c) or python (NAME.py) [required].",
+                                    show_default=False,
+                                    autocompletion=lambda: ["mat", "control", "json", "c",
+                                                            "python"])] = "",
     out_file: Annotated[Optional[str], typer.Option(
-        "--out", "-o", metavar="PATH", help="Output file ('-': stdout) [default: DESIGN with "
-                                            ".mat, .control.npz or .gains.json]")] = None,
+        "--out", "-o", metavar="PATH", help="Output file ('-': stdout), or DIR/NAME for c and "
+                                            "python [default: DESIGN with .mat, .control.npz, "
+                                            ".gains.json; its stem for c and python]")] = None,
     gains: Gains = None,
     as_json: Json = False,
     quiet: Quiet = False,
@@ -32,25 +35,40 @@ def export(
     (Ak, Bk, B2k, Ck, Dk), E1k, E2k, the schedules S and T, gamma and gamma_history.
     **control**: the cyclic (LTI) closed loop and controller as state-space matrices
     (load them with `mrdesign.io.export.load_control`). **json**: the same as plain lists.
-    --json prints what was written: {"ok", "design", "format", "file", "bytes", "sha256"}.
+    **c**: the controller as C99 code, NAME.h and NAME.c (NAME_init, NAME_step: one call per
+    base step, y in, u out, as `mrdesign simulate` runs it); **python**: the same as a
+    dependency-free class. --json prints what was written: {"ok", "design", "format", "files":
+    [{"file", "bytes", "sha256"}]} (with "file", "bytes", "sha256" of a single file).
     """
     path = design_path(design, gains)
     if not to:
-        raise click_errors.UsageError("missing --to: mat, control or json")
+        raise click_errors.UsageError("missing --to: mat, control, json, c or python")
     if as_json and out_file == "-":
         raise click_errors.UsageError("--json and --out - would both write to stdout; "
                                       "give --out a file")
+    if to == "c" and out_file == "-":
+        raise click_errors.UsageError("--to c writes two files (NAME.h, NAME.c); give --out "
+                                      "DIR/NAME")
 
     def run():
-        from mrdesign.io.export import export_bytes
+        from mrdesign.io.export import export_bytes, export_files
+        from mrdesign.io.results import write_atomic
 
-        data, target = export_bytes(path, to, out_file)
-        write_or_print(target, data)
+        if out_file == "-":
+            data, target = export_bytes(path, to, out_file)
+            files = {target: data}
+            write_or_print(target, data)
+        else:
+            files = export_files(path, to, out_file)
+            write_atomic(files)
         if as_json:
-            doc = {"ok": True, "design": str(path), "format": to, "file": str(target),
-                   "bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+            listed = [{"file": str(f), "bytes": len(b), "sha256": hashlib.sha256(b).hexdigest()}
+                      for f, b in files.items()]
+            doc = {"ok": True, "design": str(path), "format": to, "files": listed,
+                   **(listed[0] if len(listed) == 1 else {})}
             sys.stdout.write(json.dumps(doc, indent=2, sort_keys=True) + "\n")
-        elif not quiet and str(target) != "-":
-            out.print(f"wrote {escape(str(target))}")
+        elif not quiet and out_file != "-":
+            for f in files:
+                out.print(f"wrote {escape(str(f))}")
 
     guard(run, as_json)

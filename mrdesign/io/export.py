@@ -12,6 +12,7 @@
   named ``control.StateSpace`` objects (:mod:`mrdesign.io.statespace`).
 * ``json``: the gains, schedules, plant, γ and the channel and state names as plain nested
   lists, for other tools.
+* ``c``, ``python``: the controller as code for the target (:mod:`mrdesign.io.codegen`).
 
 The observer-based controller is x̂(k+1) = (A_k - B_k F_k - L_k C_k) x̂ + L_k y(k),
 u(k) = -F_k x̂(k), i.e. (Ac_k, Bc_k, Cc_k, Dc_k) = (A_k - B_k F_k - L_k C_k, L_k, -F_k, 0) with
@@ -32,8 +33,9 @@ from mrdesign.io.results import (LoadedDesign, closed_loop_of, controller_of, lo
     write_atomic)
 from mrdesign.io.statespace import signal_names
 
-FORMATS = ("mat", "json", "control")
-SUFFIX = {"mat": ".mat", "json": ".gains.json", "control": ".control.npz"}
+FORMATS = ("mat", "json", "control", "c", "python")
+SUFFIX = {"mat": ".mat", "json": ".gains.json", "control": ".control.npz", "c": "",
+          "python": ""}
 
 
 def _pages(X: np.ndarray) -> np.ndarray:
@@ -159,13 +161,31 @@ def export_bytes(npz: str | Path, fmt: str, out: str | Path | None = None) -> tu
     where it goes: ``out`` or the default next to the NPZ)."""
     if fmt not in FORMATS:
         raise SpecError([f"--to: expected one of {', '.join(FORMATS)}, got {fmt!r}"])
+    if fmt in ("c", "python"):
+        files = export_files(npz, fmt, out)
+        if len(files) != 1:
+            raise SpecError([f"--to {fmt} writes {len(files)} files; give --out DIR/NAME"])
+        return next(iter(files.items()))[::-1]
     d = load_design(npz)
     data = {"mat": mat_bytes, "json": json_bytes, "control": control_bytes}[fmt](d)
     return data, Path(out) if out is not None else default_path(npz, fmt)
 
 
-def export_file(npz: str | Path, fmt: str, out: str | Path | None = None) -> Path:
-    """Read a design or controller NPZ and write it in ``fmt`` (one of :data:`FORMATS`)."""
-    data, path = export_bytes(npz, fmt, out)
-    write_atomic({path: data})
-    return path
+def export_files(npz: str | Path, fmt: str, out: str | Path | None = None) -> dict[Path, bytes]:
+    """{path: bytes} of an export: one file, or for ``c`` NAME.h and NAME.c and for ``python``
+    NAME.py (:mod:`mrdesign.io.codegen`; ``out`` DIR/NAME, default the NPZ's stem beside it)."""
+    if fmt not in ("c", "python"):
+        data, path = export_bytes(npz, fmt, out)
+        return {path: data}
+    from mrdesign.io.codegen import code_files
+
+    d = load_design(npz)
+    return code_files(d, fmt, out if out is not None else default_path(npz, fmt))
+
+
+def export_file(npz: str | Path, fmt: str, out: str | Path | None = None) -> list[Path]:
+    """Read a design or controller NPZ and write it in ``fmt`` (one of :data:`FORMATS`);
+    the paths written."""
+    files = export_files(npz, fmt, out)
+    write_atomic(files)
+    return list(files)

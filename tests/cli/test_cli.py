@@ -296,7 +296,8 @@ def test_version_and_shell_completion():
         return subprocess.run(exe, capture_output=True, text=True, env=env).stdout.split()
 
     assert complete("mrdesign sy", 1) == ["synth"]
-    assert complete("mrdesign export x.npz --to ", 4) == ["mat", "control", "json"]
+    assert complete("mrdesign export x.npz --to ", 4) == ["mat", "control", "json", "c",
+                                                          "python"]
 
 
 def test_console_entry_flushes_and_keeps_exit_codes(tmp_path):

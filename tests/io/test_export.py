@@ -102,8 +102,8 @@ def test_export_json_reports_the_file_it_wrote(design, tmp_path):
     assert r.exit_code == 0, r.output
     doc = json.loads(r.stdout)
     data = target.read_bytes()
-    assert doc == {"ok": True, "design": str(design), "format": "mat", "file": str(target),
-                   "bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+    one = {"file": str(target), "bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+    assert doc == {"ok": True, "design": str(design), "format": "mat", "files": [one], **one}
     r = run("export", design, "--to", "json", "-o", "-", "--json")
     assert r.exit_code == 2 and "both write to stdout" in r.stderr and not r.stdout
     r = run("export", tmp_path / "missing.npz", "--to", "mat", "--json")
