@@ -327,10 +327,11 @@ def _simulate_on(d, spec, steps, seed, zero_initial: bool):
     return simulate(spec, d, steps=steps, seed=seed, x0=zeros[0], xhat0=zeros[1])
 
 
-def plot_design(d: LoadedDesign, spec, trace, directory: str | Path) -> list[Path]:
+def plot_design(d: LoadedDesign, spec, trace, directory: str | Path, fine=None) -> list[Path]:
     """The figures of a design and its simulation into ``directory``: the γ history (not for
-    a bound controller), the states, the estimation errors, the inputs and readings, the
-    schedule."""
+    a bound controller), the states (between the samples too with ``fine``, an
+    :class:`mrdesign.simulation.Intersample`), the estimation errors, the inputs and
+    readings, the schedule."""
     from mrdesign.io import plots
 
     out = Path(directory)
@@ -341,15 +342,16 @@ def plot_design(d: LoadedDesign, spec, trace, directory: str | Path) -> list[Pat
     if trace is not None:
         labels = spec.state_labels
         files.append(plots.plot_states(trace, spec.n, out / "states.png", spec.sample_time,
-                                       labels))
+                                       labels, fine))
         if trace.e.shape[1]:       # a general controller has no estimate
             files.append(plots.plot_errors(trace, spec.n, out / "errors.png",
                                            spec.sample_time, labels))
         files.append(plots.plot_signals(trace, [c.name for c in spec.sensors],
                                         [c.name for c in spec.actuators], out / "signals.png",
-                                        spec.sample_time))
+                                        spec.sample_time, d.plant.T))
     files.append(plots.plot_schedule(d.plant.S, d.plant.T, [c.name for c in spec.sensors],
-                                     [c.name for c in spec.actuators], out / "schedule.png"))
+                                     [c.name for c in spec.actuators], out / "schedule.png",
+                                     spec.sample_time))
     return files
 
 

@@ -150,3 +150,56 @@ def simulate(spec: Spec, law, *, steps: int | None = None, seed: int | None = No
         held = applied
     arr = {key: np.asarray(v, dtype=float) for key, v in out.items()}
     return Trace(k=np.arange(steps), seed=seed, **arr)
+
+
+@dataclass(frozen=True)
+class Intersample:
+    """A continuous plant's loop between the samples: each base step of h seconds cut into
+    ``substeps`` (row i is time t[i]; the rows at t = k h are the sample instants)."""
+
+    t: np.ndarray      # (steps·substeps,) seconds
+    x: np.ndarray      # (steps·substeps, n) plant state
+    z: np.ndarray      # (steps·substeps, p) evaluated signal
+    substeps: int
+
+    def peak(self) -> tuple[float, float]:
+        """(the largest ‖z(t)‖₂ on the fine grid, its time)."""
+        norms = np.linalg.norm(self.z, axis=1)
+        i = int(np.argmax(norms)) if len(norms) else 0
+        return (float(norms[i]), float(self.t[i])) if len(norms) else (0.0, 0.0)
+
+
+def between_samples(spec: Spec, law, trace: Trace, substeps: int) -> Intersample | None:
+    """The plant of a continuous spec (``plant.domain: continuous``) between the samples of
+    ``trace``: over step k the input u(k) and the noise dv(k) are held (as the zero-order-hold
+    discretisation assumes), so x(kh + τ) = e^{Aτ} x(k) + ∫_0^τ e^{As} ds (B u(k) + B2 dv(k)),
+    exactly, at τ = j h / substeps. z(t) is the evaluation at x(t) with the estimate and the
+    held inputs of step k. The sample instants are the trace's own rows. None for a discrete
+    plant."""
+    from mrdesign.spec.continuous import zero_order_hold
+
+    if spec.continuous is None or spec.sample_time is None:
+        return None
+    Ac, Bc, B2c = (np.asarray(X, dtype=float) for X in spec.continuous)
+    h, n = float(spec.sample_time), spec.n
+    steps, N_d, M = len(trace.k), law.plant.N_d, law.plant.M
+    powers = [(np.eye(n), np.zeros((n, Bc.shape[1])), np.zeros((n, B2c.shape[1])))]
+    for j in range(1, substeps):
+        powers.append(zero_order_hold(Ac, Bc, B2c, h * j / substeps))
+    x = np.empty((steps, substeps, n))
+    x0, u, dv = trace.x[:, :n], trace.u, trace.dv
+    for j, (Aj, Bj, B2j) in enumerate(powers):
+        x[:, j] = x0 @ Aj.T + u @ Bj.T + dv @ B2j.T
+    held = trace.x[:, n:]                                   # (hold) constant over a step
+    xd = np.concatenate([x, np.broadcast_to(held[:, None, :], (steps, substeps, N_d - n))],
+                        axis=2)
+    kk = trace.k % M
+    E1, E2 = law.E1k[kk], law.E2k[kk]                       # (steps, p, 2 N_d), (steps, p, nd)
+    d = np.concatenate([trace.dv, trace.dw], axis=1)
+    z = np.einsum("kpi,kji->kjp", E1[:, :, :N_d], xd) + np.einsum("kpi,ki->kp", E2, d)[:, None]
+    if trace.xhat.shape[1]:
+        e = xd - trace.xhat[:, None, :]
+        z = z + np.einsum("kpi,kji->kjp", E1[:, :, N_d:], e)
+    t = (trace.k[:, None] + np.arange(substeps)[None, :] / substeps) * h
+    return Intersample(t=t.reshape(-1), x=x.reshape(-1, n), z=z.reshape(steps * substeps, -1),
+                       substeps=substeps)

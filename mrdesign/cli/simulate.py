@@ -48,7 +48,10 @@ def simulate(
     designs), states.png (estimates dashed), signals.png (inputs and readings) and
     schedule.png. A design for a family (models:) runs on the nominal model unless --model
     NAME says which; the Gsim of every model is reported too, and --plot adds models.png
-    (every model's states overlaid).
+    (every model's states overlaid). For a continuous plant the plant is also evaluated
+    between the samples (simulation.substeps points per step, exactly: the input and the
+    noise are held over a step): the peak of z between the samples is reported, and the
+    figures draw the state between them.
     """
     gains = design_path(design, gains)
 
@@ -60,14 +63,18 @@ def simulate(
         if plot is not None:
             from mrdesign.io.plots import plot_folder
             plot_folder(plot)  # fail before writing anything
+        from mrdesign.simulation import between_samples
+
         d, spec, trace = simulate_file(gains, steps, seed, zero_initial, model)
         family = simulate_family(gains, steps, seed, zero_initial)
+        fine = (between_samples(spec, d, trace, spec.simulation.substeps)
+                if spec.simulation.substeps > 1 and d.controller is None else None)
         extra = {"gains": str(gains), "gamma": d.gamma, "zero_initial": zero_initial}
         if family:
             extra.update(model=model or "nominal",
                          models={name: tr.gsim for name, tr in family.items()})
-        _, _, doc = write_trace(trace, prefix, spec, csv, extra)
-        figures = [str(f) for f in plot_design(d, spec, trace, plot)] if plot else []
+        _, _, doc = write_trace(trace, prefix, spec, csv, extra, None if csv else fine)
+        figures = [str(f) for f in plot_design(d, spec, trace, plot, fine)] if plot else []
         if plot and family:
             from mrdesign.io.plots import plot_models
 
@@ -82,6 +89,11 @@ def simulate(
         out.print(f"Gsim = ‖z‖₂/‖d‖₂ = [bold]{doc['gsim']:.4f}[/] over {doc['steps']} steps"
                   f"{seconds(doc['steps'], spec.sample_time)} (seed {doc['seed']}); γ = {d.gamma:.4f}"
                   + (f" (model {escape(doc['model'])})" if family else ""))
+        if doc.get("intersample"):
+            its = doc["intersample"]
+            out.print(f"peak ‖z‖ between the samples {its['z_peak']:.4g} at t = "
+                      f"{its['t_peak']:.4g} s (at the samples {its['z_peak_at_samples']:.4g}; "
+                      f"{its['substeps']} points per step)")
         if family:
             out.print("every model, the same noise: " + ", ".join(
                 f"{escape(name)} Gsim {g:.4f}" for name, g in doc["models"].items()))

@@ -110,15 +110,20 @@ def _state_labels(labels, n: int) -> list[str]:
 
 
 def plot_states(trace, n: int, path: Path, sample_time: float | None = None,
-                labels=None) -> Path:
+                labels=None, fine=None) -> Path:
     """Plant states (solid) with their estimates (dashed) (the paper's Fig. 4); ``labels``
-    names the n states (``angle [rad]``; default x1 .. xn)."""
+    names the n states (``angle [rad]``; default x1 .. xn). With ``fine`` (the plant between
+    the samples) the state is drawn on its fine grid, its sample values as dots."""
     plt = require_matplotlib()
     t, xlabel = _time_axis(trace, sample_time)
     names = _state_labels(labels, n)
     fig, axes = plt.subplots(n, 1, figsize=(7, 1.9 * n + 0.6), sharex=True, squeeze=False)
     for i, ax in enumerate(axes[:, 0]):
-        ax.plot(t, trace.x[:, i], color=f"C{i}", lw=1.3, label="state")
+        if fine is not None:
+            ax.plot(fine.t, fine.x[:, i], color=f"C{i}", lw=1.0, label="state")
+            ax.plot(t, trace.x[:, i], ".", color=f"C{i}", ms=2.5, label="at the samples")
+        else:
+            ax.plot(t, trace.x[:, i], color=f"C{i}", lw=1.3, label="state")
         if trace.xhat.shape[1]:
             ax.plot(t, trace.xhat[:, i], color=f"C{i}", lw=1.3, ls="--", label="estimate")
         ax.set_ylabel(names[i])
@@ -168,9 +173,10 @@ def plot_models(traces: dict, n: int, path: Path, sample_time: float | None = No
 
 
 def plot_signals(trace, sensor_names, actuator_names, path: Path,
-                 sample_time: float | None = None) -> Path:
-    """The actuator inputs u (as the plant receives them) and the sensor readings y (dots at
-    the steps a sensor is read; gaps where it is not)."""
+                 sample_time: float | None = None, T=None) -> Path:
+    """The actuator inputs u (as the plant receives them; with the schedule ``T`` (M, m),
+    ticks at the instants each is updated) and the sensor readings y (dots at the instants
+    a sensor is read; gaps where it is not)."""
     plt = require_matplotlib()
     t, xlabel = _time_axis(trace, sample_time)
     rows = [("u", j, name) for j, name in enumerate(actuator_names)] + [
@@ -180,6 +186,9 @@ def plot_signals(trace, sensor_names, actuator_names, path: Path,
     for ax, (kind, i, name) in zip(axes[:, 0], rows):
         if kind == "u":
             ax.step(t, trace.u[:, i], where="post", color="C3", lw=1.2)
+            if T is not None:
+                upd = np.asarray(T)[trace.k % len(T), i] > 0
+                ax.plot(t[upd], trace.u[upd, i], "|", color="C3", ms=6)
             ax.set_ylabel(f"{name}\n(actuator)")
         else:
             ax.plot(t, trace.y[:, i], ".", ms=3, color="C0")
@@ -191,8 +200,9 @@ def plot_signals(trace, sensor_names, actuator_names, path: Path,
 
 
 def plot_schedule(S: np.ndarray, T: np.ndarray, sensor_names, actuator_names,
-                  path: Path) -> Path:
-    """Which channel is active at which k over one period."""
+                  path: Path, sample_time: float | None = None) -> Path:
+    """Which channel is active at which k over one period (with its time in seconds when
+    the sample time is known)."""
     plt = require_matplotlib()
     M = S.shape[0]
     names = [f"{n} (sensor)" for n in sensor_names] + [f"{n} (actuator)" for n in actuator_names]
@@ -208,7 +218,8 @@ def plot_schedule(S: np.ndarray, T: np.ndarray, sensor_names, actuator_names,
     ax.set_xticks(range(M))
     ax.set_yticks(range(len(names)))
     ax.set_yticklabels(names)
-    ax.set_xlabel("k (one period, M = %d)" % M)
+    ax.set_xlabel(f"k (one period, M = {M})" if sample_time is None else
+                  f"k, at t = k · {sample_time:g} s (one period, M = {M}: {M * sample_time:g} s)")
     ax.set_title("Sampling schedule:\nsensor read / actuator updated", fontsize=10)
     ax.grid(True, axis="x", alpha=0.3)
     return _save(fig, path)

@@ -373,9 +373,18 @@ def _sample_time(z: dict, p: Path) -> float | None:
     return h
 
 
+def _intersample_dict(trace, fine) -> dict:
+    peak, t_peak = fine.peak()
+    at_samples = float(np.linalg.norm(trace.z, axis=1).max()) if len(trace.z) else 0.0
+    return {"substeps": fine.substeps, "z_peak": peak, "t_peak": t_peak,
+            "z_peak_at_samples": at_samples}
+
+
 def write_trace(trace, prefix: str | Path, spec, as_csv: bool = False,
-                extra: dict | None = None) -> tuple[Path, Path, dict]:
-    """A simulation trace as PREFIX.npz (or PREFIX.csv) and a summary PREFIX.json, atomically."""
+                extra: dict | None = None, fine=None) -> tuple[Path, Path, dict]:
+    """A simulation trace as PREFIX.npz (or PREFIX.csv) and a summary PREFIX.json, atomically.
+    ``fine`` (:class:`mrdesign.simulation.Intersample`): the plant between the samples, as
+    ``t_fine``, ``x_fine``, ``z_fine`` in the NPZ and its peak in the JSON."""
     p = Path(prefix)
     if p.suffix in (".npz", ".csv", ".json"):
         p = p.with_suffix("")
@@ -406,6 +415,8 @@ def write_trace(trace, prefix: str | Path, spec, as_csv: bool = False,
         payload = buf.getvalue().encode("utf-8")
     else:
         b = io.BytesIO()
+        if fine is not None:
+            arrays = {**arrays, "t_fine": fine.t, "x_fine": fine.x, "z_fine": fine.z}
         np.savez(b, **arrays)
         payload = b.getvalue()
     doc = {"mrdesign_version": __version__, "spec": spec.name, "steps": int(len(trace.k)),
@@ -416,6 +427,7 @@ def write_trace(trace, prefix: str | Path, spec, as_csv: bool = False,
            "simulation": {"noise_off_after": spec.simulation.noise_off_after,
                           "process_noise_std": spec.simulation.process_noise_std,
                           "measurement_noise_std": spec.simulation.measurement_noise_std},
+           "intersample": None if fine is None else _intersample_dict(trace, fine),
            "files": {"trace": str(data_path), "json": str(json_path)}, **(extra or {})}
     doc = json_safe(doc)
     text = json.dumps(doc, indent=2, sort_keys=True, allow_nan=False) + "\n"

@@ -61,6 +61,7 @@ class SimulationOptions:
     process_noise_std: float = 0.1
     measurement_noise_std: float = 0.05
     seed: int = 0
+    substeps: int = 10
 
 
 @dataclass(frozen=True)
@@ -287,6 +288,9 @@ SIMULATION_OPTIONS = {
     "process_noise_std": Option("number", "Standard deviation of dv.", minimum=0),
     "measurement_noise_std": Option("number", "Standard deviation of dw.", minimum=0),
     "seed": Option("integer", "Seed of the noise generator.", minimum=0),
+    "substeps": Option("integer", "For a continuous plant, points per base step at which "
+                       "the plant is also evaluated between the samples (1: the samples "
+                       "only).", minimum=1, maximum=1000),
 }
 EXPECT_OPTIONS = {
     "gamma_max": Option("number", "The certified γ must not exceed this.",

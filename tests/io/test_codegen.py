@@ -19,8 +19,9 @@ from tests.support import SPECS
 
 ENV = {"COLUMNS": "120", "NO_COLOR": "1"}
 CC = shutil.which("cc") or shutil.which("gcc")
-#: zero and hold input models, a pattern channel, M = 60
-CASES = ["paper", "paper-hold", "patterns", "m60"]
+#: every spec of specs/: zero and hold input models, a pattern channel, M = 60, a continuous
+#: plant, a family (its controller on the nominal plant)
+CASES = sorted(p.stem for p in SPECS.glob("*.yaml"))
 
 
 def run(*args):
