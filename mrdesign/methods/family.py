@@ -33,18 +33,9 @@ def stacked_block(problems: list[Problem1], k: int, margin_rel: float, decay=())
     decay-rate LMIs' cones of this block ((A, b, sizes) of :func:`conic_slack`) after them."""
     rows, cols, vals, bs, sizes = [], [], [], [], []
     offset = 0
-    q = None
-    for prob in problems:
-        qm, A, b, size = prob.conic_block(k, prob.mu(margin_rel))
-        r, c, v = A.coo()
-        rows.append(r + offset)
-        cols.append(c)
-        vals.append(v)
-        bs.append(b)
-        sizes += size
-        offset += A.shape[0]
-        q = qm
-    for A, b, size in decay:
+    parts = [prob.conic_block(k, prob.mu(margin_rel)) for prob in problems]
+    q = parts[0][0]
+    for A, b, size in [p[1:] for p in parts] + list(decay):
         r, c, v = A.coo()
         rows.append(r + offset)
         cols.append(c)
