@@ -40,6 +40,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/run.py
 	$(BIN)/python bench/convergence.py
 	$(BIN)/python bench/families.py
+	$(BIN)/python bench/rates.py
 	$(BIN)/python docs/generate.py
 
 # the real-plant corpus (bench/plants/), each plant designed with its bound: about half an hour

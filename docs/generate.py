@@ -119,7 +119,7 @@ def _heading(script: str, doc: dict, path: Path, extra: str = "") -> str:
 def bench_table() -> str | None:
     """The newest results file as a Markdown table, or None when there is none."""
     newest = _newest(f for f in (ROOT / "bench" / "results").glob("*.json")
-                     if not f.name.startswith(("corpus-", "convergence-", "families-")))
+                     if not f.name.startswith(("corpus-", "convergence-", "families-", "rates-")))
     if newest is None:
         return None
     doc, path = newest
@@ -252,6 +252,28 @@ def _replace_block(text: str, name: str, body: str) -> str:
     return pattern.sub(lambda m: m.group(1) + body + m.group(3), text)
 
 
+def rates_table() -> str | None:
+    """The newest rate-study results (bench/rates.py) as a Markdown table, or None."""
+    newest = _newest((ROOT / "bench" / "results").glob("rates-*.json"))
+    if newest is None:
+        return None
+    doc, path = newest
+    lines = [_heading("bench/rates.py", doc, path), "",
+             "| case | n | schedules | max M | with γ* | on the front | wall s | "
+             "max rel. diff. to `bound` | designs: γ/γ* (verified) | Dask wall s | "
+             "Dask max rel. diff. |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in doc["rows"]:
+        def f(key, fmt):
+            return _cell(r.get(key), fmt)
+        designs = ", ".join(f"{d['gap']:.6f}" + (" (yes)" if d["verified"] else " (**no**)")
+                            for d in r["designs"]) or "—"
+        lines.append(_row(r["case"], r["n"], r["schedules"], r["max_M"], r["with_bound"],
+                          r["front"], f("wall_s", ".1f"), f("max_rel_diff_to_bound", ".1e"),
+                          designs, f("dask_wall_s", ".1f"), f("dask_max_rel_diff", ".1e")))
+    return "\n".join(lines) + "\n"
+
+
 def outputs() -> dict[Path, str]:
     spec = ROOT / "docs" / "spec.md"
     out = {spec: _replace_block(spec.read_text(), "spec-fields", spec_fields()),
@@ -262,7 +284,8 @@ def outputs() -> dict[Path, str]:
                                corpus_starts_table()),
                               (ROOT / "bench" / "README.md", "convergence",
                                convergence_table()),
-                              (ROOT / "bench" / "README.md", "families", families_table())):
+                              (ROOT / "bench" / "README.md", "families", families_table()),
+                              (ROOT / "bench" / "README.md", "rates", rates_table())):
         if table is not None:
             out[path] = _replace_block(out.get(path, path.read_text()), name, table)
     return out

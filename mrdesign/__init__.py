@@ -16,7 +16,8 @@ from mrdesign.version import __version__
 from mrdesign.errors import DesignError, MrDesignError, ResultFileError, SolverError, SpecError  # noqa: E402
 from mrdesign.spec import Spec, load_spec, spec_from_text  # noqa: E402
 
-_LAZY = {"synthesize", "synthesize_with_bound", "analyze", "simulate", "spec_from_statespace"}
+_LAZY = {"synthesize", "synthesize_with_bound", "analyze", "simulate", "spec_from_statespace",
+         "rate_study"}
 
 
 def __getattr__(name: str):
@@ -30,5 +31,6 @@ def __getattr__(name: str):
 
 
 __all__ = ["__version__", "DesignError", "MrDesignError", "ResultFileError", "SolverError",
-           "Spec", "SpecError", "analyze", "load_spec", "simulate", "spec_from_statespace",
+           "Spec", "SpecError", "analyze", "load_spec", "rate_study", "simulate",
+           "spec_from_statespace",
            "spec_from_text", "synthesize", "synthesize_with_bound"]

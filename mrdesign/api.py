@@ -254,6 +254,50 @@ def _analyze_on(d: LoadedDesign, plant, E1k, E2k, sensors, actuators, rtol, sett
                           settings=settings)
 
 
+def rate_study(spec: Spec | PathLike, *, jobs: int = 1, design: int = 0, progress=None,
+               executor: str = "local", scheduler: str | None = None,
+               settings: Settings = DEFAULTS):
+    """The sampling-rate study of a spec's ``rates:`` block (``mrdesign rates``).
+
+    Parameters
+    ----------
+    spec : Spec or path
+        A spec with ``rates:`` (loaded from its text: each row's spec is written from it).
+    jobs : int
+        Worker processes for the bounds (``executor="local"``).
+    design : int
+        Also design (``synth`` with the bound, at least two starts: one from the bound's
+        controller) the ``design`` cheapest schedules of the Pareto front; their row's
+        ``design``: certified γ, verified, status, γ/γ*.
+    progress : callable, optional
+        ``progress(done, total)`` after each bound.
+    executor, scheduler : str
+        ``"local"`` (processes here) or ``"dask"`` with the scheduler's address: the bounds
+        are tasks of plain data (a row's spec, the settings), so the workers need no files.
+
+    Returns
+    -------
+    RateStudy
+        ``rows`` (one per combination: ``rates``, ``periods``, ``offsets``, ``M``, ``cost``,
+        ``gamma_star`` or None, ``status``, ``on_front``), ``front``, ``base_period``.
+    """
+    import dataclasses
+
+    from mrdesign.rates import rate_study as _study
+    from mrdesign.spec import spec_from_text
+
+    study = _study(_spec(spec), jobs=jobs, progress=progress, executor=executor,
+                   scheduler=scheduler, settings=settings)
+    for row in study.front[:design]:             # at least two starts: one from the bound's
+        s = spec_from_text(study.row_spec_text(row))
+        s = dataclasses.replace(s, design=dataclasses.replace(
+            s.design, starts=max(2, s.design.starts)))
+        r, _ = synthesize_with_bound(s, settings=settings)
+        row["design"] = {"gamma": r.gamma, "verified": r.ok, "status": r.status,
+                         "gap": r.gamma / row["gamma_star"]}
+    return study
+
+
 @single_blas_thread
 def bound_file(spec_path: str | Path, direct: bool = False, out: str | Path | None = None,
                settings: Settings = DEFAULTS):

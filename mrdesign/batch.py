@@ -21,12 +21,11 @@ from typing import Callable
 from mrdesign.errors import MrDesignError, SpecError
 from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.linalg.blas import shared_threads
+from mrdesign.cluster import ExecutorError, check_executor, dask_client
 
 
-class BatchError(MrDesignError):
+class BatchError(ExecutorError):
     """Bad batch options or an empty folder (exit 2)."""
-
-    exit_code = 2
 
 
 def find_specs(folder: str | Path) -> list[Path]:
@@ -108,7 +107,6 @@ def run_one(path: str, root: str, outdir: str, settings: Settings = DEFAULTS) ->
         rec["time_s"] = round(time.perf_counter() - t0, 3)
 
 
-EXECUTORS = ("local", "dask")
 
 
 
@@ -127,16 +125,9 @@ def _crashed(rel: str, exc: BaseException) -> dict:
 def _run_dask(specs, rels, root, outdir, scheduler: str, on_result,
               settings: Settings = DEFAULTS) -> list[dict]:
     """Every spec as one task on an existing Dask cluster (dask.distributed)."""
-    try:
-        from distributed import Client, as_completed as dask_completed
-    except ImportError:
-        raise BatchError("--executor dask needs dask.distributed: "
-                         "pip install 'mrdesign[dask]'") from None
-    try:
-        client = Client(scheduler, timeout=settings.numerics.dask_connect_timeout, set_as_default=False)
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise BatchError(f"--scheduler {scheduler}: cannot connect to a Dask scheduler "
-                         f"({type(exc).__name__}: {exc})") from None
+    from distributed import as_completed as dask_completed
+
+    client = dask_client(scheduler, settings)
     records = []
     try:
         futures = {client.submit(run_one, str(p), str(root), str(outdir), settings, pure=False,
@@ -168,13 +159,7 @@ def run_batch(folder: str | Path, outdir: str | Path, jobs: int | None = None,
     ``on_start(rels, slots)`` gets the specs in the order they are handed to the workers and
     how many run at once (None for Dask, whose scheduler decides); ``on_result(record)`` is
     called as each one finishes."""
-    if executor not in EXECUTORS:
-        raise BatchError(f"--executor: expected one of {', '.join(EXECUTORS)}, got "
-                         f"{executor!r}")
-    if executor == "dask" and not scheduler:
-        raise BatchError("--executor dask needs --scheduler ADDRESS (e.g. tcp://host:8786)")
-    if executor == "local" and scheduler:
-        raise BatchError("--scheduler goes with --executor dask")
+    check_executor(executor, scheduler)
     specs = find_specs(folder)
     jobs = jobs or os.cpu_count() or 1
     if jobs < 1:

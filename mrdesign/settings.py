@@ -369,6 +369,15 @@ class NumericsSettings:
 
 
 @dataclass(frozen=True)
+class RatesSettings:
+    """The sampling-rate study (mrdesign.rates)."""
+
+    max_offsets: int = _s(64, "rates.offsets: best tries every offset of the studied channels "
+                              "when there are at most this many combinations of them, else "
+                              "the given ones")
+
+
+@dataclass(frozen=True)
 class Settings:
     """The numerical settings of a run, one group per stage (see the module docstring)."""
 
@@ -396,6 +405,8 @@ class Settings:
            metadata={"doc": "the optimality bound (mrdesign.methods.bound)"})
     numerics: NumericsSettings = field(default_factory=NumericsSettings,
               metadata={"doc": "small dense algebra, scaling, batch"})
+    rates: RatesSettings = field(default_factory=RatesSettings,
+                                 metadata={"doc": "the sampling-rate study"})
 
     def replace(self, **groups: Mapping[str, Any]) -> "Settings":
         """A copy with some fields replaced, by group: ``replace(hsd={"reltol": 1e-5})``.
@@ -430,7 +441,8 @@ class Settings:
 #: the groups' names, in order, and their types
 GROUP_NAMES = tuple(f.name for f in fields(Settings))
 _GROUP_TYPES = {"lmi": LMISettings, "clarabel": ClarabelSettings,
-                "analysis": AnalysisSettings, "structured": StructuredSettings, "hsd": HSDSettings, "barrier": BarrierSettings, "algorithm": AlgorithmSettings, "starts": StartsSettings, "hinf": HinfSettings, "verify": VerifySettings, "bound": BoundSettings, "numerics": NumericsSettings}
+                "analysis": AnalysisSettings, "structured": StructuredSettings, "hsd": HSDSettings, "barrier": BarrierSettings, "algorithm": AlgorithmSettings, "starts": StartsSettings, "hinf": HinfSettings, "verify": VerifySettings, "bound": BoundSettings, "numerics": NumericsSettings,
+                "rates": RatesSettings}
 
 #: the settings every function uses unless given others
 DEFAULTS = Settings()

@@ -18,7 +18,7 @@ ORDER = ["linalg", "spec", "plant", "lmi", "solvers", "methods", "checks", "desi
 #: top-level modules usable from every layer
 ANYWHERE = {"mrdesign.errors", "mrdesign.settings", "mrdesign.version"}
 #: the top-level modules above io and below cli (the library's entry points)
-TOP = {"mrdesign.api", "mrdesign.batch", "mrdesign.simulation", "mrdesign"}
+TOP = {"mrdesign.api", "mrdesign.batch", "mrdesign.cluster", "mrdesign.rates", "mrdesign.simulation", "mrdesign"}
 #: what the generic layers may import besides ANYWHERE
 GENERIC = {"linalg": {"linalg"}, "solvers": {"linalg", "solvers"}}
 

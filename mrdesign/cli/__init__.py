@@ -16,7 +16,7 @@ import typer
 import typer.core
 
 from mrdesign import __version__
-from mrdesign.cli import batch, check, export, simulate, spec, synth
+from mrdesign.cli import batch, check, export, rates, simulate, spec, synth
 from mrdesign.cli.common import click_errors, err, escape, out
 
 class Group(typer.core.TyperGroup):
@@ -84,8 +84,8 @@ class Command(typer.core.TyperCommand):
                 for p in super().collect_usage_pieces(ctx)]
 
 
-for fn in (synth.synth, check.analyze, batch.batch, check.bound, simulate.simulate,
-           spec.schema, spec.new, export.export):
+for fn in (synth.synth, check.analyze, batch.batch, check.bound, rates.rates,
+           simulate.simulate, spec.schema, spec.new, export.export):
     app.command(cls=Command)(fn)
 
 

@@ -166,6 +166,11 @@ class ProgressBar:
         if self.progress:
             self.progress.update(self.task, completed=i, total=total, gamma=f"{gamma:.6g}")
 
+    def count(self, i: int, total: int) -> None:
+        """Progress without a γ (a count of solves)."""
+        if self.progress:
+            self.progress.update(self.task, completed=i, total=total, gamma="—")
+
     def phase(self, text: str) -> None:
         """The label in front of the bar, for the steps after the iterations."""
         if self.progress:

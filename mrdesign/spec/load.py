@@ -20,6 +20,7 @@ from mrdesign.spec.channels import channels
 from mrdesign.spec.continuous import common_base_period, zero_order_hold
 from mrdesign.spec.family import models as family_models
 from mrdesign.spec.names import states as state_names
+from mrdesign.spec.rates import rates as rate_candidates
 from mrdesign.spec.model import (DESIGN_KEYS, DESIGN_OPTIONS, DOMAINS, EVAL_KEYS,
                                  EVALUATION_PRESETS, FRACTION_PATTERN, EXPECT_KEYS, EXPECT_OPTIONS, INPUT_MODELS,
                                  PLANT_KEYS, PLANT_MATRICES, SIM_KEYS, SIMULATION_OPTIONS,
@@ -171,6 +172,10 @@ def spec_from_dict(data: Any, name: str = "spec", path: str | None = None,
         actuators = channels(data["actuators"], "actuators", pl.m, "columns of plant.B",
                              problems, sample_time)
     _base_period_hint(data, sample_time, problems)
+    study = None
+    if sensors is not None and actuators is not None:
+        study = rate_candidates(data.get("rates"), [c.name for c in sensors],
+                                [c.name for c in actuators], sample_time is not None, problems)
     design = _design(data, problems)
     M = _period(sensors, actuators, design, problems)
     # a DAC holds its last value: hold for a continuous plant; the paper's zero for a discrete one
@@ -200,6 +205,7 @@ def spec_from_dict(data: Any, name: str = "spec", path: str | None = None,
         input_model=input_model, evaluation=evaluation, design=design, simulation=simulation,
         expect=expect, source_text=source_text, path=path, sample_time=sample_time,
         domain=pl.domain, states=pl.states, state_units=pl.state_units, models=members,
+        rates=study,
         continuous=None if pl.continuous is None else tuple(readonly(X) for X in pl.continuous))
 
 

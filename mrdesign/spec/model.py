@@ -126,6 +126,8 @@ class Spec:
     state_units: tuple[str, ...] = ()
     #: the other members of the family (``models:``); the plant itself is :data:`NOMINAL`
     models: tuple[Model, ...] = ()
+    #: the candidates of a rate study (``rates:``, :mod:`mrdesign.spec.rates`), or None
+    rates: Any = None
 
     @property
     def model_names(self) -> list[str]:
@@ -207,6 +209,9 @@ TOP_FIELDS = {
     "models": "Other members of a family of plants, designed for with one controller: a "
               "list of {name, A, B, B2, C, D} (missing matrices are the plant's; the plant "
               "is the model named nominal). γ is then the worst over the models.",
+    "rates": "Candidate sampling rates for mrdesign rates (ignored by synth): sensors and "
+             "actuators {channel: [rates in Hz, or periods in steps without sample_time]}, "
+             "offsets (given or best), cost {channel: per sample}.",
 }
 PLANT_FIELDS = {
     "domain": "discrete (default: A, B, B2 per step) or continuous (dx/dt = A x + B u + B2 dv, "

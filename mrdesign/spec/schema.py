@@ -139,8 +139,21 @@ def spec_schema() -> dict:
             "simulation": _block(S.SIMULATION_OPTIONS, S.SimulationOptions, t["simulation"]),
             "expect": _block(S.EXPECT_OPTIONS, None, t["expect"]),
             "models": _models(),
+            "rates": _rates(),
         },
     }
+
+
+def _rates() -> dict:
+    from mrdesign.spec.rates import OFFSET_CHOICES
+
+    lists = {"type": "object", "additionalProperties": {
+        "type": "array", "minItems": 1, "items": {"type": "number", "exclusiveMinimum": 0}}}
+    return {"type": "object", "additionalProperties": False, "description": S.TOP_FIELDS["rates"],
+            "properties": {"sensors": lists, "actuators": lists,
+                           "offsets": {"enum": list(OFFSET_CHOICES), "default": "given"},
+                           "cost": {"type": "object", "additionalProperties": {
+                               "type": "number", "minimum": 0}}}}
 
 
 def _models() -> dict:

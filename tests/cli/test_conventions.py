@@ -17,9 +17,9 @@ runner = CliRunner()
 ENV = {"COLUMNS": "200", "NO_COLOR": "1"}
 GROUP = typer.main.get_command(app)
 COMMANDS = sorted(GROUP.commands)
-REPORTING = {"synth", "analyze", "bound", "batch", "simulate", "export"}  # with a result
+REPORTING = {"synth", "analyze", "bound", "batch", "simulate", "export", "rates"}
 POSITIONAL = {"synth": "SPEC", "bound": "SPEC", "analyze": "DESIGN", "simulate": "DESIGN",
-              "export": "DESIGN", "batch": "FOLDER", "new": "PATH"}
+              "export": "DESIGN", "batch": "FOLDER", "new": "PATH", "rates": "SPEC"}
 
 
 def _options(name):
@@ -29,7 +29,7 @@ def _options(name):
 
 def test_every_command_is_walked():
     assert set(COMMANDS) == {"synth", "analyze", "batch", "bound", "simulate", "schema", "new",
-                             "export"}
+                             "export", "rates"}
 
 
 @pytest.mark.parametrize("name", COMMANDS)
@@ -99,7 +99,7 @@ def test_out_dash_is_stdout_where_one_file_is_written(paper_npz, tmp_path):
 
 
 @pytest.mark.parametrize("args", [["synth", "{spec}", "-n", "1"], ["bound", "{spec}"],
-                                  ["simulate", "{npz}", "--steps", "10"]])
+                                  ["simulate", "{npz}", "--steps", "10"], ["rates", "{spec}"]])
 def test_out_dash_is_refused_where_files_are_written(args, paper_npz, tmp_path, monkeypatch):
     """A PREFIX names several files: '-' is refused with one line naming --out, before any
     work, and nothing is written."""
@@ -128,6 +128,7 @@ def test_a_prefix_that_is_a_folder_takes_the_default_name(folder, tmp_path, pape
 
 
 @pytest.mark.parametrize("args", [["synth", "{spec}"], ["bound", "{spec}", "-o", "{bad}"],
+                                  ["rates", "{spec}", "-o", "{bad}"],
                                   ["simulate", "{npz}", "-o", "{bad}"],
                                   ["analyze", "{npz}", "-o", "{bad}.json"],
                                   ["export", "{npz}", "--to", "json", "-o", "{bad}.json"],
@@ -178,6 +179,8 @@ BAD_INPUTS = [
     ["batch", "{tmp}/nowhere"], ["batch", "{spec}"], ["batch", "{tmp}", "--jobs", "0"],
     ["new", "{spec}"], ["new", "{tmp}/x.yaml", "--states", "0"],
     ["new", "{tmp}/x.yaml", "--from-mat", "{spec}"],
+    ["rates", "{tmp}/missing.yaml"], ["rates", "{npz}"], ["rates", "{spec}"],
+    ["rates", "{spec}", "--executor", "ray"], ["rates", "{spec}", "--scheduler", "tcp://x:1"],
 ]
 
 

@@ -54,9 +54,10 @@ def test_dask_option_errors(tmp_path):
     r = run("batch", DATA, "--scheduler", "tcp://127.0.0.1:1")
     assert r.exit_code == 2 and "goes with --executor dask" in r.stderr
     # a closed port, given up after numerics.dask_connect_timeout (1 s here, not 10)
-    from mrdesign.batch import BatchError, run_batch
+    from mrdesign.batch import run_batch
+    from mrdesign.cluster import ExecutorError
 
-    with pytest.raises(BatchError, match="cannot connect") as exc:
+    with pytest.raises(ExecutorError, match="cannot connect") as exc:
         run_batch(DATA, tmp_path / "o", executor="dask", scheduler="tcp://127.0.0.1:1",
                   settings=DEFAULTS.replace(numerics={"dask_connect_timeout": "1s"}))
     assert exc.value.exit_code == 2

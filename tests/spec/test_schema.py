@@ -81,7 +81,7 @@ def test_schema_and_loader_agree_on_choices_and_defaults():
     assert props["design"]["properties"]["rtol"]["exclusiveMaximum"] == 1
     assert set(props) == {"name", "sample_time", "plant", "sensors", "actuators", "input_model",
                           "evaluation",
-                          "design", "simulation", "expect", "models"}
+                          "design", "simulation", "expect", "models", "rates"}
 
 
 # --- mrdesign new ---------------------------------------------------------------------------

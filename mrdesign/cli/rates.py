@@ -1,0 +1,114 @@
+"""``mrdesign rates``: which sampling rates does the loop need? γ* of every candidate schedule."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from rich.table import Table
+
+from mrdesign.cli.common import Json, ProgressBar, Quiet, err, escape, guard, num, out
+
+
+def rates(
+    spec: Annotated[Path, typer.Argument(metavar="SPEC", help="A spec with a rates: block "
+                                         "(docs/spec.md).", show_default=False)],
+    out_prefix: Annotated[Optional[str], typer.Option(
+        "--out", "-o", metavar="PREFIX", help="Write PREFIX.json (every row), PREFIX.csv and "
+        "PREFIX.png (with matplotlib) [default: the spec's stem + '-rates']")] = None,
+    jobs: Annotated[int, typer.Option("--jobs", "-j", min=1, help="Worker processes.")] = 1,
+    design: Annotated[int, typer.Option("--design", min=0, metavar="K", help="Also design "
+                                        "(synth) the K cheapest schedules of the front and "
+                                        "report their verified γ.")] = 0,
+    write_specs: Annotated[Optional[Path], typer.Option(
+        "--write-specs", metavar="DIR", help="Write the spec of every front schedule into "
+                                             "DIR.")] = None,
+    as_json: Json = False,
+    quiet: Quiet = False,
+    executor: Annotated[str, typer.Option("--executor", help="local (worker processes on "
+                                          "this machine) or dask (an existing Dask cluster, "
+                                          "see --scheduler).",
+                                          autocompletion=lambda: ["local", "dask"])] = "local",
+    scheduler: Annotated[Optional[str], typer.Option(
+        "--scheduler", help="Address of the Dask scheduler for --executor dask, e.g. "
+                            "tcp://10.0.0.5:8786. Its workers need mrdesign installed; each "
+                            "bound is a task of plain data, no files.")] = None,
+) -> None:
+    """Which rates does the loop need? The optimality bound γ* of every combination of the
+    candidate rates in the spec's rates: block, its cost and the Pareto front.
+
+    γ* is the best γ a controller of the design's order reaches on that schedule (attained by
+    the bound's controller), so schedules are compared by what they can reach. Every
+    combination is measured on one base period (the largest step dividing every candidate
+    and every other channel's timing). A schedule that cannot detect or stabilise the plant
+    is a row with its reason; a combination whose period M exceeds design.max_period stops
+    the study before any solve (exit 2), naming its rates. The number of combinations is the
+    product of the candidate lists' lengths (printed before the run); with rates.offsets:
+    best, each also tries the offsets of its studied channels.
+    Exit 0 when at least one schedule has a γ*, 1 when none has, 2 for a bad spec.
+    """
+    def run():
+        from mrdesign.io.results import output_prefix
+        from mrdesign.io.study import write_study
+        from mrdesign.api import rate_study
+        from mrdesign.rates import combinations
+        from mrdesign.spec import load_spec
+
+        prefix = output_prefix(out_prefix, str(Path(spec).with_suffix("")) + "-rates")
+        s = load_spec(spec)
+        if s.rates is None:
+            from mrdesign.errors import SpecError
+
+            raise SpecError(["no rates: block (the candidate rates of the study)"], str(spec))
+        n = len(combinations(s))
+        if not quiet and not as_json:
+            err.print(f"{n} combinations of {', '.join(s.rates.candidates)}")
+        show = not quiet and not as_json and err.get().is_terminal
+        with ProgressBar(show, n) as bar:
+            if bar.progress:
+                bar.phase("bounds")
+            study = rate_study(s, jobs=jobs, design=design, executor=executor,
+                               scheduler=scheduler, progress=bar.count if show else None)
+        from mrdesign.io.plots import PlotError, require_matplotlib
+
+        try:                                     # the figure needs the plot extra, the data not
+            require_matplotlib()
+            figure = True
+        except PlotError:
+            figure = False
+        files = write_study(study, prefix, figure)
+        if write_specs is not None:
+            from mrdesign.io.results import write_atomic
+
+            write_atomic({write_specs / f"{s.name}-rates-{r['index']}.yaml":
+                          study.row_spec_text(r).encode() for r in study.front})
+        doc = {**study.to_dict(), "files": [str(f) for f in files]}
+        if as_json:
+            sys.stdout.write(json.dumps(doc, indent=2, sort_keys=True, default=str) + "\n")
+        elif not quiet:
+            _render(doc)
+        if not any(r["gamma_star"] is not None for r in study.rows):
+            raise typer.Exit(1)
+
+    guard(run, as_json)
+
+
+def _render(doc: dict) -> None:
+    t = Table(title=f"mrdesign rates: {escape(doc['spec'])} (base period {doc['base_period']}, "
+                    f"{doc['combinations']} combinations, {doc['wall_s']:.1f} s)",
+              title_justify="left")
+    for col in ("#", "rates", "M", "cost", "γ*", "front", "designed γ", "status"):
+        t.add_column(col)
+    for r in sorted(doc["rows"], key=lambda r: r["cost"]):
+        d = r.get("design")
+        t.add_row(str(r["index"]), escape(", ".join(f"{c} {v:g}" for c, v in r["rates"].items())),
+                  "—" if r["M"] is None else str(r["M"]), f"{r['cost']:.4g}",
+                  num(r["gamma_star"], ".6g"), "[green]●[/]" if r["on_front"] else "",
+                  "" if d is None else f"{d['gamma']:.6g}" + ("" if d["verified"] else " ?"),
+                  escape(r["status"]) if r["status"] != "ok" else "")
+    out.print(t)
+    for f in doc["files"]:
+        out.print(f"wrote {escape(f)}")
