@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import multiprocessing
 import statistics
 import sys
@@ -32,7 +31,7 @@ ROOT = BENCH.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(BENCH))
 
-from run import commit, machine, machine_id, random_spec  # noqa: E402
+from run import random_spec, write_results  # noqa: E402
 
 #: the corpus plants of the table: the ones whose single-start gap was largest
 CORPUS = ("ac1", "ac5", "ac11", "ac15", "ac17")
@@ -149,11 +148,7 @@ def main() -> None:
         print(f"{k}: {v:.4f}")
     if args.only:
         return
-    m = machine()
-    out = BENCH / "results" / f"convergence-{machine_id(m)}.json"
-    out.write_text(json.dumps({"date": time.strftime("%Y-%m-%d"), "commit": commit(),
-                               "machine": m, "rows": rows, "summary": summ}, indent=2) + "\n")
-    print(f"(wrote {out})")
+    write_results("convergence", rows, summary=summ)
 
 
 if __name__ == "__main__":

@@ -28,7 +28,7 @@ ROOT = BENCH.parent
 sys.path.insert(0, str(BENCH))
 sys.path.insert(0, str(ROOT))
 
-from run import commit, machine, machine_id  # noqa: E402
+from run import write_results  # noqa: E402
 
 
 def _synth(spec: Path, out: Path) -> tuple[dict, float]:
@@ -90,12 +90,7 @@ def main() -> None:
               f"{r['gamma']:>9.5g} {r['nominal_wall_s']:>9.1f} {r['nominal_gamma']:>9.5g} "
               f"{r['nominal_worst']:>9.5g} {r['family_bound'] or float('nan'):>8.5g} "
               f"{r['time_ratio']:>6.2f}", flush=True)
-    m = machine()
-    doc = {"date": time.strftime("%Y-%m-%d"), "commit": commit(), "machine": m, "rows": rows}
-    out = Path(args.out) if args.out else BENCH / "results" / f"families-{machine_id(m)}.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(doc, indent=2) + "\n")
-    print(f"(wrote {out})")
+    write_results("families", rows, args.out)
 
 
 if __name__ == "__main__":

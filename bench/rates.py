@@ -1,6 +1,6 @@
 """Benchmark of the sampling-rate study (``mrdesign rates``) on corpus plants.
 
-    .venv/bin/python bench/rates.py             # run by make bench (about 6 minutes on 2 cores)
+    .venv/bin/python bench/rates.py             # run by make bench (about 5 minutes on 2 cores)
     .venv/bin/python bench/rates.py --dask      # also the 200 schedules on a local Dask cluster
 
 Cases, each a corpus plant of bench/plants/ with a rates: block added here:
@@ -34,7 +34,7 @@ ROOT = BENCH.parent
 sys.path.insert(0, str(BENCH))
 sys.path.insert(0, str(ROOT))
 
-from run import commit, machine, machine_id  # noqa: E402
+from run import write_results  # noqa: E402
 
 CASES = {
     "ac5-18": ("ac5", {"sensors": {"y1": [1, 2, 3], "y2": [1, 2, 4]},
@@ -92,7 +92,7 @@ def case_row(name: str, dask: bool) -> dict:
         spec.write_text(yaml.safe_dump(data, sort_keys=False))
         doc, wall = _study(spec, design, ["--jobs", "2"])
         rows = doc["rows"]
-        designed = [r["design"] for r in rows if "design" in r]
+        designed = [r["design"] for r in sorted(rows, key=lambda r: r["cost"]) if "design" in r]
         row = {"case": name, "plant": plant, "n": len(data["plant"]["A"]),
                "schedules": len(rows), "max_M": max(r["M"] or 0 for r in rows),
                "with_bound": sum(r["gamma_star"] is not None for r in rows),
@@ -130,12 +130,7 @@ def main() -> None:
               f"{r['with_bound']:>7} {r['front']:>5} {r['wall_s']:>7.1f} "
               f"{'' if diff is None else f'{diff:.1e}':>8} {gaps:>20} "
               f"{r.get('dask_wall_s', float('nan')):>7.1f}", flush=True)
-    m = machine()
-    doc = {"date": time.strftime("%Y-%m-%d"), "commit": commit(), "machine": m, "rows": rows}
-    out = Path(args.out) if args.out else BENCH / "results" / f"rates-{machine_id(m)}.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(doc, indent=2) + "\n")
-    print(f"(wrote {out})")
+    write_results("rates", rows, args.out)
 
 
 if __name__ == "__main__":

@@ -185,6 +185,19 @@ def machine_id(m: dict) -> str:
     return f"{slug}-{m['cores']}cores"
 
 
+def write_results(kind: str, rows: list[dict], out: str = "", **extra) -> Path:
+    """bench/results/KIND-MACHINE.json (or ``out``): the date, the commit, the machine, the
+    rows and ``extra``; printed and returned."""
+    m = machine()
+    doc = {"date": time.strftime("%Y-%m-%d"), "commit": commit(), "machine": m, "rows": rows,
+           **extra}
+    path = Path(out) if out else BENCH / "results" / f"{kind}-{machine_id(m)}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(doc, indent=2) + "\n")
+    print(f"(wrote {path})")
+    return path
+
+
 def commit() -> str | None:
     try:
         p = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,

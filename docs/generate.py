@@ -160,29 +160,6 @@ def corpus_table() -> str | None:
     return "\n".join(lines) + "\n"
 
 
-def families_table() -> str | None:
-    """The newest family results (bench/families.py) as a Markdown table, or None."""
-    newest = _newest((ROOT / "bench" / "results").glob("families-*.json"))
-    if newest is None:
-        return None
-    doc, path = newest
-    lines = [_heading("bench/families.py", doc, path), "",
-             "| family | models | n | M | iterations | wall s | worst γ (model) | verified | "
-             "nominal design: wall s, γ, worst γ on the family (model) | max γ* | "
-             "worst γ / max γ* | time / nominal |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in doc["rows"]:
-        def f(key, fmt):
-            return _cell(r.get(key), fmt)
-        lines.append(_row(r["case"], r["models"], r["n"], r["M"], r["iterations"],
-                          f("wall_s", ".1f"), f"{f('gamma', '.5g')} ({r['worst_model']})",
-                          "yes" if r["verified"] else "**no**",
-                          f"{f('nominal_wall_s', '.1f')}, {f('nominal_gamma', '.5g')}, "
-                          f"{f('nominal_worst', '.5g')} ({r['nominal_worst_model']})",
-                          f("family_bound", ".5g"), f("price", ".4f"), f("time_ratio", ".2f")))
-    return "\n".join(lines) + "\n"
-
-
 def corpus_starts_table() -> str | None:
     """The newest multi-start corpus run (bench/run.py --corpus --corpus-starts K) beside
     the one-start corpus run of the same machine, with the median and worst gaps and the
@@ -244,34 +221,55 @@ def convergence_table() -> str | None:
     return "\n".join(lines) + "\n"
 
 
+def _results_table(kind: str, script: str, columns: list[str], cells) -> str | None:
+    """The newest bench/results/KIND-*.json as a Markdown table (``cells(row, f)`` gives a
+    row's cells, ``f(key, fmt)`` one number), or None when there is none."""
+    newest = _newest((ROOT / "bench" / "results").glob(f"{kind}-*.json"))
+    if newest is None:
+        return None
+    doc, path = newest
+    lines = [_heading(script, doc, path), "", "| " + " | ".join(columns) + " |",
+             "|" + "---|" * len(columns)]
+    for r in doc["rows"]:
+        lines.append(_row(*cells(r, lambda key, fmt, r=r: _cell(r.get(key), fmt))))
+    return "\n".join(lines) + "\n"
+
+
+def families_table() -> str | None:
+    """The newest family results (bench/families.py) as a Markdown table, or None."""
+    def cells(r, f):
+        return (r["case"], r["models"], r["n"], r["M"], r["iterations"], f("wall_s", ".1f"),
+                f"{f('gamma', '.5g')} ({r['worst_model']})",
+                "yes" if r["verified"] else "**no**",
+                f"{f('nominal_wall_s', '.1f')}, {f('nominal_gamma', '.5g')}, "
+                f"{f('nominal_worst', '.5g')} ({r['nominal_worst_model']})",
+                f("family_bound", ".5g"), f("price", ".4f"), f("time_ratio", ".2f"))
+    return _results_table("families", "bench/families.py", [
+        "family", "models", "n", "M", "iterations", "wall s", "worst γ (model)", "verified",
+        "nominal design: wall s, γ, worst γ on the family (model)", "max γ*",
+        "worst γ / max γ*", "time / nominal"], cells)
+
+
+def rates_table() -> str | None:
+    """The newest rate-study results (bench/rates.py) as a Markdown table, or None."""
+    def cells(r, f):
+        designs = ", ".join(f"{d['gap']:.6f}" + (" (yes)" if d["verified"] else " (**no**)")
+                            for d in r["designs"]) or "—"
+        return (r["case"], r["n"], r["schedules"], r["max_M"], r["with_bound"], r["front"],
+                f("wall_s", ".1f"), f("max_rel_diff_to_bound", ".1e"), designs,
+                f("dask_wall_s", ".1f"), f("dask_max_rel_diff", ".1e"))
+    return _results_table("rates", "bench/rates.py", [
+        "case", "n", "schedules", "max M", "with γ*", "on the front", "wall s",
+        "max rel. diff. to `bound`", "designs: γ/γ* (verified)", "Dask wall s",
+        "Dask max rel. diff."], cells)
+
+
 def _replace_block(text: str, name: str, body: str) -> str:
     pattern = re.compile(rf"(<!-- generated: {name}[^>]*-->\n)(.*?)(<!-- end: {name} -->)",
                          re.S)
     if not pattern.search(text):
         raise SystemExit(f"no '{name}' block")
     return pattern.sub(lambda m: m.group(1) + body + m.group(3), text)
-
-
-def rates_table() -> str | None:
-    """The newest rate-study results (bench/rates.py) as a Markdown table, or None."""
-    newest = _newest((ROOT / "bench" / "results").glob("rates-*.json"))
-    if newest is None:
-        return None
-    doc, path = newest
-    lines = [_heading("bench/rates.py", doc, path), "",
-             "| case | n | schedules | max M | with γ* | on the front | wall s | "
-             "max rel. diff. to `bound` | designs: γ/γ* (verified) | Dask wall s | "
-             "Dask max rel. diff. |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in doc["rows"]:
-        def f(key, fmt):
-            return _cell(r.get(key), fmt)
-        designs = ", ".join(f"{d['gap']:.6f}" + (" (yes)" if d["verified"] else " (**no**)")
-                            for d in r["designs"]) or "—"
-        lines.append(_row(r["case"], r["n"], r["schedules"], r["max_M"], r["with_bound"],
-                          r["front"], f("wall_s", ".1f"), f("max_rel_diff_to_bound", ".1e"),
-                          designs, f("dask_wall_s", ".1f"), f("dask_max_rel_diff", ".1e")))
-    return "\n".join(lines) + "\n"
 
 
 def outputs() -> dict[Path, str]:

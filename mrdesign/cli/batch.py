@@ -9,7 +9,8 @@ from typing import Annotated, Optional
 
 import typer
 
-from mrdesign.cli.common import Json, Quiet, Table, err, escape, guard, num, out
+from mrdesign.cli.common import (Executor, Json, Quiet, Table, err, escape, guard, num, out,
+                                 scheduler_option)
 
 
 def batch(
@@ -29,15 +30,10 @@ def batch(
                                                       )] = None,
     as_json: Json = False,
     quiet: Quiet = False,
-    executor: Annotated[str, typer.Option("--executor", help="local (worker processes on "
-                                          "this machine) or dask (an existing Dask cluster, "
-                                          "see --scheduler).",
-                                          autocompletion=lambda: ["local", "dask"])] = "local",
-    scheduler: Annotated[Optional[str], typer.Option(
-        "--scheduler", help="Address of the Dask scheduler for --executor dask, e.g. "
-                            "tcp://10.0.0.5:8786. Its workers need mrdesign installed, the "
-                            "same paths to FOLDER and --out, and one thread each; a spec's "
-                            "starts run one after the other inside its worker.")] = None,
+    executor: Executor = "local",
+    scheduler: Annotated[Optional[str], scheduler_option(
+        "mrdesign installed, the same paths to FOLDER and --out, and one thread each; a "
+        "spec's starts run one after the other inside its worker")] = None,
 ) -> None:
     """Design every spec in a folder in parallel and check each one's expect block.
 

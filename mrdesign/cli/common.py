@@ -31,6 +31,19 @@ Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but er
 Json = Annotated[bool, typer.Option("--json", help="Print the result as JSON on stdout "
                                     "instead of the summary.")]
 
+#: ``--executor`` of batch and rates (mrdesign.cluster)
+Executor = Annotated[str, typer.Option("--executor", help="local (worker processes on this "
+                                       "machine) or dask (an existing Dask cluster, see "
+                                       "--scheduler).",
+                                       autocompletion=lambda: ["local", "dask"])]
+
+
+def scheduler_option(needs: str) -> typer.models.OptionInfo:
+    """``--scheduler ADDRESS`` of batch and rates; ``needs`` says what the workers need."""
+    return typer.Option("--scheduler", help="Address of the Dask scheduler for --executor "
+                        f"dask, e.g. tcp://10.0.0.5:8786. Its workers need {needs}.")
+
+
 #: the positional DESIGN of analyze, simulate and export
 Design = Annotated[Optional[Path], typer.Argument(
     metavar="DESIGN", show_default=False,

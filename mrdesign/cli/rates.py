@@ -10,7 +10,8 @@ from typing import Annotated, Optional
 import typer
 from rich.table import Table
 
-from mrdesign.cli.common import Json, ProgressBar, Quiet, err, escape, guard, num, out
+from mrdesign.cli.common import (Executor, Json, ProgressBar, Quiet, err, escape, guard, num,
+                                 out, scheduler_option)
 
 
 def rates(
@@ -28,14 +29,9 @@ def rates(
                                              "DIR.")] = None,
     as_json: Json = False,
     quiet: Quiet = False,
-    executor: Annotated[str, typer.Option("--executor", help="local (worker processes on "
-                                          "this machine) or dask (an existing Dask cluster, "
-                                          "see --scheduler).",
-                                          autocompletion=lambda: ["local", "dask"])] = "local",
-    scheduler: Annotated[Optional[str], typer.Option(
-        "--scheduler", help="Address of the Dask scheduler for --executor dask, e.g. "
-                            "tcp://10.0.0.5:8786. Its workers need mrdesign installed; each "
-                            "bound is a task of plain data, no files.")] = None,
+    executor: Executor = "local",
+    scheduler: Annotated[Optional[str], scheduler_option(
+        "mrdesign installed; each bound is a task of plain data, no files")] = None,
 ) -> None:
     """Which rates does the loop need? The optimality bound γ* of every combination of the
     candidate rates in the spec's rates: block, its cost and the Pareto front.
