@@ -4,6 +4,7 @@ the schedule written for it, the Pareto front against an independent sweep."""
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import random
 
@@ -11,11 +12,11 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from mrdesign.api import bound_file
+from mrdesign.api import bound_file, synthesize_with_bound
 from mrdesign.cli import app
 from mrdesign.errors import SpecError
 from mrdesign.rates import front_flags, rate_study
-from mrdesign.spec import spec_from_dict, spec_from_text
+from mrdesign.spec import load_spec, spec_from_dict, spec_from_text
 
 from tests.support import SPECS
 
@@ -129,6 +130,11 @@ def test_the_cli_writes_the_study_and_designs_the_front(tmp_path):
     assert first["gamma_star"] * (1 - 1e-6) <= first["design"]["gamma"] <= 1.001 * first["gamma_star"]
     assert (tmp_path / "st.json").exists() and (tmp_path / "st.csv").exists()
     assert len(list((tmp_path / "specs").glob("*.yaml"))) == len(doc["front"])
+    # the row's design is synth of the spec written for it (two starts, as the study runs it)
+    written = load_spec(tmp_path / "specs" / f"{data['name']}-rates-{first['index']}.yaml")
+    written = dataclasses.replace(written, design=dataclasses.replace(written.design, starts=2))
+    again, _ = synthesize_with_bound(written)
+    assert again.ok and again.gamma == pytest.approx(first["design"]["gamma"], rel=1e-6)
     r = CliRunner().invoke(app, ["rates", str(SPECS / "paper.yaml")], env=ENV)
     assert r.exit_code == 2 and "no rates: block" in r.output
 
