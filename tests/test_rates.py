@@ -127,7 +127,8 @@ def test_the_cli_writes_the_study_and_designs_the_front(tmp_path):
         assert all(key in row for row in doc["rows"]), key
     first = min((row for row in doc["rows"] if row["on_front"]), key=lambda row: row["cost"])
     assert first["design"]["verified"]
-    assert first["gamma_star"] * (1 - 1e-6) <= first["design"]["gamma"] <= 1.001 * first["gamma_star"]
+    # γ* is reached within the bound's own accuracy (1e-4 here), and two starts reach it
+    assert first["gamma_star"] * (1 - 1e-4) <= first["design"]["gamma"] <= 1.001 * first["gamma_star"]
     assert (tmp_path / "st.json").exists() and (tmp_path / "st.csv").exists()
     assert len(list((tmp_path / "specs").glob("*.yaml"))) == len(doc["front"])
     # the row's design is synth of the spec written for it (two starts, as the study runs it)

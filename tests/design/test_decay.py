@@ -96,10 +96,23 @@ def test_the_decay_lmi_in_problem1_agrees_between_the_barrier_and_clarabel(free)
     assert g_free <= gb * (1 + 1e-6)                 # the constraint can only cost
 
 
-def test_a_requirement_out_of_reach_is_refused_with_what_it_means():
+SLOW_MODE = {"name": "slow-mode", "plant": {"A": [[0.5, 0], [0, 1.2]], "B": [[0], [1]],
+                                            "C": [[1, 1]]},
+             "sensors": [{"name": "y", "period": 1}], "actuators": [{"name": "u", "period": 2}]}
+
+
+@pytest.mark.parametrize("r, reachable", [(0.1, False), (0.4, True)])
+def test_a_requirement_out_of_reach_is_refused_with_what_it_means(r, reachable):
+    """The mode at 0.5 is unreachable (B's first row is 0): every loop's monodromy over M = 2
+    steps keeps the eigenvalue 0.25, so ρ(Φ) < 0.1 is out of reach, and 0.4 is not."""
+    spec = spec_from_dict({**SLOW_MODE, "design": {"max_rho": r}})
+    if reachable:
+        res = synthesize(spec, iterations=2)
+        assert res.rho_met and 0.25 * (1 - 1e-9) <= rho_by_numpy(spec, res) < r
+        return
     with pytest.raises(SolverError) as exc:
-        synthesize(with_rho(1e-9), iterations=2)
-    assert "max_rho" in " ".join(exc.value.lines())
+        synthesize(spec, iterations=2)
+    assert "design.max_rho = 0.1" in " ".join(exc.value.lines())
 
 
 @pytest.mark.parametrize("value, words", [(0, "(0, 1]"), (1.5, "(0, 1]"), ("fast", "number")])

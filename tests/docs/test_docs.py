@@ -48,6 +48,10 @@ def _numbers(text: str) -> list[float]:
 #: other CPUs' rounding (OpenBLAS and numpy pick other kernels) moves them by percents while
 #: γ moves in the fifth digit, so they are compared within a factor of 2, sign included
 _PATH_ROWS = ("ρ(Φ) per period, F / L / loop", "LMI certificate", "starts")
+#: where a start stops on a flat optimum (which iteration, by which rule) moves with the same
+#: rounding: the "stopped" row's words and the iterations done are not compared (the γ are)
+_STOP_ROWS = ("stopped",)
+_ITERATIONS_ROW = "iterations"
 _PATH_PLAIN = re.compile(r"Gsim = \S+ = (-?\d+\.\d+)")
 
 
@@ -62,7 +66,8 @@ def _agree(x: float, y: float, loose: bool) -> bool:
 def test_the_readme_examples_are_what_the_commands_print(tmp_path, monkeypatch):
     """Every <!-- example: ... --> block of the README, run in order in one folder: a table
     has the same rows and each row the same numbers to 1e-3 (other CPUs' rounding moves γ in
-    the fifth digit), the time excepted, the rows of _PATH_ROWS within a factor of 2 and
+    the fifth digit), the time, the stop rule and the iterations done excepted (_STOP_ROWS),
+    the rows of _PATH_ROWS within a factor of 2 and
     residuals (below 1e-4) small with the same sign; plain output has the same numbers in
     order, a simulation's Gsim within a factor of 2."""
     text = (ROOT / "README.md").read_text()
@@ -80,9 +85,11 @@ def test_the_readme_examples_are_what_the_commands_print(tmp_path, monkeypatch):
             want, got = {"": " ".join(block.split())}, {"": " ".join(r.stdout.split())}
         assert list(want) == list(got), command
         for label in want:
-            if label == "time":
+            if label == "time" or label in _STOP_ROWS:
                 continue
             a, b = _numbers(want[label]), _numbers(got[label])
+            if label == _ITERATIONS_ROW and not plain:        # "K of N (...)": not K
+                a, b = a[1:], b[1:]
             assert len(a) == len(b), (command, label)
             loose = {float(x) for x in _PATH_PLAIN.findall(want[label])} if plain else set()
             for x, y in zip(a, b):
@@ -130,9 +137,10 @@ def _line_search_figures() -> tuple[float, float]:
 
 def test_the_method_page_quotes_the_paper_run(paper_result):
     """docs/method.md's γ after 60 iterations of the paper's example (with the line search,
-    the default) is the design's, to its 4 decimals (other CPUs move γ in the fifth digit)."""
+    the default) is the design's to 1e-4 relative: other CPUs' rounding (OpenBLAS's kernel
+    families) moves γ in the fifth significant digit."""
     with_it, without = _line_search_figures()
-    assert paper_result.gamma_history[-1] == pytest.approx(with_it, abs=2e-4)
+    assert paper_result.gamma_history[-1] == pytest.approx(with_it, rel=1e-4)
     assert with_it < without
 
 
@@ -143,7 +151,7 @@ def test_the_method_page_quotes_the_run_without_line_search(paper_spec):
 
     _, without = _line_search_figures()
     r = synthesize(paper_spec, settings=DEFAULTS.replace(algorithm={"extrapolation_steps": 0}))
-    assert r.gamma_history[-1] == pytest.approx(without, abs=2e-4)
+    assert r.gamma_history[-1] == pytest.approx(without, rel=1e-4)
 
 
 _SETTING = r"`Settings\.(\w+)\.(\w+)`"
