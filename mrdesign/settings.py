@@ -249,8 +249,9 @@ class AlgorithmSettings:
     family_extrapolation_steps: int = _s(8, "the same for a family (models:), on the worst "
                                             "norm: its steps along a kink of the worst case "
                                             "are shorter")
-    family_threads: int = _s(0, "threads analysing a family's models side by side (the "
-                                "compiled analysis releases the GIL; 0: the machine's cores)")
+    family_threads: int = _s(0, "threads analysing a family's models side by side and "
+                                "solving its Problem 1 blocks in batches (the compiled "
+                                "analysis and LAPACK release the GIL; 0: the machine's cores)")
     auto_rtol: float = _s(1e-5, "design.iterations: auto stops when γ fell by less than this "
                                 "(relative) over the last algorithm.auto_window iterations")
     auto_window: int = _s(10, "iterations over which algorithm.auto_rtol is measured")

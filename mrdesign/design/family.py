@@ -65,7 +65,8 @@ class FamilyRun:
         self.converged = False
         self.unextended = None
         self._norms: dict = {}
-        #: threads for the models' analyses (a ThreadPoolExecutor), or None: one after another
+        #: threads for the models' analyses and Problem 1's blocks (a ThreadPoolExecutor), or
+        #: None: one after another
         self.pool = None
         self.threads = 1
 
@@ -112,7 +113,8 @@ class FamilyRun:
                       "backend": "clarabel (family)" if opts is not None else "barrier",
                       "gamma_previous": gamma}
             try:
-                Fn, Ln, _, info = (family_barrier(probs, what, s, decay) if opts is None else
+                Fn, Ln, _, info = (family_barrier(probs, what, s, decay, self.pool,
+                                                  self.threads) if opts is None else
                                    family_problem1(probs, what, opts, settings=s, decay=decay))
             except SolverError as exc:
                 self.counts["problem1"][exc.status] += 1

@@ -389,12 +389,17 @@ class _Stacked(_Problem1):
 
 def stacked_blocks(S0: np.ndarray, a: np.ndarray, b: np.ndarray, gsl: slice,
                    theta0: np.ndarray, active: np.ndarray, gamma2_scale: float,
-                   settings: Settings = DEFAULTS, with_gamma: np.ndarray | None = None):
+                   settings: Settings = DEFAULTS, with_gamma: np.ndarray | None = None,
+                   pool=None, parts: int = 1):
     """:func:`problem1_blocks` for problems of R LMIs each that share γ² and θ: S0 (nb, R, s,
     s), a and b (nb, R, n, s); γ² enters the slacks ``with_gamma`` (R,) (default: all) on
     rows ``gsl``. The start θ0 must keep each slack with γ² positive definite outside rows
     ``gsl``, and each without γ² positive definite. Run in numpy (the compiled kernel takes
-    one LMI per problem). The same :class:`Solution`."""
+    one LMI per problem). The same :class:`Solution`.
+
+    With an executor ``pool``, the problems are split into ``parts`` batches run side by
+    side (numpy's LAPACK calls release the GIL); each problem's steps are its own, so the
+    result is the same as in one batch."""
     nb, R, n, s = a.shape
     with_gamma = np.ones(R, dtype=bool) if with_gamma is None else np.asarray(with_gamma, bool)
     eff = active & ((np.abs(a).max(axis=(1, 3)) > 0) & (np.abs(b).max(axis=(1, 3)) > 0))
@@ -420,10 +425,30 @@ def stacked_blocks(S0: np.ndarray, a: np.ndarray, b: np.ndarray, gsl: slice,
                                                      - S[:, gsl, gsl])[:, -1])
     x[:, 0] = g2min + 0.1 * np.maximum(np.abs(g2min), gamma2_scale) + 1e-12
     t0 = time.perf_counter()
-    with np.errstate(over="raise", invalid="raise", divide="raise"):
-        try:
-            x, steps, done = _newton(prob, x, settings)
-        except (np.linalg.LinAlgError, FloatingPointError) as exc:
-            raise _trouble(f"numerical trouble: {exc}") from None
+    parts = max(1, min(parts, nb)) if pool is not None else 1
+    if parts == 1:
+        x, steps, done = _stacked_newton(prob, x, settings)
+    else:
+        chunks = np.array_split(np.arange(nb), parts)
+        runs = list(pool.map(lambda idx: _stacked_newton(prob.subset(_mask(idx, nb)), x[idx],
+                                                         settings), chunks))
+        x = np.concatenate([r[0] for r in runs])
+        steps = max(r[1] for r in runs)
+        done = np.concatenate([r[2] for r in runs])
     return Solution(OPTIMAL if done.all() else OPTIMAL_INACCURATE, x, iterations=steps,
                     time=time.perf_counter() - t0, info={"finished": done})
+
+
+def _mask(idx: np.ndarray, nb: int) -> np.ndarray:
+    keep = np.zeros(nb, dtype=bool)
+    keep[idx] = True
+    return keep
+
+
+def _stacked_newton(prob, x: np.ndarray, settings: Settings):
+    """:func:`_newton` with numerical trouble as a SolverError (in this thread's errstate)."""
+    with np.errstate(over="raise", invalid="raise", divide="raise"):
+        try:
+            return _newton(prob, x, settings)
+        except (np.linalg.LinAlgError, FloatingPointError) as exc:
+            raise _trouble(f"numerical trouble: {exc}") from None

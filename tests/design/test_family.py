@@ -96,7 +96,16 @@ def test_the_stacked_problem1_agrees_with_clarabel_and_with_one_model(spec, fami
 
         _, P, _ = analysis_lmi(Loop(*closed_loop(plant, family.F, family.L), E1k, E2k), g)
         problems.append(Problem1(plant, E1k, E2k, P, g, family.F, family.L))
-    _, _, g_barrier, _ = family_barrier(problems, "test")
+    F_b, L_b, g_barrier, _ = family_barrier(problems, "test")
+    # the blocks split into batches side by side: each block's steps are its own
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(2) as pool:
+        for parts in (2, 3):
+            F_p, L_p, g_p, _ = family_barrier(problems, "test", pool=pool, parts=parts)
+            np.testing.assert_array_equal(F_p, F_b)
+            np.testing.assert_array_equal(L_p, L_b)
+            assert g_p == g_barrier
     opts = DEFAULTS.clarabel.problem1_options["clarabel"][0]
     _, _, g_clarabel, _ = family_problem1(problems, "test", opts)
     assert g_barrier == pytest.approx(g_clarabel, rel=1e-4)
