@@ -42,6 +42,7 @@ from mrdesign.plant.wellposed import check_well_posed
 from mrdesign.settings import DEFAULTS, Settings
 from mrdesign.solvers import ckernel
 from mrdesign.solvers.backends import backend_for_solver
+from mrdesign.solvers.barrier import Split
 from mrdesign.solvers.conic import OPTIMAL
 
 
@@ -113,8 +114,9 @@ class FamilyRun:
                       "backend": "clarabel (family)" if opts is not None else "barrier",
                       "gamma_previous": gamma}
             try:
-                Fn, Ln, _, info = (family_barrier(probs, what, s, decay, self.pool,
-                                                  self.threads) if opts is None else
+                split = Split(self.pool, self.threads) if self.pool is not None else None
+                Fn, Ln, _, info = (family_barrier(probs, what, s, decay, split)
+                                   if opts is None else
                                    family_problem1(probs, what, opts, settings=s, decay=decay))
             except SolverError as exc:
                 self.counts["problem1"][exc.status] += 1

@@ -94,11 +94,11 @@ def family_problem1(problems: list[Problem1], what: str, options=None,
 
 
 def family_barrier(problems: list[Problem1], what: str, settings: Settings = DEFAULTS,
-                   decay=(), pool=None, parts: int = 1):
+                   decay=(), split: barrier.Split | None = None):
     """Every active block of the family's Problem 1 at once by the barrier method, from the
     old gains: (F, L, γ bound, SolveInfo); SolverError when it fails. ``decay``: (DecayLMI,
-    Q) per model, whose slacks join (A)'s (without γ²). With an executor ``pool`` the blocks
-    run in ``parts`` batches side by side (the same result)."""
+    Q) per model, whose slacks join (A)'s (without γ²). With a ``split`` the blocks run in
+    its batches side by side in its pool (the same result)."""
     first = problems[0]
     plant, active = first.plant, first.active()
     t0 = time.perf_counter()
@@ -124,7 +124,7 @@ def family_barrier(problems: list[Problem1], what: str, settings: Settings = DEF
         sol = barrier.stacked_blocks(np.stack(S0, 1), np.stack(a, 1), np.stack(b, 1),
                                      slice(n2, o), st.gather(first.F_old, first.L_old),
                                      st.active, max(p.gamma_ref for p in problems) ** 2,
-                                     settings, with_gamma, pool, parts)
+                                     settings, with_gamma, split)
     except SolverError as exc:
         raise SolverError(what, exc.status, f"barrier method: {exc.detail}") from None
     F, L = st.scatter(sol.x[:, 1:], first.F_old.shape, first.L_old.shape)

@@ -32,6 +32,7 @@ the caller then solves the blocks with Clarabel.
 from __future__ import annotations
 
 import time
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -387,18 +388,25 @@ class _Stacked(_Problem1):
         return self._masked(g, H)
 
 
+class Split(NamedTuple):
+    """Independent problems run in ``parts`` batches side by side by ``pool`` (an executor)."""
+
+    pool: Any
+    parts: int
+
+
 def stacked_blocks(S0: np.ndarray, a: np.ndarray, b: np.ndarray, gsl: slice,
                    theta0: np.ndarray, active: np.ndarray, gamma2_scale: float,
                    settings: Settings = DEFAULTS, with_gamma: np.ndarray | None = None,
-                   pool=None, parts: int = 1):
+                   split: Split | None = None):
     """:func:`problem1_blocks` for problems of R LMIs each that share γ² and θ: S0 (nb, R, s,
     s), a and b (nb, R, n, s); γ² enters the slacks ``with_gamma`` (R,) (default: all) on
     rows ``gsl``. The start θ0 must keep each slack with γ² positive definite outside rows
     ``gsl``, and each without γ² positive definite. Run in numpy (the compiled kernel takes
     one LMI per problem). The same :class:`Solution`.
 
-    With an executor ``pool``, the problems are split into ``parts`` batches run side by
-    side (numpy's LAPACK calls release the GIL); each problem's steps are its own, so the
+    With a :class:`Split`, the problems are split into its ``parts`` batches run side by
+    side in its pool (numpy's LAPACK calls release the GIL); each problem's steps are its own, so the
     result is the same as in one batch."""
     nb, R, n, s = a.shape
     with_gamma = np.ones(R, dtype=bool) if with_gamma is None else np.asarray(with_gamma, bool)
@@ -425,12 +433,12 @@ def stacked_blocks(S0: np.ndarray, a: np.ndarray, b: np.ndarray, gsl: slice,
                                                      - S[:, gsl, gsl])[:, -1])
     x[:, 0] = g2min + 0.1 * np.maximum(np.abs(g2min), gamma2_scale) + 1e-12
     t0 = time.perf_counter()
-    parts = max(1, min(parts, nb)) if pool is not None else 1
+    parts = max(1, min(split.parts, nb)) if split is not None else 1
     if parts == 1:
         x, steps, done = _stacked_newton(prob, x, settings)
     else:
         chunks = np.array_split(np.arange(nb), parts)
-        runs = list(pool.map(lambda idx: _stacked_newton(prob.subset(_mask(idx, nb)), x[idx],
+        runs = list(split.pool.map(lambda idx: _stacked_newton(prob.subset(_mask(idx, nb)), x[idx],
                                                          settings), chunks))
         x = np.concatenate([r[0] for r in runs])
         steps = max(r[1] for r in runs)

@@ -100,9 +100,11 @@ def test_the_stacked_problem1_agrees_with_clarabel_and_with_one_model(spec, fami
     # the blocks split into batches side by side: each block's steps are its own
     from concurrent.futures import ThreadPoolExecutor
 
+    from mrdesign.solvers.barrier import Split
+
     with ThreadPoolExecutor(2) as pool:
         for parts in (2, 3):
-            F_p, L_p, g_p, _ = family_barrier(problems, "test", pool=pool, parts=parts)
+            F_p, L_p, g_p, _ = family_barrier(problems, "test", split=Split(pool, parts))
             np.testing.assert_array_equal(F_p, F_b)
             np.testing.assert_array_equal(L_p, L_b)
             assert g_p == g_barrier
