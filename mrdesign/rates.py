@@ -5,8 +5,8 @@ the candidate rates of a spec's ``rates:`` block, the cost of each, and the Pare
 of that schedule for controllers of the design's order: the study compares schedules by what
 they can reach, not by where one design happened to stop. Every combination is measured on
 one base period, the largest step that divides every candidate and every other channel's
-period and offset (a continuous plant is discretised once at it; a discrete plant keeps its
-step), so that the γ* are of the same noise model and comparable. A combination whose period
+period and offset (a continuous plant is discretised at it, the same matrices for every row;
+a discrete plant keeps its step), so that the γ* are of the same noise model and comparable. A combination whose period
 cannot detect or stabilise the plant is a row with its reason, not a failure; a study with a
 combination whose period M exceeds ``design.max_period`` is refused before any solve, naming
 the offending rates. The bounds run in worker processes here or on an existing Dask cluster
