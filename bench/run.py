@@ -142,7 +142,8 @@ def instruction_line(r: dict) -> str:
 #: the speed targets: (case, wall s, peak RSS MiB or None, iterations it is stated for);
 #: the real-plants issue's, m60-n6's memory from before it
 TARGETS = [("paper, with bound", 3.0, None, 60), ("m60-n6", 36.0, 1536.0, 60),
-           ("n=12 M=12, 60 it", 120.0, None, 60), ("n=20 M=12, 60 it", 600.0, 4096.0, 60)]
+           ("n=12 M=12, 60 it", 120.0, None, 60), ("n=20 M=12, 60 it", 600.0, 4096.0, 60),
+           ("chain20, 60 it", 120.0, 4096.0, 60)]
 
 
 def target_lines(rows) -> list[str]:
@@ -320,6 +321,9 @@ def main() -> None:
             (tmp / f"small-{form}.yaml").write_text(yaml.safe_dump(small))
             cases.append((f"n=2 M=6, {form}", tmp / f"small-{form}.yaml", 2, 1))
         if args.full:
+            # a physical plant of 20 states (a spring-mass chain, continuous, 5 sensors at 5
+            # rates, M = 12): the 20-40-state class whose target is 120 s
+            cases.append(("chain20, 60 it", BENCH / "specs/chain20.yaml", 60, 1))
             data = yaml.safe_load((ROOT / "specs/paper.yaml").read_text())
             data["design"]["formulation"] = "cyclic"
             (tmp / "cyclic.yaml").write_text(yaml.safe_dump(data))
