@@ -23,6 +23,10 @@ _LAZY = {"synthesize", "synthesize_with_bound", "analyze", "simulate", "spec_fro
 def __getattr__(name: str):
     # the solver stack (cvxpy, clarabel, scipy) is imported on first use only, so
     # `import mrdesign` and `mrdesign --help` stay fast
+    if name == "rate_study":
+        from mrdesign import ratestudy
+
+        return ratestudy.rate_study
     if name in _LAZY:
         from mrdesign import api
 

@@ -254,50 +254,6 @@ def _analyze_on(d: LoadedDesign, plant, E1k, E2k, sensors, actuators, rtol, sett
                           settings=settings)
 
 
-def rate_study(spec: Spec | PathLike, *, jobs: int = 1, design: int = 0, progress=None,
-               executor: str = "local", scheduler: str | None = None,
-               settings: Settings = DEFAULTS):
-    """The sampling-rate study of a spec's ``rates:`` block (``mrdesign rates``).
-
-    Parameters
-    ----------
-    spec : Spec or path
-        A spec with ``rates:`` (loaded from its text: each row's spec is written from it).
-    jobs : int
-        Worker processes for the bounds (``executor="local"``).
-    design : int
-        Also design (``synth`` with the bound, at least two starts: one from the bound's
-        controller) the ``design`` cheapest schedules of the Pareto front; their row's
-        ``design``: certified γ, verified, status, γ/γ*.
-    progress : callable, optional
-        ``progress(done, total)`` after each bound.
-    executor, scheduler : str
-        ``"local"`` (processes here) or ``"dask"`` with the scheduler's address: the bounds
-        are tasks of plain data (a row's spec, the settings), so the workers need no files.
-
-    Returns
-    -------
-    RateStudy
-        ``rows`` (one per combination: ``rates``, ``periods``, ``offsets``, ``M``, ``cost``,
-        ``gamma_star`` or None, ``status``, ``on_front``), ``front``, ``base_period``.
-    """
-    import dataclasses
-
-    from mrdesign.rates import rate_study as _study
-    from mrdesign.spec import spec_from_text
-
-    study = _study(_spec(spec), jobs=jobs, progress=progress, executor=executor,
-                   scheduler=scheduler, settings=settings)
-    for row in study.front[:design]:             # at least two starts: one from the bound's
-        s = spec_from_text(study.row_spec_text(row))
-        s = dataclasses.replace(s, design=dataclasses.replace(
-            s.design, starts=max(2, s.design.starts)))
-        r, _ = synthesize_with_bound(s, settings=settings)
-        row["design"] = {"gamma": r.gamma, "verified": r.ok, "status": r.status,
-                         "gap": r.gamma / row["gamma_star"]}
-    return study
-
-
 @single_blas_thread
 def bound_file(spec_path: str | Path, direct: bool = False, out: str | Path | None = None,
                settings: Settings = DEFAULTS):
@@ -334,6 +290,40 @@ def simulate_file(gains: str | Path, steps: int | None = None, seed: int | None 
                          + ", ".join(stored.model_names)], str(gains))
     spec = stored.model(model) if stored.models and model is not None else stored
     return d, spec, _simulate_on(d, spec, steps, seed, zero_initial)
+
+
+def simulate_files(gains: str | Path, out_prefix: str | Path | None = None, *,
+                   steps: int | None = None, seed: int | None = None,
+                   zero_initial: bool = False, model: str | None = None, csv: bool = False,
+                   plot: str | Path | None = None):
+    """``mrdesign simulate``: :func:`simulate_file`, the plant between the samples for a
+    continuous one (``simulation.substeps``), every model's Gsim for a family (same noise),
+    the trace written as PREFIX.npz or .csv and PREFIX.json (default prefix: the NPZ's path
+    without its suffix plus ``-trace``), and with ``plot`` the figures into that folder
+    (checked before anything is written). Returns (design, spec, trace document, figures)."""
+    from mrdesign.io.results import output_prefix, write_trace
+    from mrdesign.simulation import between_samples
+
+    prefix = output_prefix(out_prefix, str(Path(gains).with_suffix("")) + "-trace")
+    if plot is not None:
+        from mrdesign.io.plots import plot_folder
+        plot_folder(plot)  # fail before writing anything
+    d, spec, trace = simulate_file(gains, steps, seed, zero_initial, model)
+    family = simulate_family(gains, steps, seed, zero_initial)
+    fine = (between_samples(spec, d, trace, spec.simulation.substeps)
+            if spec.simulation.substeps > 1 and d.controller is None else None)
+    extra = {"gains": str(gains), "gamma": d.gamma, "zero_initial": zero_initial}
+    if family:
+        extra.update(model=model or "nominal",
+                     models={name: tr.gsim for name, tr in family.items()})
+    _, _, doc = write_trace(trace, prefix, spec, csv, extra, None if csv else fine)
+    figures = [str(f) for f in plot_design(d, spec, trace, plot, fine)] if plot else []
+    if plot and family:
+        from mrdesign.io.plots import plot_models
+
+        figures.append(str(plot_models(family, spec.n, Path(plot) / "models.png",
+                                       spec.sample_time, spec.state_labels)))
+    return d, spec, doc, figures
 
 
 @single_blas_thread

@@ -192,6 +192,12 @@ def front_flags(rows: list[dict]) -> None:
             and (o["cost"] < r["cost"] or o["gamma_star"] < r["gamma_star"]) for o in ok)
 
 
+def require_rates(spec: Spec) -> None:
+    """SpecError when the spec has no ``rates:`` block."""
+    if spec.rates is None:
+        raise SpecError(["no rates: block (the candidate rates of the study)"], spec.path)
+
+
 def rate_study(spec: Spec, *, jobs: int = 1, progress: Callable[[int, int], None] | None = None,
                executor: str = "local", scheduler: str | None = None,
                settings: Settings = DEFAULTS) -> RateStudy:
@@ -202,8 +208,7 @@ def rate_study(spec: Spec, *, jobs: int = 1, progress: Callable[[int, int], None
     from mrdesign.cluster import check_executor
 
     check_executor(executor, scheduler)
-    if spec.rates is None:
-        raise SpecError(["no rates: block (the candidate rates of the study)"], spec.path)
+    require_rates(spec)
     t0 = time.perf_counter()
     base = base_period(spec)
     if spec.sample_time is not None and base is None:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import json
 import sys
 from typing import Annotated, Optional
@@ -51,24 +50,19 @@ def export(
                                       "DIR/NAME")
 
     def run():
-        from mrdesign.io.export import export_bytes, export_files
-        from mrdesign.io.results import write_atomic
+        from mrdesign.io.export import export_bytes, export_file
 
         if out_file == "-":
             data, target = export_bytes(path, to, out_file)
-            files = {target: data}
             write_or_print(target, data)
-        else:
-            files = export_files(path, to, out_file)
-            write_atomic(files)
+            return
+        listed = export_file(path, to, out_file)
         if as_json:
-            listed = [{"file": str(f), "bytes": len(b), "sha256": hashlib.sha256(b).hexdigest()}
-                      for f, b in files.items()]
             doc = {"ok": True, "design": str(path), "format": to, "files": listed,
                    **(listed[0] if len(listed) == 1 else {})}
             sys.stdout.write(json.dumps(doc, indent=2, sort_keys=True) + "\n")
-        elif not quiet and out_file != "-":
-            for f in files:
-                out.print(f"wrote {escape(str(f))}")
+        elif not quiet:
+            for f in listed:
+                out.print(f"wrote {escape(f['file'])}")
 
     guard(run, as_json)

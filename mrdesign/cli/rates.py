@@ -47,46 +47,24 @@ def rates(
     Exit 0 when at least one schedule has a γ*, 1 when none has, 2 for a bad spec.
     """
     def run():
-        from mrdesign.io.results import output_prefix
-        from mrdesign.io.study import write_study
-        from mrdesign.api import rate_study
-        from mrdesign.rates import combinations
-        from mrdesign.spec import load_spec
+        from mrdesign.ratestudy import rates_file
 
-        prefix = output_prefix(out_prefix, str(Path(spec).with_suffix("")) + "-rates")
-        s = load_spec(spec)
-        if s.rates is None:
-            from mrdesign.errors import SpecError
+        def announce(n: int, channels: list[str]) -> None:
+            if not quiet and not as_json:
+                err.print(f"{n} combinations of {', '.join(channels)}")
 
-            raise SpecError(["no rates: block (the candidate rates of the study)"], str(spec))
-        n = len(combinations(s))
-        if not quiet and not as_json:
-            err.print(f"{n} combinations of {', '.join(s.rates.candidates)}")
         show = not quiet and not as_json and err.get().is_terminal
-        with ProgressBar(show, n) as bar:
+        with ProgressBar(show, 0) as bar:
             if bar.progress:
                 bar.phase("bounds")
-            study = rate_study(s, jobs=jobs, design=design, executor=executor,
-                               scheduler=scheduler, progress=bar.count if show else None)
-        from mrdesign.io.plots import PlotError, require_matplotlib
-
-        try:                                     # the figure needs the plot extra, the data not
-            require_matplotlib()
-            figure = True
-        except PlotError:
-            figure = False
-        files = write_study(study, prefix, figure)
-        if write_specs is not None:
-            from mrdesign.io.results import write_atomic
-
-            write_atomic({write_specs / f"{s.name}-rates-{r['index']}.yaml":
-                          study.row_spec_text(r).encode() for r in study.front})
-        doc = {**study.to_dict(), "files": [str(f) for f in files]}
+            doc = rates_file(spec, out_prefix, jobs=jobs, design=design, executor=executor,
+                             scheduler=scheduler, write_specs=write_specs, announce=announce,
+                             progress=bar.count if show else None)
         if as_json:
             sys.stdout.write(json.dumps(doc, indent=2, sort_keys=True, default=str) + "\n")
         elif not quiet:
             _render(doc)
-        if not any(r["gamma_star"] is not None for r in study.rows):
+        if not any(r["gamma_star"] is not None for r in doc["rows"]):
             raise typer.Exit(1)
 
     guard(run, as_json)

@@ -56,30 +56,13 @@ def simulate(
     gains = design_path(design, gains)
 
     def run():
-        from mrdesign.api import plot_design, simulate_family, simulate_file
-        from mrdesign.io.results import json_safe, output_prefix, write_trace
+        from mrdesign.api import simulate_files
+        from mrdesign.io.results import json_safe
 
-        prefix = output_prefix(out_prefix, str(Path(gains).with_suffix("")) + "-trace")
-        if plot is not None:
-            from mrdesign.io.plots import plot_folder
-            plot_folder(plot)  # fail before writing anything
-        from mrdesign.simulation import between_samples
-
-        d, spec, trace = simulate_file(gains, steps, seed, zero_initial, model)
-        family = simulate_family(gains, steps, seed, zero_initial)
-        fine = (between_samples(spec, d, trace, spec.simulation.substeps)
-                if spec.simulation.substeps > 1 and d.controller is None else None)
-        extra = {"gains": str(gains), "gamma": d.gamma, "zero_initial": zero_initial}
-        if family:
-            extra.update(model=model or "nominal",
-                         models={name: tr.gsim for name, tr in family.items()})
-        _, _, doc = write_trace(trace, prefix, spec, csv, extra, None if csv else fine)
-        figures = [str(f) for f in plot_design(d, spec, trace, plot, fine)] if plot else []
-        if plot and family:
-            from mrdesign.io.plots import plot_models
-
-            figures.append(str(plot_models(family, spec.n, Path(plot) / "models.png",
-                                           spec.sample_time, spec.state_labels)))
+        d, spec, doc, figures = simulate_files(gains, out_prefix, steps=steps, seed=seed,
+                                               zero_initial=zero_initial, model=model, csv=csv,
+                                               plot=plot)
+        family = "models" in doc
         if as_json:
             sys.stdout.write(json.dumps(json_safe({**doc, "figures": figures}), indent=2,
                                         sort_keys=True) + "\n")

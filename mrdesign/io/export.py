@@ -183,9 +183,12 @@ def export_files(npz: str | Path, fmt: str, out: str | Path | None = None) -> di
     return code_files(d, fmt, out if out is not None else default_path(npz, fmt))
 
 
-def export_file(npz: str | Path, fmt: str, out: str | Path | None = None) -> list[Path]:
+def export_file(npz: str | Path, fmt: str, out: str | Path | None = None) -> list[dict]:
     """Read a design or controller NPZ and write it in ``fmt`` (one of :data:`FORMATS`);
-    the paths written."""
+    what was written: [{"file", "bytes", "sha256"}]."""
+    import hashlib
+
     files = export_files(npz, fmt, out)
     write_atomic(files)
-    return list(files)
+    return [{"file": str(f), "bytes": len(b), "sha256": hashlib.sha256(b).hexdigest()}
+            for f, b in files.items()]
